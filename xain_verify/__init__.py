@@ -1,0 +1,23 @@
+"""xain-verify: formally verified decision-tree policies for robot navigation.
+
+The pipeline, one subpackage a stage: ``model`` (schemas, tree artifact),
+``sim`` (simulated worlds), ``train`` (PPO expert), ``extract`` (VIPER),
+``verify`` (SMT checks against spec files), ``repair`` (tree fixes),
+``simtest`` (property tests in simulation), ``report``; ``cli`` ties them together.
+"""
+
+from .exceptions import ExitCode, InputError, UndecidedError, XainError
+from .model import Schema, TreePolicy, load_schema
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ExitCode",
+    "InputError",
+    "Schema",
+    "TreePolicy",
+    "UndecidedError",
+    "XainError",
+    "__version__",
+    "load_schema",
+]

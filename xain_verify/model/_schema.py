@@ -1,0 +1,431 @@
+"""Policy schemas: what a tree's features and actions mean.
+
+A schema is a TOML data file (``xain_verify/model/schemas/NAME.toml`` for the
+shipped ones, or any path). It names every feature with its kind and domain,
+describes the occupancy grid that the spec language and the repairs reason
+about, and lists the actions with their velocities and tags.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from .._io import canonical_json, sha256_hex
+from ..exceptions import InputError
+
+__all__ = ["KNOWN_TAGS", "Action", "Feature", "Grid", "Schema", "available_schemas", "load_schema"]
+
+_SCHEMA_DIR = Path(__file__).with_name("schemas")
+
+#: Tags with a fixed meaning; each is checked against the action's velocities.
+KNOWN_TAGS = {
+    "forward": lambda v, w: v > 0,
+    "stop": lambda v, w: v == 0 and w == 0,
+    "rotate-left": lambda v, w: v == 0 and w > 0,
+    "rotate-right": lambda v, w: v == 0 and w < 0,
+    "left": lambda v, w: w > 0,
+    "right": lambda v, w: w < 0,
+    "slow": None,  # a naming convention only: no velocity rule
+}
+
+_FEATURE_KINDS = ("real", "int", "binary")
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One state feature.
+
+    Attributes
+    ----------
+    name : str
+        Readable name, e.g. ``goal_dist`` or ``occ[t-1][r2][c7]``.
+    kind : {"real", "int", "binary"}
+        ``int`` features take integer values in ``[low, high]``; ``binary`` ones 0 or 1.
+    low, high : float
+        The feature's domain, bounds included.
+    unit : str
+        Physical unit, empty if none.
+    description : str
+        One sentence a person can read.
+    """
+
+    name: str
+    kind: str
+    low: float
+    high: float
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Action:
+    """One discrete action: a constant (v, w) command for one control step."""
+
+    index: int
+    name: str
+    v: float
+    w: float
+    tags: frozenset[str] = field(default_factory=frozenset)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A radial occupancy grid repeated over several frames.
+
+    ``index(frame, row, col)`` is ``offset + frame * rows * cols + row * cols + col``;
+    frame 0 is the newest (``t``), row 0 the nearest ring, column 0 the rightmost sector.
+    """
+
+    offset: int
+    frames: tuple[str, ...]
+    rows: int
+    cols: int
+    row_edges_m: tuple[float, ...]
+    col_edges_deg: tuple[float, ...]
+    name_format: str
+    description: str = ""
+
+    @property
+    def cells_per_frame(self) -> int:
+        return self.rows * self.cols
+
+    @property
+    def size(self) -> int:
+        return len(self.frames) * self.cells_per_frame
+
+    def index(self, frame: int, row: int, col: int) -> int:
+        """Feature index of one cell."""
+        if not (0 <= frame < len(self.frames) and 0 <= row < self.rows and 0 <= col < self.cols):
+            raise IndexError(f"grid cell ({frame}, {row}, {col}) out of range")
+        return self.offset + frame * self.cells_per_frame + row * self.cols + col
+
+    def indices(self, frame: int) -> np.ndarray:
+        """Feature indices of one frame as a ``(rows, cols)`` array."""
+        start = self.offset + frame * self.cells_per_frame
+        return np.arange(start, start + self.cells_per_frame).reshape(self.rows, self.cols)
+
+    def cell_name(self, frame: int, row: int, col: int) -> str:
+        return self.name_format.format(frame=self.frames[frame], row=row, col=col)
+
+
+class Schema:
+    """A policy schema: features, occupancy grid and actions.
+
+    Build one with :func:`load_schema`. Two schemas with the same content have
+    the same :attr:`hash`, whatever file they came from.
+    """
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        version: int,
+        description: str,
+        features: tuple[Feature, ...],
+        actions: tuple[Action, ...],
+        grid: Grid | None,
+        source: str | None = None,
+    ) -> None:
+        self.name = name
+        self.version = version
+        self.description = description
+        self.features = features
+        self.actions = actions
+        self.grid = grid
+        self.source = source
+        self._feature_index = {f.name: i for i, f in enumerate(features)}
+        self._action_index = {a.name: a.index for a in actions}
+
+    def __repr__(self) -> str:
+        return f"Schema({self.name!r}, n_features={self.n_features}, n_actions={self.n_actions})"
+
+    @property
+    def n_features(self) -> int:
+        return len(self.features)
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.actions)
+
+    @property
+    def feature_names(self) -> list[str]:
+        return [f.name for f in self.features]
+
+    @property
+    def action_names(self) -> list[str]:
+        return [a.name for a in self.actions]
+
+    @cached_property
+    def low(self) -> np.ndarray:
+        """Lower bound of every feature's domain, shape ``(n_features,)``."""
+        return np.array([f.low for f in self.features], dtype=np.float64)
+
+    @cached_property
+    def high(self) -> np.ndarray:
+        """Upper bound of every feature's domain, shape ``(n_features,)``."""
+        return np.array([f.high for f in self.features], dtype=np.float64)
+
+    @cached_property
+    def integral(self) -> np.ndarray:
+        """Boolean mask of the features restricted to integer values (int and binary)."""
+        return np.array([f.kind != "real" for f in self.features])
+
+    def feature_index(self, name: str) -> int:
+        try:
+            return self._feature_index[name]
+        except KeyError:
+            raise KeyError(f"schema {self.name!r} has no feature {name!r}") from None
+
+    def action_index(self, name: str) -> int:
+        try:
+            return self._action_index[name]
+        except KeyError:
+            raise KeyError(f"schema {self.name!r} has no action {name!r}") from None
+
+    def actions_with_tag(self, tag: str) -> list[int]:
+        """Indices of the actions carrying ``tag``."""
+        return [a.index for a in self.actions if tag in a.tags]
+
+    def to_dict(self) -> dict:
+        """Plain-data form; its canonical JSON is what :attr:`hash` covers."""
+        return {
+            "name": self.name,
+            "version": self.version,
+            "description": self.description,
+            "features": [
+                {"name": f.name, "kind": f.kind, "low": f.low, "high": f.high, "unit": f.unit}
+                for f in self.features
+            ],
+            "grid": None
+            if self.grid is None
+            else {
+                "offset": self.grid.offset,
+                "frames": list(self.grid.frames),
+                "rows": self.grid.rows,
+                "cols": self.grid.cols,
+                "row_edges_m": list(self.grid.row_edges_m),
+                "col_edges_deg": list(self.grid.col_edges_deg),
+            },
+            "actions": [
+                {"name": a.name, "v": a.v, "w": a.w, "tags": sorted(a.tags)} for a in self.actions
+            ],
+        }
+
+    @cached_property
+    def hash(self) -> str:
+        """``sha256:`` content hash of the schema (names, domains, grid, actions)."""
+        return sha256_hex(canonical_json(self.to_dict()))
+
+    def sample(self, n: int, *, random_state: np.random.Generator | int | None = None):
+        """Draw ``n`` states uniformly from the schema's domain (float32, integers where integral)."""
+        rng = np.random.default_rng(random_state)
+        x = rng.uniform(self.low, self.high, size=(n, self.n_features))
+        integral = self.integral
+        x[:, integral] = rng.integers(
+            self.low[integral].astype(np.int64),
+            self.high[integral].astype(np.int64) + 1,
+            size=(n, int(integral.sum())),
+        )
+        return x.astype(np.float32)
+
+
+def available_schemas() -> list[str]:
+    """Names of the schemas shipped with xain-verify."""
+    return sorted(p.stem for p in _SCHEMA_DIR.glob("*.toml"))
+
+
+def load_schema(name_or_path: str | os.PathLike[str] | Schema) -> Schema:
+    """Load a schema by shipped name (e.g. ``"crowdnav"``) or from a TOML file.
+
+    Raises
+    ------
+    InputError
+        If the name is unknown or the file is malformed; the message names the
+        file and the key.
+    """
+    if isinstance(name_or_path, Schema):
+        return name_or_path
+    text = os.fspath(name_or_path)
+    path = Path(text)
+    if not path.suffix and os.sep not in text:
+        path = _SCHEMA_DIR / f"{text}.toml"
+        if not path.is_file():
+            raise InputError(
+                f"unknown schema {text!r}",
+                fix=f"use one of {', '.join(available_schemas())} or the path of a schema file",
+            )
+    return _cached_load(path.resolve())
+
+
+_CACHE: dict[tuple[Path, float], Schema] = {}
+
+
+def _cached_load(path: Path) -> Schema:
+    try:
+        key = (path, path.stat().st_mtime)
+    except OSError as exc:
+        raise InputError(f"cannot read schema file ({exc.strerror})", path=path) from None
+    if key not in _CACHE:
+        _CACHE[key] = _parse_schema_file(path)
+    return _CACHE[key]
+
+
+def _parse_schema_file(path: Path) -> Schema:
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML ({exc})", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read schema file ({exc})", path=path) from None
+    return _SchemaParser(path, data).parse()
+
+
+class _SchemaParser:
+    """Turns the TOML tables of a schema file into a :class:`Schema`, key by key."""
+
+    def __init__(self, path: Path, data: dict) -> None:
+        self.path = path
+        self.data = data
+
+    def error(self, where: str, problem: str, fix: str | None = None) -> InputError:
+        return InputError(problem, path=self.path, where=where, fix=fix)
+
+    def get(self, table: dict, key: str, kind, where: str, default=...):
+        if key not in table:
+            if default is ...:
+                raise self.error(where, f"missing key {key!r}")
+            return default
+        value = table[key]
+        ok = isinstance(value, kind) and not (
+            kind in (int, (int, float)) and isinstance(value, bool)
+        )
+        if not ok:
+            raise self.error(f"{where}.{key}" if where else key, f"expected {_kind_name(kind)}")
+        return value
+
+    def parse(self) -> Schema:
+        d = self.data
+        name = self.get(d, "name", str, "")
+        version = self.get(d, "version", int, "", default=1)
+        description = self.get(d, "description", str, "", default="")
+        features = [self.feature(i, t) for i, t in enumerate(self.get(d, "features", list, ""))]
+        grid = None
+        if "grid" in d:
+            grid = self.grid(self.get(d, "grid", dict, ""))
+            if grid.offset != len(features):
+                raise self.error(
+                    "grid.offset",
+                    f"the grid must start right after the {len(features)} listed features",
+                    fix=f"set offset = {len(features)}",
+                )
+            for frame in range(len(grid.frames)):
+                for row in range(grid.rows):
+                    for col in range(grid.cols):
+                        features.append(
+                            Feature(
+                                name=grid.cell_name(frame, row, col),
+                                kind="binary",
+                                low=0.0,
+                                high=1.0,
+                                description=grid.description,
+                            )
+                        )
+        names = [f.name for f in features]
+        if len(set(names)) != len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            raise self.error("features", f"feature name {dup!r} is used twice")
+        actions = [self.action(i, t) for i, t in enumerate(self.get(d, "actions", list, ""))]
+        if not actions:
+            raise self.error("actions", "a schema needs at least one action")
+        if len({a.name for a in actions}) != len(actions):
+            raise self.error("actions", "action names must be unique")
+        return Schema(
+            name=name,
+            version=version,
+            description=description,
+            features=tuple(features),
+            actions=tuple(actions),
+            grid=grid,
+            source=str(self.path),
+        )
+
+    def feature(self, i: int, t) -> Feature:
+        where = f"features[{i}]"
+        if not isinstance(t, dict):
+            raise self.error(where, "expected a table")
+        kind = self.get(t, "kind", str, where)
+        if kind not in _FEATURE_KINDS:
+            raise self.error(
+                f"{where}.kind", f"unknown kind {kind!r}", fix="use real, int or binary"
+            )
+        low = float(self.get(t, "low", (int, float), where, default=0))
+        high = float(self.get(t, "high", (int, float), where, default=1))
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise self.error(where, "the domain needs finite low <= high")
+        if kind != "real" and not (low.is_integer() and high.is_integer()):
+            raise self.error(where, f"a {kind} feature needs integer bounds")
+        return Feature(
+            name=self.get(t, "name", str, where),
+            kind=kind,
+            low=low,
+            high=high,
+            unit=self.get(t, "unit", str, where, default=""),
+            description=self.get(t, "description", str, where, default=""),
+        )
+
+    def grid(self, t: dict) -> Grid:
+        rows = self.get(t, "rows", int, "grid")
+        cols = self.get(t, "cols", int, "grid")
+        row_edges = [float(x) for x in self.get(t, "row_edges_m", list, "grid")]
+        col_edges = [float(x) for x in self.get(t, "col_edges_deg", list, "grid")]
+        if len(row_edges) != rows + 1 or sorted(row_edges) != row_edges:
+            raise self.error("grid.row_edges_m", f"expected {rows + 1} increasing edges")
+        if len(col_edges) != cols + 1 or sorted(col_edges) != col_edges:
+            raise self.error("grid.col_edges_deg", f"expected {cols + 1} increasing edges")
+        frames = self.get(t, "frames", list, "grid")
+        if not frames or not all(isinstance(f, str) for f in frames):
+            raise self.error("grid.frames", "expected a list of frame names, newest first")
+        fmt = self.get(t, "name_format", str, "grid")
+        try:
+            fmt.format(frame="t", row=0, col=0)
+        except (KeyError, IndexError, ValueError) as exc:
+            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        return Grid(
+            offset=self.get(t, "offset", int, "grid"),
+            frames=tuple(frames),
+            rows=rows,
+            cols=cols,
+            row_edges_m=tuple(row_edges),
+            col_edges_deg=tuple(col_edges),
+            name_format=fmt,
+            description=self.get(t, "description", str, "grid", default=""),
+        )
+
+    def action(self, i: int, t) -> Action:
+        where = f"actions[{i}]"
+        if not isinstance(t, dict):
+            raise self.error(where, "expected a table")
+        v = float(self.get(t, "v", (int, float), where))
+        w = float(self.get(t, "w", (int, float), where))
+        tags = frozenset(self.get(t, "tags", list, where, default=[]))
+        for tag in tags:
+            rule = KNOWN_TAGS.get(tag, None)
+            if rule is not None and not rule(v, w):
+                raise self.error(f"{where}.tags", f"tag {tag!r} does not fit v={v}, w={w}")
+        for tag, rule in KNOWN_TAGS.items():
+            if rule is not None and rule(v, w) and tag not in tags:
+                raise self.error(f"{where}.tags", f"v={v}, w={w} calls for the tag {tag!r}")
+        return Action(index=i, name=self.get(t, "name", str, where), v=v, w=w, tags=tags)
+
+
+def _kind_name(kind) -> str:
+    if kind == (int, float):
+        return "a number"
+    return {str: "a string", int: "an integer", list: "an array", dict: "a table"}.get(kind, "?")
