@@ -6,10 +6,9 @@ The pipeline, one subpackage a stage: ``model`` (schemas, tree artifact),
 ``simtest`` (property tests in simulation), ``report``; ``cli`` ties them together.
 """
 
+from ._version import __version__
 from .exceptions import ExitCode, InputError, UndecidedError, XainError
 from .model import Schema, TreePolicy, load_schema
-
-__version__ = "0.1.0"
 
 __all__ = [
     "ExitCode",

@@ -10,7 +10,13 @@ from pathlib import Path
 
 from .exceptions import InputError
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "canonical_json", "sha256_hex"]
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "canonical_json",
+    "file_sha256",
+    "sha256_hex",
+]
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
@@ -52,3 +58,12 @@ def canonical_json(obj) -> bytes:
 def sha256_hex(data: bytes) -> str:
     """``"sha256:"`` followed by the hex digest of ``data``."""
     return "sha256:" + hashlib.sha256(data).hexdigest()
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """``"sha256:"`` hash of a file's bytes, read in blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return "sha256:" + h.hexdigest()

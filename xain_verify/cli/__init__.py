@@ -16,7 +16,7 @@ import argparse
 import importlib
 import sys
 
-from .. import __version__
+from .._version import __version__
 from ..exceptions import ExitCode, XainError
 
 __all__ = ["build_parser", "main"]

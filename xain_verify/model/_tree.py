@@ -267,7 +267,10 @@ class TreePolicy:
             raise InputError(
                 f"states must have shape (n, {self.schema.n_features}), got {X.shape}",
             )
-        return X.astype(np.float32)
+        X = X.astype(np.float32)
+        if np.isnan(X).any():
+            raise InputError("states contain NaN, which is outside every schema domain")
+        return X
 
     def apply(self, X) -> np.ndarray:
         """Leaf id reached by each state, with scikit-learn's float32 routing."""

@@ -1,0 +1,139 @@
+"""``import``, ``show`` and ``export``: moving trees in and out of the toolkit."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .._io import atomic_write_bytes, atomic_write_text, file_sha256
+from ..exceptions import ExitCode, InputError
+from ..model import (
+    TreePolicy,
+    export_dot,
+    export_text,
+    from_sklearn,
+    load_schema,
+    load_sklearn_model,
+    to_sklearn,
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "import",
+        help="convert a scikit-learn DecisionTreeClassifier into a tree file",
+        description="Convert a fitted scikit-learn DecisionTreeClassifier (.skops; "
+        ".joblib/.pkl only with --trust-pickle) into an xain-tree JSON file.",
+    )
+    p.add_argument("model", type=Path, help="the model file")
+    p.add_argument("-s", "--schema", required=True, help="schema name (e.g. crowdnav) or file")
+    p.add_argument("-o", "--output", required=True, type=Path, help="tree file to write")
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow joblib/pickle model files (they run code when loaded)",
+    )
+    p.set_defaults(func=_import)
+
+    p = sub.add_parser(
+        "show",
+        help="summarise a tree file",
+        description="Print a tree's size, depth, action histogram and provenance.",
+    )
+    p.add_argument("tree", type=Path)
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_show)
+
+    p = sub.add_parser(
+        "export",
+        help="export a tree as text, Graphviz DOT or a scikit-learn model",
+        description="Export a tree file. text: indented rules with feature and action "
+        "names; dot: Graphviz (render with `dot -Tpng`); sklearn: a .skops "
+        "DecisionTreeClassifier that predicts identically (needs --output).",
+    )
+    p.add_argument("tree", type=Path)
+    p.add_argument("--to", choices=["text", "dot", "sklearn"], default="text")
+    p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    p.add_argument(
+        "--decimals",
+        type=int,
+        help="round thresholds in text output (default: exact values)",
+    )
+    p.set_defaults(func=_export)
+
+
+def _import(args) -> ExitCode:
+    schema = load_schema(args.schema)
+    model = load_sklearn_model(args.model, trust_pickle=args.trust_pickle)
+    try:
+        policy = from_sklearn(
+            model,
+            schema=schema,
+            provenance={"model_file": args.model.name, "model_sha256": file_sha256(args.model)},
+        )
+    except InputError as exc:
+        raise exc.located(path=args.model) from None
+    policy.save(args.output)
+    print(
+        f"wrote {args.output}: {policy.node_count} nodes, {policy.n_leaves} leaves, "
+        f"depth {policy.max_depth}, schema {schema.name}"
+    )
+    return ExitCode.OK
+
+
+def summary(policy: TreePolicy) -> dict:
+    """The facts ``show`` prints, as plain data."""
+    return {
+        "schema": policy.schema.name,
+        "schema_hash": policy.schema.hash,
+        "content_hash": policy.content_hash,
+        "nodes": policy.node_count,
+        "leaves": policy.n_leaves,
+        "depth": policy.max_depth,
+        "features_used": sorted(
+            {policy.schema.feature_names[f] for f in policy.feature[~policy.is_leaf]}
+        ),
+        "actions": policy.action_histogram(),
+        "provenance": policy.provenance,
+    }
+
+
+def _show(args) -> ExitCode:
+    info = summary(TreePolicy.load(args.tree))
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return ExitCode.OK
+    print(f"tree       {args.tree}")
+    print(f"schema     {info['schema']} ({info['schema_hash']})")
+    print(f"content    {info['content_hash']}")
+    print(f"nodes      {info['nodes']} ({info['leaves']} leaves), depth {info['depth']}")
+    print(f"features   {len(info['features_used'])} used")
+    print("actions    leaves per action:")
+    width = max(len(a) for a in info["actions"])
+    for name, count in info["actions"].items():
+        print(f"  {name:<{width}}  {count}")
+    print("provenance")
+    for key, value in info["provenance"].items():
+        text = value if isinstance(value, str) else json.dumps(value)
+        print(f"  {key}: {text}")
+    return ExitCode.OK
+
+
+def _export(args) -> ExitCode:
+    policy = TreePolicy.load(args.tree)
+    if args.to == "sklearn":
+        if args.output is None:
+            raise InputError("--to sklearn writes a binary .skops file", fix="give -o FILE.skops")
+        import skops.io as sio
+
+        atomic_write_bytes(args.output, sio.dumps(to_sklearn(policy)))
+        print(f"wrote {args.output}")
+        return ExitCode.OK
+    text = export_dot(policy) if args.to == "dot" else export_text(policy, decimals=args.decimals)
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        atomic_write_text(args.output, text)
+        print(f"wrote {args.output}")
+    return ExitCode.OK
