@@ -255,7 +255,7 @@ class TreePolicy:
         out = []
         for p, went_left in self.path(node):
             op = "<=" if went_left else ">"
-            out.append(f"{names[self.feature[p]]} {op} {self.threshold[p]!r}")
+            out.append(f"{names[self.feature[p]]} {op} {float(self.threshold[p])!r}")
         return out
 
     # ------------------------------------------------------------------ semantics
