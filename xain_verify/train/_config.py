@@ -220,7 +220,7 @@ def _build(doc: dict, path: Path) -> TrainConfig:
 
     ppo_doc = _get(doc, "ppo", dict, {})
     ppo = {}
-    for key, value in ppo_doc.items():
+    for key in ppo_doc:
         if key not in _PPO_KEYS:
             raise InputError(
                 "unknown PPO hyperparameter",

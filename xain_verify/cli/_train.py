@@ -1,0 +1,203 @@
+"""``train`` and ``extract``: the PPO expert and its decision tree (XAI-N stages 1 and 2)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..exceptions import ExitCode, InputError
+
+#: Settings of ``extract --quick`` (a CI smoke test, well under a minute).
+QUICK_EXTRACT = {"iterations": 2, "episodes": 6, "eval_episodes": 6, "max_samples": 5_000}
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train a PPO expert over a curriculum",
+        description="Train a PPO expert (stable-baselines3) over the curriculum stages of a "
+        "training configuration, evaluating every `eval.every` steps and advancing on the "
+        "success rate. Writes an expert file (JSON + weights, no pickle).",
+    )
+    p.add_argument(
+        "--env", default="crowdnav", help="shipped configuration name (default: crowdnav)"
+    )
+    p.add_argument("--config", type=Path, help="a training configuration file instead of --env")
+    p.add_argument("--timesteps", type=int, help="override total_timesteps")
+    p.add_argument("--seed", type=int, help="override the seed")
+    p.add_argument(
+        "--quick", action="store_true", help="the config's quick profile (CI smoke test)"
+    )
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument(
+        "--checkpoint-dir",
+        type=Path,
+        help="checkpoints and train.log (default: runs/train-CONFIG[-quick])",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-o", "--output", required=True, type=Path, help="expert .zip to write")
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser(
+        "extract",
+        help="extract a decision tree from an expert (VIPER, M-VIPER, DAgger)",
+        description="Imitate an expert with a CART tree. Round 1 rolls out the expert, later "
+        "rounds the current tree relabelled by the expert; viper and mviper resample the "
+        "aggregate with weights max_a log pi - min_a log pi, dagger fits it unweighted. mviper "
+        "rolls out on every curriculum stage, viper and dagger on the final one (or --stage). "
+        "The round with the highest mean evaluation return is written.",
+    )
+    p.add_argument("expert", type=Path, help="expert file from `xain-verify train`")
+    p.add_argument("--method", choices=["viper", "mviper", "dagger"], default="mviper")
+    p.add_argument("--iterations", type=int, default=10, help="rounds (default: 10)")
+    p.add_argument("--episodes", type=int, default=40, help="rollout episodes per round")
+    p.add_argument("--eval-episodes", type=int, default=40, help="evaluation episodes per round")
+    p.add_argument(
+        "--max-samples", type=int, default=200_000, help="states resampled per fit (viper, mviper)"
+    )
+    size = p.add_mutually_exclusive_group()
+    size.add_argument("--max-leaves", type=int, help="CART max_leaf_nodes")
+    size.add_argument("--max-depth", type=int, help="CART max_depth")
+    p.add_argument(
+        "--stage",
+        action="append",
+        help="stage(s) to roll out in (repeatable; default: see above)",
+    )
+    p.add_argument(
+        "--report-on",
+        metavar="SCENARIO",
+        help="after extraction, compare tree and expert on this (held-out) scenario; "
+        "recorded in the provenance, never used for selection",
+    )
+    p.add_argument("--report-episodes", type=int, default=30)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="a tiny run for CI smoke tests")
+    p.add_argument("--log", type=Path, help="also write the round-by-round log to this file")
+    p.add_argument("-o", "--output", required=True, type=Path, help="tree .json to write")
+    p.set_defaults(func=_extract)
+
+
+def _train(args) -> ExitCode:
+    from ..train import load_config, train
+
+    overrides = {}
+    if args.timesteps is not None:
+        if args.timesteps <= 0:
+            raise InputError("--timesteps must be positive")
+        overrides["total_timesteps"] = args.timesteps
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    config = load_config(
+        args.config if args.config is not None else args.env,
+        profile="quick" if args.quick else None,
+        overrides=overrides,
+    )
+    ckdir = args.checkpoint_dir or Path("runs") / (
+        f"train-{config.name}" + ("-quick" if args.quick else "")
+    )
+    summary = train(
+        config,
+        output=args.output,
+        checkpoint_dir=ckdir,
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    last = summary["best"] or summary["last_evaluation"] or {}
+    print(
+        f"wrote {args.output}: {summary['timesteps']:,} steps in {summary['wall_seconds']:.0f} s "
+        f"({summary['stop_reason']}), stage {last.get('stage')}, "
+        f"eval success {last.get('eval_success_rate', 0.0):.2f}, {summary['sha256']}"
+    )
+    return ExitCode.OK
+
+
+def _extract(args) -> ExitCode:
+    import numpy as np
+
+    from ..extract import extract
+    from ..model import from_sklearn
+    from ..train import load_expert, run_episodes, stage_env_factory, summarize
+
+    expert = load_expert(args.expert)
+    if expert.schema is None:
+        raise InputError(
+            "the expert records no policy schema, so its tree cannot be written",
+            path=args.expert,
+            where="expert.json:schema",
+        )
+    env = expert.env
+    stages = list(env.get("stages") or [])
+    if args.stage:
+        chosen = args.stage
+    elif args.method == "mviper":
+        chosen = stages or [None]
+    else:
+        chosen = stages[-1:] or [None]
+    factories = [stage_env_factory(env, s) for s in chosen]
+    params = {
+        "iterations": args.iterations,
+        "episodes": args.episodes,
+        "eval_episodes": args.eval_episodes,
+        "max_samples": args.max_samples,
+    }
+    if args.quick:
+        params = {k: min(v, QUICK_EXTRACT[k]) for k, v in params.items()}
+    lines: list[str] = []
+
+    def log(line: str) -> None:
+        lines.append(line)
+        print(line, file=sys.stderr, flush=True)
+        if args.log:
+            args.log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+    if args.log and not args.log.parent.is_dir():
+        raise InputError("the log folder does not exist", path=args.log)
+    log(f"extract {args.method} from {args.expert} ({expert.sha256}) on stages {chosen}")
+    result = extract(
+        expert,
+        factories,
+        method=args.method,
+        max_leaves=args.max_leaves,
+        max_depth=args.max_depth,
+        seed=args.seed,
+        log=log,
+        **params,
+    )
+    provenance = {
+        "method": args.method,
+        "expert": {"file": args.expert.name, "sha256": expert.sha256},
+        "stages": chosen,
+        "parameters": result.parameters,
+        "data": result.data,
+        "best_iteration": result.best_iteration,
+        "iterations": result.iterations,
+        "seconds": result.seconds,
+    }
+    policy = from_sklearn(result.tree, schema=expert.schema, provenance=provenance)
+    if args.report_on:
+        make = stage_env_factory(env, args.report_on)
+        n = args.report_episodes
+        tree_eps = run_episodes(policy.predict, make, n_episodes=n, seed=7_000_000, record=True)
+        exp_eps = run_episodes(expert.predict, make, n_episodes=n, seed=7_000_000, record=True)
+        report = {"scenario": args.report_on, "episodes": n}
+        for who, eps in (("tree", tree_eps), ("expert", exp_eps)):
+            S = np.concatenate([ep.states for ep in eps if ep.length])
+            report[who] = {
+                **summarize(eps),
+                "agreement_on_visited_states": float(
+                    np.mean(policy.predict(S) == expert.predict(S))
+                ),
+                "visited_states": int(S.shape[0]),
+            }
+        policy.provenance["heldout_report"] = report
+        log(f"held-out {args.report_on}: {json.dumps(report)}")
+    policy.save(args.output)
+    best = result.best_evaluation
+    log(
+        f"wrote {args.output}: round {result.best_iteration} of {args.iterations}, "
+        f"{policy.node_count} nodes, {policy.n_leaves} leaves, depth {policy.max_depth}, "
+        f"eval return {best['eval_mean_return']:.2f} success {best['eval_success_rate']:.2f} "
+        f"in {result.seconds:.0f} s"
+    )
+    return ExitCode.OK

@@ -1,0 +1,9 @@
+"""Policy extraction (XAI-N stage 2): VIPER, M-VIPER and DAgger to CART trees.
+
+See :func:`extract` for the algorithm and :func:`extract_expert` for the
+expert-file-to-tree-file path behind ``xain-verify extract``.
+"""
+
+from ._viper import METHODS, ExtractionResult, extract, resample, viper_weights
+
+__all__ = ["METHODS", "ExtractionResult", "extract", "resample", "viper_weights"]
