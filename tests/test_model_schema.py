@@ -1,0 +1,93 @@
+import math
+
+import pytest
+
+from xain_verify import InputError, load_schema
+from xain_verify.model import available_schemas
+
+
+def test_crowdnav_layout_matches_the_paper(crowdnav):
+    assert crowdnav.n_features == 213
+    names = crowdnav.feature_names
+    assert names[:3] == ["goal_dist", "goal_bearing", "prev_action"]
+    grid = crowdnav.grid
+    assert (grid.rows, grid.cols, grid.frames) == (7, 10, ("t", "t-1", "t-2"))
+    assert grid.row_edges_m == (0.1, 0.3, 0.5, 0.7, 1.0, 2.0, 3.0, 4.0)
+    assert grid.col_edges_deg[0] == -120 and grid.col_edges_deg[-1] == 120
+    # index = offset + frame*70 + row*10 + col
+    assert grid.index(0, 0, 0) == 3 and names[3] == "occ[t][r0][c0]"
+    assert grid.index(0, 6, 9) == 72
+    assert grid.index(1, 0, 0) == 73 and names[73] == "occ[t-1][r0][c0]"
+    assert grid.index(2, 6, 9) == 212 and names[212] == "occ[t-2][r6][c9]"
+    assert names[grid.index(1, 2, 7)] == "occ[t-1][r2][c7]"
+    assert grid.indices(2)[3, 4] == grid.index(2, 3, 4)
+    assert all(crowdnav.features[i].kind == "binary" for i in range(3, 213))
+    assert crowdnav.features[0].low == 0 and crowdnav.features[0].high == 20
+    assert crowdnav.features[1].high == pytest.approx(math.pi)
+    assert crowdnav.features[2].kind == "int" and crowdnav.features[2].high == 9
+
+
+def test_crowdnav_actions_in_paper_order(crowdnav):
+    expected = [
+        ("forward-left", 1, 1),
+        ("rotate-left", 0, 1),
+        ("forward", 1, 0),
+        ("stop", 0, 0),
+        ("forward-right", 1, -1),
+        ("rotate-right", 0, -1),
+        ("slow-forward-left", 0.5, 0.5),
+        ("slow-rotate-left", 0, 0.5),
+        ("slow-forward-right", 0.5, -0.5),
+        ("slow-rotate-right", 0, -0.5),
+    ]
+    assert [(a.name, a.v, a.w) for a in crowdnav.actions] == expected
+    assert crowdnav.actions_with_tag("stop") == [3]
+    assert crowdnav.actions_with_tag("forward") == [0, 2, 4, 6, 8]
+    assert crowdnav.actions_with_tag("rotate-left") == [1, 7]
+    assert crowdnav.actions_with_tag("rotate-right") == [5, 9]
+    assert crowdnav.actions_with_tag("slow") == [6, 7, 8, 9]
+
+
+def test_load_by_name_and_by_path_agree(crowdnav):
+    assert "crowdnav" in available_schemas()
+    same = load_schema(crowdnav.source)
+    assert same.hash == crowdnav.hash
+    assert crowdnav.hash.startswith("sha256:") and len(crowdnav.hash) == 71
+
+
+def test_sampled_states_lie_in_the_domain(crowdnav):
+    X = crowdnav.sample(500, random_state=1)
+    assert X.dtype.name == "float32"
+    assert (X >= crowdnav.low).all() and (X <= crowdnav.high).all()
+    assert set(X[:, 3:].ravel().tolist()) <= {0.0, 1.0}
+
+
+def test_unknown_schema_name():
+    with pytest.raises(InputError, match="unknown schema 'nope'.*crowdnav"):
+        load_schema("nope")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name = 'x'\nfeatures = []\nactions = [", r"bad\.toml: not valid TOML"),
+        ("name = 'x'\nactions = []\n", r"bad\.toml: missing key 'features'"),
+        (
+            "name = 'x'\n[[features]]\nname = 'a'\nkind = 'complex'\n[[actions]]\nname='s'\nv=0\nw=0\ntags=['stop']\n",
+            r"bad\.toml:features\[0\]\.kind: unknown kind 'complex'",
+        ),
+        (
+            "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\n[[actions]]\nname='go'\nv=1\nw=0\ntags=['stop']\n",
+            r"actions\[0\]\.tags: tag 'stop' does not fit",
+        ),
+        (
+            "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\n[[actions]]\nname='go'\nv=1\nw=0\n",
+            r"actions\[0\]\.tags: v=1\.0, w=0\.0 calls for the tag 'forward'",
+        ),
+    ],
+)
+def test_malformed_schema_names_file_and_key(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=message):
+        load_schema(path)
