@@ -1,0 +1,312 @@
+"""Spec files: one failure mode a TOML file, with parameters and a condition.
+
+A spec says which states are dangerous (``condition``) and which actions the
+tree must not take in them (``forbidden``). The tree violates the spec when
+some state of the schema's domain satisfies the condition and the tree's
+action for it is in the forbidden set.
+
+Errors in a spec file carry ``file:line:column``; for an expression, the
+line and column are those of the offending character inside the TOML file.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._io import sha256_hex
+from ..exceptions import InputError
+from . import _expr
+
+__all__ = ["BoundSpec", "Spec", "available_specs", "load_spec", "specs_dir"]
+
+_KEYS = {"name", "description", "source", "schemas", "condition", "forbidden", "parameters"}
+_PARAM_KEYS = {"default", "description"}
+_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+def specs_dir() -> Path:
+    """The folder of the shipped specs (``specs/`` at the top of the repository)."""
+    import xain_verify
+
+    return Path(xain_verify.__file__).resolve().parents[1] / "specs"
+
+
+def available_specs() -> list[str]:
+    """Names of the shipped spec files."""
+    return sorted(p.stem for p in specs_dir().glob("*.toml"))
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed spec file (syntax checked; names are resolved by :meth:`bind`).
+
+    Attributes
+    ----------
+    name, description, source : str
+    schemas : tuple of str
+        Names of the schemas the spec applies to.
+    parameters : dict
+        Effective parameter values (defaults, then overrides).
+    defaults : dict
+        The file's default values.
+    path : Path
+    file_hash : str
+        ``sha256:`` of the file's bytes.
+    """
+
+    name: str
+    description: str
+    source: str
+    schemas: tuple
+    parameters: dict
+    defaults: dict
+    path: Path
+    file_hash: str
+    _condition: tuple = field(repr=False, default=())
+    _forbidden: tuple = field(repr=False, default=())
+    _schemas_where: str = field(repr=False, default="")
+
+    def bind(self, schema) -> BoundSpec:
+        """Resolve names against ``schema`` and type-check; see :class:`BoundSpec`.
+
+        Raises
+        ------
+        InputError
+            If the spec does not apply to the schema, or a name or type is wrong.
+        """
+        if schema.name not in self.schemas:
+            raise InputError(
+                f"spec {self.name!r} applies to schemas {', '.join(self.schemas)}, "
+                f"not {schema.name!r}",
+                path=self.path,
+                where=self._schemas_where,
+                fix="choose a spec written for the tree's schema",
+            )
+        clash = [p for p in self.parameters if p in schema.feature_names]
+        if clash:
+            raise InputError(f"parameter {clash[0]!r} has the name of a feature", path=self.path)
+        node, src = self._condition
+        condition = _expr.bind(node, src, schema, self.parameters, kind="condition")
+        node, src = self._forbidden
+        forbidden = _expr.bind(node, src, schema, self.parameters, kind="actions")
+        return BoundSpec(spec=self, schema=schema, condition=condition, forbidden=forbidden)
+
+
+@dataclass(frozen=True)
+class BoundSpec:
+    """A spec bound to a schema: the condition as IR and the forbidden action indices."""
+
+    spec: Spec
+    schema: object
+    condition: object
+    forbidden: frozenset
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+
+def _locator(text: str, key: str):
+    """Line (0-based) and column of the first character of top-level string ``key``."""
+    lines = text.split("\n")
+    pat = re.compile(rf"^[ \t]*{re.escape(key)}[ \t]*=[ \t]*")
+    for n, line in enumerate(lines):
+        m = pat.match(line)
+        if not m:
+            continue
+        rest = line[m.end() :]
+        for quote in ('"""', "'''", '"', "'"):
+            if rest.startswith(quote):
+                break
+        else:
+            return None
+        start_col = m.end() + len(quote)  # 0-based column of the first character
+        if len(quote) == 3 and line[start_col:].strip() == "":
+            # A newline right after the opening delimiter is trimmed by TOML.
+            first_line, start_col = n + 1, 0
+        else:
+            first_line = n
+
+        return first_line, start_col
+    return None
+
+
+def _make_locate(text: str, key: str, value: str):
+    found = _locator(text, key)
+    if found is None:
+        return None
+    first_line, start_col = found
+
+    def locate(pos: int):
+        before = value[:pos]
+        nl = before.count("\n")
+        if nl == 0:
+            return first_line + 1, start_col + pos + 1
+        return first_line + 1 + nl, pos - before.rfind("\n")
+
+    return locate
+
+
+def _key_where(text: str, key: str) -> str:
+    pat = re.compile(rf"^[ \t]*{re.escape(key)}[ \t]*=")
+    for n, line in enumerate(text.split("\n")):
+        if pat.match(line):
+            return f"{n + 1}:{line.index(key) + 1}"
+    return key
+
+
+def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = None) -> Spec:
+    """Load a spec by shipped name (e.g. ``"freezing"``) or from a TOML file.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+    params : dict, optional
+        Parameter overrides; each must name a parameter of the spec and have
+        the default's type (an integer is accepted for a real parameter).
+
+    Raises
+    ------
+    InputError
+        Unknown spec, malformed file, expression syntax errors (with
+        file:line:column), unknown or mistyped parameter overrides.
+    """
+    text_name = os.fspath(name_or_path)
+    path = Path(text_name)
+    if not path.suffix and os.sep not in text_name and "/" not in text_name:
+        path = specs_dir() / f"{text_name}.toml"
+        if not path.is_file():
+            raise InputError(
+                f"unknown spec {text_name!r}",
+                fix=f"use one of {', '.join(available_specs())} or the path of a spec file",
+            )
+    try:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read spec file ({exc.strerror})", path=path) from None
+    except UnicodeDecodeError:
+        raise InputError("spec file is not UTF-8", path=path) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
+        where = f"{m.group(1)}:{m.group(2)}" if m else None
+        raise InputError(f"not valid TOML ({exc})", path=path, where=where) from None
+
+    def err(key: str, problem: str, fix: str | None = None) -> InputError:
+        return InputError(problem, path=path, where=_key_where(text, key), fix=fix)
+
+    unknown = sorted(set(data) - _KEYS)
+    if unknown:
+        raise err(
+            unknown[0], f"unknown key {unknown[0]!r}", fix=f"keys are {', '.join(sorted(_KEYS))}"
+        )
+    for key in ("name", "description", "condition", "forbidden"):
+        if key not in data:
+            raise InputError(f"missing key {key!r}", path=path)
+        if not isinstance(data[key], str):
+            raise err(key, f"{key!r} must be a string")
+    schemas = data.get("schemas")
+    if not isinstance(schemas, list) or not schemas or not all(isinstance(s, str) for s in schemas):
+        raise err("schemas", "'schemas' must be a non-empty list of schema names")
+    source = data.get("source", "")
+    if not isinstance(source, str):
+        raise err("source", "'source' must be a string")
+
+    defaults = {}
+    ptable = data.get("parameters", {})
+    if not isinstance(ptable, dict):
+        raise err("parameters", "'parameters' must be a table")
+    for pname, entry in ptable.items():
+        where = f"parameters.{pname}"
+        if (
+            not _IDENT.match(pname)
+            or pname in _expr._KEYWORDS
+            or pname in ("actions", "moving_cells")
+        ):
+            raise InputError(f"bad parameter name {pname!r}", path=path, where=where)
+        if not isinstance(entry, dict) or "default" not in entry:
+            raise InputError("a parameter needs a 'default'", path=path, where=where)
+        extra = sorted(set(entry) - _PARAM_KEYS)
+        if extra:
+            raise InputError(f"unknown key {extra[0]!r}", path=path, where=where)
+        value = entry["default"]
+        _check_param_value(value, path=path, where=where)
+        defaults[pname] = value
+
+    effective = dict(defaults)
+    for pname, value in (params or {}).items():
+        if pname not in defaults:
+            known = ", ".join(sorted(defaults)) or "none"
+            raise InputError(
+                f"spec {data['name']!r} has no parameter {pname!r}",
+                path=path,
+                fix=f"its parameters are: {known}",
+            )
+        effective[pname] = _coerce_override(value, defaults[pname], pname, path)
+
+    parsed = {}
+    for key in ("condition", "forbidden"):
+        value = data[key]
+        node, src = _expr.parse(value, path=path, locate=_make_locate(text, key, value))
+        parsed[key] = (node, src)
+    return Spec(
+        name=data["name"],
+        description=data["description"],
+        source=source,
+        schemas=tuple(schemas),
+        parameters=effective,
+        defaults=defaults,
+        path=path.resolve(),
+        file_hash=sha256_hex(raw),
+        _condition=parsed["condition"],
+        _forbidden=parsed["forbidden"],
+        _schemas_where=_key_where(text, "schemas"),
+    )
+
+
+def _check_param_value(value, *, path, where) -> None:
+    ok = isinstance(value, (bool, int, float)) or (
+        isinstance(value, list)
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    )
+    if not ok:
+        raise InputError(
+            "a parameter is a number, true/false or a list of integers", path=path, where=where
+        )
+
+
+def _coerce_override(value, default, pname: str, path):
+    if isinstance(value, str):
+        try:
+            value = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise InputError(
+                f"cannot read the value {value!r} of parameter {pname!r}",
+                path=path,
+                fix="write a number, true/false or a list such as [4, 5]",
+            ) from None
+    want = type(default)
+    if want is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    same = isinstance(value, want) and (isinstance(value, bool) == isinstance(default, bool))
+    if not same:
+        raise InputError(f"parameter {pname!r} is {_kind(default)}, got {value!r}", path=path)
+    if isinstance(value, list):
+        _check_param_value(value, path=path, where=f"parameters.{pname}")
+    return value
+
+
+def _kind(v) -> str:
+    if isinstance(v, bool):
+        return "true/false"
+    if isinstance(v, int):
+        return "an integer"
+    if isinstance(v, float):
+        return "a number"
+    return "a list of integers"
