@@ -1,0 +1,26 @@
+"""Simulated worlds: the crowd-navigation env, its scenarios and navigation metrics.
+
+Importing this package registers ``xain/CrowdNav-v0`` with gymnasium::
+
+    import gymnasium, xain_verify.sim
+    env = gymnasium.make("xain/CrowdNav-v0", scenario="stage1", backend="fast")
+"""
+
+import gymnasium
+
+from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario
+from .crowdnav import CrowdNavEnv
+
+__all__ = [
+    "CrowdNavEnv",
+    "Layout",
+    "Scenario",
+    "available_scenarios",
+    "curriculum",
+    "load_scenario",
+]
+
+ENV_ID = "xain/CrowdNav-v0"
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="xain_verify.sim.crowdnav:CrowdNavEnv")

@@ -1,0 +1,599 @@
+"""Scenario files: the worlds the robot navigates, as TOML data.
+
+A scenario is a TOML file; the shipped ones live in ``sim/scenarios/`` at the
+top of the repository and are loaded by name. Lengths are in metres, angles
+in degrees, speeds in m/s. A value written ``[low, high]`` instead of a
+number is drawn uniformly at every reset with the env's ``np_random``.
+
+Top-level keys: ``name`` (defaults to the file name), ``description``,
+``stage`` (position in the training curriculum, an integer), ``heldout``
+(``true`` for evaluation-only worlds, which never have a stage),
+``max_steps`` (default 500).
+
+Tables:
+
+``[arena]``
+    ``size = [width, height]``, ``center = [x, y]`` (default ``[0, 0]``),
+    ``walls`` (default ``true``: 0.2 m walls just outside the arena).
+``[start]``
+    ``x``, ``y``, ``heading`` (0 = +x, 90 = +y).
+``[goal]``
+    Either ``x`` and ``y``, or ``distance`` from the start in a uniformly
+    drawn direction (kept inside the arena).
+``[[obstacles]]``
+    ``kind = "box"`` with ``center``, ``size = [sx, sy]``, ``yaw``;
+    ``kind = "cylinder"`` with ``center``, ``radius``;
+    ``kind = "wall"`` with ``from``, ``to``, ``thickness`` (default 0.1).
+``[[random_obstacles]]``
+    ``kind`` (box or cylinder), ``count``, ``size`` (box side) or ``radius``,
+    ``region = [xmin, ymin, xmax, ymax]`` (default the arena); placed clear
+    of the start and the goal.
+``[[pedestrians]]``
+    ``route = [[x, y], ...]`` (walked as a loop from the first point),
+    ``speed``, ``radius`` (default 0.25).
+``[[random_pedestrians]]``
+    ``count``, ``speed``, ``radius``, ``waypoints`` (route length, default
+    2), ``region``; routes are drawn in free space, starting clear of the robot.
+
+Every problem is an :class:`~xain_verify.exceptions.InputError` naming the
+file and the key: unknown or mistyped keys, a start or goal inside an
+obstacle, a pedestrian faster than the robot's top speed (1 m/s).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InputError
+from ._scene import (
+    ROBOT_WIDTH,
+    Box,
+    Cylinder,
+    box_array,
+    circle_array,
+    footprint_clearance,
+    point_clearance,
+    wall_box,
+)
+
+__all__ = [
+    "ROBOT_MAX_SPEED",
+    "SCENARIO_DIR",
+    "Layout",
+    "Scenario",
+    "available_scenarios",
+    "curriculum",
+    "load_scenario",
+]
+
+#: The folder of the shipped scenarios (the package is installed editable).
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "sim" / "scenarios"
+#: The robot's top linear speed (m/s); no pedestrian may be faster.
+ROBOT_MAX_SPEED = 1.0
+_WALL = 0.2  # thickness of the arena's boundary walls (m)
+_START_CLEARANCE = 0.1  # free space around the start footprint (m)
+_GOAL_CLEARANCE = ROBOT_WIDTH / 2 + 0.05  # the robot centre must fit at the goal (m)
+_PLACE_CLEARANCE = 0.6  # random obstacles and pedestrians keep this far from start and goal (m)
+_TRIES = 200
+
+Range = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One sampled episode layout: what the env builds at reset.
+
+    Attributes
+    ----------
+    start : ndarray of shape (3,)
+        Robot pose ``x, y, heading`` (rad).
+    goal : ndarray of shape (2,)
+    boxes, circles : ndarray
+        All static shapes (see :mod:`._scene`), arena walls included.
+    routes : list of ndarray of shape (k, 2)
+    speeds, radii : ndarray of shape (n_pedestrians,)
+    """
+
+    start: np.ndarray
+    goal: np.ndarray
+    boxes: np.ndarray
+    circles: np.ndarray
+    routes: list
+    speeds: np.ndarray
+    radii: np.ndarray
+
+
+@dataclass(frozen=True)
+class _RandomGroup:
+    kind: str
+    count: int
+    size: Range
+    region: tuple[float, float, float, float]
+    speed: Range = (0.0, 0.0)
+    waypoints: int = 2
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed scenario file; build one with :func:`load_scenario`.
+
+    Attributes
+    ----------
+    name, description : str
+    path : Path or None
+    stage : int or None
+        Position in the training curriculum; None for held-out worlds.
+    heldout : bool
+        True for evaluation-only worlds (never in :func:`curriculum`).
+    max_steps : int
+        Step limit; the episode is truncated after it.
+    arena : tuple
+        ``(xmin, ymin, xmax, ymax)`` of the free interior.
+    boxes, cylinders : tuple
+        The fixed obstacles (walls are boxes), arena walls included.
+    """
+
+    name: str
+    description: str
+    path: Path | None
+    stage: int | None
+    heldout: bool
+    max_steps: int
+    arena: tuple[float, float, float, float]
+    boxes: tuple[Box, ...]
+    cylinders: tuple[Cylinder, ...]
+    start: dict
+    goal: dict
+    pedestrians: tuple = ()
+    random_obstacles: tuple[_RandomGroup, ...] = ()
+    random_pedestrians: tuple[_RandomGroup, ...] = ()
+    _arrays: tuple = field(default=(), repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_arrays", (box_array(self.boxes), circle_array(self.cylinders)))
+
+    def sample(self, rng: np.random.Generator) -> Layout:
+        """Draw one layout with ``rng`` (the env's ``np_random``).
+
+        Raises
+        ------
+        InputError
+            If no free start or goal is found in the scenario's ranges.
+        """
+        boxes, circles = self._arrays
+        start = self._sample_start(rng, boxes, circles)
+        goal = self._sample_goal(rng, start, boxes, circles)
+        extra_boxes, extra_circles = [], []
+        keep = np.vstack([start[:2], goal])
+        for group in self.random_obstacles:
+            for _ in range(group.count):
+                for _try in range(_TRIES):
+                    x, y = _uniform_in(rng, group.region)
+                    if group.kind == "cylinder":
+                        r = float(rng.uniform(*group.size))
+                        shape, far = [x, y, r], r
+                    else:
+                        sx, sy = rng.uniform(*group.size, size=2)
+                        yaw = float(rng.uniform(-np.pi, np.pi))
+                        shape, far = [x, y, sx / 2, sy / 2, yaw], math.hypot(sx, sy) / 2
+                    if np.min(np.hypot(*(keep - [x, y]).T)) > far + _PLACE_CLEARANCE + 0.3:
+                        (extra_circles if group.kind == "cylinder" else extra_boxes).append(shape)
+                        break
+        if extra_boxes:
+            boxes = np.vstack([boxes, np.array(extra_boxes)])
+        if extra_circles:
+            circles = np.vstack([circles, np.array(extra_circles)])
+        routes = [np.asarray(p["route"], float) for p in self.pedestrians]
+        speeds = [p["speed"] for p in self.pedestrians]
+        radii = [p["radius"] for p in self.pedestrians]
+        for group in self.random_pedestrians:
+            for _ in range(group.count):
+                r = float(rng.uniform(*group.size))
+                route = []
+                for k in range(group.waypoints):
+                    for _try in range(_TRIES):
+                        pt = np.array(_uniform_in(rng, group.region))
+                        free = point_clearance(pt[None], boxes, circles)[0] > r + 0.2
+                        clear = k > 0 or np.min(np.hypot(*(keep - pt).T)) > r + 1.0
+                        if free and clear:
+                            route.append(pt)
+                            break
+                if route:
+                    routes.append(np.array(route))
+                    speeds.append(float(rng.uniform(*group.speed)))
+                    radii.append(r)
+        return Layout(
+            start=start,
+            goal=goal,
+            boxes=boxes,
+            circles=circles,
+            routes=routes,
+            speeds=np.array(speeds, float),
+            radii=np.array(radii, float),
+        )
+
+    def _sample_start(self, rng, boxes, circles) -> np.ndarray:
+        s = self.start
+        for _ in range(_TRIES):
+            pose = np.array([_draw(rng, s["x"]), _draw(rng, s["y"]), _draw(rng, s["heading"])])
+            gaps = footprint_clearance(pose, boxes, circles)
+            if not gaps.size or gaps.min() > _START_CLEARANCE:
+                return pose
+        raise InputError(
+            "the start lies inside an obstacle",
+            path=self.path,
+            where="start",
+            fix="move the start or its range into free space",
+        )
+
+    def _sample_goal(self, rng, start, boxes, circles) -> np.ndarray:
+        g = self.goal
+        xmin, ymin, xmax, ymax = self.arena
+        for _ in range(_TRIES):
+            if "distance" in g:
+                d, a = _draw(rng, g["distance"]), float(rng.uniform(-np.pi, np.pi))
+                goal = start[:2] + d * np.array([np.cos(a), np.sin(a)])
+                m = _GOAL_CLEARANCE
+                if not (xmin + m <= goal[0] <= xmax - m and ymin + m <= goal[1] <= ymax - m):
+                    continue
+            else:
+                goal = np.array([_draw(rng, g["x"]), _draw(rng, g["y"])])
+            if point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE:
+                return goal
+        raise InputError(
+            "the goal lies inside an obstacle",
+            path=self.path,
+            where="goal",
+            fix="move the goal or its range into free space",
+        )
+
+
+def _draw(rng, value) -> float:
+    return float(value) if not isinstance(value, tuple) else float(rng.uniform(*value))
+
+
+def _uniform_in(rng, region) -> tuple[float, float]:
+    xmin, ymin, xmax, ymax = region
+    return float(rng.uniform(xmin, xmax)), float(rng.uniform(ymin, ymax))
+
+
+def available_scenarios() -> list[str]:
+    """Names of the shipped scenarios."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def curriculum() -> list[str]:
+    """Names of the shipped training scenarios in stage order (held-out ones excluded)."""
+    staged = [load_scenario(n) for n in available_scenarios()]
+    return [s.name for s in sorted(staged, key=lambda s: s.stage or 0) if s.stage is not None]
+
+
+def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
+    """Load a scenario by shipped name (e.g. ``"stage1"``) or from a TOML file.
+
+    Raises
+    ------
+    InputError
+        If the name is unknown or the file is malformed; the message names the
+        file and the key.
+    """
+    if isinstance(name_or_path, Scenario):
+        return name_or_path
+    text = os.fspath(name_or_path)
+    path = Path(text)
+    if not path.suffix and os.sep not in text and "/" not in text:
+        path = SCENARIO_DIR / f"{text}.toml"
+        if not path.is_file():
+            raise InputError(
+                f"unknown scenario {text!r}",
+                fix=f"use one of {', '.join(available_scenarios())} or the path of a .toml file",
+            )
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML ({exc})", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read scenario file ({exc})", path=path) from None
+    return _Parser(path, data).parse()
+
+
+class _Parser:
+    """Turns the TOML tables of a scenario file into a :class:`Scenario`, key by key."""
+
+    def __init__(self, path: Path, data: dict) -> None:
+        self.path = path
+        self.data = data
+
+    def error(self, where: str, problem: str, fix: str | None = None) -> InputError:
+        return InputError(problem, path=self.path, where=where, fix=fix)
+
+    def table(self, t, where: str, allowed: set[str]) -> dict:
+        if not isinstance(t, dict):
+            raise self.error(where, "expected a table")
+        for key in t:
+            if key not in allowed:
+                raise self.error(
+                    f"{where}.{key}" if where else key,
+                    "unknown key",
+                    fix=f"use one of {', '.join(sorted(allowed))}",
+                )
+        return t
+
+    def number(self, t, key, where, default=..., *, positive=False, minimum=None) -> float:
+        if key not in t:
+            if default is ...:
+                raise self.error(where, f"missing key {key!r}")
+            return default
+        v = t[key]
+        at = f"{where}.{key}" if where else key
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.error(at, "expected a finite number")
+        if positive and v <= 0:
+            raise self.error(at, "must be positive")
+        if minimum is not None and v < minimum:
+            raise self.error(at, f"must be at least {minimum}")
+        return float(v)
+
+    def value(self, t, key, where, default=..., *, positive=False) -> float | Range:
+        """A number or a ``[low, high]`` range."""
+        v = t.get(key, default)
+        if v is ...:
+            raise self.error(where, f"missing key {key!r}")
+        if isinstance(v, list):
+            at = f"{where}.{key}"
+            if len(v) != 2:
+                raise self.error(at, "a range must be [low, high]")
+            lo = self.number({"0": v[0]}, "0", at)
+            hi = self.number({"1": v[1]}, "1", at)
+            if lo > hi:
+                raise self.error(at, "a range needs low <= high")
+            if positive and lo <= 0:
+                raise self.error(at, "must be positive")
+            return (lo, hi)
+        return self.number(t, key, where, default, positive=positive)
+
+    def point(self, t, key, where, default=...) -> tuple[float, float]:
+        v = t.get(key, default)
+        at = f"{where}.{key}"
+        if v is ...:
+            raise self.error(where, f"missing key {key!r}")
+        if not isinstance(v, list) or len(v) != 2:
+            raise self.error(at, "expected [x, y]")
+        return (self.number({"x": v[0]}, "x", at), self.number({"y": v[1]}, "y", at))
+
+    def region(self, t, where, arena) -> tuple[float, float, float, float]:
+        if "region" not in t:
+            return arena
+        v = t["region"]
+        at = f"{where}.region"
+        if not isinstance(v, list) or len(v) != 4:
+            raise self.error(at, "expected [xmin, ymin, xmax, ymax]")
+        r = tuple(self.number({"v": x}, "v", at) for x in v)
+        if r[0] >= r[2] or r[1] >= r[3]:
+            raise self.error(at, "needs xmin < xmax and ymin < ymax")
+        return r
+
+    def parse(self) -> Scenario:
+        d = self.table(
+            self.data,
+            "",
+            {
+                "name",
+                "description",
+                "stage",
+                "heldout",
+                "max_steps",
+                "arena",
+                "start",
+                "goal",
+                "obstacles",
+                "random_obstacles",
+                "pedestrians",
+                "random_pedestrians",
+            },
+        )
+        name = d.get("name", self.path.stem)
+        if not isinstance(name, str) or not name:
+            raise self.error("name", "expected a non-empty string")
+        description = d.get("description", "")
+        if not isinstance(description, str):
+            raise self.error("description", "expected a string")
+        heldout = d.get("heldout", False)
+        if not isinstance(heldout, bool):
+            raise self.error("heldout", "expected true or false")
+        stage = d.get("stage")
+        if stage is not None and (isinstance(stage, bool) or not isinstance(stage, int)):
+            raise self.error("stage", "expected an integer")
+        if heldout and stage is not None:
+            raise self.error(
+                "stage", "a held-out scenario cannot be a curriculum stage", fix="remove stage"
+            )
+        max_steps = d.get("max_steps", 500)
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise self.error("max_steps", "expected a positive integer")
+
+        if "arena" not in d:
+            raise self.error("arena", "missing table [arena]")
+        arena_t = self.table(d["arena"], "arena", {"size", "center", "walls"})
+        w, h = self.point(arena_t, "size", "arena")
+        if w <= 0 or h <= 0:
+            raise self.error("arena.size", "must be positive")
+        cx, cy = self.point(arena_t, "center", "arena", default=[0.0, 0.0])
+        arena = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
+        walls = arena_t.get("walls", True)
+        if not isinstance(walls, bool):
+            raise self.error("arena.walls", "expected true or false")
+
+        boxes: list[Box] = []
+        cylinders: list[Cylinder] = []
+        if walls:
+            x0, y0, x1, y1 = arena
+            t = _WALL
+            boxes += [
+                Box(cx, y0 - t / 2, w / 2 + t, t / 2),
+                Box(cx, y1 + t / 2, w / 2 + t, t / 2),
+                Box(x0 - t / 2, cy, t / 2, h / 2 + t),
+                Box(x1 + t / 2, cy, t / 2, h / 2 + t),
+            ]
+        for i, o in enumerate(self.array(d, "obstacles")):
+            where = f"obstacles[{i}]"
+            kind = self.kind(o, where, ("box", "cylinder", "wall"))
+            if kind == "box":
+                self.table(o, where, {"kind", "center", "size", "yaw"})
+                x, y = self.point(o, "center", where)
+                sx, sy = self.point(o, "size", where)
+                if sx <= 0 or sy <= 0:
+                    raise self.error(f"{where}.size", "must be positive")
+                yaw = math.radians(self.number(o, "yaw", where, 0.0))
+                boxes.append(Box(x, y, sx / 2, sy / 2, yaw))
+            elif kind == "cylinder":
+                self.table(o, where, {"kind", "center", "radius"})
+                x, y = self.point(o, "center", where)
+                cylinders.append(Cylinder(x, y, self.number(o, "radius", where, positive=True)))
+            else:
+                self.table(o, where, {"kind", "from", "to", "thickness"})
+                a, b = self.point(o, "from", where), self.point(o, "to", where)
+                if a == b:
+                    raise self.error(f"{where}.to", "a wall needs two different end points")
+                thick = self.number(o, "thickness", where, 0.1, positive=True)
+                boxes.append(wall_box(a, b, thick))
+
+        if "start" not in d:
+            raise self.error("start", "missing table [start]")
+        start_t = self.table(d["start"], "start", {"x", "y", "heading"})
+        start = {
+            "x": self.value(start_t, "x", "start"),
+            "y": self.value(start_t, "y", "start"),
+            "heading": self.value(start_t, "heading", "start", 0.0),
+        }
+        start["heading"] = _radians(start["heading"])
+        for key in ("x", "y"):
+            self.inside(start[key], arena, key, f"start.{key}")
+        if "goal" not in d:
+            raise self.error("goal", "missing table [goal]")
+        goal_t = self.table(d["goal"], "goal", {"x", "y", "distance"})
+        if "distance" in goal_t:
+            if "x" in goal_t or "y" in goal_t:
+                raise self.error("goal", "give either x and y or distance, not both")
+            goal = {"distance": self.value(goal_t, "distance", "goal", positive=True)}
+        else:
+            goal = {"x": self.value(goal_t, "x", "goal"), "y": self.value(goal_t, "y", "goal")}
+            for key in ("x", "y"):
+                self.inside(goal[key], arena, key, f"goal.{key}")
+
+        pedestrians = []
+        for i, p in enumerate(self.array(d, "pedestrians")):
+            where = f"pedestrians[{i}]"
+            self.table(p, where, {"route", "speed", "radius"})
+            route = p.get("route")
+            if not isinstance(route, list) or not route:
+                raise self.error(f"{where}.route", "expected a list of [x, y] points")
+            pts = [self.point({"p": q}, "p", f"{where}.route[{k}]") for k, q in enumerate(route)]
+            speed = self.number(p, "speed", where, minimum=0.0)
+            self.speed_ok(speed, f"{where}.speed")
+            radius = self.number(p, "radius", where, 0.25, positive=True)
+            pedestrians.append({"route": pts, "speed": speed, "radius": radius})
+
+        random_obstacles = []
+        for i, g in enumerate(self.array(d, "random_obstacles")):
+            where = f"random_obstacles[{i}]"
+            kind = self.kind(g, where, ("box", "cylinder"))
+            size_key = "radius" if kind == "cylinder" else "size"
+            self.table(g, where, {"kind", "count", size_key, "region"})
+            size = _as_range(self.value(g, size_key, where, positive=True))
+            random_obstacles.append(
+                _RandomGroup(kind, self.count(g, where), size, self.region(g, where, arena))
+            )
+        random_pedestrians = []
+        for i, g in enumerate(self.array(d, "random_pedestrians")):
+            where = f"random_pedestrians[{i}]"
+            self.table(g, where, {"count", "speed", "radius", "waypoints", "region"})
+            speed = _as_range(self.value(g, "speed", where))
+            if speed[0] < 0:
+                raise self.error(f"{where}.speed", "must not be negative")
+            self.speed_ok(speed[1], f"{where}.speed")
+            waypoints = g.get("waypoints", 2)
+            if isinstance(waypoints, bool) or not isinstance(waypoints, int) or waypoints < 1:
+                raise self.error(f"{where}.waypoints", "expected a positive integer")
+            random_pedestrians.append(
+                _RandomGroup(
+                    "pedestrian",
+                    self.count(g, where),
+                    _as_range(self.value(g, "radius", where, 0.25, positive=True)),
+                    self.region(g, where, arena),
+                    speed=speed,
+                    waypoints=waypoints,
+                )
+            )
+
+        scenario = Scenario(
+            name=name,
+            description=description,
+            path=self.path,
+            stage=stage,
+            heldout=heldout,
+            max_steps=max_steps,
+            arena=arena,
+            boxes=tuple(boxes),
+            cylinders=tuple(cylinders),
+            start=start,
+            goal=goal,
+            pedestrians=tuple(pedestrians),
+            random_obstacles=tuple(random_obstacles),
+            random_pedestrians=tuple(random_pedestrians),
+        )
+        # A start or goal that can never be placed is an error in the file, not at reset.
+        rng = np.random.default_rng(0)
+        b, c = scenario._arrays
+        start_pose = scenario._sample_start(rng, b, c)
+        scenario._sample_goal(rng, start_pose, b, c)
+        return scenario
+
+    def array(self, d, key) -> list:
+        v = d.get(key, [])
+        if not isinstance(v, list):
+            raise self.error(key, f"expected an array of tables ([[{key}]])")
+        return v
+
+    def kind(self, t, where, kinds) -> str:
+        if not isinstance(t, dict):
+            raise self.error(where, "expected a table")
+        k = t.get("kind")
+        if k not in kinds:
+            raise self.error(f"{where}.kind", f"expected one of {', '.join(kinds)}")
+        return k
+
+    def count(self, t, where) -> int:
+        n = t.get("count")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise self.error(f"{where}.count", "expected a non-negative integer")
+        return n
+
+    def speed_ok(self, speed: float, where: str) -> None:
+        if speed > ROBOT_MAX_SPEED:
+            raise self.error(
+                where,
+                f"a pedestrian speed of {speed:g} m/s exceeds the robot's top speed "
+                f"({ROBOT_MAX_SPEED:g} m/s)",
+                fix=f"use at most {ROBOT_MAX_SPEED:g}",
+            )
+
+    def inside(self, value, arena, axis, where) -> None:
+        lo, hi = (arena[0], arena[2]) if axis == "x" else (arena[1], arena[3])
+        vals = value if isinstance(value, tuple) else (value,)
+        if any(not lo <= v <= hi for v in vals):
+            raise self.error(where, f"outside the arena ({lo:g} .. {hi:g})")
+
+
+def _as_range(v) -> Range:
+    return v if isinstance(v, tuple) else (v, v)
+
+
+def _radians(v):
+    return tuple(math.radians(x) for x in v) if isinstance(v, tuple) else math.radians(v)
