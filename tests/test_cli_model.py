@@ -99,7 +99,9 @@ def test_export_text_names_features_and_actions():
     assert len(leaf_lines) == policy.n_leaves
     names = policy.schema.action_names
     for node in policy.leaves:
-        assert any(ln.endswith(f"action: {names[policy.action[node]]}  [node {node}]") for ln in leaf_lines)
+        assert any(
+            ln.endswith(f"action: {names[policy.action[node]]}  [node {node}]") for ln in leaf_lines
+        )
 
 
 def test_export_dot_renders_with_graphviz(tmp_path):

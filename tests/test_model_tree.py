@@ -155,3 +155,30 @@ def test_sklearn_export_round_trip(crowdnav, fitted_tree):
     back = from_sklearn(clf, schema=crowdnav)
     assert np.array_equal(back.threshold, policy.threshold)
     assert np.array_equal(back.predict(X), policy.predict(X))
+
+
+def test_deep_chain_statistics_are_fast(crowdnav):
+    # A degenerate chain: node 2k tests goal_dist, node 2k+1 is a leaf.
+    n_internal = 100_000
+    ids = np.arange(n_internal)
+    n = 2 * n_internal + 1
+    left = np.full(n, -1)
+    right = np.full(n, -1)
+    left[2 * ids] = 2 * ids + 1
+    right[2 * ids] = 2 * ids + 2
+    feature = np.where(left >= 0, 0, -1)
+    threshold = np.where(left >= 0, 1.0, 0.0)
+    action = np.where(left >= 0, -1, 3)
+    policy = TreePolicy(
+        schema=crowdnav, left=left, right=right, feature=feature, threshold=threshold, action=action
+    )
+    assert policy.max_depth == n_internal
+    assert policy.depths[-1] == n_internal and policy.depths[1] == 1
+    assert policy.parents[-1] == n - 3
+
+
+def test_tree_arrays_are_copied_and_read_only(crowdnav, fitted_tree):
+    clf, policy = fitted_tree
+    assert clf.tree_.children_left.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        policy.threshold[0] = 0.0

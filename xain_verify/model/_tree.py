@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -101,11 +102,11 @@ class TreePolicy:
         provenance: dict | None = None,
     ) -> None:
         self.schema = load_schema(schema)
-        self.left = np.asarray(left, dtype=np.int64)
-        self.right = np.asarray(right, dtype=np.int64)
-        self.feature = np.asarray(feature, dtype=np.int64)
-        self.threshold = np.asarray(threshold, dtype=np.float64)
-        self.action = np.asarray(action, dtype=np.int64)
+        self.left = np.array(left, dtype=np.int64)
+        self.right = np.array(right, dtype=np.int64)
+        self.feature = np.array(feature, dtype=np.int64)
+        self.threshold = np.array(threshold, dtype=np.float64)
+        self.action = np.array(action, dtype=np.int64)
         self.provenance = dict(provenance or {})
         self._validate()
         leaf = self.is_leaf
@@ -114,6 +115,9 @@ class TreePolicy:
         self.threshold = np.where(leaf, 0.0, self.threshold)
         self.action = np.where(leaf, self.action, _LEAF)
         self._threshold32 = float32_floor(self.threshold)
+        # Immutable: derived facts (parents, depths) are cached.
+        for arr in (self.left, self.right, self.feature, self.threshold, self.action):
+            arr.flags.writeable = False
 
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:
@@ -202,32 +206,27 @@ class TreePolicy:
     def leaves(self) -> np.ndarray:
         return np.flatnonzero(self.is_leaf)
 
-    @property
+    @cached_property
     def depths(self) -> np.ndarray:
         """Depth of every node (root 0)."""
-        depth = np.zeros(self.node_count, dtype=np.int64)
-        # Parent-before-child order: one pass over internal nodes in id order.
-        # Vectorised by levels to stay fast on deep trees: a node's depth is
-        # known once its parent's is; repeated until nothing changes.
+        # Pointer jumping: O(n log depth) in numpy, fast on degenerate chains too.
         parent = self.parents
-        order = np.arange(1, self.node_count)
-        done = np.zeros(self.node_count, dtype=bool)
-        done[0] = True
-        while not done.all():
-            ready = ~done[order] & done[parent[order]]
-            nodes = order[ready]
-            depth[nodes] = depth[parent[nodes]] + 1
-            done[nodes] = True
-            order = order[~done[order]]
+        depth = (parent >= 0).astype(np.int64)  # distance to `anc`
+        anc = parent.copy()
+        while (m := anc >= 0).any():
+            depth[m] += depth[anc[m]]
+            anc[m] = anc[anc[m]]
+        depth.flags.writeable = False
         return depth
 
-    @property
+    @cached_property
     def parents(self) -> np.ndarray:
         """Parent id of every node (``-1`` for the root)."""
         parent = np.full(self.node_count, -1, dtype=np.int64)
         internal = np.flatnonzero(~self.is_leaf)
         parent[self.left[internal]] = internal
         parent[self.right[internal]] = internal
+        parent.flags.writeable = False
         return parent
 
     @property
