@@ -144,7 +144,7 @@ def test_million_node_tree_is_refused_quickly(tmp_path):
     start = time.perf_counter()
     code, out, err = run_cli("show", path)
     elapsed = time.perf_counter() - start
-    assert code == 2
+    assert code == 2 and out == ""
     assert "1000000 nodes is more than the limit of 500000" in err
     assert len(err.strip().splitlines()) == 1
     assert elapsed < 30

@@ -63,7 +63,7 @@ def test_sampled_states_lie_in_the_domain(crowdnav):
 
 
 def test_unknown_schema_name():
-    with pytest.raises(InputError, match="unknown schema 'nope'.*crowdnav"):
+    with pytest.raises(InputError, match=r"unknown schema 'nope'.*crowdnav"):
         load_schema("nope")
 
 
