@@ -68,7 +68,8 @@ class TrainConfig:
     advance_success : float
         Success rate (deterministic evaluation) at which the curriculum advances.
     stop_success : float
-        Success rate on the final stage at which training stops early.
+        Success rate on the final stage at which training stops early
+        (above 1: never; the default).
     min_stage_timesteps : int
         Steps spent on a stage before it may be left.
     replay_fraction : float
@@ -212,10 +213,10 @@ def _build(doc: dict, path: Path) -> TrainConfig:
             raise InputError(f"must be positive, got {v}", where=key)
         return v
 
-    def fraction(key, default=...):
+    def fraction(key, default=..., *, upper=1.0):
         v = _get(doc, key, float, default)
-        if not 0.0 <= v <= 1.0:
-            raise InputError(f"must be in [0, 1], got {v}", where=key)
+        if not 0.0 <= v <= upper:
+            raise InputError(f"must be in [0, {upper:g}], got {v}", where=key)
         return v
 
     ppo_doc = _get(doc, "ppo", dict, {})
@@ -260,7 +261,7 @@ def _build(doc: dict, path: Path) -> TrainConfig:
         stage_key=_get(doc, "curriculum.stage_key", str, "scenario"),
         stages=list(stages),
         advance_success=fraction("curriculum.advance_success", 0.9),
-        stop_success=fraction("curriculum.stop_success", 1.0),
+        stop_success=fraction("curriculum.stop_success", 2.0, upper=2.0),
         min_stage_timesteps=_get(doc, "curriculum.min_stage_timesteps", int, 0),
         replay_fraction=fraction("curriculum.replay_fraction", 0.0),
         eval_every=positive("eval.every", int, 50_000),

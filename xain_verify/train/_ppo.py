@@ -364,7 +364,15 @@ def train(
     # The output is the checkpoint without optimizer or trainer state.
     chosen = load_expert(source)
     meta = dict(chosen.meta)
-    meta["provenance"] = {**meta["provenance"], "stop_reason": stop_reason}
+    # "timesteps" is the chosen checkpoint's; the history is the whole run's.
+    meta["provenance"] = {
+        **meta["provenance"],
+        "stop_reason": stop_reason,
+        "timesteps_total": int(model.num_timesteps),
+        "wall_seconds_total": round(time.monotonic() - started, 1),
+        "evaluations": state["history"],
+        "selected_evaluation": state["best"] or (state["history"] or [None])[-1],
+    }
     for key in ("format", "format_version", "observation", "n_actions"):
         meta.pop(key, None)
     digest = save_expert(output, policy=chosen.policy, meta=meta)

@@ -1,0 +1,240 @@
+"""Training: configuration files, the safe expert file, PPO with checkpoints and resume.
+
+The PPO runs here use gymnasium's CartPole (a task with a known answer) so that
+they take seconds; the crowdnav path is in ``test_extract.py``.
+"""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from xain_verify.exceptions import InputError
+from xain_verify.train import load_config, load_expert, run_episodes, save_expert, train
+from xain_verify.train._expert import policy_kwargs
+
+
+def _policy(n_obs=5, n_actions=3, seed=0):
+    import torch as th
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    th.manual_seed(seed)
+    low = np.array([0.0, -np.pi, 0.0] + [-np.inf] * (n_obs - 3), dtype=np.float32)
+    high = np.array([20.0, np.pi, 9.0] + [np.inf] * (n_obs - 3), dtype=np.float32)
+    return ActorCriticPolicy(
+        spaces.Box(low, high, dtype=np.float32),
+        spaces.Discrete(n_actions),
+        lr_schedule=lambda _: 0.0,
+        **policy_kwargs(net_arch=[16, 16], activation="tanh", scale_observations=True),
+    )
+
+
+META = {
+    "architecture": {"net_arch": [16, 16], "activation": "tanh", "scale_observations": True},
+    "env": {"id": "CartPole-v1"},
+    "schema": None,
+    "provenance": {"note": "test"},
+}
+
+
+def test_expert_file_round_trip_is_exact(tmp_path):
+    policy = _policy()
+    digest = save_expert(tmp_path / "e.zip", policy=policy, meta=META)
+    expert = load_expert(tmp_path / "e.zip")
+    assert expert.sha256 == digest
+    X = np.random.default_rng(0).normal(size=(64, 5)).astype(np.float32) * 3
+    import torch as th
+
+    with th.no_grad():
+        logits = policy.get_distribution(th.as_tensor(X)).distribution.logits.numpy()
+    np.testing.assert_array_equal(expert.predict(X), logits.argmax(1))
+    np.testing.assert_allclose(np.exp(expert.log_probs(X)).sum(1), 1.0, rtol=1e-6)
+    assert expert.predict(X[0]).shape == (1,)
+    assert expert.meta["provenance"] == {"note": "test"}
+    assert expert.n_actions == 3
+    # Unbounded observation sides survive as null, not as float32 max.
+    doc = json.loads(zipfile.ZipFile(tmp_path / "e.zip").read("expert.json"))
+    assert doc["observation"]["low"][3] is None and doc["observation"]["high"][:3] == [
+        20.0,
+        pytest.approx(np.pi),
+        9.0,
+    ]
+
+
+def test_expert_weights_are_read_without_pickle(tmp_path, monkeypatch):
+    """``load_expert`` must call torch.load with weights_only=True, never plain pickle."""
+    import pickle
+
+    import torch as th
+
+    save_expert(tmp_path / "e.zip", policy=_policy(), meta=META)
+    calls = []
+    real = th.load
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs.get("weights_only"))
+        return real(*args, **kwargs)
+
+    def no_pickle(*args, **kwargs):
+        raise AssertionError("pickle.loads called")
+
+    monkeypatch.setattr(th, "load", spy)
+    monkeypatch.setattr(pickle, "loads", no_pickle)
+    load_expert(tmp_path / "e.zip")
+    assert calls == [True]
+
+
+def test_sb3_model_zip_is_refused_unopened(tmp_path):
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, device="cpu")
+    model.save(tmp_path / "sb3.zip")
+    with pytest.raises(InputError, match=r"sb3\.zip.*pickle"):
+        load_expert(tmp_path / "sb3.zip")
+
+
+def _rewrite(src, dst, **members):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for name in zin.namelist():
+            zout.writestr(name, members.pop(name, zin.read(name)))
+        for name, data in members.items():
+            zout.writestr(name, data)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        ("garbage", "not a zip"),
+        ("truncated", "not a zip"),
+        ("bad_json", "unreadable member"),
+        ("wrong_format", "not an xain-expert file"),
+        ("wrong_arch", "weights do not load"),
+        ("pickled_weights", "weights do not load"),
+        ("missing", "cannot read"),
+    ],
+)
+@pytest.mark.filterwarnings("ignore:Detected pickle protocol")
+def test_malformed_expert_file_is_an_input_error_naming_it(tmp_path, mutate, message):
+    good = tmp_path / "good.zip"
+    save_expert(good, policy=_policy(), meta=META)
+    bad = tmp_path / "bad.zip"
+    meta = json.loads(zipfile.ZipFile(good).read("expert.json"))
+    if mutate == "garbage":
+        bad.write_bytes(b"\x00not a zip" * 10)
+    elif mutate == "truncated":
+        bad.write_bytes(good.read_bytes()[:200])
+    elif mutate == "bad_json":
+        _rewrite(good, bad, **{"expert.json": b"{nope"})
+    elif mutate == "wrong_format":
+        _rewrite(good, bad, **{"expert.json": json.dumps({**meta, "format": "x"})})
+    elif mutate == "wrong_arch":
+        meta["architecture"]["net_arch"] = [32]
+        _rewrite(good, bad, **{"expert.json": json.dumps(meta)})
+    elif mutate == "pickled_weights":
+        import pickle
+
+        _rewrite(good, bad, **{"policy.pt": pickle.dumps({"x": object()})})
+    with pytest.raises(InputError, match=message) as err:
+        load_expert(bad)
+    assert str(bad) in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_shipped_configs_load_with_their_quick_profile():
+    full = load_config("crowdnav")
+    quick = load_config("crowdnav", profile="quick")
+    assert full.schema == "crowdnav" and full.env_id == "xain/CrowdNav-v0"
+    assert len(full.stages) >= 3 and "heldout" not in " ".join(full.stages)
+    assert full.env_kwargs["backend"] == "fast"
+    assert quick.total_timesteps < full.total_timesteps and quick.max_wall_minutes <= 1
+    assert full.n_envs * full.ppo["n_steps"] % full.ppo["batch_size"] == 0
+    assert load_config("cartpole").stages == []
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        ('name = "x"\ntotal_timesteps = 10\n', "env.id"),
+        ('total_timesteps = "many"\n[env]\nid = "CartPole-v1"\n', "total_timesteps"),
+        ('total_timesteps = 10\n[env]\nid = "C"\n[ppo]\nlearning_rat = 0.1\n', "ppo.learning_rat"),
+        ('total_timesteps = 10\n[env]\nid = "C"\n[policy]\nactivation = "gelu"\n', "activation"),
+        ('total_timesteps = 10\n[env]\nid = "C"\n[curriculum]\nadvance_success = 2\n', "advance"),
+        ("total_timesteps = [\n", "not valid TOML"),
+    ],
+)
+def test_bad_config_names_file_and_key(tmp_path, text, where):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=where) as err:
+        load_config(path)
+    assert str(path) in str(err.value)
+
+
+def test_unknown_config_and_profile(tmp_path):
+    with pytest.raises(InputError, match="unknown training configuration"):
+        load_config("nosuchenv")
+    with pytest.raises(InputError, match="no profile 'fast'"):
+        load_config("cartpole", profile="fast")
+
+
+def _cartpole(**over):
+    return load_config(
+        "cartpole",
+        overrides={"total_timesteps": 8192, "eval": {"every": 4096, "episodes": 4}, **over},
+    )
+
+
+def test_ppo_learns_cartpole_and_resumes_from_checkpoint(tmp_path):
+    config = _cartpole(curriculum={"stop_success": 1.01})  # never stop early
+    out = tmp_path / "e.zip"
+    first = train(config, output=out, checkpoint_dir=tmp_path / "ck", progress=False)
+    assert first["timesteps"] == 8192 and first["stop_reason"] == "timesteps"
+    log = [json.loads(x) for x in (tmp_path / "ck" / "train.log").read_text().splitlines()]
+    assert [r["timesteps"] for r in log] == [4096, 8192]
+    expert = load_expert(out)
+    # The output is the best evaluation on the final stage, recorded with its step count.
+    assert expert.meta["provenance"]["timesteps"] == first["best"]["timesteps"]
+    assert expert.meta["provenance"]["config"]["total_timesteps"] == 8192
+    assert "optimizer.pt" not in zipfile.ZipFile(out).namelist()
+    assert "optimizer.pt" in zipfile.ZipFile(tmp_path / "ck" / "checkpoint.zip").namelist()
+
+    # Resume: the step counter, the log and the evaluation history continue.
+    more = _cartpole(total_timesteps=12288, curriculum={"stop_success": 1.01})
+    second = train(more, output=out, checkpoint_dir=tmp_path / "ck", resume=True, progress=False)
+    assert second["timesteps"] == 12288
+    log = [json.loads(x) for x in (tmp_path / "ck" / "train.log").read_text().splitlines()]
+    assert [r["timesteps"] for r in log] == [4096, 8192, 12288]
+    assert len(load_expert(out).meta["provenance"]["evaluations"]) == 3
+
+    # Learning happened: far above a random policy on the same seeds.
+    rng = np.random.default_rng(0)
+    random = run_episodes(lambda obs: rng.integers(0, 2, len(obs)), _env, n_episodes=10, seed=123)
+    trained = run_episodes(load_expert(out).predict, _env, n_episodes=10, seed=123)
+    assert np.mean([e.ret for e in trained]) > 3 * np.mean([e.ret for e in random])
+
+
+def _env():
+    import gymnasium
+
+    return gymnasium.make("CartPole-v1")
+
+
+def test_resume_without_checkpoint_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="no checkpoint"):
+        train(_cartpole(), output=tmp_path / "e.zip", checkpoint_dir=tmp_path / "ck", resume=True)
+
+
+def test_run_episodes_is_independent_of_parallelism():
+    rng_policy = lambda obs: (obs[:, 2] > 0).astype(int)  # noqa: E731
+    a = run_episodes(rng_policy, _env, n_episodes=7, seed=5, n_parallel=1, record=True)
+    b = run_episodes(rng_policy, _env, n_episodes=7, seed=5, n_parallel=4, record=True)
+    assert [e.ret for e in a] == [e.ret for e in b]
+    assert all(np.array_equal(x.states, y.states) for x, y in zip(a, b, strict=True))
+    assert all(len(e.states) == e.length == len(e.actions) for e in a)
+
+
+def test_save_expert_output_folder_must_exist(tmp_path):
+    with pytest.raises(InputError, match="output folder"):
+        save_expert(tmp_path / "no" / "e.zip", policy=_policy(), meta=META)
