@@ -1,0 +1,255 @@
+"""The verification engine: one query per leaf, intervals first, z3 for the rest.
+
+For a tree and a bound spec, leaf ``k``'s query is
+
+    box_k ∩ domain  ∧  condition  ∧  action_k ∈ forbidden
+
+where ``box_k`` is the exact float32 box of the states reaching the leaf
+(:meth:`TreePolicy.leaf_boxes`) and the domain is the schema's, rounded
+inward to float32 values (real features) or integers (int and binary ones).
+The spec holds iff every query is UNSAT.
+
+Leaves whose action is allowed or whose box misses the domain are UNSAT
+without any reasoning. The other leaves go to the interval program
+(:mod:`._intervals`); what it cannot decide exactly goes to z3 (:mod:`._smt`).
+Every SAT answer yields a witness state that is replayed through the tree and
+re-evaluated exactly (:func:`_replay`): a mismatch raises
+:class:`InternalCheckError`, never a silent pass.
+"""
+
+from __future__ import annotations
+
+import time
+from fractions import Fraction
+
+import numpy as np
+
+from ..exceptions import ExitCode, XainError
+from . import _expr
+from ._intervals import SAT, UNKNOWN, Program, f32_ceil, f32_floor
+from ._report import SpecResult, TreeReport, Undecided, Violation
+from ._smt import Session
+from ._spec import BoundSpec, Spec, load_spec
+
+__all__ = ["InternalCheckError", "check_tree", "domain_bounds"]
+
+
+class InternalCheckError(XainError):
+    """A witness that does not replay: a bug in xain-verify, never a pass."""
+
+    exit_code = ExitCode.UNDECIDED
+
+
+def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
+    """The schema domain rounded inward: float32 values for real features, integers otherwise."""
+    lo = schema.low.copy()
+    hi = schema.high.copy()
+    for i, f in enumerate(schema.features):
+        if f.kind == "real":
+            lo[i] = f32_ceil(Fraction(f.low))
+            hi[i] = f32_floor(Fraction(f.high))
+    return lo, hi
+
+
+class _Boxes:
+    """Leaf boxes intersected with the domain, shared by every spec checked on one tree."""
+
+    def __init__(self, tree) -> None:
+        schema = tree.schema
+        self.dlo, self.dhi = domain_bounds(schema)
+        b = tree.leaf_boxes()
+        self.leaves = b.leaves
+        self.lo = np.maximum(b.low, self.dlo, out=b.low)
+        self.hi = np.minimum(b.high, self.dhi, out=b.high)
+        integral = np.flatnonzero(schema.integral)
+        self.lo[:, integral] = np.ceil(self.lo[:, integral])
+        self.hi[:, integral] = np.floor(self.hi[:, integral])
+        self.reachable = (self.lo <= self.hi).all(1)
+
+
+def _bind(spec, schema) -> BoundSpec:
+    if isinstance(spec, BoundSpec):
+        return spec
+    if not isinstance(spec, Spec):
+        spec = load_spec(spec)
+    return spec.bind(schema)
+
+
+def check_tree(
+    tree,
+    specs,
+    *,
+    timeout: float | None = None,
+    solver_only: bool = False,
+    first: bool = False,
+    tree_path: str | None = None,
+) -> TreeReport:
+    """Check one tree against specs; see :func:`xain_verify.verify.check`."""
+    t0 = time.perf_counter()
+    bound = [_bind(s, tree.schema) for s in specs]
+    boxes = _Boxes(tree)
+    prep = time.perf_counter() - t0
+    results = [
+        _check_spec(tree, b, boxes, timeout=timeout, solver_only=solver_only, first=first)
+        for b in bound
+    ]
+    return TreeReport(
+        path=tree_path,
+        content_hash=tree.content_hash,
+        schema=tree.schema.name,
+        nodes=tree.node_count,
+        leaves=tree.n_leaves,
+        prepare_time_s=prep,
+        results=results,
+    )
+
+
+def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, first):
+    t0 = time.perf_counter()
+    schema = tree.schema
+    leaves = boxes.leaves
+    forbidden = np.isin(tree.action[leaves], np.array(sorted(bound.forbidden), dtype=np.int64))
+    candidates = np.flatnonzero(forbidden & boxes.reachable)
+    timeout_ms = None if timeout is None else max(1, round(timeout * 1000))
+    violations: list[Violation] = []
+    undecided: list[Undecided] = []
+    by_intervals = 0
+    session = None
+
+    def new_session(features):
+        return Session(
+            schema=schema,
+            condition=bound.condition,
+            features=features,
+            domain_lo=boxes.dlo,
+            domain_hi=boxes.dhi,
+            timeout_ms=timeout_ms,
+        )
+
+    if solver_only:
+        # Every leaf is a z3 query over every feature: the reference the intervals are tested against.
+        session = new_session(range(schema.n_features))
+        to_solver = np.arange(leaves.size)
+    else:
+        program = Program(bound.condition, schema)
+        status = program.decide(boxes.lo[candidates], boxes.hi[candidates])
+        sat = candidates[status == SAT]
+        to_solver = candidates[status == UNKNOWN]
+        by_intervals = int(candidates.size - to_solver.size)
+        for k in sat:
+            x = program.witness(boxes.lo[k], boxes.hi[k])
+            if x is None:
+                raise InternalCheckError(
+                    f"internal error: intervals found leaf {leaves[k]} SAT for spec "
+                    f"{bound.name!r} but built no witness; please report this"
+                )
+            violations.append(_replay(tree, bound, boxes, k, x, "intervals"))
+            if first:
+                break
+    if not (first and violations):
+        for k in to_solver:
+            if session is None:
+                session = new_session(_expr.variables(bound.condition))
+            result, info = session.query(
+                int(leaves[k]), boxes.lo[k], boxes.hi[k], extra=bool(forbidden[k])
+            )
+            if result == "unsat":
+                continue
+            if result == "unknown":
+                undecided.append(_undecided(tree, leaves[k], f"z3 returned unknown ({info})"))
+                continue
+            x = _float32_witness(session, bound, info, boxes.lo[k], boxes.hi[k])
+            if x is None:
+                undecided.append(
+                    _undecided(
+                        tree,
+                        leaves[k],
+                        "z3 found a real-valued model but no float32 state near it satisfies the condition",
+                    )
+                )
+                continue
+            violations.append(_replay(tree, bound, boxes, k, x, "z3"))
+            if first:
+                break
+    violations.sort(key=lambda v: v.leaf)
+    spec = bound.spec
+    return SpecResult(
+        name=spec.name,
+        path=str(spec.path),
+        file_hash=spec.file_hash,
+        source=spec.source,
+        parameters=dict(spec.parameters),
+        leaves=int(leaves.size),
+        unreachable=int((~boxes.reachable).sum()),
+        allowed=int((~forbidden & boxes.reachable).sum()),
+        by_intervals=by_intervals,
+        z3_queries=0 if session is None else session.queries,
+        violations=violations,
+        undecided=undecided,
+        time_s=time.perf_counter() - t0,
+        solver_only=solver_only,
+        stopped_at_first=bool(first and violations),
+    )
+
+
+def _float32_witness(session: Session, bound, model, lo, hi):
+    for x in session.witnesses(model, lo, hi):
+        if _expr.evaluate(bound.condition, x.astype(np.float32)):
+            return x
+    return None
+
+
+def _replay(tree, bound: BoundSpec, boxes: _Boxes, k: int, x: np.ndarray, by: str) -> Violation:
+    """Check a witness against the tree and the spec; raise InternalCheckError on any mismatch."""
+    leaf = int(boxes.leaves[k])
+    x32 = np.asarray(x, dtype=np.float64).astype(np.float32)
+    problems = []
+    if not np.array_equal(x32.astype(np.float64), np.asarray(x, dtype=np.float64)):
+        problems.append("it is not a float32 state")
+    if not ((boxes.dlo <= x32) & (x32 <= boxes.dhi)).all():
+        problems.append("it is outside the schema domain")
+    integral = tree.schema.integral
+    if not np.array_equal(x32[integral], np.round(x32[integral])):
+        problems.append("an integral feature has a fractional value")
+    reached = int(tree.apply(x32)[0])
+    action = int(tree.action[reached])
+    if reached != leaf:
+        problems.append(f"the tree routes it to node {reached}")
+    if action not in bound.forbidden:
+        problems.append(f"the tree's action {action} is not forbidden")
+    if not _expr.evaluate(bound.condition, x32):
+        problems.append("the condition is false on it")
+    if problems:
+        raise InternalCheckError(
+            f"internal error: the witness for leaf {leaf} of spec {bound.name!r} "
+            f"(found by {by}) does not replay: {'; '.join(problems)}; please report this"
+        )
+    schema = tree.schema
+    names = schema.feature_names
+    grid_start = schema.grid.offset if schema.grid is not None else schema.n_features
+    compact = {
+        names[i]: _num(x32[i]) for i in range(schema.n_features) if i < grid_start or x32[i] != 0
+    }
+    return Violation(
+        leaf=leaf,
+        action=schema.action_names[action],
+        path=tree.describe_path(leaf),
+        witness=[_num(v) for v in x32],
+        nonzero=compact,
+        found_by=by,
+    )
+
+
+def _num(v):
+    f = float(v)
+    return int(f) if f.is_integer() and abs(f) < 2**53 else f
+
+
+def _undecided(tree, leaf, reason: str) -> Undecided:
+    leaf = int(leaf)
+    return Undecided(
+        leaf=leaf,
+        action=tree.schema.action_names[int(tree.action[leaf])],
+        path=tree.describe_path(leaf),
+        reason=reason,
+    )

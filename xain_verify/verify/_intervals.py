@@ -1,0 +1,534 @@
+"""Vectorised interval (box) reasoning over all leaves of a tree at once.
+
+The condition is put in negation normal form and expanded into a disjunction
+of conjunctions of atoms (DNF, capped at :data:`MAX_DISJUNCTS`). An atom is
+one of
+
+``bound``
+    ``c*x + k op 0`` over one feature: folded into the box exactly (float32
+    rounding inward for real features, integer rounding for integral ones).
+``linear``
+    ``a <= sum(c_i * x_i) <= b`` over integral features, integer ``c_i``.
+``moving``
+    ``a <= moving(P) <= b``: the number of changes between consecutive frames
+    over the grid positions ``P``.
+``opaque``
+    anything else (several real features, products, nested ``abs``): the
+    conjunction is left to z3 unless another atom already refutes it.
+
+For one leaf and one conjunction the engine tightens the box by the bounds,
+then propagates the linear atoms to a fixpoint: an atom whose minimum over the
+box equals its upper limit forces every one of its variables to the endpoint
+that minimises it (and symmetrically), which is exact. It then claims
+
+* UNSAT when the box is empty or some atom's exact range misses its limits
+  (ranges of linear and moving terms over a box are exact: each variable or
+  grid position contributes independently);
+* SAT only when every atom that the box does not already satisfy (an "active"
+  atom) is satisfiable on its own, exactly, and no two active atoms share a
+  variable that is still free: then their choices combine. A linear atom with
+  unit coefficients takes every integer in its range; any other atom is
+  claimed only when its minimum or its maximum, attained at a corner, lies
+  inside its limits.
+
+Anything else is UNKNOWN and goes to z3. Every SAT claim comes with a witness
+built from the same box (:func:`witness`), which the engine replays.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from . import _expr as E
+
+__all__ = ["MAX_DISJUNCTS", "Program", "compile_program", "f32_ceil", "f32_floor"]
+
+#: Beyond this many disjuncts the condition is left to z3 as a whole.
+MAX_DISJUNCTS = 256
+#: Leaves handled per vectorised block (bounds the temporary memory).
+BLOCK = 4096
+
+UNSAT, SAT, UNKNOWN = 0, 1, 2
+
+_F32_UP = np.float32(np.inf)
+_F32_DOWN = np.float32(-np.inf)
+
+
+def f32_floor(q: Fraction) -> float:
+    """Largest float32 value ``<= q``."""
+    f = np.float32(float(q))
+    while Fraction(float(f)) > q:
+        f = np.nextafter(f, _F32_DOWN)
+    while Fraction(float(np.nextafter(f, _F32_UP))) <= q:
+        f = np.nextafter(f, _F32_UP)
+    return float(f)
+
+
+def f32_ceil(q: Fraction) -> float:
+    """Smallest float32 value ``>= q``."""
+    return -f32_floor(-q)
+
+
+def f32_below(q: Fraction) -> float:
+    """Largest float32 value ``< q``."""
+    f = f32_floor(q)
+    return float(np.nextafter(np.float32(f), _F32_DOWN)) if Fraction(f) == q else f
+
+
+def f32_above(q: Fraction) -> float:
+    """Smallest float32 value ``> q``."""
+    return -f32_below(-q)
+
+
+# ----------------------------------------------------------------------------- lowering
+
+_NEGATE = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+
+
+class _Opaque(Exception):
+    pass
+
+
+def _has_abs(n) -> bool:
+    t = type(n)
+    if t is E.Abs:
+        return True
+    if t is E.Add:
+        return any(_has_abs(s) for s in n.terms)
+    if t is E.Mul:
+        return _has_abs(n.left) or _has_abs(n.right)
+    if t is E.Div:
+        return _has_abs(n.left)
+    return False
+
+
+def _neg(n):
+    return E.Mul(E.Const(Fraction(-1)), n)
+
+
+def _nnf(n, negate: bool = False):
+    """Negation normal form; abs() at the top of one side of a comparison is expanded."""
+    t = type(n)
+    if t is E.BoolC:
+        return E.BoolC(n.value != negate)
+    if t is E.NotB:
+        return _nnf(n.operand, not negate)
+    if t in (E.And, E.Or):
+        flip = (t is E.And) == negate
+        return (E.Or if flip else E.And)(tuple(_nnf(v, negate) for v in n.values))
+    assert t is E.Cmp
+    op = _NEGATE[n.op] if negate else n.op
+    left, right = n.left, n.right
+    if type(right) is E.Abs and not _has_abs(left):
+        left, right, op = right, left, _FLIP[op]
+    if type(left) is E.Abs and not _has_abs(right):
+        a, b = left.operand, right
+        if op in ("<", "<="):
+            return E.And((E.Cmp(op, a, b), E.Cmp(op, _neg(a), b)))
+        if op in (">", ">="):
+            return E.Or((E.Cmp(op, a, b), E.Cmp(op, _neg(a), b)))
+        eq = E.And(
+            (
+                E.Cmp(">=", b, E.Const(Fraction(0))),
+                E.Or((E.Cmp("==", a, b), E.Cmp("==", _neg(a), b))),
+            )
+        )
+        return eq if op == "==" else _nnf(eq, True)
+    if op == "!=":
+        return E.Or((E.Cmp("<", left, right), E.Cmp(">", left, right)))
+    return E.Cmp(op, left, right)
+
+
+def _linear(n):
+    """``(coeffs, const, moving)`` with moving a list of ``(coef, Moving)``; raises _Opaque."""
+    t = type(n)
+    if t is E.Const:
+        return {}, n.value, []
+    if t is E.Var:
+        return {n.index: Fraction(1)}, Fraction(0), []
+    if t is E.Moving:
+        return {}, Fraction(0), [(Fraction(1), n)]
+    if t is E.Add:
+        coeffs, const, moving = {}, Fraction(0), []
+        for s in n.terms:
+            c2, k2, m2 = _linear(s)
+            for i, v in c2.items():
+                coeffs[i] = coeffs.get(i, 0) + v
+            const += k2
+            moving += m2
+        return {i: v for i, v in coeffs.items() if v != 0}, const, moving
+    if t in (E.Mul, E.Div):
+        if t is E.Div:
+            scale, other = 1 / n.divisor, n.left
+        else:
+            lc, rc = _const(n.left), _const(n.right)
+            if lc is None and rc is None:
+                raise _Opaque
+            scale, other = (lc, n.right) if lc is not None else (rc, n.left)
+        c2, k2, m2 = _linear(other)
+        return (
+            {i: v * scale for i, v in c2.items() if v * scale != 0},
+            k2 * scale,
+            [(c * scale, m) for c, m in m2 if c * scale != 0],
+        )
+    raise _Opaque
+
+
+def _const(n):
+    try:
+        c, k, m = _linear(n)
+    except _Opaque:
+        return None
+    return k if not c and not m else None
+
+
+@dataclass
+class _Atom:
+    kind: str  # "bound", "linear", "moving", "opaque", "true", "false"
+    var: int = -1
+    lo: float = -math.inf
+    hi: float = math.inf
+    vars: tuple = ()
+    coefs: tuple = ()
+    chains: tuple = ()
+
+
+def _int_range(op: str, q: Fraction) -> tuple[float, float] | None:
+    """Integer ``v`` with ``v op q``, as an inclusive range; None if empty."""
+    if op == "<=":
+        return -math.inf, math.floor(q)
+    if op == "<":
+        return -math.inf, math.ceil(q) - 1
+    if op == ">=":
+        return math.ceil(q), math.inf
+    if op == ">":
+        return math.floor(q) + 1, math.inf
+    assert op == "=="
+    return (int(q), int(q)) if q.denominator == 1 else None
+
+
+def _atom(cmp: E.Cmp, schema) -> _Atom:
+    try:
+        coeffs, const, moving = _linear(E.Add((cmp.left, _neg(cmp.right))))
+    except _Opaque:
+        return _Atom("opaque")
+    op = cmp.op
+    # Now: sum(coeffs) + sum(moving) + const  op  0.
+    if not coeffs and not moving:
+        ok = {"<": const < 0, "<=": const <= 0, "==": const == 0, ">": const > 0, ">=": const >= 0}
+        return _Atom("true" if ok[op] else "false")
+    if moving:
+        if coeffs or len(moving) > 1:
+            return _Atom("opaque")
+        c, m = moving[0]
+        q = -const / c
+        r = _int_range(op if c > 0 else _FLIP[op], q)
+        if r is None:
+            return _Atom("false")
+        return _Atom("moving", lo=r[0], hi=r[1], chains=m.chains)
+    if len(coeffs) == 1:
+        ((i, c),) = coeffs.items()
+        q = -const / c
+        op = op if c > 0 else _FLIP[op]
+        if schema.features[i].kind != "real":
+            r = _int_range(op, q)
+            if r is None:
+                return _Atom("false")
+            return _Atom("bound", var=i, lo=r[0], hi=r[1])
+        lo, hi = -math.inf, math.inf
+        if op == "<=":
+            hi = f32_floor(q)
+        elif op == "<":
+            hi = f32_below(q)
+        elif op == ">=":
+            lo = f32_ceil(q)
+        elif op == ">":
+            lo = f32_above(q)
+        else:
+            lo, hi = f32_ceil(q), f32_floor(q)  # empty unless q is a float32
+        return _Atom("bound", var=i, lo=lo, hi=hi)
+    if any(schema.features[i].kind == "real" for i in coeffs):
+        return _Atom("opaque")
+    scale = math.lcm(*(v.denominator for v in coeffs.values()))
+    ints = {i: int(v * scale) for i, v in coeffs.items()}
+    q = -const * scale
+    r = _int_range(op, q)
+    if r is None:
+        return _Atom("false")
+    order = sorted(ints)
+    return _Atom("linear", lo=r[0], hi=r[1], vars=tuple(order), coefs=tuple(ints[i] for i in order))
+
+
+def _dnf(n) -> list[list]:
+    t = type(n)
+    if t is E.Or:
+        out = []
+        for v in n.values:
+            out += _dnf(v)
+            if len(out) > MAX_DISJUNCTS:
+                raise _Opaque
+        return out
+    if t is E.And:
+        out = [[]]
+        for v in n.values:
+            out = [a + b for a in out for b in _dnf(v)]
+            if len(out) > MAX_DISJUNCTS:
+                raise _Opaque
+        return out
+    return [[n]]
+
+
+# ----------------------------------------------------------------------------- programs
+
+
+def _moving_tables(n_frames: int):
+    """min/max changes and the argmin/argmax bit pattern for every per-frame code.
+
+    Per frame a grid position is fixed 0 (code 0), fixed 1 (code 1) or free
+    (code 2); the chain's code is ``sum(code_f * 3**f)``.
+    """
+    size = 3**n_frames
+    lo = np.zeros(size, dtype=np.int64)
+    hi = np.zeros(size, dtype=np.int64)
+    arg_lo = np.zeros((size, n_frames), dtype=np.int64)
+    arg_hi = np.zeros((size, n_frames), dtype=np.int64)
+    for code in range(size):
+        digits = [(code // 3**f) % 3 for f in range(n_frames)]
+        options = [(d,) if d < 2 else (0, 1) for d in digits]
+        best = None
+        for bits in itertools.product(*options):
+            ch = sum(a != b for a, b in itertools.pairwise(bits))
+            if best is None or ch < best[0]:
+                best = (ch, bits)
+            if ch >= hi[code]:
+                hi[code], arg_hi[code] = ch, bits
+        lo[code], arg_lo[code] = best
+    return lo, hi, arg_lo, arg_hi
+
+
+class _Conjunct:
+    """One conjunction of atoms, with its support in local column numbers."""
+
+    def __init__(self, atoms: list[_Atom], n_features: int) -> None:
+        self.opaque = any(a.kind == "opaque" for a in atoms)
+        self.false = any(a.kind == "false" for a in atoms)
+        support = set()
+        for a in atoms:
+            if a.kind == "bound":
+                support.add(a.var)
+            elif a.kind == "linear":
+                support.update(a.vars)
+            elif a.kind == "moving":
+                for chain in a.chains:
+                    support.update(chain)
+        self.support = np.array(sorted(support), dtype=np.int64)
+        local = {int(v): k for k, v in enumerate(self.support)}
+        self.blo = np.full(len(local), -np.inf)
+        self.bhi = np.full(len(local), np.inf)
+        for a in atoms:
+            if a.kind == "bound":
+                k = local[a.var]
+                self.blo[k] = max(self.blo[k], a.lo)
+                self.bhi[k] = min(self.bhi[k], a.hi)
+        self.linear = [
+            (np.array([local[v] for v in a.vars]), np.array(a.coefs, dtype=np.float64), a.lo, a.hi)
+            for a in atoms
+            if a.kind == "linear"
+        ]
+        self.moving = [
+            (np.array([[local[v] for v in ch] for ch in a.chains], dtype=np.int64), a.lo, a.hi)
+            for a in atoms
+            if a.kind == "moving"
+        ]
+        # Which pairs of (linear + moving) atoms share a variable.
+        cols = [set(c.tolist()) for c, *_ in self.linear] + [
+            set(ch.ravel().tolist()) for ch, *_ in self.moving
+        ]
+        self.overlaps = [
+            (i, j, np.array(sorted(cols[i] & cols[j]), dtype=np.int64))
+            for i in range(len(cols))
+            for j in range(i + 1, len(cols))
+            if cols[i] & cols[j]
+        ]
+
+
+class Program:
+    """A condition compiled for interval reasoning over one schema.
+
+    Attributes
+    ----------
+    decidable : bool
+        False when the condition could not be expanded (too many disjuncts):
+        intervals then decide nothing and every candidate leaf goes to z3.
+    """
+
+    def __init__(self, condition, schema) -> None:
+        self.schema = schema
+        self.n_frames = len(schema.grid.frames) if schema.grid is not None else 1
+        self._tables = _moving_tables(self.n_frames)
+        try:
+            disjuncts = _dnf(_nnf(condition))
+        except _Opaque:
+            self.decidable = False
+            self.conjuncts = []
+            return
+        self.decidable = True
+        conj = [
+            _Conjunct(
+                [_atom(c, schema) if type(c) is E.Cmp else _bool_atom(c) for c in d],
+                schema.n_features,
+            )
+            for d in disjuncts
+        ]
+        self.conjuncts = [c for c in conj if not c.false]
+
+    # -- vectorised decision
+    def decide(self, LO: np.ndarray, HI: np.ndarray) -> np.ndarray:
+        """Status (UNSAT, SAT or UNKNOWN) of each row's box, shape ``(n,)``."""
+        n = LO.shape[0]
+        if not self.decidable:
+            return np.full(n, UNKNOWN, dtype=np.int8)
+        out = np.full(n, UNSAT, dtype=np.int8)
+        for start in range(0, n, BLOCK):
+            sl = slice(start, min(start + BLOCK, n))
+            status = np.full(sl.stop - sl.start, UNSAT, dtype=np.int8)
+            for c in self.conjuncts:
+                s, *_ = self._conjunct(c, LO[sl], HI[sl])
+                # Any SAT disjunct decides SAT; otherwise any UNKNOWN one leaves it open.
+                status = np.where(
+                    (status == SAT) | (s == SAT),
+                    SAT,
+                    np.where((status == UNKNOWN) | (s == UNKNOWN), UNKNOWN, UNSAT),
+                ).astype(np.int8)
+            out[sl] = status
+        return out
+
+    def _conjunct(self, c: _Conjunct, LO, HI):
+        n = LO.shape[0]
+        if c.support.size == 0:
+            s = UNKNOWN if c.opaque else SAT
+            return np.full(n, s, dtype=np.int8), None, None, [], []
+        lo = np.maximum(LO[:, c.support], c.blo)
+        hi = np.minimum(HI[:, c.support], c.bhi)
+        rows = np.arange(n)[:, None]
+        for _ in range(2 * len(c.linear) + 1):
+            changed = False
+            for cols, coef, a, b in c.linear:
+                L, H = lo[:, cols], hi[:, cols]
+                pos = coef > 0
+                m = np.where(pos, coef * L, coef * H).sum(1)
+                M = np.where(pos, coef * H, coef * L).sum(1)
+                fmin = (m == b) & (m < M)
+                fmax = (M == a) & (m < M)
+                if fmin.any() or fmax.any():
+                    changed = True
+                    # Minimising endpoint: lo for positive coefficients, hi for negative ones.
+                    at_lo = np.where(fmin[:, None], pos, ~pos)
+                    force = (fmin | fmax)[:, None]
+                    new_lo = np.where(force & ~at_lo, H, L)
+                    new_hi = np.where(force & at_lo, L, H)
+                    lo[rows, cols] = new_lo
+                    hi[rows, cols] = new_hi
+            if not changed:
+                break
+        unsat = (lo > hi).any(1)
+        active, exact, ranges = [], [], []
+        for cols, coef, a, b in c.linear:
+            L, H = lo[:, cols], hi[:, cols]
+            pos = coef > 0
+            m = np.where(pos, coef * L, coef * H).sum(1)
+            M = np.where(pos, coef * H, coef * L).sum(1)
+            unsat |= (M < a) | (m > b)
+            contiguous = bool(np.all(np.abs(coef) == 1))
+            active.append(~((m >= a) & (M <= b)))
+            exact.append(np.full(n, True) if contiguous else _hits(m, M, a, b))
+            ranges.append((m, M))
+        tlo, thi, _, _ = self._tables
+        for chains, a, b in c.moving:
+            m, M = self._moving_range(chains, lo, hi, tlo, thi)
+            unsat |= (M < a) | (m > b)
+            active.append(~((m >= a) & (M <= b)))
+            exact.append(_hits(m, M, a, b))
+            ranges.append((m, M))
+        ok = ~unsat
+        for act, ex in zip(active, exact, strict=True):
+            ok &= ~act | ex
+        for i, j, shared in c.overlaps:
+            free = (lo[:, shared] < hi[:, shared]).any(1)
+            ok &= ~(active[i] & active[j] & free)
+        if c.opaque:
+            ok[:] = False
+        status = np.where(unsat, UNSAT, np.where(ok, SAT, UNKNOWN)).astype(np.int8)
+        return status, lo, hi, active, ranges
+
+    def _moving_range(self, chains, lo, hi, tlo, thi):
+        code = self._codes(chains, lo, hi)
+        return tlo[code].sum(1), thi[code].sum(1)
+
+    def _codes(self, chains, lo, hi):
+        # Per frame: 0 or 1 when fixed, 2 when free (binary cells only).
+        lv = lo[:, chains]
+        state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64)
+        weights = 3 ** np.arange(chains.shape[1])
+        return (state * weights).sum(2)
+
+    # -- witnesses
+    def witness(self, LO_row: np.ndarray, HI_row: np.ndarray) -> np.ndarray | None:
+        """A state in the box satisfying the condition, or None if no conjunct is SAT."""
+        x = LO_row.astype(np.float64).copy()
+        if not self.decidable:
+            return None
+        for c in self.conjuncts:
+            status, lo, hi, active, ranges = self._conjunct(c, LO_row[None, :], HI_row[None, :])
+            if status[0] != SAT:
+                continue
+            if lo is None:
+                return x
+            v = lo[0].copy()
+            k = 0
+            for cols, coef, a, b in c.linear:
+                m = ranges[k][0][0]
+                if active[k][0]:
+                    pos = coef > 0
+                    L, H = lo[0, cols], hi[0, cols]
+                    vals = np.where(pos, L, H)  # the minimising corner
+                    if np.all(np.abs(coef) == 1):
+                        delta = max(a, m) - m
+                        for t in range(len(cols)):
+                            step = min(delta, H[t] - L[t])
+                            vals[t] += step if pos[t] else -step
+                            delta -= step
+                    elif not (a <= m <= b):
+                        vals = np.where(pos, H, L)  # the maximising corner
+                    v[cols] = vals
+                k += 1
+            _, _, arg_lo, arg_hi = self._tables
+            for chains, a, b in c.moving:
+                m = ranges[k][0][0]
+                if active[k][0]:
+                    code = self._codes(chains, lo, hi)[0]
+                    bits = arg_lo[code] if a <= m <= b else arg_hi[code]
+                    v[chains] = bits
+                k += 1
+            x[c.support] = v
+            return x
+        return None
+
+
+def _hits(m, M, a, b):
+    return ((a <= m) & (m <= b)) | ((a <= M) & (M <= b))
+
+
+def _bool_atom(c) -> _Atom:
+    assert type(c) is E.BoolC
+    return _Atom("true" if c.value else "false")
+
+
+def compile_program(condition, schema) -> Program:
+    return Program(condition, schema)

@@ -1,0 +1,182 @@
+"""The z3 side: encoding of conditions and leaf boxes, one solver per spec.
+
+Features become z3 ``Int`` (integral kinds) or ``Real`` constants; the
+condition is asserted once and each leaf's box is guarded by an assumption
+literal (``Implies(lit, box)``), so a query is ``solver.check(lit)`` and the
+solver keeps what it learned between leaves. Box bounds are float32 values
+taken as exact rationals, so the box is the exact float32 box of the leaf.
+
+z3 reasons over the reals, but a state is float32. A SAT model's real values
+are therefore snapped to float32 values inside the (float32-bounded) box —
+the nearest, the one below and the one above — and the condition is
+re-evaluated exactly on each candidate. If no candidate satisfies it (only
+possible on a measure-zero boundary, e.g. ``x + y == 0.1``), the leaf is
+reported as undecided, never as certified.
+"""
+
+from __future__ import annotations
+
+import itertools
+from fractions import Fraction
+
+import numpy as np
+import z3
+
+from . import _expr as E
+
+__all__ = ["Session", "encode"]
+
+
+def _val(q: Fraction, integral: bool):
+    if integral and q.denominator == 1:
+        return z3.IntVal(int(q))
+    return z3.RealVal(q)
+
+
+def encode(ir, xs: dict, integral: dict):
+    """The z3 expression of a bound condition (``xs``: feature index -> z3 constant)."""
+
+    def num(n):
+        t = type(n)
+        if t is E.Const:
+            return _val(n.value, n.value.denominator == 1)
+        if t is E.Var:
+            return xs[n.index]
+        if t is E.Add:
+            return z3.Sum([num(s) for s in n.terms])
+        if t is E.Mul:
+            return num(n.left) * num(n.right)
+        if t is E.Div:
+            e = num(n.left)
+            return (z3.ToReal(e) if e.is_int() else e) / z3.RealVal(n.divisor)
+        if t is E.Abs:
+            e = num(n.operand)
+            return z3.If(e >= 0, e, -e)
+        if t is E.Moving:
+            return z3.Sum(
+                [
+                    z3.If(xs[a] != xs[b], 1, 0)
+                    for chain in n.chains
+                    for a, b in itertools.pairwise(chain)
+                ]
+            )
+        raise TypeError(f"not a number: {n!r}")  # pragma: no cover
+
+    def boolean(n):
+        t = type(n)
+        if t is E.BoolC:
+            return z3.BoolVal(n.value)
+        if t is E.And:
+            return z3.And([boolean(v) for v in n.values])
+        if t is E.Or:
+            return z3.Or([boolean(v) for v in n.values])
+        if t is E.NotB:
+            return z3.Not(boolean(n.operand))
+        a, b = num(n.left), num(n.right)
+        return {
+            "<": lambda: a < b,
+            "<=": lambda: a <= b,
+            "==": lambda: a == b,
+            "!=": lambda: a != b,
+            ">": lambda: a > b,
+            ">=": lambda: a >= b,
+        }[n.op]()
+
+    return boolean(ir)
+
+
+class Session:
+    """One z3 solver for one (tree, spec) pair.
+
+    Parameters
+    ----------
+    schema : Schema
+    condition : IR
+        The bound condition.
+    features : array of int
+        The features to create constants for (the condition's, or all).
+    domain_lo, domain_hi : ndarray
+        The schema domain, already float32/integer-rounded inward.
+    timeout_ms : int or None
+        Per-query timeout.
+    """
+
+    def __init__(self, *, schema, condition, features, domain_lo, domain_hi, timeout_ms=None):
+        self.schema = schema
+        self.condition = condition
+        self.features = np.asarray(sorted(set(int(f) for f in features)), dtype=np.int64)
+        self.integral = {int(i): schema.features[i].kind != "real" for i in self.features}
+        self.xs = {
+            int(i): (z3.Int if self.integral[int(i)] else z3.Real)(f"x{int(i)}")
+            for i in self.features
+        }
+        self.dlo = domain_lo
+        self.dhi = domain_hi
+        self.solver = z3.Solver()
+        if timeout_ms is not None:
+            self.solver.set("timeout", int(timeout_ms))
+        for i, x in self.xs.items():
+            self.solver.add(x >= self._bound(i, domain_lo[i]), x <= self._bound(i, domain_hi[i]))
+        self.solver.add(encode(condition, self.xs, self.integral))
+        self.queries = 0
+
+    def _bound(self, i: int, v: float):
+        return _val(Fraction(float(v)), self.integral[i])
+
+    def query(self, key: int, lo: np.ndarray, hi: np.ndarray, *, extra: bool = True):
+        """Check one leaf box (full-width ``lo``/``hi``); returns ``(result, model-or-reason)``.
+
+        ``extra`` is ANDed in (the leaf's "action is forbidden" flag in solver-only mode).
+        """
+        lit = z3.Bool(f"leaf{key}")
+        parts = [] if extra else [z3.BoolVal(False)]
+        for i, x in self.xs.items():
+            if lo[i] > self.dlo[i]:
+                parts.append(x >= self._bound(i, lo[i]))
+            if hi[i] < self.dhi[i]:
+                parts.append(x <= self._bound(i, hi[i]))
+        if parts:
+            self.solver.add(z3.Implies(lit, z3.And(parts)))
+        self.queries += 1
+        result = self.solver.check(lit)
+        if result == z3.sat:
+            return "sat", self.solver.model()
+        if result == z3.unsat:
+            return "unsat", None
+        return "unknown", self.solver.reason_unknown()
+
+    def witnesses(self, model, lo: np.ndarray, hi: np.ndarray):
+        """float32 candidate states from a z3 model, inside the box ``lo..hi``."""
+        base = lo.astype(np.float64).copy()
+        reals = []
+        for i, x in self.xs.items():
+            v = model.eval(x, model_completion=True)
+            if self.integral[i]:
+                base[i] = float(v.as_long())
+            else:
+                q = v.as_fraction()
+                reals.append((i, _snaps(q, lo[i], hi[i])))
+                base[i] = reals[-1][1][0]
+        if not reals:
+            yield base
+            return
+        choices = [c for _, c in reals]
+        combos = itertools.product(*choices) if len(reals) <= 4 else zip(*choices, strict=False)
+        for combo in combos:
+            x = base.copy()
+            for (i, _), v in zip(reals, combo, strict=True):
+                x[i] = v
+            yield x
+
+
+def _snaps(q: Fraction, lo: float, hi: float) -> list[float]:
+    """float32 values near ``q`` inside ``[lo, hi]``: nearest first, then below and above."""
+    near = np.float32(float(q))
+    down = near if Fraction(float(near)) <= q else np.nextafter(near, np.float32(-np.inf))
+    up = near if Fraction(float(near)) >= q else np.nextafter(near, np.float32(np.inf))
+    out = []
+    for v in (near, down, up):
+        v = float(min(max(float(v), lo), hi))
+        if v not in out:
+            out.append(v)
+    return out
