@@ -17,9 +17,13 @@ questions (scan and collision) about the same primitives:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance
+
+_REACH = math.hypot(ROBOT_LENGTH / 2, ROBOT_WIDTH / 2)
 
 __all__ = ["BEAM_ANGLES", "MAX_RANGE", "N_BEAMS", "FastWorld", "GridFolder", "PybulletWorld"]
 
@@ -34,51 +38,91 @@ ROBOT_HEIGHT = 0.25
 PEDESTRIAN_HEIGHT = 1.7
 
 
+_A0 = float(BEAM_ANGLES[0])
+_STEP = float(BEAM_ANGLES[1] - BEAM_ANGLES[0])
+#: Shapes seen wider than this get every beam (their span might wrap round behind the robot).
+_WIDE = np.deg2rad(55.0)
+
+
+def _beam_pairs(rel_x, rel_y, radius, th):
+    """(shape, beam) pairs worth testing: the beams within each shape's bounding-circle span.
+
+    Pairs come sorted by shape. The span is widened by one beam on each side so
+    that rounding never drops a hit.
+    """
+    d = np.hypot(rel_x, rel_y)
+    beta = (np.arctan2(rel_y, rel_x) - th + np.pi) % (2 * np.pi) - np.pi
+    alpha = np.arcsin(np.minimum(radius / d, 1.0))
+    wide = (radius >= d) | (alpha > _WIDE)
+    lo = np.maximum(np.ceil((beta - alpha - _A0) / _STEP) - 1, 0)
+    hi = np.minimum(np.floor((beta + alpha - _A0) / _STEP) + 1, N_BEAMS - 1)
+    lo = np.where(wide, 0, lo).astype(np.intp)
+    count = np.maximum(np.where(wide, N_BEAMS - 1, hi).astype(np.intp) - lo + 1, 0)
+    shape = np.repeat(np.arange(len(count)), count)
+    beam = np.arange(count.sum()) + np.repeat(lo - (np.cumsum(count) - count), count)
+    return shape, beam
+
+
+def _cast(pose, boxes: np.ndarray, circles: np.ndarray):
+    """Ranges, plus each box's and circle's distance from the robot centre (0 inside a box)."""
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    nb = len(boxes)
+    rx, ry = x - boxes[:, 0], y - boxes[:, 1]
+    bc, bs = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
+    ox, oy = rx * bc + ry * bs, -rx * bs + ry * bc
+    box_gap = np.hypot(
+        np.maximum(np.abs(ox) - boxes[:, 2], 0.0), np.maximum(np.abs(oy) - boxes[:, 3], 0.0)
+    )
+    mx, my = x - circles[:, 0], y - circles[:, 1]
+    circle_gap = np.hypot(mx, my) - circles[:, 2]
+    ranges = np.full(N_BEAMS, MAX_RANGE)
+    near = np.flatnonzero(np.concatenate([box_gap, circle_gap]) < MAX_RANGE)
+    if not len(near):
+        return ranges, box_gap, circle_gap
+    rel_x = np.concatenate([rx, mx])[near]
+    rel_y = np.concatenate([ry, my])[near]
+    bound = np.concatenate([np.hypot(boxes[:, 2], boxes[:, 3]), circles[:, 2]])[near]
+    k, beam = _beam_pairs(-rel_x, -rel_y, bound, th)
+    k = near[k]
+    split = int(np.searchsorted(k, nb))
+    c, s = math.cos(th), math.sin(th)
+    dx = c * _COS[beam] - s * _SIN[beam]
+    dy = s * _COS[beam] + c * _SIN[beam]
+    t = np.empty(len(beam))
+    # Boxes: slab test in each box's frame.
+    kb = k[:split]
+    ux = bc[kb] * dx[:split] + bs[kb] * dy[:split]
+    uy = -bs[kb] * dx[:split] + bc[kb] * dy[:split]
+    oxb, oyb, hx, hy = ox[kb], oy[kb], boxes[kb, 2], boxes[kb, 3]
+    ix, iy = 1.0 / ux, 1.0 / uy
+    t1, t2 = (-hx - oxb) * ix, (hx - oxb) * ix
+    t3, t4 = (-hy - oyb) * iy, (hy - oyb) * iy
+    tmin = np.fmax(np.fmin(t1, t2), np.fmin(t3, t4))
+    tmax = np.fmin(np.fmax(t1, t2), np.fmax(t3, t4))
+    t[:split] = np.where((tmax >= tmin) & (tmax >= 0), np.maximum(tmin, 0.0), np.inf)
+    # Circles: nearest root of |m + t u|^2 = r^2.
+    kc = k[split:] - nb
+    mxc, myc = mx[kc], my[kc]
+    b = mxc * dx[split:] + myc * dy[split:]
+    cc = mxc * mxc + myc * myc - circles[kc, 2] ** 2
+    disc = b * b - cc
+    tc = np.where(cc < 0, 0.0, -b - np.sqrt(disc))
+    tc[(disc < 0) | (tc < 0)] = np.inf
+    t[split:] = tc
+    np.minimum.at(ranges, beam, t)
+    return ranges, box_gap, circle_gap
+
+
 def cast_rays(pose, boxes: np.ndarray, circles: np.ndarray) -> np.ndarray:
     """Ranges of the 512 beams from ``pose`` against boxes and circles.
 
-    Shapes farther than ``MAX_RANGE`` are culled first; the rest are tested
-    against all beams at once, so the cost is ``O(beams x nearby shapes)``
-    in a few numpy calls. A beam that starts inside a shape reads 0.
+    Shapes farther than ``MAX_RANGE`` are culled, and each remaining shape is
+    tested only against the beams that can meet its bounding circle, so the
+    cost grows with the number of (beam, nearby shape) pairs, all in a few
+    numpy calls without a Python loop. A beam that starts inside a shape reads 0.
     """
-    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-    ranges = np.full(N_BEAMS, MAX_RANGE)
-    if len(circles):
-        mx, my = x - circles[:, 0], y - circles[:, 1]
-        near = np.hypot(mx, my) - circles[:, 2] < MAX_RANGE
-        if near.any():
-            mx, my, r = mx[near], my[near], circles[near, 2]
-            c, s = np.cos(th), np.sin(th)
-            dx, dy = c * _COS - s * _SIN, s * _COS + c * _SIN
-            b = mx[:, None] * dx + my[:, None] * dy
-            cc = (mx * mx + my * my - r * r)[:, None]
-            disc = b * b - cc
-            with np.errstate(invalid="ignore"):
-                t = -b - np.sqrt(disc)
-            t = np.where(cc < 0, 0.0, t)
-            t[(disc < 0) | (t < 0)] = np.inf
-            np.minimum(ranges, t.min(axis=0), out=ranges)
-    if len(boxes):
-        rx, ry = x - boxes[:, 0], y - boxes[:, 1]
-        near = np.hypot(rx, ry) - np.hypot(boxes[:, 2], boxes[:, 3]) < MAX_RANGE
-        if near.any():
-            b = boxes[near]
-            bc, bs = np.cos(b[:, 4]), np.sin(b[:, 4])
-            rx, ry = rx[near], ry[near]
-            ox = (rx * bc + ry * bs)[:, None]
-            oy = (-rx * bs + ry * bc)[:, None]
-            rc, rs = np.cos(th - b[:, 4])[:, None], np.sin(th - b[:, 4])[:, None]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ix = 1.0 / (rc * _COS - rs * _SIN)
-                iy = 1.0 / (rs * _COS + rc * _SIN)
-                hx, hy = b[:, 2:3], b[:, 3:4]
-                t1, t2 = (-hx - ox) * ix, (hx - ox) * ix
-                t3, t4 = (-hy - oy) * iy, (hy - oy) * iy
-                tmin = np.fmax(np.fmin(t1, t2), np.fmin(t3, t4))
-                tmax = np.fmin(np.fmax(t1, t2), np.fmax(t3, t4))
-            t = np.where((tmax >= tmin) & (tmax >= 0), np.maximum(tmin, 0.0), np.inf)
-            np.minimum(ranges, t.min(axis=0), out=ranges)
-    return ranges
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _cast(pose, boxes, circles)[0]
 
 
 class GridFolder:
@@ -120,14 +164,20 @@ class FastWorld:
             return self.static_circles
         return np.concatenate([self.static_circles, np.column_stack([peds, self.ped_radii])])
 
-    def scan(self, pose, peds: np.ndarray) -> np.ndarray:
-        """Ranges of the 512 beams at ``pose`` with the pedestrians at ``peds`` (n, 2)."""
-        return cast_rays(pose, self.boxes, self._circles(peds))
+    def sense(self, pose, peds: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The scan at ``pose`` and whether the footprint there overlaps a shape.
 
-    def collides(self, pose, peds: np.ndarray) -> bool:
-        """Whether the footprint at ``pose`` overlaps a shape or a pedestrian."""
-        gaps = footprint_clearance(pose, self.boxes, self._circles(peds))
-        return bool(gaps.size) and bool(gaps.min() < 0)
+        ``peds`` are the pedestrians' centres, ``(n, 2)``.
+        """
+        circles = self._circles(peds)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ranges, box_gap, circle_gap = _cast(pose, self.boxes, circles)
+        # Only shapes within the footprint's reach of the centre can overlap it.
+        near_b, near_c = box_gap < _REACH, circle_gap < _REACH
+        hit = (near_b.any() or near_c.any()) and bool(
+            footprint_clearance(pose, self.boxes[near_b], circles[near_c]).min() < 0
+        )
+        return ranges, hit
 
     def close(self) -> None:
         """Nothing to release."""
@@ -201,6 +251,10 @@ class PybulletWorld:
             self.robot, [pose[0], pose[1], ROBOT_HEIGHT / 2], orn, physicsClientId=cid
         )
         self._placed = key
+
+    def sense(self, pose, peds: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The scan by ``rayTestBatch`` and the collision verdict by ``getClosestPoints``."""
+        return self.scan(pose, peds), self.collides(pose, peds)
 
     def scan(self, pose, peds: np.ndarray) -> np.ndarray:
         """Ranges of the 512 beams by ``rayTestBatch``."""

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._scene import point_clearance
+from ._scene import surface_offsets
 
 __all__ = ["Crowd"]
 
@@ -31,7 +31,6 @@ A_PED, B_PED = 2.0, 0.3  # m/s^2, m: repulsion between pedestrians and from the 
 A_OBS, B_OBS = 3.0, 0.15  # m/s^2, m: repulsion from static obstacles
 ROBOT_RADIUS = 0.33  # m, the footprint's half-diagonal
 WAYPOINT_REACHED = 0.3  # m
-_DX, _DY = np.array([1.0, 0.0]), np.array([0.0, 1.0])
 
 
 class Crowd:
@@ -48,17 +47,22 @@ class Crowd:
     """
 
     def __init__(self, *, routes, speeds, radii, boxes, circles) -> None:
-        self.routes = [np.asarray(r, float) for r in routes]
+        n = len(routes)
         self.speeds = np.asarray(speeds, float)
         self.radii = np.asarray(radii, float)
-        self.boxes, self.circles = boxes, circles
-        n = len(self.routes)
-        self.pos = np.array([r[0] for r in self.routes], float).reshape(n, 2)
+        self.obstacles = (boxes, circles)
+        # Routes padded to one array so that a step indexes them without a Python loop.
+        self.route_len = np.array([len(r) for r in routes], int)
+        self.routes = np.zeros((n, max(self.route_len, default=1), 2))
+        for i, r in enumerate(routes):
+            self.routes[i, : len(r)] = r
+        self.pos = self.routes[:, 0].copy()
         self.vel = np.zeros((n, 2))
-        self.target = np.array([1 % len(r) for r in self.routes], int)
+        self.target = np.minimum(1, self.route_len - 1) if n else np.zeros(0, int)
+        self._rows = np.arange(n)
 
     def __len__(self) -> int:
-        return len(self.routes)
+        return len(self.pos)
 
     @property
     def poses(self) -> np.ndarray:
@@ -71,17 +75,14 @@ class Crowd:
         n = len(self)
         if n == 0:
             return
-        goals = np.array([r[t] for r, t in zip(self.routes, self.target, strict=True)])
-        to_goal = goals - self.pos
-        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        reached = dist < WAYPOINT_REACHED
+        to_goal = self.routes[self._rows, self.target] - self.pos
+        reached = np.hypot(to_goal[:, 0], to_goal[:, 1]) < WAYPOINT_REACHED
         if reached.any():
-            for i in np.flatnonzero(reached):
-                self.target[i] = (self.target[i] + 1) % len(self.routes[i])
-            goals = np.array([r[t] for r, t in zip(self.routes, self.target, strict=True)])
-            to_goal = goals - self.pos
-            dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        desired = to_goal / np.maximum(dist, 1e-9)[:, None] * self.speeds[:, None]
+            self.target = np.where(reached, (self.target + 1) % self.route_len, self.target)
+            to_goal = self.routes[self._rows, self.target] - self.pos
+        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+        # A pedestrian standing on its only waypoint wants to stay there.
+        desired = to_goal * (self.speeds / np.maximum(dist, WAYPOINT_REACHED))[:, None]
         force = (desired - self.vel) / TAU
 
         # Other pedestrians and the robot, as circles.
@@ -94,15 +95,11 @@ class Crowd:
         mag = A_PED * np.exp(-np.maximum(gap, 0.0) / B_PED)
         force += (mag[..., None] * diff / np.maximum(d, 1e-9)[..., None]).sum(axis=1)
 
-        # Static obstacles: push along the clearance gradient (finite differences).
-        if len(self.boxes) or len(self.circles):
-            h = 1e-3
-            probe = np.concatenate([self.pos, self.pos + _DX * h, self.pos + _DY * h])
-            c = point_clearance(probe, self.boxes, self.circles).reshape(3, n)
-            grad = np.column_stack([(c[1] - c[0]) / h, (c[2] - c[0]) / h])
-            grad /= np.maximum(np.hypot(grad[:, 0], grad[:, 1]), 1e-9)[:, None]
-            gap = c[0] - self.radii
-            force += (A_OBS * np.exp(-np.maximum(gap, 0.0) / B_OBS))[:, None] * grad
+        # Static obstacles: push away from each one's nearest surface point.
+        gap, normal = surface_offsets(self.pos, *self.obstacles)
+        if gap.shape[1]:
+            mag = A_OBS * np.exp(-np.maximum(gap - self.radii[:, None], 0.0) / B_OBS)
+            force += (mag[..., None] * normal).sum(axis=1)
 
         self.vel += force * dt
         speed = np.hypot(self.vel[:, 0], self.vel[:, 1])

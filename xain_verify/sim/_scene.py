@@ -28,6 +28,7 @@ __all__ = [
     "circle_array",
     "footprint_clearance",
     "point_clearance",
+    "surface_offsets",
 ]
 
 #: Jackal-like footprint (m): length along the heading, width across it.
@@ -80,8 +81,8 @@ def circle_array(cylinders) -> np.ndarray:
     return np.array([[c.x, c.y, c.radius] for c in cylinders], float).reshape(-1, 3)
 
 
-def point_clearance(points, boxes, circles) -> np.ndarray:
-    """Signed distance from each point to the nearest shape (negative inside).
+def surface_offsets(points, boxes, circles) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance and outward normal from every shape to every point.
 
     Parameters
     ----------
@@ -91,23 +92,40 @@ def point_clearance(points, boxes, circles) -> np.ndarray:
 
     Returns
     -------
-    ndarray of shape (k,)
-        ``inf`` where there are no shapes.
+    gap : ndarray of shape (k, n + m)
+        Distance from the point to the shape's surface, negative inside; boxes first.
+    normal : ndarray of shape (k, n + m, 2)
+        Unit vector from the nearest surface point towards the point (from the
+        centre when the point is inside a box).
     """
     points = np.asarray(points, float).reshape(-1, 2)
-    best = np.full(len(points), np.inf)
-    if len(circles):
-        d = np.linalg.norm(points[:, None, :] - circles[None, :, :2], axis=2) - circles[None, :, 2]
-        best = np.minimum(best, d.min(axis=1))
+    gaps, normals = [], []
     if len(boxes):
         rel = points[:, None, :] - boxes[None, :, :2]
         c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
-        lx = np.abs(rel[..., 0] * c + rel[..., 1] * s) - boxes[:, 2]
-        ly = np.abs(-rel[..., 0] * s + rel[..., 1] * c) - boxes[:, 3]
-        outside = np.hypot(np.maximum(lx, 0), np.maximum(ly, 0))
-        d = outside + np.minimum(np.maximum(lx, ly), 0)
-        best = np.minimum(best, d.min(axis=1))
-    return best
+        qx, qy = rel[..., 0] * c + rel[..., 1] * s, -rel[..., 0] * s + rel[..., 1] * c
+        lx, ly = np.abs(qx) - boxes[:, 2], np.abs(qy) - boxes[:, 3]
+        vx, vy = np.sign(qx) * np.maximum(lx, 0), np.sign(qy) * np.maximum(ly, 0)
+        out = np.hypot(vx, vy)
+        gaps.append(out + np.minimum(np.maximum(lx, ly), 0))
+        inside = out == 0
+        vx, vy = np.where(inside, qx, vx), np.where(inside, qy, vy)
+        n = np.maximum(np.hypot(vx, vy), 1e-12)
+        normals.append(np.stack([(vx * c - vy * s) / n, (vx * s + vy * c) / n], axis=-1))
+    if len(circles):
+        rel = points[:, None, :] - circles[None, :, :2]
+        d = np.hypot(rel[..., 0], rel[..., 1])
+        gaps.append(d - circles[None, :, 2])
+        normals.append(rel / np.maximum(d, 1e-12)[..., None])
+    if not gaps:
+        return np.zeros((len(points), 0)), np.zeros((len(points), 0, 2))
+    return np.concatenate(gaps, axis=1), np.concatenate(normals, axis=1)
+
+
+def point_clearance(points, boxes, circles) -> np.ndarray:
+    """Signed distance from each point to the nearest shape (negative inside; ``inf`` if none)."""
+    gap, _ = surface_offsets(points, boxes, circles)
+    return gap.min(axis=1) if gap.shape[1] else np.full(gap.shape[0], np.inf)
 
 
 def footprint_clearance(pose, boxes, circles) -> np.ndarray:

@@ -15,7 +15,7 @@ from ..model import load_schema
 from ._lidar import MAX_RANGE, GridFolder, make_world
 from ._pedestrians import Crowd
 from ._scenario import load_scenario
-from .metrics import OSCILLATION_WINDOW, oscillation_flags, turn_signs
+from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
 __all__ = ["CrowdNavEnv"]
 
@@ -156,7 +156,7 @@ class CrowdNavEnv(gym.Env):
         actions = self.schema.actions[:action_set]
         self._v = np.array([a.v for a in actions])
         self._w = np.array([a.w for a in actions])
-        self._signs = turn_signs(range(action_set), self.schema)
+        self._signs = turn_signs(range(action_set), self.schema).tolist()
         self._stop = self.schema.action_index("stop")
         self._grid = GridFolder(self.schema.grid)
         self._d_max = float(self.schema.high[self.schema.feature_index("goal_dist")])
@@ -187,7 +187,7 @@ class CrowdNavEnv(gym.Env):
         self._steps = 0
         self._prev_action = self._stop
         self._recent = deque([0] * OSCILLATION_WINDOW, maxlen=OSCILLATION_WINDOW)
-        self._scan = self._world.scan(self._pose, self._crowd.pos)
+        self._scan, _ = self._world.sense(self._pose, self._crowd.pos)
         frame = self._grid(self._scan)
         self._frames = deque([frame, frame, frame], maxlen=3)
         self._dist = self._goal_distance()
@@ -216,7 +216,7 @@ class CrowdNavEnv(gym.Env):
         self._prev_action = a
         self._recent.append(self._signs[a])
 
-        self._scan = self._world.scan(self._pose, self._crowd.pos)
+        self._scan, collided = self._world.sense(self._pose, self._crowd.pos)
         self._frames.appendleft(self._grid(self._scan))
         dist = self._goal_distance()
         reward = self.progress_reward * (self._dist - dist)
@@ -224,11 +224,12 @@ class CrowdNavEnv(gym.Env):
         nearest = float(self._scan.min())
         if nearest < self.proximity_range:
             reward += self.proximity_reward * (1.0 - nearest / self.proximity_range)
-        if self._steps >= OSCILLATION_WINDOW and oscillation_flags(np.array(self._recent))[0]:
+        s0, s1, _, s3, s4 = self._recent
+        if self._steps >= OSCILLATION_WINDOW and window_oscillates(s0, s1, s3, s4):
             reward += self.oscillation_reward
 
         event = None
-        if self._world.collides(self._pose, self._crowd.pos):
+        if collided:
             event = "collision"
             reward += self.collision_reward
         elif dist <= self.goal_tolerance:
@@ -247,8 +248,8 @@ class CrowdNavEnv(gym.Env):
         dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]
         bearing = (math.atan2(dy, dx) - self._pose[2] + math.pi) % (2 * math.pi) - math.pi
         head = np.array([min(self._dist, self._d_max), bearing, self._prev_action], np.float32)
-        obs = np.concatenate([head, *self._frames])
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+        # In bounds by construction: float32 rounding keeps |bearing| <= float32(pi).
+        return np.concatenate([head, *self._frames])
 
     def _info(self, event) -> dict:
         return {

@@ -53,6 +53,7 @@ __all__ = [
     "step_lengths",
     "summarize",
     "turn_signs",
+    "window_oscillates",
 ]
 
 OSCILLATION_WINDOW = 5
@@ -115,14 +116,18 @@ def turn_signs(actions: Iterable[int], schema) -> np.ndarray:
     return table[np.asarray(list(actions), int)]
 
 
+def window_oscillates(s0, s1, s3, s4):
+    """The window-5 rule on signs ``s0, s1, s3, s4`` (``s2`` is free); ints or arrays."""
+    return (s0 == s1) & (s3 == s4) & (s0 == -s3) & (s0 != 0)
+
+
 def oscillation_flags(signs: np.ndarray) -> np.ndarray:
     """Flag every window of five signs that oscillates; ``flags[k]`` covers ``signs[k:k+5]``."""
     s = np.asarray(signs, int)
     n = len(s) - OSCILLATION_WINDOW + 1
     if n <= 0:
         return np.zeros(0, bool)
-    s0, s1, s3, s4 = s[:n], s[1 : n + 1], s[3 : n + 3], s[4 : n + 4]
-    return (s0 == s1) & (s3 == s4) & (s0 == -s3) & (s0 != 0)
+    return window_oscillates(s[:n], s[1 : n + 1], s[3 : n + 3], s[4 : n + 4])
 
 
 def oscillation_steps(signs: np.ndarray) -> np.ndarray:

@@ -1,0 +1,172 @@
+"""Pictures: the env's top-down ``rgb_array`` frame and the trajectory plot.
+
+The frame is drawn with numpy alone (no GUI, no matplotlib), the plot with
+matplotlib's Agg backend and written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+
+import numpy as np
+
+from .._io import atomic_write_bytes
+from ._lidar import BEAM_ANGLES
+from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, point_clearance
+
+__all__ = ["plot_trajectories", "top_down"]
+
+FRAME_PIXELS = 320  # long side of an rgb_array frame
+_MARGIN = 0.3  # m drawn around the arena, so that its walls show
+_OBSTACLE = np.array([70, 70, 80], np.uint8)
+_PEDESTRIAN = np.array([230, 140, 40], np.uint8)
+_ROBOT = np.array([40, 90, 200], np.uint8)
+_GOAL = np.array([40, 170, 70], np.uint8)
+_HIT = np.array([220, 30, 30], np.uint8)
+
+_static_cache: dict = {}
+
+
+def _pixel_grid(arena):
+    xmin, ymin, xmax, ymax = arena
+    scale = FRAME_PIXELS / max(xmax - xmin, ymax - ymin)
+    w, h = round((xmax - xmin) * scale), round((ymax - ymin) * scale)
+    xs = xmin + (np.arange(w) + 0.5) / scale
+    ys = ymax - (np.arange(h) + 0.5) / scale  # row 0 at the top
+    return scale, np.stack(np.meshgrid(xs, ys), axis=-1)
+
+
+def top_down(*, layout, arena, pose, pedestrians, radii, scan, max_range) -> np.ndarray:
+    """A ``(H, W, 3)`` uint8 top-down frame of the arena.
+
+    Obstacles dark grey, pedestrians orange, the robot's footprint blue, the
+    goal green, and the lidar's hit points red.
+    """
+    m = _MARGIN
+    arena = (arena[0] - m, arena[1] - m, arena[2] + m, arena[3] + m)
+    scale, xy = _pixel_grid(arena)
+    key = (id(layout), tuple(arena))
+    if key not in _static_cache:
+        _static_cache.clear()
+        free = point_clearance(xy.reshape(-1, 2), layout.boxes, layout.circles) >= 0
+        _static_cache[key] = free.reshape(xy.shape[:2])
+    img = np.full((*xy.shape[:2], 3), 255, np.uint8)
+    img[~_static_cache[key]] = _OBSTACLE
+    gx, gy = layout.goal
+    img[np.hypot(xy[..., 0] - gx, xy[..., 1] - gy) < 0.3] = _GOAL
+    for (px, py, _), r in zip(pedestrians, radii, strict=True):
+        img[np.hypot(xy[..., 0] - px, xy[..., 1] - py) < r] = _PEDESTRIAN
+    x, y, th = pose
+    rx, ry = xy[..., 0] - x, xy[..., 1] - y
+    along = np.abs(rx * np.cos(th) + ry * np.sin(th)) <= ROBOT_LENGTH / 2
+    across = np.abs(-rx * np.sin(th) + ry * np.cos(th)) <= ROBOT_WIDTH / 2
+    img[along & across] = _ROBOT
+    hit = scan < max_range
+    hx = x + scan[hit] * np.cos(th + BEAM_ANGLES[hit])
+    hy = y + scan[hit] * np.sin(th + BEAM_ANGLES[hit])
+    col = ((hx - arena[0]) * scale).astype(int)
+    row = ((arena[3] - hy) * scale).astype(int)
+    ok = (row >= 0) & (row < img.shape[0]) & (col >= 0) & (col < img.shape[1])
+    img[row[ok], col[ok]] = _HIT
+    return img
+
+
+def plot_trajectories(
+    path: str | os.PathLike[str], *, scenario, layouts, trajectories, schema, title=""
+) -> None:
+    """Save a PNG of episodes in one scenario.
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG to write (atomically).
+    scenario : Scenario
+    layouts : list of Layout
+        The layout of each episode (the first one's obstacles are drawn).
+    trajectories : list of Trajectory
+        Robot paths (coloured by outcome), pedestrian paths (thin orange),
+        and the steps inside oscillation windows (thick magenta).
+    schema : Schema
+        For the actions' turn directions.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Rectangle
+
+    from .metrics import oscillation_steps, turn_signs
+
+    fig = Figure(figsize=(6.4, 6.4 * _aspect(scenario.arena)), dpi=120)
+    ax = fig.add_subplot()
+    xmin, ymin, xmax, ymax = scenario.arena
+    layout = layouts[0]
+    for bx, by, hx, hy, yaw in layout.boxes:
+        corner = np.array([bx, by]) - _rot(yaw) @ np.array([hx, hy])
+        ax.add_patch(
+            Rectangle(corner, 2 * hx, 2 * hy, angle=np.degrees(yaw), color="0.35", zorder=1)
+        )
+    for cx, cy, r in layout.circles:
+        ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=1))
+    colours = {"goal": "tab:blue", "collision": "tab:red", "timeout": "tab:gray"}
+    labelled = set()
+
+    def label(name):
+        if name in labelled:
+            return None
+        labelled.add(name)
+        return name
+
+    for traj in trajectories:
+        if traj.pedestrians is not None and traj.pedestrians.size:
+            for i in range(traj.pedestrians.shape[1]):
+                ped = traj.pedestrians[:, i, :2]
+                ax.plot(
+                    *ped.T,
+                    color="tab:orange",
+                    lw=0.6,
+                    alpha=0.6,
+                    zorder=2,
+                    label=label("pedestrian"),
+                )
+        p = traj.poses[:, :2]
+        event = traj.event or "unfinished"
+        ax.plot(*p.T, color=colours.get(event, "k"), lw=1.2, zorder=3, label=label(event))
+        mask = oscillation_steps(turn_signs(traj.actions, schema))
+        if mask.any():
+            steps = np.flatnonzero(mask)
+            segments = np.stack([p[steps], p[steps + 1]], axis=1)
+            ax.add_collection(
+                LineCollection(
+                    segments,
+                    colors="magenta",
+                    linewidths=3.0,
+                    alpha=0.7,
+                    zorder=4,
+                    label=label("oscillation"),
+                )
+            )
+        ax.plot(*p[0], "o", color="k", ms=4, zorder=5)
+        ax.plot(*traj.goal, "*", color="tab:green", ms=12, zorder=5)
+    ax.set_xlim(xmin - 0.3, xmax + 0.3)
+    ax.set_ylim(ymin - 0.3, ymax + 0.3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or scenario.name)
+    ax.legend(loc="upper right", fontsize=7)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _rot(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def _aspect(arena) -> float:
+    xmin, ymin, xmax, ymax = arena
+    return min(max((ymax - ymin) / (xmax - xmin), 0.5), 2.0)
