@@ -132,20 +132,13 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
         to_solver = np.arange(leaves.size)
     else:
         program = Program(bound.condition, schema)
-        status = program.decide(boxes.lo[candidates], boxes.hi[candidates])
+        status, W = program.decide(boxes.lo[candidates], boxes.hi[candidates], witnesses=True)
         sat = candidates[status == SAT]
         to_solver = candidates[status == UNKNOWN]
         by_intervals = int(candidates.size - to_solver.size)
-        for k in sat:
-            x = program.witness(boxes.lo[k], boxes.hi[k])
-            if x is None:
-                raise InternalCheckError(
-                    f"internal error: intervals found leaf {leaves[k]} SAT for spec "
-                    f"{bound.name!r} but built no witness; please report this"
-                )
-            violations.append(_replay(tree, bound, boxes, k, x, "intervals"))
-            if first:
-                break
+        if first:
+            sat, W = sat[:1], W[:1]
+        violations += _replay(tree, bound, boxes, sat, W, "intervals")
     if not (first and violations):
         for k in to_solver:
             if session is None:
@@ -168,7 +161,7 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
                     )
                 )
                 continue
-            violations.append(_replay(tree, bound, boxes, k, x, "z3"))
+            violations += _replay(tree, bound, boxes, np.array([k]), x[None, :], "z3")
             if first:
                 break
     violations.sort(key=lambda v: v.leaf)
@@ -199,45 +192,57 @@ def _float32_witness(session: Session, bound, model, lo, hi):
     return None
 
 
-def _replay(tree, bound: BoundSpec, boxes: _Boxes, k: int, x: np.ndarray, by: str) -> Violation:
-    """Check a witness against the tree and the spec; raise InternalCheckError on any mismatch."""
-    leaf = int(boxes.leaves[k])
-    x32 = np.asarray(x, dtype=np.float64).astype(np.float32)
-    problems = []
-    if not np.array_equal(x32.astype(np.float64), np.asarray(x, dtype=np.float64)):
-        problems.append("it is not a float32 state")
-    if not ((boxes.dlo <= x32) & (x32 <= boxes.dhi)).all():
-        problems.append("it is outside the schema domain")
-    integral = tree.schema.integral
-    if not np.array_equal(x32[integral], np.round(x32[integral])):
-        problems.append("an integral feature has a fractional value")
-    reached = int(tree.apply(x32)[0])
-    action = int(tree.action[reached])
-    if reached != leaf:
-        problems.append(f"the tree routes it to node {reached}")
-    if action not in bound.forbidden:
-        problems.append(f"the tree's action {action} is not forbidden")
-    if not _expr.evaluate(bound.condition, x32):
-        problems.append("the condition is false on it")
-    if problems:
-        raise InternalCheckError(
-            f"internal error: the witness for leaf {leaf} of spec {bound.name!r} "
-            f"(found by {by}) does not replay: {'; '.join(problems)}; please report this"
-        )
+def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Violation]:
+    """Check witnesses (rows of ``X`` for leaf positions ``ks``) against the tree and the spec.
+
+    Raises InternalCheckError on any mismatch: a witness must be a float32
+    state of the domain that the tree routes to the leaf, whose action is
+    forbidden, and on which the condition evaluates to true exactly.
+    """
+    if len(ks) == 0:
+        return []
+    X = np.asarray(X, dtype=np.float64)
+    X32 = X.astype(np.float32)
     schema = tree.schema
+    integral = schema.integral
+    reached = tree.apply(X32)
+    actions = tree.action[reached]
+    bad = {
+        "it is not a float32 state": ~(X32.astype(np.float64) == X).all(1),
+        "it is outside the schema domain": ~((boxes.dlo <= X32) & (X32 <= boxes.dhi)).all(1),
+        "an integral feature has a fractional value": ~(
+            X32[:, integral] == np.round(X32[:, integral])
+        ).all(1),
+        "the tree routes it to another node": reached != boxes.leaves[ks],
+        "the tree's action is not forbidden": ~np.isin(actions, sorted(bound.forbidden)),
+    }
     names = schema.feature_names
     grid_start = schema.grid.offset if schema.grid is not None else schema.n_features
-    compact = {
-        names[i]: _num(x32[i]) for i in range(schema.n_features) if i < grid_start or x32[i] != 0
-    }
-    return Violation(
-        leaf=leaf,
-        action=schema.action_names[action],
-        path=tree.describe_path(leaf),
-        witness=[_num(v) for v in x32],
-        nonzero=compact,
-        found_by=by,
-    )
+    out = []
+    for row, k in enumerate(ks):
+        leaf = int(boxes.leaves[k])
+        problems = [p for p, mask in bad.items() if mask[row]]
+        if not _expr.evaluate(bound.condition, X32[row]):
+            problems.append("the condition is false on it")
+        if problems:
+            raise InternalCheckError(
+                f"internal error: the witness for leaf {leaf} of spec {bound.name!r} "
+                f"(found by {by}) does not replay: {'; '.join(problems)}; please report this"
+            )
+        x = X32[row].astype(np.float64).tolist()
+        nonzero = [i for i in np.flatnonzero(X32[row]).tolist() if i >= grid_start]
+        compact = {names[i]: _num(x[i]) for i in [*range(grid_start), *nonzero]}
+        out.append(
+            Violation(
+                leaf=leaf,
+                action=schema.action_names[int(actions[row])],
+                path=tree.describe_path(leaf),
+                witness=[_num(v) for v in x],
+                nonzero=compact,
+                found_by=by,
+            )
+        )
+    return out
 
 
 def _num(v):

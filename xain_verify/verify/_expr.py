@@ -37,6 +37,8 @@ import re
 from dataclasses import dataclass
 from fractions import Fraction
 
+import numpy as np
+
 from ..exceptions import InputError
 
 __all__ = ["ParseError", "bind", "evaluate", "parse"]
@@ -878,11 +880,13 @@ def bind(node: Node, src: _Source, schema, params: dict, *, kind: str = "conditi
 
 def evaluate(ir, x) -> bool | Fraction:
     """Evaluate IR on one state exactly (float32 values read as exact rationals)."""
+    # float32 -> float64 is exact; equality of floats is exact, so Moving compares floats.
+    xs = np.asarray(x, dtype=np.float32).astype(np.float64).tolist()
     vals = {}
 
     def num(i: int) -> Fraction:
         if i not in vals:
-            vals[i] = Fraction(float(x[i]))
+            vals[i] = Fraction(xs[i])
         return vals[i]
 
     def ev(n):
@@ -901,7 +905,7 @@ def evaluate(ir, x) -> bool | Fraction:
             return abs(ev(n.operand))
         if t is Moving:
             return Fraction(
-                sum(num(a) != num(b) for chain in n.chains for a, b in itertools.pairwise(chain))
+                sum(xs[a] != xs[b] for chain in n.chains for a, b in itertools.pairwise(chain))
             )
         if t is Cmp:
             a, b = ev(n.left), ev(n.right)

@@ -389,17 +389,34 @@ class Program:
         self.conjuncts = [c for c in conj if not c.false]
 
     # -- vectorised decision
-    def decide(self, LO: np.ndarray, HI: np.ndarray) -> np.ndarray:
-        """Status (UNSAT, SAT or UNKNOWN) of each row's box, shape ``(n,)``."""
+    def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False):
+        """Status (UNSAT, SAT or UNKNOWN) of each row's box, shape ``(n,)``.
+
+        With ``witnesses=True`` also return an array with one state per SAT
+        row (in row order): inside the row's box and satisfying the condition.
+        """
         n = LO.shape[0]
         if not self.decidable:
-            return np.full(n, UNKNOWN, dtype=np.int8)
+            out = np.full(n, UNKNOWN, dtype=np.int8)
+            return (out, np.empty((0, LO.shape[1]))) if witnesses else out
         out = np.full(n, UNSAT, dtype=np.int8)
+        found = []
         for start in range(0, n, BLOCK):
             sl = slice(start, min(start + BLOCK, n))
             status = np.full(sl.stop - sl.start, UNSAT, dtype=np.int8)
+            W = LO[sl].astype(np.float64) if witnesses else None
             for c in self.conjuncts:
-                s, *_ = self._conjunct(c, LO[sl], HI[sl])
+                s, lo, hi, active, ranges = self._conjunct(c, LO[sl], HI[sl])
+                if witnesses:
+                    new = np.flatnonzero((s == SAT) & (status != SAT))
+                    if new.size and lo is not None:
+                        W[new[:, None], c.support] = self._build(
+                            c,
+                            lo[new],
+                            hi[new],
+                            [act[new] for act in active],
+                            [(m[new], M[new]) for m, M in ranges],
+                        )
                 # Any SAT disjunct decides SAT; otherwise any UNKNOWN one leaves it open.
                 status = np.where(
                     (status == SAT) | (s == SAT),
@@ -407,7 +424,11 @@ class Program:
                     np.where((status == UNKNOWN) | (s == UNKNOWN), UNKNOWN, UNSAT),
                 ).astype(np.int8)
             out[sl] = status
-        return out
+            if witnesses:
+                found.append(W[status == SAT])
+        if not witnesses:
+            return out
+        return out, (np.concatenate(found) if found else np.empty((0, LO.shape[1])))
 
     def _conjunct(self, c: _Conjunct, LO, HI):
         n = LO.shape[0]
@@ -479,46 +500,49 @@ class Program:
         return (state * weights).sum(2)
 
     # -- witnesses
+    def _build(self, c: _Conjunct, lo, hi, active, ranges) -> np.ndarray:
+        """Witness values on the conjunct's support for rows it decided SAT (vectorised).
+
+        Each active atom gets values on its own variables (they are disjoint
+        where free, see the module docstring); everything else stays at the
+        tightened box's lower corner.
+        """
+        v = lo.copy()
+        k = 0
+        for cols, coef, a, b in c.linear:
+            m = ranges[k][0]
+            act = active[k]
+            pos = coef > 0
+            L, H = lo[:, cols], hi[:, cols]
+            vals = np.where(pos, L, H)  # the minimising corner
+            if np.all(np.abs(coef) == 1):
+                # Unit coefficients: walk up from the minimum to max(a, m), one variable at a time.
+                delta = np.maximum(a, m) - m
+                for t in range(cols.size):
+                    step = np.minimum(delta, H[:, t] - L[:, t])
+                    vals[:, t] += step if pos[t] else -step
+                    delta = delta - step
+            else:
+                at_min = (a <= m) & (m <= b)
+                vals = np.where(at_min[:, None], vals, np.where(pos, H, L))
+            v[:, cols] = np.where(act[:, None], vals, v[:, cols])
+            k += 1
+        _, _, arg_lo, arg_hi = self._tables
+        for chains, a, b in c.moving:
+            m = ranges[k][0]
+            act = active[k]
+            code = self._codes(chains, lo, hi)
+            at_min = ((a <= m) & (m <= b))[:, None, None]
+            bits = np.where(at_min, arg_lo[code], arg_hi[code])
+            rows = np.arange(v.shape[0])[:, None, None]
+            v[rows, chains] = np.where(act[:, None, None], bits, v[rows, chains])
+            k += 1
+        return v
+
     def witness(self, LO_row: np.ndarray, HI_row: np.ndarray) -> np.ndarray | None:
-        """A state in the box satisfying the condition, or None if no conjunct is SAT."""
-        x = LO_row.astype(np.float64).copy()
-        if not self.decidable:
-            return None
-        for c in self.conjuncts:
-            status, lo, hi, active, ranges = self._conjunct(c, LO_row[None, :], HI_row[None, :])
-            if status[0] != SAT:
-                continue
-            if lo is None:
-                return x
-            v = lo[0].copy()
-            k = 0
-            for cols, coef, a, b in c.linear:
-                m = ranges[k][0][0]
-                if active[k][0]:
-                    pos = coef > 0
-                    L, H = lo[0, cols], hi[0, cols]
-                    vals = np.where(pos, L, H)  # the minimising corner
-                    if np.all(np.abs(coef) == 1):
-                        delta = max(a, m) - m
-                        for t in range(len(cols)):
-                            step = min(delta, H[t] - L[t])
-                            vals[t] += step if pos[t] else -step
-                            delta -= step
-                    elif not (a <= m <= b):
-                        vals = np.where(pos, H, L)  # the maximising corner
-                    v[cols] = vals
-                k += 1
-            _, _, arg_lo, arg_hi = self._tables
-            for chains, a, b in c.moving:
-                m = ranges[k][0][0]
-                if active[k][0]:
-                    code = self._codes(chains, lo, hi)[0]
-                    bits = arg_lo[code] if a <= m <= b else arg_hi[code]
-                    v[chains] = bits
-                k += 1
-            x[c.support] = v
-            return x
-        return None
+        """A state in one box satisfying the condition, or None if intervals do not find one."""
+        status, W = self.decide(LO_row[None, :], HI_row[None, :], witnesses=True)
+        return W[0] if status[0] == SAT else None
 
 
 def _hits(m, M, a, b):

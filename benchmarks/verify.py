@@ -1,0 +1,215 @@
+"""Benchmark of ``xain-verify check``: the engine against a naive z3 baseline.
+
+Trees: scikit-learn CART fitted (seeded) on synthetic labelled ``crowdnav``
+states, grown to 780, 5000 and 50000 leaves (1559, 9999 and 99999 nodes). The
+states mix still scenes (all three frames equal) with moving ones; the labels
+come from a simple rule-based driver with 20% label noise, so the trees are
+large and contain stop leaves reachable by still states.
+
+For each tree and shipped spec the benchmark prints the engine's wall time
+(``xain_verify.verify.check``; the per-tree box preparation is included in the
+total), and the naive baseline's in the same run: one z3 solver, and per leaf
+``push``, the leaf's path conditions (float32 thresholds), the "action is
+forbidden" constant, ``check``, ``pop``; no interval reasoning. It asserts
+that both give the same verdict and the same violating leaves.
+
+The naive baseline on every leaf takes minutes beyond the first tree; on the
+larger trees it runs on a seeded sample of leaves (the printed time is
+extrapolated to all leaves and marked "sampled"), and the verdict check is on
+that sample.
+
+Run: ``python benchmarks/verify.py`` (``--quick`` for the 1559-node tree only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+import tracemalloc
+from fractions import Fraction
+
+import numpy as np
+import z3
+from sklearn.tree import DecisionTreeClassifier
+
+from xain_verify import load_schema
+from xain_verify.model import from_sklearn
+from xain_verify.verify import check, default_specs, domain_bounds
+from xain_verify.verify._smt import encode
+
+SEED = 20261212
+SIZES = [(780, None), (5000, 1500), (50000, 500)]  # (leaves, naive sample size or None = all)
+
+
+def synthetic_states(n: int, rng: np.random.Generator, schema) -> tuple[np.ndarray, np.ndarray]:
+    """Labelled crowdnav states: a rule-based driver with 20% label noise."""
+    g = schema.grid
+    X = np.zeros((n, schema.n_features), dtype=np.float32)
+    X[:, 0] = rng.uniform(0, 20, n)
+    X[:, 1] = rng.uniform(-math.pi, math.pi, n)
+    X[:, 2] = rng.integers(0, schema.n_actions, n)
+    t = (rng.random((n, g.rows, g.cols)) < 0.15).astype(np.float32)
+    still = rng.random(n) < 0.5
+    frames = [t]
+    for _ in range(len(g.frames) - 1):
+        flip = (rng.random(t.shape) < 0.05) & ~still[:, None, None]
+        frames.append(np.abs(frames[-1] - flip))
+    for f, occ in enumerate(frames):
+        X[:, g.indices(f).ravel()] = occ.reshape(n, -1)
+    a = {name: schema.action_index(name) for name in schema.action_names}
+    y = np.full(n, a["forward"])
+    y[X[:, 1] > 0.3] = a["forward-left"]
+    y[X[:, 1] < -0.3] = a["forward-right"]
+    near = t[:, 2:4, 3:7].sum((1, 2)) > 0
+    y[near & (X[:, 1] > 0)] = a["slow-forward-left"]
+    y[near & (X[:, 1] <= 0)] = a["slow-forward-right"]
+    blocked = t[:, 0:2, 4:6].sum((1, 2)) > 0
+    left_free = t[:, :3, 6:].sum((1, 2)) < t[:, :3, :4].sum((1, 2))
+    y[blocked] = np.where(left_free[blocked], a["rotate-left"], a["rotate-right"])
+    y[blocked & (rng.random(n) < 0.15)] = a["stop"]
+    y[X[:, 0] < 0.5] = a["stop"]
+    noise = rng.random(n) < 0.2
+    y[noise] = rng.integers(0, schema.n_actions, int(noise.sum()))
+    return X, y
+
+
+def make_tree(leaves: int, seed: int = SEED):
+    schema = load_schema("crowdnav")
+    rng = np.random.default_rng(seed + leaves)
+    X, y = synthetic_states(max(20000, 4 * leaves), rng, schema)
+    clf = DecisionTreeClassifier(max_leaf_nodes=leaves, random_state=seed).fit(X, y)
+    return from_sklearn(
+        clf,
+        schema=schema,
+        provenance={"method": "benchmark", "seed": seed, "leaves": leaves},
+    )
+
+
+class Naive:
+    """One z3 query per leaf over its path conditions, with push/pop."""
+
+    def __init__(self, tree, spec) -> None:
+        schema = tree.schema
+        self.tree = tree
+        self.bound = spec.bind(schema)
+        integral = {i: schema.features[i].kind != "real" for i in range(schema.n_features)}
+        self.xs = {
+            i: (z3.Int if integral[i] else z3.Real)(f"x{i}") for i in range(schema.n_features)
+        }
+        self.integral = integral
+        dlo, dhi = domain_bounds(schema)
+        self.solver = z3.Solver()
+        for i, x in self.xs.items():
+            self.solver.add(x >= _val(dlo[i]), x <= _val(dhi[i]))
+        self.solver.add(encode(self.bound.condition, self.xs, integral))
+        self.t32 = tree._threshold32
+
+    def leaf_sat(self, leaf: int) -> bool:
+        tree = self.tree
+        s = self.solver
+        s.push()
+        for node, went_left in tree.path(leaf):
+            x = self.xs[int(tree.feature[node])]
+            t = np.float32(self.t32[node])
+            if went_left:
+                s.add(x <= _val(t))
+            else:
+                s.add(x >= _val(np.nextafter(t, np.float32(np.inf))))
+        s.add(z3.BoolVal(int(tree.action[leaf]) in self.bound.forbidden))
+        r = s.check()
+        s.pop()
+        if r == z3.unknown:
+            raise RuntimeError("naive baseline: unknown")
+        return r == z3.sat
+
+
+def _val(v):
+    return z3.RealVal(Fraction(float(v)))
+
+
+def run(sizes, *, repeats: int = 3) -> int:
+    print(
+        f"xain-verify check benchmark (seed {SEED}); times in seconds, z3 {z3.get_version_string()}"
+    )
+    failures = 0
+    for leaves, sample in sizes:
+        t0 = time.perf_counter()
+        tree = make_tree(leaves)
+        gen = time.perf_counter() - t0
+        specs = default_specs("crowdnav")
+        print(
+            f"\ntree: {tree.node_count} nodes, {tree.n_leaves} leaves, depth {tree.max_depth} "
+            f"(generated and fitted in {gen:.1f} s)"
+        )
+        # Engine: best of `repeats` runs (a shared machine), memory on a separate run.
+        best = None
+        for _ in range(repeats):
+            report = check([tree], specs)
+            if best is None or report.time_s < best.time_s:
+                best = report
+        tracemalloc.start()
+        check([tree], specs)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        tr = best.trees[0]
+        print(
+            f"  engine: all {len(specs)} specs in {tr.time_s:.4f} s (box preparation "
+            f"{tr.prepare_time_s:.4f} s), peak memory {peak / 2**20:.0f} MiB "
+            f"({peak / tree.node_count:.0f} B/node)"
+        )
+        leaf_ids = tree.leaves
+        if sample is not None and sample < leaf_ids.size:
+            rng = np.random.default_rng(SEED)
+            chosen = np.sort(rng.choice(leaf_ids, size=sample, replace=False))
+        else:
+            chosen = leaf_ids
+        sampled = chosen.size < leaf_ids.size
+        naive_total = 0.0
+        print(
+            f"  {'spec':16} {'verdict':10} {'viol.':>6} {'interv.':>7} {'z3':>4} {'engine':>9} "
+            f"{'naive':>9} {'ratio':>8}"
+        )
+        for r in tr.results:
+            spec = next(s for s in specs if s.name == r.name)
+            naive = Naive(tree, spec)
+            t1 = time.perf_counter()
+            naive_viol = [int(leaf) for leaf in chosen if naive.leaf_sat(int(leaf))]
+            nt = (time.perf_counter() - t1) * leaf_ids.size / chosen.size
+            naive_total += nt
+            engine_viol = sorted(set(r.violating_leaves) & set(chosen.tolist()))
+            same = engine_viol == naive_viol and (
+                sampled or (r.verdict == "violated") == bool(naive_viol)
+            )
+            failures += not same
+            print(
+                f"  {r.name:16} {r.verdict:10} {len(r.violations):6d} {r.by_intervals:7d} "
+                f"{r.z3_queries:4d} {r.time_s:9.4f} {nt:9.3f}{'*' if sampled else ' '} "
+                f"{nt / r.time_s:7.0f}x {'' if same else '  MISMATCH'}"
+            )
+        print(
+            f"  total: engine {tr.time_s:.4f} s, naive {naive_total:.2f} s"
+            f"{' (extrapolated from ' + str(chosen.size) + ' sampled leaves, *)' if sampled else ''}, "
+            f"ratio {naive_total / tr.time_s:.0f}x; verdicts "
+            f"{'identical' if not failures else 'DIFFER'}"
+            f"{' on the sampled leaves' if sampled else ''}"
+        )
+        if tree.node_count < 2000:
+            ok = tr.time_s <= 0.1 and naive_total / tr.time_s >= 50
+            print(f"  target (<= 0.1 s and >= 50x): {'met' if ok else 'NOT MET'}")
+        elif tree.node_count > 50000:
+            print(f"  target (<= 10 s): {'met' if tr.time_s <= 10 else 'NOT MET'}")
+    assert failures == 0, f"{failures} verdict mismatches between the engine and the baseline"
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="only the 1559-node tree")
+    args = p.parse_args(argv)
+    return run(SIZES[:1] if args.quick else SIZES)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
