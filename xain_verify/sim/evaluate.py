@@ -1,0 +1,139 @@
+"""Roll policies out in a scenario and record trajectories for the metrics.
+
+Every policy kind (a tree, an expert, the built-in baseline) is used through
+one small protocol, :class:`Policy`: ``predict(obs_batch) -> actions``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..exceptions import InputError
+from .metrics import Trajectory, summarize
+
+__all__ = ["EvalResult", "Policy", "evaluate", "load_policy", "rollout"]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """Anything that maps a batch of observations ``(n, 213)`` to ``n`` action indices."""
+
+    def predict(self, obs_batch: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class EvalResult:
+    """Trajectories of an evaluation, their layouts, and the Table-I summary."""
+
+    trajectories: list[Trajectory]
+    layouts: list
+    summary: dict
+
+
+def load_policy(spec: str | os.PathLike[str]) -> Policy:
+    """Resolve a policy argument: ``"baseline"``, a tree ``.json`` or an expert ``.zip``.
+
+    Raises
+    ------
+    InputError
+        If the file is missing or of an unknown kind, the tree is not over the
+        ``crowdnav`` schema, or the ``train`` extra needed for experts is missing.
+    """
+    text = os.fspath(spec)
+    if text == "baseline":
+        from .baseline import ReactiveController
+
+        return ReactiveController()
+    path = Path(text)
+    if not path.is_file():
+        raise InputError(
+            "no such policy file", path=path, fix="give a tree .json, an expert .zip or 'baseline'"
+        )
+    if path.suffix == ".json":
+        from ..model import TreePolicy
+
+        tree = TreePolicy.load(path)
+        if tree.schema.name != "crowdnav":
+            raise InputError(
+                f"the tree is over schema {tree.schema.name!r}; the simulator speaks 'crowdnav'",
+                path=path,
+            )
+        return tree
+    if path.suffix == ".zip":
+        try:
+            from ..train import load_expert
+        except ImportError as exc:
+            raise InputError(
+                f"loading an expert needs the train extra ({exc})",
+                path=path,
+                fix="pip install 'xain-verify[train]'",
+            ) from None
+        return load_expert(path)
+    raise InputError(
+        f"unknown policy file type {path.suffix!r}",
+        path=path,
+        fix="give a tree .json, an expert .zip or 'baseline'",
+    )
+
+
+def rollout(env, policy: Policy, *, seed: int | None = None) -> Trajectory:
+    """Run one episode of ``env`` (a :class:`~xain_verify.sim.CrowdNavEnv`) under ``policy``."""
+    obs, info = env.reset(seed=seed)
+    poses, peds = [info["pose"]], [info["pedestrians"]]
+    actions, rewards = [], []
+    done = False
+    while not done:
+        action = int(np.asarray(policy.predict(obs[None, :])).reshape(-1)[0])
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        poses.append(info["pose"])
+        peds.append(info["pedestrians"])
+        actions.append(action)
+        rewards.append(reward)
+    base = env.unwrapped
+    return Trajectory(
+        poses=np.array(poses),
+        actions=np.array(actions),
+        rewards=np.array(rewards),
+        event=info["event"],
+        goal=info["goal"],
+        pedestrians=np.array(peds),
+        dt=base.dt,
+        goal_tolerance=base.goal_tolerance,
+        scenario=base.scenario.name,
+        seed=seed,
+    )
+
+
+def evaluate(
+    policy: Policy,
+    *,
+    scenario,
+    episodes: int,
+    seed: int = 0,
+    backend: str = "fast",
+    **env_kwargs,
+) -> EvalResult:
+    """Run ``episodes`` episodes with seeds ``seed, seed + 1, ...`` and summarise them.
+
+    The env uses the 10-action set so that trees repaired with the slow
+    actions run unchanged; a 6-action policy simply never picks 6-9.
+    """
+    from .crowdnav import CrowdNavEnv
+
+    if episodes < 1:
+        raise InputError(f"episodes must be at least 1, got {episodes}")
+    env = CrowdNavEnv(scenario=scenario, backend=backend, action_set=10, **env_kwargs)
+    try:
+        trajectories, layouts = [], []
+        for k in range(episodes):
+            trajectories.append(rollout(env, policy, seed=seed + k))
+            layouts.append(env.layout)
+    finally:
+        env.close()
+    return EvalResult(trajectories, layouts, summarize(trajectories, env.schema))
