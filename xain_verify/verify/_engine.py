@@ -153,14 +153,17 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
                 continue
             x = _float32_witness(session, bound, info, boxes.lo[k], boxes.hi[k])
             if x is None:
-                undecided.append(
-                    _undecided(
-                        tree,
-                        leaves[k],
-                        "z3 found a real-valued model but no float32 state near it satisfies the condition",
+                # z3's model is real-valued and no float32 state next to it works: ask
+                # again over float32 values only (exact, slower).
+                result, info = session.query_float32(int(leaves[k]), boxes.lo[k], boxes.hi[k])
+                if result == "unsat":
+                    continue
+                if result == "unknown":
+                    undecided.append(
+                        _undecided(tree, leaves[k], f"float32 re-query undecided ({info})")
                     )
-                )
-                continue
+                    continue
+                x = info
             violations += _replay(tree, bound, boxes, np.array([k]), x[None, :], "z3")
             if first:
                 break

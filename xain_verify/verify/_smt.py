@@ -10,8 +10,12 @@ z3 reasons over the reals, but a state is float32. A SAT model's real values
 are therefore snapped to float32 values inside the (float32-bounded) box —
 the nearest, the one below and the one above — and the condition is
 re-evaluated exactly on each candidate. If no candidate satisfies it (only
-possible on a measure-zero boundary, e.g. ``x + y == 0.1``), the leaf is
-reported as undecided, never as certified.
+possible near a boundary, e.g. ``x + y == 0.1``), the leaf is asked again
+over float32 values only (:meth:`Session.query_float32`): each real feature
+is written ``x = a + k * u`` per float32 binade of its box (spacing ``u``,
+integer ``k``), which is exact. Boxes spanning more than
+:data:`MAX_SEGMENTS` binades get no second query and stay undecided, never
+certified.
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ import z3
 
 from . import _expr as E
 
-__all__ = ["Session", "encode"]
+__all__ = ["MAX_SEGMENTS", "Session", "encode", "float32_segments"]
+
+#: Most binades (constant-spacing runs of float32 values) encoded per real feature.
+MAX_SEGMENTS = 300
 
 
 def _val(q: Fraction, integral: bool):
@@ -145,6 +152,46 @@ class Session:
             return "unsat", None
         return "unknown", self.solver.reason_unknown()
 
+    def query_float32(self, key: int, lo: np.ndarray, hi: np.ndarray):
+        """Re-ask one leaf with every real feature restricted to float32 values (exact).
+
+        Returns ``("sat", state)``, ``("unsat", None)`` or ``("unknown", reason)``.
+        """
+        s = self.solver
+        s.push()
+        try:
+            for i, x in self.xs.items():
+                s.add(x >= self._bound(i, lo[i]), x <= self._bound(i, hi[i]))
+                if self.integral[i]:
+                    continue
+                segments = float32_segments(lo[i], hi[i])
+                if segments is None:
+                    return (
+                        "unknown",
+                        f"the box of feature {i} spans more than {MAX_SEGMENTS} float32 binades",
+                    )
+                options = []
+                for n, (a, u, count) in enumerate(segments):
+                    k = z3.Int(f"k{key}_{i}_{n}")
+                    options.append(
+                        z3.And(k >= 0, k <= count, x == z3.RealVal(a) + z3.RealVal(u) * k)
+                    )
+                s.add(z3.Or(options))
+            self.queries += 1
+            result = s.check()
+            if result == z3.unsat:
+                return "unsat", None
+            if result != z3.sat:
+                return "unknown", s.reason_unknown()
+            model = s.model()
+            x = lo.astype(np.float64).copy()
+            for i, v in self.xs.items():
+                val = model.eval(v, model_completion=True)
+                x[i] = float(val.as_long()) if self.integral[i] else float(val.as_fraction())
+            return "sat", x
+        finally:
+            s.pop()
+
     def witnesses(self, model, lo: np.ndarray, hi: np.ndarray):
         """float32 candidate states from a z3 model, inside the box ``lo..hi``."""
         base = lo.astype(np.float64).copy()
@@ -179,4 +226,35 @@ def _snaps(q: Fraction, lo: float, hi: float) -> list[float]:
         v = float(min(max(float(v), lo), hi))
         if v not in out:
             out.append(v)
+    return out
+
+
+def float32_segments(lo: float, hi: float):
+    """``[(a, u, count)]``: the float32 values in ``[lo, hi]`` are ``a + k*u``, ``k = 0..count``.
+
+    ``lo`` and ``hi`` are float32 values. None if there are more than
+    :data:`MAX_SEGMENTS` segments.
+    """
+    out = []
+    a = np.float32(lo)
+    top = Fraction(float(np.float32(hi)))
+    while Fraction(float(a)) <= top:
+        if len(out) >= MAX_SEGMENTS:
+            return None
+        nxt = np.nextafter(a, np.float32(np.inf))
+        fa = Fraction(float(a))
+        u = Fraction(float(nxt)) - fa
+        if a >= 0:
+            end = u * 2**24  # top of the binade [2^e, 2^(e+1)] where the spacing is u
+        else:
+            end = -(u * 2**23)
+            if end < fa:  # negative subnormals: the spacing stays u through zero
+                end = u * 2**24
+        end = min(end, top)
+        count = (end - fa) / u
+        assert count.denominator == 1
+        out.append((fa, u, int(count)))
+        a = np.nextafter(np.float32(float(end)), np.float32(np.inf))
+        if not np.isfinite(a):
+            break
     return out
