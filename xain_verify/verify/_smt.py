@@ -201,6 +201,8 @@ class Session:
             if self.integral[i]:
                 base[i] = float(v.as_long())
             else:
+                if z3.is_algebraic_value(v):  # nonlinear models: an approximation is enough,
+                    v = v.approx(40)  # the candidates below are re-checked exactly
                 q = v.as_fraction()
                 reals.append((i, _snaps(q, lo[i], hi[i])))
                 base[i] = reals[-1][1][0]
