@@ -1,0 +1,237 @@
+"""The CrowdNav-v0 env: gymnasium API, determinism, observation, dynamics, rewards, episode ends."""
+
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import xain_verify.sim  # noqa: F401  (registers the env)
+from xain_verify import InputError, load_schema
+from xain_verify.sim import CrowdNavEnv
+
+SCHEMA = load_schema("crowdnav")
+GRID = SCHEMA.grid
+FORWARD, STOP = SCHEMA.action_index("forward"), SCHEMA.action_index("stop")
+ROT_LEFT = SCHEMA.action_index("rotate-left")
+FWD_LEFT = SCHEMA.action_index("forward-left")
+
+
+def _scenario(tmp_path, body, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(body)
+    return path
+
+
+FIELD = """
+max_steps = {steps}
+[arena]
+size = [80.0, 80.0]
+walls = false
+[start]
+x = 0.0
+y = 0.0
+heading = {heading}
+[goal]
+x = {gx}
+y = {gy}
+"""
+
+
+@pytest.mark.parametrize("backend", ["fast", "pybullet"])
+def test_check_env(backend):
+    env = gymnasium.make(
+        "xain/CrowdNav-v0", scenario="stage4", backend=backend, render_mode="rgb_array"
+    )
+    check_env(env.unwrapped, skip_render_check=False)
+    frame = env.unwrapped.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    env.close()
+
+
+def test_spaces_follow_the_schema():
+    env = gymnasium.make("xain/CrowdNav-v0", scenario="stage1", backend="fast")
+    assert env.observation_space.shape == (213,)
+    assert env.observation_space.dtype == np.float32
+    assert np.array_equal(env.observation_space.low, SCHEMA.low.astype(np.float32))
+    assert np.array_equal(env.observation_space.high, SCHEMA.high.astype(np.float32))
+    assert env.action_space.n == 6
+    assert CrowdNavEnv(scenario="stage1", action_set=10).action_space.n == 10
+    with pytest.raises(InputError):
+        CrowdNavEnv(scenario="stage1", action_set=7)
+    with pytest.raises(InputError):
+        CrowdNavEnv(scenario="stage1", backend="gazebo")
+
+
+def _run(seed, backend="fast", n=120):
+    env = CrowdNavEnv(scenario="stage5", backend=backend)
+    rng = np.random.default_rng(99)
+    obs, info = env.reset(seed=seed)
+    out = [(obs, info)]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(int(rng.integers(6)))
+        out.append((obs, info, r))
+        if term or trunc:
+            out.append(env.reset())
+    env.close()
+    return out
+
+
+def test_seeded_determinism():
+    a, b, c = _run(3), _run(3), _run(4)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x[0], y[0])
+        for key in ("scan", "pose", "goal", "pedestrians"):
+            assert np.array_equal(x[1][key], y[1][key])
+        assert x[1].get("event") == y[1].get("event")
+        assert x[2:] == y[2:]
+    assert not np.array_equal(a[0][1]["pose"], c[0][1]["pose"])
+
+
+def test_observation_head_and_history(tmp_path):
+    # Goal 30 m away, 90 degrees to the left of the heading.
+    env = CrowdNavEnv(scenario=_scenario(tmp_path, FIELD.format(steps=50, heading=0, gx=0, gy=30)))
+    obs, info = env.reset(seed=0)
+    assert obs[0] == 20.0  # clipped to the schema's 20 m
+    assert obs[1] == pytest.approx(math.pi / 2)  # + is left
+    assert obs[2] == STOP
+    obs, *_ = env.step(ROT_LEFT)
+    assert obs[2] == ROT_LEFT
+    assert obs[1] == pytest.approx(math.pi / 2 - 0.1)
+    assert set(info) >= {"scan", "pose", "goal", "pedestrians", "event"}
+    assert info["scan"].shape == (512,) and np.all(info["scan"] == 4.0)
+
+
+def test_grid_history_shifts_one_frame_per_step():
+    env = CrowdNavEnv(scenario="stage5")
+    obs, _ = env.reset(seed=8)
+    f = [GRID.indices(k) for k in range(3)]
+    assert np.array_equal(obs[f[0]], obs[f[1]]) and np.array_equal(obs[f[0]], obs[f[2]])
+    prev = obs
+    for _ in range(20):
+        obs, _, term, trunc, _ = env.step(FORWARD)
+        if term or trunc:
+            break
+        assert np.array_equal(obs[f[1]], prev[f[0]])
+        assert np.array_equal(obs[f[2]], prev[f[1]])
+        prev = obs
+
+
+def test_unicycle_is_integrated_exactly(tmp_path):
+    env = CrowdNavEnv(
+        scenario=_scenario(tmp_path, FIELD.format(steps=100, heading=0, gx=15, gy=15))
+    )
+    env.reset(seed=0)
+    for _ in range(10):
+        _, _, _, _, info = env.step(ROT_LEFT)
+    assert np.allclose(info["pose"], [0, 0, 1.0])  # 10 x 0.1 s at 1 rad/s, on the spot
+    env.reset(seed=0)
+    for _ in range(10):
+        _, _, _, _, info = env.step(FWD_LEFT)
+    # v = w = 1: an arc of radius 1 m about (0, 1), 1 rad long.
+    assert np.allclose(info["pose"], [math.sin(1), 1 - math.cos(1), 1.0])
+
+
+def test_progress_goal_and_timeout_rewards(tmp_path):
+    env = CrowdNavEnv(
+        scenario=_scenario(tmp_path, FIELD.format(steps=100, heading=0, gx=1.05, gy=0))
+    )
+    env.reset(seed=0)
+    _, r, term, trunc, info = env.step(FORWARD)
+    assert r == pytest.approx(0.2 * 0.1) and not term and info["event"] is None
+    for _ in range(10):
+        _, r, term, trunc, info = env.step(FORWARD)
+        if term:
+            break
+    assert info["event"] == "goal" and term and not trunc
+    assert r == pytest.approx(0.2 * 0.1 + 20.0)
+    assert info["pose"][0] == pytest.approx(0.8)  # the first pose within the 0.3 m tolerance
+
+    env = CrowdNavEnv(
+        scenario=_scenario(tmp_path, FIELD.format(steps=5, heading=0, gx=9, gy=0), "t.toml")
+    )
+    env.reset(seed=0)
+    steps = [env.step(STOP) for _ in range(5)]
+    assert [s[2:4] for s in steps] == [(False, False)] * 4 + [(False, True)]
+    assert [s[4]["event"] for s in steps] == [None] * 4 + ["timeout"]
+    assert [s[1] for s in steps] == [0.0] * 5
+
+
+WALL_AHEAD = """
+[arena]
+size = [10.0, 10.0]
+walls = false
+[start]
+x = 0.0
+y = 0.0
+heading = 0
+[goal]
+x = -3.0
+y = 0.0
+[[obstacles]]
+kind = "box"
+center = [1.5, 0.0]
+size = [1.0, 4.0]
+"""
+
+
+@pytest.mark.parametrize("backend", ["fast", "pybullet"])
+def test_collision_and_proximity(tmp_path, backend):
+    env = CrowdNavEnv(scenario=_scenario(tmp_path, WALL_AHEAD), backend=backend)
+    env.reset(seed=0)
+    # The wall's face is at x = 1.0 and the footprint's front at x + 0.255.
+    rewards = []
+    for _ in range(20):
+        _, r, term, _, info = env.step(FORWARD)
+        rewards.append(r)
+        if term:
+            break
+    assert info["event"] == "collision"
+    assert info["pose"][0] + 0.255 > 1.0 > info["pose"][0] + 0.255 - 0.1
+    assert r == pytest.approx(-20.0 - 0.2 * 0.1 + -0.1 * (1 - info["scan"].min() / 0.5))
+    # Proximity penalty starts once the nearest range is under 0.5 m.
+    near = [r for r in rewards[:-1] if r < -0.2 * 0.1 - 1e-9]
+    assert near and all(-0.2 < r < 0 for r in near)
+    env.close()
+
+
+def test_oscillation_penalty(tmp_path):
+    env = CrowdNavEnv(
+        scenario=_scenario(tmp_path, FIELD.format(steps=100, heading=0, gx=15, gy=0)),
+        oscillation_reward=-1.0,
+        progress_reward=0.0,
+    )
+    env.reset(seed=0)
+    rot_right = SCHEMA.action_index("rotate-right")
+    rewards = [env.step(a)[1] for a in [ROT_LEFT, ROT_LEFT, STOP, rot_right, rot_right, STOP]]
+    assert rewards == [0, 0, 0, 0, -1.0, 0]
+
+
+def test_pedestrians_never_outrun_the_robot():
+    env = CrowdNavEnv(scenario="stage5")
+    _, info = env.reset(seed=1)
+    prev = info["pedestrians"][:, :2]
+    assert len(prev) == 10
+    moved = 0.0
+    for _ in range(150):
+        _, _, term, trunc, info = env.step(STOP)
+        now = info["pedestrians"][:, :2]
+        step = np.hypot(*(now - prev).T)
+        assert np.all(step <= 0.9 * 0.1 + 1e-9)  # stage5's fastest walker, 0.9 m/s
+        moved += step.sum()
+        prev = now
+        if term or trunc:
+            break
+    assert moved > 10.0  # they do walk
+
+
+def test_render_draws_the_robot():
+    env = CrowdNavEnv(scenario="heldout_plus", render_mode="rgb_array")
+    assert env.render() is None  # nothing before reset
+    env.reset(seed=0)
+    frame = env.render()
+    blue = np.all(frame == [40, 90, 200], axis=-1)
+    assert 20 < blue.sum() < 400
+    assert "human" not in env.metadata["render_modes"]

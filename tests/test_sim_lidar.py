@@ -1,0 +1,203 @@
+"""The lidar, the occupancy grid, and the equivalence of the two backends."""
+
+import numpy as np
+import pytest
+
+from xain_verify import load_schema
+from xain_verify.sim import CrowdNavEnv
+from xain_verify.sim._lidar import (
+    BEAM_ANGLES,
+    MAX_RANGE,
+    FastWorld,
+    GridFolder,
+    PybulletWorld,
+    cast_rays,
+)
+from xain_verify.sim._scene import footprint_clearance
+
+SCHEMA = load_schema("crowdnav")
+GRID = SCHEMA.grid
+EDGES = np.array(GRID.row_edges_m)
+# Grow or shrink every shape by 1 cm (half extents, radius).
+BOX_CM = np.array([0, 0, 0.01, 0.01, 0])
+CIRCLE_CM = np.array([0, 0, 0.01])
+
+
+def test_beam_layout():
+    deg = np.rad2deg(BEAM_ANGLES)
+    assert len(deg) == 512
+    assert deg[0] == pytest.approx(-120) and deg[-1] == pytest.approx(120)
+    assert np.allclose(np.diff(deg), 240 / 511)
+    folder = GridFolder(GRID)
+    # Column 0 is the rightmost sector; 512 beams split 51 or 52 per 24-degree sector.
+    assert folder.beam_col[0] == 0 and folder.beam_col[-1] == 9
+    assert np.all(np.diff(folder.beam_col) >= 0)
+    assert set(np.bincount(folder.beam_col)) <= {51, 52}
+
+
+def test_wall_ahead_reads_exact_ranges():
+    # A wall whose near face is the line x = 2, seen from the origin facing +x.
+    boxes = np.array([[2.5, 0.0, 0.5, 20.0, 0.0]])
+    ranges = cast_rays([0.0, 0.0, 0.0], boxes, np.zeros((0, 3)))
+    expect = np.minimum(2.0 / np.cos(BEAM_ANGLES), MAX_RANGE)
+    expect[np.cos(BEAM_ANGLES) <= 0] = MAX_RANGE
+    assert np.allclose(ranges, expect, atol=1e-9)
+
+
+def test_circle_behind_is_unseen_and_beam_inside_reads_zero():
+    behind = np.array([[-1.0, 0.0, 0.3]])
+    assert np.all(cast_rays([0, 0, 0], np.zeros((0, 5)), behind) == MAX_RANGE)
+    around = np.array([[0.0, 0.0, 0.3]])
+    assert np.all(cast_rays([0, 0, 0], np.zeros((0, 5)), around) == 0.0)
+
+
+def _write_single_obstacle(tmp_path, rng_m, bearing_deg, radius):
+    x, y = rng_m * np.cos(np.radians(bearing_deg)), rng_m * np.sin(np.radians(bearing_deg))
+    path = tmp_path / "one.toml"
+    path.write_text(
+        f"""
+[arena]
+size = [12.0, 12.0]
+walls = false
+[start]
+x = 0.0
+y = 0.0
+heading = 0
+[goal]
+x = -5.0
+y = -5.0
+[[obstacles]]
+kind = "cylinder"
+center = [{x}, {y}]
+radius = {radius}
+"""
+    )
+    return path
+
+
+@pytest.mark.parametrize("backend", ["fast", "pybullet"])
+@pytest.mark.parametrize(
+    ("range_m", "bearing_deg", "radius", "cell"),
+    [
+        # (distance to centre, bearing + = left, radius) -> (row, col) worked out by hand
+        (1.5, 30.0, 0.05, (4, 6)),  # 1.45-1.5 m in ring 1-2 m; 28-32 deg in sector 24..48
+        (0.6, -60.0, 0.03, (2, 2)),  # 0.57-0.6 m in ring 0.5-0.7; sector -72..-48
+        (2.5, 100.0, 0.1, (5, 9)),  # ring 2-3 m; sector 96..120, the leftmost
+        (3.5, -5.0, 0.1, (6, 4)),  # ring 3-4 m; sector -24..0, just right of ahead
+    ],
+)
+def test_one_obstacle_lights_exactly_its_cell(
+    tmp_path, backend, range_m, bearing_deg, radius, cell
+):
+    env = CrowdNavEnv(
+        scenario=_write_single_obstacle(tmp_path, range_m, bearing_deg, radius), backend=backend
+    )
+    try:
+        obs, _ = env.reset(seed=0)
+        stop = SCHEMA.action_index("stop")
+        frames = [obs]
+        for _ in range(3):
+            frames.append(env.step(stop)[0])
+        for obs in frames:
+            for frame in range(3):
+                lit = obs[GRID.indices(frame)]
+                assert lit.sum() == 1, f"frame {frame}: {np.argwhere(lit)}"
+                assert lit[cell] == 1
+    finally:
+        env.close()
+
+
+def _random_scene(rng):
+    nb, nc, npd = rng.integers(1, 7), rng.integers(0, 7), rng.integers(0, 5)
+    boxes = np.column_stack(
+        [
+            rng.uniform(-4, 4, (nb, 2)),
+            rng.uniform(0.05, 1.5, (nb, 2)),
+            rng.uniform(-np.pi, np.pi, nb),
+        ]
+    )
+    circles = np.column_stack([rng.uniform(-4, 4, (nc, 2)), rng.uniform(0.1, 0.6, nc)])
+    radii = rng.uniform(0.2, 0.3, npd)
+    peds = rng.uniform(-3, 3, (npd, 2))
+    return boxes, circles, radii, peds
+
+
+@pytest.fixture(scope="module")
+def worlds():
+    fast, ref = FastWorld(), PybulletWorld()
+    yield fast, ref
+    ref.close()
+
+
+def test_backends_agree_on_random_scenes(worlds):
+    """Same scan (1 cm) off grazing beams, same grids, same collision verdicts.
+
+    A beam is *grazing* when growing and shrinking every shape by 1 cm moves
+    its range by more than 5 cm (it skims a corner or a tangent). A grid cell
+    may only differ because of a beam that grazes or ends within 1 cm of a
+    ring edge; the test counts how often that happens.
+    """
+    fast, ref = worlds
+    folder = GridFolder(GRID)
+    rng = np.random.default_rng(2026)
+    scans = exact_grids = collisions = grazed = 0
+    for _ in range(25):
+        boxes, circles, radii, peds = _random_scene(rng)
+        fast.build(boxes, circles, radii)
+        ref.build(boxes, circles, radii)
+        shapes = np.vstack([circles, np.column_stack([peds, radii])])
+        for _ in range(8):
+            pose = np.array([rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-np.pi, np.pi)])
+            r_fast, hit_fast = fast.sense(pose, peds)
+            r_ref, hit_ref = ref.sense(pose, peds)
+            gap = footprint_clearance(pose, boxes, shapes).min()
+            if abs(gap) > 0.01:  # verdicts within 1 cm of contact are left to rounding
+                assert hit_fast == hit_ref, (pose, gap)
+                collisions += 1
+            if gap < 0.01:
+                continue  # a robot inside a shape has no meaningful scan
+            scans += 1
+            grow = cast_rays(pose, boxes + BOX_CM, shapes + CIRCLE_CM)
+            shrink = cast_rays(pose, boxes - BOX_CM, shapes - CIRCLE_CM)
+            grazing = np.abs(grow - shrink) > 0.05
+            grazed += grazing.mean()
+            assert np.abs(r_fast - r_ref)[~grazing].max() < 0.01
+            g_fast, g_ref = folder(r_fast), folder(r_ref)
+            exact_grids += np.array_equal(g_fast, g_ref)
+            near_edge = np.min(np.abs(r_fast[:, None] - EDGES[None, :]), axis=1) < 0.01
+            doubtful = grazing | near_edge
+            patched = np.where(doubtful, r_fast, r_ref)
+            assert np.array_equal(g_fast, folder(patched))
+    assert scans > 100 and collisions > 150
+    assert grazed / scans < 0.05  # the exclusion is a small minority of beams
+    assert exact_grids >= 0.95 * scans
+
+
+def test_env_trajectories_match_across_backends():
+    """The same seed and actions give the same poses, events and scans in both envs."""
+    rng = np.random.default_rng(5)
+    actions = rng.choice([0, 2, 2, 2, 4], size=150)
+    runs = {}
+    for backend in ("fast", "pybullet"):
+        env = CrowdNavEnv(scenario="stage4", backend=backend)
+        obs, info = env.reset(seed=11)
+        seq = [(obs, info, None)]
+        for a in actions:
+            obs, _, term, trunc, info = env.step(int(a))
+            seq.append((obs, info, info["event"]))
+            if term or trunc:
+                obs, info = env.reset()
+                seq.append((obs, info, "reset"))
+        env.close()
+        runs[backend] = seq
+    fast, ref = runs["fast"], runs["pybullet"]
+    assert [e for *_, e in fast] == [e for *_, e in ref]
+    assert any(e == "collision" for *_, e in fast)  # the verdict was exercised
+    same = 0
+    for (o_fast, i_fast, _), (o_ref, i_ref, _) in zip(fast, ref, strict=True):
+        assert np.array_equal(i_fast["pose"], i_ref["pose"])
+        assert np.array_equal(o_fast[:3], o_ref[:3])
+        # All but a few grazing beams agree to 1 cm (the random-scene test pins those down).
+        assert np.mean(np.abs(i_fast["scan"] - i_ref["scan"]) < 0.01) > 0.98
+        same += np.array_equal(o_fast[GRID.indices(0)], o_ref[GRID.indices(0)])
+    assert same >= 0.95 * len(fast)

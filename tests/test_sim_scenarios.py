@@ -1,0 +1,149 @@
+"""Scenario files: the shipped curriculum and held-out world, sampling, and bad input."""
+
+import numpy as np
+import pytest
+
+from xain_verify import InputError
+from xain_verify.cli import main
+from xain_verify.sim import available_scenarios, curriculum, load_scenario
+from xain_verify.sim._scene import footprint_clearance, point_clearance
+
+
+def test_curriculum_is_ordered_and_excludes_heldout():
+    stages = curriculum()
+    assert stages == ["stage1", "stage2", "stage3", "stage4", "stage5"]
+    assert "heldout_plus" in available_scenarios() and "heldout_plus" not in stages
+    scen = [load_scenario(s) for s in stages]
+    assert [s.stage for s in scen] == [1, 2, 3, 4, 5]
+    # From an empty field to a dense crowd.
+    first, last = scen[0], scen[-1]
+    assert not first.random_obstacles and not first.pedestrians and not first.random_pedestrians
+    assert sum(g.count for g in last.random_pedestrians) >= 8 and last.random_obstacles
+
+
+def test_heldout_plus_is_the_papers_scenario_10():
+    s = load_scenario("heldout_plus")
+    assert s.heldout and s.stage is None
+    layout = s.sample(np.random.default_rng(0))
+    assert np.allclose(layout.goal, [-14, -3])
+    assert np.allclose(layout.start[:2], [-14, -11], atol=0.3)
+    assert abs(np.degrees(layout.start[2]) - 90) <= 10
+    # The straight line from start to goal crosses the walls.
+    line = np.linspace([-14, -11], [-14, -3], 100)
+    assert (point_clearance(line, layout.boxes, layout.circles) < 0).any()
+    # The gap round the left end of the horizontal arm is about 2.3 m wide.
+    gap_line = np.linspace([-16.9, -6.35], [-14.6, -6.35], 50)[1:-1]
+    assert (point_clearance(gap_line, layout.boxes, layout.circles) > 0).all()
+
+
+@pytest.mark.parametrize("name", available_scenarios())
+def test_sampled_layouts_are_valid_and_reproducible(name):
+    s = load_scenario(name)
+    for seed in range(5):
+        a, b = s.sample(np.random.default_rng(seed)), s.sample(np.random.default_rng(seed))
+        assert np.array_equal(a.start, b.start) and np.array_equal(a.circles, b.circles)
+        assert footprint_clearance(a.start, a.boxes, a.circles).min() > 0
+        assert point_clearance(a.goal[None], a.boxes, a.circles)[0] > 0.2
+        assert np.all(a.speeds <= 1.0)
+        x0, y0, x1, y1 = s.arena
+        assert x0 <= a.goal[0] <= x1 and y0 <= a.goal[1] <= y1
+        if s.stage is not None:
+            lo, hi = {"stage1": (1, 3), "stage2": (2, 5)}.get(name, (0, 99))
+            assert lo - 1e-9 <= np.hypot(*(a.goal - a.start[:2])) <= hi + 1e-9
+
+
+BASE = """
+[arena]
+size = [10.0, 10.0]
+[start]
+x = 0.0
+y = 0.0
+[goal]
+x = 3.0
+y = 0.0
+"""
+
+
+@pytest.mark.parametrize(
+    ("extra", "where", "words"),
+    [
+        ("\nxx = 3\n", "goal.xx", "unknown key"),  # lands in [goal]
+        (
+            "\n[[obstacles]]\nkind = 'cylinder'\ncenter = [1.0]\nradius = 0.2\n",
+            "obstacles[0].center",
+            "[x, y]",
+        ),
+        ("\n[[obstacles]]\nkind = 'blob'\n", "obstacles[0].kind", "box, cylinder, wall"),
+        (
+            "\n[[obstacles]]\nkind = 'cylinder'\ncenter = [0.2, 0.0]\nradius = 0.3\n",
+            "start",
+            "inside an obstacle",
+        ),
+        (
+            "\n[[obstacles]]\nkind = 'box'\ncenter = [3.0, 0.0]\nsize = [1.0, 1.0]\n",
+            "goal",
+            "inside an obstacle",
+        ),
+        (
+            "\n[[pedestrians]]\nroute = [[2.0, 2.0], [2.0, -2.0]]\nspeed = 1.5\n",
+            "pedestrians[0].speed",
+            "top speed",
+        ),
+        (
+            "\n[[random_pedestrians]]\ncount = 2\nspeed = [0.5, 1.2]\n",
+            "random_pedestrians[0].speed",
+            "top speed",
+        ),
+        (
+            "\n[[obstacles]]\nkind = 'cylinder'\ncenter = [2.0, 2.0]\nradius = -1\n",
+            "obstacles[0].radius",
+            "positive",
+        ),
+    ],
+)
+def test_bad_scenario_names_file_and_key(tmp_path, extra, where, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(BASE + extra)
+    with pytest.raises(InputError) as err:
+        load_scenario(path)
+    assert err.value.path == str(path)
+    assert err.value.where == where
+    assert words in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        (BASE.replace("x = 3.0", "x = 30.0"), "goal.x"),
+        (BASE.replace("[goal]\nx = 3.0\ny = 0.0", "[goal]\ndistance = [2, 1]"), "goal.distance"),
+        (BASE.replace("[arena]\nsize = [10.0, 10.0]", ""), "arena"),
+        ("heldout = true\nstage = 2\n" + BASE, "stage"),
+        ("\nmax_steps = 0\n" + BASE, "max_steps"),
+        ("\nmax_stepz = 300\n" + BASE, "max_stepz"),
+        (BASE.replace("y = 0.0\n[goal]", "y = 'zero'\n[goal]"), "start.y"),
+    ],
+)
+def test_more_bad_keys(tmp_path, text, where):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_scenario(path)
+    assert err.value.where == where and "bad.toml" in str(err.value)
+
+
+def test_not_toml_and_unknown_name(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[arena\nsize = 3")
+    with pytest.raises(InputError, match="not valid TOML"):
+        load_scenario(path)
+    with pytest.raises(InputError, match=r"unknown scenario 'stage99'.*stage1"):
+        load_scenario("stage99")
+
+
+def test_cli_reports_a_bad_scenario_in_one_line(tmp_path, capsys):
+    path = tmp_path / "fast_ped.toml"
+    path.write_text(BASE + "\n[[pedestrians]]\nroute = [[2.0, 2.0]]\nspeed = 2.0\n")
+    code = main(["eval", "baseline", "--scenario", str(path), "--episodes", "1"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "fast_ped.toml:pedestrians[0].speed" in err
