@@ -1,0 +1,289 @@
+"""Differential soundness: the engine against enumeration of every state.
+
+Schema ``tests/data/verify_tiny.toml``: ``mode`` in 0..2, a real ``r`` whose
+domain holds exactly 9 float32 values (1 + k * 2**-23), and a 2x2 grid over
+three frames: 3 * 9 * 4096 = 110592 states, all enumerated. Trees and spec
+conditions are random (hypothesis); thresholds sit on, between and just below
+float32 values. For every example, the set of violating leaves found by the
+engine (intervals + z3, and z3 alone) equals the set found by brute force,
+and nothing is left undecided.
+
+The brute-force evaluator is vectorised float64 numpy, independent of the
+engine's interval, z3 and Fraction code; it is exact here because every
+constant is a dyadic rational written out as its exact decimal.
+"""
+
+from decimal import Decimal, getcontext
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from xain_verify import TreePolicy, load_schema
+from xain_verify.verify import _expr as E
+from xain_verify.verify import check, load_spec
+
+SCHEMA_PATH = Path(__file__).with_name("data") / "verify_tiny.toml"
+SCHEMA = load_schema(SCHEMA_PATH)
+ULP = 2.0**-23
+N_F = SCHEMA.n_features
+getcontext().prec = 60
+
+
+def _all_states() -> np.ndarray:
+    g = SCHEMA.grid
+    cells = ((np.arange(2**g.size)[:, None] >> np.arange(g.size)) & 1).astype(np.float64)
+    modes = np.arange(3, dtype=np.float64)
+    rs = 1.0 + ULP * np.arange(9)
+    m, r, c = np.meshgrid(modes, rs, np.arange(cells.shape[0]), indexing="ij")
+    X = np.zeros((m.size, N_F))
+    X[:, 0] = m.ravel()
+    X[:, 1] = r.ravel()
+    X[:, 2:] = cells[c.ravel()]
+    return X.astype(np.float32)
+
+
+STATES = _all_states()
+
+
+def exact(q: float | Fraction) -> str:
+    """The exact decimal of a dyadic rational (so the spec reads the same number)."""
+    q = Fraction(q)
+    d = Decimal(q.numerator) / Decimal(q.denominator)
+    assert Fraction(d) == q
+    s = format(d, "f")
+    return s if "." in s else s + ".0"
+
+
+# ----------------------------------------------------------------------------- brute force
+
+
+def np_eval(ir, X):
+    t = type(ir)
+    if t is E.Const:
+        return np.full(X.shape[0], float(ir.value))
+    if t is E.Var:
+        return X[:, ir.index].astype(np.float64)
+    if t is E.Add:
+        return sum((np_eval(s, X) for s in ir.terms), np.zeros(X.shape[0]))
+    if t is E.Mul:
+        return np_eval(ir.left, X) * np_eval(ir.right, X)
+    if t is E.Div:
+        return np_eval(ir.left, X) / float(ir.divisor)
+    if t is E.Abs:
+        return np.abs(np_eval(ir.operand, X))
+    if t is E.Moving:
+        out = np.zeros(X.shape[0])
+        for chain in ir.chains:
+            for a, b in zip(chain, chain[1:], strict=False):
+                out += X[:, a] != X[:, b]
+        return out
+    if t is E.Cmp:
+        a, b = np_eval(ir.left, X), np_eval(ir.right, X)
+        return {"<": a < b, "<=": a <= b, "==": a == b, "!=": a != b, ">": a > b, ">=": a >= b}[
+            ir.op
+        ]
+    if t is E.And:
+        return np.logical_and.reduce([np_eval(v, X) for v in ir.values])
+    if t is E.Or:
+        return np.logical_or.reduce([np_eval(v, X) for v in ir.values])
+    if t is E.NotB:
+        return ~np_eval(ir.operand, X)
+    if t is E.BoolC:
+        return np.full(X.shape[0], ir.value)
+    raise TypeError(ir)
+
+
+def brute_force(tree, bound) -> list[int]:
+    cond = np_eval(bound.condition, STATES)
+    leaves = tree.apply(STATES)
+    bad = cond & np.isin(tree.action[leaves], sorted(bound.forbidden))
+    return sorted(set(leaves[bad].tolist()))
+
+
+# ----------------------------------------------------------------------------- strategies
+
+BINARY_T = [-0.5, 0.0, 0.5, 1.0, 1.0 - 2**-30, 1.5, 2.0**-40]
+MODE_T = [-1.0, 0.0, 0.5, 1.0, 1.0 - 2**-30, 1.5, 2.0, 1.0 + 2**-30]
+# On float32 values, halfway between two, and just below one (float32(t) > t).
+REAL_T = (
+    [1.0 + k * ULP for k in range(-1, 10)]
+    + [1.0 + (k + 0.5) * ULP for k in range(-1, 9)]
+    + [1.0 + k * ULP - 2**-40 for k in range(0, 9)]
+)
+
+
+@st.composite
+def trees(draw):
+    left, right, feature, threshold, action = [], [], [], [], []
+
+    def node(depth):
+        i = len(left)
+        left.append(-1)
+        right.append(-1)
+        if depth >= 5 or draw(st.integers(0, 9)) < 2 + depth:
+            feature.append(-1)
+            threshold.append(0.0)
+            action.append(draw(st.integers(0, SCHEMA.n_actions - 1)))
+            return i
+        f = draw(st.integers(0, N_F - 1))
+        pool = MODE_T if f == 0 else REAL_T if f == 1 else BINARY_T
+        feature.append(f)
+        threshold.append(draw(st.sampled_from(pool)))
+        action.append(-1)
+        left[i] = node(depth + 1)
+        right[i] = node(depth + 1)
+        return i
+
+    node(0)
+    return TreePolicy(
+        schema=SCHEMA, left=left, right=right, feature=feature, threshold=threshold, action=action
+    )
+
+
+OPS = st.sampled_from(["<", "<=", "==", "!=", ">", ">="])
+FRAME = st.sampled_from(["t", "t-1", "t-2", ":"])
+IDX = st.sampled_from(["0", "1", "0..1", ":"])
+REAL_C = st.integers(-4, 20).map(lambda j: exact(1 + j * 2**-24))
+SMALL_C = st.integers(0, 20).map(lambda j: exact(j * 2**-24))
+
+
+def _cells(frame, r, c):
+    return f"occ[{frame}][{r}][{c}]"
+
+
+ATOMS = st.one_of(
+    st.builds(lambda op, k: f"moving_cells {op} {k}", OPS, st.integers(0, 6)),
+    st.builds(
+        lambda r, c, op, k: f"moving({_cells(':', r, c)}) {op} {k}",
+        IDX,
+        IDX,
+        OPS,
+        st.integers(0, 3),
+    ),
+    st.builds(
+        lambda f, r, c, op, k: f"count({_cells(f, r, c)}) {op} {k}",
+        FRAME,
+        IDX,
+        IDX,
+        OPS,
+        st.integers(0, 4),
+    ),
+    st.builds(
+        lambda fn, f, r, c: f"{fn}({_cells(f, r, c)})",
+        st.sampled_from(["any", "all", "none"]),
+        FRAME,
+        IDX,
+        IDX,
+    ),
+    st.builds(
+        lambda f, r, c, b: f"{_cells(f, r, c)} == {b}",
+        st.sampled_from(["t", "t-1", "t-2"]),
+        st.sampled_from("01"),
+        st.sampled_from("01"),
+        st.sampled_from("01"),
+    ),
+    st.builds(lambda op, k: f"mode {op} {k}", OPS, st.sampled_from(["0", "1", "2", "0.5", "3"])),
+    st.just("mode in {stop, forward}"),
+    st.builds(lambda op, c: f"r {op} {c}", OPS, REAL_C),
+    st.builds(lambda c, op, d: f"abs(r - {c}) {op} {d}", REAL_C, OPS, SMALL_C),
+    # Relational: left to z3 by the intervals.
+    st.builds(
+        lambda a, op, c: f"{a} * r + mode {op} {c}", st.sampled_from(["1", "2", "-1"]), OPS, REAL_C
+    ),
+    st.builds(lambda op, c: f"r + count(occ[t][0][:]) {op} {c}", OPS, REAL_C),
+    # Integer-linear with a non-unit coefficient.
+    st.builds(
+        lambda op, k: f"2 * mode - count(occ[t][:][0]) + occ[t-1][1][1] {op} {k}",
+        OPS,
+        st.integers(-2, 4),
+    ),
+)
+
+CONDITIONS = st.recursive(
+    ATOMS,
+    lambda inner: st.one_of(
+        st.builds(lambda a, b: f"({a}) and ({b})", inner, inner),
+        st.builds(lambda a, b: f"({a}) or ({b})", inner, inner),
+        st.builds(lambda a: f"not ({a})", inner),
+    ),
+    max_leaves=5,
+)
+
+FORBIDDEN = st.sampled_from(
+    ["{stop}", "tagged(forward)", "actions - {stop}", "{rotate-left, stop}", "actions"]
+)
+
+
+def _spec(tmp_path, condition, forbidden):
+    p = tmp_path / "random.toml"
+    p.write_text(
+        'name = "random"\ndescription = "d"\nschemas = ["verify-tiny"]\n'
+        f"condition = '{condition}'\nforbidden = '{forbidden}'\n"
+    )
+    return load_spec(p)
+
+
+def _agree(tmp_path, tree, condition, forbidden):
+    spec = _spec(tmp_path, condition, forbidden)
+    bound = spec.bind(SCHEMA)
+    expected = brute_force(tree, bound)
+    for solver_only in (False, True):
+        r = check([tree], [spec], solver_only=solver_only).trees[0].results[0]
+        assert not r.undecided, (solver_only, [u.reason for u in r.undecided])
+        assert r.violating_leaves == expected, (solver_only, condition, forbidden)
+        assert r.verdict == ("violated" if expected else "certified")
+        for v in r.violations:  # already replayed by the engine; checked again here
+            x = np.array(v.witness, dtype=np.float32)
+            assert tree.apply(x[None])[0] == v.leaf
+            assert np_eval(bound.condition, x[None])[0]
+
+
+_SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@settings(max_examples=120, **_SETTINGS)
+@given(tree=trees(), condition=CONDITIONS, forbidden=FORBIDDEN)
+def test_engine_equals_enumeration(tmp_path, tree, condition, forbidden):
+    _agree(tmp_path, tree, condition, forbidden)
+
+
+@pytest.mark.slow
+@settings(max_examples=1500, **_SETTINGS)
+@given(tree=trees(), condition=CONDITIONS, forbidden=FORBIDDEN)
+def test_engine_equals_enumeration_long(tmp_path, tree, condition, forbidden):
+    _agree(tmp_path, tree, condition, forbidden)
+
+
+@pytest.mark.parametrize(
+    ("threshold", "condition", "violating"),
+    [
+        # t just below 1 + 2 ulp: float32(t) rounds up, but x <= t admits only k <= 1.
+        (1 + 2 * ULP - 2**-40, f"r == {exact(1 + 2 * ULP)}", [2]),
+        (1 + 2 * ULP - 2**-40, f"r <= {exact(1 + ULP)}", [1]),
+        # t exactly on a float32 value: it goes left.
+        (1 + 2 * ULP, f"r == {exact(1 + 2 * ULP)}", [1]),
+        # Halfway between two float32 values.
+        (1 + 2.5 * ULP, f"r >= {exact(1 + 2 * ULP)} and r <= {exact(1 + 3 * ULP)}", [1, 2]),
+        # A real equality with no float32 solution: certified.
+        (1 + 2.5 * ULP, f"r == {exact(1 + 2.5 * ULP)}", []),
+        (1 + 2.5 * ULP, f"2 * r + mode == {exact(2 + 5 * ULP)}", []),
+    ],
+)
+def test_thresholds_on_float32_boundaries(tmp_path, threshold, condition, violating):
+    tree = TreePolicy(
+        schema=SCHEMA,
+        left=[1, -1, -1],
+        right=[2, -1, -1],
+        feature=[1, -1, -1],
+        threshold=[threshold, 0, 0],
+        action=[-1, 1, 1],
+    )
+    spec = _spec(tmp_path, condition, "{stop}")
+    assert brute_force(tree, spec.bind(SCHEMA)) == violating
+    for solver_only in (False, True):
+        r = check([tree], [spec], solver_only=solver_only).trees[0].results[0]
+        assert r.violating_leaves == violating and not r.undecided
