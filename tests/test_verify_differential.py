@@ -13,6 +13,7 @@ engine's interval, z3 and Fraction code; it is exact here because every
 constant is a dyadic rational written out as its exact decimal.
 """
 
+import itertools
 from decimal import Decimal, getcontext
 from fractions import Fraction
 from pathlib import Path
@@ -78,7 +79,7 @@ def np_eval(ir, X):
     if t is E.Moving:
         out = np.zeros(X.shape[0])
         for chain in ir.chains:
-            for a, b in zip(chain, chain[1:], strict=False):
+            for a, b in itertools.pairwise(chain):
                 out += X[:, a] != X[:, b]
         return out
     if t is E.Cmp:
