@@ -37,6 +37,17 @@ _PPO_KEYS = {
     "target_kl": float,
 }
 
+#: ``[pretrain]`` keys (the behaviour-cloning warm start, see ``_pretrain.py``).
+_PRETRAIN_KEYS = {
+    "teacher": str,
+    "rounds": int,
+    "episodes": int,
+    "epochs": int,
+    "batch_size": int,
+    "learning_rate": float,
+    "value_coef": float,
+}
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -55,7 +66,13 @@ class TrainConfig:
     env_id, env_import : str
         gymnasium id, and the module whose import registers it (may be empty).
     env_kwargs : dict
-        Keyword arguments for ``gymnasium.make`` shared by every stage.
+        Keyword arguments for ``gymnasium.make`` shared by every stage, in
+        training, evaluation and extraction alike (backend, action set).
+    train_kwargs : dict
+        More keyword arguments for the training envs only (reward shaping).
+    stage_kwargs : dict
+        Per stage name, keyword arguments for its training envs only (e.g. a
+        shorter ``max_steps`` on the first stage).
     schema : str or None
         Policy schema the observations follow (``crowdnav``), if any.
     n_envs, vec_env : int, str
@@ -83,6 +100,10 @@ class TrainConfig:
     activation : {"tanh", "relu"}
     scale_observations : bool
         Map bounded observation features to [-1, 1] inside the network.
+    pretrain : dict
+        The behaviour-cloning warm start (empty: PPO from scratch); keys
+        ``teacher`` (``"module:Class"``), ``rounds``, ``episodes``, ``epochs``,
+        ``batch_size``, ``learning_rate``, ``value_coef``.
     """
 
     name: str
@@ -92,6 +113,8 @@ class TrainConfig:
     env_id: str
     env_import: str
     env_kwargs: dict
+    train_kwargs: dict
+    stage_kwargs: dict
     schema: str | None
     n_envs: int
     vec_env: str
@@ -107,6 +130,7 @@ class TrainConfig:
     net_arch: list[int]
     activation: str
     scale_observations: bool
+    pretrain: dict = field(default_factory=dict)
     source: str = ""
     raw: dict = field(default_factory=dict, repr=False)
 
@@ -241,6 +265,23 @@ def _build(doc: dict, path: Path) -> TrainConfig:
     stages = _get(doc, "curriculum.stages", list, [])
     if not all(isinstance(s, str) and s for s in stages):
         raise InputError("expected a list of stage names", where="curriculum.stages")
+    pretrain = _get(doc, "pretrain", dict, {})
+    for key in pretrain:
+        if key not in _PRETRAIN_KEYS:
+            raise InputError(
+                "unknown key", where=f"pretrain.{key}", fix=f"known: {', '.join(_PRETRAIN_KEYS)}"
+            )
+        kind = _PRETRAIN_KEYS[key]
+        value = _get(doc, f"pretrain.{key}", kind)
+        if kind is not str and value <= 0:
+            raise InputError(f"must be positive, got {value}", where=f"pretrain.{key}")
+    if pretrain and ":" not in pretrain.get("teacher", ""):
+        raise InputError("expected 'module:Class'", where="pretrain.teacher")
+    stage_kwargs = _get(doc, "curriculum.stage_kwargs", dict, {})
+    # Entries of stages a profile leaves out are allowed (and unused).
+    for name, value in stage_kwargs.items():
+        if not isinstance(value, dict):
+            raise InputError("expected a table", where=f"curriculum.stage_kwargs.{name}")
     n_envs = positive("env.n_envs", int, 8)
     batch = ppo.get("batch_size", 64)
     if (n_envs * ppo.get("n_steps", 2048)) % batch:
@@ -255,6 +296,8 @@ def _build(doc: dict, path: Path) -> TrainConfig:
         env_id=_get(doc, "env.id", str),
         env_import=_get(doc, "env.import", str, ""),
         env_kwargs=_get(doc, "env.kwargs", dict, {}),
+        train_kwargs=_get(doc, "env.train_kwargs", dict, {}),
+        stage_kwargs=stage_kwargs,
         schema=_get(doc, "env.schema", str, None),
         n_envs=n_envs,
         vec_env=vec_env,
@@ -270,6 +313,7 @@ def _build(doc: dict, path: Path) -> TrainConfig:
         net_arch=list(net_arch),
         activation=activation,
         scale_observations=_get(doc, "policy.scale_observations", bool, True),
+        pretrain=pretrain,
         source=str(path),
         raw=doc,
     )

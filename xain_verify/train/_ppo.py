@@ -36,9 +36,17 @@ def make_env(env_id: str, env_import: str = "", **kwargs):
     return gymnasium.make(env_id, **kwargs)
 
 
-def stage_env_factory(env: dict, stage: str | None):
-    """A picklable factory of one env of a stage, from an expert's or config's env record."""
+def stage_env_factory(env: dict, stage: str | None, *, training: bool = False):
+    """A picklable factory of one env of a stage, from an expert's or config's env record.
+
+    ``training=True`` adds the training-only keyword arguments (reward shaping,
+    shorter step limits of early stages); evaluation and extraction use the
+    env as the scenario defines it.
+    """
     kwargs = dict(env.get("kwargs", {}))
+    if training:
+        kwargs.update(env.get("train_kwargs", {}))
+        kwargs.update(env.get("stage_kwargs", {}).get(stage, {}))
     if stage is not None:
         kwargs[env.get("stage_key", "scenario")] = stage
     return functools.partial(make_env, env["id"], env.get("import", ""), **kwargs)
@@ -49,6 +57,8 @@ def _env_record(config: TrainConfig) -> dict:
         "id": config.env_id,
         "import": config.env_import,
         "kwargs": config.env_kwargs,
+        "train_kwargs": config.train_kwargs,
+        "stage_kwargs": config.stage_kwargs,
         "stage_key": config.stage_key,
         "stages": config.stages,
     }
@@ -69,7 +79,7 @@ def _vec_env(config: TrainConfig, stage: int, seed: int):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     env = _env_record(config)
-    fns = [stage_env_factory(env, s) for s in _stage_assignment(config, stage)]
+    fns = [stage_env_factory(env, s, training=True) for s in _stage_assignment(config, stage)]
     if config.vec_env == "subproc":
         vec = SubprocVecEnv(fns, start_method="forkserver")
     else:
@@ -268,6 +278,25 @@ def train(
             model.policy.optimizer.load_state_dict(ckpt.optimizer_state)
         model.num_timesteps = int(state["timesteps"])
 
+    if config.pretrain and not state.get("pretrain"):
+        from ._pretrain import pretrain
+
+        t0 = time.monotonic()
+        record = _env_record(config)
+        summary = pretrain(
+            model.policy,
+            factories=[
+                stage_env_factory(record, s, training=True) for s in config.stages or [None]
+            ],
+            settings=config.pretrain,
+            gamma=float(config.ppo.get("gamma", 0.99)),
+            seed=config.seed,
+            log=log,
+        )
+        summary["seconds"] = round(time.monotonic() - t0, 1)
+        state["pretrain"] = summary
+        state["wall"] += summary["seconds"]
+
     eval_seed = 1_000_000 + 1000 * config.seed
     started = time.monotonic() - state["wall"]
     deadline = started + 60.0 * config.max_wall_minutes
@@ -372,6 +401,7 @@ def train(
         "wall_seconds_total": round(time.monotonic() - started, 1),
         "evaluations": state["history"],
         "selected_evaluation": state["best"] or (state["history"] or [None])[-1],
+        "pretrain": state.get("pretrain"),
     }
     for key in ("format", "format_version", "observation", "n_actions"):
         meta.pop(key, None)

@@ -33,8 +33,9 @@ class Episode:
         ``truncated`` / ``terminated`` for envs that do not report one.
     success : bool
         Reached the goal (or, without an ``event``, survived to truncation).
-    states, actions : ndarray or None
-        Visited observations and the actions taken, when recorded.
+    states, actions, rewards : ndarray or None
+        Visited observations, the actions taken and the rewards received,
+        when recorded.
     """
 
     seed: int
@@ -44,6 +45,7 @@ class Episode:
     success: bool
     states: np.ndarray | None = None
     actions: np.ndarray | None = None
+    rewards: np.ndarray | None = None
 
 
 def episode_success(info: dict, terminated: bool, truncated: bool) -> tuple[str, bool]:
@@ -92,7 +94,7 @@ def run_episodes(
                 slots[k] = None
                 return
             obs, _ = envs[k].reset(seed=seed + next_ep)
-            slots[k] = {"i": next_ep, "obs": obs, "ret": 0.0, "n": 0, "S": [], "A": []}
+            slots[k] = {"i": next_ep, "obs": obs, "ret": 0.0, "n": 0, "S": [], "A": [], "R": []}
             next_ep += 1
 
         for k in range(n_parallel):
@@ -108,6 +110,8 @@ def run_episodes(
                     s["A"].append(a)
                 obs, reward, terminated, truncated, info = envs[k].step(int(a))
                 s["ret"] += float(reward)
+                if record:
+                    s["R"].append(float(reward))
                 s["n"] += 1
                 s["obs"] = obs
                 if terminated or truncated:
@@ -120,6 +124,7 @@ def run_episodes(
                         success=success,
                         states=np.asarray(s["S"], dtype=np.float32) if record else None,
                         actions=np.asarray(s["A"], dtype=np.int64) if record else None,
+                        rewards=np.asarray(s["R"], dtype=np.float64) if record else None,
                     )
                     start(k)
         return [out[i] for i in range(n_episodes)]
