@@ -1,0 +1,135 @@
+"""``xain-verify check`` end to end: exit codes, formats, certificate, bad input."""
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from conftest import REPO, run_cli
+
+from xain_verify import TreePolicy
+from xain_verify.cli import main
+from xain_verify.verify import _smt
+
+BROKEN = REPO / "trees/examples/handbuilt.json"
+FIXED = REPO / "trees/examples/handbuilt_repaired.json"
+
+
+def test_known_freezing_leaf_exits_1_with_replayable_witness(tmp_path):
+    code, out, err = run_cli("check", BROKEN, "--format", "json")
+    assert code == 1, err
+    doc = json.loads(out)
+    assert doc["verdict"] == "violated" and doc["exit_code"] == 1
+    specs = {s["name"]: s for s in doc["trees"][0]["specs"]}
+    assert set(specs) == {"freezing", "blocking", "collision", "goal-ahead-idle"}
+    (v,) = specs["freezing"]["violations"]
+    assert v["leaf"] == 18 and v["action"] == "stop"
+    tree = TreePolicy.load(BROKEN)
+    x = np.array(v["witness"], dtype=np.float32)[None]
+    assert tree.apply(x)[0] == 18 and tree.predict(x)[0] == 3
+    for s in specs.values():
+        assert {"leaves", "by_intervals", "z3_queries", "time_s", "unreachable"} <= set(s)
+
+
+def test_repaired_exits_0_and_writes_certificate(tmp_path):
+    cert = tmp_path / "cert.json"
+    code, out, err = run_cli("check", FIXED, "--certificate", cert)
+    assert code == 0, err
+    assert "verdict: certified" in out
+    doc = json.loads(cert.read_text())
+    tree = TreePolicy.load(FIXED)
+    (t,) = doc["trees"]
+    assert t["content_hash"] == tree.content_hash
+    assert doc["versions"]["z3"] and doc["versions"]["xain_verify"]
+    names = {s["name"]: s for s in t["specs"]}
+    assert names["freezing"]["parameters"] == {"m_A": 1}
+    assert names["collision"]["file_hash"].startswith("sha256:")
+    assert all(s["queries"]["unsat"] == s["queries"]["leaves"] == 10 for s in t["specs"])
+
+
+def test_no_certificate_when_violated(tmp_path):
+    cert = tmp_path / "cert.json"
+    code, _, err = run_cli("check", BROKEN, "--certificate", cert)
+    assert code == 1 and not cert.exists()
+    assert "no certificate written" in err
+
+
+def test_junit_and_output_file(tmp_path):
+    out_file = tmp_path / "r.xml"
+    code, out, err = run_cli("check", BROKEN, FIXED, "--format", "junit", "--output", out_file)
+    assert out == ""  # the report went to the file
+    assert code == 1
+    root = ET.parse(out_file).getroot()
+    assert root.tag == "testsuites" and root.get("tests") == "8" and root.get("failures") == "1"
+    failures = root.findall(".//failure")
+    assert len(failures) == 1 and "leaf 18" in failures[0].text
+    assert "VIOLATED" in err  # the text summary goes to stderr when the report goes to a file
+
+
+def test_spec_selection_params_and_solver_only():
+    code, out, _ = run_cli("check", BROKEN, "--spec", "collision", "--solver-only")
+    assert code == 0 and "collision" in out and "freezing" not in out and "solver only" in out
+    # With m_A = 0 nothing is "fewer than 0 moving cells": the freezing leaf disappears.
+    code, out, _ = run_cli("check", BROKEN, "--spec", "freezing", "--param", "freezing.m_A=0")
+    assert code == 0 and "m_A=0" in out
+    code, out, _ = run_cli("check", BROKEN, "--spec", REPO / "specs/freezing.toml", "--first")
+    assert code == 1 and "leaf 18" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--param", "freezing.m_X=2"], "has no parameter 'm_X'"),
+        (["--param", "freezing.m_A=[1"], "cannot read the value"),
+        (["--param", "nospec.m_A=1"], "not being checked"),
+        (["--param", "m_A=1"], "SPEC.NAME=VALUE"),
+        (["--spec", "nosuch"], "unknown spec"),
+        (["--timeout", "0"], "--timeout must be positive"),
+    ],
+)
+def test_bad_arguments_exit_2(args, words):
+    code, out, err = run_cli("check", BROKEN, *args)
+    assert code == 2, (out, err)
+    assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_bad_spec_file_exit_2_with_line_and_column(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(
+        'name = "bad"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "tagged(stop)"\ncondition = "moving_cells < 1 and __import__(1)"\n'
+    )
+    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    assert code == 2 and f"{p}:5:35:" in err
+    p.write_text(p.read_text().replace("__import__(1)", "goal_dist.real > 0"))
+    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    assert code == 2 and f"{p}:5:44:" in err and "attribute access" in err
+    p.write_text(p.read_text().replace("goal_dist.real > 0", "tagged(stop) > 1"))
+    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    assert code == 2 and f"{p}:5:35:" in err and "cannot compare an action set" in err
+    p.write_text(p.read_text().replace('["crowdnav"]', '["warehouse"]'))
+    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    assert code == 2 and f"{p}:3:1:" in err and "not 'crowdnav'" in err
+
+
+def test_bad_tree_exit_2(tmp_path):
+    p = tmp_path / "t.json"
+    p.write_text("{")
+    code, _, err = run_cli("check", p)
+    assert code == 2 and "not valid JSON" in err
+
+
+def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
+    p = tmp_path / "rel.toml"
+    p.write_text(
+        'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 100"\n'
+    )
+    monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
+    cert = tmp_path / "cert.json"
+    code = main(
+        ["check", str(FIXED), "--spec", str(p), "--timeout", "0.001", "--certificate", str(cert)]
+    )
+    assert code == 3 and not cert.exists()
+    out = capsys.readouterr().out
+    assert "UNDECIDED" in out and "verdict: undecided (exit 3)" in out
