@@ -4,16 +4,21 @@ Importing this package registers ``xain/CrowdNav-v0`` with gymnasium::
 
     import gymnasium, xain_verify.sim
     env = gymnasium.make("xain/CrowdNav-v0", scenario="stage1", backend="fast")
+
+Public modules: :mod:`.metrics` (Table-I metrics from trajectories) and
+:mod:`.evaluate` (rollouts and the policy protocol).
 """
 
 import gymnasium
 
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario
+from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
 
 __all__ = [
     "CrowdNavEnv",
     "Layout",
+    "ReactiveController",
     "Scenario",
     "available_scenarios",
     "curriculum",

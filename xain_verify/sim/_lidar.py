@@ -40,35 +40,50 @@ PEDESTRIAN_HEIGHT = 1.7
 
 _A0 = float(BEAM_ANGLES[0])
 _STEP = float(BEAM_ANGLES[1] - BEAM_ANGLES[0])
-#: Shapes seen wider than this get every beam (their span might wrap round behind the robot).
-_WIDE = np.deg2rad(55.0)
+#: A span reaching past this (either way) may wrap round behind the robot into the field of view.
+_WRAP = 4 * np.pi / 3
+_CORNERS = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
 
 
-def _beam_pairs(rel_x, rel_y, radius, th):
-    """(shape, beam) pairs worth testing: the beams within each shape's bounding-circle span.
+def _beam_pairs(beta, lo, hi, inside):
+    """(shape, beam) pairs worth testing: the beams within each shape's angular span.
 
-    Pairs come sorted by shape. The span is widened by one beam on each side so
-    that rounding never drops a hit.
+    ``beta`` is the bearing of each shape's centre from the heading and
+    ``[beta + lo, beta + hi]`` its angular span; a shape around the robot, or
+    whose span may wrap round into the field of view, gets every beam. Pairs
+    come sorted by shape. Spans are widened by one beam each side so that
+    rounding never drops a hit.
     """
-    d = np.hypot(rel_x, rel_y)
-    beta = (np.arctan2(rel_y, rel_x) - th + np.pi) % (2 * np.pi) - np.pi
-    alpha = np.arcsin(np.minimum(radius / d, 1.0))
-    wide = (radius >= d) | (alpha > _WIDE)
-    lo = np.maximum(np.ceil((beta - alpha - _A0) / _STEP) - 1, 0)
-    hi = np.minimum(np.floor((beta + alpha - _A0) / _STEP) + 1, N_BEAMS - 1)
-    lo = np.where(wide, 0, lo).astype(np.intp)
-    count = np.maximum(np.where(wide, N_BEAMS - 1, hi).astype(np.intp) - lo + 1, 0)
+    wide = inside | (beta + hi >= _WRAP) | (beta + lo <= -_WRAP)
+    first = np.maximum(np.ceil((beta + lo - _A0) / _STEP) - 1, 0)
+    last = np.minimum(np.floor((beta + hi - _A0) / _STEP) + 1, N_BEAMS - 1)
+    first = np.where(wide, 0, first).astype(np.intp)
+    count = np.maximum(np.where(wide, N_BEAMS - 1, last).astype(np.intp) - first + 1, 0)
     shape = np.repeat(np.arange(len(count)), count)
-    beam = np.arange(count.sum()) + np.repeat(lo - (np.cumsum(count) - count), count)
+    beam = np.arange(count.sum()) + np.repeat(first - (np.cumsum(count) - count), count)
     return shape, beam
 
 
-def _cast(pose, boxes: np.ndarray, circles: np.ndarray):
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+class _Boxes:
+    """Boxes with the per-box quantities a scan needs, computed once per episode."""
+
+    def __init__(self, boxes: np.ndarray) -> None:
+        self.array = boxes
+        self.cos, self.sin = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
+        ex, ey = boxes[:, 2:3] * _CORNERS[:, 0], boxes[:, 3:4] * _CORNERS[:, 1]
+        self.corner_x = boxes[:, 0:1] + self.cos[:, None] * ex - self.sin[:, None] * ey
+        self.corner_y = boxes[:, 1:2] + self.sin[:, None] * ex + self.cos[:, None] * ey
+
+
+def _cast(pose, prepared: _Boxes, circles: np.ndarray):
     """Ranges, plus each box's and circle's distance from the robot centre (0 inside a box)."""
     x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-    nb = len(boxes)
+    boxes, bc, bs = prepared.array, prepared.cos, prepared.sin
     rx, ry = x - boxes[:, 0], y - boxes[:, 1]
-    bc, bs = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
     ox, oy = rx * bc + ry * bs, -rx * bs + ry * bc
     box_gap = np.hypot(
         np.maximum(np.abs(ox) - boxes[:, 2], 0.0), np.maximum(np.abs(oy) - boxes[:, 3], 0.0)
@@ -76,14 +91,25 @@ def _cast(pose, boxes: np.ndarray, circles: np.ndarray):
     mx, my = x - circles[:, 0], y - circles[:, 1]
     circle_gap = np.hypot(mx, my) - circles[:, 2]
     ranges = np.full(N_BEAMS, MAX_RANGE)
-    near = np.flatnonzero(np.concatenate([box_gap, circle_gap]) < MAX_RANGE)
-    if not len(near):
+    nb_ = np.flatnonzero(box_gap < MAX_RANGE)
+    nc_ = np.flatnonzero(circle_gap < MAX_RANGE)
+    nb, nc = len(nb_), len(nc_)
+    if not (nb or nc):
         return ranges, box_gap, circle_gap
-    rel_x = np.concatenate([rx, mx])[near]
-    rel_y = np.concatenate([ry, my])[near]
-    bound = np.concatenate([np.hypot(boxes[:, 2], boxes[:, 3]), circles[:, 2]])[near]
-    k, beam = _beam_pairs(-rel_x, -rel_y, bound, th)
-    k = near[k]
+    # Angular spans: exact from the corners for boxes, from the tangents for circles.
+    rxb, ryb, bcb, bsb = rx[nb_], ry[nb_], bc[nb_], bs[nb_]
+    cx, cy = prepared.corner_x[nb_] - x, prepared.corner_y[nb_] - y
+    beta_b = _wrap(np.arctan2(-ryb, -rxb) - th)
+    delta = _wrap(np.arctan2(cy, cx) - th - beta_b[:, None])
+    mxc, myc, rc = mx[nc_], my[nc_], circles[nc_, 2]
+    dc = np.hypot(mxc, myc)
+    alpha = np.arcsin(np.minimum(rc / dc, 1.0))
+    k, beam = _beam_pairs(
+        np.concatenate([beta_b, _wrap(np.arctan2(-myc, -mxc) - th)]),
+        np.concatenate([delta.min(axis=1), -alpha]),
+        np.concatenate([delta.max(axis=1), alpha]),
+        np.concatenate([box_gap[nb_] == 0, rc >= dc]),
+    )
     split = int(np.searchsorted(k, nb))
     c, s = math.cos(th), math.sin(th)
     dx = c * _COS[beam] - s * _SIN[beam]
@@ -91,8 +117,9 @@ def _cast(pose, boxes: np.ndarray, circles: np.ndarray):
     t = np.empty(len(beam))
     # Boxes: slab test in each box's frame.
     kb = k[:split]
-    ux = bc[kb] * dx[:split] + bs[kb] * dy[:split]
-    uy = -bs[kb] * dx[:split] + bc[kb] * dy[:split]
+    ux = bcb[kb] * dx[:split] + bsb[kb] * dy[:split]
+    uy = -bsb[kb] * dx[:split] + bcb[kb] * dy[:split]
+    kb = nb_[kb]
     oxb, oyb, hx, hy = ox[kb], oy[kb], boxes[kb, 2], boxes[kb, 3]
     ix, iy = 1.0 / ux, 1.0 / uy
     t1, t2 = (-hx - oxb) * ix, (hx - oxb) * ix
@@ -102,9 +129,9 @@ def _cast(pose, boxes: np.ndarray, circles: np.ndarray):
     t[:split] = np.where((tmax >= tmin) & (tmax >= 0), np.maximum(tmin, 0.0), np.inf)
     # Circles: nearest root of |m + t u|^2 = r^2.
     kc = k[split:] - nb
-    mxc, myc = mx[kc], my[kc]
-    b = mxc * dx[split:] + myc * dy[split:]
-    cc = mxc * mxc + myc * myc - circles[kc, 2] ** 2
+    mxk, myk = mxc[kc], myc[kc]
+    b = mxk * dx[split:] + myk * dy[split:]
+    cc = mxk * mxk + myk * myk - rc[kc] ** 2
     disc = b * b - cc
     tc = np.where(cc < 0, 0.0, -b - np.sqrt(disc))
     tc[(disc < 0) | (tc < 0)] = np.inf
@@ -122,7 +149,7 @@ def cast_rays(pose, boxes: np.ndarray, circles: np.ndarray) -> np.ndarray:
     numpy calls without a Python loop. A beam that starts inside a shape reads 0.
     """
     with np.errstate(divide="ignore", invalid="ignore"):
-        return _cast(pose, boxes, circles)[0]
+        return _cast(pose, _Boxes(boxes), circles)[0]
 
 
 class GridFolder:
@@ -156,6 +183,7 @@ class FastWorld:
     def build(self, boxes: np.ndarray, circles: np.ndarray, ped_radii: np.ndarray) -> None:
         """Take the static scene and the pedestrians' radii for an episode."""
         self.boxes = boxes
+        self._prepared = _Boxes(boxes)
         self.static_circles = circles
         self.ped_radii = np.asarray(ped_radii, float)
 
@@ -171,7 +199,7 @@ class FastWorld:
         """
         circles = self._circles(peds)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ranges, box_gap, circle_gap = _cast(pose, self.boxes, circles)
+            ranges, box_gap, circle_gap = _cast(pose, self._prepared, circles)
         # Only shapes within the footprint's reach of the centre can overlap it.
         near_b, near_c = box_gap < _REACH, circle_gap < _REACH
         hit = (near_b.any() or near_c.any()) and bool(

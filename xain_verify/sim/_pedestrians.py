@@ -60,6 +60,11 @@ class Crowd:
         self.vel = np.zeros((n, 2))
         self.target = np.minimum(1, self.route_len - 1) if n else np.zeros(0, int)
         self._rows = np.arange(n)
+        # Contact distances to the other pedestrians and the robot; -inf on the
+        # diagonal so that a pedestrian does not push itself.
+        self._contact = self.radii[:, None] + np.append(self.radii, ROBOT_RADIUS)[None, :]
+        self._contact[self._rows, self._rows] = -np.inf
+        self._centres = np.zeros((n + 1, 2))
 
     def __len__(self) -> int:
         return len(self.pos)
@@ -86,14 +91,12 @@ class Crowd:
         force = (desired - self.vel) / TAU
 
         # Other pedestrians and the robot, as circles.
-        others = np.vstack([self.pos, np.asarray(robot_xy, float)[None, :2]])
-        other_r = np.append(self.radii, ROBOT_RADIUS)
-        diff = self.pos[:, None, :] - others[None, :, :]
+        self._centres[:n], self._centres[n] = self.pos, robot_xy[:2]
+        diff = self.pos[:, None, :] - self._centres[None, :, :]
         d = np.hypot(diff[..., 0], diff[..., 1])
-        np.fill_diagonal(d[:, :n], np.inf)
-        gap = d - self.radii[:, None] - other_r[None, :]
-        mag = A_PED * np.exp(-np.maximum(gap, 0.0) / B_PED)
-        force += (mag[..., None] * diff / np.maximum(d, 1e-9)[..., None]).sum(axis=1)
+        gap = np.maximum(d - self._contact, 0.0)
+        mag = A_PED * np.exp(-gap / B_PED) / np.maximum(d, 1e-9)
+        force += (mag[..., None] * diff).sum(axis=1)
 
         # Static obstacles: push away from each one's nearest surface point.
         gap, normal = surface_offsets(self.pos, *self.obstacles)

@@ -1,0 +1,57 @@
+"""Steps per second of the CrowdNav env, pybullet backend vs fast backend.
+
+Both backends run the same seeded action sequence in the same process, one
+after the other, resets included (as in training); each figure is the best
+of ``--repeats`` runs. Usage::
+
+    python benchmarks/sim.py [--scenario stage5] [--steps 3000] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from xain_verify.sim import CrowdNavEnv
+
+
+def steps_per_second(scenario: str, backend: str, actions: np.ndarray, repeats: int) -> float:
+    """Best of ``repeats`` runs: the machine may be shared, and the best run is the least disturbed."""
+    env = CrowdNavEnv(scenario=scenario, backend=backend)
+    best = 0.0
+    for _ in range(repeats):
+        env.reset(seed=0)
+        start = time.perf_counter()
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(int(a))
+            if terminated or truncated:
+                env.reset()
+        best = max(best, len(actions) / (time.perf_counter() - start))
+    env.close()
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--scenario", action="append", help="repeatable; default: all stages and heldout_plus"
+    )
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    scenarios = args.scenario or ["stage1", "stage3", "stage5", "heldout_plus"]
+    # Mostly forward, so that episodes last a while as they do under a trained policy.
+    actions = np.random.default_rng(0).choice(
+        6, size=args.steps, p=[0.2, 0.1, 0.4, 0.05, 0.2, 0.05]
+    )
+    print(f"{'scenario':<14}{'pybullet steps/s':>18}{'fast steps/s':>14}{'ratio':>8}")
+    for name in scenarios:
+        slow = steps_per_second(name, "pybullet", actions, args.repeats)
+        fast = steps_per_second(name, "fast", actions, args.repeats)
+        print(f"{name:<14}{slow:>18.0f}{fast:>14.0f}{fast / slow:>8.1f}")
+
+
+if __name__ == "__main__":
+    main()
