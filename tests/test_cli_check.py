@@ -40,6 +40,7 @@ def test_repaired_exits_0_and_writes_certificate(tmp_path):
     tree = TreePolicy.load(FIXED)
     (t,) = doc["trees"]
     assert t["content_hash"] == tree.content_hash
+    assert t["schema_hash"] == tree.schema.hash
     assert doc["versions"]["z3"] and doc["versions"]["xain_verify"]
     names = {s["name"]: s for s in t["specs"]}
     assert names["freezing"]["parameters"] == {"m_A": 1}

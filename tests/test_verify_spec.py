@@ -47,6 +47,10 @@ def test_cell_access_ranges_and_lists():
     assert idx == sorted(s.grid.index(0, r, c) for r in (0, 1) for c in (4, 5))
     ir = bind("occ[t-2][6][9] == 1")
     assert ir.left == E.Var(s.grid.index(2, 6, 9))
+    # The schema's own cell names work too (as printed by describe_path).
+    assert bind("occ[t-1][r2][c5] == 1") == bind("occ[t-1][2][5] == 1")
+    assert bind("count(occ[t][r0..r1][c4..c5]) >= 1") == bind("count(occ[t][0..1][C_F]) >= 1")
+    assert "list" in str(error("C_F + 1 > 0"))
     ir = bind("count(occ[:][0][0]) == 3")
     assert sorted(v.index for v in ir.left.terms) == [s.grid.index(f, 0, 0) for f in range(3)]
 

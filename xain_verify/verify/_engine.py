@@ -97,6 +97,7 @@ def check_tree(
         path=tree_path,
         content_hash=tree.content_hash,
         schema=tree.schema.name,
+        schema_hash=tree.schema.hash,
         nodes=tree.node_count,
         leaves=tree.n_leaves,
         prepare_time_s=prep,

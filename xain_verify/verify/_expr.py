@@ -541,9 +541,12 @@ class _Val:
 def _type_name(v: _Val) -> str:
     if v.type == _NUM:
         return "an integer" if v.integral else "a number"
-    return {"bool": "a condition (bool)", "actions": "an action set", "cells": "a set of cells"}[
-        v.type
-    ]
+    return {
+        "bool": "a condition (bool)",
+        "actions": "an action set",
+        "cells": "a set of cells",
+        "list": "a list (usable only as a grid index)",
+    }[v.type]
 
 
 class _Binder:
@@ -770,7 +773,7 @@ class _Binder:
         """The indices a subscript selects, and whether it is a single plain index."""
         if s.lo is None:
             return list(range(n)), False
-        lo = self.value(s.lo)
+        lo = self._index_value(s.lo, what)
         if lo.type == "list" and s.lo is s.hi:
             out = []
             for v in lo.ir:
@@ -781,10 +784,19 @@ class _Binder:
         a = self.const_int(s.lo, lo, what, n)
         if s.hi is s.lo:
             return [a], True
-        b = self.const_int(s.hi, self.value(s.hi), what, n)
+        b = self.const_int(s.hi, self._index_value(s.hi, what), what, n)
         if b < a:
             raise self.err(s, f"empty {what} range {a}..{b}")
         return list(range(a, b + 1)), False
+
+    def _index_value(self, node: Node, what: str) -> _Val:
+        # `r2` / `c4` as in the schema's cell names (occ[t][r2][c4]), unless a parameter.
+        if isinstance(node, Name) and node.id not in self.params:
+            m = re.fullmatch(r"([rc])(\d+)", node.id)
+            if m and m.group(1) == what[0]:
+                k = Fraction(int(m.group(2)))
+                return _Val(_NUM, Const(k), True, k)
+        return self.value(node)
 
     def const_int(self, node: Node, v: _Val, what: str, n: int) -> int:
         if v.const is None or v.const.denominator != 1:

@@ -110,6 +110,7 @@ class TreeReport:
     path: str | None
     content_hash: str
     schema: str
+    schema_hash: str
     nodes: int
     leaves: int
     prepare_time_s: float
@@ -177,6 +178,7 @@ def to_dict(report: Report) -> dict:
                 "path": t.path,
                 "content_hash": t.content_hash,
                 "schema": t.schema,
+                "schema_hash": t.schema_hash,
                 "nodes": t.nodes,
                 "leaves": t.leaves,
                 "verdict": t.verdict,
@@ -307,6 +309,7 @@ def certificate(report: Report) -> dict:
                 "path": t.path,
                 "content_hash": t.content_hash,
                 "schema": t.schema,
+                "schema_hash": t.schema_hash,
                 "nodes": t.nodes,
                 "leaves": t.leaves,
                 "specs": [
