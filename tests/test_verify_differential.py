@@ -246,7 +246,7 @@ def _agree(tmp_path, tree, condition, forbidden):
 _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
-@settings(max_examples=120, **_SETTINGS)
+@settings(max_examples=200, **_SETTINGS)
 @given(tree=trees(), condition=CONDITIONS, forbidden=FORBIDDEN)
 def test_engine_equals_enumeration(tmp_path, tree, condition, forbidden):
     _agree(tmp_path, tree, condition, forbidden)
@@ -288,3 +288,23 @@ def test_thresholds_on_float32_boundaries(tmp_path, threshold, condition, violat
     for solver_only in (False, True):
         r = check([tree], [spec], solver_only=solver_only).trees[0].results[0]
         assert r.violating_leaves == violating and not r.undecided
+
+
+@pytest.mark.parametrize("count", [0, 1, 2])
+def test_moving_counts_with_gaps(tmp_path, count):
+    # Position (0, 0) with t and t-2 fixed equal and t-1 free changes 0 or 2 times, never 1:
+    # its achievable counts have a gap that min/max reasoning alone would miss.
+    t, t2 = SCHEMA.grid.index(0, 0, 0), SCHEMA.grid.index(2, 0, 0)
+    tree = TreePolicy(
+        schema=SCHEMA,
+        left=[1, 2, -1, -1, -1],
+        right=[4, 3, -1, -1, -1],
+        feature=[t, t2, -1, -1, -1],
+        threshold=[0.5, 0.5, 0, 0, 0],
+        action=[-1, -1, 1, 1, 1],
+    )
+    spec = _spec(tmp_path, f"moving(occ[:][0][0]) == {count} and mode == 1", "{stop}")
+    expected = brute_force(tree, spec.bind(SCHEMA))
+    assert expected == {0: [2, 4], 1: [3, 4], 2: [2, 4]}[count]
+    r = check([tree], [spec]).trees[0].results[0]
+    assert r.violating_leaves == expected and r.z3_queries == 0 and not r.undecided

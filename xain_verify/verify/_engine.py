@@ -133,7 +133,7 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
         to_solver = np.arange(leaves.size)
     else:
         program = Program(bound.condition, schema)
-        status, W = program.decide(boxes.lo[candidates], boxes.hi[candidates], witnesses=True)
+        status, W, _ = program.decide_split(boxes.lo[candidates], boxes.hi[candidates])
         sat = candidates[status == SAT]
         to_solver = candidates[status == UNKNOWN]
         by_intervals = int(candidates.size - to_solver.size)

@@ -29,9 +29,14 @@ that minimises it (and symmetrically), which is exact. It then claims
   variable that is still free: then their choices combine. A linear atom with
   unit coefficients takes every integer in its range; any other atom is
   claimed only when its minimum or its maximum, attained at a corner, lies
-  inside its limits.
+  inside its limits; a moving atom that fails this is decided on its exact
+  set of achievable totals (a subset-sum over grid positions, each of which
+  can change 0, 1 or 2 times depending on which frames are fixed).
 
-Anything else is UNKNOWN and goes to z3. Every SAT claim comes with a witness
+A box left UNKNOWN (atoms sharing free cells, say ``moving_cells < 1 and
+any(front)``) is split on a free integral variable, up to a budget of parts
+(:meth:`Program.decide_split`): SAT if a part is, UNSAT if all parts are.
+Anything still UNKNOWN goes to z3. Every SAT claim comes with a witness
 built from the same box (:func:`witness`), which the engine replays.
 """
 
@@ -312,6 +317,22 @@ def _moving_tables(n_frames: int):
     return lo, hi, arg_lo, arg_hi
 
 
+def _moving_sets(n_frames: int):
+    """For every per-frame code: the bitmask of achievable change counts, and a
+    bit pattern achieving each count (``-1`` rows where it is not achievable)."""
+    size = 3**n_frames
+    sets = np.zeros(size, dtype=np.int64)
+    arg = np.full((size, n_frames, n_frames), -1, dtype=np.int64)
+    for code in range(size):
+        digits = [(code // 3**f) % 3 for f in range(n_frames)]
+        for bits in itertools.product(*[(d,) if d < 2 else (0, 1) for d in digits]):
+            ch = sum(a != b for a, b in itertools.pairwise(bits))
+            if not sets[code] >> ch & 1:
+                sets[code] |= 1 << ch
+                arg[code, ch] = bits
+    return sets, arg
+
+
 class _Conjunct:
     """One conjunction of atoms, with its support in local column numbers."""
 
@@ -372,6 +393,7 @@ class Program:
         self.schema = schema
         self.n_frames = len(schema.grid.frames) if schema.grid is not None else 1
         self._tables = _moving_tables(self.n_frames)
+        self._sets, self._arg_by = _moving_sets(self.n_frames)
         try:
             disjuncts = _dnf(_nnf(condition))
         except _Opaque:
@@ -387,6 +409,19 @@ class Program:
             for d in disjuncts
         ]
         self.conjuncts = [c for c in conj if not c.false]
+        # Variables to case-split on when a box stays UNKNOWN: integral ones of the
+        # non-opaque conjuncts, those shared between atoms first.
+        shared, other = [], []
+        for c in self.conjuncts:
+            if c.opaque:
+                continue
+            for _, _, cols in c.overlaps:
+                shared += c.support[cols].tolist()
+            other += c.support.tolist()
+        order = list(dict.fromkeys(shared + other))
+        self.split_vars = np.array(
+            [v for v in order if schema.features[v].kind != "real"], dtype=np.int64
+        )
 
     # -- vectorised decision
     def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False):
@@ -474,8 +509,20 @@ class Program:
         for chains, a, b in c.moving:
             m, M = self._moving_range(chains, lo, hi, tlo, thi)
             unsat |= (M < a) | (m > b)
-            active.append(~((m >= a) & (M <= b)))
-            exact.append(_hits(m, M, a, b))
+            act = ~((m >= a) & (M <= b))
+            ex = _hits(m, M, a, b)
+            # Not every count between min and max is achievable (a position with
+            # free middle frame and equal fixed ends gives 0 or 2): decide the rest
+            # on the exact set of achievable counts.
+            need = np.flatnonzero(act & ~ex & ~unsat)
+            if need.size:
+                reach = self._reach(self._codes(chains, lo[need], hi[need]))
+                top = reach.shape[1] - 1
+                lo_i, hi_i = int(max(a, 0)), int(min(b, top))
+                ex[need] = reach[:, lo_i : hi_i + 1].any(1) if lo_i <= hi_i else False
+                unsat[need] |= ~ex[need]
+            active.append(act)
+            exact.append(ex)
             ranges.append((m, M))
         ok = ~unsat
         for act, ex in zip(active, exact, strict=True):
@@ -488,6 +535,50 @@ class Program:
         status = np.where(unsat, UNSAT, np.where(ok, SAT, UNKNOWN)).astype(np.int8)
         return status, lo, hi, active, ranges
 
+    def _reach(self, code, *, layers: bool = False):
+        """Achievable totals of a moving count, per row: bool array ``(rows, max + 1)``.
+
+        A subset-sum over grid positions of their achievable change counts.
+        With ``layers=True`` return every prefix's array, for backtracking.
+        """
+        sets = self._sets[code]
+        n_rows, n_pos = code.shape
+        top = (self.n_frames - 1) * n_pos
+        A = np.zeros((n_rows, top + 1), dtype=bool)
+        A[:, 0] = True
+        out = [A]
+        for p in range(n_pos):
+            new = np.zeros_like(A)
+            for d in range(self.n_frames):
+                has = ((sets[:, p] >> d) & 1).astype(bool)
+                if has.any():
+                    new[has, d:] |= A[has, : top + 1 - d]
+            A = new
+            if layers:
+                out.append(A)
+        return out if layers else A
+
+    def _moving_patterns(self, code, a, b):
+        """Bits ``(rows, n_pos, n_frames)`` giving each row a total in ``[a, b]`` (vectorised)."""
+        layers = self._reach(code, layers=True)
+        final = layers[-1]
+        top = final.shape[1] - 1
+        window = np.zeros(top + 1, dtype=bool)
+        window[int(max(a, 0)) : int(min(b, top)) + 1] = True
+        target = np.argmax(final & window, axis=1)  # smallest achievable total in [a, b]
+        rows = np.arange(code.shape[0])
+        bits = np.zeros((*code.shape, self.n_frames), dtype=np.int64)
+        sets = self._sets[code]
+        for p in range(code.shape[1] - 1, -1, -1):
+            chosen = np.full(rows.size, -1)
+            for d in range(self.n_frames):
+                ok = (chosen < 0) & ((sets[:, p] >> d) & 1).astype(bool) & (target >= d)
+                ok[ok] = layers[p][rows[ok], target[ok] - d]
+                chosen[ok] = d
+            bits[:, p] = self._arg_by[code[:, p], chosen]
+            target = target - chosen
+        return bits
+
     def _moving_range(self, chains, lo, hi, tlo, thi):
         code = self._codes(chains, lo, hi)
         return tlo[code].sum(1), thi[code].sum(1)
@@ -498,6 +589,73 @@ class Program:
         state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64)
         weights = 3 ** np.arange(chains.shape[1])
         return (state * weights).sum(2)
+
+    def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64):
+        """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.
+
+        A box that stays UNKNOWN is split on its first free variable of
+        :attr:`split_vars` (``x = lo`` versus ``x >= lo + 1``; both integral);
+        it is SAT when a part is SAT and UNSAT when every part is, which is
+        exact. A box whose parts exceed ``max_boxes`` or run out of split
+        variables stays UNKNOWN (for z3).
+
+        Returns ``(status, witnesses, n_split)``, witnesses in row order of the
+        SAT rows, ``n_split`` the number of rows decided by splitting.
+        """
+        status, W = self.decide(LO, HI, witnesses=True)
+        unknown = np.flatnonzero(status == UNKNOWN)
+        if not unknown.size or not self.split_vars.size:
+            return status, W, 0
+        found = dict(zip(np.flatnonzero(status == SAT).tolist(), W, strict=True))
+        cand = self.split_vars
+        n_split = 0
+        chunk = max(1, BLOCK // max_boxes)
+        for start in range(0, unknown.size, chunk):
+            owners = unknown[start : start + chunk]
+            pending = {int(o): 1 for o in owners}
+            used = dict(pending)
+            failed: set[int] = set()
+            lo, hi, own = LO[owners].copy(), HI[owners].copy(), owners.copy()
+            while own.size:
+                free = lo[:, cand] < hi[:, cand]
+                budget = np.array([used[int(o)] < max_boxes for o in own], dtype=bool)
+                ok = free.any(1) & budget
+                failed.update(own[~ok].tolist())
+                lo, hi, own, free = lo[ok], hi[ok], own[ok], free[ok]
+                if not own.size:
+                    break
+                j = cand[np.argmax(free, axis=1)]
+                r = np.arange(own.size)
+                lo_a, hi_a = lo.copy(), hi.copy()
+                hi_a[r, j] = lo[r, j]
+                lo_b, hi_b = lo, hi.copy()
+                lo_b = lo_b.copy()
+                lo_b[r, j] = lo[r, j] + 1
+                lo, hi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
+                own = np.concatenate([own, own])
+                for o in own[: own.size // 2].tolist():
+                    pending[o] += 1
+                    used[o] += 1
+                st, Wc = self.decide(lo, hi, witnesses=True)
+                for row, w in zip(np.flatnonzero(st == SAT).tolist(), Wc, strict=True):
+                    found.setdefault(int(own[row]), w)
+                for o in own[st == UNSAT].tolist():
+                    pending[o] -= 1
+                keep = (st == UNKNOWN) & np.array(
+                    [int(o) not in found and int(o) not in failed for o in own], dtype=bool
+                )
+                lo, hi, own = lo[keep], hi[keep], own[keep]
+            for o in owners.tolist():
+                if o in found:
+                    status[o] = SAT
+                elif o not in failed and pending[o] == 0:
+                    status[o] = UNSAT
+                else:
+                    continue
+                n_split += 1
+        sat_rows = np.flatnonzero(status == SAT)
+        W = np.array([found[i] for i in sat_rows.tolist()]).reshape(sat_rows.size, LO.shape[1])
+        return status, W, n_split
 
     # -- witnesses
     def _build(self, c: _Conjunct, lo, hi, active, ranges) -> np.ndarray:
@@ -531,9 +689,14 @@ class Program:
         for chains, a, b in c.moving:
             m = ranges[k][0]
             act = active[k]
+            M = ranges[k][1]
             code = self._codes(chains, lo, hi)
-            at_min = ((a <= m) & (m <= b))[:, None, None]
-            bits = np.where(at_min, arg_lo[code], arg_hi[code])
+            at_min = (a <= m) & (m <= b)
+            bits = np.where(at_min[:, None, None], arg_lo[code], arg_hi[code])
+            # Neither end is inside [a, b]: an inner total, found by backtracking.
+            inner = np.flatnonzero(act & ~at_min & ~((a <= M) & (M <= b)))
+            if inner.size:
+                bits[inner] = self._moving_patterns(code[inner], a, b)
             rows = np.arange(v.shape[0])[:, None, None]
             v[rows, chains] = np.where(act[:, None, None], bits, v[rows, chains])
             k += 1
