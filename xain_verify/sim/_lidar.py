@@ -25,7 +25,15 @@ from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance
 
 _REACH = math.hypot(ROBOT_LENGTH / 2, ROBOT_WIDTH / 2)
 
-__all__ = ["BEAM_ANGLES", "MAX_RANGE", "N_BEAMS", "FastWorld", "GridFolder", "PybulletWorld"]
+__all__ = [
+    "BEAM_ANGLES",
+    "MAX_RANGE",
+    "N_BEAMS",
+    "FastBatch",
+    "FastWorld",
+    "GridFolder",
+    "PybulletWorld",
+]
 
 N_BEAMS = 512
 MAX_RANGE = 4.0
@@ -79,39 +87,57 @@ class _Boxes:
         self.corner_y = boxes[:, 1:2] + self.sin[:, None] * ex + self.cos[:, None] * ey
 
 
-def _cast(pose, prepared: _Boxes, circles: np.ndarray):
-    """Ranges, plus each box's and circle's distance from the robot centre (0 inside a box)."""
-    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
+    """Scans from several poses at once, each against the shapes of its own env.
+
+    Parameters
+    ----------
+    poses : ndarray of shape (n, 3)
+    prepared : _Boxes
+        All envs' boxes; ``box_env[i]`` is the env (row of ``poses``) box ``i`` belongs to.
+    circles : ndarray of shape (m, 3)
+        All envs' circles, pedestrians included; ``circle_env`` likewise.
+
+    Returns
+    -------
+    ranges : ndarray of shape (n, 512)
+    box_gap, circle_gap : ndarray
+        Each shape's distance from its env's robot centre (0 inside a box).
+    """
+    px, py, pth = poses[:, 0], poses[:, 1], poses[:, 2]
     boxes, bc, bs = prepared.array, prepared.cos, prepared.sin
-    rx, ry = x - boxes[:, 0], y - boxes[:, 1]
+    xb, yb = px[box_env], py[box_env]
+    rx, ry = xb - boxes[:, 0], yb - boxes[:, 1]
     ox, oy = rx * bc + ry * bs, -rx * bs + ry * bc
     box_gap = np.hypot(
         np.maximum(np.abs(ox) - boxes[:, 2], 0.0), np.maximum(np.abs(oy) - boxes[:, 3], 0.0)
     )
-    mx, my = x - circles[:, 0], y - circles[:, 1]
+    mx, my = px[circle_env] - circles[:, 0], py[circle_env] - circles[:, 1]
     circle_gap = np.hypot(mx, my) - circles[:, 2]
-    ranges = np.full(N_BEAMS, MAX_RANGE)
+    ranges = np.full((len(poses), N_BEAMS), MAX_RANGE)
     nb_ = np.flatnonzero(box_gap < MAX_RANGE)
     nc_ = np.flatnonzero(circle_gap < MAX_RANGE)
-    nb, nc = len(nb_), len(nc_)
-    if not (nb or nc):
+    nb = len(nb_)
+    if not (nb or len(nc_)):
         return ranges, box_gap, circle_gap
     # Angular spans: exact from the corners for boxes, from the tangents for circles.
-    rxb, ryb, bcb, bsb = rx[nb_], ry[nb_], bc[nb_], bs[nb_]
-    cx, cy = prepared.corner_x[nb_] - x, prepared.corner_y[nb_] - y
-    beta_b = _wrap(np.arctan2(-ryb, -rxb) - th)
-    delta = _wrap(np.arctan2(cy, cx) - th - beta_b[:, None])
+    env_b, env_c = box_env[nb_], circle_env[nc_]
+    rxb, ryb, bcb, bsb, thb = rx[nb_], ry[nb_], bc[nb_], bs[nb_], pth[env_b]
+    cx, cy = prepared.corner_x[nb_] - xb[nb_, None], prepared.corner_y[nb_] - yb[nb_, None]
+    beta_b = _wrap(np.arctan2(-ryb, -rxb) - thb)
+    delta = _wrap(np.arctan2(cy, cx) - (thb + beta_b)[:, None])
     mxc, myc, rc = mx[nc_], my[nc_], circles[nc_, 2]
     dc = np.hypot(mxc, myc)
     alpha = np.arcsin(np.minimum(rc / dc, 1.0))
     k, beam = _beam_pairs(
-        np.concatenate([beta_b, _wrap(np.arctan2(-myc, -mxc) - th)]),
+        np.concatenate([beta_b, _wrap(np.arctan2(-myc, -mxc) - pth[env_c])]),
         np.concatenate([delta.min(axis=1), -alpha]),
         np.concatenate([delta.max(axis=1), alpha]),
         np.concatenate([box_gap[nb_] == 0, rc >= dc]),
     )
     split = int(np.searchsorted(k, nb))
-    c, s = math.cos(th), math.sin(th)
+    env = np.concatenate([env_b, env_c])[k]
+    c, s = np.cos(pth)[env], np.sin(pth)[env]
     dx = c * _COS[beam] - s * _SIN[beam]
     dy = s * _COS[beam] + c * _SIN[beam]
     t = np.empty(len(beam))
@@ -136,7 +162,7 @@ def _cast(pose, prepared: _Boxes, circles: np.ndarray):
     tc = np.where(cc < 0, 0.0, -b - np.sqrt(disc))
     tc[(disc < 0) | (tc < 0)] = np.inf
     t[split:] = tc
-    np.minimum.at(ranges, beam, t)
+    np.minimum.at(ranges.reshape(-1), env * N_BEAMS + beam, t)
     return ranges, box_gap, circle_gap
 
 
@@ -148,8 +174,16 @@ def cast_rays(pose, boxes: np.ndarray, circles: np.ndarray) -> np.ndarray:
     cost grows with the number of (beam, nearby shape) pairs, all in a few
     numpy calls without a Python loop. A beam that starts inside a shape reads 0.
     """
+    one = np.asarray(pose, float)[None, :3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        return _cast(pose, _Boxes(boxes), circles)[0]
+        ranges = _cast(
+            one,
+            _Boxes(boxes),
+            np.zeros(len(boxes), np.intp),
+            circles,
+            np.zeros(len(circles), np.intp),
+        )[0]
+    return ranges[0]
 
 
 class GridFolder:
@@ -180,35 +214,81 @@ class FastWorld:
 
     name = "fast"
 
+    def __init__(self) -> None:
+        self.version = 0
+        self._batch = FastBatch([self])
+
     def build(self, boxes: np.ndarray, circles: np.ndarray, ped_radii: np.ndarray) -> None:
         """Take the static scene and the pedestrians' radii for an episode."""
         self.boxes = boxes
-        self._prepared = _Boxes(boxes)
+        self.prepared = _Boxes(boxes)
         self.static_circles = circles
         self.ped_radii = np.asarray(ped_radii, float)
-
-    def _circles(self, peds: np.ndarray) -> np.ndarray:
-        if not len(peds):
-            return self.static_circles
-        return np.concatenate([self.static_circles, np.column_stack([peds, self.ped_radii])])
+        self.version += 1
 
     def sense(self, pose, peds: np.ndarray) -> tuple[np.ndarray, bool]:
         """The scan at ``pose`` and whether the footprint there overlaps a shape.
 
         ``peds`` are the pedestrians' centres, ``(n, 2)``.
         """
-        circles = self._circles(peds)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ranges, box_gap, circle_gap = _cast(pose, self._prepared, circles)
-        # Only shapes within the footprint's reach of the centre can overlap it.
-        near_b, near_c = box_gap < _REACH, circle_gap < _REACH
-        hit = (near_b.any() or near_c.any()) and bool(
-            footprint_clearance(pose, self.boxes[near_b], circles[near_c]).min() < 0
-        )
-        return ranges, hit
+        ranges, hits = self._batch.sense(np.asarray(pose, float)[None, :3], [peds])
+        return ranges[0], bool(hits[0])
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+class FastBatch:
+    """Several :class:`FastWorld` scenes sensed together, in one set of numpy calls.
+
+    The static shapes of all worlds are concatenated once per episode of any
+    of them; only the pedestrians are gathered at every call.
+    """
+
+    def __init__(self, worlds) -> None:
+        self.worlds = list(worlds)
+        self._key = None
+
+    def _gather_static(self) -> None:
+        key = tuple((id(w), w.version) for w in self.worlds)
+        if key == self._key:
+            return
+        ws = self.worlds
+        ids = np.arange(len(ws))
+        boxes = np.concatenate([w.boxes for w in ws])
+        self.boxes = _Boxes(boxes)
+        self.box_env = np.repeat(ids, [len(w.boxes) for w in ws])
+        static = [w.static_circles for w in ws]
+        n_static = [len(c) for c in static]
+        n_peds = [len(w.ped_radii) for w in ws]
+        # Per env: its static circles, then its pedestrians.
+        self.circle_env = np.repeat(np.repeat(ids, 2), np.ravel([n_static, n_peds], order="F"))
+        self._circle_parts = [(c, w.ped_radii) for c, w in zip(static, ws, strict=True)]
+        self._key = key
+
+    def sense(self, poses: np.ndarray, peds: list) -> tuple[np.ndarray, np.ndarray]:
+        """Scans ``(n, 512)`` and collision verdicts ``(n,)`` for one pose per world."""
+        self._gather_static()
+        parts = []
+        for (static, radii), p in zip(self._circle_parts, peds, strict=True):
+            parts.append(static)
+            if len(radii):
+                parts.append(np.column_stack([p, radii]))
+        circles = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ranges, box_gap, circle_gap = _cast(
+                poses, self.boxes, self.box_env, circles, self.circle_env
+            )
+        # Only shapes within the footprint's reach of the centre can overlap it.
+        near_b, near_c = box_gap < _REACH, circle_gap < _REACH
+        hits = np.zeros(len(poses), bool)
+        if near_b.any() or near_c.any():
+            for i in np.union1d(self.box_env[near_b], self.circle_env[near_c]):
+                b = near_b & (self.box_env == i)
+                c = near_c & (self.circle_env == i)
+                gaps = footprint_clearance(poses[i], self.boxes.array[b], circles[c])
+                hits[i] = gaps.min() < 0
+        return ranges, hits
 
 
 class PybulletWorld:

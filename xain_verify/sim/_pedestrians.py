@@ -20,17 +20,111 @@ The model is deterministic: it draws no random numbers.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
-from ._scene import surface_offsets
+from ._scene import box_surface, circle_surface
 
-__all__ = ["Crowd"]
+__all__ = ["Crowd", "CrowdBatch"]
 
 TAU = 0.5  # s, relaxation time towards the preferred velocity
 A_PED, B_PED = 2.0, 0.3  # m/s^2, m: repulsion between pedestrians and from the robot
 A_OBS, B_OBS = 3.0, 0.15  # m/s^2, m: repulsion from static obstacles
 ROBOT_RADIUS = 0.33  # m, the footprint's half-diagonal
 WAYPOINT_REACHED = 0.3  # m
+_SERIAL = itertools.count()
+
+
+class _Pairs:
+    """One crowd's interaction pairs, in its own numbering; built once per episode.
+
+    ``me``/``other`` list (pedestrian, other pedestrian or ``n`` = the robot);
+    ``box_*``/``circle_*`` list (pedestrian, obstacle) with the obstacle's
+    parameters gathered per pair.
+    """
+
+    def __init__(self, crowd) -> None:
+        n, radii = len(crowd.speeds), crowd.radii
+        i, j = np.divmod(np.arange(n * (n + 1)), n + 1)
+        keep = i != j  # nobody pushes themselves
+        self.me, self.other = i[keep], j[keep]
+        self.contact = radii[self.me] + np.append(radii, ROBOT_RADIUS)[self.other]
+        boxes, circles = crowd.obstacles
+        self.box_me = np.repeat(np.arange(n), len(boxes))
+        b = np.tile(boxes, (n, 1))
+        self.box = (b[:, 0], b[:, 1], b[:, 2], b[:, 3], np.cos(b[:, 4]), np.sin(b[:, 4]))
+        self.circle_me = np.repeat(np.arange(n), len(circles))
+        c = np.tile(circles, (n, 1))
+        self.circle = (c[:, 0], c[:, 1], c[:, 2])
+
+
+class _Constants:
+    """What a step needs that stays fixed for an episode, for one or several crowds.
+
+    Interactions are pairs within each crowd (env): a pedestrian never sees
+    another env's pedestrians, robot or obstacles, and the cost grows with
+    the pairs of each env, not with the square of all of them. Centres are
+    numbered ``[all pedestrians..., robot of env 0, robot of env 1, ...]``.
+    """
+
+    def __init__(self, crowds) -> None:
+        sizes = [len(c.speeds) for c in crowds]
+        first = np.cumsum([0, *sizes])
+        self.n = int(first[-1])
+        self.rows = np.arange(self.n)
+        self.speeds = np.concatenate([c.speeds for c in crowds])
+        self.radii = np.concatenate([c.radii for c in crowds])
+        self.route_len = np.concatenate([c.route_len for c in crowds])
+        k = max((c.routes.shape[1] for c in crowds), default=1)
+        self.routes = np.concatenate(
+            [np.pad(c.routes, ((0, 0), (0, k - c.routes.shape[1]), (0, 0))) for c in crowds]
+        )
+        pairs = [c.pairs for c in crowds]
+        off = list(zip(pairs, first[:-1], sizes, strict=True))
+        self.me = np.concatenate([p.me + o for p, o, _ in off])
+        self.other = np.concatenate(
+            [np.where(p.other < n, p.other + o, self.n + g) for g, (p, o, n) in enumerate(off)]
+        )
+        self.contact = np.concatenate([p.contact for p in pairs])
+        self.box_me = np.concatenate([p.box_me + o for p, o, _ in off])
+        self.box = tuple(np.concatenate(a) for a in zip(*(p.box for p in pairs), strict=True))
+        self.circle_me = np.concatenate([p.circle_me + o for p, o, _ in off])
+        self.circle = tuple(np.concatenate(a) for a in zip(*(p.circle for p in pairs), strict=True))
+
+
+def _social_force(k: _Constants, pos, vel, target, robots, dt):
+    """One step of the model for every pedestrian in ``k``; returns the new state."""
+    to_goal = k.routes[k.rows, target] - pos
+    reached = np.hypot(to_goal[:, 0], to_goal[:, 1]) < WAYPOINT_REACHED
+    if reached.any():
+        target = np.where(reached, (target + 1) % k.route_len, target)
+        to_goal = k.routes[k.rows, target] - pos
+    dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+    # A pedestrian standing on its only waypoint wants to stay there.
+    desired = to_goal * (k.speeds / np.maximum(dist, WAYPOINT_REACHED))[:, None]
+    force = (desired - vel) / TAU
+
+    # Other pedestrians and the robot, as circles.
+    diff = pos[k.me] - np.concatenate([pos, robots])[k.other]
+    d = np.hypot(diff[:, 0], diff[:, 1])
+    mag = A_PED * np.exp(-np.maximum(d - k.contact, 0.0) / B_PED) / np.maximum(d, 1e-9)
+    fx = np.bincount(k.me, mag * diff[:, 0], k.n)
+    fy = np.bincount(k.me, mag * diff[:, 1], k.n)
+
+    # Static obstacles: push away from each one's nearest surface point.
+    for me, (gap, nx, ny) in (
+        (k.box_me, box_surface(pos[k.box_me, 0], pos[k.box_me, 1], *k.box)),
+        (k.circle_me, circle_surface(pos[k.circle_me, 0], pos[k.circle_me, 1], *k.circle)),
+    ):
+        mag = A_OBS * np.exp(-np.maximum(gap - k.radii[me], 0.0) / B_OBS)
+        fx += np.bincount(me, mag * nx, k.n)
+        fy += np.bincount(me, mag * ny, k.n)
+
+    vel = vel + (force + np.column_stack([fx, fy])) * dt
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    vel *= np.minimum(1.0, k.speeds / np.maximum(speed, 1e-9))[:, None]
+    return pos + vel * dt, vel, target
 
 
 class Crowd:
@@ -59,12 +153,14 @@ class Crowd:
         self.pos = self.routes[:, 0].copy()
         self.vel = np.zeros((n, 2))
         self.target = np.minimum(1, self.route_len - 1) if n else np.zeros(0, int)
-        self._rows = np.arange(n)
-        # Contact distances to the other pedestrians and the robot; -inf on the
-        # diagonal so that a pedestrian does not push itself.
-        self._contact = self.radii[:, None] + np.append(self.radii, ROBOT_RADIUS)[None, :]
-        self._contact[self._rows, self._rows] = -np.inf
-        self._centres = np.zeros((n + 1, 2))
+        self.serial = next(_SERIAL)  # identifies the crowd to a CrowdBatch (ids get reused)
+        self._pairs = self._constants = None
+
+    @property
+    def pairs(self) -> _Pairs:
+        if self._pairs is None:
+            self._pairs = _Pairs(self)
+        return self._pairs
 
     def __len__(self) -> int:
         return len(self.pos)
@@ -77,34 +173,46 @@ class Crowd:
 
     def step(self, robot_xy, dt: float) -> None:
         """Advance every pedestrian by ``dt`` seconds, reacting to the robot at ``robot_xy``."""
-        n = len(self)
-        if n == 0:
+        if len(self):
+            if self._constants is None:
+                self._constants = _Constants([self])
+            robot = np.asarray(robot_xy, float)[None, :2]
+            self.pos, self.vel, self.target = _social_force(
+                self._constants, self.pos, self.vel, self.target, robot, dt
+            )
+
+
+class CrowdBatch:
+    """Steps the crowds of several envs in one set of numpy calls.
+
+    Each :class:`Crowd` keeps its own state; a step gathers it, advances
+    everyone with the same model as :meth:`Crowd.step`, and hands it back.
+    """
+
+    def __init__(self) -> None:
+        self._key = None
+
+    def step(self, crowds, robots: np.ndarray, dt: float) -> None:
+        """Advance every crowd by ``dt``; ``robots[i]`` is env ``i``'s robot position."""
+        key = tuple(c.serial for c in crowds)
+        if key != self._key:
+            self._constants, self._key = _Constants(crowds), key
+            self._bounds = np.cumsum([len(c) for c in crowds])[:-1]
+        if not self._constants.n:
             return
-        to_goal = self.routes[self._rows, self.target] - self.pos
-        reached = np.hypot(to_goal[:, 0], to_goal[:, 1]) < WAYPOINT_REACHED
-        if reached.any():
-            self.target = np.where(reached, (self.target + 1) % self.route_len, self.target)
-            to_goal = self.routes[self._rows, self.target] - self.pos
-        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        # A pedestrian standing on its only waypoint wants to stay there.
-        desired = to_goal * (self.speeds / np.maximum(dist, WAYPOINT_REACHED))[:, None]
-        force = (desired - self.vel) / TAU
-
-        # Other pedestrians and the robot, as circles.
-        self._centres[:n], self._centres[n] = self.pos, robot_xy[:2]
-        diff = self.pos[:, None, :] - self._centres[None, :, :]
-        d = np.hypot(diff[..., 0], diff[..., 1])
-        gap = np.maximum(d - self._contact, 0.0)
-        mag = A_PED * np.exp(-gap / B_PED) / np.maximum(d, 1e-9)
-        force += (mag[..., None] * diff).sum(axis=1)
-
-        # Static obstacles: push away from each one's nearest surface point.
-        gap, normal = surface_offsets(self.pos, *self.obstacles)
-        if gap.shape[1]:
-            mag = A_OBS * np.exp(-np.maximum(gap - self.radii[:, None], 0.0) / B_OBS)
-            force += (mag[..., None] * normal).sum(axis=1)
-
-        self.vel += force * dt
-        speed = np.hypot(self.vel[:, 0], self.vel[:, 1])
-        self.vel *= np.minimum(1.0, self.speeds / np.maximum(speed, 1e-9))[:, None]
-        self.pos = self.pos + self.vel * dt
+        pos, vel, target = _social_force(
+            self._constants,
+            np.concatenate([c.pos for c in crowds]),
+            np.concatenate([c.vel for c in crowds]),
+            np.concatenate([c.target for c in crowds]),
+            np.asarray(robots, float)[:, :2],
+            dt,
+        )
+        for c, p, v, t in zip(
+            crowds,
+            np.split(pos, self._bounds),
+            np.split(vel, self._bounds),
+            np.split(target, self._bounds),
+            strict=True,
+        ):
+            c.pos, c.vel, c.target = p, v, t

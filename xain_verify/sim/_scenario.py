@@ -80,7 +80,8 @@ _WALL = 0.2  # thickness of the arena's boundary walls (m)
 _START_CLEARANCE = 0.1  # free space around the start footprint (m)
 _GOAL_CLEARANCE = ROBOT_WIDTH / 2 + 0.05  # the robot centre must fit at the goal (m)
 _PLACE_CLEARANCE = 0.6  # random obstacles and pedestrians keep this far from start and goal (m)
-_TRIES = 200
+_TRIES = 200  # attempts at a free start or goal
+_BATCH = 16  # candidate positions drawn for each random obstacle or waypoint
 
 Range = tuple[float, float]
 
@@ -171,20 +172,27 @@ class Scenario:
         goal = self._sample_goal(rng, start, boxes, circles)
         extra_boxes, extra_circles = [], []
         keep = np.vstack([start[:2], goal])
+
+        def far_from_keep(xy, margin):
+            d = np.hypot(xy[:, None, 0] - keep[:, 0], xy[:, None, 1] - keep[:, 1])
+            return d.min(axis=1) > margin
+
+        # Candidates are drawn in batches and the first fitting one of each is kept.
         for group in self.random_obstacles:
-            for _ in range(group.count):
-                for _try in range(_TRIES):
-                    x, y = _uniform_in(rng, group.region)
-                    if group.kind == "cylinder":
-                        r = float(rng.uniform(*group.size))
-                        shape, far = [x, y, r], r
-                    else:
-                        sx, sy = rng.uniform(*group.size, size=2)
-                        yaw = float(rng.uniform(-np.pi, np.pi))
-                        shape, far = [x, y, sx / 2, sy / 2, yaw], math.hypot(sx, sy) / 2
-                    if np.min(np.hypot(*(keep - [x, y]).T)) > far + _PLACE_CLEARANCE + 0.3:
-                        (extra_circles if group.kind == "cylinder" else extra_boxes).append(shape)
-                        break
+            n = (group.count, _BATCH)
+            xy = _uniform_points(rng, group.region, n)
+            if group.kind == "cylinder":
+                r = rng.uniform(*group.size, size=n)
+                shapes, far = np.concatenate([xy, r[..., None]], axis=-1), r
+            else:
+                size = rng.uniform(*group.size, size=(*n, 2))
+                yaw = rng.uniform(-np.pi, np.pi, size=n)
+                shapes = np.concatenate([xy, size / 2, yaw[..., None]], axis=-1)
+                far = np.hypot(size[..., 0], size[..., 1]) / 2
+            ok = far_from_keep(xy.reshape(-1, 2), far.ravel() + _PLACE_CLEARANCE + 0.3)
+            ok = ok.reshape(n)
+            chosen = shapes[np.arange(group.count), np.argmax(ok, axis=1)][ok.any(axis=1)]
+            (extra_circles if group.kind == "cylinder" else extra_boxes).extend(chosen)
         if extra_boxes:
             boxes = np.vstack([boxes, np.array(extra_boxes)])
         if extra_circles:
@@ -193,21 +201,24 @@ class Scenario:
         speeds = [p["speed"] for p in self.pedestrians]
         radii = [p["radius"] for p in self.pedestrians]
         for group in self.random_pedestrians:
-            for _ in range(group.count):
-                r = float(rng.uniform(*group.size))
-                route = []
-                for k in range(group.waypoints):
-                    for _try in range(_TRIES):
-                        pt = np.array(_uniform_in(rng, group.region))
-                        free = point_clearance(pt[None], boxes, circles)[0] > r + 0.2
-                        clear = k > 0 or np.min(np.hypot(*(keep - pt).T)) > r + 1.0
-                        if free and clear:
-                            route.append(pt)
-                            break
-                if route:
-                    routes.append(np.array(route))
-                    speeds.append(float(rng.uniform(*group.speed)))
-                    radii.append(r)
+            n = (group.count, group.waypoints, _BATCH)
+            r = rng.uniform(*group.size, size=group.count)
+            v = rng.uniform(*group.speed, size=group.count)
+            xy = _uniform_points(rng, group.region, n)
+            ok = point_clearance(xy.reshape(-1, 2), boxes, circles).reshape(n)
+            ok = ok > r[:, None, None] + 0.2
+            # The walk starts clear of the robot and the goal.
+            ok[:, 0] &= far_from_keep(xy[:, 0].reshape(-1, 2), np.repeat(r, _BATCH) + 1.0).reshape(
+                group.count, _BATCH
+            )
+            pick = np.argmax(ok, axis=2)
+            found = ok.any(axis=2)
+            for i in range(group.count):
+                route = xy[i, np.arange(group.waypoints), pick[i]][found[i]]
+                if found[i, 0]:
+                    routes.append(route)
+                    speeds.append(float(v[i]))
+                    radii.append(float(r[i]))
         return Layout(
             start=start,
             goal=goal,
@@ -258,9 +269,9 @@ def _draw(rng, value) -> float:
     return float(value) if not isinstance(value, tuple) else float(rng.uniform(*value))
 
 
-def _uniform_in(rng, region) -> tuple[float, float]:
+def _uniform_points(rng, region, shape) -> np.ndarray:
     xmin, ymin, xmax, ymax = region
-    return float(rng.uniform(xmin, xmax)), float(rng.uniform(ymin, ymax))
+    return rng.uniform((xmin, ymin), (xmax, ymax), size=(*np.atleast_1d(shape), 2))
 
 
 def available_scenarios() -> list[str]:

@@ -25,7 +25,9 @@ __all__ = [
     "Box",
     "Cylinder",
     "box_array",
+    "box_surface",
     "circle_array",
+    "circle_surface",
     "footprint_clearance",
     "point_clearance",
     "surface_offsets",
@@ -81,6 +83,33 @@ def circle_array(cylinders) -> np.ndarray:
     return np.array([[c.x, c.y, c.radius] for c in cylinders], float).reshape(-1, 3)
 
 
+def box_surface(px, py, bx, by, hx, hy, cos_yaw, sin_yaw):
+    """Signed distance and outward unit normal from a box's surface to a point.
+
+    Elementwise over broadcastable arrays: point ``(px, py)``; box centre,
+    half extents and the cosine and sine of its yaw. The normal points from
+    the nearest surface point to the point (from the centre when inside).
+    """
+    rx, ry = px - bx, py - by
+    qx, qy = rx * cos_yaw + ry * sin_yaw, -rx * sin_yaw + ry * cos_yaw
+    lx, ly = np.abs(qx) - hx, np.abs(qy) - hy
+    vx, vy = np.sign(qx) * np.maximum(lx, 0), np.sign(qy) * np.maximum(ly, 0)
+    out = np.hypot(vx, vy)
+    gap = out + np.minimum(np.maximum(lx, ly), 0)
+    inside = out == 0
+    vx, vy = np.where(inside, qx, vx), np.where(inside, qy, vy)
+    n = np.maximum(np.hypot(vx, vy), 1e-12)
+    return gap, (vx * cos_yaw - vy * sin_yaw) / n, (vx * sin_yaw + vy * cos_yaw) / n
+
+
+def circle_surface(px, py, cx, cy, r):
+    """Signed distance and outward unit normal from a circle to a point (elementwise)."""
+    rx, ry = px - cx, py - cy
+    d = np.hypot(rx, ry)
+    n = np.maximum(d, 1e-12)
+    return d - r, rx / n, ry / n
+
+
 def surface_offsets(points, boxes, circles) -> tuple[np.ndarray, np.ndarray]:
     """Signed distance and outward normal from every shape to every point.
 
@@ -95,31 +124,18 @@ def surface_offsets(points, boxes, circles) -> tuple[np.ndarray, np.ndarray]:
     gap : ndarray of shape (k, n + m)
         Distance from the point to the shape's surface, negative inside; boxes first.
     normal : ndarray of shape (k, n + m, 2)
-        Unit vector from the nearest surface point towards the point (from the
-        centre when the point is inside a box).
+        See :func:`box_surface` and :func:`circle_surface`.
     """
     points = np.asarray(points, float).reshape(-1, 2)
-    gaps, normals = [], []
-    if len(boxes):
-        rel = points[:, None, :] - boxes[None, :, :2]
-        c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
-        qx, qy = rel[..., 0] * c + rel[..., 1] * s, -rel[..., 0] * s + rel[..., 1] * c
-        lx, ly = np.abs(qx) - boxes[:, 2], np.abs(qy) - boxes[:, 3]
-        vx, vy = np.sign(qx) * np.maximum(lx, 0), np.sign(qy) * np.maximum(ly, 0)
-        out = np.hypot(vx, vy)
-        gaps.append(out + np.minimum(np.maximum(lx, ly), 0))
-        inside = out == 0
-        vx, vy = np.where(inside, qx, vx), np.where(inside, qy, vy)
-        n = np.maximum(np.hypot(vx, vy), 1e-12)
-        normals.append(np.stack([(vx * c - vy * s) / n, (vx * s + vy * c) / n], axis=-1))
-    if len(circles):
-        rel = points[:, None, :] - circles[None, :, :2]
-        d = np.hypot(rel[..., 0], rel[..., 1])
-        gaps.append(d - circles[None, :, 2])
-        normals.append(rel / np.maximum(d, 1e-12)[..., None])
-    if not gaps:
-        return np.zeros((len(points), 0)), np.zeros((len(points), 0, 2))
-    return np.concatenate(gaps, axis=1), np.concatenate(normals, axis=1)
+    px, py = points[:, 0:1], points[:, 1:2]
+    b, c = boxes, circles
+    gb, xb, yb = box_surface(
+        px, py, b[:, 0], b[:, 1], b[:, 2], b[:, 3], np.cos(b[:, 4]), np.sin(b[:, 4])
+    )
+    gc, xc, yc = circle_surface(px, py, c[:, 0], c[:, 1], c[:, 2])
+    gap = np.concatenate([gb, gc], axis=1)
+    normal = np.stack([np.concatenate([xb, xc], axis=1), np.concatenate([yb, yc], axis=1)], axis=-1)
+    return gap, normal
 
 
 def point_clearance(points, boxes, circles) -> np.ndarray:

@@ -194,6 +194,14 @@ class CrowdNavEnv(gym.Env):
         return self._observation(), self._info(None)
 
     def step(self, action):
+        before = self._move_robot(action)
+        self._crowd.step(before, self.dt)
+        scan, collided = self._world.sense(self._pose, self._crowd.pos)
+        return self._conclude(scan, collided)
+
+    # step() in parts, so that a vector env can move crowds and sense for many envs at once.
+    def _move_robot(self, action) -> np.ndarray:
+        """Apply ``action`` for one step; return the robot's position before it."""
         if self._layout is None:
             raise RuntimeError("call reset() before step()")
         a = int(action)
@@ -209,19 +217,21 @@ class CrowdNavEnv(gym.Env):
             y -= v / w * (math.cos(th1) - math.cos(th))
             th = th1
         th = (th + math.pi) % (2 * math.pi) - math.pi
-        robot_before = self._pose[:2].copy()
+        before = self._pose[:2]
         self._pose = np.array([x, y, th])
-        self._crowd.step(robot_before, self.dt)
         self._steps += 1
         self._prev_action = a
         self._recent.append(self._signs[a])
+        return before
 
-        self._scan, collided = self._world.sense(self._pose, self._crowd.pos)
-        self._frames.appendleft(self._grid(self._scan))
+    def _conclude(self, scan: np.ndarray, collided: bool):
+        """The ``step`` result, given the scan and the collision verdict at the new pose."""
+        self._scan = scan
+        self._frames.appendleft(self._grid(scan))
         dist = self._goal_distance()
         reward = self.progress_reward * (self._dist - dist)
         self._dist = dist
-        nearest = float(self._scan.min())
+        nearest = float(scan.min())
         if nearest < self.proximity_range:
             reward += self.proximity_reward * (1.0 - nearest / self.proximity_range)
         s0, s1, _, s3, s4 = self._recent
