@@ -235,3 +235,33 @@ def test_render_draws_the_robot():
     blue = np.all(frame == [40, 90, 200], axis=-1)
     assert 20 < blue.sum() < 400
     assert "human" not in env.metadata["render_modes"]
+
+
+def test_vector_env_matches_lone_envs():
+    """Each sub-env of the batched vector env is bit-for-bit a lone env with its seed."""
+    from xain_verify.sim.vector import CrowdNavVectorEnv
+
+    n = 4
+    actions = np.random.default_rng(0).choice(6, size=(150, n), p=[0.2, 0.1, 0.4, 0.05, 0.2, 0.05])
+    vec = CrowdNavVectorEnv(n, scenario="stage5")
+    obs, infos = vec.reset(seed=10)
+    assert obs.shape == (n, 213) and vec.action_space.shape == (n,)
+    lone = [CrowdNavEnv(scenario="stage5") for _ in range(n)]
+    for i, env in enumerate(lone):
+        assert np.array_equal(env.reset(seed=10 + i)[0], obs[i])
+    ends = 0
+    for a in actions:
+        obs, rewards, term, trunc, infos = vec.step(a)
+        for i, env in enumerate(lone):
+            o, r, te, tr, info = env.step(a[i])
+            assert (r, te, tr) == (rewards[i], term[i], trunc[i])
+            if te or tr:
+                ends += 1
+                assert infos["_final_obs"][i] and np.array_equal(infos["final_obs"][i], o)
+                assert infos["final_info"][i]["event"] == info["event"]
+                o, info = env.reset()
+            assert infos["event"][i] == info["event"]
+            assert np.array_equal(obs[i], o)
+            assert np.array_equal(infos["pedestrians"][i], info["pedestrians"])
+    assert ends >= 3  # autoreset was exercised
+    vec.close()
