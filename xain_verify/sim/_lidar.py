@@ -10,9 +10,10 @@ questions (scan and collision) about the same primitives:
     ``rayTestBatch`` for the scan, ``getClosestPoints`` for collisions.
 ``FastWorld``
     Exact 2-D ray casting in numpy (slab test for boxes, quadratic for
-    circles) and the separating-axis rule of :mod:`._scene`; about twenty
-    times cheaper, and what training uses. ``tests/test_sim_lidar.py``
-    checks that the two agree.
+    circles) and the separating-axis rule of :mod:`._scene`: several times
+    cheaper (``benchmarks/sim.py``), batched over envs by :class:`FastBatch`,
+    and what training uses. ``tests/test_sim_lidar.py`` checks that the two
+    agree.
 """
 
 from __future__ import annotations
@@ -22,8 +23,6 @@ import math
 import numpy as np
 
 from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance
-
-_REACH = math.hypot(ROBOT_LENGTH / 2, ROBOT_WIDTH / 2)
 
 __all__ = [
     "BEAM_ANGLES",
@@ -44,7 +43,8 @@ _COS, _SIN = np.cos(BEAM_ANGLES), np.sin(BEAM_ANGLES)
 LIDAR_HEIGHT = 0.4
 ROBOT_HEIGHT = 0.25
 PEDESTRIAN_HEIGHT = 1.7
-
+#: Farthest a shape's surface can be from the robot centre and still touch the footprint.
+_REACH = math.hypot(ROBOT_LENGTH / 2, ROBOT_WIDTH / 2)
 
 _A0 = float(BEAM_ANGLES[0])
 _STEP = float(BEAM_ANGLES[1] - BEAM_ANGLES[0])
@@ -221,7 +221,6 @@ class FastWorld:
     def build(self, boxes: np.ndarray, circles: np.ndarray, ped_radii: np.ndarray) -> None:
         """Take the static scene and the pedestrians' radii for an episode."""
         self.boxes = boxes
-        self.prepared = _Boxes(boxes)
         self.static_circles = circles
         self.ped_radii = np.asarray(ped_radii, float)
         self.version += 1

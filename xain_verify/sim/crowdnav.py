@@ -68,7 +68,7 @@ class CrowdNavEnv(gym.Env):
     ``r = r_g + r_c + r_o`` at every step:
 
     - ``r_g``: ``progress_reward`` (0.2) per metre of progress towards the
-      goal, plus ``goal_reward`` (+20) on reaching it;
+      goal (negative when moving away), plus ``goal_reward`` (+20) on reaching it;
     - ``r_c``: ``collision_reward`` (-20) on a collision, and a proximity
       penalty ``proximity_reward * (1 - d / proximity_range)`` (-0.1 at
       contact, 0 beyond ``proximity_range`` = 0.5 m) where ``d`` is the
@@ -94,6 +94,8 @@ class CrowdNavEnv(gym.Env):
     - Truncation with ``event = "timeout"`` after the scenario's
       ``max_steps`` (500 unless the scenario says otherwise).
 
+    A step that collides is a collision even if it also ends within the goal tolerance.
+
     ``info`` at every step: ``scan`` (the 512 ranges in beam order),
     ``pose`` (x, y, heading), ``goal`` (x, y), ``pedestrians`` (n x 3: x, y,
     walking direction), ``event`` (None until the episode ends).
@@ -112,6 +114,9 @@ class CrowdNavEnv(gym.Env):
     - ``goal_tolerance``, ``progress_reward``, ``goal_reward``,
       ``collision_reward``, ``proximity_reward``, ``proximity_range``,
       ``oscillation_reward``: the constants above.
+
+    For training, :class:`~xain_verify.sim.vector.CrowdNavVectorEnv` steps
+    several of these envs with one batched sensing call.
     """
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
