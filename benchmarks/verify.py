@@ -28,7 +28,6 @@ import math
 import sys
 import time
 import tracemalloc
-from fractions import Fraction
 
 import numpy as np
 import z3
@@ -37,7 +36,7 @@ from sklearn.tree import DecisionTreeClassifier
 from xain_verify import load_schema
 from xain_verify.model import from_sklearn
 from xain_verify.verify import check, default_specs, domain_bounds
-from xain_verify.verify._smt import encode
+from xain_verify.verify._smt import Vars, encode
 
 SEED = 20261212
 SIZES = [(780, None), (5000, 1500), (50000, 500)]  # (leaves, naive sample size or None = all)
@@ -94,16 +93,14 @@ class Naive:
         schema = tree.schema
         self.tree = tree
         self.bound = spec.bind(schema)
-        integral = {i: schema.features[i].kind != "real" for i in range(schema.n_features)}
-        self.xs = {
-            i: (z3.Int if integral[i] else z3.Real)(f"x{i}") for i in range(schema.n_features)
-        }
-        self.integral = integral
+        # The same encoding as the engine's (Vars: Bool / Int / Real), over every feature.
+        self.xs = Vars(schema, range(schema.n_features))
         dlo, dhi = domain_bounds(schema)
         self.solver = z3.Solver()
-        for i, x in self.xs.items():
-            self.solver.add(x >= _val(dlo[i]), x <= _val(dhi[i]))
-        self.solver.add(encode(self.bound.condition, self.xs, integral))
+        for i in self.xs:
+            if self.xs.kind[i] != "bool":
+                self.solver.add(self.xs.ge(i, dlo[i]), self.xs.le(i, dhi[i]))
+        self.solver.add(encode(self.bound.condition, self.xs))
         self.t32 = tree._threshold32
 
     def leaf_sat(self, leaf: int) -> bool:
@@ -111,22 +108,18 @@ class Naive:
         s = self.solver
         s.push()
         for node, went_left in tree.path(leaf):
-            x = self.xs[int(tree.feature[node])]
+            f = int(tree.feature[node])
             t = np.float32(self.t32[node])
             if went_left:
-                s.add(x <= _val(t))
+                s.add(self.xs.le(f, float(t)))
             else:
-                s.add(x >= _val(np.nextafter(t, np.float32(np.inf))))
+                s.add(self.xs.ge(f, float(np.nextafter(t, np.float32(np.inf)))))
         s.add(z3.BoolVal(int(tree.action[leaf]) in self.bound.forbidden))
         r = s.check()
         s.pop()
         if r == z3.unknown:
             raise RuntimeError("naive baseline: unknown")
         return r == z3.sat
-
-
-def _val(v):
-    return z3.RealVal(Fraction(float(v)))
 
 
 def run(sizes, *, repeats: int = 3) -> int:
@@ -196,12 +189,48 @@ def run(sizes, *, repeats: int = 3) -> int:
             f"{' on the sampled leaves' if sampled else ''}"
         )
         if tree.node_count < 2000:
+            failures += _relational_demo(tree, chosen)
             ok = tr.time_s <= 0.1 and naive_total / tr.time_s >= 50
             print(f"  target (<= 0.1 s and >= 50x): {'met' if ok else 'NOT MET'}")
         elif tree.node_count > 50000:
             print(f"  target (<= 10 s): {'met' if tr.time_s <= 10 else 'NOT MET'}")
     assert failures == 0, f"{failures} verdict mismatches between the engine and the baseline"
     return 0
+
+
+RELATIONAL = """name = "relational-demo"
+description = "Not shipped: a relational condition that intervals leave to z3."
+schemas = ["crowdnav"]
+condition = "goal_dist - 4 * goal_bearing <= 2 and moving_cells <= 1"
+forbidden = "tagged(stop)"
+"""
+
+
+def _relational_demo(tree, chosen) -> int:
+    """A relational spec (two real features in one comparison): the engine's z3 path."""
+    import tempfile
+    from pathlib import Path
+
+    from xain_verify.verify import load_spec
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "relational-demo.toml"
+        p.write_text(RELATIONAL)
+        spec = load_spec(p)
+        r = check([tree], [spec]).trees[0].results[0]
+        naive = Naive(tree, spec)
+        t1 = time.perf_counter()
+        naive_viol = [int(leaf) for leaf in chosen if naive.leaf_sat(int(leaf))]
+        nt = time.perf_counter() - t1
+    same = sorted(set(r.violating_leaves) & set(chosen.tolist())) == naive_viol
+    print(
+        f"  extra (not shipped, not in the totals): {spec.name}: "
+        f"`goal_dist - 4 * goal_bearing <= 2 and moving_cells <= 1`, {r.verdict}, "
+        f"{len(r.violations)} violating, {r.by_intervals} by intervals, {r.z3_queries} z3 "
+        f"queries; engine {r.time_s:.4f} s, naive {nt:.3f} s, ratio {nt / r.time_s:.0f}x"
+        f"{'' if same else '  MISMATCH'}"
+    )
+    return int(not same)
 
 
 def main(argv=None) -> int:

@@ -308,3 +308,18 @@ def test_moving_counts_with_gaps(tmp_path, count):
     assert expected == {0: [2, 4], 1: [3, 4], 2: [2, 4]}[count]
     r = check([tree], [spec]).trees[0].results[0]
     assert r.violating_leaves == expected and r.z3_queries == 0 and not r.undecided
+
+
+@pytest.mark.parametrize(
+    "condition",
+    [
+        # Found by hypothesis: forcing `any(...)` to its maximum once re-opened a box
+        # that a bound (`occ < 0`) had already emptied.
+        "(any(occ[:][0][0])) and (not (occ[t][0][0] == 0))",
+        "(count(occ[:][:][:]) >= 12) and (moving_cells == 0) and (mode != 1)",
+        "(none(occ[t][:][:])) or (moving(occ[:][0][0]) == 1 and r > 1.0000001)",
+    ],
+)
+def test_regressions(tmp_path, condition):
+    tree = TreePolicy(schema=SCHEMA, left=[-1], right=[-1], feature=[-1], threshold=[0], action=[0])
+    _agree(tmp_path, tree, condition, "tagged(forward)")

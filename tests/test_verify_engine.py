@@ -233,3 +233,13 @@ def test_intervals_claim_only_what_is_exact(crowdnav):
 @pytest.fixture(scope="module")
 def crowdnav():
     return load_schema("crowdnav")
+
+
+def test_check_validates_its_arguments(handbuilt):
+    assert check(handbuilt, "freezing").verdict == "violated"  # single tree and spec
+    with pytest.raises(TypeError, match="TreePolicy"):
+        check(["trees/examples/handbuilt.json"])
+    with pytest.raises(ValueError, match="timeout"):
+        check([handbuilt], timeout=0)
+    with pytest.raises(ValueError, match="paths"):
+        check([handbuilt], paths=["a", "b"])

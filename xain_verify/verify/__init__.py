@@ -69,8 +69,8 @@ def check(
 
     Parameters
     ----------
-    trees : list of TreePolicy
-    specs : list of Spec or str, optional
+    trees : TreePolicy or list of TreePolicy
+    specs : Spec, str or list of them, optional
         Specs (or shipped names / paths); default: every shipped spec that
         applies to each tree's schema.
     timeout : float, optional
@@ -94,6 +94,18 @@ def check(
     InternalCheckError
         A witness that does not replay (a bug; never reported as a pass).
     """
+    from ..model import TreePolicy
+
+    if isinstance(trees, TreePolicy):
+        trees = [trees]
+    trees = list(trees)
+    bad = [type(t).__name__ for t in trees if not isinstance(t, TreePolicy)]
+    if bad:
+        raise TypeError(f"trees must be TreePolicy objects, got {bad[0]}")
+    if isinstance(specs, (str, Spec, BoundSpec)):
+        specs = [specs]
+    if paths is not None and len(paths) != len(trees):
+        raise ValueError(f"{len(paths)} paths for {len(trees)} trees")
     if timeout is not None and not timeout > 0:
         raise ValueError("timeout must be a positive number of seconds")
     t0 = time.perf_counter()

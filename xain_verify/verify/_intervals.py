@@ -473,6 +473,8 @@ class Program:
         lo = np.maximum(LO[:, c.support], c.blo)
         hi = np.minimum(HI[:, c.support], c.bhi)
         rows = np.arange(n)[:, None]
+        # Empty boxes stay empty: forcing must not move an empty side onto the other.
+        empty = (lo > hi).any(1)
         for _ in range(2 * len(c.linear) + 1):
             changed = False
             for cols, coef, a, b in c.linear:
@@ -480,8 +482,8 @@ class Program:
                 pos = coef > 0
                 m = np.where(pos, coef * L, coef * H).sum(1)
                 M = np.where(pos, coef * H, coef * L).sum(1)
-                fmin = (m == b) & (m < M)
-                fmax = (M == a) & (m < M)
+                fmin = (m == b) & (m < M) & ~empty
+                fmax = (M == a) & (m < M) & ~empty
                 if fmin.any() or fmax.any():
                     changed = True
                     # Minimising endpoint: lo for positive coefficients, hi for negative ones.
@@ -493,7 +495,7 @@ class Program:
                     hi[rows, cols] = new_hi
             if not changed:
                 break
-        unsat = (lo > hi).any(1)
+        unsat = empty | (lo > hi).any(1)
         active, exact, ranges = [], [], []
         for cols, coef, a, b in c.linear:
             L, H = lo[:, cols], hi[:, cols]

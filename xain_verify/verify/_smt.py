@@ -1,6 +1,7 @@
 """The z3 side: encoding of conditions and leaf boxes, one solver per spec.
 
-Features become z3 ``Int`` (integral kinds) or ``Real`` constants; the
+Features become z3 ``Bool`` (binary: about 3x faster than 0/1 integers on
+grid-heavy conditions), ``Int`` (int) or ``Real`` constants; the
 condition is asserted once and each leaf's box is guarded by an assumption
 literal (``Implies(lit, box)``), so a query is ``solver.check(lit)`` and the
 solver keeps what it learned between leaves. Box bounds are float32 values
@@ -28,7 +29,7 @@ import z3
 
 from . import _expr as E
 
-__all__ = ["MAX_SEGMENTS", "Session", "encode", "float32_segments"]
+__all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode", "float32_segments"]
 
 #: Most binades (constant-spacing runs of float32 values) encoded per real feature.
 MAX_SEGMENTS = 300
@@ -40,15 +41,91 @@ def _val(q: Fraction, integral: bool):
     return z3.RealVal(q)
 
 
-def encode(ir, xs: dict, integral: dict):
-    """The z3 expression of a bound condition (``xs``: feature index -> z3 constant)."""
+class Vars:
+    """z3 constants for features: Bool for binary, Int for int, Real for real ones."""
+
+    def __init__(self, schema, features, *, prefix: str = "x") -> None:
+        self.kind = {}
+        self.consts = {}
+        self._num = {}
+        for i in sorted(set(int(f) for f in features)):
+            kind = schema.features[i].kind
+            self.kind[i] = "bool" if kind == "binary" else kind
+            make = {"bool": z3.Bool, "int": z3.Int, "real": z3.Real}[self.kind[i]]
+            self.consts[i] = make(f"{prefix}{i}")
+
+    def __iter__(self):
+        return iter(self.consts)
+
+    def num(self, i: int):
+        """The feature as a number (a Bool becomes If(b, 1, 0))."""
+        if i not in self._num:
+            x = self.consts[i]
+            self._num[i] = z3.If(x, 1, 0) if self.kind[i] == "bool" else x
+        return self._num[i]
+
+    def ge(self, i: int, v: float):
+        """``x_i >= v`` for a float32 (or integer) bound ``v``."""
+        x, kind = self.consts[i], self.kind[i]
+        if kind == "bool":
+            return z3.BoolVal(True) if v <= 0 else x if v <= 1 else z3.BoolVal(False)
+        return x >= _val(Fraction(float(v)), kind == "int")
+
+    def le(self, i: int, v: float):
+        x, kind = self.consts[i], self.kind[i]
+        if kind == "bool":
+            return z3.BoolVal(True) if v >= 1 else z3.Not(x) if v >= 0 else z3.BoolVal(False)
+        return x <= _val(Fraction(float(v)), kind == "int")
+
+    def values(self, model) -> dict:
+        """Every feature the model assigns: index -> float (Bool, Int) or Fraction (Real).
+
+        Reads the model's own assignments once (``model.eval`` per constant is
+        the slow path); features the model leaves out are unconstrained.
+        """
+        if not hasattr(self, "_by_name"):
+            self._by_name = {str(c): i for i, c in self.consts.items()}
+        # The C API directly: the Python wrappers cost ~100 us per constant.
+        ctx, m = model.ctx.ref(), model.model
+        out = {}
+        for k in range(z3.Z3_model_get_num_consts(ctx, m)):
+            d = z3.Z3_model_get_const_decl(ctx, m, k)
+            i = self._by_name.get(z3.Z3_get_symbol_string(ctx, z3.Z3_get_decl_name(ctx, d)))
+            if i is None:
+                continue
+            a = z3.Z3_model_get_const_interp(ctx, m, d)
+            kind = self.kind[i]
+            if kind == "bool":
+                out[i] = 1.0 if z3.Z3_get_bool_value(ctx, a) == z3.Z3_L_TRUE else 0.0
+            elif z3.Z3_is_numeral_ast(ctx, a):
+                q = Fraction(z3.Z3_get_numeral_string(ctx, a))
+                out[i] = float(q) if kind == "int" else q
+            else:  # an algebraic number (nonlinear models): an approximation is enough,
+                # the float32 candidates made from it are re-checked exactly
+                out[i] = self.value(model, i)
+        return out
+
+    def value(self, model, i: int) -> float | Fraction:
+        v = model.eval(self.consts[i], model_completion=True)
+        kind = self.kind[i]
+        if kind == "bool":
+            return 1.0 if z3.is_true(v) else 0.0
+        if kind == "int":
+            return float(v.as_long())
+        if z3.is_algebraic_value(v):  # nonlinear models: an approximation is enough,
+            v = v.approx(40)  # the float32 candidates made from it are re-checked exactly
+        return v.as_fraction()
+
+
+def encode(ir, xs: Vars):
+    """The z3 expression of a bound condition."""
 
     def num(n):
         t = type(n)
         if t is E.Const:
             return _val(n.value, n.value.denominator == 1)
         if t is E.Var:
-            return xs[n.index]
+            return xs.num(n.index)
         if t is E.Add:
             return z3.Sum([num(s) for s in n.terms])
         if t is E.Mul:
@@ -61,13 +138,14 @@ def encode(ir, xs: dict, integral: dict):
             return z3.If(e >= 0, e, -e)
         if t is E.Moving:
             return z3.Sum(
-                [
-                    z3.If(xs[a] != xs[b], 1, 0)
-                    for chain in n.chains
-                    for a, b in itertools.pairwise(chain)
-                ]
+                [changed(a, b) for chain in n.chains for a, b in itertools.pairwise(chain)]
             )
         raise TypeError(f"not a number: {n!r}")  # pragma: no cover
+
+    def changed(a: int, b: int):
+        if xs.kind[a] == xs.kind[b] == "bool":
+            return z3.If(z3.Xor(xs.consts[a], xs.consts[b]), 1, 0)
+        return z3.If(xs.num(a) != xs.num(b), 1, 0)
 
     def boolean(n):
         t = type(n)
@@ -112,23 +190,17 @@ class Session:
         self.schema = schema
         self.condition = condition
         self.features = np.asarray(sorted(set(int(f) for f in features)), dtype=np.int64)
-        self.integral = {int(i): schema.features[i].kind != "real" for i in self.features}
-        self.xs = {
-            int(i): (z3.Int if self.integral[int(i)] else z3.Real)(f"x{int(i)}")
-            for i in self.features
-        }
+        self.xs = Vars(schema, self.features)
         self.dlo = domain_lo
         self.dhi = domain_hi
         self.solver = z3.Solver()
         if timeout_ms is not None:
             self.solver.set("timeout", int(timeout_ms))
-        for i, x in self.xs.items():
-            self.solver.add(x >= self._bound(i, domain_lo[i]), x <= self._bound(i, domain_hi[i]))
-        self.solver.add(encode(condition, self.xs, self.integral))
+        for i in self.xs:
+            if self.xs.kind[i] != "bool":
+                self.solver.add(self.xs.ge(i, domain_lo[i]), self.xs.le(i, domain_hi[i]))
+        self.solver.add(encode(condition, self.xs))
         self.queries = 0
-
-    def _bound(self, i: int, v: float):
-        return _val(Fraction(float(v)), self.integral[i])
 
     def query(self, key: int, lo: np.ndarray, hi: np.ndarray, *, extra: bool = True):
         """Check one leaf box (full-width ``lo``/``hi``); returns ``(result, model-or-reason)``.
@@ -137,11 +209,11 @@ class Session:
         """
         lit = z3.Bool(f"leaf{key}")
         parts = [] if extra else [z3.BoolVal(False)]
-        for i, x in self.xs.items():
+        for i in self.xs:
             if lo[i] > self.dlo[i]:
-                parts.append(x >= self._bound(i, lo[i]))
+                parts.append(self.xs.ge(i, lo[i]))
             if hi[i] < self.dhi[i]:
-                parts.append(x <= self._bound(i, hi[i]))
+                parts.append(self.xs.le(i, hi[i]))
         if parts:
             self.solver.add(z3.Implies(lit, z3.And(parts)))
         self.queries += 1
@@ -160,10 +232,11 @@ class Session:
         s = self.solver
         s.push()
         try:
-            for i, x in self.xs.items():
-                s.add(x >= self._bound(i, lo[i]), x <= self._bound(i, hi[i]))
-                if self.integral[i]:
+            for i in self.xs:
+                s.add(self.xs.ge(i, lo[i]), self.xs.le(i, hi[i]))
+                if self.xs.kind[i] != "real":
                     continue
+                x = self.xs.consts[i]
                 segments = float32_segments(lo[i], hi[i])
                 if segments is None:
                     return (
@@ -185,9 +258,8 @@ class Session:
                 return "unknown", s.reason_unknown()
             model = s.model()
             x = lo.astype(np.float64).copy()
-            for i, v in self.xs.items():
-                val = model.eval(v, model_completion=True)
-                x[i] = float(val.as_long()) if self.integral[i] else float(val.as_fraction())
+            for i, v in self.xs.values(model).items():
+                x[i] = float(v)
             return "sat", x
         finally:
             s.pop()
@@ -196,15 +268,17 @@ class Session:
         """float32 candidate states from a z3 model, inside the box ``lo..hi``."""
         base = lo.astype(np.float64).copy()
         reals = []
-        for i, x in self.xs.items():
-            v = model.eval(x, model_completion=True)
-            if self.integral[i]:
-                base[i] = float(v.as_long())
+        assigned = self.xs.values(model)
+        for i in self.xs:
+            if i not in assigned:  # unconstrained by the model: z3's default if in the box
+                default = 0.0 if lo[i] <= 0 <= hi[i] else lo[i]
+                base[i] = default
+                continue
+            v = assigned[i]
+            if self.xs.kind[i] != "real":
+                base[i] = v
             else:
-                if z3.is_algebraic_value(v):  # nonlinear models: an approximation is enough,
-                    v = v.approx(40)  # the candidates below are re-checked exactly
-                q = v.as_fraction()
-                reals.append((i, _snaps(q, lo[i], hi[i])))
+                reals.append((i, _snaps(v, lo[i], hi[i])))
                 base[i] = reals[-1][1][0]
         if not reals:
             yield base
