@@ -50,8 +50,10 @@ def test_eval_baseline_on_heldout_plus(tmp_path, capsys):
     assert png.read_bytes()[:8] == PNG and png.stat().st_size > 10_000
     doc = json.loads(out.read_text())
     assert doc["scenario"] == "heldout_plus" and doc["heldout"] is True
-    assert [e["seed"] for e in doc["episodes"]] == [0, 1]
-    s = doc["summary"]
+    (result,) = doc["results"]
+    assert result["policy"] == "baseline"
+    assert [e["seed"] for e in result["episodes"]] == [0, 1]
+    s = result["summary"]
     assert s["episodes"] == 2
     assert s["crash_pct"] + s["success_pct"] + s["timeout_pct"] == pytest.approx(100)
     # The table shows the JSON's numbers.
@@ -98,9 +100,24 @@ def test_eval_tree_is_deterministic(tmp_path, capsys):
         runs.append(json.loads(out.read_text()))
     capsys.readouterr()
     assert runs[0] == runs[1]
-    assert (
-        runs[0]["summary"]["success_pct"] > 0
-    )  # steering at the goal gets there in an empty field
+    # Steering at the goal gets there in an empty field.
+    assert runs[0]["results"][0]["summary"]["success_pct"] > 0
+
+
+def test_eval_several_policies_share_the_episodes(tmp_path, capsys):
+    path = tmp_path / "tree.json"
+    _tiny_tree(path)
+    out = tmp_path / "both.json"
+    args = ["eval", "baseline", str(path), "--scenario", "stage2", "--episodes", "2"]
+    assert main([*args, "--json", str(out), "--plot", str(tmp_path)]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("baseline ") for line in table)
+    assert any(line.startswith("tree.json ") for line in table)
+    doc = json.loads(out.read_text())
+    assert [r["policy"] for r in doc["results"]] == ["baseline", str(path)]
+    seeds = [[e["seed"] for e in r["episodes"]] for r in doc["results"]]
+    assert seeds[0] == seeds[1] == [0, 1]
+    assert (tmp_path / "stage2_tree.json.png").is_file()
 
 
 def test_eval_pybullet_backend_agrees_with_fast(tmp_path, capsys):
@@ -124,7 +141,7 @@ def test_eval_pybullet_backend_agrees_with_fast(tmp_path, capsys):
             )
             == 0
         )
-        docs[backend] = json.loads(out.read_text())
+        docs[backend] = json.loads(out.read_text())["results"][0]
     capsys.readouterr()
     assert [e["event"] for e in docs["fast"]["episodes"]] == [
         e["event"] for e in docs["pybullet"]["episodes"]

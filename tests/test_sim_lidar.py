@@ -201,3 +201,14 @@ def test_env_trajectories_match_across_backends():
         assert np.mean(np.abs(i_fast["scan"] - i_ref["scan"]) < 0.01) > 0.98
         same += np.array_equal(o_fast[GRID.indices(0)], o_ref[GRID.indices(0)])
     assert same >= 0.95 * len(fast)
+
+
+@pytest.mark.parametrize("world", [FastWorld, PybulletWorld])
+def test_moving_pedestrian_collides_at_the_footprint(world):
+    """A pedestrian (r = 0.25) ahead collides once closer than 0.255 + 0.25 m, in both backends."""
+    w = world()
+    w.build(np.zeros((0, 5)), np.zeros((0, 3)), np.array([0.25]))
+    pose = np.array([0.0, 0.0, 0.0])
+    verdicts = [w.sense(pose, np.array([[x, 0.0]]))[1] for x in (3.0, 0.52, 0.49, 3.0, 0.3)]
+    assert verdicts == [False, False, True, False, True]
+    w.close()

@@ -15,9 +15,10 @@ def register(sub) -> None:
     p = sub.add_parser(
         "eval",
         help="evaluate a policy in a simulated scenario (Table-I metrics)",
-        description="Run POLICY for N episodes in a scenario and print average reward "
+        description="Run each POLICY for N episodes in a scenario and print average reward "
         "per step, % crash, % freeze, % timeout, oscillation %, average oscillation "
-        "length, path length and time to goal over successful runs, and success rate. "
+        "length, path length and time to goal over successful runs, and success rate, "
+        "one row per policy (all on the same episode seeds). "
         "POLICY is a tree .json, an expert .zip (needs the train extra) or 'baseline' "
         "(a built-in reactive controller).",
         epilog="Definitions: freeze = at least 20 consecutive steps (2 s) without moving "
@@ -27,7 +28,11 @@ def register(sub) -> None:
         "oscillation length = metres driven inside flagged windows, averaged over the "
         "episodes that oscillate.",
     )
-    p.add_argument("policy", help="tree .json, expert .zip, or 'baseline'")
+    p.add_argument(
+        "policy",
+        nargs="+",
+        help="tree .json, expert .zip, or 'baseline'; several give one row each",
+    )
     p.add_argument("--scenario", required=True, help="shipped scenario name or .toml path")
     p.add_argument("--episodes", type=int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k (default 0)")
@@ -52,46 +57,55 @@ def _eval(args) -> ExitCode:
     if args.episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {args.episodes}")
     scenario = load_scenario(args.scenario)
-    policy = load_policy(args.policy)
-    result = evaluate(
-        policy, scenario=scenario, episodes=args.episodes, seed=args.seed, backend=args.backend
-    )
-    label = "baseline" if args.policy == "baseline" else Path(args.policy).name
+    # Every policy is loaded before any is run, so that a bad file fails fast.
+    policies = [load_policy(spec) for spec in args.policy]
+    names = [spec if spec == "baseline" else Path(spec).name for spec in args.policy]
+    labels = names if len(set(names)) == len(names) else list(args.policy)
     heldout = " (held out)" if scenario.heldout else ""
     print(
         f"scenario {scenario.name}{heldout}, {args.episodes} episodes, seeds "
         f"{args.seed}..{args.seed + args.episodes - 1}, backend {args.backend}"
     )
-    print(format_table({label: result.summary}))
     schema = load_schema("crowdnav")
+    results = {}
+    for label, policy in zip(labels, policies, strict=True):
+        results[label] = evaluate(
+            policy, scenario=scenario, episodes=args.episodes, seed=args.seed, backend=args.backend
+        )
+    print(format_table({label: r.summary for label, r in results.items()}))
     if args.json is not None:
         doc = {
-            "policy": args.policy,
             "scenario": scenario.name,
             "heldout": scenario.heldout,
             "backend": args.backend,
             "seed": args.seed,
-            "summary": result.summary,
-            "episodes": [
-                {"seed": t.seed, **episode_metrics(t, schema)} for t in result.trajectories
+            "results": [
+                {
+                    "policy": spec,
+                    "summary": r.summary,
+                    "episodes": [
+                        {"seed": t.seed, **episode_metrics(t, schema)} for t in r.trajectories
+                    ],
+                }
+                for spec, r in zip(args.policy, results.values(), strict=True)
             ],
         }
         atomic_write_text(args.json, json.dumps(_finite(doc), indent=1) + "\n")
     if args.plot is not None:
         args.plot.mkdir(parents=True, exist_ok=True)
-        stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", label)
-        out = args.plot / f"{scenario.name}_{stem}.png"
-        s = result.summary
-        plot_trajectories(
-            out,
-            scenario=scenario,
-            layouts=result.layouts,
-            trajectories=result.trajectories,
-            schema=schema,
-            title=f"{label} on {scenario.name}: {s['success_pct']:.0f}% success, "
-            f"{s['crash_pct']:.0f}% crash, {s['oscillation_pct']:.0f}% oscillation",
-        )
-        print(f"plot: {out}")
+        for label, r in results.items():
+            out = args.plot / f"{scenario.name}_{re.sub(r'[^A-Za-z0-9_.-]+', '_', label)}.png"
+            s = r.summary
+            plot_trajectories(
+                out,
+                scenario=scenario,
+                layouts=r.layouts,
+                trajectories=r.trajectories,
+                schema=schema,
+                title=f"{label} on {scenario.name}: {s['success_pct']:.0f}% success, "
+                f"{s['crash_pct']:.0f}% crash, {s['oscillation_pct']:.0f}% oscillation",
+            )
+            print(f"plot: {out}")
     return ExitCode.OK
 
 
