@@ -72,10 +72,18 @@ def top_down(*, layout, arena, pose, pedestrians, radii, scan, max_range) -> np.
     return img
 
 
+#: At most this many episodes get a panel of their own when their layouts differ.
+MAX_PANELS = 9
+
+
 def plot_trajectories(
     path: str | os.PathLike[str], *, scenario, layouts, trajectories, schema, title=""
 ) -> None:
     """Save a PNG of episodes in one scenario.
+
+    When every episode has the same obstacles (a fixed world such as
+    ``heldout_plus``) all paths share one panel; otherwise each of the first
+    ``MAX_PANELS`` episodes gets a panel with its own obstacles.
 
     Parameters
     ----------
@@ -83,7 +91,7 @@ def plot_trajectories(
         The PNG to write (atomically).
     scenario : Scenario
     layouts : list of Layout
-        The layout of each episode (the first one's obstacles are drawn).
+        The layout of each episode.
     trajectories : list of Trajectory
         Robot paths (coloured by outcome), pedestrian paths (thin orange),
         and the steps inside oscillation windows (thick magenta).
@@ -93,24 +101,25 @@ def plot_trajectories(
     import matplotlib
 
     matplotlib.use("Agg")
-    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Rectangle
 
-    from .metrics import oscillation_steps, turn_signs
-
-    fig = Figure(figsize=(6.4, 6.4 * _aspect(scenario.arena)), dpi=120)
-    ax = fig.add_subplot()
-    xmin, ymin, xmax, ymax = scenario.arena
-    layout = layouts[0]
-    for bx, by, hx, hy, yaw in layout.boxes:
-        corner = np.array([bx, by]) - _rot(yaw) @ np.array([hx, hy])
-        ax.add_patch(
-            Rectangle(corner, 2 * hx, 2 * hy, angle=np.degrees(yaw), color="0.35", zorder=1)
-        )
-    for cx, cy, r in layout.circles:
-        ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=1))
-    colours = {"goal": "tab:blue", "collision": "tab:red", "timeout": "tab:gray"}
+    same = all(
+        np.array_equal(lay.boxes, layouts[0].boxes)
+        and np.array_equal(lay.circles, layouts[0].circles)
+        for lay in layouts
+    )
+    groups = (
+        [(layouts[0], list(trajectories))]
+        if same
+        else [(lay, [t]) for lay, t in list(zip(layouts, trajectories, strict=True))[:MAX_PANELS]]
+    )
+    cols = min(len(groups), 3)
+    rows = -(-len(groups) // cols)
+    size = 6.4 if same else 3.2
+    fig = Figure(
+        figsize=(size * cols, size * rows * _aspect(scenario.arena)), dpi=120, layout="constrained"
+    )
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
     labelled = set()
 
     def label(name):
@@ -119,6 +128,34 @@ def plot_trajectories(
         labelled.add(name)
         return name
 
+    for ax, (layout, trajs) in zip(axes, groups, strict=False):
+        _draw_panel(ax, scenario, layout, trajs, schema, label)
+        if not same:
+            t = trajs[0]
+            ax.set_title(f"seed {t.seed}: {t.event}", fontsize=8)
+    for ax in axes[len(groups) :]:
+        ax.set_axis_off()
+    fig.suptitle(title or scenario.name)
+    fig.legend(loc="outside lower center", ncols=5, fontsize=7)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Circle, Rectangle
+
+    from .metrics import oscillation_steps, turn_signs
+
+    for bx, by, hx, hy, yaw in layout.boxes:
+        corner = np.array([bx, by]) - _rot(yaw) @ np.array([hx, hy])
+        ax.add_patch(
+            Rectangle(corner, 2 * hx, 2 * hy, angle=np.degrees(yaw), color="0.35", zorder=1)
+        )
+    for cx, cy, r in layout.circles:
+        ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=1))
+    colours = {"goal": "tab:blue", "collision": "tab:red", "timeout": "tab:gray"}
     for traj in trajectories:
         if traj.pedestrians is not None and traj.pedestrians.size:
             for i in range(traj.pedestrians.shape[1]):
@@ -150,16 +187,12 @@ def plot_trajectories(
             )
         ax.plot(*p[0], "o", color="k", ms=4, zorder=5)
         ax.plot(*traj.goal, "*", color="tab:green", ms=12, zorder=5)
+    xmin, ymin, xmax, ymax = scenario.arena
     ax.set_xlim(xmin - 0.3, xmax + 0.3)
     ax.set_ylim(ymin - 0.3, ymax + 0.3)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title or scenario.name)
-    ax.legend(loc="upper right", fontsize=7)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    atomic_write_bytes(path, buf.getvalue())
 
 
 def _rot(yaw: float) -> np.ndarray:
