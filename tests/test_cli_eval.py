@@ -188,3 +188,21 @@ def test_eval_unknown_policy_type(tmp_path, capsys):
     path.write_bytes(b"x")
     assert main(["eval", str(path), "--scenario", "stage1"]) == 2
     assert "unknown policy file type '.pt'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_heldout_evaluation_is_the_same_on_both_backends():
+    """The closing-note evaluation (20 episodes), pybullet against fast: same outcomes."""
+    from xain_verify.sim import ReactiveController
+    from xain_verify.sim.evaluate import evaluate
+
+    runs = {
+        b: evaluate(ReactiveController(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
+        for b in ("fast", "pybullet")
+    }
+    fast, ref = runs["fast"], runs["pybullet"]
+    assert [t.event for t in fast.trajectories] == [t.event for t in ref.trajectories]
+    for a, b in zip(fast.trajectories, ref.trajectories, strict=True):
+        assert a.steps == b.steps and np.abs(a.poses - b.poses).max() < 1e-6
+    for key in ("crash_pct", "success_pct", "oscillation_pct", "freeze_pct"):
+        assert fast.summary[key] == ref.summary[key]

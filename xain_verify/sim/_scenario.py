@@ -351,6 +351,13 @@ class _Parser:
             raise self.error(at, f"must be at least {minimum}")
         return float(v)
 
+    def element(self, array: list, i: int, at: str) -> float:
+        """Item ``i`` of an array value, as a finite number."""
+        v = array[i]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.error(f"{at}[{i}]", "expected a finite number")
+        return float(v)
+
     def value(self, t, key, where, default=..., *, positive=False) -> float | Range:
         """A number or a ``[low, high]`` range."""
         v = t.get(key, default)
@@ -360,8 +367,7 @@ class _Parser:
             at = f"{where}.{key}"
             if len(v) != 2:
                 raise self.error(at, "a range must be [low, high]")
-            lo = self.number({"0": v[0]}, "0", at)
-            hi = self.number({"1": v[1]}, "1", at)
+            lo, hi = (self.element(v, i, at) for i in (0, 1))
             if lo > hi:
                 raise self.error(at, "a range needs low <= high")
             if positive and lo <= 0:
@@ -376,7 +382,7 @@ class _Parser:
             raise self.error(where, f"missing key {key!r}")
         if not isinstance(v, list) or len(v) != 2:
             raise self.error(at, "expected [x, y]")
-        return (self.number({"x": v[0]}, "x", at), self.number({"y": v[1]}, "y", at))
+        return (self.element(v, 0, at), self.element(v, 1, at))
 
     def region(self, t, where, arena) -> tuple[float, float, float, float]:
         if "region" not in t:
@@ -385,7 +391,7 @@ class _Parser:
         at = f"{where}.region"
         if not isinstance(v, list) or len(v) != 4:
             raise self.error(at, "expected [xmin, ymin, xmax, ymax]")
-        r = tuple(self.number({"v": x}, "v", at) for x in v)
+        r = tuple(self.element(v, i, at) for i in range(4))
         if r[0] >= r[2] or r[1] >= r[3]:
             raise self.error(at, "needs xmin < xmax and ymin < ymax")
         return r
