@@ -265,3 +265,16 @@ def test_vector_env_matches_lone_envs():
             assert np.array_equal(infos["pedestrians"][i], info["pedestrians"])
     assert ends >= 3  # autoreset was exercised
     vec.close()
+
+
+def test_make_vec_uses_the_batched_env():
+    from xain_verify.sim.vector import CrowdNavVectorEnv
+
+    envs = gymnasium.make_vec(
+        "xain/CrowdNav-v0", num_envs=3, scenario="stage2", vectorization_mode="vector_entry_point"
+    )
+    assert isinstance(envs, CrowdNavVectorEnv)
+    obs, infos = envs.reset(seed=0)
+    assert obs.shape == (3, 213) and infos["pose"].shape == (3, 3)
+    assert np.array_equal(obs[1], CrowdNavEnv(scenario="stage2").reset(seed=1)[0])
+    envs.close()

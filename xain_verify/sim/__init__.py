@@ -4,6 +4,8 @@ Importing this package registers ``xain/CrowdNav-v0`` with gymnasium::
 
     import gymnasium, xain_verify.sim
     env = gymnasium.make("xain/CrowdNav-v0", scenario="stage1", backend="fast")
+    envs = gymnasium.make_vec("xain/CrowdNav-v0", num_envs=8, scenario="stage5",
+                              vectorization_mode="vector_entry_point")  # batched, fast backend
 
 Public modules: :mod:`.metrics` (Table-I metrics from trajectories) and
 :mod:`.evaluate` (rollouts and the policy protocol).
@@ -28,4 +30,8 @@ __all__ = [
 ENV_ID = "xain/CrowdNav-v0"
 
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="xain_verify.sim.crowdnav:CrowdNavEnv")
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="xain_verify.sim.crowdnav:CrowdNavEnv",
+        vector_entry_point="xain_verify.sim.vector:CrowdNavVectorEnv",
+    )
