@@ -117,57 +117,58 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
     by_intervals = 0
     session = None
 
-    def new_session(features):
+    def new_session(condition, features):
         return Session(
             schema=schema,
-            condition=bound.condition,
+            condition=condition,
             features=features,
             domain_lo=boxes.dlo,
             domain_hi=boxes.dhi,
             timeout_ms=timeout_ms,
         )
 
+    sub = None
     if solver_only:
         # Every leaf is a z3 query over every feature: the reference the intervals are tested against.
-        session = new_session(range(schema.n_features))
+        session = new_session(bound.condition, range(schema.n_features))
         to_solver = np.arange(leaves.size)
     else:
         program = Program(bound.condition, schema)
+        parts = program.decomposition()
+        if parts is not None:
+            # Independent parts: intervals for one, small z3 queries for the other.
+            program = Program(parts[0], schema)
         status, W, _ = program.decide_split(boxes.lo[candidates], boxes.hi[candidates])
         sat = candidates[status == SAT]
         to_solver = candidates[status == UNKNOWN]
         by_intervals = int(candidates.size - to_solver.size)
-        if first:
-            sat, W = sat[:1], W[:1]
-        violations += _replay(tree, bound, boxes, sat, W, "intervals")
+        if parts is None:
+            if first:
+                sat, W = sat[:1], W[:1]
+            violations += _replay(tree, bound, boxes, sat, W, "intervals")
+        else:
+            by_intervals -= sat.size
+            sub = new_session(parts[1], _expr.variables(parts[1]))
+            zvars = sub.features
+            for k, w in zip(sat, W, strict=True):
+                res, x = _solve(sub, parts[1], tree, k, boxes, True, undecided)
+                if res == "sat":
+                    w = w.copy()
+                    w[zvars] = x[zvars]
+                    violations += _replay(
+                        tree, bound, boxes, np.array([k]), w[None, :], "intervals+z3"
+                    )
+                    if first:
+                        break
     if not (first and violations):
         for k in to_solver:
             if session is None:
-                session = new_session(_expr.variables(bound.condition))
-            result, info = session.query(
-                int(leaves[k]), boxes.lo[k], boxes.hi[k], extra=bool(forbidden[k])
-            )
-            if result == "unsat":
-                continue
-            if result == "unknown":
-                undecided.append(_undecided(tree, leaves[k], f"z3 returned unknown ({info})"))
-                continue
-            x = _float32_witness(session, bound, info, boxes.lo[k], boxes.hi[k])
-            if x is None:
-                # z3's model is real-valued and no float32 state next to it works: ask
-                # again over float32 values only (exact, slower).
-                result, info = session.query_float32(int(leaves[k]), boxes.lo[k], boxes.hi[k])
-                if result == "unsat":
-                    continue
-                if result == "unknown":
-                    undecided.append(
-                        _undecided(tree, leaves[k], f"float32 re-query undecided ({info})")
-                    )
-                    continue
-                x = info
-            violations += _replay(tree, bound, boxes, np.array([k]), x[None, :], "z3")
-            if first:
-                break
+                session = new_session(bound.condition, _expr.variables(bound.condition))
+            res, x = _solve(session, bound.condition, tree, k, boxes, bool(forbidden[k]), undecided)
+            if res == "sat":
+                violations += _replay(tree, bound, boxes, np.array([k]), x[None, :], "z3")
+                if first:
+                    break
     violations.sort(key=lambda v: v.leaf)
     spec = bound.spec
     return SpecResult(
@@ -180,7 +181,7 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
         unreachable=int((~boxes.reachable).sum()),
         allowed=int((~forbidden & boxes.reachable).sum()),
         by_intervals=by_intervals,
-        z3_queries=0 if session is None else session.queries,
+        z3_queries=sum(s.queries for s in (session, sub) if s is not None),
         violations=violations,
         undecided=undecided,
         time_s=time.perf_counter() - t0,
@@ -189,11 +190,31 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
     )
 
 
-def _float32_witness(session: Session, bound, model, lo, hi):
-    for x in session.witnesses(model, lo, hi):
-        if _expr.evaluate(bound.condition, x.astype(np.float32)):
-            return x
-    return None
+def _solve(session: Session, condition, tree, k, boxes: _Boxes, extra: bool, undecided: list):
+    """One z3 leaf query; ``("sat", float32 state)``, ``("unsat", None)`` or ``("unknown", None)``.
+
+    An unknown answer is appended to ``undecided``. z3's real-valued model is
+    snapped to float32 candidates; if none satisfies ``condition`` exactly the
+    leaf is asked again over float32 values only.
+    """
+    leaf = int(boxes.leaves[k])
+    lo, hi = boxes.lo[k], boxes.hi[k]
+    result, info = session.query(leaf, lo, hi, extra=extra)
+    if result == "unknown":
+        undecided.append(_undecided(tree, leaf, f"z3 returned unknown ({info})"))
+        return "unknown", None
+    if result == "unsat":
+        return "unsat", None
+    for x in session.witnesses(info, lo, hi):
+        if _expr.evaluate(condition, x.astype(np.float32)):
+            return "sat", x
+    # No float32 state next to z3's real model works: ask again over float32 values
+    # only (exact, slower).
+    result, info = session.query_float32(leaf, lo, hi)
+    if result == "unknown":
+        undecided.append(_undecided(tree, leaf, f"float32 re-query undecided ({info})"))
+        return "unknown", None
+    return result, info
 
 
 def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Violation]:
@@ -233,7 +254,7 @@ def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Viola
                 f"internal error: the witness for leaf {leaf} of spec {bound.name!r} "
                 f"(found by {by}) does not replay: {'; '.join(problems)}; please report this"
             )
-        x = X32[row].astype(np.float64).tolist()
+        x = X32[row].astype(np.float64).tolist()  # exact: float32 values as floats
         nonzero = [i for i in np.flatnonzero(X32[row]).tolist() if i >= grid_start]
         compact = {names[i]: _num(x[i]) for i in [*range(grid_start), *nonzero]}
         out.append(
@@ -241,7 +262,7 @@ def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Viola
                 leaf=leaf,
                 action=schema.action_names[int(actions[row])],
                 path=tree.describe_path(leaf),
-                witness=[_num(v) for v in x],
+                witness=x,
                 nonzero=compact,
                 found_by=by,
             )

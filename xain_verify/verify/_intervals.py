@@ -401,6 +401,7 @@ class Program:
             self.conjuncts = []
             return
         self.decidable = True
+        self._disjuncts = disjuncts
         conj = [
             _Conjunct(
                 [_atom(c, schema) if type(c) is E.Cmp else _bool_atom(c) for c in d],
@@ -422,6 +423,42 @@ class Program:
         self.split_vars = np.array(
             [v for v in order if schema.features[v].kind != "real"], dtype=np.int64
         )
+
+    def decomposition(self):
+        """``(interval_part, z3_part)`` when the condition splits into independent parts.
+
+        For a single conjunction containing opaque atoms: the opaque atoms and
+        every atom sharing a variable with them (transitively) form the z3 part;
+        the rest, on disjoint variables, the interval part. A state satisfies
+        the condition iff its two projections satisfy the parts, so the parts
+        can be decided separately and their witnesses merged. None otherwise.
+        """
+        if not self.decidable or len(self.conjuncts) != 1 or not self.conjuncts[0].opaque:
+            return None
+        (literals,) = [
+            d
+            for d in self._disjuncts
+            if not _Conjunct(
+                [_atom(c, self.schema) if type(c) is E.Cmp else _bool_atom(c) for c in d],
+                self.schema.n_features,
+            ).false
+        ]
+        kinds = [_atom(c, self.schema).kind if type(c) is E.Cmp else "const" for c in literals]
+        vars_ = [E.variables(c) for c in literals]
+        in_z3 = [k == "opaque" for k in kinds]
+        z3_vars = set().union(*(v for v, z in zip(vars_, in_z3, strict=True) if z))
+        changed = True
+        while changed:
+            changed = False
+            for n, v in enumerate(vars_):
+                if not in_z3[n] and v & z3_vars:
+                    in_z3[n] = changed = True
+                    z3_vars |= v
+        rest = [c for c, z in zip(literals, in_z3, strict=True) if not z]
+        z3_part = [c for c, z in zip(literals, in_z3, strict=True) if z]
+        if not rest:
+            return None
+        return E.And(tuple(rest)), E.And(tuple(z3_part))
 
     # -- vectorised decision
     def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False):

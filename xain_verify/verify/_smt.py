@@ -22,6 +22,7 @@ certified.
 from __future__ import annotations
 
 import itertools
+import re
 from fractions import Fraction
 
 import numpy as np
@@ -85,23 +86,27 @@ class Vars:
         """
         if not hasattr(self, "_by_name"):
             self._by_name = {str(c): i for i, c in self.consts.items()}
-        # The C API directly: the Python wrappers cost ~100 us per constant.
-        ctx, m = model.ctx.ref(), model.model
+        # One sexpr() call and a small parser: the Python wrappers (and even the C
+        # API through ctypes) cost several microseconds per constant.
         out = {}
-        for k in range(z3.Z3_model_get_num_consts(ctx, m)):
-            d = z3.Z3_model_get_const_decl(ctx, m, k)
-            i = self._by_name.get(z3.Z3_get_symbol_string(ctx, z3.Z3_get_decl_name(ctx, d)))
+        text = model.sexpr()
+        for name in _NAMES.findall(text):  # everything the regex below cannot read
+            i = self._by_name.get(name)
+            if i is not None:
+                out[i] = None
+        for name, value in _DEFINE.findall(text):
+            i = self._by_name.get(name)
             if i is None:
                 continue
-            a = z3.Z3_model_get_const_interp(ctx, m, d)
-            kind = self.kind[i]
-            if kind == "bool":
-                out[i] = 1.0 if z3.Z3_get_bool_value(ctx, a) == z3.Z3_L_TRUE else 0.0
-            elif z3.Z3_is_numeral_ast(ctx, a):
-                q = Fraction(z3.Z3_get_numeral_string(ctx, a))
-                out[i] = float(q) if kind == "int" else q
-            else:  # an algebraic number (nonlinear models): an approximation is enough,
-                # the float32 candidates made from it are re-checked exactly
+            q = _sexpr_number(value)
+            if q is None:  # e.g. an algebraic number: the slow, general path
+                out[i] = self.value(model, i)
+            elif self.kind[i] == "real":
+                out[i] = q
+            else:
+                out[i] = float(q)
+        for i, v in out.items():
+            if v is None:
                 out[i] = self.value(model, i)
         return out
 
@@ -290,6 +295,37 @@ class Session:
             for (i, _), v in zip(reals, combo, strict=True):
                 x[i] = v
             yield x
+
+
+_DEFINE = re.compile(
+    r"\(define-fun (\S+) \(\) (?:Bool|Int|Real)\s+((?:[^()]|\((?:[^()]|\([^()]*\))*\))*?)\)(?=\n|$)"
+)
+_NAMES = re.compile(r"\(define-fun (\S+) \(\)")
+_NUMBER = re.compile(r"-?\d+(?:\.\d+)?")
+
+
+def _sexpr_number(text: str) -> Fraction | None:
+    """``true``/``false``, ``4``, ``1.5``, ``(- x)`` and ``(/ x y)`` as a Fraction; else None."""
+    text = text.strip()
+    if text == "true":
+        return Fraction(1)
+    if text == "false":
+        return Fraction(0)
+    if _NUMBER.fullmatch(text):
+        return Fraction(text)
+    if text.startswith("(- ") and text.endswith(")"):
+        inner = _sexpr_number(text[3:-1])
+        return None if inner is None else -inner
+    if text.startswith("(/ ") and text.endswith(")"):
+        body = text[3:-1].strip()
+        depth = 0
+        for k, ch in enumerate(body):
+            depth += ch == "("
+            depth -= ch == ")"
+            if ch == " " and depth == 0:
+                a, b = _sexpr_number(body[:k]), _sexpr_number(body[k + 1 :])
+                return None if a is None or b is None or b == 0 else a / b
+    return None
 
 
 def _snaps(q: Fraction, lo: float, hi: float) -> list[float]:
