@@ -110,6 +110,9 @@ def test_solver_only_agrees_on_a_fitted_tree(fitted, tmp_path):
         assert a[name].violating_leaves == b[name].violating_leaves, name
         assert a[name].verdict == b[name].verdict
     assert a["rel"].z3_queries > 0  # relational: the intervals leave it to z3
+    # ... but only its relational part: the moving count is independent and decided by intervals.
+    assert a["rel"].violations
+    assert {v.found_by for v in a["rel"].violations} == {"intervals+z3"}
 
 
 def test_float32_thresholds_no_false_alarm(handbuilt, tmp_path):
