@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from xain_verify import load_schema
 from xain_verify.sim import CrowdNavEnv
@@ -212,3 +214,46 @@ def test_moving_pedestrian_collides_at_the_footprint(world):
     verdicts = [w.sense(pose, np.array([[x, 0.0]]))[1] for x in (3.0, 0.52, 0.49, 3.0, 0.3)]
     assert verdicts == [False, False, True, False, True]
     w.close()
+
+
+def _brute_force_scan(pose, boxes, circles):
+    """Every beam against every shape, no culling: the reference for the span logic."""
+    x, y, th = pose
+    d = np.stack([np.cos(th + BEAM_ANGLES), np.sin(th + BEAM_ANGLES)], axis=1)
+    out = np.full(512, MAX_RANGE)
+    for cx, cy, r in circles:
+        m = np.array([x - cx, y - cy])
+        b, cc = d @ m, m @ m - r * r
+        with np.errstate(invalid="ignore"):
+            t = -b - np.sqrt(b * b - cc)
+        t = np.where(b * b - cc >= 0, t, np.inf)
+        t = 0.0 if cc < 0 else np.where(t >= 0, t, np.inf)
+        out = np.minimum(out, t)
+    for bx, by, hx, hy, yaw in boxes:
+        c, s = np.cos(yaw), np.sin(yaw)
+        ox, oy = c * (x - bx) + s * (y - by), -s * (x - bx) + c * (y - by)
+        ux, uy = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-hx - ox) / ux, (hx - ox) / ux
+            t3, t4 = (-hy - oy) / uy, (hy - oy) / uy
+            tmin = np.fmax(np.fmin(t1, t2), np.fmin(t3, t4))
+            tmax = np.fmin(np.fmax(t1, t2), np.fmax(t3, t4))
+        out = np.minimum(out, np.where((tmax >= tmin) & (tmax >= 0), np.maximum(tmin, 0), np.inf))
+    return out
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    heading=st.sampled_from([-np.pi, -np.pi / 2, 0.0, 2.0, np.pi]) | st.floats(-np.pi, np.pi),
+)
+def test_span_culling_never_drops_a_hit(seed, heading):
+    """Shapes all round the robot (behind it, straddling +-180 deg, enclosing it)."""
+    rng = np.random.default_rng(seed)
+    nb, nc = rng.integers(0, 6), rng.integers(0, 8)
+    boxes = np.column_stack(
+        [rng.uniform(-5, 5, (nb, 2)), rng.uniform(0.02, 4, (nb, 2)), rng.uniform(-4, 4, nb)]
+    )
+    circles = np.column_stack([rng.uniform(-5, 5, (nc, 2)), rng.uniform(0.05, 2, nc)])
+    pose = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), heading])
+    assert np.allclose(cast_rays(pose, boxes, circles), _brute_force_scan(pose, boxes, circles))
