@@ -175,7 +175,14 @@ def freeze_events(
 
 
 def episode_metrics(traj: Trajectory, schema) -> dict:
-    """The per-episode quantities that :func:`summarize` averages."""
+    """The per-episode quantities that :func:`summarize` averages.
+
+    Keys: ``steps``, ``event``, ``return``, ``reward_per_step``, the flags
+    ``crash``, ``success``, ``timeout``, ``freeze``, ``oscillation``, and
+    ``oscillation_length_m``, ``path_length_m``, ``time_s``; with
+    pedestrians also ``min_pedestrian_distance_m``, the smallest distance
+    between the robot's centre and a pedestrian's centre.
+    """
     steps = max(traj.steps, 1)
     osc = oscillation_length(traj, schema)
     flagged = bool(oscillation_flags(turn_signs(traj.actions, schema)).any())
