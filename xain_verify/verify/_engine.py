@@ -12,6 +12,9 @@ The spec holds iff every query is UNSAT.
 Leaves whose action is allowed or whose box misses the domain are UNSAT
 without any reasoning. The other leaves go to the interval program
 (:mod:`._intervals`); what it cannot decide exactly goes to z3 (:mod:`._smt`).
+A condition whose relational atoms share no variable with the rest is
+decomposed (:meth:`Program.decomposition`): intervals decide the rest, and
+only the leaves they find SAT get a small z3 query on the relational part.
 Every SAT answer yields a witness state that is replayed through the tree and
 re-evaluated exactly (:func:`_replay`): a mismatch raises
 :class:`InternalCheckError`, never a silent pass.
