@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,33 +20,37 @@ from xain_verify.sim import CrowdNavEnv
 from xain_verify.sim.vector import CrowdNavVectorEnv
 
 
-def steps_per_second(scenario: str, backend: str, actions: np.ndarray, repeats: int) -> float:
+def steps_per_second(
+    scenario: str, backend: str, actions: np.ndarray, repeats: int, clock: Callable[[], float]
+) -> float:
     """Best of ``repeats`` runs: the machine may be shared, and the best run is the least disturbed."""
     env = CrowdNavEnv(scenario=scenario, backend=backend)
     best = 0.0
     for _ in range(repeats):
         env.reset(seed=0)
-        start = time.perf_counter()
+        start = clock()
         for a in actions:
             _, _, terminated, truncated, _ = env.step(int(a))
             if terminated or truncated:
                 env.reset()
-        best = max(best, len(actions) / (time.perf_counter() - start))
+        best = max(best, len(actions) / (clock() - start))
     env.close()
     return best
 
 
-def vector_steps_per_second(scenario: str, n_envs: int, actions: np.ndarray, repeats: int) -> float:
+def vector_steps_per_second(
+    scenario: str, n_envs: int, actions: np.ndarray, repeats: int, clock: Callable[[], float]
+) -> float:
     """Env-steps per second of :class:`CrowdNavVectorEnv` (fast backend, ``n_envs`` per call)."""
     vec = CrowdNavVectorEnv(n_envs, scenario=scenario)
     batches = actions[: len(actions) // n_envs * n_envs].reshape(-1, n_envs)
     best = 0.0
     for _ in range(repeats):
         vec.reset(seed=0)
-        start = time.perf_counter()
+        start = clock()
         for a in batches:
             vec.step(a)
-        best = max(best, batches.size / (time.perf_counter() - start))
+        best = max(best, batches.size / (clock() - start))
     vec.close()
     return best
 
@@ -58,7 +63,12 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--envs", type=int, default=8, help="sub-envs of the vector path")
+    parser.add_argument(
+        "--cpu-time", action="store_true", help="time with process CPU time instead of wall clock"
+    )
     args = parser.parse_args()
+    # CPU time factors out other processes on a busy machine.
+    clock = time.process_time if args.cpu_time else time.perf_counter
     scenarios = args.scenario or ["stage1", "stage3", "stage5", "heldout_plus"]
     # Mostly forward, so that episodes last a while as they do under a trained policy.
     actions = np.random.default_rng(0).choice(
@@ -69,9 +79,9 @@ def main() -> None:
         f"{'scenario':<14}{'pybullet steps/s':>18}{'fast steps/s':>14}{'ratio':>8}{vec_title:>26}"
     )
     for name in scenarios:
-        slow = steps_per_second(name, "pybullet", actions, args.repeats)
-        fast = steps_per_second(name, "fast", actions, args.repeats)
-        vec = vector_steps_per_second(name, args.envs, actions, args.repeats)
+        slow = steps_per_second(name, "pybullet", actions, args.repeats, clock)
+        fast = steps_per_second(name, "fast", actions, args.repeats, clock)
+        vec = vector_steps_per_second(name, args.envs, actions, args.repeats, clock)
         print(f"{name:<14}{slow:>18.0f}{fast:>14.0f}{fast / slow:>8.1f}{vec:>26.0f}")
 
 

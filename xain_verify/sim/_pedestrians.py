@@ -24,7 +24,7 @@ import itertools
 
 import numpy as np
 
-from ._scene import box_surface, circle_surface
+from ._scene import box_surface
 
 __all__ = ["Crowd", "CrowdBatch"]
 
@@ -40,8 +40,9 @@ class _Pairs:
     """One crowd's interaction pairs, in its own numbering; built once per episode.
 
     ``me``/``other`` list (pedestrian, other pedestrian or ``n`` = the robot);
-    ``box_*``/``circle_*`` list (pedestrian, obstacle) with the obstacle's
-    parameters gathered per pair.
+    ``obstacle_me``/``obstacle`` list (pedestrian, obstacle) with the
+    obstacle's parameters gathered per pair. A circle is a box of zero extent
+    whose surface lies ``radius`` further out, so one formula serves both.
     """
 
     def __init__(self, crowd) -> None:
@@ -51,12 +52,27 @@ class _Pairs:
         self.me, self.other = i[keep], j[keep]
         self.contact = radii[self.me] + np.append(radii, ROBOT_RADIUS)[self.other]
         boxes, circles = crowd.obstacles
-        self.box_me = np.repeat(np.arange(n), len(boxes))
-        b = np.tile(boxes, (n, 1))
-        self.box = (b[:, 0], b[:, 1], b[:, 2], b[:, 3], np.cos(b[:, 4]), np.sin(b[:, 4]))
-        self.circle_me = np.repeat(np.arange(n), len(circles))
-        c = np.tile(circles, (n, 1))
-        self.circle = (c[:, 0], c[:, 1], c[:, 2])
+        # Columns x, y, half_x, half_y, cos(yaw), sin(yaw), rounding.
+        o = np.concatenate(
+            [
+                np.column_stack(
+                    [boxes[:, :4], np.cos(boxes[:, 4]), np.sin(boxes[:, 4]), np.zeros(len(boxes))]
+                ),
+                np.column_stack(
+                    [
+                        circles[:, :2],
+                        np.zeros((len(circles), 2)),
+                        np.ones(len(circles)),
+                        np.zeros(len(circles)),
+                        circles[:, 2],
+                    ]
+                ),
+            ]
+        )
+        self.obstacle_me = np.repeat(np.arange(n), len(o))
+        o = np.tile(o, (n, 1))
+        self.obstacle = tuple(o[:, :6].T)
+        self.obstacle_reach = radii[self.obstacle_me] + o[:, 6]
 
 
 class _Constants:
@@ -87,10 +103,11 @@ class _Constants:
             [np.where(p.other < n, p.other + o, self.n + g) for g, (p, o, n) in enumerate(off)]
         )
         self.contact = np.concatenate([p.contact for p in pairs])
-        self.box_me = np.concatenate([p.box_me + o for p, o, _ in off])
-        self.box = tuple(np.concatenate(a) for a in zip(*(p.box for p in pairs), strict=True))
-        self.circle_me = np.concatenate([p.circle_me + o for p, o, _ in off])
-        self.circle = tuple(np.concatenate(a) for a in zip(*(p.circle for p in pairs), strict=True))
+        self.obstacle_me = np.concatenate([p.obstacle_me + o for p, o, _ in off])
+        self.obstacle = tuple(
+            np.concatenate(a) for a in zip(*(p.obstacle for p in pairs), strict=True)
+        )
+        self.obstacle_reach = np.concatenate([p.obstacle_reach for p in pairs])
 
 
 def _social_force(k: _Constants, pos, vel, target, robots, dt):
@@ -113,13 +130,11 @@ def _social_force(k: _Constants, pos, vel, target, robots, dt):
     fy = np.bincount(k.me, mag * diff[:, 1], k.n)
 
     # Static obstacles: push away from each one's nearest surface point.
-    for me, (gap, nx, ny) in (
-        (k.box_me, box_surface(pos[k.box_me, 0], pos[k.box_me, 1], *k.box)),
-        (k.circle_me, circle_surface(pos[k.circle_me, 0], pos[k.circle_me, 1], *k.circle)),
-    ):
-        mag = A_OBS * np.exp(-np.maximum(gap - k.radii[me], 0.0) / B_OBS)
-        fx += np.bincount(me, mag * nx, k.n)
-        fy += np.bincount(me, mag * ny, k.n)
+    me = k.obstacle_me
+    gap, nx, ny = box_surface(pos[me, 0], pos[me, 1], *k.obstacle)
+    mag = A_OBS * np.exp(-np.maximum(gap - k.obstacle_reach, 0.0) / B_OBS)
+    fx += np.bincount(me, mag * nx, k.n)
+    fy += np.bincount(me, mag * ny, k.n)
 
     vel = vel + (force + np.column_stack([fx, fy])) * dt
     speed = np.hypot(vel[:, 0], vel[:, 1])
