@@ -25,7 +25,9 @@ _ROBOT = np.array([40, 90, 200], np.uint8)
 _GOAL = np.array([40, 170, 70], np.uint8)
 _HIT = np.array([220, 30, 30], np.uint8)
 
-_static_cache: dict = {}
+#: The last frame's free-space mask, kept with the layout object it belongs to
+#: (compared by identity: ids of freed layouts get reused).
+_static_cache: list = [None, None, None]  # layout, arena, mask
 
 
 def _pixel_grid(arena):
@@ -46,13 +48,11 @@ def top_down(*, layout, arena, pose, pedestrians, radii, scan, max_range) -> np.
     m = _MARGIN
     arena = (arena[0] - m, arena[1] - m, arena[2] + m, arena[3] + m)
     scale, xy = _pixel_grid(arena)
-    key = (id(layout), tuple(arena))
-    if key not in _static_cache:
-        _static_cache.clear()
+    if _static_cache[0] is not layout or _static_cache[1] != arena:
         free = point_clearance(xy.reshape(-1, 2), layout.boxes, layout.circles) >= 0
-        _static_cache[key] = free.reshape(xy.shape[:2])
+        _static_cache[:] = [layout, arena, free.reshape(xy.shape[:2])]
     img = np.full((*xy.shape[:2], 3), 255, np.uint8)
-    img[~_static_cache[key]] = _OBSTACLE
+    img[~_static_cache[2]] = _OBSTACLE
     gx, gy = layout.goal
     img[np.hypot(xy[..., 0] - gx, xy[..., 1] - gy) < 0.3] = _GOAL
     for (px, py, _), r in zip(pedestrians, radii, strict=True):
