@@ -134,3 +134,50 @@ def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
     assert code == 3 and not cert.exists()
     out = capsys.readouterr().out
     assert "UNDECIDED" in out and "verdict: undecided (exit 3)" in out
+
+
+def test_show_limits_the_text_report(tmp_path):
+    # The unrepaired tree with m_A = 200 (any state is "still"): still one stop leaf, so
+    # use a spec violated on many leaves instead: forward anywhere.
+    p = tmp_path / "any.toml"
+    p.write_text(
+        'name = "any"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "tagged(forward)"\ncondition = "true"\n'
+    )
+    code, out, _ = run_cli("check", FIXED, "--spec", p, "--show", "2")
+    assert code == 1
+    assert out.count("    leaf ") == 2 and "3 more violating leaves" in out
+    code, out, _ = run_cli("check", FIXED, "--spec", p, "--show", "all")
+    assert out.count("    leaf ") == 5 and "more violating" not in out
+    code, _, err = run_cli("check", FIXED, "--show", "many")
+    assert code == 2 and "--show" in err
+
+
+def test_default_specs_follow_each_trees_schema(tmp_path):
+    tiny = TreePolicy(
+        schema=REPO / "tests/data/verify_tiny.toml",
+        left=[-1],
+        right=[-1],
+        feature=[-1],
+        threshold=[0],
+        action=[1],
+    )
+    tiny_path = tmp_path / "tiny.json"
+    tiny.save(tiny_path)
+    # No shipped spec is written for verify-tiny: bad input, not a silent pass.
+    schema = REPO / "tests/data/verify_tiny.toml"
+    code, _, err = run_cli("check", tiny_path, "--schema", schema)
+    assert code == 2 and "no shipped spec applies to schema 'verify-tiny'" in err
+    # An explicit spec for crowdnav on the tiny tree: exit 2 naming the schemas line.
+    code, _, err = run_cli("check", tiny_path, "--schema", schema, "--spec", "freezing")
+    lines = (REPO / "specs/freezing.toml").read_text().splitlines()
+    line = next(n for n, text in enumerate(lines, 1) if text.startswith("schemas ="))
+    assert code == 2 and f"freezing.toml:{line}:1:" in err and "not 'verify-tiny'" in err
+    # A spec written for it works.
+    spec = tmp_path / "tiny-stop.toml"
+    spec.write_text(
+        'name = "tiny-stop"\ndescription = "d"\nschemas = ["verify-tiny"]\n'
+        'forbidden = "{stop}"\ncondition = "moving_cells == 0"\n'
+    )
+    code, out, _ = run_cli("check", tiny_path, "--schema", schema, "--spec", spec)
+    assert code == 1 and "leaf 0: stop" in out

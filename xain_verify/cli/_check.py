@@ -38,6 +38,12 @@ def register(sub) -> None:
         metavar="SPEC.NAME=VALUE",
         help="override a spec parameter, e.g. freezing.m_A=2 or collision.C_F=[3,4,5]",
     )
+    p.add_argument(
+        "-s",
+        "--schema",
+        metavar="NAME|FILE",
+        help="schema for trees made over a schema file that is not shipped",
+    )
     p.add_argument("--format", choices=["text", "json", "junit"], default="text")
     p.add_argument("-o", "--output", type=Path, help="write the report here (default: stdout)")
     p.add_argument(
@@ -54,6 +60,12 @@ def register(sub) -> None:
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
     )
     p.add_argument("--first", action="store_true", help="stop each spec at its first violation")
+    p.add_argument(
+        "--show",
+        default="20",
+        metavar="N|all",
+        help="text format: violating leaves listed per spec (default 20; json/junit list all)",
+    )
     p.add_argument(
         "--solver-only",
         action="store_true",
@@ -78,6 +90,7 @@ def _parse_params(items: list[str]) -> dict[str, dict[str, str]]:
 def _check(args) -> ExitCode:
     from ..model import TreePolicy
     from ..verify import (
+        Report,
         available_specs,
         certificate,
         check,
@@ -89,52 +102,67 @@ def _check(args) -> ExitCode:
 
     if not args.timeout > 0:
         raise InputError(f"--timeout must be positive, got {args.timeout}")
+    if args.show == "all":
+        max_shown = None
+    elif args.show.isdigit():
+        max_shown = int(args.show)
+    else:
+        raise InputError(f"--show takes a number or 'all', got {args.show!r}")
     params = _parse_params(args.param)
-    trees = [TreePolicy.load(p) for p in args.trees]
+    trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
 
     if args.spec:
-        specs = []
-        for s in args.spec:
-            spec = load_spec(s)
-            specs.append(spec)
+        chosen = {None: [load_spec(s) for s in args.spec]}
     else:
-        names = sorted({t.schema.name for t in trees})
-        specs = [
-            s
-            for s in (load_spec(n) for n in available_specs())
-            if any(n in s.schemas for n in names)
-        ]
-        if not specs:
-            raise InputError(
-                f"no shipped spec applies to schema {', '.join(names)}", fix="pass --spec FILE"
-            )
-    # Overrides: apply by spec name; an override for a spec not being checked is an error.
-    by_name = {s.name: s for s in specs}
+        # Default: every shipped spec that applies to each tree's schema.
+        shipped = [load_spec(n) for n in available_specs()]
+        chosen = {}
+        for t in trees:
+            specs = [s for s in shipped if t.schema.name in s.schemas]
+            if not specs:
+                raise InputError(
+                    f"no shipped spec applies to schema {t.schema.name!r}", fix="pass --spec FILE"
+                )
+            chosen[t.schema.name] = specs
+    names = {s.name for specs in chosen.values() for s in specs}
     for spec_name in params:
-        if spec_name not in by_name:
+        if spec_name not in names:
             raise InputError(
                 f"--param names spec {spec_name!r}, which is not being checked",
-                fix=f"specs being checked: {', '.join(by_name)}",
+                fix=f"specs being checked: {', '.join(sorted(names))}",
             )
-    specs = [load_spec(s.path, params=params.get(s.name)) if s.name in params else s for s in specs]
-    # A spec given explicitly must apply to every tree: bind first, so bad input exits 2 early.
+    chosen = {
+        key: [load_spec(s.path, params=params[s.name]) if s.name in params else s for s in specs]
+        for key, specs in chosen.items()
+    }
+    # Bind first, so that a spec for another schema or a bad name exits 2 before any work.
     for tree in trees:
-        for s in specs:
+        for s in chosen[None if args.spec else tree.schema.name]:
             s.bind(tree.schema)
 
-    report = check(
-        trees,
-        specs,
-        timeout=args.timeout,
-        solver_only=args.solver_only,
-        first=args.first,
-        paths=[str(p) for p in args.trees],
+    reports = []
+    for path, tree in zip(args.trees, trees, strict=True):
+        reports.append(
+            check(
+                [tree],
+                chosen[None if args.spec else tree.schema.name],
+                timeout=args.timeout,
+                solver_only=args.solver_only,
+                first=args.first,
+                paths=[str(path)],
+            )
+        )
+    report = Report(
+        trees=[t for r in reports for t in r.trees], time_s=sum(r.time_s for r in reports)
     )
-    text = {"text": to_text, "json": to_json, "junit": to_junit}[args.format](report)
+    if args.format == "text":
+        text = to_text(report, max_shown=max_shown)
+    else:
+        text = {"json": to_json, "junit": to_junit}[args.format](report)
     if args.output is not None:
         atomic_write_text(args.output, text)
         if args.format != "text":
-            print(to_text(report), end="", file=sys.stderr)
+            print(to_text(report, max_shown=max_shown), end="", file=sys.stderr)
     else:
         sys.stdout.write(text)
     if args.certificate is not None:

@@ -198,7 +198,9 @@ def _fmt_params(p: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items()) or "no parameters"
 
 
-def to_text(report: Report, *, max_cells: int = 40) -> str:
+def to_text(report: Report, *, max_cells: int = 40, max_shown: int | None = 20) -> str:
+    """A readable report; at most ``max_shown`` violating / undecided leaves per spec
+    (None: all). The JSON and JUnit formats always list every leaf."""
     lines = []
     for t in report.trees:
         lines.append(
@@ -216,16 +218,25 @@ def to_text(report: Report, *, max_cells: int = 40) -> str:
             )
             if r.stopped_at_first:
                 lines.append("    (stopped at the first violation: --first)")
-            for v in r.violations:
+            shown_v = r.violations if max_shown is None else r.violations[:max_shown]
+            for v in shown_v:
                 lines.append(f"    leaf {v.leaf}: {v.action}  [found by {v.found_by}]")
                 lines.append(f"      path: {' and '.join(v.path) or '(root)'}")
                 items = list(v.nonzero.items())
                 shown = ", ".join(f"{k}={val}" for k, val in items[:max_cells])
                 more = f", ... ({len(items) - max_cells} more)" if len(items) > max_cells else ""
                 lines.append(f"      witness (non-grid features and occupied cells): {shown}{more}")
-            for u in r.undecided:
+            if len(shown_v) < len(r.violations):
+                lines.append(
+                    f"    ... {len(r.violations) - len(shown_v)} more violating leaves "
+                    "(--show all, or --format json for every witness)"
+                )
+            shown_u = r.undecided if max_shown is None else r.undecided[:max_shown]
+            for u in shown_u:
                 lines.append(f"    leaf {u.leaf}: {u.action}  UNDECIDED: {u.reason}")
                 lines.append(f"      path: {' and '.join(u.path) or '(root)'}")
+            if len(shown_u) < len(r.undecided):
+                lines.append(f"    ... {len(r.undecided) - len(shown_u)} more undecided leaves")
     lines.append(
         f"verdict: {report.verdict} (exit {int(report.exit_code)}) in {report.time_s:.3f} s"
     )
