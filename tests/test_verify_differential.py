@@ -323,3 +323,30 @@ def test_moving_counts_with_gaps(tmp_path, count):
 def test_regressions(tmp_path, condition):
     tree = TreePolicy(schema=SCHEMA, left=[-1], right=[-1], feature=[-1], threshold=[0], action=[0])
     _agree(tmp_path, tree, condition, "tagged(forward)")
+
+
+def test_condition_too_large_for_dnf_goes_to_z3(tmp_path):
+    from xain_verify.verify._intervals import MAX_DISJUNCTS, Program
+
+    pairs = [
+        f"occ[{a}][{r}][{c}] != occ[{b}][{r}][{c}]"
+        for a, b in (("t", "t-1"), ("t-1", "t-2"))
+        for r in "01"
+        for c in "01"
+    ]
+    condition = " and ".join([*pairs, "mode != 1"])  # 2**9 disjuncts after expansion
+    assert 2**9 > MAX_DISJUNCTS
+    spec = _spec(tmp_path, condition, "{stop}")
+    assert not Program(spec.bind(SCHEMA).condition, SCHEMA).decidable
+    t = SCHEMA.grid.index(1, 0, 0)
+    tree = TreePolicy(
+        schema=SCHEMA,
+        left=[1, -1, -1],
+        right=[2, -1, -1],
+        feature=[t, -1, -1],
+        threshold=[0.5, 0, 0],
+        action=[-1, 1, 0],
+    )
+    _agree(tmp_path, tree, condition, "{stop}")
+    r = check([tree], [spec]).trees[0].results[0]
+    assert r.violating_leaves == [1] and r.z3_queries == 1

@@ -399,6 +399,8 @@ class Program:
         except _Opaque:
             self.decidable = False
             self.conjuncts = []
+            self._disjuncts = []
+            self.split_vars = np.empty(0, dtype=np.int64)
             return
         self.decidable = True
         self._disjuncts = disjuncts
