@@ -147,3 +147,27 @@ def test_cli_reports_a_bad_scenario_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2
     assert err.count("\n") == 1 and "fast_ped.toml:pedestrians[0].speed" in err
+
+
+def test_point_clearance_agrees_with_surface_offsets():
+    from xain_verify.sim._scene import surface_offsets
+
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        pts = rng.uniform(-5, 5, (40, 2))
+        nb, nc = rng.integers(1, 5), rng.integers(1, 5)
+        boxes = np.column_stack(
+            [rng.uniform(-4, 4, (nb, 2)), rng.uniform(0.1, 2, (nb, 2)), rng.uniform(-3, 3, nb)]
+        )
+        circles = np.column_stack([rng.uniform(-4, 4, (nc, 2)), rng.uniform(0.1, 1, nc)])
+        gap, normal = surface_offsets(pts, boxes, circles)
+        assert np.allclose(point_clearance(pts, boxes, circles), gap.min(axis=1))
+        # Stepping 1 cm along the normal moves 1 cm away from that shape.
+        shapes = [(boxes[j : j + 1], circles[:0]) for j in range(nb)]
+        shapes += [(boxes[:0], circles[j : j + 1]) for j in range(nc)]
+        for j, (b, c) in enumerate(shapes):
+            out = gap[:, j] > 0.05
+            moved, _ = surface_offsets(pts[out] + 0.01 * normal[out, j], b, c)
+            assert np.allclose(moved[:, 0], gap[out, j] + 0.01)
+    # A point 1 m right of a unit box's face.
+    assert point_clearance([[2.0, 0.0]], np.array([[0, 0, 1, 1, 0.0]]), np.zeros((0, 3)))[0] == 1.0

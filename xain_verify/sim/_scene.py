@@ -140,8 +140,21 @@ def surface_offsets(points, boxes, circles) -> tuple[np.ndarray, np.ndarray]:
 
 def point_clearance(points, boxes, circles) -> np.ndarray:
     """Signed distance from each point to the nearest shape (negative inside; ``inf`` if none)."""
-    gap, _ = surface_offsets(points, boxes, circles)
-    return gap.min(axis=1) if gap.shape[1] else np.full(gap.shape[0], np.inf)
+    # The distances alone, without the normals of surface_offsets: layout sampling calls this a lot.
+    points = np.asarray(points, float).reshape(-1, 2)
+    px, py = points[:, 0:1], points[:, 1:2]
+    best = np.full(len(points), np.inf)
+    if len(boxes):
+        rx, ry = px - boxes[:, 0], py - boxes[:, 1]
+        c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
+        lx = np.abs(rx * c + ry * s) - boxes[:, 2]
+        ly = np.abs(ry * c - rx * s) - boxes[:, 3]
+        gap = np.hypot(np.maximum(lx, 0), np.maximum(ly, 0)) + np.minimum(np.maximum(lx, ly), 0)
+        best = np.minimum(best, gap.min(axis=1))
+    if len(circles):
+        gap = np.hypot(px - circles[:, 0], py - circles[:, 1]) - circles[:, 2]
+        best = np.minimum(best, gap.min(axis=1))
+    return best
 
 
 def footprint_clearance(pose, boxes, circles) -> np.ndarray:
