@@ -257,15 +257,17 @@ def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Viola
                 f"internal error: the witness for leaf {leaf} of spec {bound.name!r} "
                 f"(found by {by}) does not replay: {'; '.join(problems)}; please report this"
             )
-        x = X32[row].astype(np.float64).tolist()  # exact: float32 values as floats
-        nonzero = [i for i in np.flatnonzero(X32[row]).tolist() if i >= grid_start]
-        compact = {names[i]: _num(x[i]) for i in [*range(grid_start), *nonzero]}
+        keep = [
+            *range(grid_start),
+            *(i for i in np.flatnonzero(X32[row]).tolist() if i >= grid_start),
+        ]
+        compact = {names[i]: _num(v) for i, v in zip(keep, X32[row, keep].tolist(), strict=True)}
         out.append(
             Violation(
                 leaf=leaf,
                 action=schema.action_names[int(actions[row])],
                 path=tree.describe_path(leaf),
-                witness=x,
+                witness=X32[row],
                 nonzero=compact,
                 found_by=by,
             )

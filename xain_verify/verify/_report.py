@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import platform
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from xml.sax.saxutils import escape, quoteattr
 
 from ..exceptions import ExitCode
@@ -38,9 +38,10 @@ class Violation:
         The leaf's (forbidden) action.
     path : list of str
         The conditions from the root to the leaf, in feature names.
-    witness : list of float
+    witness : ndarray of shape (n_features,), float32
         A full state (every feature) that reaches the leaf and satisfies the
-        condition; ``tree.predict([witness])`` gives ``action``.
+        condition; ``tree.predict(witness[None])`` gives ``action``. (A list
+        of numbers in the JSON report.)
     nonzero : dict
         The compact view: the non-grid features and the grid cells that are 1.
     found_by : {"intervals", "z3"}
@@ -49,7 +50,7 @@ class Violation:
     leaf: int
     action: str
     path: list
-    witness: list
+    witness: object
     nonzero: dict
     found_by: str
 
@@ -158,10 +159,13 @@ class Report:
 
 
 def _spec_dict(r: SpecResult) -> dict:
-    d = {k: v for k, v in asdict(r).items() if k not in ("violations", "undecided")}
+    d = {f.name: getattr(r, f.name) for f in fields(r) if f.name not in ("violations", "undecided")}
     d["verdict"] = r.verdict
-    d["violations"] = [asdict(v) for v in r.violations]
-    d["undecided"] = [asdict(u) for u in r.undecided]
+    d["violations"] = [
+        {**{f.name: getattr(v, f.name) for f in fields(v)}, "witness": v.witness.tolist()}
+        for v in r.violations
+    ]
+    d["undecided"] = [{f.name: getattr(u, f.name) for f in fields(u)} for u in r.undecided]
     return d
 
 
