@@ -181,3 +181,15 @@ def test_default_specs_follow_each_trees_schema(tmp_path):
     )
     code, out, _ = run_cli("check", tiny_path, "--schema", schema, "--spec", spec)
     assert code == 1 and "leaf 0: stop" in out
+
+
+def test_grid_drawing_of_the_witness():
+    code, out, _ = run_cli("check", BROKEN, "--spec", "freezing", "--grid")
+    assert code == 1
+    rows = [line.split() for line in out.splitlines() if line.strip().startswith("r")]
+    rows = [r for r in rows if len(r) == 4 and r[0][1:].isdigit()]
+    assert [r[0] for r in rows] == [f"r{k}" for k in range(6, -1, -1)]
+    # Column 4 (-24..0 deg, just right of straight ahead) is occupied in all three frames
+    # of the nearest ring; columns are drawn left to right, i.e. column 9 first.
+    assert rows[-1][1:] == [".....#...."] * 3
+    assert all(set("".join(r[1:])) == {"."} for r in rows[:-1])

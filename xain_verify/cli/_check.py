@@ -61,6 +61,11 @@ def register(sub) -> None:
     )
     p.add_argument("--first", action="store_true", help="stop each spec at its first violation")
     p.add_argument(
+        "--grid",
+        action="store_true",
+        help="text format: draw each witness's occupancy grid (t, t-1, t-2 side by side)",
+    )
+    p.add_argument(
         "--show",
         default="20",
         metavar="N|all",
@@ -156,13 +161,13 @@ def _check(args) -> ExitCode:
         trees=[t for r in reports for t in r.trees], time_s=sum(r.time_s for r in reports)
     )
     if args.format == "text":
-        text = to_text(report, max_shown=max_shown)
+        text = to_text(report, max_shown=max_shown, grids=args.grid)
     else:
         text = {"json": to_json, "junit": to_junit}[args.format](report)
     if args.output is not None:
         atomic_write_text(args.output, text)
         if args.format != "text":
-            print(to_text(report, max_shown=max_shown), end="", file=sys.stderr)
+            print(to_text(report, max_shown=max_shown, grids=args.grid), end="", file=sys.stderr)
     else:
         sys.stdout.write(text)
     if args.certificate is not None:

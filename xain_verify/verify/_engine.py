@@ -105,6 +105,14 @@ def check_tree(
         leaves=tree.n_leaves,
         prepare_time_s=prep,
         results=results,
+        grid=None
+        if tree.schema.grid is None
+        else (
+            tree.schema.grid.offset,
+            tree.schema.grid.frames,
+            tree.schema.grid.rows,
+            tree.schema.grid.cols,
+        ),
     )
 
 

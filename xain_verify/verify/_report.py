@@ -8,6 +8,8 @@ import time
 from dataclasses import dataclass, field, fields
 from xml.sax.saxutils import escape, quoteattr
 
+import numpy as np
+
 from ..exceptions import ExitCode
 
 __all__ = [
@@ -116,6 +118,8 @@ class TreeReport:
     leaves: int
     prepare_time_s: float
     results: list
+    #: (offset, frames, rows, cols) of the schema's grid, for drawing witnesses; or None.
+    grid: tuple | None = None
 
     @property
     def verdict(self) -> str:
@@ -202,9 +206,34 @@ def _fmt_params(p: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items()) or "no parameters"
 
 
-def to_text(report: Report, *, max_cells: int = 40, max_shown: int | None = 20) -> str:
+def draw_grid(witness, grid) -> list[str]:
+    """The witness's occupancy grid as text, one block per frame, side by side.
+
+    Nearest ring at the bottom, as seen from the robot: the leftmost sector
+    (last column) on the left. ``#`` occupied, ``.`` free.
+    """
+    offset, frames, rows, cols = grid
+    w = np.asarray(witness)
+    per = rows * cols
+    blocks = []
+    for f in range(len(frames)):
+        cells = w[offset + f * per : offset + (f + 1) * per].reshape(rows, cols)
+        blocks.append(["".join("#" if v else "." for v in cells[r, ::-1]) for r in range(rows)])
+    out = ["        " + "   ".join(name.center(cols) for name in frames)]
+    for r in range(rows - 1, -1, -1):
+        out.append(f"    r{r:<2} " + "   ".join(b[r] for b in blocks))
+    out.append(
+        "        " + "   ".join("^".center(cols) for _ in frames) + "  (robot; left | right)"
+    )
+    return out
+
+
+def to_text(
+    report: Report, *, max_cells: int = 40, max_shown: int | None = 20, grids: bool = False
+) -> str:
     """A readable report; at most ``max_shown`` violating / undecided leaves per spec
-    (None: all). The JSON and JUnit formats always list every leaf."""
+    (None: all), with each witness's grid drawn if ``grids``. The JSON and JUnit
+    formats always list every leaf."""
     lines = []
     for t in report.trees:
         lines.append(
@@ -230,6 +259,8 @@ def to_text(report: Report, *, max_cells: int = 40, max_shown: int | None = 20) 
                 shown = ", ".join(f"{k}={val}" for k, val in items[:max_cells])
                 more = f", ... ({len(items) - max_cells} more)" if len(items) > max_cells else ""
                 lines.append(f"      witness (non-grid features and occupied cells): {shown}{more}")
+                if grids and t.grid is not None:
+                    lines += ["  " + line for line in draw_grid(v.witness, t.grid)]
             if len(shown_v) < len(r.violations):
                 lines.append(
                     f"    ... {len(r.violations) - len(shown_v)} more violating leaves "
