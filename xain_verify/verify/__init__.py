@@ -60,7 +60,7 @@ def check(
     trees,
     specs=None,
     *,
-    timeout: float | None = None,
+    timeout: float | None = 10.0,
     solver_only: bool = False,
     first: bool = False,
     paths=None,
@@ -73,8 +73,9 @@ def check(
     specs : Spec, str or list of them, optional
         Specs (or shipped names / paths); default: every shipped spec that
         applies to each tree's schema.
-    timeout : float, optional
-        Per-query z3 timeout in seconds; a timeout makes the spec undecided.
+    timeout : float or None, default=10.0
+        Per-query z3 timeout in seconds; a timeout makes the spec undecided
+        (never certified). None waits as long as z3 takes.
     solver_only : bool, default=False
         Send every leaf's query to z3, with no interval reasoning.
     first : bool, default=False
