@@ -40,7 +40,13 @@ def _flatten(spec, schema):
         return i
 
     visit(spec)
-    return {"left": left, "right": right, "feature": feature, "threshold": threshold, "action": action}
+    return {
+        "left": left,
+        "right": right,
+        "feature": feature,
+        "threshold": threshold,
+        "action": action,
+    }
 
 
 def build(*, repaired: bool) -> TreePolicy:
