@@ -77,6 +77,15 @@ def test_spec_selection_params_and_solver_only():
     assert code == 1 and "leaf 18" in out
 
 
+def test_param_errors_point_at_the_parameters_table():
+    lines = (REPO / "specs/freezing.toml").read_text().splitlines()
+    table = next(n for n, t in enumerate(lines, 1) if t.startswith("[parameters"))
+    code, _, err = run_cli("check", BROKEN, "--param", "freezing.m_X=2")
+    assert code == 2 and f"freezing.toml:{table}:1:" in err
+    code, _, err = run_cli("check", BROKEN, "--param", "freezing.m_A=1.5")
+    assert code == 2 and f"freezing.toml:{table}:1:" in err and "is an integer" in err
+
+
 @pytest.mark.parametrize(
     ("args", "words"),
     [

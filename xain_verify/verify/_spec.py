@@ -246,9 +246,12 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
             raise InputError(
                 f"spec {data['name']!r} has no parameter {pname!r}",
                 path=path,
+                where=_table_where(text, "parameters"),
                 fix=f"its parameters are: {known}",
             )
-        effective[pname] = _coerce_override(value, defaults[pname], pname, path)
+        effective[pname] = _coerce_override(
+            value, defaults[pname], pname, path, _table_where(text, f"parameters.{pname}")
+        )
 
     parsed = {}
     for key in ("condition", "forbidden"):
@@ -281,7 +284,15 @@ def _check_param_value(value, *, path, where) -> None:
         )
 
 
-def _coerce_override(value, default, pname: str, path):
+def _table_where(text: str, table: str) -> str:
+    """``line:1`` of the first ``[table`` header (or ``1:1``), for errors about it."""
+    for n, line in enumerate(text.split("\n")):
+        if line.strip().startswith(f"[{table}"):
+            return f"{n + 1}:1"
+    return "1:1"
+
+
+def _coerce_override(value, default, pname: str, path, where: str):
     if isinstance(value, str):
         try:
             value = tomllib.loads(f"v = {value}")["v"]
@@ -289,6 +300,7 @@ def _coerce_override(value, default, pname: str, path):
             raise InputError(
                 f"cannot read the value {value!r} of parameter {pname!r}",
                 path=path,
+                where=where,
                 fix="write a number, true/false or a list such as [4, 5]",
             ) from None
     want = type(default)
@@ -296,7 +308,9 @@ def _coerce_override(value, default, pname: str, path):
         value = float(value)
     same = isinstance(value, want) and (isinstance(value, bool) == isinstance(default, bool))
     if not same:
-        raise InputError(f"parameter {pname!r} is {_kind(default)}, got {value!r}", path=path)
+        raise InputError(
+            f"parameter {pname!r} is {_kind(default)}, got {value!r}", path=path, where=where
+        )
     if isinstance(value, list):
         _check_param_value(value, path=path, where=f"parameters.{pname}")
     return value
