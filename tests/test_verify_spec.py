@@ -51,6 +51,9 @@ def test_cell_access_ranges_and_lists():
     assert bind("occ[t-1][r2][c5] == 1") == bind("occ[t-1][2][5] == 1")
     assert bind("count(occ[t][r0..r1][c4..c5]) >= 1") == bind("count(occ[t][0..1][C_F]) >= 1")
     assert "list" in str(error("C_F + 1 > 0"))
+    # An empty range (n = 0 rows) is an empty set of cells; a backwards one is an error.
+    assert bind("none(occ[t][0..n - 1][C_F])", {**PARAMS, "n": 0}).left == E.Add(())
+    assert "backwards row range" in str(error("any(occ[t][3..1][0])"))
     ir = bind("count(occ[:][0][0]) == 3")
     assert sorted(v.index for v in ir.left.terms) == [s.grid.index(f, 0, 0) for f in range(3)]
 

@@ -784,9 +784,12 @@ class _Binder:
         a = self.const_int(s.lo, lo, what, n)
         if s.hi is s.lo:
             return [a], True
-        b = self.const_int(s.hi, self._index_value(s.hi, what), what, n)
+        hi = self._index_value(s.hi, what)
+        if hi.const is not None and hi.const == a - 1:
+            return [], False  # a..a-1: no rows, e.g. 0..n - 1 with n = 0
+        b = self.const_int(s.hi, hi, what, n)
         if b < a:
-            raise self.err(s, f"empty {what} range {a}..{b}")
+            raise self.err(s, f"backwards {what} range {a}..{b}", fix="ranges are lo..hi")
         return list(range(a, b + 1)), False
 
     def _index_value(self, node: Node, what: str) -> _Val:
