@@ -196,6 +196,13 @@ ATOMS = st.one_of(
         lambda a, op, c: f"{a} * r + mode {op} {c}", st.sampled_from(["1", "2", "-1"]), OPS, REAL_C
     ),
     st.builds(lambda op, c: f"r + count(occ[t][0][:]) {op} {c}", OPS, REAL_C),
+    # Integer-linear with unit coefficients of both signs (every total in range is reached).
+    st.builds(
+        lambda f, op, k: f"count(occ[{f}][:][0]) - count(occ[t-1][:][1]) + mode {op} {k}",
+        st.sampled_from(["t", "t-2"]),
+        OPS,
+        st.integers(-2, 4),
+    ),
     # Integer-linear with a non-unit coefficient.
     st.builds(
         lambda op, k: f"2 * mode - count(occ[t][:][0]) + occ[t-1][1][1] {op} {k}",

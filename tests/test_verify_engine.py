@@ -246,3 +246,15 @@ def test_check_validates_its_arguments(handbuilt):
         check([handbuilt], timeout=0)
     with pytest.raises(ValueError, match="paths"):
         check([handbuilt], paths=["a", "b"])
+
+
+@pytest.mark.slow
+def test_benchmark_quick_runs_and_agrees(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench", REPO / "benchmarks/verify.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "1559 nodes" in out and "verdicts identical" in out and "MISMATCH" not in out
