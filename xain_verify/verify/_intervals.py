@@ -51,7 +51,7 @@ import numpy as np
 
 from . import _expr as E
 
-__all__ = ["MAX_DISJUNCTS", "Program", "compile_program", "f32_ceil", "f32_floor"]
+__all__ = ["MAX_DISJUNCTS", "SAT", "UNKNOWN", "UNSAT", "Program", "f32_ceil", "f32_floor"]
 
 #: Beyond this many disjuncts the condition is left to z3 as a whole.
 MAX_DISJUNCTS = 256
@@ -756,7 +756,3 @@ def _hits(m, M, a, b):
 def _bool_atom(c) -> _Atom:
     assert type(c) is E.BoolC
     return _Atom("true" if c.value else "false")
-
-
-def compile_program(condition, schema) -> Program:
-    return Program(condition, schema)
