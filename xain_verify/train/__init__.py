@@ -2,6 +2,10 @@
 
 ``xain-verify train --env crowdnav -o expert.zip`` runs PPO (stable-baselines3)
 over the curriculum stages of ``configs/crowdnav.toml``; see :func:`train`.
+An optional ``[pretrain]`` table first imitates a teacher controller (DAgger
+rounds, critic fitted to returns); the crowdnav config uses it because PPO
+from scratch settled on "stop" within this machine's budget (see
+``_pretrain.py`` and ``trees/crowdnav/README.md``).
 
 Expert file format (``format = "xain-expert"``, version 1)
 ----------------------------------------------------------
