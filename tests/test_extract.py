@@ -159,6 +159,17 @@ def test_extract_bad_expert_file_is_one_line_exit_2(tmp_path):
     assert not (tmp_path / "t.json").exists()
 
 
+def test_extract_bad_stage_fails_before_any_work(tmp_path):
+    if not (SHIPPED / "expert.zip").exists():
+        pytest.skip("artifacts not built yet")
+    for flag in ("--stage", "--report-on"):
+        code, _, err = run_cli(
+            "extract", SHIPPED / "expert.zip", flag, "nosuch", "-o", tmp_path / "t.json"
+        )
+        assert code == 2 and "unknown scenario 'nosuch'" in err
+        assert "round" not in err and not (tmp_path / "t.json").exists()
+
+
 # ---------------------------------------------------------------- shipped artifacts
 
 

@@ -135,6 +135,9 @@ def _extract(args) -> ExitCode:
     else:
         chosen = stages[-1:] or [None]
     factories = [stage_env_factory(env, s) for s in chosen]
+    # Fail on a bad stage or report scenario now, not after minutes of extraction.
+    for make in factories + ([stage_env_factory(env, args.report_on)] if args.report_on else []):
+        make().close()
     params = {
         "iterations": args.iterations,
         "episodes": args.episodes,
