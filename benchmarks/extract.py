@@ -5,15 +5,22 @@ budgets and prints, per budget, the best round's mean evaluation return,
 success rate and node count; then, for a few reward levels, the smallest tree
 of each method that reaches it. Usage::
 
-    python benchmarks/extract.py trees/crowdnav/expert.zip --json runs/viper_vs_dagger.json
+    python benchmarks/extract.py trees/crowdnav/expert.zip --seeds 0,1,2 --json runs/viper_vs_dagger.json
+
+With several seeds, each (method, budget) cell is extracted once per seed
+(different rollout and evaluation episodes) and the table shows the mean and
+the standard deviation of the best round's return.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
+
+import numpy as np
 
 from xain_verify.extract import extract
 from xain_verify.train import load_expert, stage_env_factory
@@ -29,57 +36,69 @@ def main(argv=None) -> int:
     p.add_argument("--eval-episodes", type=int, default=40)
     p.add_argument("--max-samples", type=int, default=60_000)
     p.add_argument("--stage", help="default: the expert's final stage")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seeds", default="0", help="comma-separated extraction seeds")
     p.add_argument("--json", help="write the rows here")
     args = p.parse_args(argv)
     expert = load_expert(args.expert)
     stage = args.stage or (expert.env.get("stages") or [None])[-1]
     make = stage_env_factory(expert.env, stage)
     rows = []
-    for leaves in [int(x) for x in args.leaves.split(",")]:
-        for method in args.methods.split(","):
-            t0 = time.monotonic()
-            res = extract(
-                expert,
-                [make],
-                method=method,
-                iterations=args.iterations,
-                episodes=args.episodes,
-                eval_episodes=args.eval_episodes,
-                max_samples=args.max_samples,
-                max_leaves=leaves,
-                seed=args.seed,
-            )
-            best = res.best_evaluation
-            row = {
-                "method": method,
-                "max_leaves": leaves,
-                "nodes": best["nodes"],
-                "mean_return": round(best["eval_mean_return"], 3),
-                "success_rate": best["eval_success_rate"],
-                "agreement": round(best["eval_agreement"], 3),
-                "best_iteration": res.best_iteration,
-                "seconds": round(time.monotonic() - t0, 1),
-            }
-            rows.append(row)
-            print(json.dumps(row), file=sys.stderr, flush=True)
-    print(f"stage {stage}, expert {expert.sha256[:19]}")
-    print(f"{'method':7} {'leaves':>6} {'nodes':>5} {'return':>7} {'success':>7} {'agree':>6}")
-    for r in rows:
-        print(
-            f"{r['method']:7} {r['max_leaves']:>6} {r['nodes']:>5} {r['mean_return']:>7.2f} "
-            f"{r['success_rate']:>7.2f} {r['agreement']:>6.3f}"
+    seeds = [int(x) for x in args.seeds.split(",")]
+    methods = args.methods.split(",")
+    budgets = [int(x) for x in args.leaves.split(",")]
+    for seed, leaves, method in itertools.product(seeds, budgets, methods):
+        t0 = time.monotonic()
+        res = extract(
+            expert,
+            [make],
+            method=method,
+            iterations=args.iterations,
+            episodes=args.episodes,
+            eval_episodes=args.eval_episodes,
+            max_samples=args.max_samples,
+            max_leaves=leaves,
+            seed=seed,
         )
-    print("smallest tree reaching a mean return:")
-    for level in (10.0, 15.0, 18.0):
-        sizes = {}
-        for method in args.methods.split(","):
-            ok = [r["nodes"] for r in rows if r["method"] == method and r["mean_return"] >= level]
-            sizes[method] = min(ok) if ok else None
-        print(f"  return >= {level:5.1f}: " + ", ".join(f"{m} {n}" for m, n in sizes.items()))
+        best = res.best_evaluation
+        row = {
+            "seed": seed,
+            "method": method,
+            "max_leaves": leaves,
+            "nodes": best["nodes"],
+            "mean_return": round(best["eval_mean_return"], 3),
+            "success_rate": best["eval_success_rate"],
+            "agreement": round(best["eval_agreement"], 3),
+            "best_iteration": res.best_iteration,
+            "seconds": round(time.monotonic() - t0, 1),
+        }
+        rows.append(row)
+        print(json.dumps(row), file=sys.stderr, flush=True)
+    print(f"stage {stage}, expert {expert.sha256[:19]}, seeds {seeds}")
+    print(
+        f"{'leaves':>6} {'nodes':>5} "
+        + " ".join(f"{m + ' return':>16} {'success':>7}" for m in methods)
+    )
+    means = {}
+    for leaves in budgets:
+        line = f"{leaves:>6} {2 * leaves - 1:>5} "
+        for method in methods:
+            cell = [r for r in rows if r["method"] == method and r["max_leaves"] == leaves]
+            ret = np.array([r["mean_return"] for r in cell])
+            suc = np.mean([r["success_rate"] for r in cell])
+            means[method, leaves] = ret.mean()
+            sd = ret.std(ddof=1) if len(ret) > 1 else 0.0
+            line += f"{ret.mean():>8.2f} +- {sd:<5.2f} {suc:>7.2f} "
+        print(line)
+    print("smallest leaf budget whose mean return reaches a level:")
+    for level in (10.0, 12.5, 15.0):
+        found = {
+            m: next((2 * b - 1 for b in budgets if means[m, b] >= level), None) for m in methods
+        }
+        print(f"  return >= {level:5.1f}: " + ", ".join(f"{m} {n} nodes" for m, n in found.items()))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"stage": stage, "expert": expert.sha256, "rows": rows}, fh, indent=1)
+            doc = {"stage": stage, "expert": expert.sha256, "seeds": seeds, "rows": rows}
+            json.dump(doc, fh, indent=1)
     return 0
 
 
