@@ -170,6 +170,24 @@ def test_extract_bad_stage_fails_before_any_work(tmp_path):
         assert "round" not in err and not (tmp_path / "t.json").exists()
 
 
+def test_extraction_is_deterministic(tmp_path):
+    if not (SHIPPED / "expert.zip").exists():
+        pytest.skip("artifacts not built yet")
+    trees = []
+    for k in range(2):
+        out = tmp_path / f"t{k}.json"
+        code, _, err = run_cli(
+            "extract", SHIPPED / "expert.zip", "--method", "viper", "--quick",
+            "--max-leaves", "32", "-o", out,
+        )  # fmt: skip
+        assert code == 0, err
+        trees.append(TreePolicy.load(out))
+    a, b = trees
+    for key in ("left", "right", "feature", "threshold", "action"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    assert a.provenance["stages"] == ["stage5"]  # viper: the final stage only
+
+
 # ---------------------------------------------------------------- shipped artifacts
 
 

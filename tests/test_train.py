@@ -238,3 +238,20 @@ def test_run_episodes_is_independent_of_parallelism():
 def test_save_expert_output_folder_must_exist(tmp_path):
     with pytest.raises(InputError, match="output folder"):
         save_expert(tmp_path / "no" / "e.zip", policy=_policy(), meta=META)
+
+
+def test_training_is_seeded(tmp_path):
+    """Same config and seed: the same weights, bit for bit (one torch thread, fixed seeds)."""
+    config = load_config(
+        "cartpole",
+        overrides={"total_timesteps": 2048, "eval": {"every": 2048, "episodes": 2}},
+    )
+    hashes = []
+    for k in range(2):
+        train(
+            config, output=tmp_path / f"e{k}.zip", checkpoint_dir=tmp_path / f"c{k}", progress=False
+        )
+        expert = load_expert(tmp_path / f"e{k}.zip")
+        hashes.append({n: t.numpy().tobytes() for n, t in expert.policy.state_dict().items()})
+    assert hashes[0].keys() == hashes[1].keys()
+    assert all(hashes[0][n] == hashes[1][n] for n in hashes[0])
