@@ -13,9 +13,18 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The main job: certify the shipped trees and evaluate them on the held-out world.
+# `check` exits 1 on a violated spec; that is a finding, not a failure of the demo.
 demo: $(STAMP)
-	$(PYTHON) -m xain_verify show trees/examples/handbuilt.json
-	$(PYTHON) -m xain_verify export trees/examples/handbuilt.json --to text
+	mkdir -p runs/demo
+	$(PYTHON) -m xain_verify show trees/crowdnav/mviper.json
+	$(PYTHON) -m xain_verify check trees/crowdnav/mviper.json --show 3 \
+		--format text --certificate runs/demo/mviper.cert.json || [ $$? -eq 1 ]
+	$(PYTHON) -m xain_verify check trees/examples/handbuilt.json || [ $$? -eq 1 ]
+	$(PYTHON) -m xain_verify check trees/examples/handbuilt_repaired.json \
+		--certificate runs/demo/handbuilt_repaired.cert.json
+	$(PYTHON) -m xain_verify eval trees/crowdnav/expert.zip trees/crowdnav/mviper.json baseline \
+		--scenario heldout_plus --episodes 20 --seed 0 --json runs/demo/heldout.json --plot runs/demo
 
 test: $(STAMP)
 	$(PYTHON) -m pytest -q
