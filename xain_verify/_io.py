@@ -5,7 +5,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import tempfile
+import tomllib
 from pathlib import Path
 
 from .exceptions import InputError
@@ -15,6 +17,9 @@ __all__ = [
     "atomic_write_text",
     "canonical_json",
     "file_sha256",
+    "read_toml",
+    "repo_data_dir",
+    "resolve_data_file",
     "sha256_hex",
 ]
 
@@ -67,3 +72,58 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return "sha256:" + h.hexdigest()
+
+
+def repo_data_dir(*parts: str) -> Path:
+    """A data folder at the top of the repository (``specs``, ``sim/scenarios``, ...).
+
+    The package is installed editable, so these folders sit next to it.
+    """
+    return Path(__file__).resolve().parents[1].joinpath(*parts)
+
+
+def resolve_data_file(name_or_path: str | os.PathLike[str], *, folder: Path, kind: str) -> Path:
+    """The file a name or path stands for.
+
+    A bare name (no suffix, no folder) names the shipped file
+    ``folder/NAME.toml``; anything else is a path.
+
+    Raises
+    ------
+    InputError
+        For a bare name with no shipped file, listing the shipped names.
+    """
+    text = os.fspath(name_or_path)
+    path = Path(text)
+    if path.suffix or os.sep in text or "/" in text:
+        return path
+    shipped = folder / f"{text}.toml"
+    if not shipped.is_file():
+        names = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
+        raise InputError(
+            f"unknown {kind} {text!r}", fix=f"use one of {names} or the path of a .toml file"
+        )
+    return shipped
+
+
+def read_toml(path: str | os.PathLike[str], *, kind: str) -> tuple[dict, str]:
+    """Parse a TOML file; return its tables and its text (for error positions).
+
+    Raises
+    ------
+    InputError
+        If the file cannot be read, is not UTF-8 or is not valid TOML (with
+        the line and column tomllib reports).
+    """
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read {kind} file ({exc.strerror})", path=path) from None
+    except UnicodeDecodeError:
+        raise InputError(f"{kind} file is not UTF-8", path=path) from None
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
+        where = f"{m.group(1)}:{m.group(2)}" if m else None
+        raise InputError(f"not valid TOML ({exc})", path=path, where=where) from None

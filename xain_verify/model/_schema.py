@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from .._io import canonical_json, sha256_hex
+from .._io import canonical_json, read_toml, resolve_data_file, sha256_hex
 from ..exceptions import InputError
 
 __all__ = ["KNOWN_TAGS", "Action", "Feature", "Grid", "Schema", "available_schemas", "load_schema"]
@@ -252,15 +251,7 @@ def load_schema(name_or_path: str | os.PathLike[str] | Schema) -> Schema:
     """
     if isinstance(name_or_path, Schema):
         return name_or_path
-    text = os.fspath(name_or_path)
-    path = Path(text)
-    if not path.suffix and os.sep not in text:
-        path = _SCHEMA_DIR / f"{text}.toml"
-        if not path.is_file():
-            raise InputError(
-                f"unknown schema {text!r}",
-                fix=f"use one of {', '.join(available_schemas())} or the path of a schema file",
-            )
+    path = resolve_data_file(name_or_path, folder=_SCHEMA_DIR, kind="schema")
     return _cached_load(path.resolve())
 
 
@@ -273,18 +264,9 @@ def _cached_load(path: Path) -> Schema:
     except OSError as exc:
         raise InputError(f"cannot read schema file ({exc.strerror})", path=path) from None
     if key not in _CACHE:
-        _CACHE[key] = _parse_schema_file(path)
+        data, _ = read_toml(path, kind="schema")
+        _CACHE[key] = _SchemaParser(path, data).parse()
     return _CACHE[key]
-
-
-def _parse_schema_file(path: Path) -> Schema:
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read schema file ({exc})", path=path) from None
-    return _SchemaParser(path, data).parse()
 
 
 class _SchemaParser:

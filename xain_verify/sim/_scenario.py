@@ -44,12 +44,12 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._io import read_toml, repo_data_dir, resolve_data_file
 from ..exceptions import InputError
 from ._scene import (
     ROBOT_WIDTH,
@@ -73,7 +73,7 @@ __all__ = [
 ]
 
 #: The folder of the shipped scenarios (the package is installed editable).
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "sim" / "scenarios"
+SCENARIO_DIR = repo_data_dir("sim", "scenarios")
 #: The robot's top linear speed (m/s); no pedestrian may be faster.
 ROBOT_MAX_SPEED = 1.0
 _WALL = 0.2  # thickness of the arena's boundary walls (m)
@@ -296,21 +296,8 @@ def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
     """
     if isinstance(name_or_path, Scenario):
         return name_or_path
-    text = os.fspath(name_or_path)
-    path = Path(text)
-    if not path.suffix and os.sep not in text and "/" not in text:
-        path = SCENARIO_DIR / f"{text}.toml"
-        if not path.is_file():
-            raise InputError(
-                f"unknown scenario {text!r}",
-                fix=f"use one of {', '.join(available_scenarios())} or the path of a .toml file",
-            )
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read scenario file ({exc})", path=path) from None
+    path = resolve_data_file(name_or_path, folder=SCENARIO_DIR, kind="scenario")
+    data, _ = read_toml(path, kind="scenario")
     return _Parser(path, data).parse()
 
 

@@ -17,7 +17,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._io import sha256_hex
+from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
 from ..exceptions import InputError
 from . import _expr
 
@@ -30,9 +30,7 @@ _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 def specs_dir() -> Path:
     """The folder of the shipped specs (``specs/`` at the top of the repository)."""
-    import xain_verify
-
-    return Path(xain_verify.__file__).resolve().parents[1] / "specs"
+    return repo_data_dir("specs")
 
 
 def available_specs() -> list[str]:
@@ -175,28 +173,8 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         Unknown spec, malformed file, expression syntax errors (with
         file:line:column), unknown or mistyped parameter overrides.
     """
-    text_name = os.fspath(name_or_path)
-    path = Path(text_name)
-    if not path.suffix and os.sep not in text_name and "/" not in text_name:
-        path = specs_dir() / f"{text_name}.toml"
-        if not path.is_file():
-            raise InputError(
-                f"unknown spec {text_name!r}",
-                fix=f"use one of {', '.join(available_specs())} or the path of a spec file",
-            )
-    try:
-        raw = path.read_bytes()
-        text = raw.decode("utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read spec file ({exc.strerror})", path=path) from None
-    except UnicodeDecodeError:
-        raise InputError("spec file is not UTF-8", path=path) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
-        where = f"{m.group(1)}:{m.group(2)}" if m else None
-        raise InputError(f"not valid TOML ({exc})", path=path, where=where) from None
+    path = resolve_data_file(name_or_path, folder=specs_dir(), kind="spec")
+    data, text = read_toml(path, kind="spec")
 
     def err(key: str, problem: str, fix: str | None = None) -> InputError:
         return InputError(problem, path=path, where=_key_where(text, key), fix=fix)
@@ -266,7 +244,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         parameters=effective,
         defaults=defaults,
         path=path.resolve(),
-        file_hash=sha256_hex(raw),
+        file_hash=sha256_hex(text.encode("utf-8")),
         _condition=parsed["condition"],
         _forbidden=parsed["forbidden"],
         _schemas_where=_key_where(text, "schemas"),
