@@ -81,6 +81,10 @@ def test_unknown_schema_name():
             r"actions\[0\]\.tags: tag 'stop' does not fit",
         ),
         (
+            "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\nhihg = 2\n",
+            r"features\[0\]\.hihg: unknown key; use one of description, high, kind, low, name, unit",
+        ),
+        (
             "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\n[[actions]]\nname='go'\nv=1\nw=0\n",
             r"actions\[0\]\.tags: v=1\.0, w=0\.0 calls for the tag 'forward'",
         ),

@@ -13,6 +13,7 @@ from pathlib import Path
 from .exceptions import InputError
 
 __all__ = [
+    "TableReader",
     "atomic_write_bytes",
     "atomic_write_text",
     "canonical_json",
@@ -127,3 +128,54 @@ def read_toml(path: str | os.PathLike[str], *, kind: str) -> tuple[dict, str]:
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
         where = f"{m.group(1)}:{m.group(2)}" if m else None
         raise InputError(f"not valid TOML ({exc})", path=path, where=where) from None
+
+
+class TableReader:
+    """Reads the tables of one parsed TOML file, key by key.
+
+    Every problem is an :class:`InputError` naming the file and the dotted key
+    (``features[3].kind``); unknown keys are refused, so a typo never passes
+    silently as a default.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], data: dict) -> None:
+        self.path = Path(path)
+        self.data = data
+
+    def error(self, where: str, problem: str, fix: str | None = None) -> InputError:
+        return InputError(problem, path=self.path, where=where or None, fix=fix)
+
+    def table(self, t, where: str, allowed: set[str]) -> dict:
+        """``t`` itself, checked to be a table with no keys outside ``allowed``."""
+        if not isinstance(t, dict):
+            raise self.error(where, "expected a table")
+        for key in t:
+            if key not in allowed:
+                raise self.error(
+                    f"{where}.{key}" if where else key,
+                    "unknown key",
+                    fix=f"use one of {', '.join(sorted(allowed))}",
+                )
+        return t
+
+    def get(self, t: dict, key: str, kind, where: str, default=...):
+        """``t[key]``, checked to be of ``kind`` (bools are not numbers); ``default`` if absent."""
+        if key not in t:
+            if default is ...:
+                raise self.error(where, f"missing key {key!r}")
+            return default
+        value = t[key]
+        numeric = kind in (int, float, (int, float))
+        if not isinstance(value, kind) or (numeric and isinstance(value, bool)):
+            raise self.error(f"{where}.{key}" if where else key, f"expected {_KIND_NAMES[kind]}")
+        return value
+
+
+_KIND_NAMES = {
+    (int, float): "a number",
+    float: "a number",
+    str: "a string",
+    int: "an integer",
+    list: "an array",
+    dict: "a table",
+}

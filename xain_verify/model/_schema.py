@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import canonical_json, read_toml, resolve_data_file, sha256_hex
+from .._io import TableReader, canonical_json, read_toml, resolve_data_file, sha256_hex
 from ..exceptions import InputError
 
 __all__ = ["KNOWN_TAGS", "Action", "Feature", "Grid", "Schema", "available_schemas", "load_schema"]
@@ -269,31 +269,13 @@ def _cached_load(path: Path) -> Schema:
     return _CACHE[key]
 
 
-class _SchemaParser:
+class _SchemaParser(TableReader):
     """Turns the TOML tables of a schema file into a :class:`Schema`, key by key."""
 
-    def __init__(self, path: Path, data: dict) -> None:
-        self.path = path
-        self.data = data
-
-    def error(self, where: str, problem: str, fix: str | None = None) -> InputError:
-        return InputError(problem, path=self.path, where=where, fix=fix)
-
-    def get(self, table: dict, key: str, kind, where: str, default=...):
-        if key not in table:
-            if default is ...:
-                raise self.error(where, f"missing key {key!r}")
-            return default
-        value = table[key]
-        ok = isinstance(value, kind) and not (
-            kind in (int, (int, float)) and isinstance(value, bool)
-        )
-        if not ok:
-            raise self.error(f"{where}.{key}" if where else key, f"expected {_kind_name(kind)}")
-        return value
-
     def parse(self) -> Schema:
-        d = self.data
+        d = self.table(
+            self.data, "", {"name", "version", "description", "features", "grid", "actions"}
+        )
         name = self.get(d, "name", str, "")
         version = self.get(d, "version", int, "", default=1)
         description = self.get(d, "description", str, "", default="")
@@ -340,8 +322,7 @@ class _SchemaParser:
 
     def feature(self, i: int, t) -> Feature:
         where = f"features[{i}]"
-        if not isinstance(t, dict):
-            raise self.error(where, "expected a table")
+        self.table(t, where, {"name", "kind", "low", "high", "unit", "description"})
         kind = self.get(t, "kind", str, where)
         if kind not in _FEATURE_KINDS:
             raise self.error(
@@ -363,6 +344,20 @@ class _SchemaParser:
         )
 
     def grid(self, t: dict) -> Grid:
+        self.table(
+            t,
+            "grid",
+            {
+                "offset",
+                "frames",
+                "rows",
+                "cols",
+                "row_edges_m",
+                "col_edges_deg",
+                "name_format",
+                "description",
+            },
+        )
         rows = self.get(t, "rows", int, "grid")
         cols = self.get(t, "cols", int, "grid")
         row_edges = [float(x) for x in self.get(t, "row_edges_m", list, "grid")]
@@ -392,8 +387,7 @@ class _SchemaParser:
 
     def action(self, i: int, t) -> Action:
         where = f"actions[{i}]"
-        if not isinstance(t, dict):
-            raise self.error(where, "expected a table")
+        self.table(t, where, {"name", "v", "w", "tags"})
         v = float(self.get(t, "v", (int, float), where))
         w = float(self.get(t, "w", (int, float), where))
         tags = frozenset(self.get(t, "tags", list, where, default=[]))
@@ -405,9 +399,3 @@ class _SchemaParser:
             if rule is not None and rule(v, w) and tag not in tags:
                 raise self.error(f"{where}.tags", f"v={v}, w={w} calls for the tag {tag!r}")
         return Action(index=i, name=self.get(t, "name", str, where), v=v, w=w, tags=tags)
-
-
-def _kind_name(kind) -> str:
-    if kind == (int, float):
-        return "a number"
-    return {str: "a string", int: "an integer", list: "an array", dict: "a table"}.get(kind, "?")

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import read_toml, repo_data_dir, resolve_data_file
+from .._io import TableReader, read_toml, repo_data_dir, resolve_data_file
 from ..exceptions import InputError
 from ._scene import (
     ROBOT_WIDTH,
@@ -301,27 +301,8 @@ def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
     return _Parser(path, data).parse()
 
 
-class _Parser:
+class _Parser(TableReader):
     """Turns the TOML tables of a scenario file into a :class:`Scenario`, key by key."""
-
-    def __init__(self, path: Path, data: dict) -> None:
-        self.path = path
-        self.data = data
-
-    def error(self, where: str, problem: str, fix: str | None = None) -> InputError:
-        return InputError(problem, path=self.path, where=where, fix=fix)
-
-    def table(self, t, where: str, allowed: set[str]) -> dict:
-        if not isinstance(t, dict):
-            raise self.error(where, "expected a table")
-        for key in t:
-            if key not in allowed:
-                raise self.error(
-                    f"{where}.{key}" if where else key,
-                    "unknown key",
-                    fix=f"use one of {', '.join(sorted(allowed))}",
-                )
-        return t
 
     def number(self, t, key, where, default=..., *, positive=False, minimum=None) -> float:
         if key not in t:
