@@ -28,6 +28,15 @@ CERTIFICATE_FORMAT = "xain-certificate"
 REPORT_FORMAT = "xain-check-report"
 
 
+def combined_verdict(verdicts) -> str:
+    """``violated`` if any part is, else ``undecided`` if any part is, else ``certified``."""
+    verdicts = set(verdicts)
+    for v in ("violated", "undecided"):
+        if v in verdicts:
+            return v
+    return "certified"
+
+
 @dataclass(frozen=True)
 class Violation:
     """A violating leaf with a replayed witness state.
@@ -123,11 +132,7 @@ class TreeReport:
 
     @property
     def verdict(self) -> str:
-        verdicts = {r.verdict for r in self.results}
-        for v in ("violated", "undecided"):
-            if v in verdicts:
-                return v
-        return "certified"
+        return combined_verdict(r.verdict for r in self.results)
 
     @property
     def time_s(self) -> float:
@@ -143,11 +148,7 @@ class Report:
 
     @property
     def verdict(self) -> str:
-        verdicts = {t.verdict for t in self.trees}
-        for v in ("violated", "undecided"):
-            if v in verdicts:
-                return v
-        return "certified"
+        return combined_verdict(t.verdict for t in self.trees)
 
     @property
     def exit_code(self) -> ExitCode:
