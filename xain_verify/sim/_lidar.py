@@ -62,13 +62,16 @@ def _beam_pairs(beta, lo, hi, inside):
     come sorted by shape. Spans are widened by one beam each side so that
     rounding never drops a hit.
     """
+    # Array methods rather than the np.* wrappers: these arrays are tiny, so call overhead is the cost.
     wide = inside | (beta + hi >= _WRAP) | (beta + lo <= -_WRAP)
     first = np.maximum(np.ceil((beta + lo - _A0) / _STEP) - 1, 0)
     last = np.minimum(np.floor((beta + hi - _A0) / _STEP) + 1, N_BEAMS - 1)
-    first = np.where(wide, 0, first).astype(np.intp)
-    count = np.maximum(np.where(wide, N_BEAMS - 1, last).astype(np.intp) - first + 1, 0)
-    shape = np.repeat(np.arange(len(count)), count)
-    beam = np.arange(count.sum()) + np.repeat(first - (np.cumsum(count) - count), count)
+    first[wide], last[wide] = 0, N_BEAMS - 1
+    first, last = first.astype(np.intp), last.astype(np.intp)
+    count = np.maximum(last - first + 1, 0)
+    end = count.cumsum()
+    shape = np.arange(len(count)).repeat(count)
+    beam = np.arange(end[-1]) + (first - (end - count)).repeat(count)
     return shape, beam
 
 
@@ -81,6 +84,8 @@ class _Boxes:
 
     def __init__(self, boxes: np.ndarray) -> None:
         self.array = boxes
+        # Contiguous columns: gathers and arithmetic on them are cheaper than on strided views.
+        self.x, self.y, self.hx, self.hy = (boxes[:, i].copy() for i in range(4))
         self.cos, self.sin = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
         ex, ey = boxes[:, 2:3] * _CORNERS[:, 0], boxes[:, 3:4] * _CORNERS[:, 1]
         self.corner_x = boxes[:, 0:1] + self.cos[:, None] * ex - self.sin[:, None] * ey
@@ -105,25 +110,27 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
         Each shape's distance from its env's robot centre (0 inside a box).
     """
     px, py, pth = poses[:, 0], poses[:, 1], poses[:, 2]
-    boxes, bc, bs = prepared.array, prepared.cos, prepared.sin
+    bc, bs = prepared.cos, prepared.sin
     xb, yb = px[box_env], py[box_env]
-    rx, ry = xb - boxes[:, 0], yb - boxes[:, 1]
+    rx, ry = xb - prepared.x, yb - prepared.y
     ox, oy = rx * bc + ry * bs, -rx * bs + ry * bc
     box_gap = np.hypot(
-        np.maximum(np.abs(ox) - boxes[:, 2], 0.0), np.maximum(np.abs(oy) - boxes[:, 3], 0.0)
+        np.maximum(np.abs(ox) - prepared.hx, 0.0), np.maximum(np.abs(oy) - prepared.hy, 0.0)
     )
     mx, my = px[circle_env] - circles[:, 0], py[circle_env] - circles[:, 1]
     circle_gap = np.hypot(mx, my) - circles[:, 2]
-    ranges = np.full((len(poses), N_BEAMS), MAX_RANGE)
-    nb_ = np.flatnonzero(box_gap < MAX_RANGE)
-    nc_ = np.flatnonzero(circle_gap < MAX_RANGE)
+    ranges = np.empty((len(poses), N_BEAMS))
+    ranges.fill(MAX_RANGE)
+    nb_ = (box_gap < MAX_RANGE).nonzero()[0]
+    nc_ = (circle_gap < MAX_RANGE).nonzero()[0]
     nb = len(nb_)
     if not (nb or len(nc_)):
         return ranges, box_gap, circle_gap
     # Angular spans: exact from the corners for boxes, from the tangents for circles.
     env_b, env_c = box_env[nb_], circle_env[nc_]
     rxb, ryb, bcb, bsb, thb = rx[nb_], ry[nb_], bc[nb_], bs[nb_], pth[env_b]
-    cx, cy = prepared.corner_x[nb_] - xb[nb_, None], prepared.corner_y[nb_] - yb[nb_, None]
+    cx = prepared.corner_x[nb_] - xb[nb_][:, None]
+    cy = prepared.corner_y[nb_] - yb[nb_][:, None]
     beta_b = _wrap(np.arctan2(-ryb, -rxb) - thb)
     delta = _wrap(np.arctan2(cy, cx) - (thb + beta_b)[:, None])
     mxc, myc, rc = mx[nc_], my[nc_], circles[nc_, 2]
@@ -136,20 +143,21 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
         np.concatenate([box_gap[nb_] == 0, rc >= dc]),
     )
     split = int(np.searchsorted(k, nb))
-    env = np.concatenate([env_b, env_c])[k]
-    c, s = np.cos(pth)[env], np.sin(pth)[env]
-    dx = c * _COS[beam] - s * _SIN[beam]
-    dy = s * _COS[beam] + c * _SIN[beam]
+    cell = np.concatenate([env_b, env_c])[k] * N_BEAMS + beam
+    # Beam directions in the world frame, per (pose, beam) rather than per pair.
+    c, s = np.cos(pth)[:, None], np.sin(pth)[:, None]
+    dx = (c * _COS - s * _SIN).reshape(-1)[cell]
+    dy = (s * _COS + c * _SIN).reshape(-1)[cell]
     t = np.empty(len(beam))
-    # Boxes: slab test in each box's frame.
+    # Boxes: slab test in each box's frame; the slab bounds are per box, gathered per pair.
     kb = k[:split]
-    ux = bcb[kb] * dx[:split] + bsb[kb] * dy[:split]
-    uy = -bsb[kb] * dx[:split] + bcb[kb] * dy[:split]
-    kb = nb_[kb]
-    oxb, oyb, hx, hy = ox[kb], oy[kb], boxes[kb, 2], boxes[kb, 3]
+    bck, bsk, dxb, dyb = bcb[kb], bsb[kb], dx[:split], dy[:split]
+    ux = bck * dxb + bsk * dyb
+    uy = -bsk * dxb + bck * dyb
+    oxb, oyb, hx, hy = ox[nb_], oy[nb_], prepared.hx[nb_], prepared.hy[nb_]
     ix, iy = 1.0 / ux, 1.0 / uy
-    t1, t2 = (-hx - oxb) * ix, (hx - oxb) * ix
-    t3, t4 = (-hy - oyb) * iy, (hy - oyb) * iy
+    t1, t2 = (-hx - oxb)[kb] * ix, (hx - oxb)[kb] * ix
+    t3, t4 = (-hy - oyb)[kb] * iy, (hy - oyb)[kb] * iy
     tmin = np.fmax(np.fmin(t1, t2), np.fmin(t3, t4))
     tmax = np.fmin(np.fmax(t1, t2), np.fmax(t3, t4))
     t[:split] = np.where((tmax >= tmin) & (tmax >= 0), np.maximum(tmin, 0.0), np.inf)
@@ -157,12 +165,12 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
     kc = k[split:] - nb
     mxk, myk = mxc[kc], myc[kc]
     b = mxk * dx[split:] + myk * dy[split:]
-    cc = mxk * mxk + myk * myk - rc[kc] ** 2
+    cc = (mxc * mxc + myc * myc - rc**2)[kc]
     disc = b * b - cc
     tc = np.where(cc < 0, 0.0, -b - np.sqrt(disc))
     tc[(disc < 0) | (tc < 0)] = np.inf
     t[split:] = tc
-    np.minimum.at(ranges.reshape(-1), env * N_BEAMS + beam, t)
+    np.minimum.at(ranges.reshape(-1), cell, t)
     return ranges, box_gap, circle_gap
 
 
@@ -200,13 +208,24 @@ class GridFolder:
         col_edges = np.asarray(grid.col_edges_deg, float)
         col = np.searchsorted(col_edges, np.rad2deg(BEAM_ANGLES), side="right") - 1
         self.beam_col = np.clip(col, 0, self.cols - 1)
+        # One lookup per call. The rows' edges and MAX_RANGE cut the ranges into intervals that
+        # each lie in one row (or none) and wholly below MAX_RANGE (or not); _cell maps
+        # (interval, beam) to its cell, or to a spare cell n for beams that light nothing.
+        self._edges = np.union1d(self.row_edges, [MAX_RANGE])
+        lower = self._edges[:-1]
+        row = np.searchsorted(self.row_edges, lower, side="right") - 1
+        ok = (row >= 0) & (row < self.rows) & (lower < MAX_RANGE)
+        n = self.rows * self.cols
+        cell = np.where(ok[:, None], row[:, None] * self.cols + self.beam_col, n)
+        spare = np.full((1, N_BEAMS), n)  # below the first edge, or at or past the last
+        self._cell = np.concatenate([spare, cell, spare]).reshape(-1)
+        self._beam = np.arange(N_BEAMS)
 
     def __call__(self, ranges: np.ndarray) -> np.ndarray:
-        row = np.searchsorted(self.row_edges, ranges, side="right") - 1
-        ok = (row >= 0) & (row < self.rows) & (ranges < MAX_RANGE)
-        cells = np.zeros(self.rows * self.cols, np.float32)
-        cells[row[ok] * self.cols + self.beam_col[ok]] = 1.0
-        return cells
+        interval = np.searchsorted(self._edges, ranges, side="right")
+        cells = np.zeros(self.rows * self.cols + 1, np.float32)
+        cells[self._cell[interval * N_BEAMS + self._beam]] = 1.0
+        return cells[:-1]
 
 
 class FastWorld:
@@ -260,20 +279,23 @@ class FastBatch:
         static = [w.static_circles for w in ws]
         n_static = [len(c) for c in static]
         n_peds = [len(w.ped_radii) for w in ws]
-        # Per env: its static circles, then its pedestrians.
+        # Per env: its static circles, then its pedestrians, in one array whose pedestrian
+        # centres each call fills in (the rows of env i are _ped_rows[i]).
         self.circle_env = np.repeat(np.repeat(ids, 2), np.ravel([n_static, n_peds], order="F"))
-        self._circle_parts = [(c, w.ped_radii) for c, w in zip(static, ws, strict=True)]
+        parts = []
+        for c, w in zip(static, ws, strict=True):
+            parts += [c, np.column_stack([np.zeros((len(w.ped_radii), 2)), w.ped_radii])]
+        self._circles = np.concatenate(parts)
+        ends = np.cumsum(np.ravel([n_static, n_peds], order="F"))
+        self._ped_rows = [slice(a, b) for a, b in zip(ends[::2], ends[1::2], strict=True) if b > a]
         self._key = key
 
     def sense(self, poses: np.ndarray, peds: list) -> tuple[np.ndarray, np.ndarray]:
         """Scans ``(n, 512)`` and collision verdicts ``(n,)`` for one pose per world."""
         self._gather_static()
-        parts = []
-        for (static, radii), p in zip(self._circle_parts, peds, strict=True):
-            parts.append(static)
-            if len(radii):
-                parts.append(np.column_stack([p, radii]))
-        circles = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        circles = self._circles
+        for rows, p in zip(self._ped_rows, (p for p in peds if len(p)), strict=True):
+            circles[rows, :2] = p
         with np.errstate(divide="ignore", invalid="ignore"):
             ranges, box_gap, circle_gap = _cast(
                 poses, self.boxes, self.box_env, circles, self.circle_env
@@ -281,7 +303,7 @@ class FastBatch:
         # Only shapes within the footprint's reach of the centre can overlap it.
         near_b, near_c = box_gap < _REACH, circle_gap < _REACH
         hits = np.zeros(len(poses), bool)
-        if near_b.any() or near_c.any():
+        if np.count_nonzero(near_b) or np.count_nonzero(near_c):
             for i in np.union1d(self.box_env[near_b], self.circle_env[near_c]):
                 b = near_b & (self.box_env == i)
                 c = near_c & (self.circle_env == i)

@@ -114,7 +114,7 @@ def _social_force(k: _Constants, pos, vel, target, robots, dt):
     """One step of the model for every pedestrian in ``k``; returns the new state."""
     to_goal = k.routes[k.rows, target] - pos
     reached = np.hypot(to_goal[:, 0], to_goal[:, 1]) < WAYPOINT_REACHED
-    if reached.any():
+    if np.count_nonzero(reached):
         target = np.where(reached, (target + 1) % k.route_len, target)
         to_goal = k.routes[k.rows, target] - pos
     dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
@@ -131,12 +131,14 @@ def _social_force(k: _Constants, pos, vel, target, robots, dt):
 
     # Static obstacles: push away from each one's nearest surface point.
     me = k.obstacle_me
-    gap, nx, ny = box_surface(pos[me, 0], pos[me, 1], *k.obstacle)
+    gap, nx, ny = box_surface(pos[:, 0][me], pos[:, 1][me], *k.obstacle)
     mag = A_OBS * np.exp(-np.maximum(gap - k.obstacle_reach, 0.0) / B_OBS)
     fx += np.bincount(me, mag * nx, k.n)
     fy += np.bincount(me, mag * ny, k.n)
 
-    vel = vel + (force + np.column_stack([fx, fy])) * dt
+    force[:, 0] += fx
+    force[:, 1] += fy
+    vel = vel + force * dt
     speed = np.hypot(vel[:, 0], vel[:, 1])
     vel *= np.minimum(1.0, k.speeds / np.maximum(speed, 1e-9))[:, None]
     return pos + vel * dt, vel, target
@@ -183,8 +185,10 @@ class Crowd:
     @property
     def poses(self) -> np.ndarray:
         """``(n, 3)``: x, y and walking direction (rad; 0 when standing)."""
-        heading = np.arctan2(self.vel[:, 1], self.vel[:, 0])
-        return np.column_stack([self.pos, heading])
+        poses = np.empty((len(self.pos), 3))
+        poses[:, :2] = self.pos
+        poses[:, 2] = np.arctan2(self.vel[:, 1], self.vel[:, 0])
+        return poses
 
     def step(self, robot_xy, dt: float) -> None:
         """Advance every pedestrian by ``dt`` seconds, reacting to the robot at ``robot_xy``."""

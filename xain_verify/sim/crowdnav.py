@@ -165,6 +165,7 @@ class CrowdNavEnv(gym.Env):
         self._stop = self.schema.action_index("stop")
         self._grid = GridFolder(self.schema.grid)
         self._d_max = float(self.schema.high[self.schema.feature_index("goal_dist")])
+        self._obs_size = len(self.schema.low)
         self.action_space = spaces.Discrete(action_set)
         self.observation_space = spaces.Box(
             self.schema.low.astype(np.float32),
@@ -262,9 +263,13 @@ class CrowdNavEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]
         bearing = (math.atan2(dy, dx) - self._pose[2] + math.pi) % (2 * math.pi) - math.pi
-        head = np.array([min(self._dist, self._d_max), bearing, self._prev_action], np.float32)
         # In bounds by construction: float32 rounding keeps |bearing| <= float32(pi).
-        return np.concatenate([head, *self._frames])
+        obs = np.empty(self._obs_size, np.float32)
+        obs[:3] = min(self._dist, self._d_max), bearing, self._prev_action
+        n = len(self._frames[0])
+        for i, frame in enumerate(self._frames):
+            obs[3 + i * n : 3 + (i + 1) * n] = frame
+        return obs
 
     def _info(self, event) -> dict:
         return {
