@@ -53,26 +53,28 @@ _WRAP = 4 * np.pi / 3
 _CORNERS = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
 
 
-def _beam_pairs(beta, lo, hi, inside):
-    """(shape, beam) pairs worth testing: the beams within each shape's angular span.
+def _beam_pairs(beta, lo, hi, inside, offset):
+    """(shape, cell) pairs worth testing: the beams within each shape's angular span.
 
     ``beta`` is the bearing of each shape's centre from the heading and
     ``[beta + lo, beta + hi]`` its angular span; a shape around the robot, or
     whose span may wrap round into the field of view, gets every beam. Pairs
     come sorted by shape. Spans are widened by one beam each side so that
-    rounding never drops a hit.
+    rounding never drops a hit. A pair's cell is ``offset[shape] + beam``, its
+    place in the flattened ``(n_poses, N_BEAMS)`` scans.
     """
-    # Array methods rather than the np.* wrappers: these arrays are tiny, so call overhead is the cost.
+    # These arrays are tiny, so call overhead is the cost: array methods rather than the np.*
+    # wrappers, and float scalars with float arrays (a Python int needs a slower conversion).
     wide = inside | (beta + hi >= _WRAP) | (beta + lo <= -_WRAP)
-    first = np.maximum(np.ceil((beta + lo - _A0) / _STEP) - 1, 0)
-    last = np.minimum(np.floor((beta + hi - _A0) / _STEP) + 1, N_BEAMS - 1)
+    first = np.maximum(np.ceil((beta + lo - _A0) / _STEP) - 1.0, 0.0)
+    last = np.minimum(np.floor((beta + hi - _A0) / _STEP) + 1.0, N_BEAMS - 1.0)
     first[wide], last[wide] = 0, N_BEAMS - 1
     first, last = first.astype(np.intp), last.astype(np.intp)
     count = np.maximum(last - first + 1, 0)
     end = count.cumsum()
     shape = np.arange(len(count)).repeat(count)
-    beam = np.arange(end[-1]) + (first - (end - count)).repeat(count)
-    return shape, beam
+    cell = np.arange(end[-1]) + (first + offset - (end - count)).repeat(count)
+    return shape, cell
 
 
 def _wrap(a):
@@ -113,7 +115,7 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
     bc, bs = prepared.cos, prepared.sin
     xb, yb = px[box_env], py[box_env]
     rx, ry = xb - prepared.x, yb - prepared.y
-    ox, oy = rx * bc + ry * bs, -rx * bs + ry * bc
+    ox, oy = rx * bc + ry * bs, ry * bc - rx * bs
     box_gap = np.hypot(
         np.maximum(np.abs(ox) - prepared.hx, 0.0), np.maximum(np.abs(oy) - prepared.hy, 0.0)
     )
@@ -136,39 +138,39 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
     mxc, myc, rc = mx[nc_], my[nc_], circles[nc_, 2]
     dc = np.hypot(mxc, myc)
     alpha = np.arcsin(np.minimum(rc / dc, 1.0))
-    k, beam = _beam_pairs(
+    k, cell = _beam_pairs(
         np.concatenate([beta_b, _wrap(np.arctan2(-myc, -mxc) - pth[env_c])]),
-        np.concatenate([delta.min(axis=1), -alpha]),
-        np.concatenate([delta.max(axis=1), alpha]),
-        np.concatenate([box_gap[nb_] == 0, rc >= dc]),
+        np.concatenate([np.minimum.reduce(delta, axis=1), -alpha]),
+        np.concatenate([np.maximum.reduce(delta, axis=1), alpha]),
+        np.concatenate([box_gap[nb_] == 0.0, rc >= dc]),
+        np.concatenate([env_b, env_c]) * N_BEAMS,
     )
     split = int(np.searchsorted(k, nb))
-    cell = np.concatenate([env_b, env_c])[k] * N_BEAMS + beam
     # Beam directions in the world frame, per (pose, beam) rather than per pair.
     c, s = np.cos(pth)[:, None], np.sin(pth)[:, None]
     dx = (c * _COS - s * _SIN).reshape(-1)[cell]
     dy = (s * _COS + c * _SIN).reshape(-1)[cell]
-    t = np.empty(len(beam))
+    t = np.empty(len(cell))
     # Boxes: slab test in each box's frame; the slab bounds are per box, gathered per pair.
     kb = k[:split]
     bck, bsk, dxb, dyb = bcb[kb], bsb[kb], dx[:split], dy[:split]
     ux = bck * dxb + bsk * dyb
-    uy = -bsk * dxb + bck * dyb
+    uy = bck * dyb - bsk * dxb
     oxb, oyb, hx, hy = ox[nb_], oy[nb_], prepared.hx[nb_], prepared.hy[nb_]
     ix, iy = 1.0 / ux, 1.0 / uy
     t1, t2 = (-hx - oxb)[kb] * ix, (hx - oxb)[kb] * ix
     t3, t4 = (-hy - oyb)[kb] * iy, (hy - oyb)[kb] * iy
     tmin = np.fmax(np.fmin(t1, t2), np.fmin(t3, t4))
     tmax = np.fmin(np.fmax(t1, t2), np.fmax(t3, t4))
-    t[:split] = np.where((tmax >= tmin) & (tmax >= 0), np.maximum(tmin, 0.0), np.inf)
+    t[:split] = np.where((tmax >= tmin) & (tmax >= 0.0), np.maximum(tmin, 0.0), np.inf)
     # Circles: nearest root of |m + t u|^2 = r^2.
     kc = k[split:] - nb
     mxk, myk = mxc[kc], myc[kc]
     b = mxk * dx[split:] + myk * dy[split:]
     cc = (mxc * mxc + myc * myc - rc**2)[kc]
     disc = b * b - cc
-    tc = np.where(cc < 0, 0.0, -b - np.sqrt(disc))
-    tc[(disc < 0) | (tc < 0)] = np.inf
+    tc = np.where(cc < 0.0, 0.0, -b - np.sqrt(disc))
+    tc[(disc < 0.0) | (tc < 0.0)] = np.inf
     t[split:] = tc
     np.minimum.at(ranges.reshape(-1), cell, t)
     return ranges, box_gap, circle_gap

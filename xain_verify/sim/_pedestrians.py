@@ -113,11 +113,12 @@ class _Constants:
 def _social_force(k: _Constants, pos, vel, target, robots, dt):
     """One step of the model for every pedestrian in ``k``; returns the new state."""
     to_goal = k.routes[k.rows, target] - pos
-    reached = np.hypot(to_goal[:, 0], to_goal[:, 1]) < WAYPOINT_REACHED
+    dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+    reached = dist < WAYPOINT_REACHED
     if np.count_nonzero(reached):
         target = np.where(reached, (target + 1) % k.route_len, target)
         to_goal = k.routes[k.rows, target] - pos
-    dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
     # A pedestrian standing on its only waypoint wants to stay there.
     desired = to_goal * (k.speeds / np.maximum(dist, WAYPOINT_REACHED))[:, None]
     force = (desired - vel) / TAU

@@ -91,12 +91,13 @@ def box_surface(px, py, bx, by, hx, hy, cos_yaw, sin_yaw):
     the nearest surface point to the point (from the centre when inside).
     """
     rx, ry = px - bx, py - by
-    qx, qy = rx * cos_yaw + ry * sin_yaw, -rx * sin_yaw + ry * cos_yaw
+    qx, qy = rx * cos_yaw + ry * sin_yaw, ry * cos_yaw - rx * sin_yaw
     lx, ly = np.abs(qx) - hx, np.abs(qy) - hy
-    vx, vy = np.sign(qx) * np.maximum(lx, 0), np.sign(qy) * np.maximum(ly, 0)
+    # Float zeros: a Python int operand costs numpy a slower scalar conversion on every call.
+    vx, vy = np.sign(qx) * np.maximum(lx, 0.0), np.sign(qy) * np.maximum(ly, 0.0)
     out = np.hypot(vx, vy)
-    gap = out + np.minimum(np.maximum(lx, ly), 0)
-    inside = out == 0
+    gap = out + np.minimum(np.maximum(lx, ly), 0.0)
+    inside = out == 0.0
     vx, vy = np.where(inside, qx, vx), np.where(inside, qy, vy)
     n = np.maximum(np.hypot(vx, vy), 1e-12)
     return gap, (vx * cos_yaw - vy * sin_yaw) / n, (vx * sin_yaw + vy * cos_yaw) / n
