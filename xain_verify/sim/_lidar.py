@@ -61,7 +61,8 @@ def _beam_pairs(beta, lo, hi, inside, offset):
     whose span may wrap round into the field of view, gets every beam. Pairs
     come sorted by shape. Spans are widened by one beam each side so that
     rounding never drops a hit. A pair's cell is ``offset[shape] + beam``, its
-    place in the flattened ``(n_poses, N_BEAMS)`` scans.
+    place in the flattened ``(n_poses, N_BEAMS)`` scans. Returns ``shape`` and
+    ``cell`` per pair, and ``end``: the cumulative pair count per shape.
     """
     # These arrays are tiny, so call overhead is the cost: array methods rather than the np.*
     # wrappers, and float scalars with float arrays (a Python int needs a slower conversion).
@@ -74,7 +75,7 @@ def _beam_pairs(beta, lo, hi, inside, offset):
     end = count.cumsum()
     shape = np.arange(len(count)).repeat(count)
     cell = np.arange(end[-1]) + (first + offset - (end - count)).repeat(count)
-    return shape, cell
+    return shape, cell, end
 
 
 def _wrap(a):
@@ -138,14 +139,14 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
     mxc, myc, rc = mx[nc_], my[nc_], circles[nc_, 2]
     dc = np.hypot(mxc, myc)
     alpha = np.arcsin(np.minimum(rc / dc, 1.0))
-    k, cell = _beam_pairs(
+    k, cell, end = _beam_pairs(
         np.concatenate([beta_b, _wrap(np.arctan2(-myc, -mxc) - pth[env_c])]),
         np.concatenate([np.minimum.reduce(delta, axis=1), -alpha]),
         np.concatenate([np.maximum.reduce(delta, axis=1), alpha]),
         np.concatenate([box_gap[nb_] == 0.0, rc >= dc]),
         np.concatenate([env_b, env_c]) * N_BEAMS,
     )
-    split = int(np.searchsorted(k, nb))
+    split = int(end[nb - 1]) if nb else 0  # the box pairs come first
     # Beam directions in the world frame, per (pose, beam) rather than per pair.
     c, s = np.cos(pth)[:, None], np.sin(pth)[:, None]
     dx = (c * _COS - s * _SIN).reshape(-1)[cell]

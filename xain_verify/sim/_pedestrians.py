@@ -126,14 +126,15 @@ def _social_force(k: _Constants, pos, vel, target, robots, dt):
     # Other pedestrians and the robot, as circles.
     diff = pos[k.me] - np.concatenate([pos, robots])[k.other]
     d = np.hypot(diff[:, 0], diff[:, 1])
-    mag = A_PED * np.exp(-np.maximum(d - k.contact, 0.0) / B_PED) / np.maximum(d, 1e-9)
+    # x / -B rather than -x / B: the same number, one numpy call fewer.
+    mag = A_PED * np.exp(np.maximum(d - k.contact, 0.0) / -B_PED) / np.maximum(d, 1e-9)
     fx = np.bincount(k.me, mag * diff[:, 0], k.n)
     fy = np.bincount(k.me, mag * diff[:, 1], k.n)
 
     # Static obstacles: push away from each one's nearest surface point.
     me = k.obstacle_me
     gap, nx, ny = box_surface(pos[:, 0][me], pos[:, 1][me], *k.obstacle)
-    mag = A_OBS * np.exp(-np.maximum(gap - k.obstacle_reach, 0.0) / B_OBS)
+    mag = A_OBS * np.exp(np.maximum(gap - k.obstacle_reach, 0.0) / -B_OBS)
     fx += np.bincount(me, mag * nx, k.n)
     fy += np.bincount(me, mag * ny, k.n)
 
