@@ -163,7 +163,9 @@ def _cast(poses, prepared: _Boxes, box_env, circles, circle_env):
     t3, t4 = (-hy - oyb)[kb] * iy, (hy - oyb)[kb] * iy
     tmin = np.fmax(np.fmin(t1, t2), np.fmin(t3, t4))
     tmax = np.fmin(np.fmax(t1, t2), np.fmax(t3, t4))
-    t[:split] = np.where((tmax >= tmin) & (tmax >= 0.0), np.maximum(tmin, 0.0), np.inf)
+    # A hit unless the exit is before the entry or behind the robot (tmax >= max(tmin, 0)).
+    near = np.maximum(tmin, 0.0)
+    t[:split] = np.where(tmax >= near, near, np.inf)
     # Circles: nearest root of |m + t u|^2 = r^2.
     kc = k[split:] - nb
     mxk, myk = mxc[kc], myc[kc]
@@ -290,14 +292,14 @@ class FastBatch:
             parts += [c, np.column_stack([np.zeros((len(w.ped_radii), 2)), w.ped_radii])]
         self._circles = np.concatenate(parts)
         ends = np.cumsum(np.ravel([n_static, n_peds], order="F"))
-        self._ped_rows = [slice(a, b) for a, b in zip(ends[::2], ends[1::2], strict=True) if b > a]
+        self._ped_rows = [slice(a, b) for a, b in zip(ends[::2], ends[1::2], strict=True)]
         self._key = key
 
     def sense(self, poses: np.ndarray, peds: list) -> tuple[np.ndarray, np.ndarray]:
         """Scans ``(n, 512)`` and collision verdicts ``(n,)`` for one pose per world."""
         self._gather_static()
         circles = self._circles
-        for rows, p in zip(self._ped_rows, (p for p in peds if len(p)), strict=True):
+        for rows, p in zip(self._ped_rows, peds, strict=True):
             circles[rows, :2] = p
         with np.errstate(divide="ignore", invalid="ignore"):
             ranges, box_gap, circle_gap = _cast(
