@@ -24,8 +24,6 @@ import itertools
 
 import numpy as np
 
-from ._scene import box_surface
-
 __all__ = ["Crowd", "CrowdBatch"]
 
 TAU = 0.5  # s, relaxation time towards the preferred velocity
@@ -104,10 +102,33 @@ class _Constants:
         )
         self.contact = np.concatenate([p.contact for p in pairs])
         self.obstacle_me = np.concatenate([p.obstacle_me + o for p, o, _ in off])
-        self.obstacle = tuple(
+        bx, by, hx, hy, c, s = (
             np.concatenate(a) for a in zip(*(p.obstacle for p in pairs), strict=True)
         )
+        # Rows x and y stacked, so that _obstacle_push does both axes in one call each.
+        self.obstacle_centre = np.stack([bx, by])
+        self.obstacle_half = np.stack([hx, hy])
+        self.obstacle_cos, self.obstacle_sin = np.stack([c, c]), np.stack([s, -s])
         self.obstacle_reach = np.concatenate([p.obstacle_reach for p in pairs])
+
+
+def _obstacle_push(k: _Constants, pos):
+    """Gap and outward unit normal (2, pairs) from each (pedestrian, obstacle) pair's surface.
+
+    :func:`~._scene.box_surface` with the x and y rows stacked, which halves the numpy calls;
+    each number comes out of the same operations. With ``sin`` the rows ``(s, -s)``,
+    ``r * cos + r[::-1] * sin`` is ``(rx c + ry s, ry c - rx s)``, the box-frame coordinates,
+    and ``v * cos - v[::-1] * sin`` is ``(vx c - vy s, vy c + vx s)``, back in the world frame.
+    """
+    r = pos.T[:, k.obstacle_me] - k.obstacle_centre
+    q = r * k.obstacle_cos + r[::-1] * k.obstacle_sin
+    lxy = np.abs(q) - k.obstacle_half
+    v = np.sign(q) * np.maximum(lxy, 0.0)
+    out = np.hypot(v[0], v[1])
+    gap = out + np.minimum(np.maximum(lxy[0], lxy[1]), 0.0)
+    v = np.where(out == 0.0, q, v)  # inside: from the centre
+    n = np.maximum(np.hypot(v[0], v[1]), 1e-12)
+    return gap, (v * k.obstacle_cos - v[::-1] * k.obstacle_sin) / n
 
 
 def _social_force(k: _Constants, pos, vel, target, robots, dt):
@@ -132,11 +153,10 @@ def _social_force(k: _Constants, pos, vel, target, robots, dt):
     fy = np.bincount(k.me, mag * diff[:, 1], k.n)
 
     # Static obstacles: push away from each one's nearest surface point.
-    me = k.obstacle_me
-    gap, nx, ny = box_surface(pos[:, 0][me], pos[:, 1][me], *k.obstacle)
-    mag = A_OBS * np.exp(np.maximum(gap - k.obstacle_reach, 0.0) / -B_OBS)
-    fx += np.bincount(me, mag * nx, k.n)
-    fy += np.bincount(me, mag * ny, k.n)
+    gap, normal = _obstacle_push(k, pos)
+    push = A_OBS * np.exp(np.maximum(gap - k.obstacle_reach, 0.0) / -B_OBS) * normal
+    fx += np.bincount(k.obstacle_me, push[0], k.n)
+    fy += np.bincount(k.obstacle_me, push[1], k.n)
 
     force[:, 0] += fx
     force[:, 1] += fy
