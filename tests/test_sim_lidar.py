@@ -1,5 +1,7 @@
 """The lidar, the occupancy grid, and the equivalence of the two backends."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -35,6 +37,27 @@ def test_beam_layout():
     assert folder.beam_col[0] == 0 and folder.beam_col[-1] == 9
     assert np.all(np.diff(folder.beam_col) >= 0)
     assert set(np.bincount(folder.beam_col)) <= {51, 52}
+
+
+@pytest.mark.parametrize(
+    "edges", [GRID.row_edges_m, (0.1, 0.5, 1.0), (0.2, 1.0, 5.0, 6.0), (0.0, 2.0, 3.5)]
+)
+def test_grid_folding_matches_its_definition(edges):
+    """The folder's lookup table lights exactly the cells of the definition, edge values included."""
+    grid = dataclasses.replace(GRID, rows=len(edges) - 1, row_edges_m=tuple(edges))
+    folder = GridFolder(grid)
+    rng = np.random.default_rng(0)
+    special = np.array([*edges, 0.0, MAX_RANGE, *np.nextafter(edges, 0), 4.2])
+    for _ in range(200):
+        ranges = rng.uniform(0.0, 4.2, 512)
+        pick = rng.random(512) < 0.4
+        ranges[pick] = rng.choice(special, pick.sum())
+        ranges = np.minimum(ranges, MAX_RANGE)
+        row = np.searchsorted(np.asarray(edges), ranges, side="right") - 1
+        lit = (row >= 0) & (row < grid.rows) & (ranges < MAX_RANGE)
+        expected = np.zeros(grid.rows * grid.cols, np.float32)
+        expected[row[lit] * grid.cols + folder.beam_col[lit]] = 1.0
+        assert np.array_equal(folder(ranges), expected)
 
 
 def test_wall_ahead_reads_exact_ranges():
