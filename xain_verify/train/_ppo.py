@@ -361,8 +361,13 @@ def train(
                 f"train success {record['train_success_rate']:.2f} ({record['train_episodes']} ep)"
             )
             final = stage == n_stages - 1
+            # A best found with another number of evaluation episodes (a resume
+            # with a changed ``eval.episodes``) is not comparable: replace it.
+            best = state["best"]
             if final and (
-                state["best"] is None or ev["success_rate"] > state["best"]["eval_success_rate"]
+                best is None
+                or best.get("eval_episodes") != record["eval_episodes"]
+                or ev["success_rate"] > best["eval_success_rate"]
             ):
                 state["best"] = record
                 save(ckdir / BEST)
