@@ -28,6 +28,18 @@ CERTIFICATE_FORMAT = "xain-certificate"
 REPORT_FORMAT = "xain-check-report"
 
 
+def _tree_identity(t) -> dict:
+    """The fields that identify a checked tree, in JSON reports and certificates alike."""
+    return {
+        "path": t.path,
+        "content_hash": t.content_hash,
+        "schema": t.schema,
+        "schema_hash": t.schema_hash,
+        "nodes": t.nodes,
+        "leaves": t.leaves,
+    }
+
+
 def combined_verdict(verdicts) -> str:
     """``violated`` if any part is, else ``undecided`` if any part is, else ``certified``."""
     verdicts = set(verdicts)
@@ -184,12 +196,7 @@ def to_dict(report: Report) -> dict:
         "versions": versions(),
         "trees": [
             {
-                "path": t.path,
-                "content_hash": t.content_hash,
-                "schema": t.schema,
-                "schema_hash": t.schema_hash,
-                "nodes": t.nodes,
-                "leaves": t.leaves,
+                **_tree_identity(t),
                 "verdict": t.verdict,
                 "prepare_time_s": t.prepare_time_s,
                 "specs": [_spec_dict(r) for r in t.results],
@@ -353,12 +360,7 @@ def certificate(report: Report) -> dict:
         "time_s": report.time_s,
         "trees": [
             {
-                "path": t.path,
-                "content_hash": t.content_hash,
-                "schema": t.schema,
-                "schema_hash": t.schema_hash,
-                "nodes": t.nodes,
-                "leaves": t.leaves,
+                **_tree_identity(t),
                 "specs": [
                     {
                         "name": r.name,
