@@ -14,6 +14,7 @@ from gymnasium import spaces
 from xain_verify.exceptions import InputError
 from xain_verify.train import load_config, load_expert, run_episodes, save_expert, train
 from xain_verify.train._expert import policy_kwargs
+from xain_verify.train._ppo import _is_new_best
 
 
 def _policy(n_obs=5, n_actions=3, seed=0):
@@ -208,11 +209,44 @@ def test_ppo_learns_cartpole_and_resumes_from_checkpoint(tmp_path):
     assert [r["timesteps"] for r in log] == [4096, 8192, 12288]
     assert len(load_expert(out).meta["provenance"]["evaluations"]) == 3
 
+    # Resume with another number of evaluation episodes: the best so far (on 4
+    # episodes) is not comparable, so the first new evaluation replaces it.
+    fewer = _cartpole(
+        total_timesteps=16384,
+        eval={"every": 4096, "episodes": 3},
+        curriculum={"stop_success": 1.01},
+    )
+    third = train(fewer, output=out, checkpoint_dir=tmp_path / "ck", resume=True, progress=False)
+    assert third["best"]["eval_episodes"] == 3
+    assert third["best"]["timesteps"] == 16384
+
     # Learning happened: far above a random policy on the same seeds.
     rng = np.random.default_rng(0)
     random = run_episodes(lambda obs: rng.integers(0, 2, len(obs)), _env, n_episodes=10, seed=123)
     trained = run_episodes(load_expert(out).predict, _env, n_episodes=10, seed=123)
     assert np.mean([e.ret for e in trained]) > 3 * np.mean([e.ret for e in random])
+
+
+def _eval_record(success, episodes):
+    return {"timesteps": 0, "eval_success_rate": success, "eval_episodes": episodes}
+
+
+def test_best_so_far_is_replaced_when_evaluated_on_other_episode_count():
+    best = _eval_record(0.975, 40)
+    # Same episode count: only a strictly higher success rate replaces the best.
+    assert _is_new_best(best, _eval_record(1.0, 40), final=True)
+    assert not _is_new_best(best, _eval_record(0.975, 40), final=True)
+    assert not _is_new_best(best, _eval_record(0.9, 40), final=True)
+    # Another episode count (a resume with a changed eval.episodes): not
+    # comparable, so the new record replaces the best, even at a lower rate.
+    assert _is_new_best(best, _eval_record(0.91, 100), final=True)
+    assert _is_new_best(best, _eval_record(1.0, 100), final=True)
+    # A best recorded without an episode count is not comparable either.
+    assert _is_new_best({"eval_success_rate": 1.0}, _eval_record(0.5, 40), final=True)
+    assert _is_new_best(None, _eval_record(0.0, 40), final=True)
+    # Only the final curriculum stage counts.
+    assert not _is_new_best(None, _eval_record(1.0, 40), final=False)
+    assert not _is_new_best(best, _eval_record(0.5, 100), final=False)
 
 
 def _env():

@@ -131,6 +131,20 @@ def _evaluate(policy_predict, config: TrainConfig, stage: str | None, *, seed: i
     return summarize(episodes)
 
 
+def _is_new_best(best: dict | None, record: dict, final: bool) -> bool:
+    """Whether the evaluation ``record`` replaces the best-so-far ``best``.
+
+    Only evaluations on the final stage count. A best found with another number
+    of evaluation episodes (a resume with a changed ``eval.episodes``) is not
+    comparable: it is replaced. Otherwise the success rate must be strictly higher.
+    """
+    return final and (
+        best is None
+        or best.get("eval_episodes") != record["eval_episodes"]
+        or record["eval_success_rate"] > best["eval_success_rate"]
+    )
+
+
 def _predict_fn(policy):
     import torch as th
 
@@ -361,14 +375,7 @@ def train(
                 f"train success {record['train_success_rate']:.2f} ({record['train_episodes']} ep)"
             )
             final = stage == n_stages - 1
-            # A best found with another number of evaluation episodes (a resume
-            # with a changed ``eval.episodes``) is not comparable: replace it.
-            best = state["best"]
-            if final and (
-                best is None
-                or best.get("eval_episodes") != record["eval_episodes"]
-                or ev["success_rate"] > best["eval_success_rate"]
-            ):
+            if _is_new_best(state["best"], record, final):
                 state["best"] = record
                 save(ckdir / BEST)
             save(ckdir / CHECKPOINT)
