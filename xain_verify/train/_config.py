@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import copy
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._io import read_toml, resolve_data_file
 from ..exceptions import InputError
 
 __all__ = ["CONFIG_DIR", "TrainConfig", "available_configs", "load_config"]
@@ -176,21 +176,8 @@ def load_config(
     InputError
         Naming the file and the key of the first problem.
     """
-    text = os.fspath(name_or_path)
-    path = Path(text)
-    if not path.suffix and not path.exists():
-        path = CONFIG_DIR / f"{text}.toml"
-        if not path.exists():
-            raise InputError(
-                f"unknown training configuration {text!r}",
-                fix=f"use one of {', '.join(available_configs())} or a .toml path",
-            )
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"cannot read configuration ({exc.strerror})", path=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", path=path) from None
+    path = resolve_data_file(name_or_path, folder=CONFIG_DIR, kind="training configuration")
+    doc, _ = read_toml(path, kind="training configuration")
     profiles = doc.pop("profiles", {})
     if profile is not None:
         if profile not in profiles:
