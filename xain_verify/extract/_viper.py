@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import InputError
-from ..train._rollout import run_episodes, summarize
+from ..sim.metrics import summarize
+from ..sim.rollout import run_episodes
 
 __all__ = ["METHODS", "ExtractionResult", "extract", "resample", "viper_weights"]
 

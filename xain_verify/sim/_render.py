@@ -13,9 +13,9 @@ import numpy as np
 
 from .._io import atomic_write_bytes
 from ._lidar import BEAM_ANGLES
-from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, point_clearance
+from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance, point_clearance
 
-__all__ = ["plot_trajectories", "top_down"]
+__all__ = ["plot_comparison", "plot_trajectories", "top_down"]
 
 FRAME_PIXELS = 320  # long side of an rgb_array frame
 _MARGIN = 0.3  # m drawn around the arena, so that its walls show
@@ -94,32 +94,74 @@ def plot_trajectories(
         The layout of each episode.
     trajectories : list of Trajectory
         Robot paths (coloured by outcome), pedestrian paths (thin orange),
-        and the steps inside oscillation windows (thick magenta).
+        the steps inside oscillation windows (thick magenta), dithering
+        steps (purple crosses), the stuck place (a dashed red circle of the
+        stuck radius where the final stuck window starts) and, at a
+        collision, the final footprint and the shape it hit (red outlines).
     schema : Schema
         For the actions' turn directions.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     same = all(
         np.array_equal(lay.boxes, layouts[0].boxes)
         and np.array_equal(lay.circles, layouts[0].circles)
         for lay in layouts
     )
-    groups = (
-        [(layouts[0], list(trajectories))]
-        if same
-        else [(lay, [t]) for lay, t in list(zip(layouts, trajectories, strict=True))[:MAX_PANELS]]
-    )
-    cols = min(len(groups), 3)
-    rows = -(-len(groups) // cols)
-    size = 6.4 if same else 3.2
+    if same:
+        panels = [[(layouts[0], list(trajectories), "")]]
+    else:
+        cells = [
+            (lay, [t], f"seed {t.seed}: {t.event}")
+            for lay, t in list(zip(layouts, trajectories, strict=True))[:MAX_PANELS]
+        ]
+        cols = min(len(cells), 3)
+        panels = [cells[i : i + cols] for i in range(0, len(cells), cols)]
+    _save_grid(path, scenario, panels, schema, title or scenario.name, size=6.4 if same else 3.2)
+
+
+def plot_comparison(
+    path: str | os.PathLike[str], *, scenario, runs: dict, schema, rows: int = 3, title=""
+) -> None:
+    """Save a PNG in the style of the paper's Figure 4: the same episodes under several policies.
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG to write (atomically).
+    scenario : Scenario
+    runs : dict
+        Policy label -> list of Trajectory, all on the same seeds (so the
+        same layouts); one column per policy, "before" first.
+    schema : Schema
+    rows : int
+        The first ``rows`` episodes get a row each.
+    """
+    labels = list(runs)
+    n = min(rows, min(len(t) for t in runs.values()))
+    panels = [
+        [
+            (
+                runs[label][i].layout,
+                [runs[label][i]],
+                f"{label}, seed {runs[label][i].seed}: {runs[label][i].event}",
+            )
+            for label in labels
+        ]
+        for i in range(n)
+    ]
+    _save_grid(path, scenario, panels, schema, title or scenario.name, size=3.6)
+
+
+def _save_grid(path, scenario, panels, schema, title, *, size) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    rows, cols = len(panels), max(len(r) for r in panels)
     fig = Figure(
         figsize=(size * cols, size * rows * _aspect(scenario.arena)), dpi=120, layout="constrained"
     )
-    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    axes = fig.subplots(rows, cols, squeeze=False)
     labelled = set()
 
     def label(name):
@@ -128,14 +170,17 @@ def plot_trajectories(
         labelled.add(name)
         return name
 
-    for ax, (layout, trajs) in zip(axes, groups, strict=False):
-        _draw_panel(ax, scenario, layout, trajs, schema, label)
-        if not same:
-            t = trajs[0]
-            ax.set_title(f"seed {t.seed}: {t.event}", fontsize=8)
-    for ax in axes[len(groups) :]:
-        ax.set_axis_off()
-    fig.suptitle(title or scenario.name)
+    for r in range(rows):
+        for c in range(cols):
+            ax = axes[r, c]
+            if c >= len(panels[r]):
+                ax.set_axis_off()
+                continue
+            layout, trajs, panel_title = panels[r][c]
+            _draw_panel(ax, scenario, layout, trajs, schema, label)
+            if panel_title:
+                ax.set_title(panel_title, fontsize=8)
+    fig.suptitle(title)
     fig.legend(loc="outside lower center", ncols=5, fontsize=7)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight")
@@ -146,7 +191,7 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, Rectangle
 
-    from .metrics import oscillation_steps, turn_signs
+    from .metrics import STUCK_RADIUS_M, dither_steps, oscillation_steps, stuck_start, turn_signs
 
     for bx, by, hx, hy, yaw in layout.boxes:
         corner = np.array([bx, by]) - _rot(yaw) @ np.array([hx, hy])
@@ -171,7 +216,8 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
         p = traj.poses[:, :2]
         event = traj.event or "unfinished"
         ax.plot(*p.T, color=colours.get(event, "k"), lw=1.2, zorder=3, label=label(event))
-        mask = oscillation_steps(turn_signs(traj.actions, schema))
+        signs = turn_signs(traj.actions, schema)
+        mask = oscillation_steps(signs)
         if mask.any():
             steps = np.flatnonzero(mask)
             segments = np.stack([p[steps], p[steps + 1]], axis=1)
@@ -185,6 +231,27 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
                     label=label("oscillation"),
                 )
             )
+        dither = np.flatnonzero(dither_steps(signs))
+        if dither.size:
+            ax.plot(
+                *p[dither].T, "x", color="purple", ms=5, mew=1.0, zorder=6, label=label("dither")
+            )
+        stuck = stuck_start(traj)
+        if stuck is not None:
+            ax.add_patch(
+                Circle(
+                    p[stuck],
+                    STUCK_RADIUS_M,
+                    fill=False,
+                    ec="red",
+                    ls="--",
+                    lw=1.5,
+                    zorder=7,
+                    label=label("stuck"),
+                )
+            )
+        if traj.event == "collision":
+            _draw_collision(ax, traj, layout, label)
         ax.plot(*p[0], "o", color="k", ms=4, zorder=5)
         ax.plot(*traj.goal, "*", color="tab:green", ms=12, zorder=5)
     xmin, ymin, xmax, ymax = scenario.arena
@@ -193,6 +260,44 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+
+
+def _draw_collision(ax, traj, layout, label) -> None:
+    """The final footprint and the shape nearest to it (what was hit), outlined in red."""
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    pose = traj.poses[-1]
+    x, y, th = pose
+    corner = np.array([x, y]) - _rot(th) @ np.array([ROBOT_LENGTH / 2, ROBOT_WIDTH / 2])
+    ax.add_patch(
+        Rectangle(
+            corner,
+            ROBOT_LENGTH,
+            ROBOT_WIDTH,
+            angle=np.degrees(th),
+            fill=False,
+            ec="red",
+            lw=1.5,
+            zorder=8,
+            label=label("final pose (collision)"),
+        )
+    )
+    peds = np.zeros((0, 3))
+    if traj.pedestrians is not None and traj.pedestrians.size and len(layout.radii):
+        peds = np.column_stack([traj.pedestrians[-1, :, :2], layout.radii])
+    circles = np.vstack([layout.circles.reshape(-1, 3), peds])
+    gaps = footprint_clearance(pose, layout.boxes, circles)
+    if not gaps.size:
+        return
+    k = int(np.argmin(gaps))
+    style = {"fill": False, "ec": "red", "lw": 2.0, "hatch": "///", "zorder": 8}
+    if k < len(layout.boxes):
+        bx, by, hx, hy, yaw = layout.boxes[k]
+        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ _rot(yaw).T + [bx, by]
+        ax.add_patch(Polygon(corners, label=label("hit"), **style))
+    else:
+        cx, cy, r = circles[k - len(layout.boxes)]
+        ax.add_patch(Circle((cx, cy), r, label=label("hit"), **style))
 
 
 def _rot(yaw: float) -> np.ndarray:

@@ -1,7 +1,8 @@
-"""Roll policies out in a scenario and record trajectories for the metrics.
+"""Evaluate policies in a scenario: trajectories and the Table-I summary.
 
 Every policy kind (a tree, an expert, the built-in baseline) is used through
-one small protocol, :class:`Policy`: ``predict(obs_batch) -> actions``.
+one small protocol, :class:`Policy`: ``predict(obs_batch) -> actions``, and
+rolled out through the one rollout path, :func:`~xain_verify.sim.rollout.run_episodes`.
 """
 
 from __future__ import annotations
@@ -14,9 +15,12 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..exceptions import InputError
+from ..model import load_schema
+from ._scenario import load_scenario
 from .metrics import Trajectory, summarize
+from .rollout import run_episodes
 
-__all__ = ["EvalResult", "Policy", "evaluate", "load_policy", "rollout"]
+__all__ = ["EvalResult", "Policy", "evaluate", "load_policy"]
 
 
 @runtime_checkable
@@ -81,35 +85,6 @@ def load_policy(spec: str | os.PathLike[str]) -> Policy:
     )
 
 
-def rollout(env, policy: Policy, *, seed: int | None = None) -> Trajectory:
-    """Run one episode of ``env`` (a :class:`~xain_verify.sim.CrowdNavEnv`) under ``policy``."""
-    obs, info = env.reset(seed=seed)
-    poses, peds = [info["pose"]], [info["pedestrians"]]
-    actions, rewards = [], []
-    done = False
-    while not done:
-        action = int(np.asarray(policy.predict(obs[None, :])).reshape(-1)[0])
-        obs, reward, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-        poses.append(info["pose"])
-        peds.append(info["pedestrians"])
-        actions.append(action)
-        rewards.append(reward)
-    base = env.unwrapped
-    return Trajectory(
-        poses=np.array(poses),
-        actions=np.array(actions),
-        rewards=np.array(rewards),
-        event=info["event"],
-        goal=info["goal"],
-        pedestrians=np.array(peds),
-        dt=base.dt,
-        goal_tolerance=base.goal_tolerance,
-        scenario=base.scenario.name,
-        seed=seed,
-    )
-
-
 def evaluate(
     policy: Policy,
     *,
@@ -117,9 +92,13 @@ def evaluate(
     episodes: int,
     seed: int = 0,
     backend: str = "fast",
+    n_parallel: int = 8,
     **env_kwargs,
 ) -> EvalResult:
     """Run ``episodes`` episodes with seeds ``seed, seed + 1, ...`` and summarise them.
+
+    ``n_parallel`` envs are stepped in lockstep so that the policy acts on a
+    batch; the episodes do not depend on it.
 
     The env uses the 10-action set so that trees repaired with the slow
     actions run unchanged; a 6-action policy simply never picks 6-9.
@@ -128,12 +107,14 @@ def evaluate(
 
     if episodes < 1:
         raise InputError(f"episodes must be at least 1, got {episodes}")
-    env = CrowdNavEnv(scenario=scenario, backend=backend, action_set=10, **env_kwargs)
-    try:
-        trajectories, layouts = [], []
-        for k in range(episodes):
-            trajectories.append(rollout(env, policy, seed=seed + k))
-            layouts.append(env.layout)
-    finally:
-        env.close()
-    return EvalResult(trajectories, layouts, summarize(trajectories, env.schema))
+    scenario = load_scenario(scenario)
+    schema = load_schema("crowdnav")
+
+    def make_env():
+        return CrowdNavEnv(scenario=scenario, backend=backend, action_set=10, **env_kwargs)
+
+    trajectories = run_episodes(
+        policy.predict, make_env, n_episodes=episodes, seed=seed, n_parallel=n_parallel
+    )
+    layouts = [t.layout for t in trajectories]
+    return EvalResult(trajectories, layouts, summarize(trajectories, schema))

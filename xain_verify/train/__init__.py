@@ -30,15 +30,16 @@ A file that is not an expert file (including an SB3 ``model.zip``) is refused
 with an :class:`~xain_verify.exceptions.InputError` naming it.
 """
 
+from ..sim.metrics import Trajectory, summarize
+from ..sim.rollout import run_episodes
 from ._config import TrainConfig, available_configs, load_config
 from ._expert import Expert, load_expert, save_expert
 from ._ppo import make_env, stage_env_factory, train
-from ._rollout import Episode, run_episodes, summarize
 
 __all__ = [
-    "Episode",
     "Expert",
     "TrainConfig",
+    "Trajectory",
     "available_configs",
     "load_config",
     "load_expert",

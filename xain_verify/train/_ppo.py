@@ -12,9 +12,10 @@ from pathlib import Path
 
 from .. import __version__
 from ..exceptions import InputError
+from ..sim.metrics import summarize
+from ..sim.rollout import episode_success, run_episodes
 from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
-from ._rollout import episode_success, run_episodes, summarize
 
 __all__ = ["make_env", "train"]
 

@@ -18,7 +18,8 @@ import importlib
 import numpy as np
 
 from ..exceptions import InputError
-from ._rollout import run_episodes, summarize
+from ..sim.metrics import summarize
+from ..sim.rollout import run_episodes
 
 __all__ = ["load_teacher", "pretrain"]
 
