@@ -278,3 +278,60 @@ def test_make_vec_uses_the_batched_env():
     assert obs.shape == (3, 213) and infos["pose"].shape == (3, 3)
     assert np.array_equal(obs[1], CrowdNavEnv(scenario="stage2").reset(seed=1)[0])
     envs.close()
+
+
+@pytest.mark.parametrize("backend", ["fast", "pybullet"])
+def test_lidar_collision_rule_is_the_papers(tmp_path, backend):
+    # The wall's face is 0.74 m ahead: the footprint (0.255 m ahead of the
+    # centre) touches it at step 5, 0.24 m away, the paper's nearest-range
+    # rule (under 0.22 m) fires one step later.
+    body = WALL_AHEAD.replace("center = [1.5, 0.0]", "center = [1.24, 0.0]")
+    steps = {}
+    for rule in ("footprint", "lidar"):
+        env = CrowdNavEnv(scenario=_scenario(tmp_path, body), backend=backend, collision=rule)
+        env.reset(seed=0)
+        k, term = 0, False
+        while not term and k < 20:
+            _, _, term, _, info = env.step(FORWARD)
+            k += 1
+        assert info["event"] == "collision"
+        steps[rule] = (k, float(info["scan"].min()))
+        env.close()
+    assert steps["footprint"][0] == 5 and steps["lidar"][0] == 6
+    assert steps["footprint"][1] >= 0.22 > steps["lidar"][1]
+
+
+def test_collision_rule_is_checked():
+    with pytest.raises(InputError, match="collision rule"):
+        CrowdNavEnv(scenario="stage1", collision="bumper")
+
+
+def test_start_and_goal_keep_clear_of_fixed_route_pedestrians(tmp_path):
+    # The pedestrian's walk starts inside the start and goal ranges; before the
+    # loader kept starts clear of it, some resets overlapped it and collided at step 1.
+    body = """
+[arena]
+size = [6.0, 6.0]
+[start]
+x = [-1.0, 1.0]
+y = [-1.0, 1.0]
+heading = [-180, 180]
+[goal]
+x = [-1.0, 1.0]
+y = [-1.0, 1.0]
+[[pedestrians]]
+route = [[0.0, 0.0], [2.5, 2.5]]
+speed = 1.0
+radius = 0.3
+"""
+    env = CrowdNavEnv(scenario=_scenario(tmp_path, body))
+    from xain_verify.sim._scene import footprint_clearance
+
+    for seed in range(60):
+        _, info = env.reset(seed=seed)
+        ped = np.array([[0.0, 0.0, 0.3]])
+        assert footprint_clearance(info["pose"], np.zeros((0, 5)), ped).min() > 0.3
+        assert np.hypot(*info["goal"]) > 0.3 + 0.2
+        info = env.step(STOP)[-1]
+        assert info["event"] != "collision", seed
+    env.close()

@@ -70,6 +70,7 @@ __all__ = [
     "available_scenarios",
     "curriculum",
     "load_scenario",
+    "suite",
 ]
 
 #: The folder of the shipped scenarios (the package is installed editable).
@@ -80,6 +81,16 @@ _WALL = 0.2  # thickness of the arena's boundary walls (m)
 _START_CLEARANCE = 0.1  # free space around the start footprint (m)
 _GOAL_CLEARANCE = ROBOT_WIDTH / 2 + 0.05  # the robot centre must fit at the goal (m)
 _PLACE_CLEARANCE = 0.6  # random obstacles and pedestrians keep this far from start and goal (m)
+#: The start footprint keeps this far from a fixed-route pedestrian's first point
+#: (m): more than a pedestrian at the top speed (1 m/s) closes in one 0.1 s step.
+_WALKER_CLEARANCE = 0.3
+#: Caps on what a scenario file may ask for, checked before anything is allocated.
+MAX_RANDOM_OBSTACLES = 200  # per file, all groups together
+MAX_PEDESTRIANS = 100  # per file, fixed routes and random groups together
+MAX_OBSTACLES = 1_000  # fixed [[obstacles]] per file
+MAX_WAYPOINTS = 50
+MAX_MAX_STEPS = 100_000
+MAX_EXTENT = 1_000.0  # m, the largest arena side and coordinate magnitude
 _TRIES = 200  # attempts at a free start or goal
 _BATCH = 16  # candidate positions drawn for each random obstacle or waypoint
 
@@ -229,15 +240,27 @@ class Scenario:
             radii=np.array(radii, float),
         )
 
+    def _walkers(self) -> np.ndarray:
+        """Where the fixed-route pedestrians stand at reset, as circles ``(n, 3)``."""
+        return np.array([(*p["route"][0], p["radius"]) for p in self.pedestrians], float).reshape(
+            -1, 3
+        )
+
     def _sample_start(self, rng, boxes, circles) -> np.ndarray:
         s = self.start
+        walkers = self._walkers()
         for _ in range(_TRIES):
             pose = np.array([_draw(rng, s["x"]), _draw(rng, s["y"]), _draw(rng, s["heading"])])
             gaps = footprint_clearance(pose, boxes, circles)
-            if not gaps.size or gaps.min() > _START_CLEARANCE:
+            if gaps.size and gaps.min() <= _START_CLEARANCE:
+                continue
+            # A fixed-route pedestrian walks from its first point at once: keep clear of it.
+            near = footprint_clearance(pose, np.zeros((0, 5)), walkers)
+            if not near.size or near.min() > _WALKER_CLEARANCE:
                 return pose
         raise InputError(
-            "the start lies inside an obstacle",
+            "no free start: every start drawn lies inside an obstacle or next to a "
+            "pedestrian's first route point",
             path=self.path,
             where="start",
             fix="move the start or its range into free space",
@@ -246,6 +269,7 @@ class Scenario:
     def _sample_goal(self, rng, start, boxes, circles) -> np.ndarray:
         g = self.goal
         xmin, ymin, xmax, ymax = self.arena
+        walkers = self._walkers()
         for _ in range(_TRIES):
             if "distance" in g:
                 d, a = _draw(rng, g["distance"]), float(rng.uniform(-np.pi, np.pi))
@@ -255,10 +279,13 @@ class Scenario:
                     continue
             else:
                 goal = np.array([_draw(rng, g["x"]), _draw(rng, g["y"])])
-            if point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE:
+            if point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE and (
+                point_clearance(goal[None], np.zeros((0, 5)), walkers)[0] > _GOAL_CLEARANCE
+            ):
                 return goal
         raise InputError(
-            "the goal lies inside an obstacle",
+            "no free goal: every goal drawn lies inside an obstacle or on a "
+            "pedestrian's first route point",
             path=self.path,
             where="goal",
             fix="move the goal or its range into free space",
@@ -275,8 +302,12 @@ def _uniform_points(rng, region, shape) -> np.ndarray:
 
 
 def available_scenarios() -> list[str]:
-    """Names of the shipped scenarios."""
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+    """Names of the shipped scenarios; those in a sub-folder are named ``folder/stem``."""
+    return sorted(p.relative_to(SCENARIO_DIR).with_suffix("").as_posix() for p in _shipped())
+
+
+def _shipped() -> list[Path]:
+    return [*SCENARIO_DIR.glob("*.toml"), *SCENARIO_DIR.glob("*/*.toml")]
 
 
 def curriculum() -> list[str]:
@@ -285,8 +316,29 @@ def curriculum() -> list[str]:
     return [s.name for s in sorted(staged, key=lambda s: s.stage or 0) if s.stage is not None]
 
 
+#: Named suites of shipped scenarios (``xain-verify eval --suite NAME``).
+SUITES = ("heldout",)
+
+
+def suite(name: str) -> list[Scenario]:
+    """The scenarios of a named suite, in a fixed order.
+
+    ``"heldout"``: every shipped scenario with ``heldout = true``, that is
+    the worlds in ``sim/scenarios/heldout/`` and ``heldout_plus``.
+
+    Raises
+    ------
+    InputError
+        For an unknown suite name.
+    """
+    if name not in SUITES:
+        raise InputError(f"unknown suite {name!r}", fix=f"use one of {', '.join(SUITES)}")
+    worlds = [load_scenario(n) for n in available_scenarios()]
+    return [s for s in worlds if s.heldout]
+
+
 def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
-    """Load a scenario by shipped name (e.g. ``"stage1"``) or from a TOML file.
+    """Load a scenario by shipped name (e.g. ``"stage1"``, ``"heldout/utrap"``) or from a TOML file.
 
     Raises
     ------
@@ -296,7 +348,11 @@ def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
     """
     if isinstance(name_or_path, Scenario):
         return name_or_path
-    path = resolve_data_file(name_or_path, folder=SCENARIO_DIR, kind="scenario")
+    text = os.fspath(name_or_path)
+    if text in available_scenarios():
+        path = SCENARIO_DIR / f"{text}.toml"
+    else:
+        path = resolve_data_file(text, folder=SCENARIO_DIR, kind="scenario")
     data, _ = read_toml(path, kind="scenario")
     return _Parser(path, data).parse()
 
@@ -311,8 +367,7 @@ class _Parser(TableReader):
             return default
         v = t[key]
         at = f"{where}.{key}" if where else key
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.error(at, "expected a finite number")
+        self.finite(v, at)
         if positive and v <= 0:
             raise self.error(at, "must be positive")
         if minimum is not None and v < minimum:
@@ -322,9 +377,17 @@ class _Parser(TableReader):
     def element(self, array: list, i: int, at: str) -> float:
         """Item ``i`` of an array value, as a finite number."""
         v = array[i]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.error(f"{at}[{i}]", "expected a finite number")
+        self.finite(v, f"{at}[{i}]")
         return float(v)
+
+    def finite(self, v, at: str) -> None:
+        """Refuse anything but a finite number of magnitude at most ``MAX_EXTENT``."""
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.error(at, "expected a finite number")
+        if abs(v) > MAX_EXTENT:
+            raise self.error(
+                at, f"{v:g} is out of range", fix=f"use a value within +-{MAX_EXTENT:g}"
+            )
 
     def value(self, t, key, where, default=..., *, positive=False) -> float | Range:
         """A number or a ``[low, high]`` range."""
@@ -383,7 +446,10 @@ class _Parser(TableReader):
                 "random_pedestrians",
             },
         )
-        name = d.get("name", self.path.stem)
+        default_name = self.path.stem
+        if self.path.resolve().parent.parent == SCENARIO_DIR:  # shipped, in a sub-folder
+            default_name = f"{self.path.parent.name}/{self.path.stem}"
+        name = d.get("name", default_name)
         if not isinstance(name, str) or not name:
             raise self.error("name", "expected a non-empty string")
         description = d.get("description", "")
@@ -402,6 +468,12 @@ class _Parser(TableReader):
         max_steps = d.get("max_steps", 500)
         if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
             raise self.error("max_steps", "expected a positive integer")
+        if max_steps > MAX_MAX_STEPS:
+            raise self.error(
+                "max_steps",
+                f"{max_steps} steps is over the limit",
+                fix=f"use at most {MAX_MAX_STEPS}",
+            )
 
         if "arena" not in d:
             raise self.error("arena", "missing table [arena]")
@@ -426,7 +498,7 @@ class _Parser(TableReader):
                 Box(x0 - t / 2, cy, t / 2, h / 2 + t),
                 Box(x1 + t / 2, cy, t / 2, h / 2 + t),
             ]
-        for i, o in enumerate(self.array(d, "obstacles")):
+        for i, o in enumerate(self.array(d, "obstacles", cap=MAX_OBSTACLES)):
             where = f"obstacles[{i}]"
             kind = self.kind(o, where, ("box", "cylinder", "wall"))
             if kind == "box":
@@ -473,12 +545,18 @@ class _Parser(TableReader):
                 self.inside(goal[key], arena, key, f"goal.{key}")
 
         pedestrians = []
-        for i, p in enumerate(self.array(d, "pedestrians")):
+        for i, p in enumerate(self.array(d, "pedestrians", cap=MAX_PEDESTRIANS)):
             where = f"pedestrians[{i}]"
             self.table(p, where, {"route", "speed", "radius"})
             route = p.get("route")
             if not isinstance(route, list) or not route:
                 raise self.error(f"{where}.route", "expected a list of [x, y] points")
+            if len(route) > MAX_WAYPOINTS:
+                raise self.error(
+                    f"{where}.route",
+                    f"{len(route)} points is over the limit",
+                    fix=f"use at most {MAX_WAYPOINTS}",
+                )
             pts = [self.point({"p": q}, "p", f"{where}.route[{k}]") for k, q in enumerate(route)]
             speed = self.number(p, "speed", where, minimum=0.0)
             self.speed_ok(speed, f"{where}.speed")
@@ -486,6 +564,10 @@ class _Parser(TableReader):
             pedestrians.append({"route": pts, "speed": speed, "radius": radius})
 
         random_obstacles = []
+        budget = {
+            "obstacles": MAX_RANDOM_OBSTACLES,
+            "pedestrians": MAX_PEDESTRIANS - len(pedestrians),
+        }
         for i, g in enumerate(self.array(d, "random_obstacles")):
             where = f"random_obstacles[{i}]"
             kind = self.kind(g, where, ("box", "cylinder"))
@@ -493,7 +575,12 @@ class _Parser(TableReader):
             self.table(g, where, {"kind", "count", size_key, "region"})
             size = _as_range(self.value(g, size_key, where, positive=True))
             random_obstacles.append(
-                _RandomGroup(kind, self.count(g, where), size, self.region(g, where, arena))
+                _RandomGroup(
+                    kind,
+                    self.count(g, where, budget, "obstacles"),
+                    size,
+                    self.region(g, where, arena),
+                )
             )
         random_pedestrians = []
         for i, g in enumerate(self.array(d, "random_pedestrians")):
@@ -506,10 +593,16 @@ class _Parser(TableReader):
             waypoints = g.get("waypoints", 2)
             if isinstance(waypoints, bool) or not isinstance(waypoints, int) or waypoints < 1:
                 raise self.error(f"{where}.waypoints", "expected a positive integer")
+            if waypoints > MAX_WAYPOINTS:
+                raise self.error(
+                    f"{where}.waypoints",
+                    f"{waypoints} waypoints is over the limit",
+                    fix=f"use at most {MAX_WAYPOINTS}",
+                )
             random_pedestrians.append(
                 _RandomGroup(
                     "pedestrian",
-                    self.count(g, where),
+                    self.count(g, where, budget, "pedestrians"),
                     _as_range(self.value(g, "radius", where, 0.25, positive=True)),
                     self.region(g, where, arena),
                     speed=speed,
@@ -540,10 +633,12 @@ class _Parser(TableReader):
         scenario._sample_goal(rng, start_pose, b, c)
         return scenario
 
-    def array(self, d, key) -> list:
+    def array(self, d, key, *, cap: int | None = None) -> list:
         v = d.get(key, [])
         if not isinstance(v, list):
             raise self.error(key, f"expected an array of tables ([[{key}]])")
+        if cap is not None and len(v) > cap:
+            raise self.error(key, f"{len(v)} entries is over the limit", fix=f"use at most {cap}")
         return v
 
     def kind(self, t, where, kinds) -> str:
@@ -554,10 +649,19 @@ class _Parser(TableReader):
             raise self.error(f"{where}.kind", f"expected one of {', '.join(kinds)}")
         return k
 
-    def count(self, t, where) -> int:
+    def count(self, t, where, budget: dict, what: str) -> int:
+        """A group's ``count``; all groups of ``what`` together stay within ``budget[what]``."""
         n = t.get("count")
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise self.error(f"{where}.count", "expected a non-negative integer")
+        if n > budget[what]:
+            cap = MAX_PEDESTRIANS if what == "pedestrians" else MAX_RANDOM_OBSTACLES
+            raise self.error(
+                f"{where}.count",
+                f"{n} random {what} is over the limit of {cap} {what} per scenario",
+                fix=f"use at most {budget[what]} here",
+            )
+        budget[what] -= n
         return n
 
     def speed_ok(self, speed: float, where: str) -> None:

@@ -17,7 +17,12 @@ from ._pedestrians import Crowd
 from ._scenario import load_scenario
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
-__all__ = ["CrowdNavEnv"]
+__all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "CrowdNavEnv"]
+
+#: ``collision=`` values: the footprint overlap (default) or the paper's lidar rule.
+COLLISION_RULES = ("footprint", "lidar")
+#: The paper's public env flags a collision when the nearest lidar range is under this (m).
+LIDAR_COLLISION_RANGE = 0.22
 
 
 class CrowdNavEnv(gym.Env):
@@ -90,7 +95,15 @@ class CrowdNavEnv(gym.Env):
     - Termination with ``event = "collision"`` when the robot footprint
       (0.51 x 0.43 m, a rectangle along the heading) overlaps an obstacle or
       a pedestrian (see :mod:`xain_verify.sim._scene`; both backends apply
-      the same geometric rule).
+      the same geometric rule). This deviates from the paper's public env,
+      which flags a collision when the nearest lidar range is under
+      ``LIDAR_COLLISION_RANGE`` (0.22 m); ``collision="lidar"`` applies that
+      rule instead, on both backends. The two differ: the footprint reaches
+      0.255 m ahead of the lidar and 0.215 m to the sides, and the lidar sees
+      nothing behind +-120 degrees, so under the paper's rule a pedestrian
+      walking into the robot's back is never a collision, and a shape
+      0.22-0.255 m straight ahead touches the footprint before the lidar
+      rule fires.
     - Truncation with ``event = "timeout"`` after the scenario's
       ``max_steps`` (500 unless the scenario says otherwise).
 
@@ -111,6 +124,8 @@ class CrowdNavEnv(gym.Env):
     - ``action_set``: 6 or 10.
     - ``render_mode``: None or ``"rgb_array"`` (a top-down picture).
     - ``max_steps``: override the scenario's step limit.
+    - ``collision``: ``"footprint"`` (default) or ``"lidar"`` (the paper's
+      public env: nearest range under 0.22 m), see Episode End.
     - ``goal_tolerance``, ``progress_reward``, ``goal_reward``,
       ``collision_reward``, ``proximity_reward``, ``proximity_range``,
       ``oscillation_reward``: the constants above.
@@ -131,6 +146,7 @@ class CrowdNavEnv(gym.Env):
         action_set: int = 6,
         render_mode: str | None = None,
         max_steps: int | None = None,
+        collision: str = "footprint",
         goal_tolerance: float = 0.3,
         progress_reward: float = 0.2,
         goal_reward: float = 20.0,
@@ -143,11 +159,16 @@ class CrowdNavEnv(gym.Env):
             raise InputError(f"action_set must be 6 or 10, got {action_set!r}")
         if backend not in ("fast", "pybullet"):
             raise InputError(f"unknown backend {backend!r}", fix="use 'fast' or 'pybullet'")
+        if collision not in COLLISION_RULES:
+            raise InputError(
+                f"unknown collision rule {collision!r}", fix="use 'footprint' or 'lidar'"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"unknown render_mode {render_mode!r}", fix="use 'rgb_array'")
         self.scenario = load_scenario(scenario)
         self.schema = load_schema("crowdnav")
         self.backend = backend
+        self.collision = collision
         self.render_mode = render_mode
         self.max_steps = self.scenario.max_steps if max_steps is None else int(max_steps)
         self.goal_tolerance = goal_tolerance
@@ -238,6 +259,8 @@ class CrowdNavEnv(gym.Env):
         reward = self.progress_reward * (self._dist - dist)
         self._dist = dist
         nearest = float(scan.min())
+        if self.collision == "lidar":
+            collided = nearest < LIDAR_COLLISION_RANGE
         if nearest < self.proximity_range:
             reward += self.proximity_reward * (1.0 - nearest / self.proximity_range)
         s0, s1, _, s3, s4 = self._recent
