@@ -1,4 +1,4 @@
-"""Small file helpers: atomic writes and canonical hashing."""
+"""Small file helpers: atomic writes, output-path checks, terminal-safe text, hashing."""
 
 from __future__ import annotations
 
@@ -17,7 +17,9 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "canonical_json",
+    "check_output_path",
     "file_sha256",
+    "printable",
     "read_toml",
     "repo_data_dir",
     "resolve_data_file",
@@ -25,11 +27,22 @@ __all__ = [
 ]
 
 
+def _new_file_mode(path: Path) -> int:
+    """The mode ``open(path, "w")`` would leave: the old file's, or 0o666 under the umask."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename.
 
     A reader never sees a half-written file, and a failed write leaves the
-    previous file untouched.
+    previous file untouched. The file gets the mode a plain ``open()`` gives
+    (``mkstemp`` alone would leave 0600).
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
@@ -39,16 +52,79 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
             path=path,
             fix=f"create {directory} first or choose another output path",
         )
+    mode = _new_file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
+            os.fchmod(fh.fileno(), mode)
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def check_output_path(
+    path: str | os.PathLike[str],
+    *,
+    inputs=(),
+    option: str = "-o",
+) -> Path:
+    """Refuse an output path before any work is done; return it as a :class:`Path`.
+
+    Refused: an empty path, an existing directory or non-regular file, a
+    missing parent folder, and any path that is one of ``inputs`` (the same
+    file, through another name, a symlink or a hard link).
+
+    Raises
+    ------
+    InputError
+        Naming the option and the fix.
+    """
+    text = os.fspath(path)
+    if not text:
+        raise InputError(f"{option} is an empty path", fix="give a file name")
+    out = Path(text)
+    directory = out.parent if str(out.parent) else Path(".")
+    if not directory.is_dir():
+        raise InputError(
+            f"the folder of {option} does not exist",
+            path=out,
+            fix=f"create {directory} first or choose another output path",
+        )
+    if out.exists() and not out.is_file():
+        raise InputError(
+            f"{option} exists and is not a regular file", path=out, fix="give a file name"
+        )
+    for src in inputs:
+        src = Path(src)
+        same = out.resolve() == src.resolve()
+        if not same and out.exists() and src.exists():
+            same = os.path.samefile(out, src)
+        if same:
+            raise InputError(
+                f"{option} would overwrite the input {src}",
+                path=out,
+                fix="choose another output path",
+            )
+    return out
+
+
+def printable(text: object) -> str:
+    """``text`` with every non-printable character escaped, for terminal output.
+
+    Strings from files (names, provenance) go through this before they are
+    printed, so that a crafted file cannot move the cursor, recolour the
+    screen or print a fake verdict: ``"a\x1b[2Jb"`` prints as ``a\\x1b[2Jb``.
+    """
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(
+        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
+    )
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

@@ -1,0 +1,68 @@
+"""The shared file helpers: atomic writes, output-path checks, terminal-safe text."""
+
+import os
+
+import pytest
+
+from xain_verify._io import atomic_write_text, check_output_path, printable
+from xain_verify.exceptions import InputError
+
+
+def test_atomic_write_mode_follows_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.txt", "x")
+        os.umask(0o077)
+        atomic_write_text(tmp_path / "b.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.txt").stat().st_mode & 0o777 == 0o600
+
+
+def test_atomic_write_keeps_an_existing_files_mode(tmp_path):
+    target = tmp_path / "a.txt"
+    target.write_text("old")
+    target.chmod(0o640)
+    atomic_write_text(target, "new")
+    assert target.read_text() == "new"
+    assert target.stat().st_mode & 0o777 == 0o640
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]  # no temp file left
+
+
+@pytest.mark.parametrize("make", ["same", "symlink", "hardlink", "dotted"])
+def test_output_path_that_is_an_input_is_refused(tmp_path, make):
+    src = tmp_path / "tree.json"
+    src.write_text("{}")
+    out = {
+        "same": lambda: src,
+        "symlink": lambda: (tmp_path / "l.json").symlink_to(src) or tmp_path / "l.json",
+        "hardlink": lambda: (tmp_path / "h.json").hardlink_to(src) or tmp_path / "h.json",
+        "dotted": lambda: tmp_path / "." / "tree.json",
+    }[make]()
+    with pytest.raises(InputError, match="would overwrite the input"):
+        check_output_path(out, inputs=[src])
+    assert src.read_text() == "{}"
+
+
+@pytest.mark.parametrize("bad", ["", "missing_dir/x.json", "a_dir", "/proc/self"])
+def test_unusable_output_paths_are_refused(tmp_path, monkeypatch, bad):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a_dir").mkdir()
+    with pytest.raises(InputError):
+        check_output_path(bad)
+
+
+def test_a_new_file_in_an_existing_folder_is_fine(tmp_path):
+    assert (
+        check_output_path(tmp_path / "new.json", inputs=[tmp_path / "other.json"]).name
+        == "new.json"
+    )
+
+
+def test_printable_escapes_control_and_format_characters():
+    assert printable("plain name-1.5") == "plain name-1.5"
+    assert printable("a\x1b[2Jb") == "a\\x1b[2Jb"
+    assert printable("x\ny\rz") == "x\\ny\\rz"
+    assert printable("\u202eevil") == "\\u202eevil"  # right-to-left override
+    assert "\x1b" not in printable("\x9b31m")  # C1 CSI
