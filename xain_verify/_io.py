@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import importlib.resources
 import json
 import os
 import re
@@ -152,11 +153,18 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
 
 
 def repo_data_dir(*parts: str) -> Path:
-    """A data folder at the top of the repository (``specs``, ``sim/scenarios``, ...).
+    """A shipped data folder (``specs``, ``sim/scenarios``, ...).
 
-    The package is installed editable, so these folders sit next to it.
+    The folders live once, at the top of the repository. An installed wheel
+    carries them as ``xain_verify/_data/`` (the build backend maps them there,
+    see ``pyproject.toml``); a checkout or an editable install reads them in
+    place. Found through :mod:`importlib.resources`; a package imported from
+    a zip file is not supported (the folders are globbed).
     """
-    return Path(__file__).resolve().parents[1].joinpath(*parts)
+    package = Path(str(importlib.resources.files("xain_verify")))
+    packaged = package / "_data"
+    root = packaged if packaged.is_dir() else package.parent
+    return root.joinpath(*parts)
 
 
 def resolve_data_file(name_or_path: str | os.PathLike[str], *, folder: Path, kind: str) -> Path:
