@@ -176,7 +176,6 @@ def test_expert_without_train_extra(tmp_path, monkeypatch, capsys):
     [
         (["eval", "missing.json", "--scenario", "stage1"], "no such policy file"),
         (["eval", "baseline", "--scenario", "nowhere"], "unknown scenario 'nowhere'"),
-        (["eval", "baseline", "--scenario", "stage1", "--episodes", "0"], "at least 1"),
     ],
 )
 def test_eval_bad_input(argv, message, capsys):

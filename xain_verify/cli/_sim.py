@@ -1,111 +1,406 @@
-"""``eval``: roll a policy out in a simulated scenario and print the paper's Table I."""
+"""``eval`` and ``table``: roll policies out in simulated worlds; the paper's Tables I and II.
+
+Evaluation seeds: episode ``k`` of a run uses seed ``SEED + k``. Seeds from
+``EVAL_SEED`` (10000) up are reserved for evaluation: no training, extraction
+or tuning run in this repository uses them on a held-out world, and
+``table`` uses them by default.
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
+import os
 import re
 from pathlib import Path
 
 from .._io import atomic_write_text
 from ..exceptions import ExitCode, InputError
 
+#: First seed reserved for evaluation (see the module docstring).
+EVAL_SEED = 10_000
+MAX_EPISODES = 10_000  # per world and policy
+MAX_SEED = 2**62
 
-def register(sub) -> None:
-    p = sub.add_parser(
-        "eval",
-        help="evaluate a policy in a simulated scenario (Table-I metrics)",
-        description="Run each POLICY for N episodes in a scenario and print average reward "
-        "per step, % crash, % freeze, % timeout, oscillation %, average oscillation "
-        "length, path length and time to goal over successful runs, and success rate, "
-        "one row per policy (all on the same episode seeds). "
-        "POLICY is a tree .json, an expert .zip (needs the train extra) or 'baseline' "
-        "(a built-in reactive controller).",
-        epilog="Definitions: freeze = at least 20 consecutive steps (2 s) without moving "
-        "1 mm or turning 1 mrad, away from the goal; timeout = neither goal nor "
-        "collision within the step limit (what the paper's public env calls freezing); "
-        "oscillation % = share of episodes with a flagged window-5 action pattern; "
-        "oscillation length = metres driven inside flagged windows, averaged over the "
-        "episodes that oscillate.",
+_DEFINITIONS = (
+    "Definitions (xain_verify.sim.metrics): freeze = at least 20 consecutive steps (2 s) "
+    "without moving 1 mm or turning 1 mrad, away from the goal; freezing (public) = "
+    "neither goal nor collision within the step limit (what the paper's public env calls "
+    "freezing); stuck = no goal, and in the last 10 s the robot stays within 0.5 m "
+    "(rotation allowed); oscillation = share of episodes with a flagged window-5 action "
+    "pattern, its extent in metres, seconds and radians reversed averaged over the "
+    "episodes that oscillate; reversals/min = turns opposite to the previous turn; "
+    "dither = 3 or more reversals in a row (LRLRL). Rates show a 95% Wilson interval: "
+    "86% [78, 91]."
+)
+
+
+def _int_in(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be in {lo}..{hi}, got {value}")
+        return value
+
+    return parse
+
+
+def _common(p, *, episodes: int, seed: int) -> None:
+    p.add_argument(
+        "--episodes",
+        type=_int_in(1, MAX_EPISODES),
+        default=episodes,
+        help=f"episodes per world and policy (default {episodes}, at most {MAX_EPISODES})",
     )
     p.add_argument(
-        "policy",
-        nargs="+",
-        help="tree .json, expert .zip, or 'baseline'; several give one row each",
+        "--seed",
+        type=_int_in(0, MAX_SEED),
+        default=seed,
+        help=f"episode k uses seed SEED + k (default {seed})",
     )
-    p.add_argument("--scenario", required=True, help="shipped scenario name or .toml path")
-    p.add_argument("--episodes", type=int, default=20, help="number of episodes (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k (default 0)")
     p.add_argument(
         "--backend",
         choices=["pybullet", "fast"],
         default="fast",
         help="lidar and collision backend (default fast; pybullet is the reference)",
     )
+    p.add_argument(
+        "--collision",
+        choices=["footprint", "lidar"],
+        default="footprint",
+        help="collision rule: the robot footprint overlaps a shape (default), or the "
+        "paper's public env: the nearest lidar range is under 0.22 m",
+    )
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "eval",
+        help="evaluate policies in a simulated scenario or suite (Table-I metrics)",
+        description="Run each POLICY for N episodes in a scenario, or in every world of a "
+        "suite, and print average reward per step, % crash, % freeze, % freezing (public "
+        "env), % stuck, oscillation % and its extent, reversals per minute, % dither, path "
+        "length and time to goal over successful runs, and success rate: one row per world "
+        "and policy, plus a pooled row per policy for a suite (all on the same episode "
+        "seeds). POLICY is a tree .json, an expert .zip (needs the train extra) or "
+        "'baseline' (a built-in reactive controller).",
+        epilog=_DEFINITIONS,
+    )
+    p.add_argument(
+        "policy",
+        nargs="+",
+        help="tree .json, expert .zip, or 'baseline'; several give one row each",
+    )
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--scenario", help="shipped scenario name or .toml path")
+    where.add_argument(
+        "--suite",
+        choices=["heldout"],
+        help="every world of a suite: heldout = sim/scenarios/heldout/* and heldout_plus",
+    )
+    _common(p, episodes=20, seed=0)
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
-    p.add_argument("--plot", type=Path, metavar="DIR", help="save a trajectory plot PNG here")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
     p.set_defaults(func=_eval)
+
+    t = sub.add_parser(
+        "table",
+        help="reproduce the paper's Tables I and II on the held-out suite",
+        description="Evaluate the expert, the M-VIPER tree and, when given, the tree with "
+        "the oscillation fix and the tree with every fix on every world of the held-out "
+        "suite, on evaluation seeds (10000 up by default, never used in tuning). Writes "
+        "OUT/table.md (Table I pooled over the suite and per world, Table II: freezing "
+        "before and after), OUT/table.json, and OUT/figures/WORLD.png: the same episodes "
+        "under every policy side by side, in the style of the paper's Figure 4.",
+        epilog=_DEFINITIONS,
+    )
+    t.add_argument("--expert", type=Path, default=Path("trees/crowdnav/expert.zip"))
+    t.add_argument("--mviper", type=Path, default=Path("trees/crowdnav/mviper.json"))
+    t.add_argument(
+        "--oscillation-fix", type=Path, metavar="TREE", help="the oscillation-fixed tree"
+    )
+    t.add_argument("--xain", type=Path, metavar="TREE", help="the tree with every fix")
+    t.add_argument("--baseline", action="store_true", help="add the built-in reactive controller")
+    t.add_argument("--suite", choices=["heldout"], default="heldout")
+    _common(t, episodes=50, seed=EVAL_SEED)
+    t.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
+    t.set_defaults(func=_table)
+
+
+def _check_outputs(*, inputs, files=(), dirs=()) -> None:
+    """Refuse unusable output paths before any work: a missing folder, a directory, an input."""
+    sources = {os.path.realpath(p) for p in inputs if p is not None and os.path.exists(p)}
+    for d in dirs:
+        if d is None:
+            continue
+        if d.exists() and not d.is_dir():
+            raise InputError("exists and is not a folder", path=d, fix="choose another folder")
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the folder ({exc.strerror})", path=d) from None
+    for f in files:
+        if f is None:
+            continue
+        if f.is_dir():
+            raise InputError("is a directory, not a file", path=f, fix="give a file name")
+        if not f.parent.is_dir():
+            raise InputError(
+                "the output's folder does not exist", path=f, fix="create it or choose another"
+            )
+        if os.path.realpath(f) in sources:
+            raise InputError("the output would overwrite an input", path=f, fix="choose another")
+
+
+def _labels(specs) -> list[str]:
+    names = [spec if spec == "baseline" else Path(spec).name for spec in specs]
+    return names if len(set(names)) == len(names) else [str(s) for s in specs]
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)
+
+
+def _run(policies: dict, scenarios, args) -> dict:
+    """world name -> policy label -> EvalResult, every policy on the same seeds."""
+    from ..sim.evaluate import evaluate
+
+    return {
+        s.name: {
+            label: evaluate(
+                policy,
+                scenario=s,
+                episodes=args.episodes,
+                seed=args.seed,
+                backend=args.backend,
+                collision=args.collision,
+            )
+            for label, policy in policies.items()
+        }
+        for s in scenarios
+    }
+
+
+def _pooled(results: dict, schema) -> dict:
+    """Policy label -> summary over the episodes of every world."""
+    from ..sim.metrics import summarize
+
+    labels = next(iter(results.values()))
+    return {
+        label: summarize([t for r in results.values() for t in r[label].trajectories], schema)
+        for label in labels
+    }
 
 
 def _eval(args) -> ExitCode:
     from ..model import load_schema
     from ..sim import load_scenario
     from ..sim._render import plot_trajectories
-    from ..sim.evaluate import evaluate, load_policy
+    from ..sim._scenario import suite
+    from ..sim.evaluate import load_policy
     from ..sim.metrics import episode_metrics, format_table
 
-    if args.episodes < 1:
-        raise InputError(f"--episodes must be at least 1, got {args.episodes}")
-    scenario = load_scenario(args.scenario)
+    scenarios = suite(args.suite) if args.suite else [load_scenario(args.scenario)]
+    inputs = [*args.policy, *(s.path for s in scenarios)]
+    _check_outputs(inputs=inputs, files=[args.json], dirs=[args.plot])
     # Every policy is loaded before any is run, so that a bad file fails fast.
-    policies = [load_policy(spec) for spec in args.policy]
-    names = [spec if spec == "baseline" else Path(spec).name for spec in args.policy]
-    labels = names if len(set(names)) == len(names) else list(args.policy)
-    heldout = " (held out)" if scenario.heldout else ""
-    print(
-        f"scenario {scenario.name}{heldout}, {args.episodes} episodes, seeds "
-        f"{args.seed}..{args.seed + args.episodes - 1}, backend {args.backend}"
-    )
-    schema = load_schema("crowdnav")
-    results = {}
-    for label, policy in zip(labels, policies, strict=True):
-        results[label] = evaluate(
-            policy, scenario=scenario, episodes=args.episodes, seed=args.seed, backend=args.backend
+    labels = _labels(args.policy)
+    policies = {label: load_policy(spec) for label, spec in zip(labels, args.policy, strict=True)}
+    seeds = f"seeds {args.seed}..{args.seed + args.episodes - 1}"
+    rule = "" if args.collision == "footprint" else f", collision {args.collision}"
+    if args.suite:
+        names = ", ".join(s.name for s in scenarios)
+        print(
+            f"suite {args.suite} ({names}), {args.episodes} episodes per world, {seeds}, "
+            f"backend {args.backend}{rule}"
         )
-    print(format_table({label: r.summary for label, r in results.items()}))
+    else:
+        (s,) = scenarios
+        heldout = " (held out)" if s.heldout else ""
+        print(
+            f"scenario {s.name}{heldout}, {args.episodes} episodes, {seeds}, "
+            f"backend {args.backend}{rule}"
+        )
+    schema = load_schema("crowdnav")
+    results = _run(policies, scenarios, args)
+    if args.suite:
+        rows = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
+        rows.update({f"pooled: {label}": s for label, s in _pooled(results, schema).items()})
+        print(format_table(rows, first="world: policy"))
+    else:
+        print(format_table({label: r.summary for label, r in results[scenarios[0].name].items()}))
     if args.json is not None:
-        doc = {
-            "scenario": scenario.name,
-            "heldout": scenario.heldout,
-            "backend": args.backend,
-            "seed": args.seed,
-            "results": [
-                {
-                    "policy": spec,
-                    "summary": r.summary,
-                    "episodes": [
-                        {"seed": t.seed, **episode_metrics(t, schema)} for t in r.trajectories
-                    ],
-                }
-                for spec, r in zip(args.policy, results.values(), strict=True)
-            ],
-        }
+        entries = [
+            {
+                "policy": spec,
+                "scenario": world,
+                "summary": r.summary,
+                "episodes": [
+                    {"seed": t.seed, **episode_metrics(t, schema)} for t in r.trajectories
+                ],
+            }
+            for world, by in results.items()
+            for spec, r in zip(args.policy, by.values(), strict=True)
+        ]
+        doc = {"backend": args.backend, "collision": args.collision, "seed": args.seed}
+        if args.suite:
+            doc |= {
+                "suite": args.suite,
+                "scenarios": [s.name for s in scenarios],
+                "results": entries,
+                "pooled": [
+                    {"policy": spec, "summary": s}
+                    for spec, s in zip(args.policy, _pooled(results, schema).values(), strict=True)
+                ],
+            }
+        else:
+            doc |= {
+                "scenario": scenarios[0].name,
+                "heldout": scenarios[0].heldout,
+                "results": entries,
+            }
         atomic_write_text(args.json, json.dumps(_finite(doc), indent=1) + "\n")
     if args.plot is not None:
-        args.plot.mkdir(parents=True, exist_ok=True)
-        for label, r in results.items():
-            out = args.plot / f"{scenario.name}_{re.sub(r'[^A-Za-z0-9_.-]+', '_', label)}.png"
-            s = r.summary
-            plot_trajectories(
-                out,
-                scenario=scenario,
-                layouts=r.layouts,
-                trajectories=r.trajectories,
-                schema=schema,
-                title=f"{label} on {scenario.name}: {s['success_pct']:.0f}% success, "
-                f"{s['crash_pct']:.0f}% crash, {s['oscillation_pct']:.0f}% oscillation",
-            )
-            print(f"plot: {out}")
+        by_name = {s.name: s for s in scenarios}
+        for world, by in results.items():
+            for label, r in by.items():
+                out = args.plot / f"{_safe(world)}_{_safe(label)}.png"
+                s = r.summary
+                plot_trajectories(
+                    out,
+                    scenario=by_name[world],
+                    layouts=r.layouts,
+                    trajectories=r.trajectories,
+                    schema=schema,
+                    title=f"{label} on {world}: {s['success_pct']:.0f}% success, "
+                    f"{s['crash_pct']:.0f}% crash, {s['stuck_pct']:.0f}% stuck, "
+                    f"{s['oscillation_pct']:.0f}% oscillation",
+                )
+                print(f"plot: {out}")
+    return ExitCode.OK
+
+
+#: Table I: the paper's columns, then stuck and success; Table II: freezing.
+TABLE_I = [
+    ("reward_per_step", "reward/step", "{:.3f}"),
+    ("crash_pct", "% crash", "rate"),
+    ("freeze_pct", "% freeze", "rate"),
+    ("oscillation_pct", "oscillation %", "rate"),
+    ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
+    ("path_length_m", "path length (m)", "{:.2f}"),
+    ("stuck_pct", "% stuck", "rate"),
+    ("success_pct", "% success", "rate"),
+]
+TABLE_II = [
+    ("freezing_public_pct", "% freezing (public env)", "rate"),
+    ("freeze_pct", "% freeze (still 2 s)", "rate"),
+    ("stuck_pct", "% stuck", "rate"),
+    ("dither_pct", "% dither", "rate"),
+    ("reversals_per_min", "reversals/min", "{:.0f}"),
+]
+_ROWS = [
+    ("expert", "Expert (PPO)"),
+    ("mviper", "M-VIPER"),
+    ("oscillation_fix", "M-VIPER + oscillation fix"),
+    ("xain", "XAI-N (every fix)"),
+]
+
+
+def _table(args) -> ExitCode:
+    from ..model import load_schema
+    from ..sim._render import plot_comparison
+    from ..sim._scenario import suite
+    from ..sim.evaluate import load_policy
+    from ..sim.metrics import format_cell
+
+    scenarios = suite(args.suite)
+    specs = {title: getattr(args, key) for key, title in _ROWS if getattr(args, key) is not None}
+    if args.baseline:
+        specs["baseline (reactive)"] = "baseline"
+    figures = args.out / "figures"
+    inputs = [*(str(p) for p in specs.values()), *(s.path for s in scenarios)]
+    _check_outputs(
+        inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
+    )
+    policies = {title: load_policy(spec) for title, spec in specs.items()}
+    schema = load_schema("crowdnav")
+    last = args.seed + args.episodes - 1
+    print(
+        f"suite {args.suite}: {len(scenarios)} worlds x {args.episodes} episodes, seeds "
+        f"{args.seed}..{last}, backend {args.backend}, collision {args.collision}"
+    )
+    results = _run(policies, scenarios, args)
+    pooled = _pooled(results, schema)
+
+    def markdown(rows: dict, columns, first: str) -> str:
+        head = [first, "episodes", *(title for _, title, _ in columns)]
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for name, s in rows.items():
+            cells = [name, str(s["episodes"]), *(format_cell(s, k, f) for k, _, f in columns)]
+            lines.append("| " + " | ".join(cells) + " |")
+        return "\n".join(lines)
+
+    command = (
+        f"xain-verify table --suite {args.suite} --episodes {args.episodes} --seed {args.seed} "
+        f"--backend {args.backend} --collision {args.collision}"
+        + "".join(
+            f" --{k.replace('_', '-')} {getattr(args, k)}" for k, _ in _ROWS if getattr(args, k)
+        )
+        + (" --baseline" if args.baseline else "")
+        + f" -o {args.out}"
+    )
+    worlds = ", ".join(f"`{s.name}`" for s in scenarios)
+    per_world = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
+    md = "\n\n".join(
+        [
+            f"# Tables I and II on the `{args.suite}` suite",
+            f"Worlds: {worlds}; {args.episodes} episodes each, seeds {args.seed}..{last} "
+            f"(reserved for evaluation), backend `{args.backend}`, collision rule "
+            f"`{args.collision}`. Rates: percent of episodes with a 95% Wilson interval. "
+            f"Regenerate with:\n\n```\n{command}\n```",
+            "## Table I (pooled over the suite)",
+            markdown(pooled, TABLE_I, "policy"),
+            "## Table II: freezing",
+            markdown(pooled, TABLE_II, "policy"),
+            "## Table I per world",
+            markdown(per_world, TABLE_I, "world: policy"),
+            "## Figures",
+            "\n".join(f"- `figures/{_safe(s.name)}.png`" for s in scenarios),
+        ]
+    )
+    for s in scenarios:
+        plot_comparison(
+            figures / f"{_safe(s.name)}.png",
+            scenario=s,
+            runs={label: r.trajectories for label, r in results[s.name].items()},
+            schema=schema,
+            title=f"{s.name}: the same episodes under each policy",
+        )
+    doc = {
+        "command": command,
+        "suite": args.suite,
+        "scenarios": [s.name for s in scenarios],
+        "episodes": args.episodes,
+        "seeds": [args.seed, last],
+        "backend": args.backend,
+        "collision": args.collision,
+        "rows": [
+            {
+                "policy": title,
+                "file": str(specs[title]),
+                "pooled": pooled[title],
+                "worlds": {w: by[title].summary for w, by in results.items()},
+            }
+            for title in policies
+        ],
+    }
+    atomic_write_text(args.out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
+    atomic_write_text(args.out / "table.md", md + "\n")
+    print(md)
     return ExitCode.OK
 
 
