@@ -207,3 +207,212 @@ def test_heldout_evaluation_is_the_same_on_both_backends():
         assert a.steps == b.steps and np.abs(a.poses - b.poses).max() < 1e-6
     for key in ("crash_pct", "success_pct", "oscillation_pct", "freeze_pct"):
         assert fast.summary[key] == ref.summary[key]
+
+
+def test_eval_suite_heldout_gives_a_row_per_world_and_policy_and_a_pooled_row(tmp_path, capsys):
+    from xain_verify.sim._scenario import suite
+
+    worlds = [s.name for s in suite("heldout")]
+    assert worlds == [
+        "heldout/aisles",
+        "heldout/crowd",
+        "heldout/doorway",
+        "heldout/utrap",
+        "heldout_plus",
+    ]
+    tree = tmp_path / "tree.json"
+    _tiny_tree(tree)
+    out = tmp_path / "suite.json"
+    argv = ["eval", "baseline", str(tree), "--suite", "heldout", "--episodes", "1"]
+    assert main([*argv, "--seed", "10000", "--json", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    for world in worlds:
+        for label in ("baseline", "tree.json"):
+            assert sum(line.startswith(f"{world}: {label} ") for line in lines) == 1
+    pooled = [line for line in lines if line.startswith("pooled: ")]
+    assert len(pooled) == 2 and all(" 5 " in line for line in pooled)
+    # Every rate is printed with its interval.
+    assert all("% [" in line for line in pooled)
+    doc = json.loads(out.read_text())
+    assert doc["suite"] == "heldout" and doc["scenarios"] == worlds
+    assert [(r["scenario"], r["policy"]) for r in doc["results"]] == [
+        (w, p) for w in worlds for p in ("baseline", str(tree))
+    ]
+    (b, t) = doc["pooled"]
+    assert b["summary"]["episodes"] == t["summary"]["episodes"] == 5
+    per_world = [r["summary"]["success_pct"] for r in doc["results"] if r["policy"] == "baseline"]
+    assert b["summary"]["success_pct"] == pytest.approx(sum(per_world) / 5)
+    lo, hi = b["summary"]["success_pct_ci"]
+    assert lo <= b["summary"]["success_pct"] <= hi
+
+
+def test_table_writes_markdown_json_and_figures(tmp_path, capsys):
+    tree = tmp_path / "tree.json"
+    _tiny_tree(tree)
+    out = tmp_path / "table"
+    argv = ["table", "--expert", str(tree), "--mviper", str(tree)]
+    assert main([*argv, "--oscillation-fix", str(tree), "--episodes", "1", "-o", str(out)]) == 0
+    capsys.readouterr()
+    md = (out / "table.md").read_text()
+    for heading in ("## Table I (pooled over the suite)", "## Table II: freezing"):
+        assert heading in md
+    for column in (
+        "reward/step",
+        "% crash",
+        "% freeze",
+        "oscillation %",
+        "avg osc. length (m)",
+        "path length (m)",
+        "% stuck",
+        "% success",
+        "% freezing (public env)",
+    ):
+        assert column in md
+    assert "| Expert (PPO) | 5 |" in md and "| M-VIPER + oscillation fix | 5 |" in md
+    assert "seeds 10000..10000" in md and "xain-verify table --suite heldout" in md
+    doc = json.loads((out / "table.json").read_text())
+    assert [r["policy"] for r in doc["rows"]] == [
+        "Expert (PPO)",
+        "M-VIPER",
+        "M-VIPER + oscillation fix",
+    ]
+    assert doc["seeds"] == [10000, 10000]
+    # The same tree twice gives the same row.
+    assert doc["rows"][1]["pooled"] == doc["rows"][2]["pooled"]
+    for world in (
+        "heldout_aisles",
+        "heldout_crowd",
+        "heldout_doorway",
+        "heldout_utrap",
+        "heldout_plus",
+    ):
+        assert (out / "figures" / f"{world}.png").read_bytes()[:8] == PNG
+
+
+def _one_line_exit_2(argv, capsys, *inputs):
+    """Run argv; assert exit 2, one error line, no traceback, inputs unchanged."""
+    before = [p.read_bytes() for p in inputs]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse usage errors
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert [p.read_bytes() for p in inputs] == before
+    return err
+
+
+EVAL = ["eval", "baseline", "--scenario", "stage1"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--episodes", "0"], "--episodes: must be at least 1"),
+        (["--episodes", "-3"], "--episodes: must be at least 1"),
+        (["--episodes", "nan"], "--episodes: expected an integer"),
+        (["--episodes", "inf"], "--episodes: expected an integer"),
+        (["--episodes", "2.5"], "--episodes: expected an integer"),
+        (["--episodes", "10001"], "--episodes: 10001 episodes is over the limit"),
+        (["--seed", "-1"], "--seed: must be in 0.."),
+        (["--seed", "nan"], "--seed: expected an integer"),
+        (["--seed", "1e3"], "--seed: expected an integer"),
+        (["--seed", str(2**63)], "--seed: must be in 0.."),
+        (["--collision", "bumper"], "--collision: invalid choice"),
+        (["--suite", "heldout"], "not allowed with argument --scenario"),
+    ],
+)
+def test_eval_bad_numbers_exit_2_with_one_line(extra, message, capsys):
+    assert message in _one_line_exit_2([*EVAL, *extra], capsys)
+
+
+def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
+    import time
+
+    tree = tmp_path / "tree.json"
+    _tiny_tree(tree)
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("keep")
+    slow = ["eval", str(tree), "--scenario", "stage5", "--episodes", "10000"]
+    cases = [
+        (["--json", str(tmp_path / "nodir" / "x.json")], "folder does not exist"),
+        (["--json", str(tmp_path)], "is a directory"),
+        (["--json", str(tree)], "would overwrite an input"),
+        (["--plot", str(a_file)], "exists and is not a folder"),
+    ]
+    for extra, message in cases:
+        start = time.monotonic()
+        assert message in _one_line_exit_2([*slow, *extra], capsys, tree, a_file)
+        assert time.monotonic() - start < 5  # 10000 episodes would take many minutes
+    assert not (tmp_path / "nodir").exists()
+
+
+SCENARIO = """
+[arena]
+size = [10.0, 10.0]
+[start]
+x = 0.0
+y = 0.0
+[goal]
+x = 3.0
+y = 0.0
+"""
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            "[[random_pedestrians]]\ncount = 100000\nspeed = 0.5\n",
+            "random_pedestrians[0].count: 100000 random pedestrians is over the limit",
+        ),
+        (
+            "[[random_obstacles]]\nkind = 'cylinder'\ncount = 10000000\nradius = 0.2\n",
+            "random_obstacles[0].count: 10000000 random obstacles is over the limit",
+        ),
+        (
+            "[[random_obstacles]]\nkind = 'box'\ncount = 150\nsize = 0.2\n"
+            "[[random_obstacles]]\nkind = 'box'\ncount = 60\nsize = 0.2\n",
+            "random_obstacles[1].count",
+        ),
+        (
+            "[[pedestrians]]\nroute = [[1.0, 1.0]]\nspeed = 0.5\n"
+            "[[random_pedestrians]]\ncount = 100\nspeed = 0.5\n",
+            "random_pedestrians[0].count",
+        ),
+        (
+            "[[random_pedestrians]]\ncount = 2\nspeed = 0.5\nwaypoints = 100000\n",
+            "waypoints: 100000 waypoints is over the limit",
+        ),
+        (
+            "[[obstacles]]\nkind = 'cylinder'\ncenter = [2.0, nan]\nradius = 0.2\n",
+            "obstacles[0].center[1]: expected a finite number",
+        ),
+        (
+            "[[obstacles]]\nkind = 'cylinder'\ncenter = [2.0, 2.0]\nradius = inf\n",
+            "obstacles[0].radius: expected a finite number",
+        ),
+        (
+            "[[obstacles]]\nkind = 'cylinder'\ncenter = [2.0, 2.0]\nradius = 1e999\n",
+            "obstacles[0].radius: expected a finite number",
+        ),
+        (
+            "[[obstacles]]\nkind = 'cylinder'\ncenter = [1e300, 2.0]\nradius = 0.2\n",
+            "obstacles[0].center[0]: 1e+300 is out of range",
+        ),
+        ("[[pedestrians]]\nroute = [[1.0, 1.0]]\nspeed = -0.5\n", "speed: must be at least 0"),
+    ],
+)
+def test_scenario_bad_values_exit_2_with_one_line(tmp_path, capsys, body, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(SCENARIO + body)
+    err = _one_line_exit_2(["eval", "baseline", "--scenario", str(path)], capsys, path)
+    assert message in err and str(path) in err
+
+
+def test_max_steps_is_capped(tmp_path, capsys):
+    path = tmp_path / "long.toml"
+    path.write_text("max_steps = 100000000\n" + SCENARIO)
+    err = _one_line_exit_2(["eval", "baseline", "--scenario", str(path)], capsys, path)
+    assert "max_steps: 100000000 steps is over the limit" in err

@@ -171,3 +171,56 @@ def test_point_clearance_agrees_with_surface_offsets():
             assert np.allclose(moved[:, 0], gap[out, j] + 0.01)
     # A point 1 m right of a unit box's face.
     assert point_clearance([[2.0, 0.0]], np.array([[0, 0, 1, 1, 0.0]]), np.zeros((0, 3)))[0] == 1.0
+
+
+#: The held-out worlds as frozen in commit 4470daf ("sim: freeze the held-out suite ...").
+#: They are never edited; a broken one is replaced by a new file.
+FROZEN = {
+    "heldout/aisles": "ed8393a09d0d66384216c76e6d0c1562362c96a46cdcdbfac81a311ed459e38d",
+    "heldout/crowd": "f729d995df8be36eb2c90c942c3a58f2f7d0d6b1357184e9ef20b75c57639395",
+    "heldout/doorway": "42229852617095acd20161c5c485ef65117a3c921d7c2cf27d8bc38dddcf4426",
+    "heldout/utrap": "a6cd43db1b7d7b7815870fc6b14a39f5755a4983d0eee6bab2e56c213d1e5084",
+}
+
+
+def _free_path(layout, arena, inflate, res=0.05) -> bool:
+    """Start and goal in one connected free region of an occupancy grid inflated by ``inflate``."""
+    from scipy import ndimage
+
+    xmin, ymin, xmax, ymax = arena
+    xs, ys = np.arange(xmin + res / 2, xmax, res), np.arange(ymin + res / 2, ymax, res)
+    X, Y = np.meshgrid(xs, ys)
+    points = np.column_stack([X.ravel(), Y.ravel()])
+    free = (point_clearance(points, layout.boxes, layout.circles) > inflate).reshape(X.shape)
+    regions, _ = ndimage.label(free)
+
+    def region(p):
+        return regions[int((p[1] - ymin) / res), int((p[0] - xmin) / res)]
+
+    return region(layout.start) != 0 and region(layout.start) == region(layout.goal)
+
+
+@pytest.mark.parametrize("name", sorted(FROZEN))
+def test_heldout_worlds_are_frozen_and_solvable(name):
+    import hashlib
+
+    from xain_verify.sim import CrowdNavEnv
+    from xain_verify.sim._scenario import SCENARIO_DIR
+    from xain_verify.sim._scene import ROBOT_WIDTH
+
+    path = SCENARIO_DIR / f"{name}.toml"
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == FROZEN[name]
+    env = CrowdNavEnv(scenario=name)
+    assert env.scenario.heldout and env.scenario.name == name
+    for seed in range(10_000, 10_010):
+        _, info = env.reset(seed=seed)
+        lay = env.layout
+        assert _free_path(lay, env.scenario.arena, ROBOT_WIDTH / 2 + 0.03), seed
+        peds = info["pedestrians"]
+        if len(peds):
+            assert (np.hypot(*(peds[:, :2] - lay.start[:2]).T) - lay.radii).min() > 0.4
+    # The check can fail: no robot fits through aisles or a doorway 1.2 m wide
+    # with 0.62 m of clearance on each side.
+    if name in ("heldout/aisles", "heldout/doorway"):
+        assert not _free_path(lay, env.scenario.arena, 0.62)
+    env.close()

@@ -20,7 +20,6 @@ from ..exceptions import ExitCode, InputError
 
 #: First seed reserved for evaluation (see the module docstring).
 EVAL_SEED = 10_000
-MAX_EPISODES = 10_000  # per world and policy
 MAX_SEED = 2**62
 
 _DEFINITIONS = (
@@ -42,8 +41,9 @@ def _int_in(lo: int, hi: int):
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"must be in {lo}..{hi}, got {value}")
+        if value < lo or (hi is not None and value > hi):
+            bounds = f"at least {lo}" if hi is None else f"in {lo}..{hi}"
+            raise argparse.ArgumentTypeError(f"must be {bounds}, got {value}")
         return value
 
     return parse
@@ -52,9 +52,9 @@ def _int_in(lo: int, hi: int):
 def _common(p, *, episodes: int, seed: int) -> None:
     p.add_argument(
         "--episodes",
-        type=_int_in(1, MAX_EPISODES),
+        type=_int_in(1, None),
         default=episodes,
-        help=f"episodes per world and policy (default {episodes}, at most {MAX_EPISODES})",
+        help=f"episodes per world and policy (default {episodes}, at most 10000)",
     )
     p.add_argument(
         "--seed",
@@ -131,6 +131,17 @@ def register(sub) -> None:
     t.set_defaults(func=_table)
 
 
+def _check_episodes(args) -> None:
+    from ..sim.evaluate import MAX_EPISODES
+
+    if args.episodes > MAX_EPISODES:
+        raise InputError(
+            f"{args.episodes} episodes is over the limit",
+            where="--episodes",
+            fix=f"use at most {MAX_EPISODES}",
+        )
+
+
 def _check_outputs(*, inputs, files=(), dirs=()) -> None:
     """Refuse unusable output paths before any work: a missing folder, a directory, an input."""
     sources = {os.path.realpath(p) for p in inputs if p is not None and os.path.exists(p)}
@@ -204,6 +215,7 @@ def _eval(args) -> ExitCode:
     from ..sim.evaluate import load_policy
     from ..sim.metrics import episode_metrics, format_table
 
+    _check_episodes(args)
     scenarios = suite(args.suite) if args.suite else [load_scenario(args.scenario)]
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, files=[args.json], dirs=[args.plot])
@@ -317,6 +329,7 @@ def _table(args) -> ExitCode:
     from ..sim.evaluate import load_policy
     from ..sim.metrics import format_cell
 
+    _check_episodes(args)
     scenarios = suite(args.suite)
     specs = {title: getattr(args, key) for key, title in _ROWS if getattr(args, key) is not None}
     if args.baseline:

@@ -447,7 +447,7 @@ class _Parser(TableReader):
             },
         )
         default_name = self.path.stem
-        if self.path.resolve().parent.parent == SCENARIO_DIR:  # shipped, in a sub-folder
+        if self.path.resolve().parent.parent == SCENARIO_DIR.resolve():  # shipped, in a sub-folder
             default_name = f"{self.path.parent.name}/{self.path.stem}"
         name = d.get("name", default_name)
         if not isinstance(name, str) or not name:

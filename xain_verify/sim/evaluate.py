@@ -20,7 +20,10 @@ from ._scenario import load_scenario
 from .metrics import Trajectory, summarize
 from .rollout import run_episodes
 
-__all__ = ["EvalResult", "Policy", "evaluate", "load_policy"]
+__all__ = ["MAX_EPISODES", "EvalResult", "Policy", "evaluate", "load_policy"]
+
+#: The most episodes one evaluation runs (per scenario and policy).
+MAX_EPISODES = 10_000
 
 
 @runtime_checkable
@@ -77,6 +80,12 @@ def load_policy(spec: str | os.PathLike[str]) -> Policy:
                 path=path,
                 fix="pip install 'xain-verify[train]'",
             ) from None
+        import torch
+
+        # A small MLP on a batch of at most a few observations gains nothing from
+        # intra-op threads, and on a shared machine they contend: measured here,
+        # 39 ms per batch of 8 with 2 threads against 0.45 ms with 1.
+        torch.set_num_threads(1)
         return load_expert(path)
     raise InputError(
         f"unknown policy file type {path.suffix!r}",
@@ -105,8 +114,14 @@ def evaluate(
     """
     from .crowdnav import CrowdNavEnv
 
-    if episodes < 1:
-        raise InputError(f"episodes must be at least 1, got {episodes}")
+    if (
+        isinstance(episodes, bool)
+        or not isinstance(episodes, int)
+        or not 1 <= episodes <= MAX_EPISODES
+    ):
+        raise InputError(f"episodes must be an integer in 1..{MAX_EPISODES}, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     scenario = load_scenario(scenario)
     schema = load_schema("crowdnav")
 
