@@ -27,18 +27,6 @@ def boundary_states(policy, base):
     return np.concatenate(states)
 
 
-def test_float32_floor_is_the_largest_float32_not_above():
-    rng = np.random.default_rng(0)
-    t = np.concatenate([rng.normal(size=10_000), [0.5, 1e-45, -1e-45, 3.4e38]])
-    f = float32_floor(t)
-    assert f.dtype == np.float32
-    assert (f.astype(np.float64) <= t).all()
-    assert (np.nextafter(f, np.float32(np.inf)).astype(np.float64) > t).all()
-    # About a quarter of thresholds round up under a plain float32 cast: that is
-    # exactly the case a verifier reasoning over float64 thresholds gets wrong.
-    assert ((t.astype(np.float32).astype(np.float64) > t).mean()) > 0.2
-
-
 def test_imported_tree_predicts_exactly_as_sklearn(crowdnav, fitted_tree):
     clf, policy = fitted_tree
     rng = np.random.default_rng(1)

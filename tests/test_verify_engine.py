@@ -150,24 +150,6 @@ def test_z3_witness_that_is_not_float32_is_requeried(handbuilt, tmp_path):
     assert r.violations[0].witness[1] == 0.25
 
 
-def test_float32_segments_enumerate_exactly():
-    for lo, hi in [
-        (1.0, 1.0000009536743164),
-        (-1.0, -0.25),
-        (float(np.float32(-1e-40)), float(np.float32(1e-40))),
-        (0.0, 3.0),
-    ]:
-        segs = _smt.float32_segments(lo, hi)
-        values = [a + k * u for a, u, c in segs for k in (0, c)]
-        assert min(values) == lo and max(values) == float(np.float32(hi))
-        total = sum(c + 1 for _, _, c in segs)
-        bits = np.array([lo, hi], dtype=np.float32).view(np.int32).astype(np.int64)
-        if lo >= 0:
-            assert total == bits[1] - bits[0] + 1
-        elif hi <= 0:
-            assert total == bits[0] - bits[1] + 1
-
-
 def test_first_stops_at_one_violation(fitted):
     full = results(check([fitted], ["freezing"]))["freezing"]
     assert len(full.violations) > 1

@@ -3,7 +3,7 @@
 Routing is exactly scikit-learn's: a state is cast to float32, and at an
 internal node it goes left when ``float64(x[feature]) <= threshold`` (the
 threshold is a float64). Because the input is float32, the set of values that
-go left is ``x <= float32_floor(threshold)``; :meth:`TreePolicy.leaf_boxes`
+go left is ``x <= floor_array(threshold)`` (:mod:`xain_verify._float32`); :meth:`TreePolicy.leaf_boxes`
 returns, for every leaf, the closed box of float32 states that reach it.
 """
 
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _float32
 from .._io import atomic_write_text, canonical_json, sha256_hex
 from ..exceptions import InputError
 from ._schema import Schema, load_schema
@@ -31,15 +32,6 @@ MAX_NODES = 500_000
 MAX_FILE_BYTES = 128 * 2**20
 
 _LEAF = -1
-
-
-def float32_floor(t: np.ndarray) -> np.ndarray:
-    """Largest float32 value ``<= t`` for each float64 ``t`` (inf stays inf)."""
-    t = np.asarray(t, dtype=np.float64)
-    f = t.astype(np.float32)  # round to nearest
-    up = f.astype(np.float64) > t
-    f[up] = np.nextafter(f[up], np.float32(-np.inf))
-    return f
 
 
 @dataclass(frozen=True)
@@ -114,7 +106,7 @@ class TreePolicy:
         self.feature = np.where(leaf, _LEAF, self.feature)
         self.threshold = np.where(leaf, 0.0, self.threshold)
         self.action = np.where(leaf, self.action, _LEAF)
-        self._threshold32 = float32_floor(self.threshold)
+        self._threshold32 = _float32.floor_array(self.threshold)
         # Immutable: derived facts (parents, depths) are cached.
         for arr in (self.left, self.right, self.feature, self.threshold, self.action):
             arr.flags.writeable = False
@@ -310,7 +302,7 @@ class TreePolicy:
             lo_l, hi_l = lo, hi.copy()
             hi_l[k, f] = np.minimum(hi_l[k, f], t32)
             lo_r, hi_r = lo.copy(), hi
-            above = np.nextafter(self._threshold32[inner], np.float32(np.inf)).astype(np.float64)
+            above = _float32.next_up(self._threshold32[inner]).astype(np.float64)
             lo_r[k, f] = np.maximum(lo_r[k, f], above)
             level = np.concatenate([self.left[inner], self.right[inner]])
             low = np.concatenate([lo_l, lo_r])

@@ -27,9 +27,10 @@ from fractions import Fraction
 
 import numpy as np
 
+from .. import _float32
 from ..exceptions import ExitCode, XainError
 from . import _expr
-from ._intervals import SAT, UNKNOWN, Program, f32_ceil, f32_floor
+from ._intervals import SAT, UNKNOWN, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation
 from ._smt import Session
 from ._spec import BoundSpec, Spec, load_spec
@@ -49,8 +50,8 @@ def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
     hi = schema.high.copy()
     for i, f in enumerate(schema.features):
         if f.kind == "real":
-            lo[i] = f32_ceil(Fraction(f.low))
-            hi[i] = f32_floor(Fraction(f.high))
+            lo[i] = _float32.ceil(Fraction(f.low))
+            hi[i] = _float32.floor(Fraction(f.high))
     return lo, hi
 
 

@@ -49,9 +49,10 @@ from fractions import Fraction
 
 import numpy as np
 
+from .. import _float32
 from . import _expr as E
 
-__all__ = ["MAX_DISJUNCTS", "SAT", "UNKNOWN", "UNSAT", "Program", "f32_ceil", "f32_floor"]
+__all__ = ["MAX_DISJUNCTS", "SAT", "UNKNOWN", "UNSAT", "Program"]
 
 #: Beyond this many disjuncts the condition is left to z3 as a whole.
 MAX_DISJUNCTS = 256
@@ -59,36 +60,6 @@ MAX_DISJUNCTS = 256
 BLOCK = 4096
 
 UNSAT, SAT, UNKNOWN = 0, 1, 2
-
-_F32_UP = np.float32(np.inf)
-_F32_DOWN = np.float32(-np.inf)
-
-
-def f32_floor(q: Fraction) -> float:
-    """Largest float32 value ``<= q``."""
-    f = np.float32(float(q))
-    while Fraction(float(f)) > q:
-        f = np.nextafter(f, _F32_DOWN)
-    while Fraction(float(np.nextafter(f, _F32_UP))) <= q:
-        f = np.nextafter(f, _F32_UP)
-    return float(f)
-
-
-def f32_ceil(q: Fraction) -> float:
-    """Smallest float32 value ``>= q``."""
-    return -f32_floor(-q)
-
-
-def f32_below(q: Fraction) -> float:
-    """Largest float32 value ``< q``."""
-    f = f32_floor(q)
-    return float(np.nextafter(np.float32(f), _F32_DOWN)) if Fraction(f) == q else f
-
-
-def f32_above(q: Fraction) -> float:
-    """Smallest float32 value ``> q``."""
-    return -f32_below(-q)
-
 
 # ----------------------------------------------------------------------------- lowering
 
@@ -248,15 +219,15 @@ def _atom(cmp: E.Cmp, schema) -> _Atom:
             return _Atom("bound", var=i, lo=r[0], hi=r[1])
         lo, hi = -math.inf, math.inf
         if op == "<=":
-            hi = f32_floor(q)
+            hi = _float32.floor(q)
         elif op == "<":
-            hi = f32_below(q)
+            hi = _float32.below(q)
         elif op == ">=":
-            lo = f32_ceil(q)
+            lo = _float32.ceil(q)
         elif op == ">":
-            lo = f32_above(q)
+            lo = _float32.above(q)
         else:
-            lo, hi = f32_ceil(q), f32_floor(q)  # empty unless q is a float32
+            lo, hi = _float32.ceil(q), _float32.floor(q)  # empty unless q is a float32
         return _Atom("bound", var=i, lo=lo, hi=hi)
     if any(schema.features[i].kind == "real" for i in coeffs):
         return _Atom("opaque")

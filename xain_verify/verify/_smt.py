@@ -28,9 +28,10 @@ from fractions import Fraction
 import numpy as np
 import z3
 
+from .. import _float32
 from . import _expr as E
 
-__all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode", "float32_segments"]
+__all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode"]
 
 #: Most binades (constant-spacing runs of float32 values) encoded per real feature.
 MAX_SEGMENTS = 300
@@ -242,7 +243,7 @@ class Session:
                 if self.xs.kind[i] != "real":
                     continue
                 x = self.xs.consts[i]
-                segments = float32_segments(lo[i], hi[i])
+                segments = _float32.segments(lo[i], hi[i], limit=MAX_SEGMENTS)
                 if segments is None:
                     return (
                         "unknown",
@@ -283,7 +284,7 @@ class Session:
             if self.xs.kind[i] != "real":
                 base[i] = v
             else:
-                reals.append((i, _snaps(v, lo[i], hi[i])))
+                reals.append((i, _float32.snaps(v, lo[i], hi[i])))
                 base[i] = reals[-1][1][0]
         if not reals:
             yield base
@@ -326,47 +327,3 @@ def _sexpr_number(text: str) -> Fraction | None:
                 a, b = _sexpr_number(body[:k]), _sexpr_number(body[k + 1 :])
                 return None if a is None or b is None or b == 0 else a / b
     return None
-
-
-def _snaps(q: Fraction, lo: float, hi: float) -> list[float]:
-    """float32 values near ``q`` inside ``[lo, hi]``: nearest first, then below and above."""
-    near = np.float32(float(q))
-    down = near if Fraction(float(near)) <= q else np.nextafter(near, np.float32(-np.inf))
-    up = near if Fraction(float(near)) >= q else np.nextafter(near, np.float32(np.inf))
-    out = []
-    for v in (near, down, up):
-        v = float(min(max(float(v), lo), hi))
-        if v not in out:
-            out.append(v)
-    return out
-
-
-def float32_segments(lo: float, hi: float):
-    """``[(a, u, count)]``: the float32 values in ``[lo, hi]`` are ``a + k*u``, ``k = 0..count``.
-
-    ``lo`` and ``hi`` are float32 values. None if there are more than
-    :data:`MAX_SEGMENTS` segments.
-    """
-    out = []
-    a = np.float32(lo)
-    top = Fraction(float(np.float32(hi)))
-    while Fraction(float(a)) <= top:
-        if len(out) >= MAX_SEGMENTS:
-            return None
-        nxt = np.nextafter(a, np.float32(np.inf))
-        fa = Fraction(float(a))
-        u = Fraction(float(nxt)) - fa
-        if a >= 0:
-            end = u * 2**24  # top of the binade [2^e, 2^(e+1)] where the spacing is u
-        else:
-            end = -(u * 2**23)
-            if end < fa:  # negative subnormals: the spacing stays u through zero
-                end = u * 2**24
-        end = min(end, top)
-        count = (end - fa) / u
-        assert count.denominator == 1
-        out.append((fa, u, int(count)))
-        a = np.nextafter(np.float32(float(end)), np.float32(np.inf))
-        if not np.isfinite(a):
-            break
-    return out
