@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 
 from xain_verify import InputError, load_schema
@@ -55,10 +56,21 @@ def test_load_by_name_and_by_path_agree(crowdnav):
     assert crowdnav.hash.startswith("sha256:") and len(crowdnav.hash) == 71
 
 
+def test_observation_bounds_are_the_float32_casts(crowdnav):
+    low, high = crowdnav.observation_bounds()
+    assert low.dtype == high.dtype == np.float32
+    assert np.array_equal(low, crowdnav.low.astype(np.float32))
+    assert np.array_equal(high, crowdnav.high.astype(np.float32))
+    assert low[1] == np.float32(-np.pi) and float(low[1]) < -math.pi  # outward at pi
+    low[0] = 7  # fresh arrays: the schema is unchanged
+    assert crowdnav.observation_bounds()[0][0] == 0
+
+
 def test_sampled_states_lie_in_the_domain(crowdnav):
     X = crowdnav.sample(500, random_state=1)
     assert X.dtype.name == "float32"
-    assert (X >= crowdnav.low).all() and (X <= crowdnav.high).all()
+    low, high = crowdnav.observation_bounds()
+    assert (X >= low).all() and (X <= high).all()
     assert set(X[:, 3:].ravel().tolist()) <= {0.0, 1.0}
 
 
@@ -83,6 +95,14 @@ def test_unknown_schema_name():
         (
             "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\nhihg = 2\n",
             r"features\[0\]\.hihg: unknown key; use one of description, high, kind, low, name, unit",
+        ),
+        (
+            "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\nhigh = 1e39\n",
+            r"features\[0\]: the bounds must lie within \+-3\.40282e\+38",
+        ),
+        (
+            "name = 'x'\n[[features]]\nname = 'a'\nkind = 'int'\nlow = -20000000\n",
+            r"features\[0\]: the bounds must lie within \+-1\.67772e\+07",
         ),
         (
             "name = 'x'\n[[features]]\nname = 'a'\nkind = 'real'\n[[actions]]\nname='go'\nv=1\nw=0\n",

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _float32
 from .._io import TableReader, canonical_json, read_toml, resolve_data_file, sha256_hex
 from ..exceptions import InputError
 
@@ -35,6 +36,8 @@ KNOWN_TAGS = {
 }
 
 _FEATURE_KINDS = ("real", "int", "binary")
+#: Integral bounds stay exact in float32 up to this magnitude.
+_INT_LIMIT = 2**24
 
 
 @dataclass(frozen=True)
@@ -170,6 +173,30 @@ class Schema:
     def high(self) -> np.ndarray:
         """Upper bound of every feature's domain, shape ``(n_features,)``."""
         return np.array([f.high for f in self.features], dtype=np.float64)
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The domain as float32 states: what an env emits and what a certificate covers.
+
+        A state is float32 (trees route float32 input), so the domain of a real
+        feature is the set of values a float32 cast of some ``x`` in
+        ``[low, high]`` can produce: ``float32(low) .. float32(high)``, every
+        float32 value in between (:func:`xain_verify._float32.cast`). Each end
+        rounds to nearest, which is outward when the nearest float32 lies
+        outside (``float32(pi) > pi``). Integral features keep their integer
+        bounds, exact in float32. Every env's ``observation_space`` is
+        ``Box(*schema.observation_bounds())`` and the verifier's domain is the
+        same pair (:func:`xain_verify.verify.domain_bounds`).
+
+        Returns
+        -------
+        low, high : ndarray of shape (n_features,), float32
+            Fresh arrays, bounds included.
+        """
+        low = np.empty(self.n_features, np.float32)
+        high = np.empty(self.n_features, np.float32)
+        for i, f in enumerate(self.features):
+            low[i], high[i] = _float32.cast(f.low, f.high)
+        return low, high
 
     @cached_property
     def integral(self) -> np.ndarray:
@@ -332,6 +359,11 @@ class _SchemaParser(TableReader):
         high = float(self.get(t, "high", (int, float), where, default=1))
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
             raise self.error(where, "the domain needs finite low <= high")
+        # States are float32: bounds beyond float32 could not be emitted, and
+        # integers beyond 2^24 would not be exact.
+        limit = _float32.MAX if kind == "real" else float(_INT_LIMIT)
+        if not (-limit <= low and high <= limit):
+            raise self.error(where, f"the bounds must lie within +-{limit:g} (exact in float32)")
         if kind != "real" and not (low.is_integer() and high.is_integer()):
             raise self.error(where, f"a {kind} feature needs integer bounds")
         return Feature(

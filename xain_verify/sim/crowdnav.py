@@ -46,17 +46,26 @@ class CrowdNavEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(213,)`` of float32 with the bounds of the ``crowdnav`` schema, in
-    its order:
+    ``Box(213,)`` of float32, ``Box(*schema.observation_bounds())`` for the
+    ``crowdnav`` schema: exactly the domain ``xain-verify check`` certifies
+    over (see specs/README.md, "The domain"). In the schema's order:
 
-    | Index    | Observation                                      | Min  | Max |
-    |----------|--------------------------------------------------|------|-----|
-    | 0        | goal distance (m), clipped                        | 0    | 20  |
-    | 1        | goal bearing (rad) from the heading, + = left     | -pi  | pi  |
-    | 2        | previous action (3 = stop at the first step)      | 0    | 9   |
-    | 3-72     | occupancy grid at t (row * 10 + col)              | 0    | 1   |
-    | 73-142   | occupancy grid at t-1                             | 0    | 1   |
-    | 143-212  | occupancy grid at t-2                             | 0    | 1   |
+    | Index    | Observation                                      | Min         | Max        |
+    |----------|--------------------------------------------------|-------------|------------|
+    | 0        | goal distance (m), clipped                        | 0           | 20         |
+    | 1        | goal bearing (rad) from the heading, + = left     | float32(-pi) | float32(pi) |
+    | 2        | previous action (3 = stop at the first step)      | 0           | 9          |
+    | 3-72     | occupancy grid at t (row * 10 + col)              | 0           | 1          |
+    | 73-142   | occupancy grid at t-1                             | 0           | 1          |
+    | 143-212  | occupancy grid at t-2                             | 0           | 1          |
+
+    Each value is computed in float64 and cast to float32, so the bearing's
+    bounds are ``float32(±pi)`` = ±3.1415927, just outside ±pi: the goal
+    straight behind reads -3.1415927. Every bound is an observation the env
+    emits (``tests/test_domain.py``), with two caveats: ``prev_action`` stays
+    within 0..5 with ``action_set=6``, and ``goal_dist`` reads 0 only when the
+    robot stands exactly on the goal (an episode ends within
+    ``goal_tolerance``).
 
     The lidar has 512 beams, beam ``i`` at ``-120 + i * 240 / 511`` degrees,
     4 m range. The grid has 7 rings (edges 0.1, 0.3, 0.5, 0.7, 1, 2, 3, 4 m)
@@ -167,11 +176,8 @@ class CrowdNavEnv(gym.Env):
         self._d_max = float(self.schema.high[self.schema.feature_index("goal_dist")])
         self._obs_size = len(self.schema.low)
         self.action_space = spaces.Discrete(action_set)
-        self.observation_space = spaces.Box(
-            self.schema.low.astype(np.float32),
-            self.schema.high.astype(np.float32),
-            dtype=np.float32,
-        )
+        # The checker's domain, by construction (one definition: Schema.observation_bounds).
+        self.observation_space = spaces.Box(*self.schema.observation_bounds(), dtype=np.float32)
         self._world = make_world(backend)
         self._layout = None
 

@@ -5,8 +5,9 @@ For a tree and a bound spec, leaf ``k``'s query is
     box_k ∩ domain  ∧  condition  ∧  action_k ∈ forbidden
 
 where ``box_k`` is the exact float32 box of the states reaching the leaf
-(:meth:`TreePolicy.leaf_boxes`) and the domain is the schema's, rounded
-inward to float32 values (real features) or integers (int and binary ones).
+(:meth:`TreePolicy.leaf_boxes`) and the domain is :func:`domain_bounds`: the
+float32 casts of each real feature's interval (both ends rounded to nearest,
+as an env's cast rounds them) and the integers of each int and binary one.
 The spec holds iff every query is UNSAT.
 
 Leaves whose action is allowed or whose box misses the domain are UNSAT
@@ -23,11 +24,9 @@ re-evaluated exactly (:func:`_replay`): a mismatch raises
 from __future__ import annotations
 
 import time
-from fractions import Fraction
 
 import numpy as np
 
-from .. import _float32
 from ..exceptions import ExitCode, XainError
 from . import _expr
 from ._intervals import SAT, UNKNOWN, Program
@@ -45,14 +44,14 @@ class InternalCheckError(XainError):
 
 
 def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
-    """The schema domain rounded inward: float32 values for real features, integers otherwise."""
-    lo = schema.low.copy()
-    hi = schema.high.copy()
-    for i, f in enumerate(schema.features):
-        if f.kind == "real":
-            lo[i] = _float32.ceil(Fraction(f.low))
-            hi[i] = _float32.floor(Fraction(f.high))
-    return lo, hi
+    """The domain every query ranges over, as float64 arrays (exact float32 values).
+
+    It is :meth:`Schema.observation_bounds`, the bounds of every env's
+    ``observation_space``: a real feature spans the float32 casts of its real
+    interval, an integral one its integers.
+    """
+    lo, hi = schema.observation_bounds()
+    return lo.astype(np.float64), hi.astype(np.float64)
 
 
 class _Boxes:
