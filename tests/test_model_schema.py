@@ -1,10 +1,16 @@
+import builtins
+import io
+import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO, run_cli, small_tree
 
-from xain_verify import InputError, load_schema
-from xain_verify.model import available_schemas
+from xain_verify import InputError, TreePolicy, load_schema
+from xain_verify.model import available_schemas, registered_schema
 
 
 def test_crowdnav_layout_matches_the_paper(crowdnav):
@@ -114,4 +120,121 @@ def test_malformed_schema_names_file_and_key(tmp_path, text, message):
     path = tmp_path / "bad.toml"
     path.write_text(text)
     with pytest.raises(InputError, match=message):
+        load_schema(path)
+
+
+# ----------------------------------------------------------------------------- names stay names
+
+EVIL_NAMES = [
+    "../../../../etc/passwd",
+    "/etc/passwd",
+    "crowdnav.toml",
+    "schemas/crowdnav",
+    "..",
+    "CrowdNav",
+    "crowdnav\n",
+    "ｃrowdnav",  # fullwidth c
+    "c" * 65,
+    "",
+]
+
+
+def tree_doc(name, schema):
+    tree = small_tree(schema)
+    doc = tree.to_dict()
+    doc["schema"]["name"] = name
+    return doc
+
+
+class Opened:
+    """Records every path opened, read or stat-ed through the usual functions."""
+
+    def __init__(self, monkeypatch):
+        self.paths = []
+        for owner, attr in [
+            (builtins, "open"),
+            (io, "open"),
+            (os, "open"),
+            (os, "stat"),
+            (Path, "open"),
+            (Path, "read_bytes"),
+            (Path, "read_text"),
+            (Path, "stat"),
+        ]:
+            monkeypatch.setattr(owner, attr, self.wrap(getattr(owner, attr)))
+
+    def wrap(self, real):
+        def spy(first, *args, **kwargs):
+            self.paths.append(str(first))
+            return real(first, *args, **kwargs)
+
+        return spy
+
+
+@pytest.mark.parametrize("name", EVIL_NAMES)
+def test_a_schema_name_in_a_tree_is_a_name_never_a_path(tmp_path, monkeypatch, crowdnav, name):
+    # A copy of the real schema at the path named: hash and content would match.
+    target = tmp_path / "copy.toml"
+    target.write_text(Path(crowdnav.source).read_text())
+    tree_path = tmp_path / "tree.json"
+    doc = tree_doc(str(target) if name == "/etc/passwd" else name, crowdnav)
+    tree_path.write_text(json.dumps(doc))
+    opened = Opened(monkeypatch)
+    with pytest.raises(InputError) as info:
+        TreePolicy.load(tree_path)
+    monkeypatch.undo()
+    err = str(info.value)
+    assert err.startswith(f"{tree_path}:schema.name: ")
+    assert "-s/--schema FILE" in err
+    assert str(tree_path) in opened.paths  # the spy sees reads
+    assert all(p == str(tree_path) for p in opened.paths), opened.paths
+
+
+def test_a_path_as_schema_name_exits_2_without_reading_it(tmp_path, crowdnav):
+    sentinel = tmp_path / "sentinel.toml"
+    sentinel.write_text(Path(crowdnav.source).read_text())
+    os.chmod(sentinel, 0)  # opening it would fail with "permission denied" (unless root)
+    for name in ("../../../../etc/passwd", str(sentinel)):
+        path = tmp_path / "t.json"
+        path.write_text(json.dumps(tree_doc(name, crowdnav)))
+        code, out, err = run_cli("check", path)
+        assert code == 2 and out == ""
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+        assert "is not a schema name" in err and "schema.name" in err
+        assert "passwd:" not in err and "TOML" not in err
+
+
+def test_a_custom_schema_comes_from_the_command_line(tmp_path):
+    tiny_schema = REPO / "tests/data/verify_tiny.toml"
+    tiny = TreePolicy(
+        schema=tiny_schema, left=[-1], right=[-1], feature=[-1], threshold=[0], action=[1]
+    )
+    path = tmp_path / "tiny.json"
+    tiny.save(path)
+    # The file names 'verify-tiny', which is not shipped: refused, pointing at -s.
+    with pytest.raises(
+        InputError, match=r"schema\.name: unknown schema 'verify-tiny'.*-s/--schema"
+    ):
+        TreePolicy.load(path)
+    assert TreePolicy.load(path, schema=tiny_schema).schema.name == "verify-tiny"
+    for command in ("show", "export"):
+        code, out, err = run_cli(command, path, "-s", tiny_schema)
+        assert (code == 0 and "verify-tiny" in out + err) or "stop" in out, (out, err)
+        code, out, err = run_cli(command, path)
+        assert code == 2 and "unknown schema 'verify-tiny'" in err
+
+
+def test_registered_schema(crowdnav):
+    assert registered_schema("crowdnav") is crowdnav
+    for name in [*EVIL_NAMES, None, 3, ["crowdnav"]]:
+        with pytest.raises(InputError, match="schema"):
+            registered_schema(name)
+
+
+def test_a_schema_file_needs_a_valid_name(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(
+        "name = '../x'\nfeatures = []\n[[actions]]\nname='s'\nv=0\nw=0\ntags=['stop']\n"
+    )
+    with pytest.raises(InputError, match=r"s\.toml:name: '\.\./x' is not a valid schema name"):
         load_schema(path)

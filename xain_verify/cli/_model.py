@@ -42,6 +42,7 @@ def register(sub) -> None:
         description="Print a tree's size, depth, action histogram and provenance.",
     )
     p.add_argument("tree", type=Path)
+    _schema_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_show)
 
@@ -53,6 +54,7 @@ def register(sub) -> None:
         "DecisionTreeClassifier that predicts identically (needs --output).",
     )
     p.add_argument("tree", type=Path)
+    _schema_option(p)
     p.add_argument("--to", choices=["text", "dot", "sklearn"], default="text")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     p.add_argument(
@@ -99,8 +101,18 @@ def summary(policy: TreePolicy) -> dict:
     }
 
 
+def _schema_option(p) -> None:
+    # The only way to a custom schema: a tree file names a registered schema, never a path.
+    p.add_argument(
+        "-s",
+        "--schema",
+        metavar="NAME|FILE",
+        help="schema for trees made over a schema file that is not shipped",
+    )
+
+
 def _show(args) -> ExitCode:
-    info = summary(TreePolicy.load(args.tree))
+    info = summary(TreePolicy.load(args.tree, schema=args.schema))
     if args.json:
         print(json.dumps(info, indent=2))
         return ExitCode.OK
@@ -121,7 +133,7 @@ def _show(args) -> ExitCode:
 
 
 def _export(args) -> ExitCode:
-    policy = TreePolicy.load(args.tree)
+    policy = TreePolicy.load(args.tree, schema=args.schema)
     if args.to == "sklearn":
         if args.output is None:
             raise InputError("--to sklearn writes a binary .skops file", fix="give -o FILE.skops")

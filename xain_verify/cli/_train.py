@@ -116,7 +116,7 @@ def _extract(args) -> ExitCode:
     import numpy as np
 
     from ..extract import extract
-    from ..model import from_sklearn
+    from ..model import from_sklearn, registered_schema
     from ..train import load_expert, run_episodes, stage_env_factory, summarize
 
     expert = load_expert(args.expert)
@@ -126,6 +126,10 @@ def _extract(args) -> ExitCode:
             path=args.expert,
             where="expert.json:schema",
         )
+    try:  # a name read from a file: registered names only, never a path
+        schema = registered_schema(expert.schema)
+    except InputError as exc:
+        raise exc.located(path=args.expert, where="expert.json:schema.name") from None
     env = expert.env
     stages = list(env.get("stages") or [])
     if args.stage:
@@ -177,7 +181,7 @@ def _extract(args) -> ExitCode:
         "iterations": result.iterations,
         "seconds": result.seconds,
     }
-    policy = from_sklearn(result.tree, schema=expert.schema, provenance=provenance)
+    policy = from_sklearn(result.tree, schema=schema, provenance=provenance)
     if args.report_on:
         make = stage_env_factory(env, args.report_on)
         n = args.report_episodes

@@ -2,7 +2,15 @@
 
 from .._float32 import floor_array as float32_floor
 from ._export import export_dot, export_text
-from ._schema import Action, Feature, Grid, Schema, available_schemas, load_schema
+from ._schema import (
+    Action,
+    Feature,
+    Grid,
+    Schema,
+    available_schemas,
+    load_schema,
+    registered_schema,
+)
 from ._sklearn import from_sklearn, load_sklearn_model, to_sklearn
 from ._tree import LeafBoxes, TreePolicy
 
@@ -20,5 +28,6 @@ __all__ = [
     "from_sklearn",
     "load_schema",
     "load_sklearn_model",
+    "registered_schema",
     "to_sklearn",
 ]

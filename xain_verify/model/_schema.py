@@ -4,12 +4,19 @@ A schema is a TOML data file (``xain_verify/model/schemas/NAME.toml`` for the
 shipped ones, or any path). It names every feature with its kind and domain,
 describes the occupancy grid that the spec language and the repairs reason
 about, and lists the actions with their velocities and tags.
+
+Names stay names: a schema reference inside a data file (a tree's
+``schema.name``) is resolved by :func:`registered_schema`, which accepts a
+registered name only, never a path. A schema file is read only when a person
+names it: :func:`load_schema` with a path, ``-s/--schema FILE`` on the
+command line.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -20,9 +27,22 @@ from .. import _float32
 from .._io import TableReader, canonical_json, read_toml, resolve_data_file, sha256_hex
 from ..exceptions import InputError
 
-__all__ = ["KNOWN_TAGS", "Action", "Feature", "Grid", "Schema", "available_schemas", "load_schema"]
+__all__ = [
+    "KNOWN_TAGS",
+    "NAME_PATTERN",
+    "Action",
+    "Feature",
+    "Grid",
+    "Schema",
+    "available_schemas",
+    "load_schema",
+    "registered_schema",
+]
 
 _SCHEMA_DIR = Path(__file__).with_name("schemas")
+#: A schema name: ASCII lower-case letters, digits, ``-`` and ``_``, starting
+#: with a letter, at most 64 characters. No ``/``, ``.`` or ``\\``: never a path.
+NAME_PATTERN = re.compile(r"[a-z][a-z0-9_-]{0,63}")
 
 #: Tags with a fixed meaning; each is checked against the action's velocities.
 KNOWN_TAGS = {
@@ -282,6 +302,28 @@ def load_schema(name_or_path: str | os.PathLike[str] | Schema) -> Schema:
     return _cached_load(path.resolve())
 
 
+def registered_schema(name) -> Schema:
+    """The shipped schema called ``name``, for a reference read from a data file.
+
+    ``name`` must match :data:`NAME_PATTERN` and be one of
+    :func:`available_schemas`; it is checked before any file is touched, so a
+    path (``"../../etc/passwd"``) is refused without being opened.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is not a registered schema name.
+    """
+    fix = "use a shipped schema name, or give the schema file explicitly (-s/--schema FILE)"
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."
+        raise InputError(f"{shown} is not a schema name (a name, never a path)", fix=fix)
+    if name not in available_schemas():
+        names = ", ".join(available_schemas())
+        raise InputError(f"unknown schema {name!r} (shipped: {names})", fix=fix)
+    return _cached_load((_SCHEMA_DIR / f"{name}.toml").resolve())
+
+
 _CACHE: dict[tuple[Path, float], Schema] = {}
 
 
@@ -304,6 +346,12 @@ class _SchemaParser(TableReader):
             self.data, "", {"name", "version", "description", "features", "grid", "actions"}
         )
         name = self.get(d, "name", str, "")
+        if not NAME_PATTERN.fullmatch(name):
+            raise self.error(
+                "name",
+                f"{name[:60]!r} is not a valid schema name",
+                fix="use lower-case ASCII letters, digits, - and _, starting with a letter",
+            )
         version = self.get(d, "version", int, "", default=1)
         description = self.get(d, "description", str, "", default="")
         features = [self.feature(i, t) for i, t in enumerate(self.get(d, "features", list, ""))]

@@ -20,7 +20,7 @@ import numpy as np
 from .. import _float32
 from .._io import atomic_write_text, canonical_json, sha256_hex
 from ..exceptions import InputError
-from ._schema import Schema, load_schema
+from ._schema import Schema, load_schema, registered_schema
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "MAX_FILE_BYTES", "MAX_NODES", "LeafBoxes", "TreePolicy"]
 
@@ -416,7 +416,13 @@ def _load(cls, path: Path, schema) -> TreePolicy:
     meta = doc.get("schema")
     if not isinstance(meta, dict) or not isinstance(meta.get("name"), str):
         raise InputError("missing schema name", where="schema.name")
-    schema = load_schema(schema if schema is not None else meta["name"])
+    if schema is not None:  # chosen by the caller (-s/--schema FILE)
+        schema = load_schema(schema)
+    else:  # named by the file: a registered name only, never a path
+        try:
+            schema = registered_schema(meta["name"])
+        except InputError as exc:
+            raise exc.located(where="schema.name") from None
     if meta.get("hash") != schema.hash:
         raise InputError(
             f"schema hash {meta.get('hash')} does not match schema {schema.name!r} ({schema.hash})",
