@@ -3,13 +3,12 @@
 import json
 import xml.etree.ElementTree as ET
 
-import numpy as np
 import pytest
 from conftest import REPO, run_cli
 
 from xain_verify import TreePolicy
 from xain_verify.cli import main
-from xain_verify.verify import _smt
+from xain_verify.verify import Report, _smt
 
 BROKEN = REPO / "trees/examples/handbuilt.json"
 FIXED = REPO / "trees/examples/handbuilt_repaired.json"
@@ -24,8 +23,11 @@ def test_known_freezing_leaf_exits_1_with_replayable_witness(tmp_path):
     assert set(specs) == {"freezing", "blocking", "collision", "goal-ahead-idle"}
     (v,) = specs["freezing"]["violations"]
     assert v["leaf"] == 18 and v["action"] == "stop"
+    # Compact witness: the non-grid features, then the occupied cells of each frame.
+    assert v["witness"]["grid"] == [[4], [4], [4]] and len(v["witness"]["features"]) == 3
     tree = TreePolicy.load(BROKEN)
-    x = np.array(v["witness"], dtype=np.float32)[None]
+    (read,) = Report.from_dict(doc).trees[0].results[2].violations
+    x = read.witness[None]
     assert tree.apply(x)[0] == 18 and tree.predict(x)[0] == 3
     for s in specs.values():
         assert {"leaves", "by_intervals", "z3_queries", "time_s", "unreachable"} <= set(s)
@@ -70,20 +72,21 @@ def test_junit_and_output_file(tmp_path):
 def test_spec_selection_params_and_solver_only():
     code, out, _ = run_cli("check", BROKEN, "--spec", "collision", "--solver-only")
     assert code == 0 and "collision" in out and "freezing" not in out and "solver only" in out
-    # With m_A = 0 nothing is "fewer than 0 moving cells": the freezing leaf disappears.
-    code, out, _ = run_cli("check", BROKEN, "--spec", "freezing", "--param", "freezing.m_A=0")
-    assert code == 0 and "m_A=0" in out
+    # With m_A = 2 the freezing leaf stays (it is perfectly still).
+    code, out, _ = run_cli("check", BROKEN, "--spec", "freezing", "--param", "freezing.m_A=2")
+    assert code == 1 and "m_A=2" in out and "leaf 18" in out
     code, out, _ = run_cli("check", BROKEN, "--spec", REPO / "specs/freezing.toml", "--first")
     assert code == 1 and "leaf 18" in out
 
 
-def test_param_errors_point_at_the_parameters_table():
-    lines = (REPO / "specs/freezing.toml").read_text().splitlines()
-    table = next(n for n, t in enumerate(lines, 1) if t.startswith("[parameters"))
+def test_param_errors_point_at_the_command_line():
     code, _, err = run_cli("check", BROKEN, "--param", "freezing.m_X=2")
-    assert code == 2 and f"freezing.toml:{table}:1:" in err
+    assert code == 2 and "error: --param freezing.m_X=2: spec 'freezing' has no parameter" in err
+    assert "its parameters are: m_A" in err
     code, _, err = run_cli("check", BROKEN, "--param", "freezing.m_A=1.5")
-    assert code == 2 and f"freezing.toml:{table}:1:" in err and "is an integer" in err
+    assert code == 2 and "error: --param freezing.m_A=1.5: parameter 'm_A' is an integer" in err
+    code, _, err = run_cli("check", BROKEN, "--param", "goal-ahead-idle.bearing_max=nan")
+    assert code == 2 and "--param goal-ahead-idle.bearing_max=nan: " in err and "finite" in err
 
 
 @pytest.mark.parametrize(
@@ -91,16 +94,62 @@ def test_param_errors_point_at_the_parameters_table():
     [
         (["--param", "freezing.m_X=2"], "has no parameter 'm_X'"),
         (["--param", "freezing.m_A=[1"], "cannot read the value"),
-        (["--param", "nospec.m_A=1"], "not being checked"),
-        (["--param", "m_A=1"], "SPEC.NAME=VALUE"),
+        (["--param", "freezing.m_A=nan"], "is an integer, got nan"),
+        (["--param", "goal-ahead-idle.d_min=inf"], "finite"),
+        (["--param", "nospec.m_A=1"], "--param nospec.m_A=1: names spec 'nospec'"),
+        (["--param", "m_A=1"], "--param m_A=1: expected SPEC.NAME=VALUE"),
+        (["--param", "freezing.m_A="], "expected SPEC.NAME=VALUE"),
         (["--spec", "nosuch"], "unknown spec"),
-        (["--timeout", "0"], "--timeout must be positive"),
+        (["--timeout", "0"], "--timeout: must be a positive, finite number"),
+        (["--timeout", "-1"], "--timeout: must be a positive"),
+        (["--timeout", "inf"], "--timeout: must be a positive"),
+        (["--timeout", "nan"], "--timeout: must be a positive"),
+        (["--timeout", "1e999"], "--timeout: must be a positive"),
+        (["--timeout", "soon"], "--timeout: must be a positive"),
+        (["--show", "-1"], "--show: takes a number >= 0 or 'all'"),
+        (["--show", "many"], "--show: takes a number"),
+        (["--show", "1.5"], "--show: takes a number"),
+        (["-o", ""], "-o is an empty path"),
+        (["-o", "/nonexistent-dir/r.json"], "the folder of -o does not exist"),
+        (["-o", "/tmp"], "-o exists and is not a regular file"),
+        (["-o", str(BROKEN)], "would overwrite the input"),
+        (["-o", str(REPO / "specs/freezing.toml")], "would overwrite the input"),
+        (["--certificate", str(BROKEN)], "--certificate would overwrite the input"),
+        (["--spec", "freezing", "--certificate", str(REPO / "specs/freezing.toml")], "overwrite"),
+        (["-o", "/tmp/xain-same.json", "--certificate", "/tmp/xain-same.json"], "overwrite"),
     ],
 )
 def test_bad_arguments_exit_2(args, words):
+    before = {p: p.read_bytes() for p in (BROKEN, REPO / "specs/freezing.toml")}
     code, out, err = run_cli("check", BROKEN, *args)
     assert code == 2, (out, err)
     assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert out == "" and {p: p.read_bytes() for p in before} == before
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--param", "freezing.m_A=-5"], "spec 'freezing' with m_A=-5 is vacuous: no state"),
+        (["--param", "freezing.m_A=0"], "spec 'freezing' with m_A=0 is vacuous"),
+        (["--param", "collision.C_F=[]"], "spec 'collision' with C_F=[] is vacuous"),
+    ],
+)
+def test_vacuous_specs_are_refused_before_any_work(tmp_path, args, words):
+    cert = tmp_path / "cert.json"
+    code, _, err = run_cli("check", FIXED, *args, "--certificate", cert, "-o", tmp_path / "r")
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
+    assert not cert.exists() and not (tmp_path / "r").exists()
+
+
+def test_vacuous_forbidden_set_is_refused(tmp_path):
+    p = tmp_path / "none.toml"
+    p.write_text(
+        'name = "none"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "{stop} - {stop}"\ncondition = "true"\n'
+    )
+    code, _, err = run_cli("check", FIXED, "--spec", p)
+    assert code == 2 and "its forbidden set is empty" in err
 
 
 def test_bad_spec_file_exit_2_with_line_and_column(tmp_path):

@@ -45,7 +45,7 @@ def test_handbuilt_has_exactly_the_known_freezing_leaf(handbuilt):
     assert all(res[n].verdict == "certified" for n in SHIPPED if n != "freezing")
     v = res["freezing"].violations[0]
     assert v.action == "stop" and v.found_by == "intervals"
-    assert v.path == ["occ[t][r0][c4] > 0.5", "occ[t-1][r0][c4] > 0.5"]
+    assert report.trees[0].leaf_path(v) == ["occ[t][r0][c4] > 0.5", "occ[t-1][r0][c4] > 0.5"]
     # The witness is a full state that replays: leaf 18, stop, perfectly still.
     x = np.array(v.witness, dtype=np.float32)
     assert x.shape == (handbuilt.schema.n_features,)
@@ -54,7 +54,8 @@ def test_handbuilt_has_exactly_the_known_freezing_leaf(handbuilt):
     g = handbuilt.schema.grid
     frames = [x[g.indices(f)] for f in range(3)]
     assert np.array_equal(frames[0], frames[1]) and np.array_equal(frames[1], frames[2])
-    assert v.nonzero["occ[t][r0][c4]"] == 1 and "goal_dist" in v.nonzero
+    nonzero = report.trees[0].nonzero(v.witness)
+    assert nonzero["occ[t][r0][c4]"] == 1 and "goal_dist" in nonzero
 
 
 def test_repaired_twin_is_certified_in_both_modes(repaired):
@@ -141,6 +142,7 @@ def test_z3_witness_that_is_not_float32_is_requeried(handbuilt, tmp_path):
     )
     r = results(check([handbuilt], [spec]))["eq"]
     assert r.verdict == "certified"
+    assert r.outcome == "vacuous"  # no float32 state satisfies the condition anywhere
     assert r.z3_queries == 2  # the real query and the float32 re-query
     spec = spec_file(
         tmp_path, "goal_bearing + goal_dist == 0.25 and goal_dist <= 0", "{forward}", "eq2"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -14,6 +15,7 @@ from .exceptions import InputError
 
 __all__ = [
     "TableReader",
+    "atomic_open",
     "atomic_write_bytes",
     "atomic_write_text",
     "canonical_json",
@@ -44,6 +46,18 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     previous file untouched. The file gets the mode a plain ``open()`` gives
     (``mkstemp`` alone would leave 0600).
     """
+    with atomic_open(path) as fh:
+        fh.write(data)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str]):
+    """A binary file to stream an output into; it replaces ``path`` only on success.
+
+    Like :func:`atomic_write_bytes` (temporary file in the same folder, fsync,
+    rename, the mode ``open()`` gives), for outputs too large to build in memory.
+    An exception inside the block (Ctrl-C included) removes the temporary file.
+    """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
@@ -56,7 +70,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            yield fh
             fh.flush()
             os.fchmod(fh.fileno(), mode)
             os.fsync(fh.fileno())

@@ -3,6 +3,7 @@
 Every command exits with one of :class:`ExitCode`. Errors a user can cause
 (bad files, bad arguments) are :class:`InputError`; the CLI prints them as one
 line, ``FILE: PLACE: PROBLEM; FIX``, and exits with 2, never with a traceback.
+Every error class of the package is defined here, and only here.
 """
 
 from __future__ import annotations
@@ -10,7 +11,15 @@ from __future__ import annotations
 import enum
 import os
 
-__all__ = ["ExitCode", "InputError", "UndecidedError", "XainError"]
+__all__ = [
+    "ExitCode",
+    "InputError",
+    "InternalCheckError",
+    "ParameterError",
+    "ParseError",
+    "UndecidedError",
+    "XainError",
+]
 
 
 class ExitCode(enum.IntEnum):
@@ -79,5 +88,39 @@ class InputError(XainError, ValueError):
 
 class UndecidedError(XainError):
     """A verification query the solver could not decide (timeout or unknown)."""
+
+    exit_code = ExitCode.UNDECIDED
+
+
+class ParseError(InputError):
+    """A spec expression that does not tokenize, parse or type-check."""
+
+
+class ParameterError(InputError):
+    """A spec parameter override that cannot be used.
+
+    The place is the override itself, ``SPEC.NAME=VALUE``: the error points at
+    what the caller wrote (the CLI shows it as ``--param SPEC.NAME=VALUE``),
+    not at the spec file.
+
+    Parameters
+    ----------
+    problem : str
+    key : str
+        ``SPEC.NAME``.
+    value : object
+        The value as given (a string from the command line, or a Python value).
+    fix : str, optional
+    """
+
+    def __init__(self, problem: str, *, key: str, value, fix: str | None = None) -> None:
+        self.key = key
+        self.value = value
+        shown = value if isinstance(value, str) else repr(value)
+        super().__init__(problem, where=f"{key}={shown}", fix=fix)
+
+
+class InternalCheckError(XainError):
+    """A witness that does not replay: a bug in xain-verify, never a pass."""
 
     exit_code = ExitCode.UNDECIDED

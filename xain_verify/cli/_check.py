@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
 
 
@@ -45,16 +46,15 @@ def register(sub) -> None:
         help="schema for trees made over a schema file that is not shipped",
     )
     p.add_argument("--format", choices=["text", "json", "junit"], default="text")
-    p.add_argument("-o", "--output", type=Path, help="write the report here (default: stdout)")
+    p.add_argument("-o", "--output", help="write the report here (default: stdout)")
     p.add_argument(
         "--certificate",
-        type=Path,
         metavar="FILE",
         help="write a JSON certificate, only when every spec is certified",
     )
     p.add_argument(
         "--timeout",
-        type=float,
+        type=_positive_seconds,
         default=10.0,
         metavar="S",
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
@@ -67,7 +67,8 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--show",
-        default="20",
+        type=_shown,
+        default=20,
         metavar="N|all",
         help="text format: violating leaves listed per spec (default 20; json/junit list all)",
     )
@@ -79,97 +80,98 @@ def register(sub) -> None:
     p.set_defaults(func=_check)
 
 
-def _parse_params(items: list[str]) -> dict[str, dict[str, str]]:
-    out: dict[str, dict[str, str]] = {}
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(
+            f"must be a positive, finite number of seconds, got {text!r}"
+        )
+    return value
+
+
+def _shown(text: str) -> int | None:
+    if text == "all":
+        return None
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"takes a number >= 0 or 'all', got {text!r}")
+    return int(text)
+
+
+def _parse_params(items: list[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """``--param`` items as ``{"SPEC.NAME": "VALUE"}``, and each key's item as written."""
+    params, written = {}, {}
     for item in items:
         key, eq, value = item.partition("=")
-        spec, dot, name = key.partition(".")
-        if not eq or not dot or not spec or not name or not value:
+        spec, dot, name = key.strip().partition(".")
+        if not eq or not dot or not spec or not name or not value.strip():
             raise InputError(
-                f"bad --param {item!r}", fix="write --param SPEC.NAME=VALUE, e.g. freezing.m_A=2"
+                "expected SPEC.NAME=VALUE",
+                where=f"--param {item}",
+                fix="e.g. --param freezing.m_A=2",
             )
-        out.setdefault(spec.strip(), {})[name.strip()] = value.strip()
-    return out
+        key = f"{spec.strip()}.{name.strip()}"
+        params[key], written[key] = value.strip(), item
+    return params, written
+
+
+def _spec_files(args) -> list[Path]:
+    """The spec files this run reads: outputs must not overwrite them."""
+    from .._io import resolve_data_file
+    from ..verify import specs_dir
+
+    if not args.spec:
+        return sorted(specs_dir().glob("*.toml"))
+    return [resolve_data_file(s, folder=specs_dir(), kind="spec") for s in args.spec]
 
 
 def _check(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..verify import (
-        Report,
-        available_specs,
-        certificate,
-        check,
-        load_spec,
-        to_json,
-        to_junit,
-        to_text,
-    )
+    from ..verify import ParameterError, certificate, check, to_json, to_junit, to_text, write_json
 
-    if not args.timeout > 0:
-        raise InputError(f"--timeout must be positive, got {args.timeout}")
-    if args.show == "all":
-        max_shown = None
-    elif args.show.isdigit():
-        max_shown = int(args.show)
-    else:
-        raise InputError(f"--show takes a number or 'all', got {args.show!r}")
-    params = _parse_params(args.param)
-    trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
-
-    if args.spec:
-        chosen = {None: [load_spec(s) for s in args.spec]}
-    else:
-        # Default: every shipped spec that applies to each tree's schema.
-        shipped = [load_spec(n) for n in available_specs()]
-        chosen = {}
-        for t in trees:
-            specs = [s for s in shipped if t.schema.name in s.schemas]
-            if not specs:
-                raise InputError(
-                    f"no shipped spec applies to schema {t.schema.name!r}", fix="pass --spec FILE"
-                )
-            chosen[t.schema.name] = specs
-    names = {s.name for specs in chosen.values() for s in specs}
-    for spec_name in params:
-        if spec_name not in names:
-            raise InputError(
-                f"--param names spec {spec_name!r}, which is not being checked",
-                fix=f"specs being checked: {', '.join(sorted(names))}",
-            )
-    chosen = {
-        key: [load_spec(s.path, params=params[s.name]) if s.name in params else s for s in specs]
-        for key, specs in chosen.items()
-    }
-    # Bind first, so that a spec for another schema or a bad name exits 2 before any work.
-    for tree in trees:
-        for s in chosen[None if args.spec else tree.schema.name]:
-            s.bind(tree.schema)
-
-    reports = []
-    for path, tree in zip(args.trees, trees, strict=True):
-        reports.append(
-            check(
-                [tree],
-                chosen[None if args.spec else tree.schema.name],
-                timeout=args.timeout,
-                solver_only=args.solver_only,
-                first=args.first,
-                paths=[str(path)],
-            )
-        )
-    report = Report(
-        trees=[t for r in reports for t in r.trees], time_s=sum(r.time_s for r in reports)
-    )
-    if args.format == "text":
-        text = to_text(report, max_shown=max_shown, grids=args.grid)
-    else:
-        text = {"json": to_json, "junit": to_junit}[args.format](report)
+    params, written = _parse_params(args.param)
+    # Outputs are checked before any work: never an input, a folder that exists.
+    inputs = [*args.trees, *_spec_files(args)]
+    if args.schema is not None and Path(args.schema).suffix:
+        inputs.append(Path(args.schema))
     if args.output is not None:
-        atomic_write_text(args.output, text)
-        if args.format != "text":
-            print(to_text(report, max_shown=max_shown, grids=args.grid), end="", file=sys.stderr)
+        args.output = check_output_path(args.output, inputs=inputs, option="-o")
+    if args.certificate is not None:
+        others = inputs if args.output is None else [*inputs, args.output]
+        args.certificate = check_output_path(
+            args.certificate, inputs=others, option="--certificate"
+        )
+    trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
+    try:
+        report = check(
+            trees,
+            args.spec,
+            params=params,
+            timeout=args.timeout,
+            solver_only=args.solver_only,
+            first=args.first,
+            paths=[str(p) for p in args.trees],
+            vacuous="error",  # exit 2 before any work: see specs/README.md
+        )
+    except ParameterError as exc:
+        raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
+
+    summary = to_text(report, max_shown=args.show, grids=args.grid)
+    if args.output is None:
+        sys.stdout.write(
+            summary
+            if args.format == "text"
+            else (to_json if args.format == "json" else to_junit)(report)
+        )
     else:
-        sys.stdout.write(text)
+        if args.format == "json":
+            write_json(report, args.output)  # streamed: a large report is never one string
+        else:
+            atomic_write_text(args.output, summary if args.format == "text" else to_junit(report))
+        if args.format != "text":
+            print(summary, end="", file=sys.stderr)
     if args.certificate is not None:
         if report.verdict == "certified":
             atomic_write_text(args.certificate, json.dumps(certificate(report), indent=1) + "\n")

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import time
 
-from ._engine import InternalCheckError, check_tree, domain_bounds
-from ._expr import ParseError
+from ..exceptions import InputError, InternalCheckError, ParameterError, ParseError
+from ._engine import bind, check_tree, domain_bounds, non_vacuous
 from ._report import (
     Report,
     SpecResult,
@@ -21,15 +21,18 @@ from ._report import (
     Undecided,
     Violation,
     certificate,
+    load_report,
     to_json,
     to_junit,
     to_text,
+    write_json,
 )
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
     "BoundSpec",
     "InternalCheckError",
+    "ParameterError",
     "ParseError",
     "Report",
     "Spec",
@@ -42,11 +45,13 @@ __all__ = [
     "check",
     "default_specs",
     "domain_bounds",
+    "load_report",
     "load_spec",
     "specs_dir",
     "to_json",
     "to_junit",
     "to_text",
+    "write_json",
 ]
 
 
@@ -60,19 +65,33 @@ def check(
     trees,
     specs=None,
     *,
+    params: dict | None = None,
     timeout: float | None = 10.0,
     solver_only: bool = False,
     first: bool = False,
     paths=None,
+    vacuous: str = "flag",
 ) -> Report:
-    """Check tree policies against specs.
+    """Check tree policies against specs: the library form of ``xain-verify check``.
+
+    Every spec is loaded, given its parameters and bound to every tree's schema
+    before any tree is checked, so a bad spec or parameter fails before any
+    work. So is the vacuity test: a spec that cannot be violated at all (its
+    condition holds in no state of the schema's domain, or its forbidden set
+    is empty) would certify every tree while saying nothing. It is never
+    certified: see ``vacuous``.
 
     Parameters
     ----------
     trees : TreePolicy or list of TreePolicy
-    specs : Spec, str or list of them, optional
-        Specs (or shipped names / paths); default: every shipped spec that
-        applies to each tree's schema.
+    specs : Spec, BoundSpec, str or a list of them, optional
+        Specs, shipped spec names or spec file paths. Default: every shipped
+        spec that lists the tree's schema, chosen per tree.
+    params : dict, optional
+        Parameter overrides keyed ``"SPEC.NAME"`` (e.g. ``{"freezing.m_A": 2}``).
+        A string value is read as a TOML value (``"[3, 4]"``, ``"0.5"``), as on
+        the command line; other values are used as they are. Every ``SPEC``
+        must be a spec being checked.
     timeout : float or None, default=10.0
         Per-query z3 timeout in seconds; a timeout makes the spec undecided
         (never certified). None waits as long as z3 takes.
@@ -82,18 +101,30 @@ def check(
         Stop each spec at its first violating leaf.
     paths : list of str, optional
         The trees' file names, for the report.
+    vacuous : {"flag", "error"}, default="flag"
+        ``"flag"``: check a vacuous spec anyway; its result has
+        ``non_vacuous=False`` (no violation, yet nothing shown), which makes the
+        report's verdict ``"vacuous"`` and its exit code 2, and no certificate
+        can be made. ``"error"``: raise :class:`InputError` before any work
+        (what ``xain-verify check`` does).
 
     Returns
     -------
     Report
-        ``report.exit_code`` is 0 (all certified), 1 (a violation) or 3 (undecided).
+        One :class:`TreeReport` per tree, in order; ``report.exit_code`` is 0
+        (all certified), 1 (a violation), 3 (undecided) or 2 (a vacuous spec).
 
     Raises
     ------
     InputError
-        A spec that does not parse, bind, or apply to a tree's schema.
+        A spec that does not load, parse, bind, or apply to a tree's schema;
+        no shipped spec for a tree's schema; a vacuous spec with ``vacuous="error"``.
+    ParameterError
+        A bad override (an :class:`InputError` placed at ``SPEC.NAME=VALUE``).
     InternalCheckError
         A witness that does not replay (a bug; never reported as a pass).
+    KeyboardInterrupt
+        Also when SIGINT stopped a z3 query (z3 catches the signal itself).
     """
     from ..model import TreePolicy
 
@@ -103,20 +134,121 @@ def check(
     bad = [type(t).__name__ for t in trees if not isinstance(t, TreePolicy)]
     if bad:
         raise TypeError(f"trees must be TreePolicy objects, got {bad[0]}")
-    if isinstance(specs, (str, Spec, BoundSpec)):
-        specs = [specs]
     if paths is not None and len(paths) != len(trees):
         raise ValueError(f"{len(paths)} paths for {len(trees)} trees")
-    if timeout is not None and not timeout > 0:
-        raise ValueError("timeout must be a positive number of seconds")
+    if timeout is not None and not 0 < timeout < float("inf"):
+        raise ValueError("timeout must be a positive, finite number of seconds (or None)")
+    if vacuous not in ("flag", "error"):
+        raise ValueError(f"vacuous must be 'flag' or 'error', got {vacuous!r}")
     t0 = time.perf_counter()
+    chosen = _choose(trees, specs)
+    chosen = _route_params(chosen, params or {})
+    # Bind and test for vacuity up front, once per schema: errors before any work.
+    bound: dict[tuple[str, int], tuple] = {}
+    for tree in trees:
+        for spec in chosen[_key(tree, specs)]:
+            key = (tree.schema.hash, id(spec))
+            if key not in bound:
+                b = bind(spec, tree.schema)
+                verdict = non_vacuous(b, timeout=timeout)
+                if verdict is False and vacuous == "error":
+                    raise _vacuous(b)
+                bound[key] = (b, verdict)
     out = []
     for i, tree in enumerate(trees):
-        chosen = default_specs(tree.schema.name) if specs is None else list(specs)
-        path = None if paths is None else str(paths[i])
+        pairs = [bound[(tree.schema.hash, id(s))] for s in chosen[_key(tree, specs)]]
         out.append(
             check_tree(
-                tree, chosen, timeout=timeout, solver_only=solver_only, first=first, tree_path=path
+                tree,
+                [b for b, _ in pairs],
+                timeout=timeout,
+                solver_only=solver_only,
+                first=first,
+                tree_path=None if paths is None else str(paths[i]),
+                vacuity=[v for _, v in pairs],
             )
         )
     return Report(trees=out, time_s=time.perf_counter() - t0)
+
+
+def _key(tree, specs):
+    """Which spec list a tree is checked against: the given one, or its schema's defaults."""
+    return None if specs is not None else tree.schema.name
+
+
+def _choose(trees, specs) -> dict:
+    if specs is not None:
+        if isinstance(specs, (str, Spec, BoundSpec)) or hasattr(specs, "__fspath__"):
+            specs = [specs]
+        return {None: [s if isinstance(s, (Spec, BoundSpec)) else load_spec(s) for s in specs]}
+    shipped = None
+    out = {}
+    for t in trees:
+        if t.schema.name in out:
+            continue
+        if shipped is None:
+            shipped = [load_spec(n) for n in available_specs()]
+        found = [s for s in shipped if t.schema.name in s.schemas]
+        if not found:
+            raise InputError(
+                f"no shipped spec applies to schema {t.schema.name!r}", fix="pass --spec FILE"
+            )
+        out[t.schema.name] = found
+    return out
+
+
+def _route_params(chosen: dict, params: dict) -> dict:
+    """Give each spec its ``SPEC.NAME`` overrides (the spec is reloaded with them)."""
+    if not params:
+        return chosen
+    by_spec: dict[str, dict] = {}
+    names = {_spec_of(s).name for specs in chosen.values() for s in specs}
+    for key, value in params.items():
+        spec, dot, name = str(key).partition(".")
+        if not dot or not spec or not name:
+            raise ParameterError(
+                "a parameter is named SPEC.NAME",
+                key=str(key),
+                value=value,
+                fix="e.g. freezing.m_A=2",
+            )
+        if spec not in names:
+            raise ParameterError(
+                f"names spec {spec!r}, which is not being checked",
+                key=str(key),
+                value=value,
+                fix=f"specs being checked: {', '.join(sorted(names))}",
+            )
+        by_spec.setdefault(spec, {})[name] = value
+    reloaded: dict[int, Spec] = {}
+
+    def with_params(s):
+        spec = _spec_of(s)
+        if spec.name not in by_spec:
+            return s
+        if id(s) not in reloaded:
+            reloaded[id(s)] = load_spec(spec.path, params={**spec.parameters, **by_spec[spec.name]})
+        return reloaded[id(s)]
+
+    return {k: [with_params(s) for s in specs] for k, specs in chosen.items()}
+
+
+def _spec_of(s) -> Spec:
+    return s.spec if isinstance(s, BoundSpec) else s
+
+
+def _vacuous(b: BoundSpec) -> InputError:
+    spec = b.spec
+    why = (
+        "its forbidden set is empty"
+        if not b.forbidden
+        else f"no state of schema {b.schema.name!r} satisfies its condition"
+    )
+    changed = {k: v for k, v in spec.parameters.items() if spec.defaults.get(k) != v}
+    with_params = f" with {', '.join(f'{k}={v}' for k, v in changed.items())}" if changed else ""
+    return InputError(
+        f"spec {spec.name!r}{with_params} is vacuous: {why}, so no tree can violate it "
+        "and a pass would certify nothing",
+        path=spec.path,
+        fix="check the spec's condition and parameters",
+    )

@@ -27,20 +27,20 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..exceptions import ExitCode, XainError
+from ..exceptions import InternalCheckError
 from . import _expr
-from ._intervals import SAT, UNKNOWN, Program, f32_ceil, f32_floor
-from ._report import SpecResult, TreeReport, Undecided, Violation
+from ._intervals import SAT, UNKNOWN, UNSAT, Program, f32_ceil, f32_floor
+from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._smt import Session
 from ._spec import BoundSpec, Spec, load_spec
 
-__all__ = ["InternalCheckError", "check_tree", "domain_bounds"]
+__all__ = ["InternalCheckError", "check_tree", "domain_bounds", "non_vacuous"]
 
-
-class InternalCheckError(XainError):
-    """A witness that does not replay: a bug in xain-verify, never a pass."""
-
-    exit_code = ExitCode.UNDECIDED
+#: z3's reasons for a query stopped by SIGINT (z3 catches the signal while it solves and
+#: Python never sees it). "canceled" is also what some z3 versions say on a timeout, so
+#: it counts as an interrupt only when the query stopped before its timeout.
+_INTERRUPTED = "interrupted from keyboard"
+_CANCELED = "canceled"
 
 
 def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
@@ -70,12 +70,46 @@ class _Boxes:
         self.reachable = (self.lo <= self.hi).all(1)
 
 
-def _bind(spec, schema) -> BoundSpec:
+def bind(spec, schema) -> BoundSpec:
+    """``spec`` (a name, path, :class:`Spec` or :class:`BoundSpec`) bound to ``schema``."""
     if isinstance(spec, BoundSpec):
         return spec
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
     return spec.bind(schema)
+
+
+def non_vacuous(bound: BoundSpec, *, timeout: float | None = None) -> bool | None:
+    """Can the spec be violated at all: a domain state satisfies the condition, and
+    some action is forbidden? True, False (vacuous), or None (undecided).
+
+    Decided like a leaf query on the whole domain box: intervals first, then z3
+    over float32 states; a True answer has a witness that evaluates the
+    condition to true exactly.
+    """
+    if not bound.forbidden:
+        return False
+    schema = bound.schema
+    lo, hi = domain_bounds(schema)
+    status, W, _ = Program(bound.condition, schema).decide_split(lo[None], hi[None])
+    if status[0] == SAT:
+        return bool(_holds(bound.condition, W[:1].astype(np.float32))[0])
+    if status[0] == UNSAT:
+        return False
+    session = Session(
+        schema=schema,
+        condition=bound.condition,
+        features=_expr.variables(bound.condition),
+        domain_lo=lo,
+        domain_hi=hi,
+        timeout_ms=_timeout_ms(timeout),
+    )
+    result, _ = _solve(session, bound.condition, -1, lo, hi, True, timeout)
+    return {"sat": True, "unsat": False}.get(result)
+
+
+def _timeout_ms(timeout: float | None) -> int | None:
+    return None if timeout is None else max(1, round(timeout * 1000))
 
 
 def check_tree(
@@ -86,15 +120,28 @@ def check_tree(
     solver_only: bool = False,
     first: bool = False,
     tree_path: str | None = None,
+    vacuity: list | None = None,
 ) -> TreeReport:
-    """Check one tree against specs; see :func:`xain_verify.verify.check`."""
+    """Check one tree against specs; see :func:`xain_verify.verify.check`.
+
+    ``vacuity`` holds each spec's :func:`non_vacuous` answer, when the caller
+    has already decided it (recorded in the results).
+    """
     t0 = time.perf_counter()
-    bound = [_bind(s, tree.schema) for s in specs]
+    bound = [bind(s, tree.schema) for s in specs]
     boxes = _Boxes(tree)
     prep = time.perf_counter() - t0
     results = [
-        _check_spec(tree, b, boxes, timeout=timeout, solver_only=solver_only, first=first)
-        for b in bound
+        _check_spec(
+            tree,
+            b,
+            boxes,
+            timeout=timeout,
+            solver_only=solver_only,
+            first=first,
+            non_vacuous=None if vacuity is None else vacuity[i],
+        )
+        for i, b in enumerate(bound)
     ]
     return TreeReport(
         path=tree_path,
@@ -105,26 +152,24 @@ def check_tree(
         leaves=tree.n_leaves,
         prepare_time_s=prep,
         results=results,
-        grid=None
-        if tree.schema.grid is None
-        else (
-            tree.schema.grid.offset,
-            tree.schema.grid.frames,
-            tree.schema.grid.rows,
-            tree.schema.grid.cols,
-        ),
+        grid=_grid_tuple(tree.schema),
+        feature_names=tuple(tree.schema.feature_names),
+        tree=tree,
     )
 
 
-def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, first):
+def _check_spec(
+    tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, first, non_vacuous=None
+):
     t0 = time.perf_counter()
     schema = tree.schema
     leaves = boxes.leaves
     forbidden = np.isin(tree.action[leaves], np.array(sorted(bound.forbidden), dtype=np.int64))
     candidates = np.flatnonzero(forbidden & boxes.reachable)
-    timeout_ms = None if timeout is None else max(1, round(timeout * 1000))
-    violations: list[Violation] = []
+    timeout_ms = _timeout_ms(timeout)
     undecided: list[Undecided] = []
+    # Witnesses found, replayed together at the end: (leaf positions, states, found by).
+    found: list[tuple[np.ndarray, np.ndarray, str]] = []
     by_intervals = 0
     session = None
 
@@ -137,6 +182,13 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
             domain_hi=boxes.dhi,
             timeout_ms=timeout_ms,
         )
+
+    def solve(session, condition, k, extra):
+        leaf = int(leaves[k])
+        res, info = _solve(session, condition, leaf, boxes.lo[k], boxes.hi[k], extra, timeout)
+        if res == "unknown":
+            undecided.append(_undecided(tree, leaf, info))
+        return res, info
 
     sub = None
     if solver_only:
@@ -156,31 +208,29 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
         if parts is None:
             if first:
                 sat, W = sat[:1], W[:1]
-            violations += _replay(tree, bound, boxes, sat, W, "intervals")
+            found.append((sat, W, "intervals"))
         else:
             by_intervals -= sat.size
             sub = new_session(parts[1], _expr.variables(parts[1]))
             zvars = sub.features
             for k, w in zip(sat, W, strict=True):
-                res, x = _solve(sub, parts[1], tree, k, boxes, True, undecided)
+                res, x = solve(sub, parts[1], k, True)
                 if res == "sat":
                     w = w.copy()
                     w[zvars] = x[zvars]
-                    violations += _replay(
-                        tree, bound, boxes, np.array([k]), w[None, :], "intervals+z3"
-                    )
+                    found.append((np.array([k]), w[None, :], "intervals+z3"))
                     if first:
                         break
-    if not (first and violations):
+    if not (first and any(len(ks) for ks, _, _ in found)):
         for k in to_solver:
             if session is None:
                 session = new_session(bound.condition, _expr.variables(bound.condition))
-            res, x = _solve(session, bound.condition, tree, k, boxes, bool(forbidden[k]), undecided)
+            res, x = solve(session, bound.condition, k, bool(forbidden[k]))
             if res == "sat":
-                violations += _replay(tree, bound, boxes, np.array([k]), x[None, :], "z3")
+                found.append((np.array([k]), x[None, :], "z3"))
                 if first:
                     break
-    violations.sort(key=lambda v: v.leaf)
+    violations = _replay(tree, bound, boxes, found)
     spec = bound.spec
     return SpecResult(
         name=spec.name,
@@ -198,22 +248,32 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
         time_s=time.perf_counter() - t0,
         solver_only=solver_only,
         stopped_at_first=bool(first and violations),
+        non_vacuous=non_vacuous,
     )
 
 
-def _solve(session: Session, condition, tree, k, boxes: _Boxes, extra: bool, undecided: list):
-    """One z3 leaf query; ``("sat", float32 state)``, ``("unsat", None)`` or ``("unknown", None)``.
-
-    An unknown answer is appended to ``undecided``. z3's real-valued model is
-    snapped to float32 candidates; if none satisfies ``condition`` exactly the
-    leaf is asked again over float32 values only.
-    """
-    leaf = int(boxes.leaves[k])
-    lo, hi = boxes.lo[k], boxes.hi[k]
-    result, info = session.query(leaf, lo, hi, extra=extra)
+def _answer(session: Session, ask, timeout):
+    """Run one z3 query ``ask()``; a query z3 stopped on SIGINT is a KeyboardInterrupt."""
+    t0 = time.perf_counter()
+    result, info = ask()
     if result == "unknown":
-        undecided.append(_undecided(tree, leaf, f"z3 returned unknown ({info})"))
-        return "unknown", None
+        reason = str(info)
+        early = timeout is None or time.perf_counter() - t0 < timeout
+        if _INTERRUPTED in reason or (_CANCELED in reason and early):
+            raise KeyboardInterrupt
+    return result, info
+
+
+def _solve(session: Session, condition, leaf: int, lo, hi, extra: bool, timeout):
+    """One z3 leaf query: ``("sat", float32 state)``, ``("unsat", None)`` or
+    ``("unknown", reason)``.
+
+    z3's real-valued model is snapped to float32 candidates; if none satisfies
+    ``condition`` exactly the leaf is asked again over float32 values only.
+    """
+    result, info = _answer(session, lambda: session.query(leaf, lo, hi, extra=extra), timeout)
+    if result == "unknown":
+        return "unknown", f"z3 returned unknown ({info})"
     if result == "unsat":
         return "unsat", None
     for x in session.witnesses(info, lo, hi):
@@ -221,78 +281,70 @@ def _solve(session: Session, condition, tree, k, boxes: _Boxes, extra: bool, und
             return "sat", x
     # No float32 state next to z3's real model works: ask again over float32 values
     # only (exact, slower).
-    result, info = session.query_float32(leaf, lo, hi)
+    result, info = _answer(session, lambda: session.query_float32(leaf, lo, hi), timeout)
     if result == "unknown":
-        undecided.append(_undecided(tree, leaf, f"float32 re-query undecided ({info})"))
-        return "unknown", None
+        return "unknown", f"float32 re-query undecided ({info})"
     return result, info
 
 
-def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Violation]:
-    """Check witnesses (rows of ``X`` for leaf positions ``ks``) against the tree and the spec.
+def _holds(condition, X32: np.ndarray) -> np.ndarray:
+    """The condition on each row of ``X32``, exactly (float32 values as exact rationals)."""
+    return np.fromiter(
+        (bool(_expr.evaluate(condition, x)) for x in X32), dtype=bool, count=X32.shape[0]
+    )
 
-    Raises InternalCheckError on any mismatch: a witness must be a float32
-    state of the domain that the tree routes to the leaf, whose action is
-    forbidden, and on which the condition evaluates to true exactly.
+
+def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:
+    """Check every witness of a spec at once against the tree and the spec.
+
+    ``found`` lists ``(leaf positions, states, found by)``. One batched
+    ``tree.apply`` routes all witnesses. Raises InternalCheckError on any
+    mismatch: a witness must be a float32 state of the domain that the tree
+    routes to the leaf, whose action is forbidden, and on which the condition
+    evaluates to true exactly. Returns the violations sorted by leaf.
     """
-    if len(ks) == 0:
+    found = [f for f in found if len(f[0])]
+    if not found:
         return []
-    X = np.asarray(X, dtype=np.float64)
+    ks = np.concatenate([f[0] for f in found]).astype(np.int64)
+    X = np.concatenate([np.asarray(f[1], dtype=np.float64) for f in found])
+    by = [b for f in found for b in [f[2]] * len(f[0])]
     X32 = X.astype(np.float32)
     schema = tree.schema
     integral = schema.integral
     reached = tree.apply(X32)
     actions = tree.action[reached]
+    leaves = boxes.leaves[ks]
     bad = {
         "it is not a float32 state": ~(X32.astype(np.float64) == X).all(1),
         "it is outside the schema domain": ~((boxes.dlo <= X32) & (X32 <= boxes.dhi)).all(1),
         "an integral feature has a fractional value": ~(
             X32[:, integral] == np.round(X32[:, integral])
         ).all(1),
-        "the tree routes it to another node": reached != boxes.leaves[ks],
+        "the tree routes it to another node": reached != leaves,
         "the tree's action is not forbidden": ~np.isin(actions, sorted(bound.forbidden)),
+        "the condition is false on it": ~_holds(bound.condition, X32),
     }
-    names = schema.feature_names
-    grid_start = schema.grid.offset if schema.grid is not None else schema.n_features
-    out = []
-    for row, k in enumerate(ks):
-        leaf = int(boxes.leaves[k])
+    failed = np.logical_or.reduce(list(bad.values()))
+    if failed.any():
+        row = int(np.flatnonzero(failed)[0])
         problems = [p for p, mask in bad.items() if mask[row]]
-        if not _expr.evaluate(bound.condition, X32[row]):
-            problems.append("the condition is false on it")
-        if problems:
-            raise InternalCheckError(
-                f"internal error: the witness for leaf {leaf} of spec {bound.name!r} "
-                f"(found by {by}) does not replay: {'; '.join(problems)}; please report this"
-            )
-        keep = [
-            *range(grid_start),
-            *(i for i in np.flatnonzero(X32[row]).tolist() if i >= grid_start),
-        ]
-        compact = {names[i]: _num(v) for i, v in zip(keep, X32[row, keep].tolist(), strict=True)}
-        out.append(
-            Violation(
-                leaf=leaf,
-                action=schema.action_names[int(actions[row])],
-                path=tree.describe_path(leaf),
-                witness=X32[row],
-                nonzero=compact,
-                found_by=by,
-            )
+        raise InternalCheckError(
+            f"internal error: the witness for leaf {int(leaves[row])} of spec {bound.name!r} "
+            f"(found by {by[row]}) does not replay: {'; '.join(problems)}; please report this"
         )
-    return out
-
-
-def _num(v):
-    f = float(v)
-    return int(f) if f.is_integer() and abs(f) < 2**53 else f
+    names = schema.action_names
+    order = np.argsort(leaves, kind="stable")
+    return [
+        Violation(leaf=leaf, action=names[a], witness=X32[row], found_by=by[row])
+        for row, leaf, a in zip(
+            order.tolist(), leaves[order].tolist(), actions[order].tolist(), strict=True
+        )
+    ]
 
 
 def _undecided(tree, leaf, reason: str) -> Undecided:
     leaf = int(leaf)
     return Undecided(
-        leaf=leaf,
-        action=tree.schema.action_names[int(tree.action[leaf])],
-        path=tree.describe_path(leaf),
-        reason=reason,
+        leaf=leaf, action=tree.schema.action_names[int(tree.action[leaf])], reason=reason
     )

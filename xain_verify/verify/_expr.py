@@ -39,7 +39,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..exceptions import InputError
+from ..exceptions import ParseError
 
 __all__ = ["ParseError", "bind", "evaluate", "parse"]
 
@@ -79,10 +79,6 @@ _BAD_CHARS = {
     "$": "'$' is not allowed",
     "?": "'?' is not allowed",
 }
-
-
-class ParseError(InputError):
-    """A spec expression that does not tokenize, parse or type-check."""
 
 
 @dataclass(frozen=True)

@@ -1,31 +1,51 @@
-"""Verification results and their formats: text, JSON, JUnit XML, certificate."""
+"""Verification results and their formats: text, JSON (written and read back), JUnit XML, certificate.
+
+The JSON report (format ``xain-check-report``) is documented in
+``specs/README.md``. Version 2 stores a witness compactly: the non-grid
+features as numbers and, per grid frame, the list of occupied cells. Version 1
+(a full list of numbers per witness, plus the path and a name-to-value view)
+is still read by :func:`load_report` / :meth:`Report.from_dict`.
+"""
 
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 from dataclasses import dataclass, field, fields
-from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
-from ..exceptions import ExitCode
+from .._io import atomic_open, printable
+from ..exceptions import ExitCode, InputError
 
 __all__ = [
+    "CERTIFICATE_FORMAT",
+    "CERTIFICATE_VERSION",
+    "REPORT_FORMAT",
+    "REPORT_VERSION",
     "Report",
     "SpecResult",
     "TreeReport",
     "Undecided",
     "Violation",
     "certificate",
+    "load_report",
     "to_json",
     "to_junit",
     "to_text",
+    "write_json",
 ]
 
-CERTIFICATE_FORMAT = "xain-certificate"
 REPORT_FORMAT = "xain-check-report"
+#: Version 2: compact witnesses, feature names and grid layout per tree, no paths.
+REPORT_VERSION = 2
+CERTIFICATE_FORMAT = "xain-certificate"
+#: Version 2 adds the per-spec non-vacuity record.
+CERTIFICATE_VERSION = 2
+#: Largest report file :func:`load_report` reads (a 100k-node tree's report is a few MB).
+MAX_REPORT_BYTES = 512 * 2**20
 
 
 def _tree_identity(t) -> dict:
@@ -41,9 +61,9 @@ def _tree_identity(t) -> dict:
 
 
 def combined_verdict(verdicts) -> str:
-    """``violated`` if any part is, else ``undecided`` if any part is, else ``certified``."""
+    """``violated`` if any part is, else ``undecided``, else ``vacuous``, else ``certified``."""
     verdicts = set(verdicts)
-    for v in ("violated", "undecided"):
+    for v in ("violated", "undecided", "vacuous"):
         if v in verdicts:
             return v
     return "certified"
@@ -59,23 +79,20 @@ class Violation:
         Node id of the leaf.
     action : str
         The leaf's (forbidden) action.
-    path : list of str
-        The conditions from the root to the leaf, in feature names.
     witness : ndarray of shape (n_features,), float32
         A full state (every feature) that reaches the leaf and satisfies the
-        condition; ``tree.predict(witness[None])`` gives ``action``. (A list
-        of numbers in the JSON report.)
-    nonzero : dict
-        The compact view: the non-grid features and the grid cells that are 1.
-    found_by : {"intervals", "z3"}
+        condition; ``tree.predict(witness[None])`` gives ``action``.
+    found_by : {"intervals", "intervals+z3", "z3"}
+    path : list of str or None
+        The conditions from the root to the leaf as stored in a version-1
+        report; None otherwise (see :meth:`TreeReport.leaf_path`).
     """
 
     leaf: int
     action: str
-    path: list
-    witness: object
-    nonzero: dict
+    witness: np.ndarray = field(repr=False, compare=False)
     found_by: str
+    path: list | None = None
 
 
 @dataclass(frozen=True)
@@ -84,8 +101,8 @@ class Undecided:
 
     leaf: int
     action: str
-    path: list
     reason: str
+    path: list | None = None
 
 
 @dataclass(frozen=True)
@@ -96,6 +113,13 @@ class SpecResult:
     misses the domain), ``allowed`` (its action is not forbidden),
     ``by_intervals`` and ``z3_queries`` (in solver-only mode every leaf is a
     z3 query and the first two counts are informational).
+
+    ``non_vacuous`` is True when the condition was shown satisfiable over the
+    schema's domain with a non-empty forbidden set (a spec that could be
+    violated at all), False when it was shown vacuous, None when that check
+    was undecided or not recorded (a version-1 report). ``verdict`` is about
+    violations only; :attr:`outcome` is the verdict that counts, where a
+    vacuous spec is ``"vacuous"``, never ``"certified"``.
     """
 
     name: str
@@ -113,6 +137,7 @@ class SpecResult:
     time_s: float = 0.0
     solver_only: bool = False
     stopped_at_first: bool = False
+    non_vacuous: bool | None = None
 
     @property
     def verdict(self) -> str:
@@ -123,13 +148,23 @@ class SpecResult:
         return "certified"
 
     @property
+    def outcome(self) -> str:
+        """``verdict``, except that a vacuous spec with no violation is ``"vacuous"``."""
+        v = self.verdict
+        return "vacuous" if v == "certified" and self.non_vacuous is False else v
+
+    @property
     def violating_leaves(self) -> list[int]:
         return [v.leaf for v in self.violations]
 
 
 @dataclass(frozen=True)
 class TreeReport:
-    """All spec results for one tree."""
+    """All spec results for one tree.
+
+    ``tree`` is the checked :class:`~xain_verify.TreePolicy` (None for a
+    report read back from JSON); it is not part of the JSON.
+    """
 
     path: str | None
     content_hash: str
@@ -141,14 +176,35 @@ class TreeReport:
     results: list
     #: (offset, frames, rows, cols) of the schema's grid, for drawing witnesses; or None.
     grid: tuple | None = None
+    feature_names: tuple = ()
+    tree: object = field(default=None, repr=False, compare=False)
 
     @property
     def verdict(self) -> str:
-        return combined_verdict(r.verdict for r in self.results)
+        return combined_verdict(r.outcome for r in self.results)
 
     @property
     def time_s(self) -> float:
         return self.prepare_time_s + sum(r.time_s for r in self.results)
+
+    def leaf_path(self, v) -> list[str] | None:
+        """The conditions from the root to a violation's (or undecided) leaf, in feature names.
+
+        From the tree when the report holds it, else as stored in a version-1
+        report, else None (``TreePolicy.describe_path(leaf)`` gives it).
+        """
+        if self.tree is not None:
+            return self.tree.describe_path(v.leaf)
+        return v.path
+
+    def nonzero(self, witness) -> dict:
+        """The compact view of a witness: the non-grid features and the grid cells that are 1."""
+        names = self.feature_names or tuple(f"x[{i}]" for i in range(len(witness)))
+        w = np.asarray(witness)
+        keep = np.flatnonzero(
+            _grid_mask(len(w), self.grid) & (w != 0) | ~_grid_mask(len(w), self.grid)
+        )
+        return {names[i]: _num(v) for i, v in zip(keep.tolist(), w[keep].tolist(), strict=True)}
 
 
 @dataclass(frozen=True)
@@ -164,50 +220,400 @@ class Report:
 
     @property
     def exit_code(self) -> ExitCode:
-        """1 if anything is violated, else 3 if anything is undecided, else 0."""
+        """1 if anything is violated, else 3 if anything is undecided, else 2 if a spec
+        is vacuous, else 0."""
         return {
             "violated": ExitCode.VIOLATED,
             "undecided": ExitCode.UNDECIDED,
+            "vacuous": ExitCode.BAD_INPUT,
             "certified": ExitCode.OK,
         }[self.verdict]
 
+    def to_dict(self) -> dict:
+        """The JSON document (format version :data:`REPORT_VERSION`) as Python objects."""
+        return json.loads(to_json(self))
 
-# ----------------------------------------------------------------------------- formats
+    @classmethod
+    def from_dict(cls, doc, *, path=None) -> Report:
+        """Read a JSON report document (format version 1 or 2) back into a :class:`Report`.
+
+        Raises
+        ------
+        InputError
+            For anything that is not a report of a known version, naming the
+            place (``trees[0].specs[1].violations[3].witness``).
+        """
+        return _Reader(path).report(doc)
 
 
-def _spec_dict(r: SpecResult) -> dict:
-    d = {f.name: getattr(r, f.name) for f in fields(r) if f.name not in ("violations", "undecided")}
-    d["verdict"] = r.verdict
-    d["violations"] = [
-        {**{f.name: getattr(v, f.name) for f in fields(v)}, "witness": v.witness.tolist()}
-        for v in r.violations
-    ]
-    d["undecided"] = [{f.name: getattr(u, f.name) for f in fields(u)} for u in r.undecided]
-    return d
+# ----------------------------------------------------------------------------- witnesses
 
 
-def to_dict(report: Report) -> dict:
-    return {
+def _num(v):
+    f = float(v)
+    return int(f) if f.is_integer() and abs(f) < 2**53 else f
+
+
+def _grid_mask(n: int, grid) -> np.ndarray:
+    mask = np.zeros(n, dtype=bool)
+    if grid is not None:
+        offset, frames, rows, cols = grid
+        mask[offset : offset + len(frames) * rows * cols] = True
+    return mask
+
+
+def _encode_witnesses(W: np.ndarray, grid) -> list[str]:
+    """JSON text of each witness row: ``{"features": [...], "grid": [[cells], ...]}``.
+
+    Vectorised over the rows; numbers are the float32 values written exactly
+    (as float64 shortest repr), integral values without a fraction.
+    """
+    n, nf = W.shape
+    mask = _grid_mask(nf, grid)
+    feats = W[:, ~mask].astype(np.float64)
+    integral = (feats == np.round(feats)) & (np.abs(feats) < 2**53)
+    rows = []
+    for vals, ints in zip(feats.tolist(), integral.tolist(), strict=True):
+        rows.append(
+            ",".join(str(int(v)) if i else repr(v) for v, i in zip(vals, ints, strict=True))
+        )
+    if grid is None:
+        return [f'{{"features":[{r}]}}' for r in rows]
+    offset, frames, n_rows, n_cols = grid
+    per = n_rows * n_cols
+    G = W[:, offset : offset + len(frames) * per].reshape(n, len(frames), per) != 0
+    counts = G.sum(2).ravel()
+    cells = np.nonzero(G)[2].tolist()
+    out, start, k = [], 0, 0
+    for r in rows:
+        parts = []
+        for _ in frames:
+            c = int(counts[k])
+            parts.append("[" + ",".join(map(str, cells[start : start + c])) + "]")
+            start += c
+            k += 1
+        out.append(f'{{"features":[{r}],"grid":[{",".join(parts)}]}}')
+    return out
+
+
+# ----------------------------------------------------------------------------- JSON out
+
+
+def _dumps(obj) -> str:
+    return json.dumps(obj, allow_nan=False, ensure_ascii=False)
+
+
+def _open_object(d: dict, last_key: str) -> str:
+    """``d`` as one JSON line, left open after ``"last_key": [``."""
+    head = _dumps(d)[:-1]
+    return f'{head}{", " if d else ""}"{last_key}": ['
+
+
+def _json_chunks(report: Report):
+    """The JSON report as a stream of text chunks (one line per witness; no per-number lines)."""
+    top = {
         "format": REPORT_FORMAT,
-        "format_version": 1,
+        "format_version": REPORT_VERSION,
         "verdict": report.verdict,
         "exit_code": int(report.exit_code),
         "time_s": report.time_s,
         "versions": versions(),
-        "trees": [
-            {
-                **_tree_identity(t),
-                "verdict": t.verdict,
-                "prepare_time_s": t.prepare_time_s,
-                "specs": [_spec_dict(r) for r in t.results],
-            }
-            for t in report.trees
-        ],
     }
+    yield _open_object(top, "trees") + "\n"
+    for ti, t in enumerate(report.trees):
+        head = {
+            **_tree_identity(t),
+            "verdict": t.verdict,
+            "prepare_time_s": t.prepare_time_s,
+            "feature_names": list(t.feature_names),
+            "grid": None
+            if t.grid is None
+            else dict(zip(("offset", "frames", "rows", "cols"), t.grid, strict=True)),
+        }
+        yield " " + _open_object(head, "specs") + "\n"
+        for si, r in enumerate(t.results):
+            d = {
+                f.name: getattr(r, f.name)
+                for f in fields(r)
+                if f.name not in ("violations", "undecided")
+            }
+            d["verdict"] = r.outcome
+            yield "  " + _open_object(d, "violations") + "\n"
+            vs = r.violations
+            if vs:
+                enc = _encode_witnesses(np.stack([v.witness for v in vs]), t.grid)
+                for k, (v, w) in enumerate(zip(vs, enc, strict=True)):
+                    sep = "," if k + 1 < len(vs) else ""
+                    yield (
+                        f'   {{"leaf": {int(v.leaf)}, "action": {_dumps(v.action)}, '
+                        f'"found_by": {_dumps(v.found_by)}, "witness": {w}}}{sep}\n'
+                    )
+            yield '  ], "undecided": [\n'
+            for k, u in enumerate(r.undecided):
+                sep = "," if k + 1 < len(r.undecided) else ""
+                d = {"leaf": int(u.leaf), "action": u.action, "reason": u.reason}
+                yield f"   {_dumps(d)}{sep}\n"
+            yield f"  ]}}{',' if si + 1 < len(t.results) else ''}\n"
+        yield f" ]}}{',' if ti + 1 < len(report.trees) else ''}\n"
+    yield "]}\n"
 
 
 def to_json(report: Report) -> str:
-    return json.dumps(to_dict(report), indent=1) + "\n"
+    """The JSON report as one string; :func:`write_json` streams it to a file instead."""
+    return "".join(_json_chunks(report))
+
+
+def write_json(report: Report, path: str | os.PathLike[str]) -> None:
+    """Stream the JSON report to ``path`` (temporary file and rename: atomic)."""
+    with atomic_open(path) as fh:
+        for chunk in _json_chunks(report):
+            fh.write(chunk.encode("utf-8"))
+
+
+# ----------------------------------------------------------------------------- JSON in
+
+
+def load_report(path: str | os.PathLike[str]) -> Report:
+    """Read a JSON report file (format version 1 or 2); see :meth:`Report.from_dict`.
+
+    Raises
+    ------
+    InputError
+        A file that cannot be read, is larger than :data:`MAX_REPORT_BYTES`,
+        is not JSON or not a report.
+    """
+    try:
+        size = os.stat(path).st_size
+        if size > MAX_REPORT_BYTES:
+            raise InputError(
+                f"report file is {size} bytes, more than the limit {MAX_REPORT_BYTES}", path=path
+            )
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_REPORT_BYTES + 1)
+    except OSError as exc:
+        raise InputError(f"cannot read report file ({exc.strerror})", path=path) from None
+    try:
+        doc = json.loads(data, parse_constant=_no_constant)
+    except (ValueError, RecursionError) as exc:
+        raise InputError(f"not valid JSON ({exc})", path=path) from None
+    return Report.from_dict(doc, path=path)
+
+
+def _no_constant(name):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+class _Reader:
+    """Checks a report document field by field; errors name the file and the dotted place."""
+
+    def __init__(self, path) -> None:
+        self.path = None if path is None else os.fspath(path)
+
+    def error(self, where: str, problem: str) -> InputError:
+        return InputError(problem, path=self.path, where=where or None)
+
+    def get(self, d: dict, key: str, kind, where: str, *, optional=False, default=None):
+        if key not in d:
+            if optional:
+                return default
+            raise self.error(where, f"missing key {key!r}")
+        v = d[key]
+        if kind is float:
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+        elif kind is int:
+            ok = isinstance(v, int) and not isinstance(v, bool)
+        else:
+            ok = isinstance(v, kind)
+        if not ok and not (v is None and optional):
+            raise self.error(f"{where}.{key}" if where else key, f"expected {_KIND[kind]}")
+        return v
+
+    def report(self, doc) -> Report:
+        if not isinstance(doc, dict):
+            raise self.error("", "a report is a JSON object")
+        if doc.get("format") != REPORT_FORMAT:
+            raise self.error("format", f"not a check report (format {REPORT_FORMAT!r} expected)")
+        version = doc.get("format_version")
+        if version not in (1, 2) or isinstance(version, bool):
+            raise self.error(
+                "format_version",
+                f"unknown report format version {version!r}; this xain-verify reads 1 and 2",
+            )
+        self.version = version
+        trees = self.get(doc, "trees", list, "")
+        out = [self.tree(t, f"trees[{i}]") for i, t in enumerate(trees)]
+        return Report(trees=out, time_s=float(self.get(doc, "time_s", float, "")))
+
+    def tree(self, d, where: str) -> TreeReport:
+        if not isinstance(d, dict):
+            raise self.error(where, "expected an object")
+        g = self.get
+        nodes, leaves = g(d, "nodes", int, where), g(d, "leaves", int, where)
+        names, grid = (), None
+        if self.version >= 2:
+            names = tuple(g(d, "feature_names", list, where))
+            if not all(isinstance(n, str) for n in names):
+                raise self.error(f"{where}.feature_names", "expected a list of strings")
+            gd = g(d, "grid", dict, where, optional=True)
+            if gd is not None:
+                gw = f"{where}.grid"
+                grid = (
+                    g(gd, "offset", int, gw),
+                    tuple(g(gd, "frames", list, gw)),
+                    g(gd, "rows", int, gw),
+                    g(gd, "cols", int, gw),
+                )
+                offset, frames, rows, cols = grid
+                if min(offset, rows, cols) < 0 or offset + len(frames) * rows * cols > len(names):
+                    raise self.error(gw, "the grid does not fit the features")
+        else:
+            names, grid = _shipped_layout(
+                g(d, "schema", str, where), g(d, "schema_hash", str, where)
+            )
+        specs = g(d, "specs", list, where)
+        self.n_features = len(names) if names else None
+        self.grid = grid
+        results = [self.spec(s, f"{where}.specs[{i}]") for i, s in enumerate(specs)]
+        return TreeReport(
+            path=g(d, "path", str, where, optional=True),
+            content_hash=g(d, "content_hash", str, where),
+            schema=g(d, "schema", str, where),
+            schema_hash=g(d, "schema_hash", str, where),
+            nodes=nodes,
+            leaves=leaves,
+            prepare_time_s=float(g(d, "prepare_time_s", float, where)),
+            results=results,
+            grid=grid,
+            feature_names=names,
+        )
+
+    def spec(self, d, where: str) -> SpecResult:
+        if not isinstance(d, dict):
+            raise self.error(where, "expected an object")
+        g = self.get
+        counts = {k: g(d, k, int, where) for k in _COUNTS}
+        vs = g(d, "violations", list, where)
+        us = g(d, "undecided", list, where)
+        return SpecResult(
+            name=g(d, "name", str, where),
+            path=g(d, "path", str, where),
+            file_hash=g(d, "file_hash", str, where),
+            source=g(d, "source", str, where),
+            parameters=g(d, "parameters", dict, where),
+            **counts,
+            violations=[self.violation(v, f"{where}.violations[{i}]") for i, v in enumerate(vs)],
+            undecided=[self.undecided(u, f"{where}.undecided[{i}]") for i, u in enumerate(us)],
+            time_s=float(g(d, "time_s", float, where)),
+            solver_only=g(d, "solver_only", bool, where),
+            stopped_at_first=g(d, "stopped_at_first", bool, where),
+            non_vacuous=g(d, "non_vacuous", bool, where, optional=True),
+        )
+
+    def violation(self, d, where: str) -> Violation:
+        if not isinstance(d, dict):
+            raise self.error(where, "expected an object")
+        g = self.get
+        path = None
+        if self.version == 1:
+            w = g(d, "witness", list, where)
+            witness = self._numbers(w, f"{where}.witness")
+            path = self._strings(g(d, "path", list, where), f"{where}.path")
+        else:
+            witness = self.witness(g(d, "witness", dict, where), f"{where}.witness")
+        return Violation(
+            leaf=g(d, "leaf", int, where),
+            action=g(d, "action", str, where),
+            witness=witness,
+            found_by=g(d, "found_by", str, where),
+            path=path,
+        )
+
+    def undecided(self, d, where: str) -> Undecided:
+        if not isinstance(d, dict):
+            raise self.error(where, "expected an object")
+        g = self.get
+        path = g(d, "path", list, where, optional=True)
+        return Undecided(
+            leaf=g(d, "leaf", int, where),
+            action=g(d, "action", str, where),
+            reason=g(d, "reason", str, where),
+            path=None if path is None else self._strings(path, f"{where}.path"),
+        )
+
+    def witness(self, d: dict, where: str) -> np.ndarray:
+        n = self.n_features
+        mask = _grid_mask(n, self.grid)
+        out = np.zeros(n, dtype=np.float32)
+        feats = self._numbers(self.get(d, "features", list, where), f"{where}.features")
+        if feats.size != int((~mask).sum()):
+            raise self.error(
+                f"{where}.features", f"expected {int((~mask).sum())} numbers, got {feats.size}"
+            )
+        out[~mask] = feats
+        if self.grid is not None:
+            offset, frames, rows, cols = self.grid
+            grid = self.get(d, "grid", list, where)
+            if len(grid) != len(frames):
+                raise self.error(f"{where}.grid", f"expected {len(frames)} frames")
+            per = rows * cols
+            for f, cells in enumerate(grid):
+                ok = isinstance(cells, list) and all(
+                    isinstance(c, int) and not isinstance(c, bool) and 0 <= c < per for c in cells
+                )
+                if not ok:
+                    raise self.error(
+                        f"{where}.grid[{f}]", f"expected a list of cell indices 0..{per - 1}"
+                    )
+                out[offset + f * per + np.asarray(cells, dtype=np.int64)] = 1
+        return out
+
+    def _numbers(self, values: list, where: str) -> np.ndarray:
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            raise self.error(where, "expected a list of numbers")
+        if self.n_features is not None and self.version == 1 and len(values) != self.n_features:
+            raise self.error(where, f"expected {self.n_features} numbers, got {len(values)}")
+        x = np.asarray(values, dtype=np.float64)
+        x32 = x.astype(np.float32)
+        if not np.array_equal(x32.astype(np.float64), x):
+            raise self.error(where, "a witness value is not a float32 value")
+        return x32
+
+    def _strings(self, values: list, where: str) -> list:
+        if not all(isinstance(v, str) for v in values):
+            raise self.error(where, "expected a list of strings")
+        return list(values)
+
+
+_COUNTS = ("leaves", "unreachable", "allowed", "by_intervals", "z3_queries")
+_KIND = {
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    bool: "true or false",
+    list: "a list",
+    dict: "an object",
+}
+
+
+def _shipped_layout(schema_name: str, schema_hash: str) -> tuple[tuple, tuple | None]:
+    """Feature names and grid of a shipped schema with this hash (version-1 reports); else none."""
+    from ..model._schema import load_schema
+
+    try:
+        schema = load_schema(schema_name) if schema_name.isidentifier() else None
+    except InputError:
+        schema = None
+    if schema is None or schema.hash != schema_hash:
+        return (), None
+    return tuple(schema.feature_names), _grid_tuple(schema)
+
+
+def _grid_tuple(schema) -> tuple | None:
+    g = schema.grid
+    return None if g is None else (g.offset, tuple(g.frames), g.rows, g.cols)
+
+
+# ----------------------------------------------------------------------------- text, JUnit
 
 
 def _fmt_params(p: dict) -> str:
@@ -236,12 +642,20 @@ def draw_grid(witness, grid) -> list[str]:
     return out
 
 
+def _path_text(t: TreeReport, v) -> str:
+    path = t.leaf_path(v)
+    if path is None:
+        return "(not stored in the JSON report; see xain-verify export TREE)"
+    return " and ".join(path) or "(root)"
+
+
 def to_text(
     report: Report, *, max_cells: int = 40, max_shown: int | None = 20, grids: bool = False
 ) -> str:
     """A readable report; at most ``max_shown`` violating / undecided leaves per spec
     (None: all), with each witness's grid drawn if ``grids``. The JSON and JUnit
-    formats always list every leaf."""
+    formats always list every leaf. Every line is terminal-safe: characters from
+    files (names, paths, parameters) are escaped by :func:`~xain_verify._io.printable`."""
     lines = []
     for t in report.trees:
         lines.append(
@@ -251,19 +665,29 @@ def to_text(
         for r in t.results:
             mode = ", solver only" if r.solver_only else ""
             lines.append(
-                f"  {r.name} ({_fmt_params(r.parameters)}): {r.verdict.upper()} in "
-                f"{r.time_s * 1000:.1f} ms{mode} — {r.leaves} leaves: {r.unreachable} unreachable, "
-                f"{r.allowed} allowed action, {r.by_intervals} by intervals, "
+                f"  {r.name} ({_fmt_params(r.parameters)}): {r.outcome.upper()} in "
+                f"{r.time_s * 1000:.1f} ms{mode} — {r.leaves} leaves: {r.unreachable} "
+                f"unreachable, {r.allowed} allowed action, {r.by_intervals} by intervals, "
                 f"{r.z3_queries} z3 queries; {len(r.violations)} violating, "
                 f"{len(r.undecided)} undecided"
             )
+            if r.outcome == "vacuous":
+                lines.append(
+                    "    (vacuous: no state of the domain satisfies the condition, or no action "
+                    "is forbidden; this certifies nothing)"
+                )
+            if r.non_vacuous is None and r.verdict == "certified":
+                lines.append(
+                    "    (not shown that the condition can hold at all: the vacuity check "
+                    "was undecided)"
+                )
             if r.stopped_at_first:
                 lines.append("    (stopped at the first violation: --first)")
             shown_v = r.violations if max_shown is None else r.violations[:max_shown]
             for v in shown_v:
                 lines.append(f"    leaf {v.leaf}: {v.action}  [found by {v.found_by}]")
-                lines.append(f"      path: {' and '.join(v.path) or '(root)'}")
-                items = list(v.nonzero.items())
+                lines.append(f"      path: {_path_text(t, v)}")
+                items = list(t.nonzero(v.witness).items())
                 shown = ", ".join(f"{k}={val}" for k, val in items[:max_cells])
                 more = f", ... ({len(items) - max_cells} more)" if len(items) > max_cells else ""
                 lines.append(f"      witness (non-grid features and occupied cells): {shown}{more}")
@@ -277,13 +701,24 @@ def to_text(
             shown_u = r.undecided if max_shown is None else r.undecided[:max_shown]
             for u in shown_u:
                 lines.append(f"    leaf {u.leaf}: {u.action}  UNDECIDED: {u.reason}")
-                lines.append(f"      path: {' and '.join(u.path) or '(root)'}")
+                lines.append(f"      path: {_path_text(t, u)}")
             if len(shown_u) < len(r.undecided):
                 lines.append(f"    ... {len(r.undecided) - len(shown_u)} more undecided leaves")
     lines.append(
         f"verdict: {report.verdict} (exit {int(report.exit_code)}) in {report.time_s:.3f} s"
     )
-    return "\n".join(lines) + "\n"
+    return "\n".join(printable(line) for line in lines) + "\n"
+
+
+_XML_ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;"})
+
+
+def _xml(text: str) -> str:
+    """Text for an XML element or attribute: escaped, control characters written as ``\\xNN``.
+
+    (XML 1.0 has no form for most control characters, even as references.)
+    """
+    return "\n".join(printable(line) for line in str(text).split("\n")).translate(_XML_ESCAPES)
 
 
 def to_junit(report: Report) -> str:
@@ -291,39 +726,44 @@ def to_junit(report: Report) -> str:
     out = ['<?xml version="1.0" encoding="UTF-8"?>']
     n = sum(len(t.results) for t in report.trees)
     fails = sum(r.verdict == "violated" for t in report.trees for r in t.results)
-    errors = sum(r.verdict == "undecided" for t in report.trees for r in t.results)
+    errors = sum(r.outcome in ("undecided", "vacuous") for t in report.trees for r in t.results)
     out.append(
         f'<testsuites name="xain-verify check" tests="{n}" failures="{fails}" '
         f'errors="{errors}" time="{report.time_s:.6f}">'
     )
     for t in report.trees:
-        name = t.path or t.content_hash
+        name = _xml(t.path or t.content_hash)
         tf = sum(r.verdict == "violated" for r in t.results)
-        te = sum(r.verdict == "undecided" for r in t.results)
+        te = sum(r.outcome in ("undecided", "vacuous") for r in t.results)
         out.append(
-            f'  <testsuite name={quoteattr(name)} tests="{len(t.results)}" failures="{tf}" '
+            f'  <testsuite name="{name}" tests="{len(t.results)}" failures="{tf}" '
             f'errors="{te}" time="{t.time_s:.6f}">'
         )
         for r in t.results:
             out.append(
-                f"    <testcase classname={quoteattr(name)} name={quoteattr(r.name)} "
-                f'time="{r.time_s:.6f}">'
+                f'    <testcase classname="{name}" name="{_xml(r.name)}" time="{r.time_s:.6f}">'
             )
             if r.violations:
                 body = "\n".join(
-                    f"leaf {v.leaf} ({v.action}): {' and '.join(v.path)}\n"
-                    f"witness: {json.dumps(v.nonzero)}"
+                    f"leaf {v.leaf} ({v.action}): {_path_text(t, v)}\n"
+                    f"witness: {json.dumps(t.nonzero(v.witness))}"
                     for v in r.violations
                 )
                 out.append(
-                    f"      <failure message={quoteattr(f'{len(r.violations)} violating leaves')} "
-                    f'type="violation">{escape(body)}</failure>'
+                    f'      <failure message="{len(r.violations)} violating leaves" '
+                    f'type="violation">{_xml(body)}</failure>'
                 )
             elif r.undecided:
                 body = "\n".join(f"leaf {u.leaf}: {u.reason}" for u in r.undecided)
                 out.append(
-                    f"      <error message={quoteattr(f'{len(r.undecided)} undecided leaves')} "
-                    f'type="undecided">{escape(body)}</error>'
+                    f'      <error message="{len(r.undecided)} undecided leaves" '
+                    f'type="undecided">{_xml(body)}</error>'
+                )
+            elif r.outcome == "vacuous":
+                out.append(
+                    '      <error message="vacuous spec: it cannot be violated" type="vacuous">'
+                    "no state of the domain satisfies the condition, or no action is forbidden"
+                    "</error>"
                 )
             out.append("    </testcase>")
         out.append("  </testsuite>")
@@ -346,12 +786,17 @@ def versions() -> dict:
 
 
 def certificate(report: Report) -> dict:
-    """The certificate document; only for a report whose every spec is certified."""
+    """The certificate document; only for a report whose every spec is certified.
+
+    Each spec records ``non_vacuous``: true when its condition was shown
+    satisfiable over the schema's domain with a non-empty forbidden set (so the
+    certificate says something), null when that check was undecided.
+    """
     if report.verdict != "certified":
         raise ValueError("a certificate needs every spec certified")
     return {
         "format": CERTIFICATE_FORMAT,
-        "format_version": 1,
+        "format_version": CERTIFICATE_VERSION,
         "statement": "every leaf query (leaf box, schema domain, spec condition, forbidden "
         "action) was answered UNSAT: no state of the domain makes the tree take a "
         "forbidden action in a state satisfying the condition",
@@ -368,6 +813,7 @@ def certificate(report: Report) -> dict:
                         "file_hash": r.file_hash,
                         "parameters": r.parameters,
                         "solver_only": r.solver_only,
+                        "non_vacuous": r.non_vacuous,
                         "queries": {
                             "leaves": r.leaves,
                             "unreachable": r.unreachable,

@@ -11,6 +11,7 @@ line and column are those of the offending character inside the TOML file.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tomllib
@@ -18,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
-from ..exceptions import InputError
+from ..exceptions import InputError, ParameterError
 from . import _expr
 
 __all__ = ["BoundSpec", "Spec", "available_specs", "load_spec", "specs_dir"]
@@ -219,17 +220,29 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
 
     effective = dict(defaults)
     for pname, value in (params or {}).items():
+        # Override errors are placed at the override (SPEC.NAME=VALUE), where the caller wrote it.
+        key = f"{data['name']}.{pname}"
         if pname not in defaults:
             known = ", ".join(sorted(defaults)) or "none"
-            raise InputError(
+            raise ParameterError(
                 f"spec {data['name']!r} has no parameter {pname!r}",
-                path=path,
-                where=_table_where(text, "parameters"),
+                key=key,
+                value=value,
                 fix=f"its parameters are: {known}",
             )
-        effective[pname] = _coerce_override(
-            value, defaults[pname], pname, path, _table_where(text, f"parameters.{pname}")
-        )
+        try:
+            v = _coerce_override(
+                value, defaults[pname], pname, path, _table_where(text, f"parameters.{pname}")
+            )
+        except ParameterError:
+            raise
+        except InputError as exc:
+            raise ParameterError(exc.problem, key=key, value=value, fix=exc.fix) from None
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ParameterError(
+                f"parameter {pname!r} must be a finite number", key=key, value=value
+            )
+        effective[pname] = v
 
     parsed = {}
     for key in ("condition", "forbidden"):
