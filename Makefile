@@ -2,6 +2,8 @@
 # `make test` (the test suite). Both install what they need first.
 PYTHON ?= python3
 STAMP := .install-stamp
+# `python -P`: the working directory is not put on sys.path, so a stray `gymnasium.py`
+# (or any file named like an imported module) in it is never run.
 
 .PHONY: install demo test test-slow lint bench
 
@@ -17,13 +19,13 @@ install: $(STAMP)
 # `check` exits 1 on a violated spec; that is a finding, not a failure of the demo.
 demo: $(STAMP)
 	mkdir -p runs/demo
-	$(PYTHON) -m xain_verify show trees/crowdnav/mviper.json
-	$(PYTHON) -m xain_verify check trees/crowdnav/mviper.json --show 3 \
+	$(PYTHON) -P -m xain_verify show trees/crowdnav/mviper.json
+	$(PYTHON) -P -m xain_verify check trees/crowdnav/mviper.json --show 3 \
 		--format text --certificate runs/demo/mviper.cert.json || [ $$? -eq 1 ]
-	$(PYTHON) -m xain_verify check trees/examples/handbuilt.json || [ $$? -eq 1 ]
-	$(PYTHON) -m xain_verify check trees/examples/handbuilt_repaired.json \
+	$(PYTHON) -P -m xain_verify check trees/examples/handbuilt.json || [ $$? -eq 1 ]
+	$(PYTHON) -P -m xain_verify check trees/examples/handbuilt_repaired.json \
 		--certificate runs/demo/handbuilt_repaired.cert.json
-	$(PYTHON) -m xain_verify eval trees/crowdnav/expert.zip trees/crowdnav/mviper.json baseline \
+	$(PYTHON) -P -m xain_verify eval trees/crowdnav/expert.zip trees/crowdnav/mviper.json baseline \
 		--scenario heldout_plus --episodes 20 --seed 0 --json runs/demo/heldout.json --plot runs/demo
 
 test: $(STAMP)

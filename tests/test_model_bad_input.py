@@ -71,7 +71,7 @@ CORPUS = {
     ),
     "nan_threshold": (
         lambda s: json.dumps(_valid_doc(s)).replace('"threshold": [1.5', '"threshold": [NaN'),
-        r"NaN is not allowed in a tree file",
+        r"NaN is not allowed in JSON",
     ),
     "infinite_threshold": (
         # Tree validation runs before the hash check, so the hash can stay stale.
@@ -100,7 +100,7 @@ CORPUS = {
     ),
     "string_in_node_array": (
         lambda s: _mutate(s, _set(["nodes", "feature", 0], "goal_dist")),
-        r"nodes\.feature\[0\]: entry 'goal_dist' is not a number",
+        r'nodes\.feature\[0\]: expected an integer, got "goal_dist"',
     ),
 }
 
@@ -139,6 +139,8 @@ def test_million_node_tree_is_refused_quickly(tmp_path):
     doc["schema"] = {"name": "crowdnav", "hash": schema.hash}
     doc["feature_names"] = schema.feature_names
     doc["action_names"] = schema.action_names
+    doc["provenance"] = {}
+    doc["content_hash"] = "sha256:0"
     path = tmp_path / "huge.json"
     path.write_text(json.dumps(doc))
     start = time.perf_counter()

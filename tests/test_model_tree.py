@@ -1,4 +1,5 @@
 import json
+import time
 
 import numpy as np
 import pytest
@@ -6,6 +7,7 @@ from conftest import small_tree
 
 from xain_verify import InputError, TreePolicy
 from xain_verify.model import float32_floor, from_sklearn, to_sklearn
+from xain_verify.model._tree import MAX_DEPTH
 
 
 def boundary_states(policy, base):
@@ -157,9 +159,8 @@ def test_sklearn_export_round_trip(crowdnav, fitted_tree):
     assert np.array_equal(back.predict(X), policy.predict(X))
 
 
-def test_deep_chain_statistics_are_fast(crowdnav):
-    # A degenerate chain: node 2k tests goal_dist, node 2k+1 is a leaf.
-    n_internal = 100_000
+def _chain(n_internal):
+    """A degenerate chain: node 2k tests goal_dist, node 2k+1 is a leaf."""
     ids = np.arange(n_internal)
     n = 2 * n_internal + 1
     left = np.full(n, -1)
@@ -169,12 +170,24 @@ def test_deep_chain_statistics_are_fast(crowdnav):
     feature = np.where(left >= 0, 0, -1)
     threshold = np.where(left >= 0, 1.0, 0.0)
     action = np.where(left >= 0, -1, 3)
-    policy = TreePolicy(
-        schema=crowdnav, left=left, right=right, feature=feature, threshold=threshold, action=action
-    )
-    assert policy.max_depth == n_internal
-    assert policy.depths[-1] == n_internal and policy.depths[1] == 1
-    assert policy.parents[-1] == n - 3
+    return dict(left=left, right=right, feature=feature, threshold=threshold, action=action)
+
+
+def test_deep_chain_statistics_are_fast(crowdnav):
+    policy = TreePolicy(schema=crowdnav, **_chain(MAX_DEPTH))
+    assert policy.max_depth == MAX_DEPTH
+    assert policy.depths[-1] == MAX_DEPTH and policy.depths[1] == 1
+    assert policy.parents[-1] == 2 * MAX_DEPTH - 2
+
+
+def test_a_valid_chain_deeper_than_the_limit_is_refused_quickly(crowdnav):
+    # 500k nodes, 250k deep: valid CART, but export and check would grow with depth x nodes.
+    start = time.perf_counter()
+    with pytest.raises(InputError, match=rf"249999 deep, more than the limit of {MAX_DEPTH}"):
+        TreePolicy(schema=crowdnav, **_chain(249_999))
+    assert time.perf_counter() - start < 5
+    with pytest.raises(InputError, match="deep, more than the limit"):
+        TreePolicy(schema=crowdnav, **_chain(MAX_DEPTH + 1))
 
 
 def test_tree_arrays_are_copied_and_read_only(crowdnav, fitted_tree):

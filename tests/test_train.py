@@ -109,7 +109,7 @@ def _rewrite(src, dst, **members):
     [
         ("garbage", "not a zip"),
         ("truncated", "not a zip"),
-        ("bad_json", "unreadable member"),
+        ("bad_json", "expert.json:1:2: not valid JSON"),
         ("wrong_format", "not an xain-expert file"),
         ("wrong_arch", "weights do not load"),
         ("pickled_weights", "weights do not load"),
@@ -157,12 +157,52 @@ def test_shipped_configs_load_with_their_quick_profile():
 @pytest.mark.parametrize(
     ("text", "where"),
     [
-        ('name = "x"\ntotal_timesteps = 10\n', "env.id"),
+        ('name = "x"\ntotal_timesteps = 10\n', "env: missing key 'id'"),
         ('total_timesteps = "many"\n[env]\nid = "CartPole-v1"\n', "total_timesteps"),
-        ('total_timesteps = 10\n[env]\nid = "C"\n[ppo]\nlearning_rat = 0.1\n', "ppo.learning_rat"),
-        ('total_timesteps = 10\n[env]\nid = "C"\n[policy]\nactivation = "gelu"\n', "activation"),
-        ('total_timesteps = 10\n[env]\nid = "C"\n[curriculum]\nadvance_success = 2\n', "advance"),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[ppo]\nlearning_rat = 0.1\n',
+            "ppo.learning_rat",
+        ),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[policy]\nactivation = "gelu"\n',
+            "activation",
+        ),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[curriculum]\nadvance_success = 2\n',
+            "advance",
+        ),
         ("total_timesteps = [\n", "not valid TOML"),
+        # A misspelled key is an error with its position, not a silent default.
+        (
+            'total_timesteps = 10\nmax_wall_minute = 10\n[env]\nid = "CartPole-v1"\n',
+            r"2:1: max_wall_minute: unknown key",
+        ),
+        (
+            'total_timesteps = 10\nmax_wall_minutes = nan\n[env]\nid = "CartPole-v1"\n',
+            r"2:1: max_wall_minutes: expected a finite",
+        ),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[ppo]\nn_epochs = 0\n',
+            r"5:1: ppo.n_epochs: must be positive",
+        ),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[policy]\nnet_arch = [200000, 200000]\n',
+            r"policy.net_arch: expected 1 to 8",
+        ),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\nn_envs = 100000\n',
+            r"4:1: env.n_envs: must be positive and at most 64",
+        ),
+        ('total_timesteps = 10\n[env]\nid = "os:system"\n', r"env.id: unknown env id"),
+        ('total_timesteps = 10\n[env]\nid = "CartPole-v1"\nimport = "os"\n', r"env.import"),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[pretrain]\nteacher = "os:getcwd"\n',
+            r"5:1: pretrain.teacher: unknown teacher",
+        ),
+        (
+            'total_timesteps = 10\n[env]\nid = "CartPole-v1"\n[profiles.quick]\neval = { evry = 3 }\n',
+            r"5:10: profiles.quick.eval.evry: unknown key",
+        ),
     ],
 )
 def test_bad_config_names_file_and_key(tmp_path, text, where):

@@ -17,16 +17,28 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_text, canonical_json, sha256_hex
+from .._io import atomic_write_text, canonical_json, check_input_file, parse_json, sha256_hex
 from ..exceptions import InputError
 from ._schema import Schema, load_schema
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "MAX_FILE_BYTES", "MAX_NODES", "LeafBoxes", "TreePolicy"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "MAX_DEPTH",
+    "MAX_FILE_BYTES",
+    "MAX_NODES",
+    "LeafBoxes",
+    "TreePolicy",
+]
 
 FORMAT = "xain-tree"
 FORMAT_VERSION = 1
 #: Trees larger than this are rejected before any work is done on them.
 MAX_NODES = 500_000
+#: Deeper trees are rejected too: the verifier's and the exports' work grows with
+#: depth times nodes (a 500k-node chain is valid CART but unusable). Shipped
+#: trees are 20 deep; `extract` caps CART at this depth.
+MAX_DEPTH = 128
 #: Files larger than this are rejected before they are read.
 MAX_FILE_BYTES = 128 * 2**20
 
@@ -187,6 +199,13 @@ class TreePolicy:
             fail(
                 f"nodes.action[{bad[0]}]",
                 f"action {action[bad[0]]} is not in schema {self.schema.name!r} (0..{na - 1})",
+            )
+        if self.max_depth > MAX_DEPTH:
+            deepest = int(np.argmax(self.depths))
+            fail(
+                f"nodes[{deepest}]",
+                f"the tree is {self.max_depth} deep, more than the limit of {MAX_DEPTH}",
+                "limit the depth when fitting (max_depth)",
             )
 
     # ------------------------------------------------------------------ structure
@@ -386,48 +405,86 @@ class TreePolicy:
         )
 
 
-def _load(cls, path: Path, schema) -> TreePolicy:
+#: The keys of a tree file, and of its ``schema`` and ``nodes`` objects: all required, no others.
+_TOP_KEYS = (
+    "format",
+    "format_version",
+    "schema",
+    "feature_names",
+    "action_names",
+    "nodes",
+    "provenance",
+    "content_hash",
+)
+_NODE_KEYS = ("left", "right", "feature", "threshold", "action")
+
+
+def _exact_keys(obj, keys, where: str) -> dict:
+    if not isinstance(obj, dict):
+        raise InputError("expected a JSON object", where=where or None)
+    for key in obj:
+        if key not in keys:
+            raise InputError(
+                "unknown key",
+                where=f"{where}.{key}" if where else key,
+                fix=f"a tree file has exactly {', '.join(keys)}",
+            )
+    for key in keys:
+        if key not in obj:
+            raise InputError("missing key", where=f"{where}.{key}" if where else key)
+    return obj
+
+
+def _typed(value, kind, where: str):
+    """``value`` if its JSON type is exactly ``kind`` (``1.0`` is not an int, ``true`` not a number)."""
+    if type(value) is not kind:
+        name = {int: "an integer", float: "a number with a point", str: "a string"}[kind]
+        raise InputError(f"expected {name}, got {json.dumps(value)[:40]}", where=where)
+    return value
+
+
+def _node_array(values, key: str) -> np.ndarray:
+    where = f"nodes.{key}"
+    if not isinstance(values, list):
+        raise InputError("expected an array", where=where)
+    if len(values) > MAX_NODES:
+        raise InputError(f"{len(values)} nodes is more than the limit of {MAX_NODES}", where=where)
+    kind = float if key == "threshold" else int
+    bad = next((i for i, v in enumerate(values) if type(v) is not kind), None)
+    if bad is not None:
+        _typed(values[bad], kind, f"{where}[{bad}]")
     try:
-        size = path.stat().st_size
+        return np.array(values, dtype=np.float64 if kind is float else np.int64)
+    except OverflowError:
+        bad = next(i for i, v in enumerate(values) if abs(v) >= 2**63)
+        raise InputError(f"entry {values[bad]} is out of range", where=f"{where}[{bad}]") from None
+
+
+def _load(cls, path: Path, schema) -> TreePolicy:
+    check_input_file(path, kind="tree", max_bytes=MAX_FILE_BYTES)
+    try:
+        data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read tree file ({exc.strerror})") from None
-    if size > MAX_FILE_BYTES:
+    doc = _exact_keys(parse_json(data), _TOP_KEYS, "")
+    if doc["format"] != FORMAT:
         raise InputError(
-            f"file is {size / 2**20:.0f} MiB, over the {MAX_FILE_BYTES // 2**20} MiB limit",
-            fix=f"trees are limited to {MAX_NODES} nodes",
+            f"not an {FORMAT} file (format = {json.dumps(doc['format'])[:40]})", where="format"
         )
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read tree file ({exc})") from None
-    try:
-        doc = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as exc:
+    version = doc["format_version"]
+    if type(version) is not int or version != FORMAT_VERSION:
         raise InputError(
-            f"not valid JSON ({exc.msg})",
-            where=f"{exc.lineno}:{exc.colno}",
-            fix="the file may be truncated; regenerate it",
-        ) from None
-    except ValueError as exc:  # NaN / Infinity literals
-        raise InputError(str(exc), fix="thresholds must be finite numbers") from None
-    if not isinstance(doc, dict):
-        raise InputError("expected a JSON object at the top level")
-    if doc.get("format") != FORMAT:
-        raise InputError(f"not an {FORMAT} file (format = {doc.get('format')!r})", where="format")
-    version = doc.get("format_version")
-    if version != FORMAT_VERSION:
-        raise InputError(
-            f"unknown format version {version!r}",
+            f"unknown format version {json.dumps(version)[:40]}",
             where="format_version",
-            fix=f"this xain-verify reads version {FORMAT_VERSION}; upgrade xain-verify",
+            fix=f"this xain-verify reads version {FORMAT_VERSION} (the integer); upgrade xain-verify",
         )
-    meta = doc.get("schema")
-    if not isinstance(meta, dict) or not isinstance(meta.get("name"), str):
-        raise InputError("missing schema name", where="schema.name")
-    schema = load_schema(schema if schema is not None else meta["name"])
-    if meta.get("hash") != schema.hash:
+    meta = _exact_keys(doc["schema"], ("name", "hash"), "schema")
+    name = _typed(meta["name"], str, "schema.name")
+    stored_hash = _typed(meta["hash"], str, "schema.hash")
+    schema = load_schema(schema if schema is not None else name)
+    if stored_hash != schema.hash:
         raise InputError(
-            f"schema hash {meta.get('hash')} does not match schema {schema.name!r} ({schema.hash})",
+            f"schema hash {stored_hash} does not match schema {schema.name!r} ({schema.hash})",
             where="schema.hash",
             fix="the tree was made for another version of the schema; re-import it",
         )
@@ -435,65 +492,52 @@ def _load(cls, path: Path, schema) -> TreePolicy:
         ("feature_names", schema.feature_names),
         ("action_names", schema.action_names),
     ):
-        got = doc.get(key)
+        got = doc[key]
         if not isinstance(got, list):
-            raise InputError(f"missing {key}", where=key)
+            raise InputError("expected an array", where=key)
         if got != expected:
             what = "features" if key == "feature_names" else "actions"
             if len(got) != len(expected):
                 problem = f"{len(got)} {what}, but schema {schema.name!r} has {len(expected)}"
             else:
                 k = next(i for i, (a, b) in enumerate(zip(got, expected, strict=True)) if a != b)
-                problem = f"{got[k]!r} where schema {schema.name!r} has {expected[k]!r}"
+                problem = (
+                    f"{json.dumps(got[k])[:40]} where schema {schema.name!r} has {expected[k]!r}"
+                )
             raise InputError(
                 problem, where=key, fix=f"the tree does not fit schema {schema.name!r}"
             )
-    nodes = doc.get("nodes")
-    if not isinstance(nodes, dict):
-        raise InputError("missing node arrays", where="nodes")
-    arrays = {}
-    for key in ("left", "right", "feature", "threshold", "action"):
-        values = nodes.get(key)
-        if not isinstance(values, list):
-            raise InputError("expected an array", where=f"nodes.{key}")
-        if len(values) > MAX_NODES:
-            raise InputError(
-                f"{len(values)} nodes is more than the limit of {MAX_NODES}", where=f"nodes.{key}"
-            )
-        kind = float if key == "threshold" else int
-        try:
-            arr = np.array(values, dtype=np.float64 if kind is float else np.int64)
-        except (TypeError, ValueError, OverflowError):
-            bad = next((i for i, v in enumerate(values) if not _is_number(v, kind)), 0)
-            raise InputError(
-                f"entry {values[bad]!r} is not a number", where=f"nodes.{key}[{bad}]"
-            ) from None
-        if kind is int and not all(type(v) is int for v in values):
-            bad = next(i for i, v in enumerate(values) if type(v) is not int)
-            raise InputError(
-                f"entry {values[bad]!r} is not an integer", where=f"nodes.{key}[{bad}]"
-            )
-        arrays[key] = arr
-    provenance = doc.get("provenance", {})
+    nodes = _exact_keys(doc["nodes"], _NODE_KEYS, "nodes")
+    arrays = {key: _node_array(nodes[key], key) for key in _NODE_KEYS}
+    provenance = doc["provenance"]
     if not isinstance(provenance, dict):
         raise InputError("expected an object", where="provenance")
+    stored = _typed(doc["content_hash"], str, "content_hash")
     tree = cls(schema=schema, provenance=provenance, **arrays)
-    stored = doc.get("content_hash")
+    # The file must already be in canonical form: the filler of unused slots is
+    # part of what the hash covers, so junk there is refused, not normalised.
+    for key, filler, unused in (
+        ("feature", _LEAF, tree.is_leaf),
+        ("threshold", 0.0, tree.is_leaf),
+        ("action", _LEAF, ~tree.is_leaf),
+    ):
+        arr = arrays[key]
+        off = arr != filler
+        if key == "threshold":
+            off |= np.signbit(arr)  # -0.0 == 0.0, but it serialises differently
+        bad = np.flatnonzero(unused & off)
+        if bad.size:
+            kind = "leaf" if key != "action" else "internal node"
+            raise InputError(
+                f"a {kind} has {key} {arr[bad[0]].item()!r}; the canonical value is {filler!r}",
+                where=f"nodes.{key}[{bad[0]}]",
+                fix="regenerate the file with xain-verify",
+            )
     actual = tree.content_hash
     if stored != actual:
         raise InputError(
-            f"content hash {stored} does not match the content ({actual})",
+            f"content hash {stored[:80]} does not match the content ({actual})",
             where="content_hash",
             fix="the file was changed after it was written; regenerate it",
         )
     return tree
-
-
-def _reject_constant(name: str):
-    raise ValueError(f"{name} is not allowed in a tree file")
-
-
-def _is_number(v, kind) -> bool:
-    if isinstance(v, bool):
-        return False
-    return isinstance(v, (int, float)) if kind is float else isinstance(v, int)

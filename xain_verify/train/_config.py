@@ -13,8 +13,19 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._io import read_toml, resolve_data_file
+from .._io import TableReader, read_toml, resolve_data_file
+from .._limits import (
+    MAX_ENVS,
+    MAX_EPISODES,
+    MAX_LAYER_UNITS,
+    MAX_LAYERS,
+    MAX_ROUNDS,
+    MAX_SAMPLES,
+    MAX_SEED,
+    MAX_TIMESTEPS,
+)
 from ..exceptions import InputError
+from ._registry import TEACHERS, env_module
 
 __all__ = ["CONFIG_DIR", "TrainConfig", "available_configs", "load_config"]
 
@@ -37,6 +48,17 @@ _PPO_KEYS = {
     "target_kl": float,
 }
 
+#: PPO hyperparameters that must be positive (the others must be at least 0).
+_PPO_POSITIVE = {"learning_rate", "n_steps", "batch_size", "n_epochs", "target_kl"}
+_PPO_CAPS = {
+    "n_steps": MAX_SAMPLES,
+    "batch_size": MAX_SAMPLES,
+    "n_epochs": MAX_ROUNDS,
+    "gamma": 1.0,
+    "gae_lambda": 1.0,
+    "learning_rate": 1.0,
+}
+
 #: ``[pretrain]`` keys (the behaviour-cloning warm start, see ``_pretrain.py``).
 _PRETRAIN_KEYS = {
     "teacher": str,
@@ -47,6 +69,16 @@ _PRETRAIN_KEYS = {
     "learning_rate": float,
     "value_coef": float,
 }
+_PRETRAIN_CAPS = {
+    "rounds": MAX_ROUNDS,
+    "episodes": MAX_EPISODES,
+    "epochs": MAX_ROUNDS,
+    "batch_size": MAX_SAMPLES,
+    "learning_rate": 1.0,
+    "value_coef": 1e6,
+}
+#: A wall budget of a year at most (a guard against typos such as 6e9).
+_MAX_MINUTES = 525_600
 
 
 @dataclass(frozen=True)
@@ -162,6 +194,13 @@ def load_config(
 ) -> TrainConfig:
     """Read and validate a training configuration.
 
+    Every key is checked by the shared strict reader
+    (:class:`~xain_verify._io.TableReader`): unknown keys are refused (a
+    misspelled ``max_wall_minute`` is an error, not the default), numbers must
+    be finite and within the caps of :mod:`xain_verify._limits`, and messages
+    give ``FILE:LINE:COLUMN: KEY``. Env ids and teachers must be registered
+    names (``_registry.py``); nothing the file names is imported.
+
     Parameters
     ----------
     name_or_path : str or path-like
@@ -174,11 +213,17 @@ def load_config(
     Raises
     ------
     InputError
-        Naming the file and the key of the first problem.
+        Naming the file, the position and the key of the first problem.
     """
     path = resolve_data_file(name_or_path, folder=CONFIG_DIR, kind="training configuration")
-    doc, _ = read_toml(path, kind="training configuration")
-    profiles = doc.pop("profiles", {})
+    doc, text = read_toml(path, kind="training configuration")
+    base = TableReader(path, doc, text=text)
+    profiles = base.get(doc, "profiles", dict, "", default={})
+    doc = {k: v for k, v in doc.items() if k != "profiles"}
+    _check_keys(base, doc, _SCHEMA, "")
+    for name in profiles:
+        _check_keys(base, base.get(profiles, name, dict, "profiles"), _SCHEMA, f"profiles.{name}")
+    roots = ("",)
     if profile is not None:
         if profile not in profiles:
             raise InputError(
@@ -188,119 +233,167 @@ def load_config(
                 fix=f"profiles defined: {', '.join(profiles) or 'none'}",
             )
         doc = _merge(doc, profiles[profile])
+        roots = (f"profiles.{profile}", "")
     if overrides:
         doc = _merge(doc, overrides)
-    try:
-        return _build(doc, path)
-    except InputError as exc:
-        raise exc.located(path=path) from None
+    return _Builder(path, doc, text=text, roots=roots).build()
 
 
-def _get(doc: dict, key: str, kind, default=...):
-    node = doc
-    parts = key.split(".")
-    for part in parts[:-1]:
-        node = node.get(part, {})
-        if not isinstance(node, dict):
-            raise InputError("expected a table", where=part)
-    if parts[-1] not in node:
-        if default is ...:
-            raise InputError("missing key", where=key)
-        return default
-    value = node[parts[-1]]
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if kind is not None and (
-        not isinstance(value, kind) or isinstance(value, bool) != (kind is bool)
-    ):
-        raise InputError(f"expected {kind.__name__}, got {value!r}", where=key)
-    return value
+#: The keys of a configuration: a table's keys, ``None`` for a value, ``...`` for
+#: a table of free keys (env keyword arguments, checked by the env itself).
+_SCHEMA = {
+    "name": None,
+    "seed": None,
+    "total_timesteps": None,
+    "max_wall_minutes": None,
+    "env": {
+        "id": None,
+        "import": None,
+        "schema": None,
+        "kwargs": ...,
+        "train_kwargs": ...,
+        "n_envs": None,
+        "vec_env": None,
+    },
+    "curriculum": {
+        "stage_key": None,
+        "stages": None,
+        "stage_kwargs": ...,
+        "advance_success": None,
+        "stop_success": None,
+        "min_stage_timesteps": None,
+        "replay_fraction": None,
+    },
+    "eval": {"every": None, "episodes": None},
+    "ppo": dict.fromkeys(_PPO_KEYS),
+    "policy": {"net_arch": None, "activation": None, "scale_observations": None},
+    "pretrain": dict.fromkeys(_PRETRAIN_KEYS),
+}
 
 
-def _build(doc: dict, path: Path) -> TrainConfig:
-    def positive(key, kind, default=...):
-        v = _get(doc, key, kind, default)
-        if v is not None and v <= 0:
-            raise InputError(f"must be positive, got {v}", where=key)
+def _check_keys(reader: TableReader, t: dict, schema: dict, where: str) -> None:
+    reader.table(t, where, set(schema))
+    for key, sub in schema.items():
+        if isinstance(sub, dict) and key in t:
+            place = f"{where}.{key}" if where else key
+            _check_keys(reader, reader.get(t, key, dict, where), sub, place)
+
+
+class _Builder(TableReader):
+    """Turns the merged tables of a configuration into a :class:`TrainConfig`."""
+
+    def value(self, dotted: str, kind, default=...):
+        *tables, key = dotted.split(".")
+        t, where = self.data, ""
+        for name in tables:
+            t = self.get(t, name, dict, where, default={})
+            where = f"{where}.{name}" if where else name
+        value = self.get(t, key, (int, float) if kind is float else kind, where, default)
+        return float(value) if kind is float and value is not None else value
+
+    def number(self, dotted: str, kind, default=..., *, low=None, high=None):
+        """A number in ``[low, high]``."""
+        v = self.value(dotted, kind, default)
+        if (low is not None and v < low) or (high is not None and v > high):
+            lo = "" if low is None else f"at least {low:,}"
+            hi = "" if high is None else f"at most {high:,}"
+            raise self.error(dotted, f"must be {' and '.join(x for x in (lo, hi) if x)}, got {v}")
         return v
 
-    def fraction(key, default=..., *, upper=1.0):
-        v = _get(doc, key, float, default)
-        if not 0.0 <= v <= upper:
-            raise InputError(f"must be in [0, {upper:g}], got {v}", where=key)
+    def positive(self, dotted: str, kind, default=..., *, high=None):
+        v = self.value(dotted, kind, default)
+        if v <= 0 or (high is not None and v > high):
+            cap = f" and at most {high:,}" if high is not None else ""
+            raise self.error(dotted, f"must be positive{cap}, got {v}")
         return v
 
-    ppo_doc = _get(doc, "ppo", dict, {})
-    ppo = {}
-    for key in ppo_doc:
-        if key not in _PPO_KEYS:
-            raise InputError(
-                "unknown PPO hyperparameter",
-                where=f"ppo.{key}",
-                fix=f"known: {', '.join(_PPO_KEYS)}",
+    def choice(self, dotted: str, choices, default):
+        v = self.value(dotted, str, default)
+        if v not in choices:
+            raise self.error(dotted, f"unknown value {v!r}", fix=f"use one of {', '.join(choices)}")
+        return v
+
+    def build(self) -> TrainConfig:
+        path = self.path
+        ppo = {}
+        for key, kind in _PPO_KEYS.items():
+            if key in self.value("ppo", dict, {}):
+                high = _PPO_CAPS.get(key)
+                ppo[key] = (
+                    self.positive(f"ppo.{key}", kind, high=high)
+                    if key in _PPO_POSITIVE
+                    else self.number(f"ppo.{key}", kind, low=0.0, high=high)
+                )
+        net_arch = self.value("policy.net_arch", list, [64, 64])
+        if not (
+            0 < len(net_arch) <= MAX_LAYERS
+            and all(type(n) is int and 0 < n <= MAX_LAYER_UNITS for n in net_arch)
+        ):
+            raise self.error(
+                "policy.net_arch",
+                f"expected 1 to {MAX_LAYERS} layer sizes from 1 to {MAX_LAYER_UNITS}",
             )
-        ppo[key] = _get(doc, f"ppo.{key}", _PPO_KEYS[key])
-    net_arch = _get(doc, "policy.net_arch", list, [64, 64])
-    if not net_arch or not all(isinstance(n, int) and n > 0 for n in net_arch):
-        raise InputError("expected a list of positive layer sizes", where="policy.net_arch")
-    activation = _get(doc, "policy.activation", str, "tanh")
-    if activation not in _ACTIVATIONS:
-        raise InputError(f"unknown activation {activation!r}", where="policy.activation")
-    vec_env = _get(doc, "env.vec_env", str, "dummy")
-    if vec_env not in _VEC_ENVS:
-        raise InputError(f"expected one of {_VEC_ENVS}", where="env.vec_env")
-    stages = _get(doc, "curriculum.stages", list, [])
-    if not all(isinstance(s, str) and s for s in stages):
-        raise InputError("expected a list of stage names", where="curriculum.stages")
-    pretrain = _get(doc, "pretrain", dict, {})
-    for key in pretrain:
-        if key not in _PRETRAIN_KEYS:
-            raise InputError(
-                "unknown key", where=f"pretrain.{key}", fix=f"known: {', '.join(_PRETRAIN_KEYS)}"
+        activation = self.choice("policy.activation", _ACTIVATIONS, "tanh")
+        vec_env = self.choice("env.vec_env", _VEC_ENVS, "dummy")
+        stages = self.value("curriculum.stages", list, [])
+        if not all(isinstance(s, str) and s for s in stages):
+            raise self.error("curriculum.stages", "expected a list of stage names")
+        pretrain = dict(self.value("pretrain", dict, {}))
+        for key, kind in _PRETRAIN_KEYS.items():
+            if key in pretrain and kind is not str:
+                pretrain[key] = self.positive(f"pretrain.{key}", kind, high=_PRETRAIN_CAPS[key])
+        if pretrain:
+            teacher = self.value("pretrain.teacher", str)
+            if teacher not in TEACHERS:
+                raise self.error(
+                    "pretrain.teacher",
+                    f"unknown teacher {teacher!r}",
+                    fix=f"use one of {', '.join(TEACHERS)} (files never name code to import)",
+                )
+        stage_kwargs = self.value("curriculum.stage_kwargs", dict, {})
+        # Entries of stages a profile leaves out are allowed (and unused).
+        for name in stage_kwargs:
+            self.value(f"curriculum.stage_kwargs.{name}", dict)
+        env_id = self.value("env.id", str)
+        env_import = self.value("env.import", str, "")
+        try:
+            env_module(env_id, env_import)
+        except InputError as exc:
+            raise self.error(exc.where, exc.problem, exc.fix) from None
+        n_envs = self.positive("env.n_envs", int, 8, high=MAX_ENVS)
+        batch = ppo.get("batch_size", 64)
+        if (n_envs * ppo.get("n_steps", 2048)) % batch:
+            raise self.error(
+                "ppo.batch_size", f"n_envs * n_steps must be a multiple of batch_size ({batch})"
             )
-        kind = _PRETRAIN_KEYS[key]
-        value = _get(doc, f"pretrain.{key}", kind)
-        if kind is not str and value <= 0:
-            raise InputError(f"must be positive, got {value}", where=f"pretrain.{key}")
-    if pretrain and ":" not in pretrain.get("teacher", ""):
-        raise InputError("expected 'module:Class'", where="pretrain.teacher")
-    stage_kwargs = _get(doc, "curriculum.stage_kwargs", dict, {})
-    # Entries of stages a profile leaves out are allowed (and unused).
-    for name, value in stage_kwargs.items():
-        if not isinstance(value, dict):
-            raise InputError("expected a table", where=f"curriculum.stage_kwargs.{name}")
-    n_envs = positive("env.n_envs", int, 8)
-    batch = ppo.get("batch_size", 64)
-    if (n_envs * ppo.get("n_steps", 2048)) % batch:
-        raise InputError(
-            f"n_envs * n_steps must be a multiple of batch_size ({batch})", where="ppo.batch_size"
+        return TrainConfig(
+            name=self.value("name", str, path.stem),
+            seed=self.number("seed", int, 0, low=0, high=MAX_SEED),
+            total_timesteps=self.positive("total_timesteps", int, high=MAX_TIMESTEPS),
+            max_wall_minutes=self.positive("max_wall_minutes", float, 60.0, high=_MAX_MINUTES),
+            env_id=env_id,
+            env_import=env_import,
+            env_kwargs=self.value("env.kwargs", dict, {}),
+            train_kwargs=self.value("env.train_kwargs", dict, {}),
+            stage_kwargs=stage_kwargs,
+            schema=self.value("env.schema", str, None),
+            n_envs=n_envs,
+            vec_env=vec_env,
+            stage_key=self.value("curriculum.stage_key", str, "scenario"),
+            stages=list(stages),
+            advance_success=self.number("curriculum.advance_success", float, 0.9, low=0, high=1),
+            stop_success=self.number("curriculum.stop_success", float, 2.0, low=0, high=2),
+            min_stage_timesteps=self.number(
+                "curriculum.min_stage_timesteps", int, 0, low=0, high=MAX_TIMESTEPS
+            ),
+            replay_fraction=self.number("curriculum.replay_fraction", float, 0.0, low=0, high=1),
+            eval_every=self.positive("eval.every", int, 50_000, high=MAX_TIMESTEPS),
+            eval_episodes=self.positive("eval.episodes", int, 20, high=MAX_EPISODES),
+            ppo=ppo,
+            net_arch=list(net_arch),
+            activation=activation,
+            scale_observations=self.value("policy.scale_observations", bool, True),
+            pretrain=pretrain,
+            source=str(path),
+            raw=self.data,
         )
-    return TrainConfig(
-        name=_get(doc, "name", str, path.stem),
-        seed=_get(doc, "seed", int, 0),
-        total_timesteps=positive("total_timesteps", int),
-        max_wall_minutes=positive("max_wall_minutes", float, 60.0),
-        env_id=_get(doc, "env.id", str),
-        env_import=_get(doc, "env.import", str, ""),
-        env_kwargs=_get(doc, "env.kwargs", dict, {}),
-        train_kwargs=_get(doc, "env.train_kwargs", dict, {}),
-        stage_kwargs=stage_kwargs,
-        schema=_get(doc, "env.schema", str, None),
-        n_envs=n_envs,
-        vec_env=vec_env,
-        stage_key=_get(doc, "curriculum.stage_key", str, "scenario"),
-        stages=list(stages),
-        advance_success=fraction("curriculum.advance_success", 0.9),
-        stop_success=fraction("curriculum.stop_success", 2.0, upper=2.0),
-        min_stage_timesteps=_get(doc, "curriculum.min_stage_timesteps", int, 0),
-        replay_fraction=fraction("curriculum.replay_fraction", 0.0),
-        eval_every=positive("eval.every", int, 50_000),
-        eval_episodes=positive("eval.episodes", int, 20),
-        ppo=ppo,
-        net_arch=list(net_arch),
-        activation=activation,
-        scale_observations=_get(doc, "policy.scale_observations", bool, True),
-        pretrain=pretrain,
-        source=str(path),
-        raw=doc,
-    )

@@ -9,15 +9,27 @@ from __future__ import annotations
 
 import functools
 import io
+import itertools
 import json
+import math
 import os
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_bytes, sha256_hex
+from .._io import atomic_write_bytes, check_input_file, parse_json, sha256_hex
+from .._limits import (
+    MAX_ACTIONS,
+    MAX_LAYER_UNITS,
+    MAX_LAYERS,
+    MAX_NETWORK_PARAMETERS,
+    MAX_OBSERVATION_SIZE,
+    MAX_ZIP_MEMBER_BYTES,
+    MAX_ZIP_MEMBERS,
+)
 from ..exceptions import InputError
+from ._registry import check_env_record
 
 __all__ = ["EXPERT_FORMAT", "EXPERT_FORMAT_VERSION", "Expert", "load_expert", "save_expert"]
 
@@ -240,22 +252,107 @@ def load_expert(path: str | os.PathLike[str], *, with_optimizer: bool = False) -
         raise exc.located(path=path) from None
 
 
-def _load(path: Path, with_optimizer: bool) -> Expert:
-    import torch as th
-    from gymnasium import spaces
-    from stable_baselines3.common.policies import ActorCriticPolicy
-
+def _read_member(zf: zipfile.ZipFile, name: str) -> bytes:
+    """A member's bytes; its declared size is checked first (zipfile stops at it)."""
+    info = zf.getinfo(name)
+    if info.file_size > MAX_ZIP_MEMBER_BYTES:
+        raise InputError(
+            f"member is {info.file_size / 2**20:.0f} MiB decompressed, over the "
+            f"{MAX_ZIP_MEMBER_BYTES // 2**20} MiB limit",
+            where=name,
+        )
     try:
-        size = path.stat().st_size
-        if size > MAX_EXPERT_BYTES:
-            raise InputError(f"file is {size / 2**20:.0f} MiB, over the 256 MiB limit")
+        return zf.read(name)
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError, RuntimeError) as exc:
+        raise InputError(f"unreadable member ({exc})", where=name) from None
+
+
+def _json_member(zf: zipfile.ZipFile, name: str):
+    try:
+        return parse_json(_read_member(zf, name))
+    except InputError as exc:
+        where = f"{name}:{exc.where}" if exc.where and exc.where != name else name
+        raise InputError(exc.problem, where=where, fix=exc.fix) from None
+
+
+def _architecture(meta: dict) -> tuple[tuple, np.ndarray, np.ndarray, int, dict]:
+    """Shape, bounds, action count and policy kwargs from ``expert.json``, checked against the caps."""
+    where = _META
+
+    def fail(key: str, problem: str):
+        return InputError(problem, where=f"{where}:{key}")
+
+    arch, obs = meta.get("architecture"), meta.get("observation")
+    if not isinstance(arch, dict) or not isinstance(obs, dict):
+        raise fail("architecture", "missing architecture or observation description")
+    net_arch = arch.get("net_arch")
+    if not (
+        isinstance(net_arch, list)
+        and 0 < len(net_arch) <= MAX_LAYERS
+        and all(type(n) is int and 0 < n <= MAX_LAYER_UNITS for n in net_arch)
+    ):
+        raise fail(
+            "architecture.net_arch",
+            f"expected 1 to {MAX_LAYERS} layer sizes from 1 to {MAX_LAYER_UNITS}",
+        )
+    if arch.get("activation") not in ("tanh", "relu"):
+        raise fail("architecture.activation", "expected 'tanh' or 'relu'")
+    if type(arch.get("scale_observations")) is not bool:
+        raise fail("architecture.scale_observations", "expected true or false")
+    shape = obs.get("shape")
+    if (
+        not (
+            isinstance(shape, list)
+            and 0 < len(shape) <= 4
+            and all(type(n) is int and n > 0 for n in shape)
+        )
+        or math.prod(shape) > MAX_OBSERVATION_SIZE
+    ):
+        raise fail(
+            "observation.shape",
+            f"expected positive sizes, at most {MAX_OBSERVATION_SIZE:,} features",
+        )
+    n_obs = math.prod(shape)
+    bounds = []
+    for key, sign in (("low", -1.0), ("high", 1.0)):
+        values = obs.get(key)
+        if not (
+            isinstance(values, list)
+            and len(values) == n_obs
+            and all(v is None or (type(v) in (int, float) and math.isfinite(v)) for v in values)
+        ):
+            raise fail(f"observation.{key}", f"expected {n_obs} finite numbers or null")
+        bounds.append(_bounds_from_json(values, sign).reshape(shape))
+    n_actions = meta.get("n_actions")
+    if type(n_actions) is not int or not 1 <= n_actions <= MAX_ACTIONS:
+        raise fail("n_actions", f"expected an integer from 1 to {MAX_ACTIONS}")
+    # Policy and value networks, heads included: refuse before torch allocates.
+    sizes = [n_obs, *net_arch]
+    params = 2 * sum(a * b + b for a, b in itertools.pairwise(sizes))
+    params += (net_arch[-1] + 1) * (n_actions + 1)
+    if params > MAX_NETWORK_PARAMETERS:
+        raise fail(
+            "architecture.net_arch",
+            f"the network has {params:,} parameters, over the limit of {MAX_NETWORK_PARAMETERS:,}",
+        )
+    kwargs = policy_kwargs(
+        net_arch=net_arch,
+        activation=arch["activation"],
+        scale_observations=arch["scale_observations"],
+    )
+    return tuple(shape), bounds[0], bounds[1], n_actions, kwargs
+
+
+def _load(path: Path, with_optimizer: bool) -> Expert:
+    check_input_file(path, kind="expert", max_bytes=MAX_EXPERT_BYTES)
+    try:
         data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read expert file ({exc.strerror})") from None
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         names = set(zf.namelist())
-    except zipfile.BadZipFile:
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError):
         raise InputError(
             "not an expert file (not a zip archive)",
             fix="pass a file written by `xain-verify train`; stable-baselines3 .zip files "
@@ -268,36 +365,35 @@ def _load(path: Path, with_optimizer: bool) -> Expert:
             else "pass a file written by `xain-verify train`"
         )
         raise InputError(f"not an expert file (no {_META} and {_WEIGHTS})", fix=hint)
-    members = {}
-    try:
-        meta = json.loads(zf.read(_META))
-        for name in names - {_META, _WEIGHTS, _OPTIMIZER}:
-            if name.endswith(".json"):
-                members[name] = json.loads(zf.read(name))
-    except (ValueError, zipfile.BadZipFile, OSError) as exc:
-        raise InputError(f"unreadable member ({exc})", where=_META) from None
+    if len(names) > MAX_ZIP_MEMBERS:
+        raise InputError(f"{len(names)} members, more than the {MAX_ZIP_MEMBERS} of an expert file")
+    meta = _json_member(zf, _META)
+    members = {
+        name: _json_member(zf, name)
+        for name in sorted(names - {_META, _WEIGHTS, _OPTIMIZER})
+        if name.endswith(".json")
+    }
     if not isinstance(meta, dict) or meta.get("format") != EXPERT_FORMAT:
         raise InputError(f"not an {EXPERT_FORMAT} file", where=f"{_META}:format")
-    if meta.get("format_version") != EXPERT_FORMAT_VERSION:
+    if (
+        type(meta.get("format_version")) is not int
+        or meta["format_version"] != EXPERT_FORMAT_VERSION
+    ):
         raise InputError(
-            f"unknown format version {meta.get('format_version')!r}",
+            f"unknown format version {json.dumps(meta.get('format_version'))[:40]}",
             where=f"{_META}:format_version",
             fix="upgrade xain-verify",
         )
-    try:
-        arch = meta["architecture"]
-        obs = meta["observation"]
-        shape = tuple(int(n) for n in obs["shape"])
-        low = _bounds_from_json(obs["low"], -1.0).reshape(shape)
-        high = _bounds_from_json(obs["high"], 1.0).reshape(shape)
-        n_actions = int(meta["n_actions"])
-        kwargs = policy_kwargs(
-            net_arch=[int(n) for n in arch["net_arch"]],
-            activation=str(arch["activation"]),
-            scale_observations=bool(arch["scale_observations"]),
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"malformed architecture description ({exc!r})", where=_META) from None
+    if "env" in meta:
+        check_env_record(meta["env"], where=f"{_META}:env")
+    shape, low, high, n_actions, kwargs = _architecture(meta)
+    weights = _read_member(zf, _WEIGHTS)
+    optimizer = _read_member(zf, _OPTIMIZER) if with_optimizer and _OPTIMIZER in names else None
+
+    import torch as th
+    from gymnasium import spaces
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
     policy = ActorCriticPolicy(
         spaces.Box(low=low, high=high, shape=shape, dtype=np.float32),
         spaces.Discrete(n_actions),
@@ -305,7 +401,7 @@ def _load(path: Path, with_optimizer: bool) -> Expert:
         **kwargs,
     )
     try:
-        state = th.load(io.BytesIO(zf.read(_WEIGHTS)), weights_only=True, map_location="cpu")
+        state = th.load(io.BytesIO(weights), weights_only=True, map_location="cpu")
         policy.load_state_dict(state, strict=True)
     except Exception as exc:  # torch raises many types for bad or mismatched weights
         raise InputError(
@@ -315,10 +411,10 @@ def _load(path: Path, with_optimizer: bool) -> Expert:
     policy.set_training_mode(False)
     expert = Expert(path=path, sha256=sha256_hex(data), meta=meta, policy=policy, members=members)
     expert.optimizer_state = None
-    if with_optimizer and _OPTIMIZER in names:
+    if optimizer is not None:
         try:
             expert.optimizer_state = th.load(
-                io.BytesIO(zf.read(_OPTIMIZER)), weights_only=True, map_location="cpu"
+                io.BytesIO(optimizer), weights_only=True, map_location="cpu"
             )
         except Exception as exc:
             raise InputError(f"optimizer state does not load ({exc!r})", where=_OPTIMIZER) from None

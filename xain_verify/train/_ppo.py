@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import importlib
 import json
 import os
 import sys
@@ -14,6 +13,7 @@ from .. import __version__
 from ..exceptions import InputError
 from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
+from ._registry import import_env_module
 from ._rollout import episode_success, run_episodes, summarize
 
 __all__ = ["make_env", "train"]
@@ -24,15 +24,14 @@ LOG = "train.log"
 
 
 def make_env(env_id: str, env_import: str = "", **kwargs):
-    """``gymnasium.make(env_id, **kwargs)`` after importing the module that registers it.
+    """``gymnasium.make(env_id, **kwargs)`` for an env of the registry (``_registry.ENVS``).
 
     Module level (not a closure) so that ``functools.partial`` of it pickles for
     subprocess envs.
     """
     import gymnasium
 
-    if env_import:
-        importlib.import_module(env_import)
+    import_env_module(env_id, env_import)
     return gymnasium.make(env_id, **kwargs)
 
 
@@ -267,10 +266,7 @@ def train(
                 "checkpoint was made with another configuration", path=path, where="config_name"
             )
 
-    try:
-        importlib.import_module(config.env_import) if config.env_import else None
-    except ImportError as exc:
-        raise InputError(f"cannot import env module ({exc})", where="env.import") from None
+    import_env_module(config.env_id, config.env_import)
 
     vec = _vec_env(config, state["stage"], config.seed + state["timesteps"])
     model = PPO(

@@ -13,28 +13,12 @@ reward over the curriculum; the expert is what PPO makes of the warm start.
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 
-from ..exceptions import InputError
+from ._registry import make_teacher
 from ._rollout import run_episodes, summarize
 
-__all__ = ["load_teacher", "pretrain"]
-
-
-def load_teacher(spec: str):
-    """Instantiate ``"module:Class"`` (called with no arguments); it must have ``predict``."""
-    module, _, name = spec.partition(":")
-    try:
-        obj = getattr(importlib.import_module(module), name)()
-    except (ImportError, AttributeError, ValueError, TypeError) as exc:
-        raise InputError(
-            f"cannot load teacher {spec!r} ({exc})", where="pretrain.teacher"
-        ) from None
-    if not callable(getattr(obj, "predict", None)):
-        raise InputError(f"teacher {spec!r} has no predict method", where="pretrain.teacher")
-    return obj
+__all__ = ["pretrain"]
 
 
 def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
@@ -64,7 +48,7 @@ def pretrain(policy, *, factories, settings: dict, gamma: float, seed: int, log)
     """
     import torch as th
 
-    teacher = load_teacher(settings["teacher"])
+    teacher = make_teacher(settings["teacher"])
     rounds = int(settings.get("rounds", 3))
     n_eps = int(settings.get("episodes", 48))
     epochs = int(settings.get("epochs", 8))

@@ -1,0 +1,42 @@
+"""Caps on what a file or an option may ask for, checked before any allocation.
+
+Every input is untrusted: a count, a size or a nesting depth read from a
+file or the command line is compared with these limits before memory is
+allocated or work is started, and a value over a limit is a one-line
+:class:`~xain_verify.exceptions.InputError` (exit 2). The limits are far above
+what the shipped pipeline uses (noted per limit), and low enough that the
+worst accepted input runs in bounded memory on a laptop.
+"""
+
+from __future__ import annotations
+
+#: Nesting of JSON arrays/objects in any file read (tree files, expert members).
+#: Shipped files nest at most 6 deep.
+MAX_JSON_DEPTH = 64
+
+#: Seeds: numpy's and torch's generators take any value in this range.
+MAX_SEED = 2**32 - 1
+
+#: Environment steps of one training run (the crowdnav run uses 6 million at most).
+MAX_TIMESTEPS = 10**9
+#: Parallel environments of one training run or rollout (crowdnav: 8).
+MAX_ENVS = 64
+#: Episodes of one rollout, evaluation or extraction round (crowdnav: 100).
+MAX_EPISODES = 100_000
+#: Rounds of extraction or pretraining, epochs of a fit (crowdnav: 10).
+MAX_ROUNDS = 1_000
+#: Samples (states) of one extraction fit or one minibatch (crowdnav: 200,000).
+MAX_SAMPLES = 10_000_000
+
+#: Hidden layers of an expert network, units per layer and parameters in total
+#: (crowdnav: 2 layers of 128, about 80k parameters for policy and value nets).
+MAX_LAYERS = 8
+MAX_LAYER_UNITS = 4096
+MAX_NETWORK_PARAMETERS = 50_000_000
+#: Observation features and actions of an expert (crowdnav: 1,155 and 6).
+MAX_OBSERVATION_SIZE = 100_000
+MAX_ACTIONS = 1_000
+
+#: Decompressed size of one member of an expert zip, and members per zip.
+MAX_ZIP_MEMBER_BYTES = 512 * 2**20
+MAX_ZIP_MEMBERS = 16
