@@ -21,7 +21,7 @@ from xain_verify import _float32, load_schema
 from xain_verify.model import from_sklearn
 from xain_verify.sim import CrowdNavEnv, available_scenarios
 from xain_verify.sim._lidar import GridFolder, make_world
-from xain_verify.verify import check, domain_bounds
+from xain_verify.verify import Report, check, domain_bounds
 
 SCHEMA = load_schema("crowdnav")
 GRID = SCHEMA.grid
@@ -84,16 +84,16 @@ def test_stop_with_the_goal_behind_is_flagged(tmp_path):
     tree.save(path)
     code, out, err = run_cli("check", path, "--spec", "freezing", "--format", "json")
     assert code == 1, (out, err)
-    (spec,) = json.loads(out)["trees"][0]["specs"]
-    (v,) = spec["violations"]
-    w = np.array(v["witness"], np.float32)
+    (spec,) = Report.from_dict(json.loads(out)).trees[0].results
+    (v,) = spec.violations
+    w = v.witness
     assert w[BEARING] == np.float32(-np.pi)
     assert tree.predict(w[None])[0] == STOP
     # Same in the library and with every query sent to z3.
     for solver_only in (False, True):
         report = check([tree], ["freezing"], solver_only=solver_only)
         (result,) = report.trees[0].results
-        assert [x.leaf for x in result.violations] == [v["leaf"]]
+        assert [x.leaf for x in result.violations] == [v.leaf]
 
 
 # ----------------------------------------------------------------------------- one definition
