@@ -2,6 +2,7 @@
 
 import json
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 from conftest import REPO, run_cli
@@ -251,3 +252,78 @@ def test_grid_drawing_of_the_witness():
     # of the nearest ring; columns are drawn left to right, i.e. column 9 first.
     assert rows[-1][1:] == [".....#...."] * 3
     assert all(set("".join(r[1:])) == {"."} for r in rows[:-1])
+
+
+HARD = "count(occ[t][:][:]) * count(occ[t-1][:][:]) * count(occ[t-2][:][:]) == 12167"
+
+
+def test_ctrl_c_stops_a_z3_query_exits_130_and_writes_nothing(tmp_path):
+    # A nonlinear count condition z3 works on for minutes (its first query is the
+    # vacuity test over the whole domain); z3 catches SIGINT itself while it solves.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "hard.toml"
+    spec.write_text(
+        'name = "hard"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        f'forbidden = "actions"\ncondition = "{HARD}"\n'
+    )
+    out, cert = tmp_path / "r.json", tmp_path / "c.json"
+    args = ["check", FIXED, "--spec", spec, "--timeout", "600", "-o", out, "--format", "json"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "xain_verify", *map(str, [*args, "--certificate", cert])],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        # Wait until z3 is loaded (on a busy machine start-up alone can take a second).
+        while "libz3" not in Path(f"/proc/{proc.pid}/maps").read_text():
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(1.0)
+        assert proc.poll() is None  # still solving
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+        elapsed = time.monotonic() - t0
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert elapsed < 2.0, elapsed
+    assert "interrupted" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hard.toml"]
+
+
+@pytest.mark.parametrize("reason", ["canceled", "interrupted from keyboard"])
+def test_a_canceled_z3_answer_is_an_interrupt_not_unknown(tmp_path, monkeypatch, capsys, reason):
+    p = tmp_path / "rel.toml"
+    p.write_text(
+        'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 1"\n'
+    )
+    monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", reason))
+    out = tmp_path / "r.json"
+    code = main(["check", str(FIXED), "--spec", str(p), "--timeout", "60", "-o", str(out)])
+    assert code == 130 and not out.exists()
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_canceled_after_the_timeout_is_a_timeout(tmp_path, monkeypatch):
+    # Some z3 versions say "canceled" when the timeout stops a query: undecided, exit 3.
+    import time
+
+    def slow(self, *a, **k):
+        time.sleep(0.02)
+        return ("unknown", "canceled")
+
+    p = tmp_path / "rel.toml"
+    p.write_text(
+        'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 1"\n'
+    )
+    monkeypatch.setattr(_smt.Session, "query", slow)
+    assert main(["check", str(FIXED), "--spec", str(p), "--timeout", "0.01"]) == 3
