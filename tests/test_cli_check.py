@@ -327,3 +327,25 @@ def test_canceled_after_the_timeout_is_a_timeout(tmp_path, monkeypatch):
     )
     monkeypatch.setattr(_smt.Session, "query", slow)
     assert main(["check", str(FIXED), "--spec", str(p), "--timeout", "0.01"]) == 3
+
+
+def test_check_imports_only_what_it_needs():
+    # Start-up time: a check decided by intervals loads neither z3 nor the exporters,
+    # scikit-learn, the simulator or the trainer (benchmarks/verify.py times it).
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, contextlib, io\n"
+        "from xain_verify.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    rc = main(['check', {str(BROKEN)!r}])\n"
+        "print(rc, ' '.join(sorted(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    rc, modules = out.stdout.split(" ", 1)
+    loaded = set(modules.split())
+    assert rc == "1" and "xain_verify.verify._engine" in loaded
+    heavy = {"z3", "sklearn", "scipy", "gymnasium", "torch", "matplotlib", "pybullet"}
+    heavy |= {"xain_verify.model._export", "xain_verify.model._sklearn", "xain_verify.sim"}
+    assert not heavy & loaded, heavy & loaded

@@ -8,15 +8,7 @@ from pathlib import Path
 
 from .._io import atomic_write_bytes, atomic_write_text, file_sha256
 from ..exceptions import ExitCode, InputError
-from ..model import (
-    TreePolicy,
-    export_dot,
-    export_text,
-    from_sklearn,
-    load_schema,
-    load_sklearn_model,
-    to_sklearn,
-)
+from ..model import TreePolicy, load_schema
 
 
 def register(sub) -> None:
@@ -64,6 +56,8 @@ def register(sub) -> None:
 
 
 def _import(args) -> ExitCode:
+    from ..model import from_sklearn, load_sklearn_model
+
     schema = load_schema(args.schema)
     model = load_sklearn_model(args.model, trust_pickle=args.trust_pickle)
     try:
@@ -121,6 +115,8 @@ def _show(args) -> ExitCode:
 
 
 def _export(args) -> ExitCode:
+    from ..model import export_dot, export_text, to_sklearn
+
     policy = TreePolicy.load(args.tree)
     if args.to == "sklearn":
         if args.output is None:

@@ -1,9 +1,25 @@
 """The tree model: policy schemas, the tree-policy artifact and its conversions."""
 
-from ._export import export_dot, export_text
 from ._schema import Action, Feature, Grid, Schema, available_schemas, load_schema
-from ._sklearn import from_sklearn, load_sklearn_model, to_sklearn
 from ._tree import LeafBoxes, TreePolicy, float32_floor
+
+# Conversions and exports load on first use: `xain-verify check` never needs them.
+_LAZY = {
+    "export_dot": "._export",
+    "export_text": "._export",
+    "from_sklearn": "._sklearn",
+    "load_sklearn_model": "._sklearn",
+    "to_sklearn": "._sklearn",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "Action",

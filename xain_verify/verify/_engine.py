@@ -31,7 +31,6 @@ from ..exceptions import InternalCheckError
 from . import _expr
 from ._intervals import SAT, UNKNOWN, UNSAT, Program, f32_ceil, f32_floor
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
-from ._smt import Session
 from ._spec import BoundSpec, Spec, load_spec
 
 __all__ = ["InternalCheckError", "check_tree", "domain_bounds", "non_vacuous"]
@@ -96,6 +95,8 @@ def non_vacuous(bound: BoundSpec, *, timeout: float | None = None) -> bool | Non
         return bool(_holds(bound.condition, W[:1].astype(np.float32))[0])
     if status[0] == UNSAT:
         return False
+    from ._smt import Session  # z3 loads only when a query needs it (start-up time)
+
     session = Session(
         schema=schema,
         condition=bound.condition,
@@ -174,6 +175,8 @@ def _check_spec(
     session = None
 
     def new_session(condition, features):
+        from ._smt import Session  # z3 loads only when a query needs it (start-up time)
+
         return Session(
             schema=schema,
             condition=condition,
@@ -252,7 +255,7 @@ def _check_spec(
     )
 
 
-def _answer(session: Session, ask, timeout):
+def _answer(session, ask, timeout):
     """Run one z3 query ``ask()``; a query z3 stopped on SIGINT is a KeyboardInterrupt."""
     t0 = time.perf_counter()
     result, info = ask()
@@ -264,7 +267,7 @@ def _answer(session: Session, ask, timeout):
     return result, info
 
 
-def _solve(session: Session, condition, leaf: int, lo, hi, extra: bool, timeout):
+def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
     """One z3 leaf query: ``("sat", float32 state)``, ``("unsat", None)`` or
     ``("unknown", reason)``.
 
