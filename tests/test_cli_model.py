@@ -137,4 +137,27 @@ def test_usage_errors_exit_2(tmp_path):
     code, _, err = run_cli("frobnicate")
     assert code == 2 and "invalid choice" in err
     code, _, err = run_cli("export", EXAMPLE, "-o", tmp_path / "missing" / "t.txt")
-    assert code == 2 and "output folder does not exist" in err
+    assert code == 2 and "the folder of -o does not exist" in err
+
+
+def test_readme_synopsis_lists_every_option_of_every_command():
+    """The `### xain-verify CMD ...` heading of each command names all its options."""
+    import re
+
+    from conftest import REPO
+
+    from xain_verify.cli import build_parser
+
+    readme = (REPO / "README.md").read_text()
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    for name, parser in sub.choices.items():
+        m = re.search(rf"^### `xain-verify {name}( [^\n]*)?`$", readme, re.M)
+        assert m, f"no synopsis heading for {name}"
+        for action in parser._actions:
+            if action.help == "==SUPPRESS==" or "-h" in action.option_strings:
+                continue
+            if action.option_strings:
+                heading = m.group(0)
+                assert any(re.search(rf"{f}\b", heading) for f in action.option_strings), (
+                    f"{name}: {action.option_strings} missing from the README synopsis"
+                )

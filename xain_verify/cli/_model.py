@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_bytes, atomic_write_text, file_sha256
+from .._io import atomic_write_bytes, atomic_write_text, check_output_path, file_sha256, printable
 from ..exceptions import ExitCode, InputError
 from ..model import (
     TreePolicy,
@@ -17,6 +17,7 @@ from ..model import (
     load_sklearn_model,
     to_sklearn,
 )
+from . import int_option
 
 
 def register(sub) -> None:
@@ -42,6 +43,7 @@ def register(sub) -> None:
         description="Print a tree's size, depth, action histogram and provenance.",
     )
     p.add_argument("tree", type=Path)
+    _schema_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_show)
 
@@ -53,17 +55,39 @@ def register(sub) -> None:
         "DecisionTreeClassifier that predicts identically (needs --output).",
     )
     p.add_argument("tree", type=Path)
+    _schema_option(p)
     p.add_argument("--to", choices=["text", "dot", "sklearn"], default="text")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     p.add_argument(
         "--decimals",
-        type=int,
-        help="round thresholds in text output (default: exact values)",
+        type=int_option(low=0, high=17),
+        metavar="N",
+        help="round thresholds in text output to N (0-17) decimals (default: exact values)",
     )
     p.set_defaults(func=_export)
 
 
+def _schema_option(p) -> None:
+    p.add_argument(
+        "-s",
+        "--schema",
+        metavar="NAME|FILE",
+        help="schema for trees made over a schema file that is not shipped",
+    )
+
+
+def _schema_inputs(args) -> list[Path]:
+    """The schema file an option names, as an input outputs must not overwrite."""
+    text = getattr(args, "schema", None)
+    return [Path(text)] if text and (Path(text).suffix or "/" in text) else []
+
+
+def _load_tree(args) -> TreePolicy:
+    return TreePolicy.load(args.tree, schema=args.schema)
+
+
 def _import(args) -> ExitCode:
+    output = check_output_path(args.output, inputs=[args.model, *_schema_inputs(args)])
     schema = load_schema(args.schema)
     model = load_sklearn_model(args.model, trust_pickle=args.trust_pickle)
     try:
@@ -74,10 +98,10 @@ def _import(args) -> ExitCode:
         )
     except InputError as exc:
         raise exc.located(path=args.model) from None
-    policy.save(args.output)
+    policy.save(output)
     print(
-        f"wrote {args.output}: {policy.node_count} nodes, {policy.n_leaves} leaves, "
-        f"depth {policy.max_depth}, schema {schema.name}"
+        f"wrote {printable(output)}: {policy.node_count} nodes, {policy.n_leaves} leaves, "
+        f"depth {policy.max_depth}, schema {printable(schema.name)}"
     )
     return ExitCode.OK
 
@@ -100,40 +124,46 @@ def summary(policy: TreePolicy) -> dict:
 
 
 def _show(args) -> ExitCode:
-    info = summary(TreePolicy.load(args.tree))
+    info = summary(_load_tree(args))
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(json.dumps(info, indent=2))  # ensure_ascii: control characters are escaped
         return ExitCode.OK
-    print(f"tree       {args.tree}")
-    print(f"schema     {info['schema']} ({info['schema_hash']})")
+    # Every string from the file goes through printable: a crafted tree cannot
+    # move the cursor or print a fake verdict.
+    p = printable
+    print(f"tree       {p(args.tree)}")
+    print(f"schema     {p(info['schema'])} ({p(info['schema_hash'])})")
     print(f"content    {info['content_hash']}")
     print(f"nodes      {info['nodes']} ({info['leaves']} leaves), depth {info['depth']}")
     print(f"features   {len(info['features_used'])} used")
     print("actions    leaves per action:")
-    width = max(len(a) for a in info["actions"])
+    width = max(len(p(a)) for a in info["actions"])
     for name, count in info["actions"].items():
-        print(f"  {name:<{width}}  {count}")
+        print(f"  {p(name):<{width}}  {count}")
     print("provenance")
     for key, value in info["provenance"].items():
         text = value if isinstance(value, str) else json.dumps(value)
-        print(f"  {key}: {text}")
+        print(f"  {p(key)}: {p(text)}")
     return ExitCode.OK
 
 
 def _export(args) -> ExitCode:
-    policy = TreePolicy.load(args.tree)
+    output = None
+    if args.output is not None:
+        output = check_output_path(args.output, inputs=[args.tree, *_schema_inputs(args)])
+    elif args.to == "sklearn":
+        raise InputError("--to sklearn writes a binary .skops file", fix="give -o FILE.skops")
+    policy = _load_tree(args)
     if args.to == "sklearn":
-        if args.output is None:
-            raise InputError("--to sklearn writes a binary .skops file", fix="give -o FILE.skops")
         import skops.io as sio
 
-        atomic_write_bytes(args.output, sio.dumps(to_sklearn(policy)))
-        print(f"wrote {args.output}")
+        atomic_write_bytes(output, sio.dumps(to_sklearn(policy)))
+        print(f"wrote {printable(output)}")
         return ExitCode.OK
     text = export_dot(policy) if args.to == "dot" else export_text(policy, decimals=args.decimals)
-    if args.output is None:
+    if output is None:
         sys.stdout.write(text)
     else:
-        atomic_write_text(args.output, text)
-        print(f"wrote {args.output}")
+        atomic_write_text(output, text)
+        print(f"wrote {printable(output)}")
     return ExitCode.OK

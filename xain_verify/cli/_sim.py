@@ -34,6 +34,13 @@ def register(sub) -> None:
         help="tree .json, expert .zip, or 'baseline'; several give one row each",
     )
     p.add_argument("--scenario", required=True, help="shipped scenario name or .toml path")
+    p.add_argument(
+        "-s",
+        "--schema",
+        metavar="NAME|FILE",
+        help="schema of tree files made over a schema file that is not shipped "
+        "(its features and actions must be those of crowdnav, which the simulator speaks)",
+    )
     p.add_argument("--episodes", type=int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=int, default=0, help="episode k uses seed SEED + k (default 0)")
     p.add_argument(
@@ -58,7 +65,12 @@ def _eval(args) -> ExitCode:
         raise InputError(f"--episodes must be at least 1, got {args.episodes}")
     scenario = load_scenario(args.scenario)
     # Every policy is loaded before any is run, so that a bad file fails fast.
-    policies = [load_policy(spec) for spec in args.policy]
+    policies = [
+        _tree_over(spec, args.schema)
+        if args.schema and spec.endswith(".json")
+        else load_policy(spec)
+        for spec in args.policy
+    ]
     names = [spec if spec == "baseline" else Path(spec).name for spec in args.policy]
     labels = names if len(set(names)) == len(names) else list(args.policy)
     heldout = " (held out)" if scenario.heldout else ""
@@ -107,6 +119,23 @@ def _eval(args) -> ExitCode:
             )
             print(f"plot: {out}")
     return ExitCode.OK
+
+
+def _tree_over(path: str, schema: str):
+    """A tree over a custom schema, if it is laid out like crowdnav (features and actions)."""
+    from ..model import TreePolicy, load_schema
+
+    tree, sim = TreePolicy.load(path, schema=schema), load_schema("crowdnav")
+    if (tree.schema.feature_names, tree.schema.action_names) != (
+        sim.feature_names,
+        sim.action_names,
+    ):
+        raise InputError(
+            f"schema {tree.schema.name!r} does not have crowdnav's features and actions",
+            path=path,
+            fix="the simulator produces crowdnav states",
+        )
+    return tree
 
 
 def _finite(obj):

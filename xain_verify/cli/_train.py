@@ -6,7 +6,14 @@ import json
 import sys
 from pathlib import Path
 
+from .._io import atomic_write_text, check_output_path, printable
+from .._limits import MAX_EPISODES, MAX_ROUNDS, MAX_SAMPLES, MAX_SEED, MAX_TIMESTEPS
 from ..exceptions import ExitCode, InputError
+from ..model._tree import MAX_DEPTH, MAX_NODES
+from . import int_option
+
+_SEED = int_option(low=0, high=MAX_SEED)
+_EPISODES = int_option(low=1, high=MAX_EPISODES)
 
 #: Settings of ``extract --quick`` (a CI smoke test, well under a minute).
 QUICK_EXTRACT = {"iterations": 2, "episodes": 6, "eval_episodes": 6, "max_samples": 5_000}
@@ -24,8 +31,13 @@ def register(sub) -> None:
         "--env", default="crowdnav", help="shipped configuration name (default: crowdnav)"
     )
     p.add_argument("--config", type=Path, help="a training configuration file instead of --env")
-    p.add_argument("--timesteps", type=int, help="override total_timesteps")
-    p.add_argument("--seed", type=int, help="override the seed")
+    p.add_argument(
+        "--timesteps",
+        type=int_option(low=1, high=MAX_TIMESTEPS),
+        metavar="N",
+        help="override total_timesteps",
+    )
+    p.add_argument("--seed", type=_SEED, metavar="K", help="override the seed")
     p.add_argument(
         "--quick", action="store_true", help="the config's quick profile (CI smoke test)"
     )
@@ -50,15 +62,43 @@ def register(sub) -> None:
     )
     p.add_argument("expert", type=Path, help="expert file from `xain-verify train`")
     p.add_argument("--method", choices=["viper", "mviper", "dagger"], default="mviper")
-    p.add_argument("--iterations", type=int, default=10, help="rounds (default: 10)")
-    p.add_argument("--episodes", type=int, default=40, help="rollout episodes per round")
-    p.add_argument("--eval-episodes", type=int, default=40, help="evaluation episodes per round")
     p.add_argument(
-        "--max-samples", type=int, default=200_000, help="states resampled per fit (viper, mviper)"
+        "--iterations",
+        type=int_option(low=1, high=MAX_ROUNDS),
+        default=10,
+        metavar="N",
+        help="rounds (default: 10)",
+    )
+    p.add_argument(
+        "--episodes", type=_EPISODES, default=40, metavar="N", help="rollout episodes per round"
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=_EPISODES,
+        default=40,
+        metavar="N",
+        help="evaluation episodes per round",
+    )
+    p.add_argument(
+        "--max-samples",
+        type=int_option(low=1, high=MAX_SAMPLES),
+        default=200_000,
+        metavar="N",
+        help="states resampled per fit (viper, mviper)",
     )
     size = p.add_mutually_exclusive_group()
-    size.add_argument("--max-leaves", type=int, help="CART max_leaf_nodes")
-    size.add_argument("--max-depth", type=int, help="CART max_depth")
+    size.add_argument(
+        "--max-leaves",
+        type=int_option(low=2, high=MAX_NODES // 2),
+        metavar="L",
+        help="CART max_leaf_nodes (at least 2)",
+    )
+    size.add_argument(
+        "--max-depth",
+        type=int_option(low=1, high=MAX_DEPTH),
+        metavar="D",
+        help=f"CART max_depth (default and at most {MAX_DEPTH}, the tree file limit)",
+    )
     p.add_argument(
         "--stage",
         action="append",
@@ -70,21 +110,29 @@ def register(sub) -> None:
         help="after extraction, compare tree and expert on this (held-out) scenario; "
         "recorded in the provenance, never used for selection",
     )
-    p.add_argument("--report-episodes", type=int, default=30)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--report-episodes",
+        type=_EPISODES,
+        default=30,
+        metavar="N",
+        help="episodes of the --report-on comparison (default: 30)",
+    )
+    p.add_argument("--seed", type=_SEED, default=0, metavar="K")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quick", action="store_true", help="a tiny run for CI smoke tests")
-    p.add_argument("--log", type=Path, help="also write the round-by-round log to this file")
+    p.add_argument(
+        "--log", type=Path, metavar="FILE", help="also write the round-by-round log to this file"
+    )
     p.add_argument("-o", "--output", required=True, type=Path, help="tree .json to write")
     p.set_defaults(func=_extract)
 
 
 def _train(args) -> ExitCode:
     from ..train import load_config, train
+    from ..train._ppo import BEST, CHECKPOINT, LOG
 
     overrides = {}
     if args.timesteps is not None:
-        if args.timesteps <= 0:
-            raise InputError("--timesteps must be positive")
         overrides["total_timesteps"] = args.timesteps
     if args.seed is not None:
         overrides["seed"] = args.seed
@@ -96,17 +144,23 @@ def _train(args) -> ExitCode:
     ckdir = args.checkpoint_dir or Path("runs") / (
         f"train-{config.name}" + ("-quick" if args.quick else "")
     )
+    if ckdir.exists() and not ckdir.is_dir():
+        raise InputError("--checkpoint-dir is not a folder", path=ckdir)
+    # Checked before minutes of training: the output is none of the files read or written.
+    output = check_output_path(
+        args.output, inputs=[config.source, *(ckdir / n for n in (CHECKPOINT, BEST, LOG))]
+    )
     summary = train(
         config,
-        output=args.output,
+        output=output,
         checkpoint_dir=ckdir,
         resume=args.resume,
         progress=not args.no_progress,
     )
     last = summary["best"] or summary["last_evaluation"] or {}
     print(
-        f"wrote {args.output}: {summary['timesteps']:,} steps in {summary['wall_seconds']:.0f} s "
-        f"({summary['stop_reason']}), stage {last.get('stage')}, "
+        f"wrote {printable(output)}: {summary['timesteps']:,} steps in "
+        f"{summary['wall_seconds']:.0f} s ({summary['stop_reason']}), stage {last.get('stage')}, "
         f"eval success {last.get('eval_success_rate', 0.0):.2f}, {summary['sha256']}"
     )
     return ExitCode.OK
@@ -114,11 +168,17 @@ def _train(args) -> ExitCode:
 
 def _extract(args) -> ExitCode:
     import numpy as np
+    from tqdm import tqdm
 
     from ..extract import extract
     from ..model import from_sklearn
     from ..train import load_expert, run_episodes, stage_env_factory, summarize
 
+    # Outputs are checked before any work: neither may be the expert or each other.
+    output = check_output_path(args.output, inputs=[args.expert])
+    log_path = None
+    if args.log is not None:
+        log_path = check_output_path(args.log, inputs=[args.expert, output], option="--log")
     expert = load_expert(args.expert)
     if expert.schema is None:
         raise InputError(
@@ -127,6 +187,10 @@ def _extract(args) -> ExitCode:
             where="expert.json:schema",
         )
     env = expert.env
+    if "id" not in env:
+        raise InputError(
+            "the expert records no env to roll out in", path=args.expert, where="expert.json:env"
+        )
     stages = list(env.get("stages") or [])
     if args.stage:
         chosen = args.stage
@@ -150,12 +214,10 @@ def _extract(args) -> ExitCode:
 
     def log(line: str) -> None:
         lines.append(line)
-        print(line, file=sys.stderr, flush=True)
-        if args.log:
-            args.log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        tqdm.write(printable(line), file=sys.stderr)  # through the progress bar
+        if log_path is not None:
+            atomic_write_text(log_path, "\n".join(lines) + "\n")
 
-    if args.log and not args.log.parent.is_dir():
-        raise InputError("the log folder does not exist", path=args.log)
     log(f"extract {args.method} from {args.expert} ({expert.sha256}) on stages {chosen}")
     result = extract(
         expert,
@@ -165,6 +227,7 @@ def _extract(args) -> ExitCode:
         max_depth=args.max_depth,
         seed=args.seed,
         log=log,
+        progress=not args.no_progress,
         **params,
     )
     provenance = {
@@ -195,10 +258,10 @@ def _extract(args) -> ExitCode:
             }
         policy.provenance["heldout_report"] = report
         log(f"held-out {args.report_on}: {json.dumps(report)}")
-    policy.save(args.output)
+    policy.save(output)
     best = result.best_evaluation
     log(
-        f"wrote {args.output}: round {result.best_iteration} of {args.iterations}, "
+        f"wrote {output}: round {result.best_iteration} of {args.iterations}, "
         f"{policy.node_count} nodes, {policy.n_leaves} leaves, depth {policy.max_depth}, "
         f"eval return {best['eval_mean_return']:.2f} success {best['eval_success_rate']:.2f} "
         f"in {result.seconds:.0f} s"

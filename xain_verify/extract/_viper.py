@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import InputError
+from ..model._tree import MAX_DEPTH
 from ..train._rollout import run_episodes, summarize
 
 __all__ = ["METHODS", "ExtractionResult", "extract", "resample", "viper_weights"]
@@ -82,6 +83,8 @@ class ExtractionResult:
 def _fit(X, y, *, max_leaves, max_depth, seed):
     from sklearn.tree import DecisionTreeClassifier
 
+    if max_depth is None:
+        max_depth = MAX_DEPTH  # a deeper tree could not be written
     # Entropy splits: better than gini for VIPER on SB3 experts (REFERENCE.md).
     clf = DecisionTreeClassifier(
         criterion="entropy", max_leaf_nodes=max_leaves, max_depth=max_depth, random_state=seed
@@ -121,6 +124,7 @@ def extract(
     seed: int = 0,
     n_parallel: int = 8,
     log: Callable[[str], None] | None = None,
+    progress: bool = False,
 ) -> ExtractionResult:
     """Extract a decision tree from ``expert`` with VIPER, M-VIPER or DAgger.
 
@@ -143,21 +147,31 @@ def extract(
     max_samples : int
         States drawn (with replacement) for each fit; VIPER and M-VIPER only.
     max_leaves, max_depth : int, optional
-        CART size limit (at most one).
+        CART size limit (at most one). The depth is capped at
+        :data:`~xain_verify.model._tree.MAX_DEPTH` in any case, the deepest
+        tree a tree file may hold.
     seed : int
     n_parallel : int
         Envs stepped in lockstep per rollout.
     log : callable, optional
-        Receives one line per round.
+        Receives one line per round (print it with ``tqdm.write`` when ``progress`` is on).
+    progress : bool
+        Show a progress bar on stderr: one step per rollout, fit and evaluation of a round.
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}", fix=f"use one of {', '.join(METHODS)}")
     if max_leaves is not None and max_depth is not None:
         raise InputError("give --max-leaves or --max-depth, not both")
-    if iterations < 1 or episodes < 1 or eval_episodes < 1:
-        raise InputError("iterations, episodes and eval episodes must be at least 1")
+    if iterations < 1 or episodes < 1 or eval_episodes < 1 or max_samples < 1:
+        raise InputError("iterations, episodes, eval episodes and max samples must be at least 1")
+    if max_leaves is not None and max_leaves < 2:
+        raise InputError(f"max_leaves must be at least 2, got {max_leaves}")
+    if max_depth is not None and not 1 <= max_depth <= MAX_DEPTH:
+        raise InputError(f"max_depth must be in 1..{MAX_DEPTH}, got {max_depth}")
     if not factories:
         raise InputError("no environments to roll out in")
+    from tqdm import tqdm
+
     log = log or (lambda line: None)
     started = time.monotonic()
     rng = np.random.default_rng(seed)
@@ -168,59 +182,73 @@ def extract(
     best = None
     tree = None
     eval_seed = 5_000_000 + seed
-    for it in range(1, iterations + 1):
-        actor = expert.predict if tree is None else tree.predict
-        roll = _rollouts(
-            actor,
-            factories,
-            n_episodes=episodes,
-            seed=1_000 * it + 100_000 * seed,
-            n_parallel=n_parallel,
-        )
-        S = np.concatenate([ep.states for ep in roll if ep.length])
-        logp = expert.log_probs(S)
-        states.append(S)
-        labels.append(logp.argmax(axis=1))
-        weights.append(viper_weights(logp))
-        X, y = np.concatenate(states), np.concatenate(labels)
-        if method == "dagger":
-            Xf, yf = X, y
-        else:
-            idx = resample(np.concatenate(weights), max_samples, rng=rng)
-            Xf, yf = X[idx], y[idx]
-        tree = _fit(Xf, yf, max_leaves=max_leaves, max_depth=max_depth, seed=seed)
-        ev = _rollouts(
-            tree.predict, factories, n_episodes=eval_episodes, seed=eval_seed, n_parallel=n_parallel
-        )
-        summary = summarize(ev)
-        visited = np.concatenate([ep.states for ep in ev if ep.length])
-        agreement = float(np.mean(tree.predict(visited) == expert.predict(visited)))
-        record = {
-            "iteration": it,
-            "rollout_policy": "expert" if it == 1 else "tree",
-            "rollout_return": summarize(roll)["mean_return"],
-            "states_collected": int(S.shape[0]),
-            "dataset_size": int(X.shape[0]),
-            "samples_fitted": int(Xf.shape[0]),
-            "nodes": int(tree.tree_.node_count),
-            "leaves": int(tree.get_n_leaves()),
-            "depth": int(tree.get_depth()),
-            "eval_mean_return": summary["mean_return"],
-            "eval_success_rate": summary["success_rate"],
-            "eval_mean_length": summary["mean_length"],
-            "eval_events": summary["events"],
-            "eval_agreement": agreement,
-            "seconds": round(time.monotonic() - started, 1),
-        }
-        history.append(record)
-        log(
-            f"[{record['seconds']:6.0f}s] {method} round {it}: {record['dataset_size']} states, "
-            f"tree {record['nodes']} nodes, eval return {summary['mean_return']:.2f} "
-            f"success {summary['success_rate']:.2f} agreement {agreement:.3f} {summary['events']}"
-        )
-        key = (summary["mean_return"], -record["nodes"])
-        if best is None or key > best[0]:
-            best = (key, it, tree, record)
+    bar = tqdm(total=3 * iterations, unit="step", disable=not progress, dynamic_ncols=True)
+    try:
+        for it in range(1, iterations + 1):
+            actor = expert.predict if tree is None else tree.predict
+            bar.set_description(f"{method} round {it}/{iterations}: rollouts")
+            roll = _rollouts(
+                actor,
+                factories,
+                n_episodes=episodes,
+                seed=1_000 * it + 100_000 * seed,
+                n_parallel=n_parallel,
+            )
+            S = np.concatenate([ep.states for ep in roll if ep.length])
+            logp = expert.log_probs(S)
+            states.append(S)
+            labels.append(logp.argmax(axis=1))
+            weights.append(viper_weights(logp))
+            bar.update()
+            bar.set_description(f"{method} round {it}/{iterations}: fit")
+            X, y = np.concatenate(states), np.concatenate(labels)
+            if method == "dagger":
+                Xf, yf = X, y
+            else:
+                idx = resample(np.concatenate(weights), max_samples, rng=rng)
+                Xf, yf = X[idx], y[idx]
+            tree = _fit(Xf, yf, max_leaves=max_leaves, max_depth=max_depth, seed=seed)
+            bar.update()
+            bar.set_description(f"{method} round {it}/{iterations}: evaluation")
+            ev = _rollouts(
+                tree.predict,
+                factories,
+                n_episodes=eval_episodes,
+                seed=eval_seed,
+                n_parallel=n_parallel,
+            )
+            summary = summarize(ev)
+            visited = np.concatenate([ep.states for ep in ev if ep.length])
+            agreement = float(np.mean(tree.predict(visited) == expert.predict(visited)))
+            record = {
+                "iteration": it,
+                "rollout_policy": "expert" if it == 1 else "tree",
+                "rollout_return": summarize(roll)["mean_return"],
+                "states_collected": int(S.shape[0]),
+                "dataset_size": int(X.shape[0]),
+                "samples_fitted": int(Xf.shape[0]),
+                "nodes": int(tree.tree_.node_count),
+                "leaves": int(tree.get_n_leaves()),
+                "depth": int(tree.get_depth()),
+                "eval_mean_return": summary["mean_return"],
+                "eval_success_rate": summary["success_rate"],
+                "eval_mean_length": summary["mean_length"],
+                "eval_events": summary["events"],
+                "eval_agreement": agreement,
+                "seconds": round(time.monotonic() - started, 1),
+            }
+            bar.update()
+            history.append(record)
+            log(
+                f"[{record['seconds']:6.0f}s] {method} round {it}: {record['dataset_size']} states, "
+                f"tree {record['nodes']} nodes, eval return {summary['mean_return']:.2f} "
+                f"success {summary['success_rate']:.2f} agreement {agreement:.3f} {summary['events']}"
+            )
+            key = (summary["mean_return"], -record["nodes"])
+            if best is None or key > best[0]:
+                best = (key, it, tree, record)
+    finally:
+        bar.close()
     _, best_it, best_tree, best_record = best
     return ExtractionResult(
         tree=best_tree,

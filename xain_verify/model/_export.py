@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .._io import printable
 from ._tree import TreePolicy
 
 __all__ = ["export_dot", "export_text"]
@@ -41,7 +42,7 @@ def export_text(policy: TreePolicy, *, decimals: int | None = None) -> str:
     str
         One line per node; leaves show the action name and the node id.
     """
-    names, actions = policy.schema.feature_names, policy.schema.action_names
+    names, actions = _names(policy)
     lines: list[str] = []
     # Iterative depth-first walk (trees can be deeper than Python's recursion
     # limit). A stack item is a node to print, or a ready line: the "else"
@@ -72,7 +73,7 @@ def export_dot(policy: TreePolicy) -> str:
     Internal nodes show the test, leaves the action (filled by action); the
     edge to the left child is labelled ``True`` (the test holds).
     """
-    names, actions = policy.schema.feature_names, policy.schema.action_names
+    names, actions = _names(policy)
     out = [
         "digraph tree {",
         '  node [shape=box, style="rounded,filled", fillcolor=white, fontname="Helvetica"];',
@@ -93,6 +94,12 @@ def export_dot(policy: TreePolicy) -> str:
             out.append(f'  {node} -> {policy.right[node]} [label="False"];')
     out.append("}")
     return "\n".join(out) + "\n"
+
+
+def _names(policy: TreePolicy) -> tuple[list[str], list[str]]:
+    """Feature and action names with control characters escaped (schemas are files too)."""
+    schema = policy.schema
+    return [printable(n) for n in schema.feature_names], [printable(a) for a in schema.action_names]
 
 
 def _escape(text: str) -> str:

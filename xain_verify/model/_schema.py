@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import string
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -17,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import TableReader, canonical_json, read_toml, resolve_data_file, sha256_hex
+from .._limits import MAX_ACTIONS
 from ..exceptions import InputError
 
 __all__ = ["KNOWN_TAGS", "Action", "Feature", "Grid", "Schema", "available_schemas", "load_schema"]
@@ -35,6 +38,10 @@ KNOWN_TAGS = {
 }
 
 _FEATURE_KINDS = ("real", "int", "binary")
+
+#: Caps of a schema file (crowdnav: 213 features, 10 actions, names under 20 characters).
+MAX_FEATURES = 100_000
+MAX_NAME_LENGTH = 200
 
 
 @dataclass(frozen=True)
@@ -279,7 +286,10 @@ class _SchemaParser(TableReader):
         name = self.get(d, "name", str, "")
         version = self.get(d, "version", int, "", default=1)
         description = self.get(d, "description", str, "", default="")
-        features = [self.feature(i, t) for i, t in enumerate(self.get(d, "features", list, ""))]
+        listed = self.get(d, "features", list, "")
+        if len(listed) > MAX_FEATURES:
+            raise self.error("features", f"more than {MAX_FEATURES:,} features")
+        features = [self.feature(i, t) for i, t in enumerate(listed)]
         grid = None
         if "grid" in d:
             grid = self.grid(self.get(d, "grid", dict, ""))
@@ -305,7 +315,10 @@ class _SchemaParser(TableReader):
         if len(set(names)) != len(names):
             dup = next(n for n in names if names.count(n) > 1)
             raise self.error("features", f"feature name {dup!r} is used twice")
-        actions = [self.action(i, t) for i, t in enumerate(self.get(d, "actions", list, ""))]
+        listed = self.get(d, "actions", list, "")
+        if len(listed) > MAX_ACTIONS:
+            raise self.error("actions", f"more than {MAX_ACTIONS:,} actions")
+        actions = [self.action(i, t) for i, t in enumerate(listed)]
         if not actions:
             raise self.error("actions", "a schema needs at least one action")
         if len({a.name for a in actions}) != len(actions):
@@ -335,7 +348,7 @@ class _SchemaParser(TableReader):
         if kind != "real" and not (low.is_integer() and high.is_integer()):
             raise self.error(where, f"a {kind} feature needs integer bounds")
         return Feature(
-            name=self.get(t, "name", str, where),
+            name=self._name(t, where),
             kind=kind,
             low=low,
             high=high,
@@ -369,11 +382,11 @@ class _SchemaParser(TableReader):
         frames = self.get(t, "frames", list, "grid")
         if not frames or not all(isinstance(f, str) for f in frames):
             raise self.error("grid.frames", "expected a list of frame names, newest first")
-        fmt = self.get(t, "name_format", str, "grid")
-        try:
-            fmt.format(frame="t", row=0, col=0)
-        except (KeyError, IndexError, ValueError) as exc:
-            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        if rows < 1 or cols < 1 or len(frames) * rows * cols > MAX_FEATURES:
+            raise self.error(
+                "grid", f"expected rows, cols >= 1 and at most {MAX_FEATURES:,} cells in all"
+            )
+        fmt = self._name_format(self.get(t, "name_format", str, "grid"))
         return Grid(
             offset=self.get(t, "offset", int, "grid"),
             frames=tuple(frames),
@@ -384,6 +397,36 @@ class _SchemaParser(TableReader):
             name_format=fmt,
             description=self.get(t, "description", str, "grid", default=""),
         )
+
+    def _name_format(self, fmt: str) -> str:
+        """A cell-name template: only ``{frame}``, ``{row}``, ``{col}``, widths below 100.
+
+        No attribute or index lookups (``{row.__class__}``) and no huge widths
+        (``{row:999999999}``): a schema is data, formatting it must not
+        evaluate names or allocate without bound.
+        """
+        try:
+            fields = list(string.Formatter().parse(fmt))
+        except ValueError as exc:
+            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        for _, name, spec, conversion in fields:
+            if name is None:
+                continue
+            if name not in ("frame", "row", "col") or conversion or "{" in (spec or ""):
+                raise self.error(
+                    "grid.name_format",
+                    f"field {{{name}}} is not allowed",
+                    fix="use {frame}, {row} and {col}, optionally with a width such as {row:02d}",
+                )
+            if any(len(w) > 2 for w in re.findall(r"\d+", spec or "")):
+                raise self.error("grid.name_format", f"width in {{{name}:{spec}}} is over 99")
+        try:
+            fmt.format(frame="t", row=0, col=0)
+        except (KeyError, IndexError, ValueError) as exc:
+            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        if len(fmt) > MAX_NAME_LENGTH:
+            raise self.error("grid.name_format", f"longer than {MAX_NAME_LENGTH} characters")
+        return fmt
 
     def action(self, i: int, t) -> Action:
         where = f"actions[{i}]"
@@ -398,4 +441,10 @@ class _SchemaParser(TableReader):
         for tag, rule in KNOWN_TAGS.items():
             if rule is not None and rule(v, w) and tag not in tags:
                 raise self.error(f"{where}.tags", f"v={v}, w={w} calls for the tag {tag!r}")
-        return Action(index=i, name=self.get(t, "name", str, where), v=v, w=w, tags=tags)
+        return Action(index=i, name=self._name(t, where), v=v, w=w, tags=tags)
+
+    def _name(self, t: dict, where: str) -> str:
+        name = self.get(t, "name", str, where)
+        if not 0 < len(name) <= MAX_NAME_LENGTH:
+            raise self.error(f"{where}.name", f"expected 1 to {MAX_NAME_LENGTH} characters")
+        return name

@@ -527,9 +527,9 @@ def _load(cls, path: Path, schema) -> TreePolicy:
             off |= np.signbit(arr)  # -0.0 == 0.0, but it serialises differently
         bad = np.flatnonzero(unused & off)
         if bad.size:
-            kind = "leaf" if key != "action" else "internal node"
+            kind = "a leaf" if key != "action" else "an internal node"
             raise InputError(
-                f"a {kind} has {key} {arr[bad[0]].item()!r}; the canonical value is {filler!r}",
+                f"{kind} has {key} {arr[bad[0]].item()!r}; the canonical value is {filler!r}",
                 where=f"nodes.{key}[{bad[0]}]",
                 fix="regenerate the file with xain-verify",
             )

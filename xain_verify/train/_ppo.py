@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from .. import __version__
+from .._io import atomic_write_text
 from ..exceptions import InputError
 from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
@@ -237,7 +238,7 @@ def train(
     from stable_baselines3 import PPO
     from tqdm import tqdm
 
-    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    log = log or (lambda line: tqdm.write(line, file=sys.stderr))  # through the bars
     th.set_num_threads(1)  # the machine is shared; PPO on a small MLP gains nothing from more
     output = Path(output)
     if not output.parent.is_dir():
@@ -302,6 +303,7 @@ def train(
             gamma=float(config.ppo.get("gamma", 0.99)),
             seed=config.seed,
             log=log,
+            progress=progress,
         )
         summary["seconds"] = round(time.monotonic() - t0, 1)
         state["pretrain"] = summary
@@ -361,8 +363,8 @@ def train(
                 "eval_events": ev["events"],
             }
             state["history"].append(record)
-            with open(ckdir / LOG, "a", encoding="utf-8") as fh:
-                fh.write(json.dumps(record) + "\n")
+            # The whole log rewritten atomically: an interrupt never leaves half a line.
+            atomic_write_text(ckdir / LOG, "".join(json.dumps(r) + "\n" for r in state["history"]))
             bar.set_postfix(stage=name, success=f"{ev['success_rate']:.2f}")
             log(
                 f"[{record['wall_seconds']:7.0f}s] step {model.num_timesteps:>9,} stage {name}: "

@@ -30,7 +30,9 @@ def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
     return out
 
 
-def pretrain(policy, *, factories, settings: dict, gamma: float, seed: int, log) -> dict:
+def pretrain(
+    policy, *, factories, settings: dict, gamma: float, seed: int, log, progress: bool = False
+) -> dict:
     """Fit ``policy`` (an SB3 ActorCriticPolicy) to a teacher; return a JSON summary.
 
     Parameters
@@ -45,8 +47,13 @@ def pretrain(policy, *, factories, settings: dict, gamma: float, seed: int, log)
         ``epochs``, ``batch_size``, ``learning_rate``, ``value_coef``.
     gamma : float
         Discount of the value targets (PPO's).
+    log : callable
+        Receives one line per round (printed through the bar with ``tqdm.write``).
+    progress : bool
+        Show a progress bar on stderr, one step per rollout and per fitting epoch.
     """
     import torch as th
+    from tqdm import tqdm
 
     teacher = make_teacher(settings["teacher"])
     rounds = int(settings.get("rounds", 3))
@@ -62,52 +69,58 @@ def pretrain(policy, *, factories, settings: dict, gamma: float, seed: int, log)
             return policy.get_distribution(th.as_tensor(obs)).distribution.logits.argmax(-1).numpy()
 
     S_all, A_all, G_all, history = [], [], [], []
-    for r in range(1, rounds + 1):
-        actor = teacher.predict if r == 1 else student
-        episodes = []
-        for j, make in enumerate(factories):
-            n = n_eps // len(factories) + (1 if j < n_eps % len(factories) else 0)
-            if n:
-                episodes += run_episodes(
-                    actor,
-                    make,
-                    n_episodes=n,
-                    seed=seed * 7919 + 100_000 * r + 1000 * j,
-                    record=True,
-                )
-        episodes = [ep for ep in episodes if ep.length]
-        S = np.concatenate([ep.states for ep in episodes])
-        S_all.append(S)
-        A_all.append(np.asarray(teacher.predict(S), dtype=np.int64))
-        G_all.append(np.concatenate([_discounted(ep.rewards, gamma) for ep in episodes]))
-        X = th.as_tensor(np.concatenate(S_all))
-        y = th.as_tensor(np.concatenate(A_all))
-        g = th.as_tensor(np.concatenate(G_all), dtype=th.float32)
-        policy.set_training_mode(True)
-        for _ in range(epochs):
-            order = rng.permutation(len(y))
-            for k in range(0, len(y), batch):
-                idx = th.as_tensor(order[k : k + batch])
-                values, log_prob, _ = policy.evaluate_actions(X[idx], y[idx])
-                loss = -log_prob.mean() + value_coef * th.mean((values.flatten() - g[idx]) ** 2)
-                optimizer.zero_grad()
-                loss.backward()
-                th.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
-                optimizer.step()
-        policy.set_training_mode(False)
-        accuracy = float((th.as_tensor(student(X.numpy())) == y).float().mean())
-        record = {
-            "round": r,
-            "rollout_policy": "teacher" if r == 1 else "student",
-            "rollouts": summarize(episodes),
-            "dataset_size": len(y),
-            "train_accuracy": accuracy,
-        }
-        history.append(record)
-        roll = record["rollouts"]
-        log(
-            f"pretrain round {r} ({record['rollout_policy']} rollouts): success "
-            f"{roll['success_rate']:.2f} {roll['events']}, {len(y)} states, "
-            f"accuracy {accuracy:.3f}"
-        )
+    bar = tqdm(total=rounds * (1 + epochs), unit="step", desc="pretrain", disable=not progress)
+    try:
+        for r in range(1, rounds + 1):
+            actor = teacher.predict if r == 1 else student
+            episodes = []
+            for j, make in enumerate(factories):
+                n = n_eps // len(factories) + (1 if j < n_eps % len(factories) else 0)
+                if n:
+                    episodes += run_episodes(
+                        actor,
+                        make,
+                        n_episodes=n,
+                        seed=seed * 7919 + 100_000 * r + 1000 * j,
+                        record=True,
+                    )
+            bar.update()
+            episodes = [ep for ep in episodes if ep.length]
+            S = np.concatenate([ep.states for ep in episodes])
+            S_all.append(S)
+            A_all.append(np.asarray(teacher.predict(S), dtype=np.int64))
+            G_all.append(np.concatenate([_discounted(ep.rewards, gamma) for ep in episodes]))
+            X = th.as_tensor(np.concatenate(S_all))
+            y = th.as_tensor(np.concatenate(A_all))
+            g = th.as_tensor(np.concatenate(G_all), dtype=th.float32)
+            policy.set_training_mode(True)
+            for _ in range(epochs):
+                order = rng.permutation(len(y))
+                for k in range(0, len(y), batch):
+                    idx = th.as_tensor(order[k : k + batch])
+                    values, log_prob, _ = policy.evaluate_actions(X[idx], y[idx])
+                    loss = -log_prob.mean() + value_coef * th.mean((values.flatten() - g[idx]) ** 2)
+                    optimizer.zero_grad()
+                    loss.backward()
+                    th.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
+                    optimizer.step()
+                bar.update()
+            policy.set_training_mode(False)
+            accuracy = float((th.as_tensor(student(X.numpy())) == y).float().mean())
+            record = {
+                "round": r,
+                "rollout_policy": "teacher" if r == 1 else "student",
+                "rollouts": summarize(episodes),
+                "dataset_size": len(y),
+                "train_accuracy": accuracy,
+            }
+            history.append(record)
+            roll = record["rollouts"]
+            log(
+                f"pretrain round {r} ({record['rollout_policy']} rollouts): success "
+                f"{roll['success_rate']:.2f} {roll['events']}, {len(y)} states, "
+                f"accuracy {accuracy:.3f}"
+            )
+    finally:
+        bar.close()
     return {"teacher": settings["teacher"], "rounds": history}
