@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import importlib.resources
 import json
 import math
 import os
@@ -16,6 +18,7 @@ from .exceptions import InputError
 
 __all__ = [
     "TableReader",
+    "atomic_open",
     "atomic_write_bytes",
     "atomic_write_text",
     "canonical_json",
@@ -49,6 +52,18 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     previous file untouched. The file gets the mode a plain ``open()`` gives
     (``mkstemp`` alone would leave 0600).
     """
+    with atomic_open(path) as fh:
+        fh.write(data)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str]):
+    """A binary file to stream an output into; it replaces ``path`` only on success.
+
+    Like :func:`atomic_write_bytes` (temporary file in the same folder, fsync,
+    rename, the mode ``open()`` gives), for outputs too large to build in memory.
+    An exception inside the block (Ctrl-C included) removes the temporary file.
+    """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
@@ -61,7 +76,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            yield fh
             fh.flush()
             os.fchmod(fh.fileno(), mode)
             os.fsync(fh.fileno())
@@ -236,11 +251,18 @@ def check_input_file(
 
 
 def repo_data_dir(*parts: str) -> Path:
-    """A data folder at the top of the repository (``specs``, ``sim/scenarios``, ...).
+    """A shipped data folder (``specs``, ``sim/scenarios``, ...).
 
-    The package is installed editable, so these folders sit next to it.
+    The folders live once, at the top of the repository. An installed wheel
+    carries them as ``xain_verify/_data/`` (the build backend maps them there,
+    see ``pyproject.toml``); a checkout or an editable install reads them in
+    place. Found through :mod:`importlib.resources`; a package imported from
+    a zip file is not supported (the folders are globbed).
     """
-    return Path(__file__).resolve().parents[1].joinpath(*parts)
+    package = Path(str(importlib.resources.files("xain_verify")))
+    packaged = package / "_data"
+    root = packaged if packaged.is_dir() else package.parent
+    return root.joinpath(*parts)
 
 
 def resolve_data_file(name_or_path: str | os.PathLike[str], *, folder: Path, kind: str) -> Path:
