@@ -23,7 +23,8 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..model._tree import MAX_DEPTH
-from ..train._rollout import run_episodes, summarize
+from ..sim.metrics import summarize
+from ..sim.rollout import run_episodes
 
 __all__ = ["METHODS", "ExtractionResult", "extract", "resample", "viper_weights"]
 

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim.metrics import summarize
+from ..sim.rollout import run_episodes
 from ._registry import make_teacher
-from ._rollout import run_episodes, summarize
 
 __all__ = ["pretrain"]
 
