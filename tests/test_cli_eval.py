@@ -314,17 +314,24 @@ EVAL = ["eval", "baseline", "--scenario", "stage1"]
         (["--episodes", "nan"], "--episodes: expected an integer"),
         (["--episodes", "inf"], "--episodes: expected an integer"),
         (["--episodes", "2.5"], "--episodes: expected an integer"),
-        (["--episodes", "10001"], "--episodes: 10001 episodes is over the limit"),
-        (["--seed", "-1"], "--seed: must be in 0.."),
+        (["--episodes", "10001"], "--episodes: must be at most 10,000"),
+        (["--seed", "-1"], "--seed: must be at least 0"),
         (["--seed", "nan"], "--seed: expected an integer"),
         (["--seed", "1e3"], "--seed: expected an integer"),
-        (["--seed", str(2**63)], "--seed: must be in 0.."),
+        (["--seed", str(2**63)], "--seed: must be at most"),
         (["--collision", "bumper"], "--collision: invalid choice"),
         (["--suite", "heldout"], "not allowed with argument --scenario"),
     ],
 )
 def test_eval_bad_numbers_exit_2_with_one_line(extra, message, capsys):
     assert message in _one_line_exit_2([*EVAL, *extra], capsys)
+
+
+def test_the_cli_cap_is_the_librarys():
+    from xain_verify.cli._sim import MAX_EPISODES
+    from xain_verify.sim import evaluate
+
+    assert MAX_EPISODES == evaluate.MAX_EPISODES
 
 
 def test_eval_checks_outputs_before_the_work(tmp_path, capsys):

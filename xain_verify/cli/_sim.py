@@ -8,7 +8,6 @@ or tuning run in this repository uses them on a held-out world, and
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -17,9 +16,13 @@ from pathlib import Path
 
 from .._io import atomic_write_text
 from ..exceptions import ExitCode, InputError
+from . import int_option
 
 #: First seed reserved for evaluation (see the module docstring).
 EVAL_SEED = 10_000
+#: Per world and policy; the same cap as ``xain_verify.sim.evaluate.MAX_EPISODES``
+#: (not imported: the CLI starts without the sim extra's modules).
+MAX_EPISODES = 10_000
 MAX_SEED = 2**62
 
 _DEFINITIONS = (
@@ -35,30 +38,16 @@ _DEFINITIONS = (
 )
 
 
-def _int_in(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value < lo or (hi is not None and value > hi):
-            bounds = f"at least {lo}" if hi is None else f"in {lo}..{hi}"
-            raise argparse.ArgumentTypeError(f"must be {bounds}, got {value}")
-        return value
-
-    return parse
-
-
 def _common(p, *, episodes: int, seed: int) -> None:
     p.add_argument(
         "--episodes",
-        type=_int_in(1, None),
+        type=int_option(low=1, high=MAX_EPISODES),
         default=episodes,
-        help=f"episodes per world and policy (default {episodes}, at most 10000)",
+        help=f"episodes per world and policy (default {episodes}, at most {MAX_EPISODES})",
     )
     p.add_argument(
         "--seed",
-        type=_int_in(0, MAX_SEED),
+        type=int_option(low=0, high=MAX_SEED),
         default=seed,
         help=f"episode k uses seed SEED + k (default {seed})",
     )
@@ -95,6 +84,13 @@ def register(sub) -> None:
         nargs="+",
         help="tree .json, expert .zip, or 'baseline'; several give one row each",
     )
+    p.add_argument(
+        "-s",
+        "--schema",
+        metavar="NAME|FILE",
+        help="schema of tree files made over a schema file that is not shipped "
+        "(its features and actions must be those of crowdnav, which the simulator speaks)",
+    )
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--scenario", help="shipped scenario name or .toml path")
     where.add_argument(
@@ -129,17 +125,6 @@ def register(sub) -> None:
     _common(t, episodes=50, seed=EVAL_SEED)
     t.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     t.set_defaults(func=_table)
-
-
-def _check_episodes(args) -> None:
-    from ..sim.evaluate import MAX_EPISODES
-
-    if args.episodes > MAX_EPISODES:
-        raise InputError(
-            f"{args.episodes} episodes is over the limit",
-            where="--episodes",
-            fix=f"use at most {MAX_EPISODES}",
-        )
 
 
 def _check_outputs(*, inputs, files=(), dirs=()) -> None:
@@ -178,11 +163,15 @@ def _safe(text: str) -> str:
 
 def _run(policies: dict, scenarios, args) -> dict:
     """world name -> policy label -> EvalResult, every policy on the same seeds."""
+    import sys
+
     from ..sim.evaluate import evaluate
 
-    return {
-        s.name: {
-            label: evaluate(
+    out: dict = {}
+    for s in scenarios:
+        out[s.name] = {}
+        for label, policy in policies.items():
+            out[s.name][label] = evaluate(
                 policy,
                 scenario=s,
                 episodes=args.episodes,
@@ -190,10 +179,9 @@ def _run(policies: dict, scenarios, args) -> dict:
                 backend=args.backend,
                 collision=args.collision,
             )
-            for label, policy in policies.items()
-        }
-        for s in scenarios
-    }
+            if len(scenarios) * len(policies) > 1:
+                print(f"  done: {s.name}, {label}", file=sys.stderr, flush=True)
+    return out
 
 
 def _pooled(results: dict, schema) -> dict:
@@ -215,13 +203,17 @@ def _eval(args) -> ExitCode:
     from ..sim.evaluate import load_policy
     from ..sim.metrics import episode_metrics, format_table
 
-    _check_episodes(args)
     scenarios = suite(args.suite) if args.suite else [load_scenario(args.scenario)]
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, files=[args.json], dirs=[args.plot])
     # Every policy is loaded before any is run, so that a bad file fails fast.
     labels = _labels(args.policy)
-    policies = {label: load_policy(spec) for label, spec in zip(labels, args.policy, strict=True)}
+    policies = {
+        label: _tree_over(spec, args.schema)
+        if args.schema and spec.endswith(".json")
+        else load_policy(spec)
+        for label, spec in zip(labels, args.policy, strict=True)
+    }
     seeds = f"seeds {args.seed}..{args.seed + args.episodes - 1}"
     rule = "" if args.collision == "footprint" else f", collision {args.collision}"
     if args.suite:
@@ -296,11 +288,13 @@ def _eval(args) -> ExitCode:
     return ExitCode.OK
 
 
-#: Table I: the paper's columns, then stuck and success; Table II: freezing.
+#: Table I: the paper's columns, then stuck and success. Its "% freeze" is the
+#: public env's count (every episode ending at neither goal nor collision), as in
+#: the paper's evaluation; Table II adds the stricter measures next to it.
 TABLE_I = [
     ("reward_per_step", "reward/step", "{:.3f}"),
     ("crash_pct", "% crash", "rate"),
-    ("freeze_pct", "% freeze", "rate"),
+    ("freezing_public_pct", "% freeze (public env)", "rate"),
     ("oscillation_pct", "oscillation %", "rate"),
     ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
     ("path_length_m", "path length (m)", "{:.2f}"),
@@ -309,7 +303,7 @@ TABLE_I = [
 ]
 TABLE_II = [
     ("freezing_public_pct", "% freezing (public env)", "rate"),
-    ("freeze_pct", "% freeze (still 2 s)", "rate"),
+    ("freeze_pct", "% freeze (still for 2 s)", "rate"),
     ("stuck_pct", "% stuck", "rate"),
     ("dither_pct", "% dither", "rate"),
     ("reversals_per_min", "reversals/min", "{:.0f}"),
@@ -329,7 +323,6 @@ def _table(args) -> ExitCode:
     from ..sim.evaluate import load_policy
     from ..sim.metrics import format_cell
 
-    _check_episodes(args)
     scenarios = suite(args.suite)
     specs = {title: getattr(args, key) for key, title in _ROWS if getattr(args, key) is not None}
     if args.baseline:
@@ -415,6 +408,23 @@ def _table(args) -> ExitCode:
     atomic_write_text(args.out / "table.md", md + "\n")
     print(md)
     return ExitCode.OK
+
+
+def _tree_over(path: str, schema: str):
+    """A tree over a custom schema, if it is laid out like crowdnav (features and actions)."""
+    from ..model import TreePolicy, load_schema
+
+    tree, sim = TreePolicy.load(path, schema=schema), load_schema("crowdnav")
+    if (tree.schema.feature_names, tree.schema.action_names) != (
+        sim.feature_names,
+        sim.action_names,
+    ):
+        raise InputError(
+            f"schema {tree.schema.name!r} does not have crowdnav's features and actions",
+            path=path,
+            fix="the simulator produces crowdnav states",
+        )
+    return tree
 
 
 def _finite(obj):
