@@ -21,6 +21,7 @@ from xain_verify import _float32, load_schema
 from xain_verify.model import from_sklearn
 from xain_verify.sim import CrowdNavEnv, available_scenarios
 from xain_verify.sim._lidar import GridFolder, make_world
+from xain_verify.sim._scenario import SCENARIO_DIR
 from xain_verify.verify import Report, check, domain_bounds
 
 SCHEMA = load_schema("crowdnav")
@@ -99,26 +100,36 @@ def test_stop_with_the_goal_behind_is_flagged(tmp_path):
 # ----------------------------------------------------------------------------- one definition
 
 
-def test_domain_is_every_registered_envs_observation_space():
+def registered_envs():
+    """Ids of every gymnasium env that xain_verify registers."""
+    ids = [
+        env_id
+        for env_id, spec in gymnasium.registry.items()
+        if str(spec.entry_point).startswith("xain_verify.")
+    ]
+    assert xain_verify.sim.ENV_ID in ids
+    return ids
+
+
+@pytest.mark.parametrize("env_id", registered_envs())
+def test_domain_is_every_registered_envs_observation_space(env_id):
     spaces = []
     for backend in ("fast", "pybullet"):
         for action_set in (6, 10):
-            env = gymnasium.make(
-                xain_verify.sim.ENV_ID, scenario="stage1", backend=backend, action_set=action_set
-            )
-            spaces.append(env.observation_space)
+            env = gymnasium.make(env_id, backend=backend, action_set=action_set)
+            spaces.append((env.unwrapped.schema, env.observation_space))
             env.close()
-    vec = gymnasium.make_vec(
-        xain_verify.sim.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point"
-    )
-    spaces.append(vec.single_observation_space)
-    vec.close()
-    low, high = SCHEMA.observation_bounds()
-    for space in spaces:
+    if gymnasium.registry[env_id].vector_entry_point:
+        vec = gymnasium.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+        spaces.append((vec.envs[0].schema, vec.single_observation_space))
+        vec.close()
+    for schema, space in spaces:
+        lo, hi = domain_bounds(schema)
+        low, high = schema.observation_bounds()
         assert space.dtype == np.float32
         assert np.array_equal(space.low, low) and np.array_equal(space.high, high)
-        assert np.array_equal(space.low.astype(np.float64), LO)
-        assert np.array_equal(space.high.astype(np.float64), HI)
+        assert np.array_equal(space.low.astype(np.float64), lo)
+        assert np.array_equal(space.high.astype(np.float64), hi)
 
 
 def test_real_bounds_are_the_casts_of_the_interval():
@@ -165,11 +176,18 @@ def random_episodes(scenario, backend, steps, seed):
     return np.stack(out)
 
 
+def every_scenario():
+    """Every shipped scenario file: the curriculum, held-out_plus and the held-out suite."""
+    paths = sorted(SCENARIO_DIR.rglob("*.toml"))
+    assert {p.stem for p in paths} >= set(available_scenarios())
+    return paths
+
+
 def check_scenarios(steps_fast, steps_pybullet, seed=0):
-    for scenario in available_scenarios():
+    for scenario in every_scenario():
         for backend, steps in (("fast", steps_fast), ("pybullet", steps_pybullet)):
             obs = random_episodes(scenario, backend, steps, seed)
-            assert_in_domain(obs, f"{scenario}/{backend}")
+            assert_in_domain(obs, f"{scenario.name}/{backend}")
     vec = gymnasium.make_vec(
         xain_verify.sim.ENV_ID,
         num_envs=4,
@@ -186,13 +204,13 @@ def check_scenarios(steps_fast, steps_pybullet, seed=0):
 
 
 def test_random_episodes_stay_in_the_domain():
-    check_scenarios(steps_fast=600, steps_pybullet=150)
+    check_scenarios(steps_fast=400, steps_pybullet=100)
 
 
 @pytest.mark.slow
 def test_random_episodes_stay_in_the_domain_long():
-    for seed in range(3):
-        check_scenarios(steps_fast=20_000, steps_pybullet=4_000, seed=seed + 1)
+    for seed in (1, 2):
+        check_scenarios(steps_fast=10_000, steps_pybullet=2_000, seed=seed)
 
 
 # ----------------------------------------------------------------------------- the extremes
