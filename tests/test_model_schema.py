@@ -238,3 +238,13 @@ def test_a_schema_file_needs_a_valid_name(tmp_path):
     )
     with pytest.raises(InputError, match=r"s\.toml:name: '\.\./x' is not a valid schema name"):
         load_schema(path)
+
+
+@pytest.mark.parametrize("name", ["../../../../etc/passwd", "crowdnav.toml", "nope"])
+def test_a_training_config_names_a_registered_schema(tmp_path, name):
+    from xain_verify.train import load_config
+
+    path = tmp_path / "c.toml"
+    path.write_text(f'total_timesteps = 10\n[env]\nid = "CartPole-v1"\nschema = "{name}"\n')
+    with pytest.raises(InputError, match=r"c\.toml:4:1: env\.schema: .*schema"):
+        load_config(path)

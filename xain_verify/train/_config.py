@@ -307,6 +307,18 @@ class _Builder(TableReader):
             raise self.error(dotted, f"must be positive{cap}, got {v}")
         return v
 
+    def schema_name(self, dotted: str) -> str | None:
+        """A registered schema name, never a path (a reference inside a file)."""
+        from ..model import registered_schema
+
+        name = self.value(dotted, str, None)
+        if name is not None:
+            try:
+                registered_schema(name)
+            except InputError as exc:
+                raise self.error(dotted, exc.problem, "use a shipped schema name") from None
+        return name
+
     def choice(self, dotted: str, choices, default):
         v = self.value(dotted, str, default)
         if v not in choices:
@@ -376,7 +388,7 @@ class _Builder(TableReader):
             env_kwargs=self.value("env.kwargs", dict, {}),
             train_kwargs=self.value("env.train_kwargs", dict, {}),
             stage_kwargs=stage_kwargs,
-            schema=self.value("env.schema", str, None),
+            schema=self.schema_name("env.schema"),
             n_envs=n_envs,
             vec_env=vec_env,
             stage_key=self.value("curriculum.stage_key", str, "scenario"),

@@ -164,9 +164,9 @@ def _meta(config: TrainConfig, *, timesteps: int, wall: float, stage: int, histo
 
     schema = None
     if config.schema:
-        from ..model import load_schema
+        from ..model import registered_schema
 
-        s = load_schema(config.schema)
+        s = registered_schema(config.schema)
         schema = {"name": s.name, "hash": s.hash}
     return {
         "architecture": {
