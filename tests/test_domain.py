@@ -268,3 +268,20 @@ def test_every_occupancy_bit_reads_0_and_1(backend):
             frame = fold(world.sense(pose, none)[0])
             assert frame[row * GRID.cols + col] == 1.0, (backend, row, col)
     world.close()
+
+
+def test_occupancy_bits_of_every_frame_are_observations(tmp_path):
+    """Through the env: a post in one cell lights it in t, t-1 and t-2 (reset repeats t)."""
+    row, col = 3, 7
+    x, y = cell_centre(row, col)
+    path = tmp_path / "post.toml"
+    path.write_text(
+        OPEN_FIELD.format(gx=0.0, gy=30.0)
+        + f'[[obstacles]]\nkind = "cylinder"\ncenter = [{x}, {y}]\nradius = 0.03\n'
+    )
+    for backend in ("fast", "pybullet"):
+        env = CrowdNavEnv(scenario=path, backend=backend)
+        obs, _ = env.reset(seed=0)
+        for frame in range(len(GRID.frames)):
+            assert obs[GRID.index(frame, row, col)] == 1.0, (backend, frame)
+        env.close()
