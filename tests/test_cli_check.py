@@ -133,7 +133,7 @@ def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 100"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 100"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
     cert = tmp_path / "cert.json"

@@ -107,13 +107,16 @@ def brute_force(tree, bound) -> list[int]:
 
 # ----------------------------------------------------------------------------- strategies
 
-BINARY_T = [-0.5, 0.0, 0.5, 1.0, 1.0 - 2**-30, 1.5, 2.0**-40]
-MODE_T = [-1.0, 0.0, 0.5, 1.0, 1.0 - 2**-30, 1.5, 2.0, 1.0 + 2**-30]
+# Beyond the float32 range: float32(t) overflows to +-inf, one side is unreachable.
+HUGE_T = [-1e39, 1e39, -3.5e38, 3.5e38]
+BINARY_T = [-0.5, 0.0, 0.5, 1.0, 1.0 - 2**-30, 1.5, 2.0**-40, *HUGE_T]
+MODE_T = [-1.0, 0.0, 0.5, 1.0, 1.0 - 2**-30, 1.5, 2.0, 1.0 + 2**-30, *HUGE_T]
 # On float32 values, halfway between two, and just below one (float32(t) > t).
 REAL_T = (
     [1.0 + k * ULP for k in range(-1, 10)]
     + [1.0 + (k + 0.5) * ULP for k in range(-1, 9)]
     + [1.0 + k * ULP - 2**-40 for k in range(0, 9)]
+    + HUGE_T
 )
 
 
@@ -196,6 +199,13 @@ ATOMS = st.one_of(
         lambda a, op, c: f"{a} * r + mode {op} {c}", st.sampled_from(["1", "2", "-1"]), OPS, REAL_C
     ),
     st.builds(lambda op, c: f"r + count(occ[t][0][:]) {op} {c}", OPS, REAL_C),
+    # float32 lattice: r + r is a multiple of 2**-23 (an odd multiple of 2**-24 is UNSAT).
+    st.builds(lambda op, c: f"r + 2 * r - moving_cells {op} {c}", OPS, REAL_C),
+    st.builds(lambda op, c: f"3 * r - mode {op} {c}", OPS, SMALL_C),
+    # Products: left to z3 and its float32 portfolio.
+    st.builds(lambda op, c: f"r * mode {op} {c}", OPS, REAL_C),
+    # Constants beyond the float32 range.
+    st.builds(lambda op, c: f"r {op} {c}", OPS, st.sampled_from(["1e39", "-1e39", "3.5e38"])),
     # Integer-linear with unit coefficients of both signs (every total in range is reached).
     st.builds(
         lambda f, op, k: f"count(occ[{f}][:][0]) - count(occ[t-1][:][1]) + mode {op} {k}",

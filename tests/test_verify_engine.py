@@ -93,9 +93,15 @@ def test_solver_only_agrees_on_a_fitted_tree(fitted, tmp_path):
     specs = [load_spec(n) for n in SHIPPED] + [
         spec_file(
             tmp_path,
-            "moving_cells <= 3 and goal_dist + goal_bearing >= 2",
+            "moving_cells <= 3 and goal_dist * goal_bearing >= 2",
             "tagged(forward)",
             "rel",
+        ),
+        spec_file(
+            tmp_path,
+            "moving_cells + goal_dist <= 1.5 and goal_bearing - prev_action >= -2",
+            "tagged(forward)",
+            "lin",
         ),
         spec_file(
             tmp_path,
@@ -109,7 +115,8 @@ def test_solver_only_agrees_on_a_fitted_tree(fitted, tmp_path):
     for name in a:
         assert a[name].violating_leaves == b[name].violating_leaves, name
         assert a[name].verdict == b[name].verdict
-    assert a["rel"].z3_queries > 0  # relational: the intervals leave it to z3
+    assert a["rel"].z3_queries > 0  # a product: the intervals leave it to z3
+    assert a["lin"].z3_queries == 0 and a["lin"].violations  # linear: decided by intervals
     # ... but only its relational part: the moving count is independent and decided by intervals.
     assert a["rel"].violations
     assert {v.found_by for v in a["rel"].violations} == {"intervals+z3"}
@@ -130,7 +137,8 @@ def test_float32_thresholds_no_false_alarm(handbuilt, tmp_path):
         assert res["below"].violating_leaves == [9]
         w = res["below"].violations[0].witness
         assert np.float32(w[1]) == np.nextafter(np.float32(0.3), np.float32(0))
-    assert results(check([handbuilt], [relational]))["r"].z3_queries > 0
+    # Linear over real features: decided exactly by intervals (z3 in --solver-only).
+    assert results(check([handbuilt], [relational]))["r"].z3_queries == 0
 
 
 def test_z3_witness_that_is_not_float32_is_requeried(handbuilt, tmp_path):
@@ -139,15 +147,18 @@ def test_z3_witness_that_is_not_float32_is_requeried(handbuilt, tmp_path):
     spec = spec_file(
         tmp_path, "goal_bearing + goal_dist == 0.1 and goal_dist <= 0", "{forward}", "eq"
     )
-    r = results(check([handbuilt], [spec]))["eq"]
-    assert r.verdict == "certified"
-    assert r.z3_queries == 2  # the real query and the float32 re-query
+    for solver_only in (False, True):
+        r = results(check([handbuilt], [spec], solver_only=solver_only))["eq"]
+        assert r.verdict == "certified"
+    # The real query, then the float32 portfolio (simple values, then the lattice).
+    assert r.z3_queries > 1
     spec = spec_file(
         tmp_path, "goal_bearing + goal_dist == 0.25 and goal_dist <= 0", "{forward}", "eq2"
     )
-    r = results(check([handbuilt], [spec]))["eq2"]
-    assert r.violating_leaves == [9]
-    assert r.violations[0].witness[1] == 0.25
+    for solver_only in (False, True):
+        r = results(check([handbuilt], [spec], solver_only=solver_only))["eq2"]
+        assert r.violating_leaves == [9]
+        assert r.violations[0].witness[1] == 0.25
 
 
 def test_float32_segments_enumerate_exactly():
@@ -177,7 +188,7 @@ def test_first_stops_at_one_violation(fitted):
 
 
 def test_unknown_is_undecided_never_certified(handbuilt, tmp_path, monkeypatch):
-    spec = spec_file(tmp_path, "goal_bearing + goal_dist >= 100", "actions", "hard")
+    spec = spec_file(tmp_path, "goal_bearing * goal_dist >= 100", "actions", "hard")
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
     report = check([handbuilt], [spec], timeout=0.001)
     r = results(report)["hard"]
@@ -258,3 +269,48 @@ def test_benchmark_quick_runs_and_agrees(capsys):
     assert bench.main(["--quick"]) == 0
     out = capsys.readouterr().out
     assert "1559 nodes" in out and "verdicts identical" in out and "MISMATCH" not in out
+
+
+@pytest.mark.parametrize(
+    ("condition", "verdict"),
+    [
+        # A sum of float32 values is dyadic: never 1/10 (truly UNSAT).
+        ("goal_dist + goal_bearing == 0.1", "certified"),
+        # 2 * 0.5: truly SAT, with real solutions like 3.33 * 0.3 that are not float32.
+        ("goal_dist * goal_bearing == 1", "violated"),
+        ("moving_cells + goal_dist <= 1", "violated"),
+    ],
+)
+def test_relational_float32_cases_are_decided(handbuilt, tmp_path, condition, verdict):
+    from fractions import Fraction
+
+    spec = spec_file(tmp_path, condition, "actions", "rel")
+    bound = spec.bind(handbuilt.schema)
+    for solver_only in (False, True):
+        r = results(check([handbuilt], [spec], timeout=1, solver_only=solver_only))["rel"]
+        assert r.verdict == verdict and not r.undecided, (solver_only, r.undecided)
+        for v in r.violations:
+            x = np.array(v.witness, dtype=np.float32)
+            assert E.evaluate(bound.condition, x)
+            if "*" in condition:
+                assert Fraction(float(x[0])) * Fraction(float(x[1])) == 1
+
+
+@pytest.mark.parametrize("threshold", [-1e39, 1e39, 3.5e38, -3.5e38, 3.4028235e38])
+@pytest.mark.parametrize("feature", [0, 1, 2, 3])
+def test_thresholds_beyond_float32_range(threshold, feature):
+    # float32(threshold) overflows: one side of the split is unreachable (an inf bound).
+    schema = load_schema("crowdnav")
+    tree = TreePolicy(
+        schema=schema,
+        left=[1, -1, -1],
+        right=[2, -1, -1],
+        feature=[feature, -1, -1],
+        threshold=[threshold, 0, 0],
+        action=[-1, 3, 3],
+    )
+    got = {
+        so: results(check([tree], ["freezing"], solver_only=so))["freezing"] for so in (False, True)
+    }
+    assert got[False].violating_leaves == got[True].violating_leaves == [1 if threshold > 0 else 2]
+    assert got[False].unreachable == got[True].unreachable == 1

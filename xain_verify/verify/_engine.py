@@ -221,7 +221,7 @@ def _solve(session: Session, condition, tree, k, boxes: _Boxes, extra: bool, und
             return "sat", x
     # No float32 state next to z3's real model works: ask again over float32 values
     # only (exact, slower).
-    result, info = session.query_float32(leaf, lo, hi)
+    result, info = session.query_float32(leaf, lo, hi, model=info)
     if result == "unknown":
         undecided.append(_undecided(tree, leaf, f"float32 re-query undecided ({info})"))
         return "unknown", None

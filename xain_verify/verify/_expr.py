@@ -56,11 +56,11 @@ _PYTHON_WORDS = {
 _TOKEN_RE = re.compile(
     r"""
     (?P<ws>[ \t\r\n]+)
-  | (?P<num>\d+(?:\.\d+)?(?:[eE][+-]?\d+)?)
+  | (?P<num>[0-9]+(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
   | (?P<op>\.\.|<=|>=|==|!=|[-+*/<>()\[\]{},:|&])
     """,
-    re.VERBOSE,
+    re.VERBOSE | re.ASCII,
 )
 _BAD_CHARS = {
     ".": "attribute access ('.') is not part of the spec language",
@@ -83,6 +83,60 @@ _BAD_CHARS = {
 
 class ParseError(InputError):
     """A spec expression that does not tokenize, parse or type-check."""
+
+
+# Limits that keep every input cheap: parsing, binding and evaluation are linear in the
+# text, and every exact number stays small (no 10**999999999 is ever built).
+#: Longest expression, in characters.
+MAX_LENGTH = 10_000
+#: Deepest nesting: parentheses, ``not``, unary ``-``, calls, subscripts, and each
+#: ``*`` or ``/`` of a product (sums and ``and``/``or`` chains are flat).
+MAX_DEPTH = 40
+#: Most digits in a number literal (any float32 value can be written exactly in 112).
+MAX_DIGITS = 120
+#: Constants are 0 or have a magnitude in ``[MIN_MAGNITUDE, MAX_MAGNITUDE]``: beyond the
+#: float32 range (3.4e38 down to 1.4e-45) on both sides, so every comparison with a
+#: feature can still be written.
+MAX_MAGNITUDE = Fraction(10) ** 40
+MIN_MAGNITUDE = Fraction(1, 10**50)
+#: Most bits (numerator plus denominator) of any exact constant the binder derives,
+#: including the coefficients that products and quotients of constants produce.
+MAX_BITS = 4096
+
+_NUMBER_RE = re.compile(r"([0-9]+)(?:\.([0-9]+))?(?:[eE]([+-]?)([0-9]+))?", re.ASCII)
+
+
+def magnitude_problem(value: Fraction) -> str | None:
+    """Why ``value`` is not a usable constant (out of range), or None."""
+    if value != 0 and not MIN_MAGNITUDE <= abs(value) <= MAX_MAGNITUDE:
+        return "is out of range: a constant is 0 or between 1e-50 and 1e40 in magnitude"
+    return None
+
+
+def read_number(text: str) -> tuple[Fraction | None, str | None]:
+    """``(value, None)`` for a number literal within the limits, else ``(None, problem)``.
+
+    The digit and exponent limits are checked on the text, before any exact
+    arithmetic: ``1e999999999`` is refused without building ``10**999999999``.
+    """
+    m = _NUMBER_RE.fullmatch(text)
+    if m is None:  # pragma: no cover - the tokenizer only produces matching text
+        return None, "is not a number"
+    whole, frac, sign, exp = m.group(1), m.group(2) or "", m.group(3), m.group(4)
+    if len(whole) + len(frac) > MAX_DIGITS:
+        return None, f"has more than {MAX_DIGITS} digits"
+    exp = (exp or "0").lstrip("0") or "0"
+    if len(exp) > 4:
+        return None, "is out of range: a constant is 0 or between 1e-50 and 1e40 in magnitude"
+    e = int(exp) * (-1 if sign == "-" else 1) - len(frac)
+    value = Fraction(int(whole + frac)) * Fraction(10) ** e
+    problem = magnitude_problem(value)
+    return (None, problem) if problem else (value, None)
+
+
+def constant_bits(q: Fraction) -> int:
+    """Size of an exact constant: bits of its numerator plus bits of its denominator."""
+    return q.numerator.bit_length() + q.denominator.bit_length()
 
 
 @dataclass(frozen=True)
@@ -115,6 +169,12 @@ class _Source:
 
 def tokenize(src: _Source) -> list[Token]:
     text, pos, out = src.text, 0, []
+    if len(text) > MAX_LENGTH:
+        raise src.error(
+            MAX_LENGTH,
+            f"expression longer than {MAX_LENGTH} characters",
+            fix="split the condition, or use count()/any() over cell ranges",
+        )
     if "__" in text:
         raise src.error(text.index("__"), "names with '__' are not part of the spec language")
     while pos < len(text):
@@ -231,6 +291,20 @@ class _Parser:
         self.src = src
         self.toks = tokenize(src)
         self.i = 0
+        self.depth = 0
+
+    def nest(self, pos: int, levels: int = 1) -> None:
+        """Enter ``levels`` nesting levels (left with :meth:`unnest`); refuse beyond MAX_DEPTH."""
+        self.depth += levels
+        if self.depth > MAX_DEPTH:
+            raise self.src.error(
+                pos,
+                f"expression nested more than {MAX_DEPTH} levels deep",
+                fix="simplify the expression",
+            )
+
+    def unnest(self, levels: int = 1) -> None:
+        self.depth -= levels
 
     @property
     def tok(self) -> Token:
@@ -265,6 +339,13 @@ class _Parser:
         return node
 
     def expr(self) -> Node:
+        self.nest(self.tok.pos)
+        try:
+            return self._expr()
+        finally:
+            self.unnest()
+
+    def _expr(self) -> Node:
         first = self.and_()
         values = [first]
         while self.at("or"):
@@ -283,7 +364,11 @@ class _Parser:
     def not_(self) -> Node:
         if self.at("not"):
             pos = self.advance().pos
-            return Not(pos, self.not_())
+            self.nest(pos)
+            try:
+                return Not(pos, self.not_())
+            finally:
+                self.unnest()
         return self.compare()
 
     def compare(self) -> Node:
@@ -314,27 +399,38 @@ class _Parser:
 
     def term(self) -> Node:
         node = self.unary()
-        while self.tok.kind == "op" and self.tok.text in ("*", "/"):
-            op = self.advance()
-            node = Binary(op.pos, op.text, node, self.unary())
+        levels = 0
+        try:
+            while self.tok.kind == "op" and self.tok.text in ("*", "/"):
+                op = self.advance()
+                # A product is a left-deep tree: each factor is one level.
+                self.nest(op.pos)
+                levels += 1
+                node = Binary(op.pos, op.text, node, self.unary())
+        finally:
+            self.unnest(levels)
         return node
 
     def unary(self) -> Node:
-        if self.at("-"):
-            pos = self.advance().pos
-            return Unary(pos, "-", self.unary())
-        if self.at("+"):
-            self.advance()
-            return self.unary()
+        if self.at("-") or self.at("+"):
+            t = self.advance()
+            self.nest(t.pos)
+            try:
+                operand = self.unary()
+            finally:
+                self.unnest()
+            return Unary(t.pos, "-", operand) if t.text == "-" else operand
         return self.atom()
 
     def atom(self) -> Node:
         t = self.tok
         if t.kind == "num":
             self.advance()
-            value = Fraction(t.text)
-            integral = not any(c in t.text for c in ".eE") or value.denominator == 1
-            return Num(t.pos, value, integral and value.denominator == 1)
+            value, problem = read_number(t.text)
+            if problem:
+                shown = t.text if len(t.text) <= 24 else t.text[:20] + "..."
+                raise self.src.error(t.pos, f"number {shown} {problem}")
+            return Num(t.pos, value, value.denominator == 1)
         if t.kind == "kw" and t.text in ("true", "false"):
             self.advance()
             return BoolLit(t.pos, t.text == "true")
@@ -536,6 +632,9 @@ class _Val:
     ir: object  # IR node; frozenset of action indices; tuple of (frame, row, col)
     integral: bool = False
     const: Fraction | None = None  # value when it is a constant number
+    # Upper bound on the bits of any exact coefficient or constant derived from this value
+    # (products and sums of its constants); kept below MAX_BITS.
+    bits: int = 0
 
 
 def _type_name(v: _Val) -> str:
@@ -584,7 +683,28 @@ class _Binder:
         return method(node)
 
     def v_Num(self, node: Num) -> _Val:
-        return _Val(_NUM, Const(node.value), node.integral, node.value)
+        return self.const(node, node.value, node.integral)
+
+    def const(self, node: Node, c: Fraction, integral: bool | None = None) -> _Val:
+        """A constant number, refused when folding made it too large."""
+        bits = constant_bits(c)
+        if bits > MAX_BITS:
+            raise self.err(
+                node,
+                f"constant too large: its exact value needs more than {MAX_BITS} bits",
+                fix="simplify the arithmetic on constants",
+            )
+        return _Val(_NUM, Const(c), c.denominator == 1 if integral is None else integral, c, bits)
+
+    def number(self, node: Node, ir, integral: bool, bits: int) -> _Val:
+        """A non-constant number whose constants together have at most ``bits`` bits."""
+        if bits > MAX_BITS:
+            raise self.err(
+                node,
+                f"constants too large: exact arithmetic here would exceed {MAX_BITS} bits",
+                fix="simplify the arithmetic on constants",
+            )
+        return _Val(_NUM, ir, integral, None, bits)
 
     def v_BoolLit(self, node: BoolLit) -> _Val:
         return _Val(_BOOL, TRUE if node.value else FALSE)
@@ -635,11 +755,11 @@ class _Binder:
         if isinstance(value, bool):
             return _Val(_BOOL, TRUE if value else FALSE)
         if isinstance(value, int):
-            return _Val(_NUM, Const(Fraction(value)), True, Fraction(value))
+            return self.const(node, Fraction(value), True)
         if isinstance(value, float):
-            # The decimal the user wrote (0.2 is 1/5), as for literals in the text.
-            f = Fraction(repr(value))
-            return _Val(_NUM, Const(f), f.denominator == 1, f)
+            # The decimal the user wrote (0.2 is 1/5), as for literals in the text. Spec
+            # loading has checked it is finite and within the limits.
+            return self.const(node, Fraction(repr(value)))
         if isinstance(value, list):
             return _Val("list", tuple(value))
         raise self.err(node, "parameter has an unsupported type")  # pragma: no cover
@@ -660,8 +780,8 @@ class _Binder:
     def v_Unary(self, node: Unary) -> _Val:
         v = self.num(node.operand, "'-'")
         if v.const is not None:
-            return _Val(_NUM, Const(-v.const), v.integral, -v.const)
-        return _Val(_NUM, Mul(Const(Fraction(-1)), v.ir), v.integral)
+            return self.const(node, -v.const, v.integral)
+        return self.number(node, Mul(Const(Fraction(-1)), v.ir), v.integral, v.bits + 2)
 
     def v_Binary(self, node: Binary) -> _Val:
         op = node.op
@@ -670,8 +790,23 @@ class _Binder:
             for side, v in ((node.left, left), (node.right, right)):
                 if v.type != _NUM:
                     raise self.err(side, f"cannot compare {_type_name(v)} with {op!r}")
+            self.number(node, None, False, left.bits + right.bits)
             return _Val(_BOOL, Cmp(op, left.ir, right.ir))
-        left, right = self.value(node.left), self.value(node.right)
+        # A chain `a + b - c ...` is a left-deep tree as long as the text: fold it in a
+        # loop (no recursion per operator), flattening sums into one Add.
+        group = ("*", "/") if op in ("*", "/") else ("+", "-", "|", "&")
+        spine = []
+        n = node
+        while isinstance(n, Binary) and n.op in group:
+            spine.append(n)
+            n = n.left
+        acc = self.value(n)
+        for b in reversed(spine):
+            acc = self._binary(b, acc, self.value(b.right))
+        return acc
+
+    def _binary(self, node: Binary, left: _Val, right: _Val) -> _Val:
+        op = node.op
         if op in ("|", "&") or (op == "-" and left.type == _ACTIONS):
             for side, v in ((node.left, left), (node.right, right)):
                 if v.type != _ACTIONS:
@@ -684,30 +819,27 @@ class _Binder:
             if v.type != _NUM:
                 raise self.err(side, f"{op!r} needs numbers, not {_type_name(v)}")
         integral = left.integral and right.integral
-        if op == "+":
-            if left.const is not None and right.const is not None:
-                c = left.const + right.const
-                return _Val(_NUM, Const(c), integral, c)
-            return _Val(_NUM, Add((left.ir, right.ir)), integral)
-        if op == "-":
-            if left.const is not None and right.const is not None:
-                c = left.const - right.const
-                return _Val(_NUM, Const(c), integral, c)
-            return _Val(_NUM, Add((left.ir, Mul(Const(Fraction(-1)), right.ir))), integral)
+        bits = left.bits + right.bits + 1
+        both = left.const is not None and right.const is not None
+        if op in ("+", "-"):
+            if both:
+                c = left.const + right.const if op == "+" else left.const - right.const
+                return self.const(node, c, integral)
+            r = right.ir if op == "+" else Mul(Const(Fraction(-1)), right.ir)
+            terms = left.ir.terms if isinstance(left.ir, Add) else (left.ir,)
+            return self.number(node, Add((*terms, r)), integral, bits)
         if op == "*":
-            if left.const is not None and right.const is not None:
-                c = left.const * right.const
-                return _Val(_NUM, Const(c), integral, c)
-            return _Val(_NUM, Mul(left.ir, right.ir), integral)
+            if both:
+                return self.const(node, left.const * right.const, integral)
+            return self.number(node, Mul(left.ir, right.ir), integral, bits)
         # "/": by a nonzero constant only, so that every condition stays piecewise linear.
         if right.const is None:
             raise self.err(node.right, "division is only by a constant number")
         if right.const == 0:
             raise self.err(node.right, "division by zero")
         if left.const is not None:
-            c = left.const / right.const
-            return _Val(_NUM, Const(c), c.denominator == 1, c)
-        return _Val(_NUM, Div(left.ir, right.const), False)
+            return self.const(node, left.const / right.const)
+        return self.number(node, Div(left.ir, right.const), False, bits)
 
     def num(self, node: Node, what: str) -> _Val:
         v = self.value(node)
@@ -844,8 +976,8 @@ class _Binder:
         if fn == "abs":
             v = self.num(node.args[0], "abs()")
             if v.const is not None:
-                return _Val(_NUM, Const(abs(v.const)), v.integral, abs(v.const))
-            return _Val(_NUM, Abs(v.ir), v.integral)
+                return self.const(node, abs(v.const), v.integral)
+            return self.number(node, Abs(v.ir), v.integral, v.bits)
         arg = self.value(node.args[0])
         if (
             arg.type == _NUM

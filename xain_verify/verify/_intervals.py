@@ -64,8 +64,15 @@ _F32_UP = np.float32(np.inf)
 _F32_DOWN = np.float32(-np.inf)
 
 
+_F32_MAX = Fraction(float(np.finfo(np.float32).max))
+
+
 def f32_floor(q: Fraction) -> float:
-    """Largest float32 value ``<= q``."""
+    """Largest float32 value ``<= q`` (``-inf`` when there is none)."""
+    if q >= _F32_MAX:
+        return float(_F32_MAX)
+    if q < -_F32_MAX:
+        return -math.inf
     f = np.float32(float(q))
     while Fraction(float(f)) > q:
         f = np.nextafter(f, _F32_DOWN)
@@ -82,6 +89,8 @@ def f32_ceil(q: Fraction) -> float:
 def f32_below(q: Fraction) -> float:
     """Largest float32 value ``< q``."""
     f = f32_floor(q)
+    if math.isinf(f):
+        return f
     return float(np.nextafter(np.float32(f), _F32_DOWN)) if Fraction(f) == q else f
 
 
@@ -195,13 +204,52 @@ def _const(n):
 
 @dataclass
 class _Atom:
-    kind: str  # "bound", "linear", "moving", "opaque", "true", "false"
+    kind: str  # "bound", "linear", "moving", "mixed", "opaque", "true", "false"
     var: int = -1
     lo: float = -math.inf
     hi: float = math.inf
     vars: tuple = ()
     coefs: tuple = ()
     chains: tuple = ()
+    # "mixed": sum(coefs * vars) + sum(c * moving(chains) for c, chains in terms) op bound,
+    # op one of "<=", "<", "==", with exact Fraction coefficients.
+    terms: tuple = ()
+    op: str = ""
+    bound: Fraction = Fraction(0)
+
+
+def _clamp(r: tuple, lo: float, hi: float) -> tuple[float, float]:
+    """An inclusive integer range clamped to ``[lo - 1, hi + 1]`` (exactly; it may be huge)."""
+    a, b = r
+    a = a if a <= lo - 1 else min(a, hi + 1)
+    b = b if b >= hi + 1 else max(b, lo - 1)
+    return float(a), float(b)
+
+
+#: Coefficients and bounds of "mixed" atoms stay below this (their sums are estimated
+#: in float64 with an error bound, then computed exactly where the estimate is unsure).
+_MIXED_MAX = 2.0**500
+
+
+def _mixed(coeffs: dict, const: Fraction, moving: list, op: str) -> _Atom:
+    """``sum + const op 0`` as a "mixed" atom (see :class:`_Atom`), or opaque if huge."""
+    if op in (">", ">="):
+        coeffs = {i: -v for i, v in coeffs.items()}
+        moving = [(-c, m) for c, m in moving]
+        const, op = -const, _FLIP[op]
+    bound = -const
+    sizes = [abs(v) for v in coeffs.values()] + [abs(c) for c, _ in moving] + [abs(bound)]
+    if max(sizes) >= _MIXED_MAX:
+        return _Atom("opaque")
+    order = sorted(coeffs)
+    return _Atom(
+        "mixed",
+        vars=tuple(order),
+        coefs=tuple(coeffs[i] for i in order),
+        terms=tuple((c, m.chains) for c, m in moving),
+        op=op,
+        bound=bound,
+    )
 
 
 def _int_range(op: str, q: Fraction) -> tuple[float, float] | None:
@@ -230,13 +278,15 @@ def _atom(cmp: E.Cmp, schema) -> _Atom:
         return _Atom("true" if ok[op] else "false")
     if moving:
         if coeffs or len(moving) > 1:
-            return _Atom("opaque")
+            return _mixed(coeffs, const, moving, op)
         c, m = moving[0]
         q = -const / c
         r = _int_range(op if c > 0 else _FLIP[op], q)
         if r is None:
             return _Atom("false")
-        return _Atom("moving", lo=r[0], hi=r[1], chains=m.chains)
+        top = len(m.chains) * (max((len(ch) for ch in m.chains), default=1) - 1)
+        lo, hi = _clamp(r, 0, top)
+        return _Atom("moving", lo=lo, hi=hi, chains=m.chains)
     if len(coeffs) == 1:
         ((i, c),) = coeffs.items()
         q = -const / c
@@ -245,7 +295,8 @@ def _atom(cmp: E.Cmp, schema) -> _Atom:
             r = _int_range(op, q)
             if r is None:
                 return _Atom("false")
-            return _Atom("bound", var=i, lo=r[0], hi=r[1])
+            lo, hi = _clamp(r, float(schema.low[i]), float(schema.high[i]))
+            return _Atom("bound", var=i, lo=lo, hi=hi)
         lo, hi = -math.inf, math.inf
         if op == "<=":
             hi = f32_floor(q)
@@ -259,13 +310,20 @@ def _atom(cmp: E.Cmp, schema) -> _Atom:
             lo, hi = f32_ceil(q), f32_floor(q)  # empty unless q is a float32
         return _Atom("bound", var=i, lo=lo, hi=hi)
     if any(schema.features[i].kind == "real" for i in coeffs):
-        return _Atom("opaque")
+        return _mixed(coeffs, const, moving, op)
     scale = math.lcm(*(v.denominator for v in coeffs.values()))
     ints = {i: int(v * scale) for i, v in coeffs.items()}
     q = -const * scale
     r = _int_range(op, q)
     if r is None:
         return _Atom("false")
+    # The vectorised sums are float64: exact only while every partial sum is an integer
+    # below 2**53. Larger coefficients go to z3.
+    reach = sum(
+        abs(c) * max(abs(float(schema.low[i])), abs(float(schema.high[i]))) for i, c in ints.items()
+    )
+    if reach + max((abs(x) for x in r if math.isfinite(x)), default=0) >= 2**52:
+        return _mixed(coeffs, const, moving, op)
     order = sorted(ints)
     return _Atom("linear", lo=r[0], hi=r[1], vars=tuple(order), coefs=tuple(ints[i] for i in order))
 
@@ -333,6 +391,27 @@ def _moving_sets(n_frames: int):
     return sets, arg
 
 
+class _MixedAtom:
+    """A "mixed" atom in local column numbers, with float64 copies of its constants."""
+
+    def __init__(self, a: _Atom, local: dict) -> None:
+        self.op = a.op
+        self.vars = a.vars
+        self.bound = a.bound
+        self.bound_f = float(a.bound)
+        self.cols = np.array([local[v] for v in a.vars], dtype=np.int64)
+        self.coefs = a.coefs
+        self.coefs_f = np.array([float(c) for c in a.coefs], dtype=np.float64)
+        self.moving = [
+            (c, float(c), np.array([[local[v] for v in ch] for ch in chains], dtype=np.int64))
+            for c, chains in a.terms
+        ]
+        self.columns = set(self.cols.tolist())
+        for *_, ch in self.moving:
+            self.columns |= set(ch.ravel().tolist())
+        self.n_terms = len(self.coefs) + len(self.moving)
+
+
 class _Conjunct:
     """One conjunction of atoms, with its support in local column numbers."""
 
@@ -348,6 +427,11 @@ class _Conjunct:
             elif a.kind == "moving":
                 for chain in a.chains:
                     support.update(chain)
+            elif a.kind == "mixed":
+                support.update(a.vars)
+                for _, chains in a.terms:
+                    for chain in chains:
+                        support.update(chain)
         self.support = np.array(sorted(support), dtype=np.int64)
         local = {int(v): k for k, v in enumerate(self.support)}
         self.blo = np.full(len(local), -np.inf)
@@ -367,10 +451,13 @@ class _Conjunct:
             for a in atoms
             if a.kind == "moving"
         ]
-        # Which pairs of (linear + moving) atoms share a variable.
-        cols = [set(c.tolist()) for c, *_ in self.linear] + [
-            set(ch.ravel().tolist()) for ch, *_ in self.moving
-        ]
+        self.mixed = [_MixedAtom(a, local) for a in atoms if a.kind == "mixed"]
+        # Which pairs of (linear + moving + mixed) atoms share a variable.
+        cols = (
+            [set(c.tolist()) for c, *_ in self.linear]
+            + [set(ch.ravel().tolist()) for ch, *_ in self.moving]
+            + [m.columns for m in self.mixed]
+        )
         self.overlaps = [
             (i, j, np.array(sorted(cols[i] & cols[j]), dtype=np.int64))
             for i in range(len(cols))
@@ -489,7 +576,7 @@ class Program:
                             lo[new],
                             hi[new],
                             [act[new] for act in active],
-                            [(m[new], M[new]) for m, M in ranges],
+                            [tuple(x[new] for x in r) for r in ranges],
                         )
                 # Any SAT disjunct decides SAT; otherwise any UNKNOWN one leaves it open.
                 status = np.where(
@@ -565,6 +652,12 @@ class Program:
             active.append(act)
             exact.append(ex)
             ranges.append((m, M))
+        for a in c.mixed:
+            m_unsat, act, ex, corner = self._mixed(a, lo, hi)
+            unsat |= m_unsat
+            active.append(act)
+            exact.append(ex)
+            ranges.append(corner)
         ok = ~unsat
         for act, ex in zip(active, exact, strict=True):
             ok &= ~act | ex
@@ -575,6 +668,106 @@ class Program:
             ok[:] = False
         status = np.where(unsat, UNSAT, np.where(ok, SAT, UNKNOWN)).astype(np.int8)
         return status, lo, hi, active, ranges
+
+    def _mixed(self, a: _MixedAtom, lo, hi):
+        """``(unsat, active, exact, corner)`` of a mixed atom over each row's box.
+
+        The atom's range over a box is exact: every term depends on its own
+        variables, and its minimum and maximum are attained at corners (box
+        ends are float32 values or integers; moving counts at their table
+        patterns). The sums are computed in float64 with a rigorous error
+        bound and, where that leaves the comparison with the bound open,
+        again exactly in rationals. An inequality is then SAT on its own iff
+        its minimum satisfies it (at the minimising corner, ``corner``); an
+        equality is refuted when the bound is outside the range, or outside
+        the lattice that float32 values of the box generate (a sum of float32
+        values is a multiple of their smallest spacing), and otherwise left
+        open.
+        """
+        tlo, thi, _, _ = self._tables
+        L, H = lo[:, a.cols], hi[:, a.cols]
+        pos = a.coefs_f > 0
+        vmin, vmax = np.where(pos, L, H), np.where(pos, H, L)
+        tmin = [a.coefs_f * vmin]
+        tmax = [a.coefs_f * vmax]
+        counts = []
+        for _, cf, chains in a.moving:
+            code = self._codes(chains, lo, hi)
+            cmin, cmax = tlo[code].sum(1), thi[code].sum(1)
+            counts.append((code, cmin, cmax))
+            lo_c, hi_c = (cmin, cmax) if cf > 0 else (cmax, cmin)
+            tmin.append((cf * lo_c)[:, None])
+            tmax.append((cf * hi_c)[:, None])
+        Tmin, Tmax = np.concatenate(tmin, axis=1), np.concatenate(tmax, axis=1)
+        # |fl(sum c*x) - sum c*x| <= (n + 2) * 2**-53 * sum |c*x| (c rounded once, each
+        # product and addition once), plus the bound's own rounding; doubled for margin.
+        k = (a.n_terms + 4) * 2.0**-52
+
+        def sign(T, ends, mov_ends):
+            est = T.sum(1)
+            err = k * (np.abs(T).sum(1) + abs(a.bound_f)) + 2.0**-1000
+            out = np.sign(est - a.bound_f).astype(np.int64)
+            unsure = np.flatnonzero(np.abs(est - a.bound_f) <= err)
+            for r in unsure.tolist():
+                q = sum(
+                    (
+                        c * Fraction(float(x))
+                        for c, x in zip(a.coefs, ends[r].tolist(), strict=True)
+                    ),
+                    Fraction(0),
+                )
+                q += sum(
+                    (c * int(me[r]) for (c, _, _), me in zip(a.moving, mov_ends, strict=True)),
+                    Fraction(0),
+                )
+                out[r] = (q > a.bound) - (q < a.bound)
+            return out
+
+        mov_min = [
+            cmin if c > 0 else cmax
+            for (c, _, _), (_, cmin, cmax) in zip(a.moving, counts, strict=True)
+        ]
+        mov_max = [
+            cmax if c > 0 else cmin
+            for (c, _, _), (_, cmin, cmax) in zip(a.moving, counts, strict=True)
+        ]
+        s_min = sign(Tmin, vmin, mov_min)
+        s_max = sign(Tmax, vmax, mov_max)
+        if a.op == "<=":
+            unsat, active = s_min > 0, s_max > 0
+        elif a.op == "<":
+            unsat, active = s_min >= 0, s_max >= 0
+        else:
+            unsat = (s_min > 0) | (s_max < 0)
+            active = ~((s_min == 0) & (s_max == 0))
+            open_ = np.flatnonzero(~unsat & active)
+            if open_.size:
+                unsat[open_] = ~self._on_lattice(a, L[open_], H[open_])
+        exact = ~unsat if a.op != "==" else ~active
+        return unsat, active, exact, (vmin, *(c[0] for c in counts))
+
+    def _on_lattice(self, a: _MixedAtom, L, H) -> np.ndarray:
+        """Per row: can the sum equal the bound, given that each real feature is a
+        multiple of the smallest float32 spacing in its box (integers: of 1)?"""
+        real = np.array(
+            [self.schema.features[int(v)].kind == "real" for v in a.vars],
+            dtype=bool,
+        )
+        # The smallest spacing of float32 values in [l, h]: 2**-149 if the box holds 0,
+        # else the spacing at the end nearest to 0 (values further out are multiples).
+        near = np.where((L <= 0) & (H >= 0), 0.0, np.minimum(np.abs(L), np.abs(H)))
+        spacing = np.spacing(near.astype(np.float32)).astype(np.float64)
+        spacing = np.where(real[None, :], np.maximum(spacing, 2.0**-149), 1.0)
+        exps = np.round(np.log2(spacing)).astype(np.int64)
+        out = np.ones(L.shape[0], dtype=bool)
+        cache: dict = {}
+        for r, key in enumerate(map(tuple, exps.tolist())):
+            if key not in cache:
+                gens = [c * Fraction(2) ** e for c, e in zip(a.coefs, key, strict=True)]
+                gens += [c for c, _, _ in a.moving]
+                cache[key] = _multiple(a.bound, gens)
+            out[r] = cache[key]
+        return out
 
     def _reach(self, code, *, layers: bool = False):
         """Achievable totals of a moving count, per row: bool array ``(rows, max + 1)``.
@@ -741,12 +934,32 @@ class Program:
             rows = np.arange(v.shape[0])[:, None, None]
             v[rows, chains] = np.where(act[:, None, None], bits, v[rows, chains])
             k += 1
+        for a in c.mixed:
+            # An active inequality, claimed SAT: its minimising corner.
+            vmin, *codes = ranges[k]
+            act = active[k]
+            v[:, a.cols] = np.where(act[:, None], vmin, v[:, a.cols])
+            for (coef, _, chains), code in zip(a.moving, codes, strict=True):
+                bits = (arg_lo if coef > 0 else arg_hi)[code]
+                rows = np.arange(v.shape[0])[:, None, None]
+                v[rows, chains] = np.where(act[:, None, None], bits, v[rows, chains])
+            k += 1
         return v
 
     def witness(self, LO_row: np.ndarray, HI_row: np.ndarray) -> np.ndarray | None:
         """A state in one box satisfying the condition, or None if intervals do not find one."""
         status, W = self.decide(LO_row[None, :], HI_row[None, :], witnesses=True)
         return W[0] if status[0] == SAT else None
+
+
+def _multiple(q: Fraction, gens: list) -> bool:
+    """Is ``q`` an integer combination of the rationals ``gens``?"""
+    gens = [g for g in gens if g != 0]
+    if not gens:
+        return q == 0
+    den = math.lcm(*(g.denominator for g in gens), q.denominator)
+    g = math.gcd(*(int(x * den) for x in gens))
+    return int(q * den) % g == 0
 
 
 def _hits(m, M, a, b):

@@ -22,7 +22,9 @@ certified.
 from __future__ import annotations
 
 import itertools
+import math
 import re
+import time
 from fractions import Fraction
 
 import numpy as np
@@ -70,12 +72,16 @@ class Vars:
         x, kind = self.consts[i], self.kind[i]
         if kind == "bool":
             return z3.BoolVal(True) if v <= 0 else x if v <= 1 else z3.BoolVal(False)
+        if np.isinf(v):  # an empty or unbounded side (a threshold beyond the float32 range)
+            return z3.BoolVal(v < 0)
         return x >= _val(Fraction(float(v)), kind == "int")
 
     def le(self, i: int, v: float):
         x, kind = self.consts[i], self.kind[i]
         if kind == "bool":
             return z3.BoolVal(True) if v >= 1 else z3.Not(x) if v >= 0 else z3.BoolVal(False)
+        if np.isinf(v):
+            return z3.BoolVal(v > 0)
         return x <= _val(Fraction(float(v)), kind == "int")
 
     def values(self, model) -> dict:
@@ -199,8 +205,8 @@ class Session:
         self.dlo = domain_lo
         self.dhi = domain_hi
         self.solver = z3.Solver()
-        if timeout_ms is not None:
-            self.solver.set("timeout", int(timeout_ms))
+        self.timeout_ms = timeout_ms
+        self._set_timeout(timeout_ms)
         for i in self.xs:
             if self.xs.kind[i] != "bool":
                 self.solver.add(self.xs.ge(i, domain_lo[i]), self.xs.le(i, domain_hi[i]))
@@ -229,43 +235,150 @@ class Session:
             return "unsat", None
         return "unknown", self.solver.reason_unknown()
 
-    def query_float32(self, key: int, lo: np.ndarray, hi: np.ndarray):
+    def query_float32(self, key: int, lo: np.ndarray, hi: np.ndarray, *, model=None):
         """Re-ask one leaf with every real feature restricted to float32 values (exact).
+
+        A portfolio, under one deadline (the per-query timeout):
+
+        1. *Simple values* (only with z3's real ``model``): every real feature
+           but one is fixed to a float32 value with few significant bits next
+           to the model's; z3 solves for the last one over the reals, and its
+           answer is snapped to float32 values and checked exactly. This finds
+           states like ``x * y == 1`` at ``x = 2, y = 0.5`` at once.
+        2. *Lattice*: each real feature is a multiple of the smallest float32
+           spacing in its box, ``x = u * n`` with integer ``n``. That is a
+           superset of its float32 values, so UNSAT is exact (a sum of float32
+           values is dyadic: ``x + y == 0.1`` has no solution); a model is used
+           if its values are float32 and satisfy the condition.
+        3. *Binades*: each real feature is ``x = a + k * u`` per float32 binade
+           of its box (spacing ``u``, integer ``k``), which is exactly its set
+           of float32 values.
 
         Returns ``("sat", state)``, ``("unsat", None)`` or ``("unknown", reason)``.
         """
+        deadline = None if self.timeout_ms is None else time.monotonic() + self.timeout_ms / 1000
+        reals = [i for i in self.xs if self.xs.kind[i] == "real"]
+        try:
+            if model is not None and reals:
+                x = self._simple_values(key, lo, hi, model, reals, deadline)
+                if x is not None:
+                    return "sat", x
+            if reals:
+                result, x = self._lattice(key, lo, hi, reals, deadline)
+                if result == "unsat" or x is not None:
+                    return result, x
+            return self._binades(key, lo, hi, deadline)
+        finally:
+            self._set_timeout(self.timeout_ms)
+
+    def _set_timeout(self, ms) -> None:
+        # z3 reads 0 as "no timeout"; an unset timeout stays unset.
+        if ms is not None:
+            self.solver.set("timeout", max(1, int(ms)))
+
+    def _remaining(self, deadline, cap_s: float | None = None):
+        """Milliseconds left before ``deadline`` (at most ``cap_s``), or None if unbounded."""
+        left = None if deadline is None else (deadline - time.monotonic()) * 1000
+        if cap_s is not None:
+            left = cap_s * 1000 if left is None else min(left, cap_s * 1000)
+        return left
+
+    def _ask(self, deadline, cap_s=None):
+        left = self._remaining(deadline, cap_s)
+        if left is not None and left < 1:
+            return z3.unknown
+        self._set_timeout(left)
+        self.queries += 1
+        return self.solver.check()
+
+    def _box(self, lo, hi):
+        return [c for i in self.xs for c in (self.xs.ge(i, lo[i]), self.xs.le(i, hi[i]))]
+
+    def _state(self, lo, model) -> np.ndarray:
+        x = lo.astype(np.float64).copy()
+        for i, v in self.xs.values(model).items():
+            x[i] = float(v)
+        return x
+
+    def _fits(self, x: np.ndarray) -> bool:
+        """Is ``x`` a float32 state on which the condition holds exactly?"""
+        x32 = x.astype(np.float32)
+        return bool((x32.astype(np.float64) == x).all()) and bool(E.evaluate(self.condition, x32))
+
+    def _simple_values(self, key, lo, hi, model, reals, deadline):
+        values = self.xs.values(model)
+        tried = set()
+        s = self.solver
+        for j in reals[:4]:
+            others = [i for i in reals if i != j]
+            for bits, rnd in itertools.product((24, 1, 2, 4, 8), (math.floor, math.ceil)):
+                fixed = tuple(
+                    _simple(values.get(i, Fraction(0)), bits, rnd, lo[i], hi[i]) for i in others
+                )
+                if (j, fixed) in tried:
+                    continue
+                tried.add((j, fixed))
+                s.push()
+                try:
+                    s.add(*self._box(lo, hi))
+                    s.add(
+                        *(
+                            self.xs.consts[i] == z3.RealVal(Fraction(v))
+                            for i, v in zip(others, fixed, strict=True)
+                        )
+                    )
+                    # Over the reals (fast): x_j's solutions given the others, snapped to
+                    # float32 values and checked exactly like any model.
+                    if self._ask(deadline, cap_s=0.1) == z3.sat:
+                        for x in self.witnesses(s.model(), lo, hi):
+                            if self._fits(x):
+                                return x
+                finally:
+                    s.pop()
+        return None
+
+    def _lattice(self, key, lo, hi, reals, deadline):
         s = self.solver
         s.push()
         try:
+            s.add(*self._box(lo, hi))
+            for i in reals:
+                near = 0.0 if lo[i] <= 0 <= hi[i] else min(abs(lo[i]), abs(hi[i]))
+                u = Fraction(float(max(np.spacing(np.float32(near)), np.float32(2.0**-149))))
+                n = z3.Int(f"n{key}_{i}")
+                s.add(self.xs.consts[i] == z3.RealVal(u) * z3.ToReal(n))
+            result = self._ask(deadline, cap_s=None if deadline is not None else 2.0)
+            if result == z3.unsat:
+                return "unsat", None
+            if result == z3.sat:
+                x = self._state(lo, s.model())
+                if self._fits(x):
+                    return "sat", x
+            return "unknown", None
+        finally:
+            s.pop()
+
+    def _binades(self, key, lo, hi, deadline):
+        s = self.solver
+        s.push()
+        try:
+            s.add(*self._box(lo, hi))
             for i in self.xs:
-                s.add(self.xs.ge(i, lo[i]), self.xs.le(i, hi[i]))
                 if self.xs.kind[i] != "real":
                     continue
-                x = self.xs.consts[i]
                 segments = float32_segments(lo[i], hi[i])
                 if segments is None:
                     return (
                         "unknown",
                         f"the box of feature {i} spans more than {MAX_SEGMENTS} float32 binades",
                     )
-                options = []
-                for n, (a, u, count) in enumerate(segments):
-                    k = z3.Int(f"k{key}_{i}_{n}")
-                    options.append(
-                        z3.And(k >= 0, k <= count, x == z3.RealVal(a) + z3.RealVal(u) * k)
-                    )
-                s.add(z3.Or(options))
-            self.queries += 1
-            result = s.check()
+                s.add(_on_segments(self.xs.consts[i], segments, f"k{key}_{i}"))
+            result = self._ask(deadline)
             if result == z3.unsat:
                 return "unsat", None
             if result != z3.sat:
                 return "unknown", s.reason_unknown()
-            model = s.model()
-            x = lo.astype(np.float64).copy()
-            for i, v in self.xs.values(model).items():
-                x[i] = float(v)
-            return "sat", x
+            return "sat", self._state(lo, s.model())
         finally:
             s.pop()
 
@@ -339,6 +452,27 @@ def _snaps(q: Fraction, lo: float, hi: float) -> list[float]:
         if v not in out:
             out.append(v)
     return out
+
+
+def _on_segments(x, segments, prefix: str):
+    """``x`` is one of the float32 values that ``segments`` list (an integer per binade)."""
+    options = []
+    for n, (a, u, count) in enumerate(segments):
+        k = z3.Int(f"{prefix}_{n}")
+        options.append(z3.And(k >= 0, k <= count, x == z3.RealVal(a) + z3.RealVal(u) * k))
+    return z3.Or(options)
+
+
+def _simple(q: Fraction, bits: int, rnd, lo: float, hi: float) -> float:
+    """A float32 value in ``[lo, hi]`` next to ``q`` with at most ``bits`` significant bits,
+    rounded with ``rnd`` (floor or ceil)."""
+    v = min(max(float(q), lo), hi)
+    if v == 0:
+        return v
+    m, e = math.frexp(v)
+    r = math.ldexp(rnd(m * 2**bits), e - bits)
+    r = float(np.float32(r))
+    return min(max(r, lo), hi)
 
 
 def float32_segments(lo: float, hi: float):

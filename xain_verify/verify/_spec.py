@@ -11,10 +11,12 @@ line and column are those of the offending character inside the TOML file.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tomllib
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 
 from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
@@ -251,7 +253,12 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
     )
 
 
+#: Longest list parameter (lists are grid indices).
+MAX_LIST = 1024
+
+
 def _check_param_value(value, *, path, where) -> None:
+    """Types and the spec language's limits on constants (see :mod:`._expr`)."""
     ok = isinstance(value, (bool, int, float)) or (
         isinstance(value, list)
         and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
@@ -260,6 +267,28 @@ def _check_param_value(value, *, path, where) -> None:
         raise InputError(
             "a parameter is a number, true/false or a list of integers", path=path, where=where
         )
+    if isinstance(value, bool):
+        return
+    if isinstance(value, list):
+        if len(value) > MAX_LIST:
+            raise InputError(
+                f"a list parameter has at most {MAX_LIST} elements", path=path, where=where
+            )
+        numbers = value
+    else:
+        numbers = [value]
+    for v in numbers:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"parameter value {v} is not a finite number", path=path, where=where)
+        # Integers first by size (cheap), so that no huge exact value is compared.
+        problem = (
+            _expr.magnitude_problem(_expr.MAX_MAGNITUDE * 2)
+            if isinstance(v, int) and v.bit_length() > 140
+            else _expr.magnitude_problem(Fraction(v))
+        )
+        if problem:
+            shown = repr(v) if len(repr(v)) <= 24 else repr(v)[:20] + "..."
+            raise InputError(f"parameter value {shown} {problem}", path=path, where=where)
 
 
 def _table_where(text: str, table: str) -> str:
@@ -273,8 +302,11 @@ def _table_where(text: str, table: str) -> str:
 def _coerce_override(value, default, pname: str, path, where: str):
     if isinstance(value, str):
         try:
+            if len(value) > _expr.MAX_LENGTH:
+                raise ValueError("too long")
             value = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, ValueError, KeyError):
+            # ValueError: e.g. an integer of more than 4300 digits; KeyError: `1\nw = 2`.
             raise InputError(
                 f"cannot read the value {value!r} of parameter {pname!r}",
                 path=path,
@@ -289,8 +321,7 @@ def _coerce_override(value, default, pname: str, path, where: str):
         raise InputError(
             f"parameter {pname!r} is {_kind(default)}, got {value!r}", path=path, where=where
         )
-    if isinstance(value, list):
-        _check_param_value(value, path=path, where=f"parameters.{pname}")
+    _check_param_value(value, path=path, where=where)
     return value
 
 
