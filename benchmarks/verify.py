@@ -28,6 +28,7 @@ import math
 import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import z3
@@ -194,6 +195,10 @@ def run(sizes, *, repeats: int = 3) -> int:
             print(f"  target (<= 0.1 s and >= 50x): {'met' if ok else 'NOT MET'}")
         elif tree.node_count > 50000:
             print(f"  target (<= 10 s): {'met' if tr.time_s <= 10 else 'NOT MET'}")
+    from xain_verify import TreePolicy
+
+    hand = TreePolicy.load(Path(__file__).resolve().parents[1] / "trees/examples/handbuilt.json")
+    failures += _float32_cases([("hand", hand), (str(make_tree(780).node_count), make_tree(780))])
     assert failures == 0, f"{failures} verdict mismatches between the engine and the baseline"
     return 0
 
@@ -231,6 +236,55 @@ def _relational_demo(tree, chosen) -> int:
         f"{'' if same else '  MISMATCH'}"
     )
     return int(not same)
+
+
+#: Relational conditions over float32 features that the engine decides exactly (issue 14):
+#: (condition, verdict on trees/examples/handbuilt.json with every action forbidden).
+FLOAT32_CASES = [
+    ("goal_dist + goal_bearing == 0.1", "certified"),  # a float32 sum is dyadic: UNSAT
+    ("goal_dist * goal_bearing == 1", "violated"),  # 2 * 0.5, not z3's real 3.33 * 0.3
+    ("moving_cells + goal_dist <= 1", "violated"),
+]
+
+
+def _float32_cases(trees) -> int:
+    """The float32-exact cases at ``--timeout 1`` on each tree: verdict, undecided leaves, time.
+
+    The target (decided correctly within 1 s) is checked on the hand-built tree in
+    the default mode; other rows are figures (undecided leaves are exit 3, never
+    certified).
+    """
+    import tempfile
+    from pathlib import Path
+
+    from xain_verify.verify import load_spec
+
+    failures = 0
+    print("\nrelational float32 cases (timeout 1 s per leaf, forbidden = every action):")
+    print(f"  {'condition':34} {'tree':>6} {'mode':12} {'verdict':10} {'undec.':>6} {'time s':>8}")
+    with tempfile.TemporaryDirectory() as d:
+        for n, (condition, expected) in enumerate(FLOAT32_CASES):
+            p = Path(d) / f"case{n}.toml"
+            p.write_text(
+                f'name = "case{n}"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+                f'condition = "{condition}"\nforbidden = "actions"\n'
+            )
+            spec = load_spec(p)
+            for label, tree in trees:
+                # --solver-only (the cross-check mode, z3 on every leaf) on the small tree only.
+                for solver_only in (False, True) if label == "hand" else (False,):
+                    t0 = time.perf_counter()
+                    r = check([tree], [spec], timeout=1, solver_only=solver_only)
+                    dt = time.perf_counter() - t0
+                    res = r.trees[0].results[0]
+                    # Target: decided correctly within 1 s (default mode, hand-built tree).
+                    ok = label != "hand" or solver_only or (res.verdict == expected and dt <= 1.0)
+                    failures += not ok
+                    print(
+                        f"  {condition:34} {label:>6} {'solver-only' if solver_only else 'default':12} "
+                        f"{res.verdict:10} {len(res.undecided):6d} {dt:8.3f}{'' if ok else '  NOT MET'}"
+                    )
+    return failures
 
 
 def main(argv=None) -> int:
