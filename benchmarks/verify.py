@@ -198,7 +198,8 @@ def run(sizes, *, repeats: int = 3) -> int:
     from xain_verify import TreePolicy
 
     hand = TreePolicy.load(Path(__file__).resolve().parents[1] / "trees/examples/handbuilt.json")
-    failures += _float32_cases([("hand", hand), (str(make_tree(780).node_count), make_tree(780))])
+    small = make_tree(SIZES[0][0])
+    failures += _float32_cases([("hand", hand), (str(small.node_count), small)])
     assert failures == 0, f"{failures} verdict mismatches between the engine and the baseline"
     return 0
 
