@@ -24,8 +24,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from xain_verify import TreePolicy, load_schema
-from xain_verify.verify import _expr as E
 from xain_verify.verify import check, load_spec
+from xain_verify.verify import lang as E
 
 SCHEMA_PATH = Path(__file__).with_name("data") / "verify_tiny.toml"
 SCHEMA = load_schema(SCHEMA_PATH)
@@ -63,38 +63,40 @@ def exact(q: float | Fraction) -> str:
 
 
 def np_eval(ir, X):
-    t = type(ir)
-    if t is E.Const:
-        return np.full(X.shape[0], float(ir.value))
-    if t is E.Var:
-        return X[:, ir.index].astype(np.float64)
-    if t is E.Add:
-        return sum((np_eval(s, X) for s in ir.terms), np.zeros(X.shape[0]))
-    if t is E.Mul:
-        return np_eval(ir.left, X) * np_eval(ir.right, X)
-    if t is E.Div:
-        return np_eval(ir.left, X) / float(ir.divisor)
-    if t is E.Abs:
-        return np.abs(np_eval(ir.operand, X))
-    if t is E.Moving:
-        out = np.zeros(X.shape[0])
-        for chain in ir.chains:
-            for a, b in itertools.pairwise(chain):
-                out += X[:, a] != X[:, b]
-        return out
-    if t is E.Cmp:
-        a, b = np_eval(ir.left, X), np_eval(ir.right, X)
-        return {"<": a < b, "<=": a <= b, "==": a == b, "!=": a != b, ">": a > b, ">=": a >= b}[
-            ir.op
-        ]
-    if t is E.And:
-        return np.logical_and.reduce([np_eval(v, X) for v in ir.values])
-    if t is E.Or:
-        return np.logical_or.reduce([np_eval(v, X) for v in ir.values])
-    if t is E.NotB:
-        return ~np_eval(ir.operand, X)
-    if t is E.BoolC:
-        return np.full(X.shape[0], ir.value)
+    """Vectorised float64 evaluation (exact here: dyadic constants with few bits)."""
+    n = X.shape[0]
+    match ir:
+        case E.Const(value):
+            return np.full(n, float(value))
+        case E.Var(i):
+            return X[:, i].astype(np.float64)
+        case E.Add(terms):
+            return sum((np_eval(t, X) for t in terms), np.zeros(n))
+        case E.Mul(a, b):
+            return np_eval(a, X) * np_eval(b, X)
+        case E.Div(a, d):
+            return np_eval(a, X) / float(d)
+        case E.Abs(a):
+            return np.abs(np_eval(a, X))
+        case E.Moving(chains):
+            out = np.zeros(n)
+            for chain in chains:
+                for a, b in itertools.pairwise(chain):
+                    out += X[:, a] != X[:, b]
+            return out
+        case E.Cmp(op, a, b):
+            a, b = np_eval(a, X), np_eval(b, X)
+            return {"<": a < b, "<=": a <= b, "==": a == b, "!=": a != b, ">": a > b, ">=": a >= b}[
+                op
+            ]
+        case E.And(values):
+            return np.logical_and.reduce([np_eval(v, X) for v in values])
+        case E.Or(values):
+            return np.logical_or.reduce([np_eval(v, X) for v in values])
+        case E.Not(a):
+            return ~np_eval(a, X)
+        case E.BoolConst(value):
+            return np.full(n, value)
     raise TypeError(ir)
 
 

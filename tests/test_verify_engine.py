@@ -8,7 +8,7 @@ from sklearn.tree import DecisionTreeClassifier
 from xain_verify import ExitCode, TreePolicy, load_schema
 from xain_verify.model import from_sklearn
 from xain_verify.verify import InternalCheckError, _intervals, _smt, check, load_spec
-from xain_verify.verify import _expr as E
+from xain_verify.verify import lang as E
 
 SHIPPED = ["freezing", "blocking", "collision", "goal-ahead-idle"]
 
@@ -286,8 +286,10 @@ def test_relational_float32_cases_are_decided(handbuilt, tmp_path, condition, ve
 
     spec = spec_file(tmp_path, condition, "actions", "rel")
     bound = spec.bind(handbuilt.schema)
-    for solver_only in (False, True):
-        r = results(check([handbuilt], [spec], timeout=1, solver_only=solver_only))["rel"]
+    # The default mode at the 1 s per leaf; --solver-only (all features in z3, a
+    # cross-check) with its default timeout, so that a loaded machine does not make it exit 3.
+    for solver_only, timeout in ((False, 1), (True, 10)):
+        r = results(check([handbuilt], [spec], timeout=timeout, solver_only=solver_only))["rel"]
         assert r.verdict == verdict and not r.undecided, (solver_only, r.undecided)
         for v in r.violations:
             x = np.array(v.witness, dtype=np.float32)

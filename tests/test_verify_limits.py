@@ -115,5 +115,5 @@ def test_bad_parameter_override_exits_2(tmp_path, capsys, value, words):
 
 def test_huge_literal_through_the_console_script(tmp_path):
     # The real process: exit 2, one line, no hang (the 20-character condition).
-    code, out, err = run_cli("check", TREE, "--spec", spec(tmp_path, "1e999999999 > goal_dist"))
+    code, _, err = run_cli("check", TREE, "--spec", spec(tmp_path, "1e999999999 > goal_dist"))
     assert code == 2 and "out of range" in err and len(err.strip().splitlines()) == 1

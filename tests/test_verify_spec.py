@@ -7,7 +7,7 @@ import pytest
 
 from xain_verify import InputError, load_schema
 from xain_verify.verify import ParseError, available_specs, load_spec
-from xain_verify.verify import _expr as E
+from xain_verify.verify import lang as E
 
 PARAMS = {"m_A": 1, "C_F": [4, 5], "n": 2, "d": 0.2}
 

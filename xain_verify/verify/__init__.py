@@ -13,7 +13,6 @@ from __future__ import annotations
 import time
 
 from ._engine import InternalCheckError, check_tree, domain_bounds
-from ._expr import ParseError
 from ._report import (
     Report,
     SpecResult,
@@ -26,6 +25,7 @@ from ._report import (
     to_text,
 )
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
+from .lang import ParseError
 
 __all__ = [
     "BoundSpec",

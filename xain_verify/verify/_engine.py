@@ -28,7 +28,7 @@ from fractions import Fraction
 import numpy as np
 
 from ..exceptions import ExitCode, XainError
-from . import _expr
+from . import lang
 from ._intervals import SAT, UNKNOWN, Program, f32_ceil, f32_floor
 from ._report import SpecResult, TreeReport, Undecided, Violation
 from ._smt import Session
@@ -159,7 +159,7 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
             violations += _replay(tree, bound, boxes, sat, W, "intervals")
         else:
             by_intervals -= sat.size
-            sub = new_session(parts[1], _expr.variables(parts[1]))
+            sub = new_session(parts[1], lang.variables(parts[1]))
             zvars = sub.features
             for k, w in zip(sat, W, strict=True):
                 res, x = _solve(sub, parts[1], tree, k, boxes, True, undecided)
@@ -174,7 +174,7 @@ def _check_spec(tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, 
     if not (first and violations):
         for k in to_solver:
             if session is None:
-                session = new_session(bound.condition, _expr.variables(bound.condition))
+                session = new_session(bound.condition, lang.variables(bound.condition))
             res, x = _solve(session, bound.condition, tree, k, boxes, bool(forbidden[k]), undecided)
             if res == "sat":
                 violations += _replay(tree, bound, boxes, np.array([k]), x[None, :], "z3")
@@ -217,7 +217,7 @@ def _solve(session: Session, condition, tree, k, boxes: _Boxes, extra: bool, und
     if result == "unsat":
         return "unsat", None
     for x in session.witnesses(info, lo, hi):
-        if _expr.evaluate(condition, x.astype(np.float32)):
+        if lang.evaluate(condition, x.astype(np.float32)):
             return "sat", x
     # No float32 state next to z3's real model works: ask again over float32 values
     # only (exact, slower).
@@ -258,7 +258,7 @@ def _replay(tree, bound: BoundSpec, boxes: _Boxes, ks, X, by: str) -> list[Viola
     for row, k in enumerate(ks):
         leaf = int(boxes.leaves[k])
         problems = [p for p, mask in bad.items() if mask[row]]
-        if not _expr.evaluate(bound.condition, X32[row]):
+        if not lang.evaluate(bound.condition, X32[row]):
             problems.append("the condition is false on it")
         if problems:
             raise InternalCheckError(

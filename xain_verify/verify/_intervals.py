@@ -49,7 +49,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from . import _expr as E
+from . import lang as E
 
 __all__ = ["MAX_DISJUNCTS", "SAT", "UNKNOWN", "UNSAT", "Program", "f32_ceil", "f32_floor"]
 
@@ -109,39 +109,41 @@ class _Opaque(Exception):
     pass
 
 
-def _has_abs(n) -> bool:
-    t = type(n)
-    if t is E.Abs:
-        return True
-    if t is E.Add:
-        return any(_has_abs(s) for s in n.terms)
-    if t is E.Mul:
-        return _has_abs(n.left) or _has_abs(n.right)
-    if t is E.Div:
-        return _has_abs(n.left)
+def _has_abs(n: E.NumExpr) -> bool:
+    match n:
+        case E.Abs():
+            return True
+        case E.Add(terms):
+            return any(_has_abs(t) for t in terms)
+        case E.Mul(a, b):
+            return _has_abs(a) or _has_abs(b)
+        case E.Div(a, _):
+            return _has_abs(a)
     return False
 
 
-def _neg(n):
+def _neg(n: E.NumExpr) -> E.NumExpr:
     return E.Mul(E.Const(Fraction(-1)), n)
 
 
-def _nnf(n, negate: bool = False):
+def _nnf(n: E.BoolExpr, negate: bool = False) -> E.BoolExpr:
     """Negation normal form; abs() at the top of one side of a comparison is expanded."""
-    t = type(n)
-    if t is E.BoolC:
-        return E.BoolC(n.value != negate)
-    if t is E.NotB:
-        return _nnf(n.operand, not negate)
-    if t in (E.And, E.Or):
-        flip = (t is E.And) == negate
-        return (E.Or if flip else E.And)(tuple(_nnf(v, negate) for v in n.values))
-    assert t is E.Cmp
-    op = _NEGATE[n.op] if negate else n.op
-    left, right = n.left, n.right
-    if type(right) is E.Abs and not _has_abs(left):
+    match n:
+        case E.BoolConst(value):
+            return E.BoolConst(value != negate)
+        case E.Not(a):
+            return _nnf(a, not negate)
+        case E.And(values) | E.Or(values):
+            flip = isinstance(n, E.And) == negate
+            return (E.Or if flip else E.And)(tuple(_nnf(v, negate) for v in values))
+        case E.Cmp(op, left, right):
+            pass
+        case _:
+            raise E.unknown_node(n)
+    op = _NEGATE[op] if negate else op
+    if isinstance(right, E.Abs) and not _has_abs(left):
         left, right, op = right, left, _FLIP[op]
-    if type(left) is E.Abs and not _has_abs(right):
+    if isinstance(left, E.Abs) and not _has_abs(right):
         a, b = left.operand, right
         if op in ("<", "<="):
             return E.And((E.Cmp(op, a, b), E.Cmp(op, _neg(a), b)))
@@ -159,39 +161,41 @@ def _nnf(n, negate: bool = False):
     return E.Cmp(op, left, right)
 
 
-def _linear(n):
+def _linear(n: E.NumExpr):
     """``(coeffs, const, moving)`` with moving a list of ``(coef, Moving)``; raises _Opaque."""
-    t = type(n)
-    if t is E.Const:
-        return {}, n.value, []
-    if t is E.Var:
-        return {n.index: Fraction(1)}, Fraction(0), []
-    if t is E.Moving:
-        return {}, Fraction(0), [(Fraction(1), n)]
-    if t is E.Add:
-        coeffs, const, moving = {}, Fraction(0), []
-        for s in n.terms:
-            c2, k2, m2 = _linear(s)
-            for i, v in c2.items():
-                coeffs[i] = coeffs.get(i, 0) + v
-            const += k2
-            moving += m2
-        return {i: v for i, v in coeffs.items() if v != 0}, const, moving
-    if t in (E.Mul, E.Div):
-        if t is E.Div:
-            scale, other = 1 / n.divisor, n.left
-        else:
-            lc, rc = _const(n.left), _const(n.right)
+    match n:
+        case E.Const(value):
+            return {}, value, []
+        case E.Var(i):
+            return {i: Fraction(1)}, Fraction(0), []
+        case E.Moving():
+            return {}, Fraction(0), [(Fraction(1), n)]
+        case E.Add(terms):
+            coeffs, const, moving = {}, Fraction(0), []
+            for t in terms:
+                c2, k2, m2 = _linear(t)
+                for i, v in c2.items():
+                    coeffs[i] = coeffs.get(i, 0) + v
+                const += k2
+                moving += m2
+            return {i: v for i, v in coeffs.items() if v != 0}, const, moving
+        case E.Div(other, divisor):
+            scale = 1 / divisor
+        case E.Mul(a, b):
+            lc, rc = _const(a), _const(b)
             if lc is None and rc is None:
-                raise _Opaque
-            scale, other = (lc, n.right) if lc is not None else (rc, n.left)
-        c2, k2, m2 = _linear(other)
-        return (
-            {i: v * scale for i, v in c2.items() if v * scale != 0},
-            k2 * scale,
-            [(c * scale, m) for c, m in m2 if c * scale != 0],
-        )
-    raise _Opaque
+                raise _Opaque  # a product of two non-constants: relational, for z3
+            scale, other = (lc, b) if lc is not None else (rc, a)
+        case E.Abs():
+            raise _Opaque
+        case _:
+            raise E.unknown_node(n)
+    c2, k2, m2 = _linear(other)
+    return (
+        {i: v * scale for i, v in c2.items() if v * scale != 0},
+        k2 * scale,
+        [(c * scale, m) for c, m in m2 if c * scale != 0],
+    )
 
 
 def _const(n):
@@ -328,22 +332,22 @@ def _atom(cmp: E.Cmp, schema) -> _Atom:
     return _Atom("linear", lo=r[0], hi=r[1], vars=tuple(order), coefs=tuple(ints[i] for i in order))
 
 
-def _dnf(n) -> list[list]:
-    t = type(n)
-    if t is E.Or:
-        out = []
-        for v in n.values:
-            out += _dnf(v)
-            if len(out) > MAX_DISJUNCTS:
-                raise _Opaque
-        return out
-    if t is E.And:
-        out = [[]]
-        for v in n.values:
-            out = [a + b for a in out for b in _dnf(v)]
-            if len(out) > MAX_DISJUNCTS:
-                raise _Opaque
-        return out
+def _dnf(n: E.BoolExpr) -> list[list[E.BoolExpr]]:
+    match n:
+        case E.Or(values):
+            out = []
+            for v in values:
+                out += _dnf(v)
+                if len(out) > MAX_DISJUNCTS:
+                    raise _Opaque
+            return out
+        case E.And(values):
+            out = [[]]
+            for v in values:
+                out = [a + b for a in out for b in _dnf(v)]
+                if len(out) > MAX_DISJUNCTS:
+                    raise _Opaque
+            return out
     return [[n]]
 
 
@@ -493,7 +497,7 @@ class Program:
         self._disjuncts = disjuncts
         conj = [
             _Conjunct(
-                [_atom(c, schema) if type(c) is E.Cmp else _bool_atom(c) for c in d],
+                [_literal(c, schema) for c in d],
                 schema.n_features,
             )
             for d in disjuncts
@@ -528,11 +532,11 @@ class Program:
             d
             for d in self._disjuncts
             if not _Conjunct(
-                [_atom(c, self.schema) if type(c) is E.Cmp else _bool_atom(c) for c in d],
+                [_literal(c, self.schema) for c in d],
                 self.schema.n_features,
             ).false
         ]
-        kinds = [_atom(c, self.schema).kind if type(c) is E.Cmp else "const" for c in literals]
+        kinds = [_literal(c, self.schema).kind for c in literals]
         vars_ = [E.variables(c) for c in literals]
         in_z3 = [k == "opaque" for k in kinds]
         z3_vars = set().union(*(v for v, z in zip(vars_, in_z3, strict=True) if z))
@@ -707,7 +711,10 @@ class Program:
             est = T.sum(1)
             err = k * (np.abs(T).sum(1) + abs(a.bound_f)) + 2.0**-1000
             out = np.sign(est - a.bound_f).astype(np.int64)
-            unsure = np.flatnonzero(np.abs(est - a.bound_f) <= err)
+            # Rows with an infinite end are empty boxes (a bound beyond the float32 range),
+            # already UNSAT: nothing to compute exactly there.
+            finite = np.isfinite(T).all(1)
+            unsure = np.flatnonzero((np.abs(est - a.bound_f) <= err) & finite)
             for r in unsure.tolist():
                 q = sum(
                     (
@@ -740,7 +747,7 @@ class Program:
         else:
             unsat = (s_min > 0) | (s_max < 0)
             active = ~((s_min == 0) & (s_max == 0))
-            open_ = np.flatnonzero(~unsat & active)
+            open_ = np.flatnonzero(~unsat & active & np.isfinite(L).all(1) & np.isfinite(H).all(1))
             if open_.size:
                 unsat[open_] = ~self._on_lattice(a, L[open_], H[open_])
         exact = ~unsat if a.op != "==" else ~active
@@ -966,6 +973,11 @@ def _hits(m, M, a, b):
     return ((a <= m) & (m <= b)) | ((a <= M) & (M <= b))
 
 
-def _bool_atom(c) -> _Atom:
-    assert type(c) is E.BoolC
-    return _Atom("true" if c.value else "false")
+def _literal(c: E.BoolExpr, schema) -> _Atom:
+    """The atom of a DNF literal: a comparison or a constant."""
+    match c:
+        case E.Cmp():
+            return _atom(c, schema)
+        case E.BoolConst(value):
+            return _Atom("true" if value else "false")
+    raise E.unknown_node(c)

@@ -30,7 +30,7 @@ from fractions import Fraction
 import numpy as np
 import z3
 
-from . import _expr as E
+from . import lang as E
 
 __all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode", "float32_segments"]
 
@@ -128,55 +128,62 @@ class Vars:
         return v.as_fraction()
 
 
-def encode(ir, xs: Vars):
+def encode(ir: E.BoolExpr, xs: Vars):
     """The z3 expression of a bound condition."""
 
-    def num(n):
-        t = type(n)
-        if t is E.Const:
-            return _val(n.value, n.value.denominator == 1)
-        if t is E.Var:
-            return xs.num(n.index)
-        if t is E.Add:
-            return z3.Sum([num(s) for s in n.terms])
-        if t is E.Mul:
-            return num(n.left) * num(n.right)
-        if t is E.Div:
-            e = num(n.left)
-            return (z3.ToReal(e) if e.is_int() else e) / z3.RealVal(n.divisor)
-        if t is E.Abs:
-            e = num(n.operand)
-            return z3.If(e >= 0, e, -e)
-        if t is E.Moving:
-            return z3.Sum(
-                [changed(a, b) for chain in n.chains for a, b in itertools.pairwise(chain)]
-            )
-        raise TypeError(f"not a number: {n!r}")  # pragma: no cover
+    def num(n: E.NumExpr):
+        match n:
+            case E.Const(value):
+                return _val(value, value.denominator == 1)
+            case E.Var(i):
+                return xs.num(i)
+            case E.Add(terms):
+                return z3.Sum([num(t) for t in terms])
+            case E.Mul(a, b):
+                return num(a) * num(b)
+            case E.Div(a, divisor):
+                e = num(a)
+                return (z3.ToReal(e) if e.is_int() else e) / z3.RealVal(divisor)
+            case E.Abs(a):
+                e = num(a)
+                return z3.If(e >= 0, e, -e)
+            case E.Moving(chains):
+                return z3.Sum(
+                    [changed(a, b) for chain in chains for a, b in itertools.pairwise(chain)]
+                )
+        raise E.unknown_node(n)
 
     def changed(a: int, b: int):
         if xs.kind[a] == xs.kind[b] == "bool":
             return z3.If(z3.Xor(xs.consts[a], xs.consts[b]), 1, 0)
         return z3.If(xs.num(a) != xs.num(b), 1, 0)
 
-    def boolean(n):
-        t = type(n)
-        if t is E.BoolC:
-            return z3.BoolVal(n.value)
-        if t is E.And:
-            return z3.And([boolean(v) for v in n.values])
-        if t is E.Or:
-            return z3.Or([boolean(v) for v in n.values])
-        if t is E.NotB:
-            return z3.Not(boolean(n.operand))
-        a, b = num(n.left), num(n.right)
-        return {
-            "<": lambda: a < b,
-            "<=": lambda: a <= b,
-            "==": lambda: a == b,
-            "!=": lambda: a != b,
-            ">": lambda: a > b,
-            ">=": lambda: a >= b,
-        }[n.op]()
+    def boolean(n: E.BoolExpr):
+        match n:
+            case E.BoolConst(value):
+                return z3.BoolVal(value)
+            case E.And(values):
+                return z3.And([boolean(v) for v in values])
+            case E.Or(values):
+                return z3.Or([boolean(v) for v in values])
+            case E.Not(a):
+                return z3.Not(boolean(a))
+            case E.Cmp(op, left, right):
+                a, b = num(left), num(right)
+                match op:
+                    case "<":
+                        return a < b
+                    case "<=":
+                        return a <= b
+                    case "==":
+                        return a == b
+                    case "!=":
+                        return a != b
+                    case ">":
+                        return a > b
+                    case ">=":
+                        return a >= b
+        raise E.unknown_node(n)
 
     return boolean(ir)
 

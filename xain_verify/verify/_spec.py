@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
 from ..exceptions import InputError
-from . import _expr
+from . import lang
 
 __all__ = ["BoundSpec", "Spec", "available_specs", "load_spec", "specs_dir"]
 
@@ -90,9 +90,9 @@ class Spec:
         if clash:
             raise InputError(f"parameter {clash[0]!r} has the name of a feature", path=self.path)
         node, src = self._condition
-        condition = _expr.bind(node, src, schema, self.parameters, kind="condition")
+        condition = lang.bind(node, src, schema, self.parameters, kind="condition")
         node, src = self._forbidden
-        forbidden = _expr.bind(node, src, schema, self.parameters, kind="actions")
+        forbidden = lang.bind(node, src, schema, self.parameters, kind="actions")
         return BoundSpec(spec=self, schema=schema, condition=condition, forbidden=forbidden)
 
 
@@ -206,7 +206,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         where = f"parameters.{pname}"
         if (
             not _IDENT.match(pname)
-            or pname in _expr._KEYWORDS
+            or pname in lang.KEYWORDS
             or pname in ("actions", "moving_cells")
         ):
             raise InputError(f"bad parameter name {pname!r}", path=path, where=where)
@@ -236,7 +236,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
     parsed = {}
     for key in ("condition", "forbidden"):
         value = data[key]
-        node, src = _expr.parse(value, path=path, locate=_make_locate(text, key, value))
+        node, src = lang.parse(value, path=path, locate=_make_locate(text, key, value))
         parsed[key] = (node, src)
     return Spec(
         name=data["name"],
@@ -258,7 +258,7 @@ MAX_LIST = 1024
 
 
 def _check_param_value(value, *, path, where) -> None:
-    """Types and the spec language's limits on constants (see :mod:`._expr`)."""
+    """Types and the spec language's limits on constants (see :mod:`.lang`)."""
     ok = isinstance(value, (bool, int, float)) or (
         isinstance(value, list)
         and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
@@ -282,9 +282,9 @@ def _check_param_value(value, *, path, where) -> None:
             raise InputError(f"parameter value {v} is not a finite number", path=path, where=where)
         # Integers first by size (cheap), so that no huge exact value is compared.
         problem = (
-            _expr.magnitude_problem(_expr.MAX_MAGNITUDE * 2)
+            lang.magnitude_problem(lang.MAX_MAGNITUDE * 2)
             if isinstance(v, int) and v.bit_length() > 140
-            else _expr.magnitude_problem(Fraction(v))
+            else lang.magnitude_problem(Fraction(v))
         )
         if problem:
             shown = repr(v) if len(repr(v)) <= 24 else repr(v)[:20] + "..."
@@ -302,7 +302,7 @@ def _table_where(text: str, table: str) -> str:
 def _coerce_override(value, default, pname: str, path, where: str):
     if isinstance(value, str):
         try:
-            if len(value) > _expr.MAX_LENGTH:
+            if len(value) > lang.MAX_LENGTH:
                 raise ValueError("too long")
             value = tomllib.loads(f"v = {value}")["v"]
         except (tomllib.TOMLDecodeError, ValueError, KeyError):
