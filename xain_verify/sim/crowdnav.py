@@ -17,7 +17,12 @@ from ._pedestrians import Crowd
 from ._scenario import load_scenario
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
-__all__ = ["CrowdNavEnv"]
+__all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "CrowdNavEnv"]
+
+#: ``collision=`` values: the footprint overlap (default) or the paper's lidar rule.
+COLLISION_RULES = ("footprint", "lidar")
+#: The paper's public env flags a collision when the nearest lidar range is under this (m).
+LIDAR_COLLISION_RANGE = 0.22
 
 
 class CrowdNavEnv(gym.Env):
@@ -46,17 +51,26 @@ class CrowdNavEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(213,)`` of float32 with the bounds of the ``crowdnav`` schema, in
-    its order:
+    ``Box(213,)`` of float32, ``Box(*schema.observation_bounds())`` for the
+    ``crowdnav`` schema: exactly the domain ``xain-verify check`` certifies
+    over (see specs/README.md, "The domain"). In the schema's order:
 
-    | Index    | Observation                                      | Min  | Max |
-    |----------|--------------------------------------------------|------|-----|
-    | 0        | goal distance (m), clipped                        | 0    | 20  |
-    | 1        | goal bearing (rad) from the heading, + = left     | -pi  | pi  |
-    | 2        | previous action (3 = stop at the first step)      | 0    | 9   |
-    | 3-72     | occupancy grid at t (row * 10 + col)              | 0    | 1   |
-    | 73-142   | occupancy grid at t-1                             | 0    | 1   |
-    | 143-212  | occupancy grid at t-2                             | 0    | 1   |
+    | Index    | Observation                                      | Min         | Max        |
+    |----------|--------------------------------------------------|-------------|------------|
+    | 0        | goal distance (m), clipped                        | 0           | 20         |
+    | 1        | goal bearing (rad) from the heading, + = left     | float32(-pi) | float32(pi) |
+    | 2        | previous action (3 = stop at the first step)      | 0           | 9          |
+    | 3-72     | occupancy grid at t (row * 10 + col)              | 0           | 1          |
+    | 73-142   | occupancy grid at t-1                             | 0           | 1          |
+    | 143-212  | occupancy grid at t-2                             | 0           | 1          |
+
+    Each value is computed in float64 and cast to float32, so the bearing's
+    bounds are ``float32(±pi)`` = ±3.1415927, just outside ±pi: the goal
+    straight behind reads -3.1415927. Every bound is an observation the env
+    emits (``tests/test_domain.py``), with two caveats: ``prev_action`` stays
+    within 0..5 with ``action_set=6``, and ``goal_dist`` reads 0 only when the
+    robot stands exactly on the goal (an episode ends within
+    ``goal_tolerance``).
 
     The lidar has 512 beams, beam ``i`` at ``-120 + i * 240 / 511`` degrees,
     4 m range. The grid has 7 rings (edges 0.1, 0.3, 0.5, 0.7, 1, 2, 3, 4 m)
@@ -90,7 +104,15 @@ class CrowdNavEnv(gym.Env):
     - Termination with ``event = "collision"`` when the robot footprint
       (0.51 x 0.43 m, a rectangle along the heading) overlaps an obstacle or
       a pedestrian (see :mod:`xain_verify.sim._scene`; both backends apply
-      the same geometric rule).
+      the same geometric rule). This deviates from the paper's public env,
+      which flags a collision when the nearest lidar range is under
+      ``LIDAR_COLLISION_RANGE`` (0.22 m); ``collision="lidar"`` applies that
+      rule instead, on both backends. The two differ: the footprint reaches
+      0.255 m ahead of the lidar and 0.215 m to the sides, and the lidar sees
+      nothing behind +-120 degrees, so under the paper's rule a pedestrian
+      walking into the robot's back is never a collision, and a shape
+      0.22-0.255 m straight ahead touches the footprint before the lidar
+      rule fires.
     - Truncation with ``event = "timeout"`` after the scenario's
       ``max_steps`` (500 unless the scenario says otherwise).
 
@@ -111,6 +133,8 @@ class CrowdNavEnv(gym.Env):
     - ``action_set``: 6 or 10.
     - ``render_mode``: None or ``"rgb_array"`` (a top-down picture).
     - ``max_steps``: override the scenario's step limit.
+    - ``collision``: ``"footprint"`` (default) or ``"lidar"`` (the paper's
+      public env: nearest range under 0.22 m), see Episode End.
     - ``goal_tolerance``, ``progress_reward``, ``goal_reward``,
       ``collision_reward``, ``proximity_reward``, ``proximity_range``,
       ``oscillation_reward``: the constants above.
@@ -131,6 +155,7 @@ class CrowdNavEnv(gym.Env):
         action_set: int = 6,
         render_mode: str | None = None,
         max_steps: int | None = None,
+        collision: str = "footprint",
         goal_tolerance: float = 0.3,
         progress_reward: float = 0.2,
         goal_reward: float = 20.0,
@@ -143,11 +168,16 @@ class CrowdNavEnv(gym.Env):
             raise InputError(f"action_set must be 6 or 10, got {action_set!r}")
         if backend not in ("fast", "pybullet"):
             raise InputError(f"unknown backend {backend!r}", fix="use 'fast' or 'pybullet'")
+        if collision not in COLLISION_RULES:
+            raise InputError(
+                f"unknown collision rule {collision!r}", fix="use 'footprint' or 'lidar'"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"unknown render_mode {render_mode!r}", fix="use 'rgb_array'")
         self.scenario = load_scenario(scenario)
         self.schema = load_schema("crowdnav")
         self.backend = backend
+        self.collision = collision
         self.render_mode = render_mode
         self.max_steps = self.scenario.max_steps if max_steps is None else int(max_steps)
         self.goal_tolerance = goal_tolerance
@@ -167,11 +197,8 @@ class CrowdNavEnv(gym.Env):
         self._d_max = float(self.schema.high[self.schema.feature_index("goal_dist")])
         self._obs_size = len(self.schema.low)
         self.action_space = spaces.Discrete(action_set)
-        self.observation_space = spaces.Box(
-            self.schema.low.astype(np.float32),
-            self.schema.high.astype(np.float32),
-            dtype=np.float32,
-        )
+        # The checker's domain, by construction (one definition: Schema.observation_bounds).
+        self.observation_space = spaces.Box(*self.schema.observation_bounds(), dtype=np.float32)
         self._world = make_world(backend)
         self._layout = None
 
@@ -238,6 +265,8 @@ class CrowdNavEnv(gym.Env):
         reward = self.progress_reward * (self._dist - dist)
         self._dist = dist
         nearest = float(scan.min())
+        if self.collision == "lidar":
+            collided = nearest < LIDAR_COLLISION_RANGE
         if nearest < self.proximity_range:
             reward += self.proximity_reward * (1.0 - nearest / self.proximity_range)
         s0, s1, _, s3, s4 = self._recent

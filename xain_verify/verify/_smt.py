@@ -30,9 +30,10 @@ from fractions import Fraction
 import numpy as np
 import z3
 
+from .. import _float32
 from . import lang as E
 
-__all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode", "float32_segments"]
+__all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode"]
 
 #: Most binades (constant-spacing runs of float32 values) encoded per real feature.
 MAX_SEGMENTS = 300
@@ -296,7 +297,10 @@ class Session:
             return z3.unknown
         self._set_timeout(left)
         self.queries += 1
-        return self.solver.check()
+        result = self.solver.check()
+        if result == z3.unknown and "interrupted" in self.solver.reason_unknown():
+            raise KeyboardInterrupt  # Ctrl-C during a step whose "unknown" would be skipped
+        return result
 
     def _box(self, lo, hi):
         return [c for i in self.xs for c in (self.xs.ge(i, lo[i]), self.xs.le(i, hi[i]))]
@@ -373,7 +377,7 @@ class Session:
             for i in self.xs:
                 if self.xs.kind[i] != "real":
                     continue
-                segments = float32_segments(lo[i], hi[i])
+                segments = _float32.segments(lo[i], hi[i], limit=MAX_SEGMENTS)
                 if segments is None:
                     return (
                         "unknown",
@@ -403,7 +407,7 @@ class Session:
             if self.xs.kind[i] != "real":
                 base[i] = v
             else:
-                reals.append((i, _snaps(v, lo[i], hi[i])))
+                reals.append((i, _float32.snaps(v, lo[i], hi[i])))
                 base[i] = reals[-1][1][0]
         if not reals:
             yield base
@@ -448,19 +452,6 @@ def _sexpr_number(text: str) -> Fraction | None:
     return None
 
 
-def _snaps(q: Fraction, lo: float, hi: float) -> list[float]:
-    """float32 values near ``q`` inside ``[lo, hi]``: nearest first, then below and above."""
-    near = np.float32(float(q))
-    down = near if Fraction(float(near)) <= q else np.nextafter(near, np.float32(-np.inf))
-    up = near if Fraction(float(near)) >= q else np.nextafter(near, np.float32(np.inf))
-    out = []
-    for v in (near, down, up):
-        v = float(min(max(float(v), lo), hi))
-        if v not in out:
-            out.append(v)
-    return out
-
-
 def _on_segments(x, segments, prefix: str):
     """``x`` is one of the float32 values that ``segments`` list (an integer per binade)."""
     options = []
@@ -480,34 +471,3 @@ def _simple(q: Fraction, bits: int, rnd, lo: float, hi: float) -> float:
     r = math.ldexp(rnd(m * 2**bits), e - bits)
     r = float(np.float32(r))
     return min(max(r, lo), hi)
-
-
-def float32_segments(lo: float, hi: float):
-    """``[(a, u, count)]``: the float32 values in ``[lo, hi]`` are ``a + k*u``, ``k = 0..count``.
-
-    ``lo`` and ``hi`` are float32 values. None if there are more than
-    :data:`MAX_SEGMENTS` segments.
-    """
-    out = []
-    a = np.float32(lo)
-    top = Fraction(float(np.float32(hi)))
-    while Fraction(float(a)) <= top:
-        if len(out) >= MAX_SEGMENTS:
-            return None
-        nxt = np.nextafter(a, np.float32(np.inf))
-        fa = Fraction(float(a))
-        u = Fraction(float(nxt)) - fa
-        if a >= 0:
-            end = u * 2**24  # top of the binade [2^e, 2^(e+1)] where the spacing is u
-        else:
-            end = -(u * 2**23)
-            if end < fa:  # negative subnormals: the spacing stays u through zero
-                end = u * 2**24
-        end = min(end, top)
-        count = (end - fa) / u
-        assert count.denominator == 1
-        out.append((fa, u, int(count)))
-        a = np.nextafter(np.float32(float(end)), np.float32(np.inf))
-        if not np.isfinite(a):
-            break
-    return out

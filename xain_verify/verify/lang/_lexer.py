@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Literal
 
-from ...exceptions import InputError
+from ...exceptions import ParseError
 
 __all__ = [
     "KEYWORDS",
@@ -67,10 +67,6 @@ _BAD_CHARS = {
     "$": "'$' is not allowed",
     "?": "'?' is not allowed",
 }
-
-
-class ParseError(InputError):
-    """A spec expression that does not tokenize, parse or type-check."""
 
 
 # Limits that keep every input cheap: parsing, binding and evaluation are linear in the
