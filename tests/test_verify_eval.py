@@ -28,7 +28,8 @@ def reference(ir, X):
 # arbitrary float32 values (subnormal, huge, negative) as bit patterns.
 R_VALUES = st.one_of(
     st.integers(-1, 9).map(lambda k: 1.0 + k * ULP),
-    st.integers(0, 2**31 - 1).map(lambda b: float(np.array(b, np.int32).view(np.float32)))
+    st.integers(0, 2**31 - 1)
+    .map(lambda b: float(np.array(b, np.int32).view(np.float32)))
     .filter(np.isfinite),
 )
 
