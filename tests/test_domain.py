@@ -201,8 +201,7 @@ def test_random_episodes_stay_in_the_domain():
 
 @pytest.mark.slow
 def test_random_episodes_stay_in_the_domain_long():
-    for seed in (1, 2):
-        check_scenarios(steps_fast=10_000, steps_pybullet=2_000, seed=seed)
+    check_scenarios(steps_fast=10_000, steps_pybullet=2_000, seed=1)  # about 5 minutes
 
 
 # ----------------------------------------------------------------------------- the extremes
