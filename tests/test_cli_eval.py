@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+from test_sim_scenarios import BASE
 
 from xain_verify import TreePolicy
 from xain_verify.cli import main
@@ -355,16 +356,7 @@ def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
     assert not (tmp_path / "nodir").exists()
 
 
-SCENARIO = """
-[arena]
-size = [10.0, 10.0]
-[start]
-x = 0.0
-y = 0.0
-[goal]
-x = 3.0
-y = 0.0
-"""
+SCENARIO = BASE  # a valid world; each case appends a bad table
 
 
 @pytest.mark.parametrize(
