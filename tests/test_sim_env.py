@@ -335,3 +335,37 @@ radius = 0.3
         info = env.step(STOP)[-1]
         assert info["event"] != "collision", seed
     env.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"max_steps": 0}, "max_steps must be an integer in 1..100000"),
+        ({"max_steps": 10**9}, "max_steps must be an integer"),
+        ({"max_steps": 2.5}, "max_steps must be an integer"),
+        ({"goal_tolerance": float("nan")}, "goal_tolerance must be a positive finite number"),
+        ({"goal_tolerance": -0.3}, "goal_tolerance must be a positive finite number"),
+        ({"proximity_range": 0.0}, "proximity_range must be a positive"),
+        ({"goal_reward": float("inf")}, "goal_reward must be a finite number"),
+        ({"collision_reward": "x"}, "collision_reward must be a finite number"),
+    ],
+)
+def test_env_numbers_are_checked(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        CrowdNavEnv(scenario="stage1", **kwargs)
+
+
+def test_rollout_counts_are_checked():
+    from xain_verify.sim.rollout import run_episodes
+
+    def policy(obs):
+        return np.zeros(len(obs), int)
+
+    for kwargs, message in (
+        ({"n_episodes": -1}, "n_episodes must be an integer at least 0"),
+        ({"n_episodes": 2, "n_parallel": 0}, "n_parallel must be an integer in 1..256"),
+        ({"n_episodes": 2, "n_parallel": 10**6}, "n_parallel must be an integer in 1..256"),
+    ):
+        with pytest.raises(InputError, match=message):
+            run_episodes(policy, CrowdNavEnv, seed=0, **kwargs)
+    assert run_episodes(policy, CrowdNavEnv, n_episodes=0, seed=0) == []

@@ -14,7 +14,7 @@ from ..exceptions import InputError
 from ..model import load_schema
 from ._lidar import MAX_RANGE, GridFolder, make_world
 from ._pedestrians import Crowd
-from ._scenario import load_scenario
+from ._scenario import MAX_MAX_STEPS, load_scenario
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
 __all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "CrowdNavEnv"]
@@ -174,6 +174,31 @@ class CrowdNavEnv(gym.Env):
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"unknown render_mode {render_mode!r}", fix="use 'rgb_array'")
+        if max_steps is not None and (
+            isinstance(max_steps, bool)
+            or not isinstance(max_steps, int)
+            or not 1 <= max_steps <= MAX_MAX_STEPS
+        ):
+            raise InputError(
+                f"max_steps must be an integer in 1..{MAX_MAX_STEPS}, got {max_steps!r}"
+            )
+        for name, value, positive in (
+            ("goal_tolerance", goal_tolerance, True),
+            ("progress_reward", progress_reward, False),
+            ("goal_reward", goal_reward, False),
+            ("collision_reward", collision_reward, False),
+            ("proximity_reward", proximity_reward, False),
+            ("proximity_range", proximity_range, True),
+            ("oscillation_reward", oscillation_reward, False),
+        ):
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+                or (positive and value <= 0)
+            ):
+                kind = "a positive finite number" if positive else "a finite number"
+                raise InputError(f"{name} must be {kind}, got {value!r}")
         self.scenario = load_scenario(scenario)
         self.schema = load_schema("crowdnav")
         self.backend = backend

@@ -16,9 +16,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..exceptions import InputError
 from .metrics import Trajectory
 
-__all__ = ["Trajectory", "episode_success", "run_episodes"]
+__all__ = ["MAX_PARALLEL", "Trajectory", "episode_success", "run_episodes"]
+
+#: The most envs :func:`run_episodes` steps side by side (each holds a world).
+MAX_PARALLEL = 256
 
 
 def episode_success(info: dict, terminated: bool, truncated: bool) -> tuple[str, bool]:
@@ -61,6 +65,18 @@ def run_episodes(
     -------
     list of Trajectory
     """
+    for name, value, low, cap in (
+        ("n_episodes", n_episodes, 0, None),
+        ("n_parallel", n_parallel, 1, MAX_PARALLEL),
+    ):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int)
+            or value < low
+            or (cap is not None and value > cap)
+        ):
+            bounds = f"at least {low}" if cap is None else f"in {low}..{cap}"
+            raise InputError(f"{name} must be an integer {bounds}, got {value!r}")
     n_parallel = max(1, min(n_parallel, n_episodes))
     envs = [make_env() for _ in range(n_parallel)]
     try:
