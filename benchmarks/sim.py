@@ -1,11 +1,18 @@
-"""Steps per second of the CrowdNav env, pybullet backend vs fast backend.
+"""Steps per second of the CrowdNav env, pybullet backend vs fast backend; evaluation speed.
 
 Both backends run the same seeded action sequence in the same process, one
 after the other, resets included (as in training); each figure is the best
 of ``--repeats`` runs. The last column is the batched vector env
-(``--envs`` sub-envs sensed in one call) on the fast backend. Usage::
+(``--envs`` sub-envs sensed in one call) on the fast backend.
+
+Then the evaluation path (``xain_verify.sim.evaluate``, the one rollout
+path): episodes per second of the shipped M-VIPER tree with one env against
+``--envs`` envs stepped in lockstep (same episodes), and the expert's
+batch inference time with torch's default intra-op threads against one
+thread (what ``eval`` uses). Usage::
 
     python benchmarks/sim.py [--scenario stage5] [--steps 3000] [--repeats 3] [--envs 8]
+                             [--eval-episodes 16]
 """
 
 from __future__ import annotations
@@ -66,6 +73,9 @@ def main() -> None:
     parser.add_argument(
         "--cpu-time", action="store_true", help="time with process CPU time instead of wall clock"
     )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=16, help="episodes of the evaluation figures (0: skip)"
+    )
     args = parser.parse_args()
     # CPU time factors out other processes on a busy machine.
     clock = time.process_time if args.cpu_time else time.perf_counter
@@ -83,6 +93,53 @@ def main() -> None:
         fast = steps_per_second(name, "fast", actions, args.repeats, clock)
         vec = vector_steps_per_second(name, args.envs, actions, args.repeats, clock)
         print(f"{name:<14}{slow:>18.0f}{fast:>14.0f}{fast / slow:>8.1f}{vec:>26.0f}")
+    if args.eval_episodes:
+        evaluation(args.eval_episodes, args.envs, args.repeats, clock)
+
+
+def evaluation(episodes: int, n_envs: int, repeats: int, clock: Callable[[], float]) -> None:
+    """Episodes/s of ``evaluate`` with 1 and ``n_envs`` envs; expert batch time by torch threads."""
+    from xain_verify.sim.evaluate import evaluate, load_policy
+
+    tree = load_policy("trees/crowdnav/mviper.json")
+    rates = {}
+    for n in (1, n_envs):
+        best = 0.0
+        for _ in range(repeats):
+            start = clock()
+            evaluate(tree, scenario="stage5", episodes=episodes, seed=0, n_parallel=n)
+            best = max(best, episodes / (clock() - start))
+        rates[n] = best
+    print(
+        f"\nevaluate, M-VIPER tree on stage5, {episodes} episodes: {rates[1]:.2f} episodes/s "
+        f"with 1 env, {rates[n_envs]:.2f} with {n_envs} ({rates[n_envs] / rates[1]:.1f}x)"
+    )
+    try:
+        import torch
+
+        from xain_verify.train import load_expert
+    except ImportError:
+        print("expert inference: skipped (needs the train extra)")
+        return
+    expert = load_expert("trees/crowdnav/expert.zip")
+    batch = np.zeros((n_envs, 213), np.float32)
+    times = {}
+    for threads in (torch.get_num_threads(), 1):
+        torch.set_num_threads(threads)
+        expert.predict(batch)
+        best = np.inf
+        for _ in range(repeats):
+            start = clock()
+            for _ in range(200):
+                expert.predict(batch)
+            best = min(best, (clock() - start) / 200)
+        times[threads] = best
+    default = max(times)
+    print(
+        f"expert predict, batch of {n_envs}: {1e3 * times[default]:.2f} ms with "
+        f"{default} torch threads, {1e3 * times[1]:.2f} ms with 1 "
+        f"({times[default] / times[1]:.1f}x)"
+    )
 
 
 if __name__ == "__main__":

@@ -82,9 +82,9 @@ def load_policy(spec: str | os.PathLike[str]) -> Policy:
             ) from None
         import torch
 
-        # A small MLP on a batch of at most a few observations gains nothing from
-        # intra-op threads, and on a shared machine they contend: measured here,
-        # 39 ms per batch of 8 with 2 threads against 0.45 ms with 1.
+        # A small MLP on a batch of a few observations gains nothing from intra-op
+        # threads, and on a shared machine they contend (benchmarks/sim.py measures
+        # the expert's batch time with the default threads against one).
         torch.set_num_threads(1)
         return load_expert(path)
     raise InputError(
