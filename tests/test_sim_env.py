@@ -369,3 +369,37 @@ def test_rollout_counts_are_checked():
         with pytest.raises(InputError, match=message):
             run_episodes(policy, CrowdNavEnv, seed=0, **kwargs)
     assert run_episodes(policy, CrowdNavEnv, n_episodes=0, seed=0) == []
+
+
+def test_collision_plots_name_what_was_hit(tmp_path):
+    from xain_verify.sim._render import collision_target, plot_trajectories
+    from xain_verify.sim.evaluate import evaluate
+
+    class Forward:
+        def predict(self, obs):
+            return np.full(len(obs), FORWARD)
+
+    wall = evaluate(Forward(), scenario=_scenario(tmp_path, WALL_AHEAD), episodes=1)
+    (traj,) = wall.trajectories
+    assert traj.event == "collision"
+    kind, shape = collision_target(traj, traj.layout)
+    assert kind == "box" and shape[0] == pytest.approx(1.5)  # the wall ahead, not an arena wall
+    walker = WALL_AHEAD.replace(
+        '[[obstacles]]\nkind = "box"\ncenter = [1.5, 0.0]\nsize = [1.0, 4.0]\n',
+        "[[pedestrians]]\nroute = [[2.0, 0.0], [-2.0, 0.0]]\nspeed = 0.5\nradius = 0.25\n",
+    )
+    (hit,) = evaluate(
+        Forward(), scenario=_scenario(tmp_path, walker, "p.toml"), episodes=1
+    ).trajectories
+    assert hit.event == "collision"
+    kind, shape = collision_target(hit, hit.layout)
+    assert kind == "pedestrian" and shape[2] == 0.25
+    out = tmp_path / "plot.png"
+    plot_trajectories(
+        out,
+        scenario=CrowdNavEnv(scenario=tmp_path / "s.toml").scenario,
+        layouts=[traj.layout, hit.layout],
+        trajectories=[traj, hit],
+        schema=SCHEMA,
+    )
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

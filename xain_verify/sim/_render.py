@@ -15,7 +15,7 @@ from .._io import atomic_write_bytes
 from ._lidar import BEAM_ANGLES
 from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance, point_clearance
 
-__all__ = ["plot_comparison", "plot_trajectories", "top_down"]
+__all__ = ["collision_target", "plot_comparison", "plot_trajectories", "top_down"]
 
 FRAME_PIXELS = 320  # long side of an rgb_array frame
 _MARGIN = 0.3  # m drawn around the arena, so that its walls show
@@ -282,22 +282,42 @@ def _draw_collision(ax, traj, layout, label) -> None:
             label=label("final pose (collision)"),
         )
     )
-    peds = np.zeros((0, 3))
-    if traj.pedestrians is not None and traj.pedestrians.size and len(layout.radii):
-        peds = np.column_stack([traj.pedestrians[-1, :, :2], layout.radii])
-    circles = np.vstack([layout.circles.reshape(-1, 3), peds])
-    gaps = footprint_clearance(pose, layout.boxes, circles)
-    if not gaps.size:
+    hit = collision_target(traj, layout)
+    if hit is None:
         return
-    k = int(np.argmin(gaps))
+    kind, shape = hit
     style = {"fill": False, "ec": "red", "lw": 2.0, "hatch": "///", "zorder": 8}
-    if k < len(layout.boxes):
-        bx, by, hx, hy, yaw = layout.boxes[k]
+    if kind == "box":
+        bx, by, hx, hy, yaw = shape
         corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ _rot(yaw).T + [bx, by]
         ax.add_patch(Polygon(corners, label=label("hit"), **style))
     else:
-        cx, cy, r = circles[k - len(layout.boxes)]
+        cx, cy, r = shape
         ax.add_patch(Circle((cx, cy), r, label=label("hit"), **style))
+
+
+def collision_target(traj, layout):
+    """What the robot's final footprint hit: ``(kind, shape)`` or None.
+
+    ``kind`` is ``"box"`` (shape ``x, y, half_x, half_y, yaw``), ``"cylinder"``
+    or ``"pedestrian"`` (shape ``x, y, radius``): the shape with the smallest
+    gap to the footprint at the last pose (the one it overlaps).
+    """
+    pose = traj.poses[-1]
+    peds = np.zeros((0, 3))
+    if traj.pedestrians is not None and traj.pedestrians.size and len(layout.radii):
+        peds = np.column_stack([traj.pedestrians[-1, :, :2], layout.radii])
+    circles = layout.circles.reshape(-1, 3)
+    gaps = footprint_clearance(pose, layout.boxes, np.vstack([circles, peds]))
+    if not gaps.size:
+        return None
+    k = int(np.argmin(gaps))
+    nb, nc = len(layout.boxes), len(circles)
+    if k < nb:
+        return "box", layout.boxes[k]
+    if k < nb + nc:
+        return "cylinder", circles[k - nb]
+    return "pedestrian", peds[k - nb - nc]
 
 
 def _rot(yaw: float) -> np.ndarray:
