@@ -18,16 +18,38 @@ larger trees it runs on a seeded sample of leaves (the printed time is
 extrapolated to all leaves and marked "sampled"), and the verdict check is on
 that sample.
 
+The scale section (``--scale`` runs it alone) times ``xain-verify check`` as a
+user runs it, in subprocesses with compiled bytecode (as an installed package
+has), on a 20,143-node tree with more than 4,000 violating leaves:
+
+* ``check --format json -o FILE`` wall time minus the start-up time (``check``
+  on a 79-node tree), against a naive per-leaf z3 loop over every leaf and
+  shipped spec (push/pop, witness from the model, confirmed with scikit-learn's
+  ``predict``): target at least 20x, verdicts identical leaf for leaf;
+* start-up on the 79-node tree: target at most 0.5 s (printed next to a bare
+  ``python -c pass`` and ``python -c "import numpy"`` on the same machine);
+* report bytes per violating leaf: target at most a tenth of format 1's.
+
+``--before DIR`` runs the same commands in a checkout of an earlier commit
+(``git worktree add --detach /tmp/xv-before 69c40a4``) in the same run, and
+prints before/after side by side.
+
 Run: ``python benchmarks/verify.py`` (``--quick`` for the 1559-node tree only).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import z3
@@ -103,7 +125,9 @@ class Naive:
         self.solver.add(encode(self.bound.condition, self.xs))
         self.t32 = tree._threshold32
 
-    def leaf_sat(self, leaf: int) -> bool:
+    def leaf_sat(self, leaf: int, *, keep: bool = False) -> bool:
+        """Whether the leaf's query is SAT; with ``keep`` a SAT query stays pushed (the
+        caller reads the model, then pops)."""
         tree = self.tree
         s = self.solver
         s.push()
@@ -116,7 +140,8 @@ class Naive:
                 s.add(self.xs.ge(f, float(np.nextafter(t, np.float32(np.inf)))))
         s.add(z3.BoolVal(int(tree.action[leaf]) in self.bound.forbidden))
         r = s.check()
-        s.pop()
+        if not (keep and r == z3.sat):
+            s.pop()
         if r == z3.unknown:
             raise RuntimeError("naive baseline: unknown")
         return r == z3.sat
@@ -233,11 +258,175 @@ def _relational_demo(tree, chosen) -> int:
     return int(not same)
 
 
+# ----------------------------------------------------------------------------- scale
+
+SCALE_LEAVES = 10072  # 20,143 nodes; about 4,700 (spec, leaf) violations on 4,012 leaves
+STARTUP_LEAVES = 40  # 79 nodes
+REPO = Path(__file__).resolve().parents[1]
+
+
+def naive_full(tree, spec, clf) -> tuple[list[int], int]:
+    """Every leaf through the naive loop; on SAT the model's state is confirmed with
+    scikit-learn. Returns (SAT leaves, SAT leaves whose state did not replay)."""
+    naive = Naive(tree, spec)
+    xs, s = naive.xs, naive.solver
+    forbidden = sorted(naive.bound.forbidden)
+    sat, unconfirmed = [], 0
+    for leaf in tree.leaves.tolist():
+        if not naive.leaf_sat(leaf, keep=True):
+            continue
+        model = s.model()
+        x = np.zeros(tree.schema.n_features, dtype=np.float32)
+        for i, v in xs.values(model).items():
+            x[i] = float(v)
+        s.pop()
+        sat.append(leaf)
+        unconfirmed += int(clf.predict(x[None])[0]) not in forbidden
+    return sat, unconfirmed
+
+
+class Cli:
+    """``python -m xain_verify`` run in a source folder, with compiled bytecode."""
+
+    def __init__(self, folder: Path, cache: Path) -> None:
+        self.folder = folder
+        self.env = {**os.environ, "PYTHONPYCACHEPREFIX": str(cache)}
+        subprocess.run(
+            [sys.executable, "-m", "compileall", "-q", "xain_verify"],
+            cwd=folder, env=self.env, check=True, capture_output=True,
+        )  # fmt: skip
+
+    def time(self, *args) -> float:
+        t0 = time.perf_counter()
+        proc = subprocess.run(
+            [sys.executable, *map(str, args)], cwd=self.folder, env=self.env, capture_output=True
+        )
+        wall = time.perf_counter() - t0
+        if proc.returncode not in (0, 1):
+            raise RuntimeError(f"{args}: exit {proc.returncode}: {proc.stderr.decode()[-500:]}")
+        return wall
+
+    def best(self, *args, repeats: int = 5) -> float:
+        return statistics.median(self.time(*args) for _ in range(repeats))
+
+
+def run_scale(before: Path | None) -> int:
+    from xain_verify.model import to_sklearn
+    from xain_verify.verify import load_report
+
+    print("\nscale: check as a user runs it (subprocesses, compiled bytecode; wall times, s)")
+    tree = make_tree(SCALE_LEAVES)
+    small = make_tree(STARTUP_LEAVES)
+    specs = default_specs("crowdnav")
+    failures = 0
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        tree.save(d / "big.json")
+        small.save(d / "small.json")
+        folders = {"after": REPO} if before is None else {"before": before, "after": REPO}
+        rows = {}
+        for label, folder in folders.items():
+            cli = Cli(folder, d / f"pyc-{label}")
+            start = cli.best("-m", "xain_verify", "check", d / "small.json")
+            out = d / f"{label}.json"
+            walls = [
+                cli.time(
+                    "-m", "xain_verify", "check", d / "big.json", "--format", "json", "-o", out
+                )
+                for _ in range(3)
+            ]
+            doc = json.loads(out.read_text())
+            n_viol = sum(len(s["violations"]) for s in doc["trees"][0]["specs"])
+            rows[label] = dict(
+                start=start,
+                wall=min(walls),
+                engine=doc["time_s"],
+                bytes=out.stat().st_size,
+                violations=n_viol,
+                bare=cli.best("-c", "pass"),
+                numpy=cli.best("-c", "import numpy"),
+            )
+        after = load_report(d / "after.json").trees[0]
+    engine_viol = {r.name: r.violating_leaves for r in after.results}
+    distinct = len(set().union(*map(set, engine_viol.values())))
+    print(
+        f"  tree: {tree.node_count} nodes, {tree.n_leaves} leaves; {distinct} violating leaves "
+        f"({sum(map(len, engine_viol.values()))} (spec, leaf) pairs) over {len(specs)} specs"
+    )
+    failures += distinct <= 4000
+    clf = to_sklearn(tree)
+    t0 = time.perf_counter()
+    unconfirmed = 0
+    for spec in specs:
+        sat, bad = naive_full(tree, spec, clf)
+        unconfirmed += bad
+        same = sat == engine_viol[spec.name]
+        failures += not same
+        if not same:
+            print(f"  {spec.name}: MISMATCH between the engine and the naive loop")
+    naive = time.perf_counter() - t0
+    print(
+        f"  naive per-leaf z3 loop, all specs: {naive:.2f} s; verdicts "
+        f"{'identical leaf for leaf' if not failures else 'DIFFER'}"
+        f"{f' ({unconfirmed} naive witnesses did not replay in sklearn)' if unconfirmed else ''}"
+    )
+    print(f"  {'':34}" + "".join(f"{k:>12}" for k in rows))
+    lines = [
+        ("start-up, 79-node tree", "start", "{:.3f}"),
+        ("  python -c pass", "bare", "{:.3f}"),
+        ("  python -c 'import numpy'", "numpy", "{:.3f}"),
+        ("check --format json, wall", "wall", "{:.3f}"),
+        ("  engine (report time_s)", "engine", "{:.3f}"),
+        ("  wall minus start-up", None, "{:.3f}"),
+        ("naive / (wall minus start-up)", "ratio", "{:.1f}x"),
+        ("report bytes", "bytes", "{:,}"),
+        ("report bytes per violating leaf", "per", "{:,.0f}"),
+    ]
+    for r in rows.values():
+        r["net"] = r["wall"] - r["start"]
+        r["ratio"] = naive / r["net"]
+        r["per"] = r["bytes"] / r["violations"]
+    for name, key, fmt in lines:
+        key = key or "net"
+        print(f"  {name:34}" + "".join(f"{fmt.format(r[key]):>12}" for r in rows.values()))
+    a = rows["after"]
+    targets = [
+        (f"check --format json >= 20x the naive loop: {a['ratio']:.1f}x", a["ratio"] >= 20),
+        (f"start-up <= 0.5 s: {a['start']:.3f} s", a["start"] <= 0.5),
+        (
+            f"report bytes per violating leaf <= 400 (a tenth of format 1's ~4 kB): {a['per']:.0f}",
+            a["per"] <= 400,
+        ),
+    ]
+    if "before" in rows:
+        b = rows["before"]
+        targets.append(
+            (f"bytes per leaf <= a tenth of before's: {a['per']:.0f} vs {b['per']:.0f}",
+             a["per"] * 10 <= b["per"])
+        )  # fmt: skip
+    for text, ok in targets:
+        print(f"  target: {text}: {'met' if ok else 'NOT MET'}")
+    assert failures == 0, "the engine and the naive loop disagree"
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="only the 1559-node tree")
+    p.add_argument("--scale", action="store_true", help="only the scale section")
+    p.add_argument(
+        "--before",
+        type=Path,
+        metavar="DIR",
+        help="also run the scale section's commands in this checkout (an earlier commit)",
+    )
     args = p.parse_args(argv)
-    return run(SIZES[:1] if args.quick else SIZES)
+    if args.scale:
+        return run_scale(args.before)
+    code = run(SIZES[:1] if args.quick else SIZES)
+    if not args.quick:
+        code |= run_scale(args.before)
+    return code
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ re-evaluated exactly (:func:`_replay`): a mismatch raises
 
 from __future__ import annotations
 
+import itertools
 import time
 from fractions import Fraction
 
@@ -63,9 +64,11 @@ class _Boxes:
         self.leaves = b.leaves
         self.lo = np.maximum(b.low, self.dlo, out=b.low)
         self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        integral = np.flatnonzero(schema.integral)
-        self.lo[:, integral] = np.ceil(self.lo[:, integral])
-        self.hi[:, integral] = np.floor(self.hi[:, integral])
+        # In place, column mask broadcast (a fancy-indexed copy of the integral columns
+        # costs as much as the box computation itself on a large tree).
+        integral = np.asarray(schema.integral, dtype=bool)[None, :]
+        np.ceil(self.lo, out=self.lo, where=integral)
+        np.floor(self.hi, out=self.hi, where=integral)
         self.reachable = (self.lo <= self.hi).all(1)
 
 
@@ -290,11 +293,101 @@ def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
     return result, info
 
 
+_U = 2.0**-52  # twice float64's unit roundoff: bounds the relative error of one operation
+_TINY = 2.0**-1000  # absolute slack for underflow (the spec language bounds its constants)
+_EXACT_INT = 2.0**52  # integers below this add and multiply exactly in float64
+
+
 def _holds(condition, X32: np.ndarray) -> np.ndarray:
-    """The condition on each row of ``X32``, exactly (float32 values as exact rationals)."""
-    return np.fromiter(
-        (bool(_expr.evaluate(condition, x)) for x in X32), dtype=bool, count=X32.shape[0]
-    )
+    """The condition on each row of ``X32``, exactly (float32 values as exact rationals).
+
+    Vectorised: every number is computed in float64 with a bound on its distance
+    to the exact rational value (integers below 2**52 carry none); a comparison
+    is decided from the float64 difference only where that difference is
+    farther from zero than its bound. Rows where some comparison is that close
+    (or overflows) are evaluated by the exact reference evaluator
+    (:func:`._expr.evaluate`, Fractions), so the result equals the reference's
+    on every row (``tests/test_verify_replay.py``).
+    """
+    X = X32.astype(np.float64)  # exact
+    n = X.shape[0]
+    # A feature whose values are all integers (int and binary ones) is exact in sums.
+    ints = (X == np.round(X)).all(0) & (np.abs(X) < _EXACT_INT).all(0)
+    close = np.zeros(n, dtype=bool)
+
+    def num(node):
+        """(float64 values, error bound, exact integers?) of a number node."""
+        t = type(node)
+        if t is _expr.Const:
+            v = float(node.value)
+            if node.value.denominator == 1 and abs(v) < _EXACT_INT:
+                return v, 0.0, True
+            return v, abs(v) * _U + _TINY, False
+        if t is _expr.Var:
+            return X[:, node.index], 0.0, bool(ints[node.index])
+        if t is _expr.Moving:
+            out = np.zeros(n)
+            for chain in node.chains:
+                for a, b in itertools.pairwise(chain):
+                    out += X[:, a] != X[:, b]
+            return out, 0.0, True
+        if t is _expr.Abs:
+            a, ea, ia = num(node.operand)
+            return np.abs(a), ea, ia
+        if t is _expr.Add:
+            parts = [num(s) for s in node.terms]
+            total = sum(v for v, _, _ in parts)
+            size = sum(np.abs(v) for v, _, _ in parts)
+            err = sum(e for _, e, _ in parts)
+            if all(i for _, _, i in parts) and np.all(size < _EXACT_INT):
+                return total, err, True
+            return total, err + len(parts) * _U * size + _TINY, False
+        if t is _expr.Mul:
+            (a, ea, ia), (b, eb, ib) = num(node.left), num(node.right)
+            v = a * b
+            if ia and ib and np.all(np.abs(v) < _EXACT_INT):
+                return v, 0.0, True
+            return v, np.abs(a) * eb + np.abs(b) * ea + ea * eb + np.abs(v) * _U + _TINY, False
+        if t is _expr.Div:  # a / d is a * (1/d), exactly; float(1/d) carries its rounding
+            a, ea, _ = num(node.left)
+            q = float(1 / node.divisor)
+            eq = abs(q) * _U + _TINY
+            v = a * q
+            return v, np.abs(a) * eq + abs(q) * ea + ea * eq + np.abs(v) * _U + _TINY, False
+        raise TypeError(f"not a number: {node!r}")  # pragma: no cover
+
+    def boolean(node):
+        nonlocal close
+        t = type(node)
+        if t is _expr.BoolC:
+            return np.full(n, node.value)
+        if t is _expr.And:
+            return np.logical_and.reduce([boolean(v) for v in node.values])
+        if t is _expr.Or:
+            return np.logical_or.reduce([boolean(v) for v in node.values])
+        if t is _expr.NotB:
+            return ~boolean(node.operand)
+        (a, ea, _), (b, eb, _) = num(node.left), num(node.right)
+        d = np.broadcast_to(a - b, (n,))
+        # A computed difference of 0 is exact (gradual underflow); otherwise it is off
+        # by at most ea + eb plus its own rounding.
+        err = ea + eb + np.abs(d) * _U
+        close |= ~np.isfinite(d) | ~np.isfinite(err) | ((np.abs(d) <= err) & (err > 0))
+        sign = np.sign(d)
+        return {
+            "<": sign < 0,
+            "<=": sign <= 0,
+            "==": sign == 0,
+            "!=": sign != 0,
+            ">": sign > 0,
+            ">=": sign >= 0,
+        }[node.op]
+
+    with np.errstate(all="ignore"):
+        out = np.array(boolean(condition), dtype=bool)
+    for row in np.flatnonzero(close).tolist():
+        out[row] = bool(_expr.evaluate(condition, X32[row]))
+    return out
 
 
 def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:
