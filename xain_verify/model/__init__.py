@@ -1,7 +1,16 @@
 """The tree model: policy schemas, the tree-policy artifact and its conversions."""
 
-from ._schema import Action, Feature, Grid, Schema, available_schemas, load_schema
-from ._tree import LeafBoxes, TreePolicy, float32_floor
+from .._float32 import floor_array as float32_floor
+from ._schema import (
+    Action,
+    Feature,
+    Grid,
+    Schema,
+    available_schemas,
+    load_schema,
+    registered_schema,
+)
+from ._tree import LeafBoxes, TreePolicy
 
 # Conversions and exports load on first use: `xain-verify check` never needs them.
 _LAZY = {
@@ -35,5 +44,6 @@ __all__ = [
     "from_sklearn",
     "load_schema",
     "load_sklearn_model",
+    "registered_schema",
     "to_sklearn",
 ]
