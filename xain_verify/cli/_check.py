@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
+from . import float_option, int_option
 
 
 def register(sub) -> None:
@@ -54,7 +54,7 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--timeout",
-        type=_positive_seconds,
+        type=float_option(low=0, low_open=True),
         default=10.0,
         metavar="S",
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
@@ -80,24 +80,8 @@ def register(sub) -> None:
     p.set_defaults(func=_check)
 
 
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(
-            f"must be a positive, finite number of seconds, got {text!r}"
-        )
-    return value
-
-
 def _shown(text: str) -> int | None:
-    if text == "all":
-        return None
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"takes a number >= 0 or 'all', got {text!r}")
-    return int(text)
+    return None if text == "all" else int_option(low=0)(text)
 
 
 def _parse_params(items: list[str]) -> tuple[dict[str, str], dict[str, str]]:
