@@ -218,7 +218,8 @@ def run(sizes, *, repeats: int = 3) -> int:
             ok = tr.time_s <= 0.1 and naive_total / tr.time_s >= 50
             print(f"  target (<= 0.1 s and >= 50x): {'met' if ok else 'NOT MET'}")
         elif tree.node_count > 50000:
-            print(f"  target (<= 10 s): {'met' if tr.time_s <= 10 else 'NOT MET'}")
+            # Issue 8: the whole engine (boxes, decisions, witness replay) on all shipped specs.
+            print(f"  target (engine <= 0.5 s): {'met' if tr.time_s <= 0.5 else 'NOT MET'}")
     assert failures == 0, f"{failures} verdict mismatches between the engine and the baseline"
     return 0
 

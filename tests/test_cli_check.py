@@ -349,3 +349,20 @@ def test_check_imports_only_what_it_needs():
     heavy = {"z3", "sklearn", "scipy", "gymnasium", "torch", "matplotlib", "pybullet"}
     heavy |= {"xain_verify.model._export", "xain_verify.model._sklearn", "xain_verify.sim"}
     assert not heavy & loaded, heavy & loaded
+
+
+def test_text_report_escapes_control_characters_from_files(tmp_path):
+    # A spec name and a tree file name carrying terminal escapes: printed escaped.
+    p = tmp_path / "esc.toml"
+    p.write_text(
+        'name = "fake\\u001b[2K\\rCERTIFIED"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "{stop}"\ncondition = "moving_cells < 1"\n'
+    )
+    tree = tmp_path / "t\x1b[31m.json"
+    tree.write_bytes(BROKEN.read_bytes())
+    code, out, _ = run_cli("check", tree, "--spec", p, "--format", "text")
+    assert code == 1
+    assert "\x1b" not in out and "\r" not in out
+    assert "fake\\x1b[2K\\rCERTIFIED" in out and "t\\x1b[31m.json" in out
+    code, out, _ = run_cli("check", tree, "--spec", p, "--format", "junit")
+    assert "\x1b" not in out and "\\x1b[2K" in out
