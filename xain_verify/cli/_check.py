@@ -79,6 +79,43 @@ def register(sub) -> None:
     )
     p.set_defaults(func=_check)
 
+    v = sub.add_parser(
+        "verify-certificate",
+        help="re-verify a certificate: same tree, spec files and parameters, still certified",
+        description="Recompute what a certificate written by `check --certificate` claims: the "
+        "tree's content hash, every spec file's hash and the effective parameters, then run "
+        "the check again. Different xain-verify or z3 versions are a warning (--strict: a "
+        "failure).",
+        epilog="Exit codes: 0 everything matches and still holds, 1 something changed (named) "
+        "or the check no longer certifies, 2 bad input (a truncated certificate, an unknown "
+        "format version, a tree that is not the certified one), 3 the re-check is undecided.",
+    )
+    v.add_argument("cert", type=Path, metavar="CERT", help="the certificate (.json)")
+    v.add_argument(
+        "tree",
+        type=Path,
+        nargs="?",
+        metavar="TREE",
+        help="the certified tree (default: the path the certificate records)",
+    )
+    v.add_argument(
+        "--specs", type=Path, metavar="DIR", help="folder of the spec files (by file name)"
+    )
+    v.add_argument(
+        "-s", "--schema", metavar="NAME|FILE", help="schema for trees over an unshipped schema"
+    )
+    v.add_argument(
+        "--strict", action="store_true", help="a different xain-verify or z3 version fails"
+    )
+    v.add_argument(
+        "--timeout",
+        type=float_option(low=0, low_open=True),
+        default=10.0,
+        metavar="S",
+        help="z3 timeout per leaf query in seconds (default 10)",
+    )
+    v.set_defaults(func=_verify_certificate)
+
 
 def _shown(text: str) -> int | None:
     return None if text == "all" else int_option(low=0)(text)
@@ -162,3 +199,31 @@ def _check(args) -> ExitCode:
         else:
             print(f"xain-verify check: no certificate written ({report.verdict})", file=sys.stderr)
     return report.exit_code
+
+
+def _verify_certificate(args) -> ExitCode:
+    from .._io import printable
+    from ..verify import to_text, verify_certificate
+
+    result = verify_certificate(
+        args.cert,
+        args.tree,
+        specs_dir=args.specs,
+        strict=args.strict,
+        timeout=args.timeout,
+        schema=args.schema,
+    )
+    for w in result.warnings:
+        print(printable(f"xain-verify verify-certificate: warning: {w}"), file=sys.stderr)
+    for c in result.changes:
+        print(printable(f"changed: {c}"))
+    if result.report is not None:
+        sys.stdout.write(to_text(result.report, max_shown=5))
+    if result.verified:
+        what = "verified: the tree, spec files and parameters match and every spec still holds"
+    elif result.changes:
+        what = f"NOT verified: {len(result.changes)} change(s) since certification"
+    else:
+        what = f"NOT verified: the check is now {result.report.verdict}"
+    print(printable(f"certificate {args.cert}: {what} (exit {int(result.exit_code)})"))
+    return result.exit_code

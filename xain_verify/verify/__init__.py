@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 
 from ..exceptions import InputError, InternalCheckError, ParameterError, ParseError
+from ._certificate import CertificateCheck, certificate, load_certificate, verify_certificate
 from ._engine import bind, check_tree, domain_bounds, non_vacuous
 from ._report import (
     Report,
@@ -20,7 +21,6 @@ from ._report import (
     TreeReport,
     Undecided,
     Violation,
-    certificate,
     load_report,
     to_json,
     to_junit,
@@ -31,6 +31,7 @@ from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
     "BoundSpec",
+    "CertificateCheck",
     "InternalCheckError",
     "ParameterError",
     "ParseError",
@@ -45,12 +46,14 @@ __all__ = [
     "check",
     "default_specs",
     "domain_bounds",
+    "load_certificate",
     "load_report",
     "load_spec",
     "specs_dir",
     "to_json",
     "to_junit",
     "to_text",
+    "verify_certificate",
     "write_json",
 ]
 

@@ -1,4 +1,4 @@
-"""Verification results and their formats: text, JSON (written and read back), JUnit XML, certificate.
+"""Verification results and their formats: text, JSON (written and read back), JUnit XML.
 
 The JSON report (format ``xain-check-report``) is documented in
 ``specs/README.md``. Version 2 stores a witness compactly: the non-grid
@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import time
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -21,8 +20,6 @@ from .._io import atomic_open, printable
 from ..exceptions import ExitCode, InputError
 
 __all__ = [
-    "CERTIFICATE_FORMAT",
-    "CERTIFICATE_VERSION",
     "REPORT_FORMAT",
     "REPORT_VERSION",
     "Report",
@@ -30,7 +27,6 @@ __all__ = [
     "TreeReport",
     "Undecided",
     "Violation",
-    "certificate",
     "load_report",
     "to_json",
     "to_junit",
@@ -41,9 +37,6 @@ __all__ = [
 REPORT_FORMAT = "xain-check-report"
 #: Version 2: compact witnesses, feature names and grid layout per tree, no paths.
 REPORT_VERSION = 2
-CERTIFICATE_FORMAT = "xain-certificate"
-#: Version 2 adds the per-spec non-vacuity record.
-CERTIFICATE_VERSION = 2
 #: Largest report file :func:`load_report` reads (a 100k-node tree's report is a few MB).
 MAX_REPORT_BYTES = 512 * 2**20
 
@@ -782,51 +775,4 @@ def versions() -> dict:
         "z3": z3.get_version_string(),
         "numpy": numpy.__version__,
         "python": platform.python_version(),
-    }
-
-
-def certificate(report: Report) -> dict:
-    """The certificate document; only for a report whose every spec is certified.
-
-    Each spec records ``non_vacuous``: true when its condition was shown
-    satisfiable over the schema's domain with a non-empty forbidden set (so the
-    certificate says something), null when that check was undecided.
-    """
-    if report.verdict != "certified":
-        raise ValueError("a certificate needs every spec certified")
-    return {
-        "format": CERTIFICATE_FORMAT,
-        "format_version": CERTIFICATE_VERSION,
-        "statement": "every leaf query (leaf box, schema domain, spec condition, forbidden "
-        "action) was answered UNSAT: no state of the domain makes the tree take a "
-        "forbidden action in a state satisfying the condition",
-        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "versions": versions(),
-        "time_s": report.time_s,
-        "trees": [
-            {
-                **_tree_identity(t),
-                "specs": [
-                    {
-                        "name": r.name,
-                        "path": r.path,
-                        "file_hash": r.file_hash,
-                        "parameters": r.parameters,
-                        "solver_only": r.solver_only,
-                        "non_vacuous": r.non_vacuous,
-                        "queries": {
-                            "leaves": r.leaves,
-                            "unreachable": r.unreachable,
-                            "allowed_action": r.allowed,
-                            "by_intervals": r.by_intervals,
-                            "z3": r.z3_queries,
-                            "unsat": r.leaves,
-                        },
-                        "time_s": r.time_s,
-                    }
-                    for r in t.results
-                ],
-            }
-            for t in report.trees
-        ],
     }
