@@ -252,3 +252,152 @@ def test_vacuous_spec_is_flagged_never_certified(trees):
 
 def load_report_dict(report):
     return json.loads(to_json(report))
+
+
+# The parts of the SARIF 2.1.0 schema (OASIS, sarif-schema-2.1.0.json) that a log
+# of ours uses, with their required properties, types and enums as the standard
+# defines them. (The full schema is not vendored; the output was also validated
+# against it when this format was written.)
+SARIF_SUBSET = {
+    "type": "object",
+    "required": ["version", "runs"],
+    "properties": {
+        "$schema": {"type": "string"},
+        "version": {"enum": ["2.1.0"]},
+        "runs": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["tool"],
+                "properties": {
+                    "tool": {
+                        "type": "object",
+                        "required": ["driver"],
+                        "properties": {
+                            "driver": {
+                                "type": "object",
+                                "required": ["name"],
+                                "properties": {
+                                    "name": {"type": "string"},
+                                    "version": {"type": "string"},
+                                    "rules": {
+                                        "type": "array",
+                                        "items": {
+                                            "type": "object",
+                                            "required": ["id"],
+                                            "properties": {
+                                                "id": {"type": "string"},
+                                                "shortDescription": {"$ref": "#/$defs/message"},
+                                                "fullDescription": {"$ref": "#/$defs/message"},
+                                            },
+                                        },
+                                    },
+                                },
+                            }
+                        },
+                    },
+                    "invocations": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "required": ["executionSuccessful"],
+                            "properties": {
+                                "executionSuccessful": {"type": "boolean"},
+                                "exitCode": {"type": "integer"},
+                            },
+                        },
+                    },
+                    "results": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "required": ["message"],
+                            "properties": {
+                                "ruleId": {"type": "string"},
+                                "ruleIndex": {"type": "integer", "minimum": -1},
+                                "level": {"enum": ["none", "note", "warning", "error"]},
+                                "message": {"$ref": "#/$defs/message"},
+                                "partialFingerprints": {
+                                    "type": "object",
+                                    "additionalProperties": {"type": "string"},
+                                },
+                                "locations": {
+                                    "type": "array",
+                                    "items": {
+                                        "type": "object",
+                                        "properties": {
+                                            "physicalLocation": {
+                                                "type": "object",
+                                                "properties": {
+                                                    "artifactLocation": {
+                                                        "type": "object",
+                                                        "properties": {
+                                                            "uri": {
+                                                                "type": "string",
+                                                                "format": "uri-reference",
+                                                            }
+                                                        },
+                                                    },
+                                                    "region": {
+                                                        "type": "object",
+                                                        "properties": {
+                                                            "startLine": {
+                                                                "type": "integer",
+                                                                "minimum": 1,
+                                                            }
+                                                        },
+                                                    },
+                                                },
+                                            },
+                                            "logicalLocations": {"type": "array"},
+                                        },
+                                    },
+                                },
+                            },
+                        },
+                    },
+                },
+            },
+        },
+    },
+    "$defs": {
+        "message": {
+            "type": "object",
+            "anyOf": [{"required": ["text"]}, {"required": ["id"]}],
+            "properties": {"text": {"type": "string"}},
+        }
+    },
+}
+
+
+def test_sarif_log(trees, many):
+    import jsonschema
+
+    from xain_verify.verify import to_sarif
+
+    validator = jsonschema.Draft202012Validator(
+        SARIF_SUBSET, format_checker=jsonschema.FormatChecker()
+    )
+    report = check(trees, paths=["trees/a b.json", "trees/fixed.json"])
+    doc = json.loads(to_sarif(report))
+    validator.validate(doc)
+    (run,) = doc["runs"]
+    rules = [r["id"] for r in run["tool"]["driver"]["rules"]]
+    assert rules == ["blocking", "collision", "freezing", "goal-ahead-idle"]
+    (res,) = run["results"]
+    assert res["ruleId"] == "freezing" and rules[res["ruleIndex"]] == "freezing"
+    assert res["level"] == "error" and "leaf 18" in res["message"]["text"]
+    loc = res["locations"][0]
+    assert loc["physicalLocation"]["artifactLocation"]["uri"] == "trees/a%20b.json"
+    assert loc["logicalLocations"][0]["fullyQualifiedName"] == "nodes[18]"
+    assert res["properties"]["witness"]["occ[t][r0][c4]"] == 1
+    assert run["invocations"][0]["exitCode"] == 1
+    _, big = many
+    doc = json.loads(to_sarif(big))
+    validator.validate(doc)
+    n = sum(len(r.violations) for r in big.trees[0].results)
+    assert len(doc["runs"][0]["results"]) == n
+    # A vacuous spec is a warning, never silence.
+    vac = json.loads(to_sarif(check(trees[1], ["freezing"], params={"freezing.m_A": 0})))
+    validator.validate(vac)
+    assert [r["level"] for r in vac["runs"][0]["results"]] == ["warning"]

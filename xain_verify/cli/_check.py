@@ -45,7 +45,7 @@ def register(sub) -> None:
         metavar="NAME|FILE",
         help="schema for trees made over a schema file that is not shipped",
     )
-    p.add_argument("--format", choices=["text", "json", "junit"], default="text")
+    p.add_argument("--format", choices=["text", "json", "junit", "sarif"], default="text")
     p.add_argument("-o", "--output", help="write the report here (default: stdout)")
     p.add_argument(
         "--certificate",
@@ -148,9 +148,15 @@ def _spec_files(args) -> list[Path]:
     return [resolve_data_file(s, folder=specs_dir(), kind="spec") for s in args.spec]
 
 
+def _formats() -> dict:
+    from ..verify import to_json, to_junit, to_sarif
+
+    return {"json": to_json, "junit": to_junit, "sarif": to_sarif}
+
+
 def _check(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..verify import ParameterError, certificate, check, to_json, to_junit, to_text, write_json
+    from ..verify import ParameterError, certificate, check, to_text, write_json
 
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input, a folder that exists.
@@ -181,16 +187,13 @@ def _check(args) -> ExitCode:
 
     summary = to_text(report, max_shown=args.show, grids=args.grid)
     if args.output is None:
-        sys.stdout.write(
-            summary
-            if args.format == "text"
-            else (to_json if args.format == "json" else to_junit)(report)
-        )
+        sys.stdout.write(summary if args.format == "text" else _formats()[args.format](report))
     else:
         if args.format == "json":
             write_json(report, args.output)  # streamed: a large report is never one string
         else:
-            atomic_write_text(args.output, summary if args.format == "text" else to_junit(report))
+            text = summary if args.format == "text" else _formats()[args.format](report)
+            atomic_write_text(args.output, text)
         if args.format != "text":
             print(summary, end="", file=sys.stderr)
     if args.certificate is not None:

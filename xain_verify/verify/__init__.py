@@ -24,6 +24,7 @@ from ._report import (
     load_report,
     to_json,
     to_junit,
+    to_sarif,
     to_text,
     write_json,
 )
@@ -52,6 +53,7 @@ __all__ = [
     "specs_dir",
     "to_json",
     "to_junit",
+    "to_sarif",
     "to_text",
     "verify_certificate",
     "write_json",

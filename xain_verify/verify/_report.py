@@ -30,6 +30,7 @@ __all__ = [
     "load_report",
     "to_json",
     "to_junit",
+    "to_sarif",
     "to_text",
     "write_json",
 ]
@@ -762,6 +763,103 @@ def to_junit(report: Report) -> str:
         out.append("  </testsuite>")
     out.append("</testsuites>")
     return "\n".join(out) + "\n"
+
+
+def to_sarif(report: Report) -> str:
+    """SARIF 2.1.0: one run, a rule per spec, a result per violating (or undecided) leaf.
+
+    Each result is located on the tree file (``physicalLocation``, line 1: a
+    tree file has no line per node) and on the leaf (``logicalLocations``,
+    ``nodes[LEAF]``), so code scanning shows it as an annotation on the tree.
+    Violations are ``error``; undecided leaves and vacuous specs ``warning``.
+    The witness is in the result's ``properties``.
+    """
+    from urllib.parse import quote
+
+    from .. import __version__
+
+    rules, index, results = [], {}, []
+    for t in report.trees:
+        uri = quote((t.path or "tree.json").replace("\\", "/"))
+        where = {"artifactLocation": {"uri": uri}, "region": {"startLine": 1}}
+
+        def result(rule: str, level: str, text: str, leaf=None, props=None, where=where, t=t):
+            r = {
+                "ruleId": rule,
+                "ruleIndex": index[rule],
+                "level": level,
+                "message": {"text": printable(text)},
+                "locations": [{"physicalLocation": where}],
+            }
+            if leaf is not None:
+                r["locations"][0]["logicalLocations"] = [
+                    {
+                        "name": f"leaf {leaf}",
+                        "fullyQualifiedName": f"nodes[{leaf}]",
+                        "kind": "element",
+                    }
+                ]
+                r["partialFingerprints"] = {"xainLeaf/v1": f"{t.content_hash}:{rule}:{leaf}"}
+            if props:
+                r["properties"] = props
+            results.append(r)
+
+        for r in t.results:
+            if r.name not in index:
+                index[r.name] = len(rules)
+                rules.append(
+                    {
+                        "id": r.name,
+                        "name": r.name,
+                        "shortDescription": {"text": printable(f"spec {r.name}")},
+                        "fullDescription": {"text": printable(r.source or r.name)},
+                        "properties": {"parameters": r.parameters},
+                    }
+                )
+            for v in r.violations:
+                result(
+                    r.name,
+                    "error",
+                    f"leaf {v.leaf} takes the forbidden action {v.action} in a state that "
+                    f"satisfies spec {r.name} ({_fmt_params(r.parameters)}); witness: "
+                    f"{json.dumps(t.nonzero(v.witness))}",
+                    v.leaf,
+                    {"action": v.action, "found_by": v.found_by, "witness": t.nonzero(v.witness)},
+                )
+            for u in r.undecided:
+                result(
+                    r.name, "warning", f"leaf {u.leaf} ({u.action}) undecided: {u.reason}", u.leaf
+                )
+            if r.outcome == "vacuous":
+                result(
+                    r.name,
+                    "warning",
+                    f"spec {r.name} is vacuous ({_fmt_params(r.parameters)}): it cannot be violated",
+                )
+    log = {
+        "$schema": "https://json.schemastore.org/sarif-2.1.0.json",
+        "version": "2.1.0",
+        "runs": [
+            {
+                "tool": {
+                    "driver": {
+                        "name": "xain-verify",
+                        "version": __version__,
+                        "rules": rules,
+                    }
+                },
+                "invocations": [
+                    {
+                        "executionSuccessful": True,
+                        "exitCode": int(report.exit_code),
+                        "properties": {"verdict": report.verdict},
+                    }
+                ],
+                "results": results,
+            }
+        ],
+    }
+    return json.dumps(log, indent=1, allow_nan=False) + "\n"
 
 
 def versions() -> dict:
