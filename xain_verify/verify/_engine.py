@@ -63,9 +63,11 @@ class _Boxes:
         self.leaves = b.leaves
         self.lo = np.maximum(b.low, self.dlo, out=b.low)
         self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        integral = np.flatnonzero(schema.integral)
-        self.lo[:, integral] = np.ceil(self.lo[:, integral])
-        self.hi[:, integral] = np.floor(self.hi[:, integral])
+        # In place, column mask broadcast (a fancy-indexed copy of the integral columns
+        # costs as much as the box computation itself on a large tree).
+        integral = np.asarray(schema.integral, dtype=bool)[None, :]
+        np.ceil(self.lo, out=self.lo, where=integral)
+        np.floor(self.hi, out=self.hi, where=integral)
         self.reachable = (self.lo <= self.hi).all(1)
 
 
@@ -291,6 +293,8 @@ def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
     if result == "unknown":
         return "unknown", f"float32 re-query undecided ({info})"
     return result, info
+
+
 
 
 def _holds(condition, X32: np.ndarray) -> np.ndarray:
