@@ -295,8 +295,6 @@ def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
     return result, info
 
 
-
-
 def _holds(condition, X32: np.ndarray) -> np.ndarray:
     """The condition on each row of ``X32``, exactly (float32 values as exact rationals)."""
     return lang.evaluate_batch(condition, X32)
