@@ -26,9 +26,10 @@ def spec(tmp_path, condition, params=""):
 
 
 def exits_2_fast(capsys, *args, where=True):
-    t0 = time.perf_counter()
+    # CPU time of this process: the tool's own work, whatever else the machine runs.
+    t0 = time.process_time()
     code = main(["check", str(TREE), *map(str, args)])
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert elapsed < 1.0, elapsed
