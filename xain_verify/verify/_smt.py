@@ -200,7 +200,7 @@ class Session:
     features : array of int
         The features to create constants for (the condition's, or all).
     domain_lo, domain_hi : ndarray
-        The schema domain, already float32/integer-rounded inward.
+        The domain, :func:`._engine.domain_bounds` (exact float32 or integer values).
     timeout_ms : int or None
         Per-query timeout.
     """
