@@ -63,9 +63,10 @@ class _Boxes:
         self.leaves = b.leaves
         self.lo = np.maximum(b.low, self.dlo, out=b.low)
         self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        integral = np.flatnonzero(schema.integral)
-        self.lo[:, integral] = np.ceil(self.lo[:, integral])
-        self.hi[:, integral] = np.floor(self.hi[:, integral])
+        # In place (one pass over boxes that can be 100,000 x 213 wide).
+        integral = np.broadcast_to(schema.integral, self.lo.shape)
+        np.ceil(self.lo, out=self.lo, where=integral)
+        np.floor(self.hi, out=self.hi, where=integral)
         self.reachable = (self.lo <= self.hi).all(1)
 
 

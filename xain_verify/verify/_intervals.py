@@ -531,19 +531,22 @@ class Program:
         for start in range(0, n, BLOCK):
             sl = slice(start, min(start + BLOCK, n))
             status = np.full(sl.stop - sl.start, UNSAT, dtype=np.int8)
-            W = LO[sl].astype(np.float64) if witnesses else None
+            # Witness values per conjunct, for the rows it made SAT first (a SAT row stays
+            # SAT): only SAT rows get a full-width state, at the end of the block.
+            parts = []
             for c in self.conjuncts:
                 s, lo, hi, active, ranges = self._conjunct(c, LO[sl], HI[sl])
                 if witnesses:
                     new = np.flatnonzero((s == SAT) & (status != SAT))
                     if new.size and lo is not None:
-                        W[new[:, None], c.support] = self._build(
+                        values = self._build(
                             c,
                             lo[new],
                             hi[new],
                             [act[new] for act in active],
                             [tuple(x[new] for x in r) for r in ranges],
                         )
+                        parts.append((new, c.support, values))
                 # Any SAT disjunct decides SAT; otherwise any UNKNOWN one leaves it open.
                 status = np.where(
                     (status == SAT) | (s == SAT),
@@ -552,7 +555,13 @@ class Program:
                 ).astype(np.int8)
             out[sl] = status
             if witnesses:
-                found.append(W[status == SAT])
+                rows = np.flatnonzero(status == SAT)
+                W = LO[sl][rows].astype(np.float64)  # the box's lower corner elsewhere
+                at = np.full(status.size, -1)
+                at[rows] = np.arange(rows.size)
+                for new, support, values in parts:
+                    W[at[new][:, None], support] = values
+                found.append(W)
         if not witnesses:
             return out
         return out, (np.concatenate(found) if found else np.empty((0, LO.shape[1])))
@@ -787,11 +796,14 @@ class Program:
         return tlo[code].sum(1), thi[code].sum(1)
 
     def _codes(self, chains, lo, hi):
-        # Per frame: 0 or 1 when fixed, 2 when free (binary cells only).
+        # Per frame: 0 or 1 when fixed, 2 when free (binary cells only; an empty side,
+        # lo > hi, also reads 2: such rows are UNSAT already).
         lv = lo[:, chains]
-        state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64)
-        weights = 3 ** np.arange(chains.shape[1])
-        return (state * weights).sum(2)
+        state = np.where(lv == hi[:, chains], lv, 2.0)
+        code = state[..., 0]
+        for f in range(1, chains.shape[1]):
+            code = code + 3.0**f * state[..., f]
+        return code.astype(np.int64)
 
     def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64):
         """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.

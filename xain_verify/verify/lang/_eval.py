@@ -125,7 +125,8 @@ def evaluate_batch(ir: BoolExpr, X) -> np.ndarray:
                     v = float(value)
                 except OverflowError:  # beyond float64: every row is evaluated exactly
                     return np.zeros(n), np.full(n, np.inf)
-                err = 2 * _U * abs(v) + (_TINY if value != 0 else 0.0)
+                exact = Fraction(v) == value  # integers, 0.5, ...: no error at all
+                err = 0.0 if exact else 2 * _U * abs(v) + _TINY
                 return np.full(n, v), np.full(n, err)
             case Var(i):
                 return X64[:, i], np.zeros(n)
@@ -137,18 +138,24 @@ def evaluate_batch(ir: BoolExpr, X) -> np.ndarray:
                 return total, np.zeros(n)
             case Add(terms):
                 v, e, mag = np.zeros(n), np.zeros(n), np.zeros(n)
+                ints = np.ones(n, dtype=bool)
                 for t in terms:
                     tv, te = num(t)
                     v = v + tv
                     e = e + te
                     mag = mag + np.abs(tv) + te
-                # Each addition rounds once, by at most u times a partial sum <= mag.
-                return v, e + 2 * len(terms) * _U * mag
+                    ints &= (te == 0) & (tv == np.round(tv))
+                # Each addition rounds once, by at most u times a partial sum <= mag; sums
+                # of exact integers below 2**53 (cell counts) do not round at all.
+                return v, np.where(ints & (mag < 2.0**53), 0.0, e + 2 * len(terms) * _U * mag)
             case Mul(a, b):
                 av, ae = num(a)
                 bv, be = num(b)
                 v = av * bv
-                return v, np.abs(av) * be + np.abs(bv) * ae + ae * be + 2 * _U * np.abs(v) + _TINY
+                err = np.abs(av) * be + np.abs(bv) * ae + ae * be + 2 * _U * np.abs(v) + _TINY
+                exact = (ae == 0) & (be == 0) & (v == np.round(v)) & (np.abs(v) < 2.0**53)
+                exact &= (av == np.round(av)) & (bv == np.round(bv))
+                return v, np.where(exact, 0.0, err)
             case Div(a, d):
                 av, ae = num(a)
                 try:
