@@ -556,7 +556,8 @@ class Program:
             out[sl] = status
             if witnesses:
                 rows = np.flatnonzero(status == SAT)
-                W = LO[sl][rows].astype(np.float64)  # the box's lower corner elsewhere
+                # The box's lower corner elsewhere (fancy indexing copies already).
+                W = LO[sl][rows].astype(np.float64, copy=False)
                 at = np.full(status.size, -1)
                 at[rows] = np.arange(rows.size)
                 for new, support, values in parts:
@@ -610,7 +611,8 @@ class Program:
             ranges.append((m, M))
         tlo, thi, _, _ = self._tables
         for chains, a, b in c.moving:
-            m, M = self._moving_range(chains, lo, hi, tlo, thi)
+            code = self._codes(chains, lo, hi)
+            m, M = tlo[code].sum(1), thi[code].sum(1)
             unsat |= (M < a) | (m > b)
             act = ~((m >= a) & (M <= b))
             ex = _hits(m, M, a, b)
@@ -619,14 +621,14 @@ class Program:
             # on the exact set of achievable counts.
             need = np.flatnonzero(act & ~ex & ~unsat)
             if need.size:
-                reach = self._reach(self._codes(chains, lo[need], hi[need]))
+                reach = self._reach(code[need])
                 top = reach.shape[1] - 1
                 lo_i, hi_i = int(max(a, 0)), int(min(b, top))
                 ex[need] = reach[:, lo_i : hi_i + 1].any(1) if lo_i <= hi_i else False
                 unsat[need] |= ~ex[need]
             active.append(act)
             exact.append(ex)
-            ranges.append((m, M))
+            ranges.append((m, M, code))  # the codes again for the witnesses (_build)
         for a in c.mixed:
             m_unsat, act, ex, corner = self._mixed(a, lo, hi)
             unsat |= m_unsat
@@ -791,10 +793,6 @@ class Program:
             target = target - chosen
         return bits
 
-    def _moving_range(self, chains, lo, hi, tlo, thi):
-        code = self._codes(chains, lo, hi)
-        return tlo[code].sum(1), thi[code].sum(1)
-
     def _codes(self, chains, lo, hi):
         # Per frame: 0 or 1 when fixed, 2 when free (binary cells only; an empty side,
         # lo > hi, also reads 2: such rows are UNSAT already).
@@ -902,18 +900,18 @@ class Program:
             k += 1
         _, _, arg_lo, arg_hi = self._tables
         for chains, a, b in c.moving:
-            m = ranges[k][0]
-            act = active[k]
-            M = ranges[k][1]
-            code = self._codes(chains, lo, hi)
+            m, M, code = ranges[k]
+            act = np.flatnonzero(active[k])
+            m, M, code = m[act], M[act], code[act]
             at_min = (a <= m) & (m <= b)
-            bits = np.where(at_min[:, None, None], arg_lo[code], arg_hi[code])
+            bits = arg_lo[code]
+            if not at_min.all():
+                bits[~at_min] = arg_hi[code[~at_min]]
             # Neither end is inside [a, b]: an inner total, found by backtracking.
-            inner = np.flatnonzero(act & ~at_min & ~((a <= M) & (M <= b)))
+            inner = np.flatnonzero(~at_min & ~((a <= M) & (M <= b)))
             if inner.size:
                 bits[inner] = self._moving_patterns(code[inner], a, b)
-            rows = np.arange(v.shape[0])[:, None, None]
-            v[rows, chains] = np.where(act[:, None, None], bits, v[rows, chains])
+            v[act[:, None, None], chains] = bits  # active rows only
             k += 1
         for a in c.mixed:
             # An active inequality, claimed SAT: its minimising corner.
