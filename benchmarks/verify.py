@@ -194,7 +194,8 @@ def run(sizes, *, repeats: int = 3) -> int:
             ok = tr.time_s <= 0.1 and naive_total / tr.time_s >= 50
             print(f"  target (<= 0.1 s and >= 50x): {'met' if ok else 'NOT MET'}")
         elif tree.node_count > 50000:
-            print(f"  target (<= 10 s): {'met' if tr.time_s <= 10 else 'NOT MET'}")
+            # Issue 8: at most 0.5 s engine time with every shipped spec (2.9 s before).
+            print(f"  target (<= 0.5 s): {'met' if tr.time_s <= 0.5 else 'NOT MET'}")
     from xain_verify import TreePolicy
 
     hand = TreePolicy.load(Path(__file__).resolve().parents[1] / "trees/examples/handbuilt.json")

@@ -205,7 +205,7 @@ def _check_spec(
         if parts is not None:
             # Independent parts: intervals for one, small z3 queries for the other.
             program = Program(parts[0], schema)
-        status, W, _ = program.decide_split(boxes.lo[candidates], boxes.hi[candidates])
+        status, W, _ = program.decide_split(boxes.lo, boxes.hi, rows=candidates)
         sat = candidates[status == SAT]
         to_solver = candidates[status == UNKNOWN]
         by_intervals = int(candidates.size - to_solver.size)

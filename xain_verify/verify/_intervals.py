@@ -516,13 +516,17 @@ class Program:
         return E.And(tuple(rest)), E.And(tuple(z3_part))
 
     # -- vectorised decision
-    def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False):
+    def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False, rows=None):
         """Status (UNSAT, SAT or UNKNOWN) of each row's box, shape ``(n,)``.
 
         With ``witnesses=True`` also return an array with one state per SAT
         row (in row order): inside the row's box and satisfying the condition.
+        With ``rows``, decide the boxes ``LO[rows]``, ``HI[rows]`` (reading only
+        the columns the condition uses: no copy of whole rows).
         """
-        n = LO.shape[0]
+        if rows is None:
+            rows = np.arange(LO.shape[0])
+        n = rows.size
         if not self.decidable:
             out = np.full(n, UNKNOWN, dtype=np.int8)
             return (out, np.empty((0, LO.shape[1]))) if witnesses else out
@@ -530,12 +534,13 @@ class Program:
         found = []
         for start in range(0, n, BLOCK):
             sl = slice(start, min(start + BLOCK, n))
-            status = np.full(sl.stop - sl.start, UNSAT, dtype=np.int8)
+            block = rows[sl]
+            status = np.full(block.size, UNSAT, dtype=np.int8)
             # Witness values per conjunct, for the rows it made SAT first (a SAT row stays
             # SAT): only SAT rows get a full-width state, at the end of the block.
             parts = []
             for c in self.conjuncts:
-                s, lo, hi, active, ranges = self._conjunct(c, LO[sl], HI[sl])
+                s, lo, hi, active, ranges = self._conjunct(c, LO, HI, block)
                 if witnesses:
                     new = np.flatnonzero((s == SAT) & (status != SAT))
                     if new.size and lo is not None:
@@ -555,11 +560,11 @@ class Program:
                 ).astype(np.int8)
             out[sl] = status
             if witnesses:
-                rows = np.flatnonzero(status == SAT)
+                sat = np.flatnonzero(status == SAT)
                 # The box's lower corner elsewhere (fancy indexing copies already).
-                W = LO[sl][rows].astype(np.float64, copy=False)
+                W = LO[block[sat]].astype(np.float64, copy=False)
                 at = np.full(status.size, -1)
-                at[rows] = np.arange(rows.size)
+                at[sat] = np.arange(sat.size)
                 for new, support, values in parts:
                     W[at[new][:, None], support] = values
                 found.append(W)
@@ -567,13 +572,14 @@ class Program:
             return out
         return out, (np.concatenate(found) if found else np.empty((0, LO.shape[1])))
 
-    def _conjunct(self, c: _Conjunct, LO, HI):
-        n = LO.shape[0]
+    def _conjunct(self, c: _Conjunct, LO, HI, block):
+        n = block.size
         if c.support.size == 0:
             s = UNKNOWN if c.opaque else SAT
             return np.full(n, s, dtype=np.int8), None, None, [], []
-        lo = np.maximum(LO[:, c.support], c.blo)
-        hi = np.minimum(HI[:, c.support], c.bhi)
+        at = np.ix_(block, c.support)
+        lo = np.maximum(LO[at], c.blo)
+        hi = np.minimum(HI[at], c.bhi)
         rows = np.arange(n)[:, None]
         # Empty boxes stay empty: forcing must not move an empty side onto the other.
         empty = (lo > hi).any(1)
@@ -803,7 +809,7 @@ class Program:
             code = code + 3.0**f * state[..., f]
         return code.astype(np.int64)
 
-    def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64):
+    def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64, rows=None):
         """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.
 
         A box that stays UNKNOWN is split on its first free variable of
@@ -813,12 +819,15 @@ class Program:
         variables stays UNKNOWN (for z3).
 
         Returns ``(status, witnesses, n_split)``, witnesses in row order of the
-        SAT rows, ``n_split`` the number of rows decided by splitting.
+        SAT rows, ``n_split`` the number of rows decided by splitting. ``rows``
+        as for :meth:`decide`.
         """
-        status, W = self.decide(LO, HI, witnesses=True)
+        status, W = self.decide(LO, HI, witnesses=True, rows=rows)
         unknown = np.flatnonzero(status == UNKNOWN)
         if not unknown.size or not self.split_vars.size:
             return status, W, 0
+        if rows is not None:  # the few boxes left open: copies from here on
+            LO, HI = LO[rows], HI[rows]
         found = dict(zip(np.flatnonzero(status == SAT).tolist(), W, strict=True))
         cand = self.split_vars
         n_split = 0
