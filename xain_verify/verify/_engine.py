@@ -63,8 +63,9 @@ class _Boxes:
         self.leaves = b.leaves
         self.lo = np.maximum(b.low, self.dlo, out=b.low)
         self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        # In place (one pass over boxes that can be 100,000 x 213 wide).
-        integral = np.broadcast_to(schema.integral, self.lo.shape)
+        # In place, column mask broadcast (a fancy-indexed copy of the integral columns
+        # costs as much as the box computation itself on a large tree).
+        integral = np.asarray(schema.integral, dtype=bool)[None, :]
         np.ceil(self.lo, out=self.lo, where=integral)
         np.floor(self.hi, out=self.hi, where=integral)
         self.reachable = (self.lo <= self.hi).all(1)
