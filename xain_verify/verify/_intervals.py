@@ -382,6 +382,7 @@ class _Conjunct:
     """One conjunction of atoms, with its support in local column numbers."""
 
     def __init__(self, atoms: list[_Atom], n_features: int) -> None:
+        self.integral = False  # set by Program: every support feature integral
         self.opaque = any(a.kind == "opaque" for a in atoms)
         self.false = any(a.kind == "false" for a in atoms)
         support = set()
@@ -465,6 +466,8 @@ class Program:
             for d in disjuncts
         ]
         self.conjuncts = [c for c in conj if not c.false]
+        for c in self.conjuncts:
+            c.integral = all(schema.features[int(v)].kind != "real" for v in c.support)
         # Variables to case-split on when a box stays UNKNOWN: integral ones of the
         # non-opaque conjuncts, those shared between atoms first.
         shared, other = [], []
@@ -580,6 +583,10 @@ class Program:
         at = np.ix_(block, c.support)
         lo = np.maximum(LO[at], c.blo)
         hi = np.minimum(HI[at], c.bhi)
+        if c.integral and lo.size and max(np.abs(lo).max(), np.abs(hi).max()) <= 100:
+            # Grid cells and small integers: the same values in int8, 8x less memory to
+            # stream through in the passes below.
+            lo, hi = lo.astype(np.int8), hi.astype(np.int8)
         rows = np.arange(n)[:, None]
         # Empty boxes stay empty: forcing must not move an empty side onto the other.
         empty = (lo > hi).any(1)
@@ -803,11 +810,11 @@ class Program:
         # Per frame: 0 or 1 when fixed, 2 when free (binary cells only; an empty side,
         # lo > hi, also reads 2: such rows are UNSAT already).
         lv = lo[:, chains]
-        state = np.where(lv == hi[:, chains], lv, 2.0)
-        code = state[..., 0]
+        state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64, copy=False)
+        code = state[..., 0].copy()
         for f in range(1, chains.shape[1]):
-            code = code + 3.0**f * state[..., f]
-        return code.astype(np.int64)
+            code += 3**f * state[..., f]
+        return code
 
     def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64, rows=None):
         """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.
@@ -894,7 +901,7 @@ class Program:
             act = active[k]
             pos = coef > 0
             L, H = lo[:, cols], hi[:, cols]
-            vals = np.where(pos, L, H)  # the minimising corner
+            vals = np.where(pos, L, H).astype(np.float64)  # the minimising corner
             if np.all(np.abs(coef) == 1):
                 # Unit coefficients: walk up from the minimum to max(a, m), one variable at a time.
                 delta = np.maximum(a, m) - m
