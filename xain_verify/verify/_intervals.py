@@ -382,6 +382,7 @@ class _Conjunct:
     """One conjunction of atoms, with its support in local column numbers."""
 
     def __init__(self, atoms: list[_Atom], n_features: int) -> None:
+        self.integral = False  # set by Program: every support feature integral
         self.opaque = any(a.kind == "opaque" for a in atoms)
         self.false = any(a.kind == "false" for a in atoms)
         support = set()
@@ -465,6 +466,8 @@ class Program:
             for d in disjuncts
         ]
         self.conjuncts = [c for c in conj if not c.false]
+        for c in self.conjuncts:
+            c.integral = all(schema.features[int(v)].kind != "real" for v in c.support)
         # Variables to case-split on when a box stays UNKNOWN: integral ones of the
         # non-opaque conjuncts, those shared between atoms first.
         shared, other = [], []
@@ -516,13 +519,17 @@ class Program:
         return E.And(tuple(rest)), E.And(tuple(z3_part))
 
     # -- vectorised decision
-    def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False):
+    def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False, rows=None):
         """Status (UNSAT, SAT or UNKNOWN) of each row's box, shape ``(n,)``.
 
         With ``witnesses=True`` also return an array with one state per SAT
         row (in row order): inside the row's box and satisfying the condition.
+        With ``rows``, decide the boxes ``LO[rows]``, ``HI[rows]`` (reading only
+        the columns the condition uses: no copy of whole rows).
         """
-        n = LO.shape[0]
+        if rows is None:
+            rows = np.arange(LO.shape[0])
+        n = rows.size
         if not self.decidable:
             out = np.full(n, UNKNOWN, dtype=np.int8)
             return (out, np.empty((0, LO.shape[1]))) if witnesses else out
@@ -530,20 +537,24 @@ class Program:
         found = []
         for start in range(0, n, BLOCK):
             sl = slice(start, min(start + BLOCK, n))
-            status = np.full(sl.stop - sl.start, UNSAT, dtype=np.int8)
-            W = LO[sl].astype(np.float64) if witnesses else None
+            block = rows[sl]
+            status = np.full(block.size, UNSAT, dtype=np.int8)
+            # Witness values per conjunct, for the rows it made SAT first (a SAT row stays
+            # SAT): only SAT rows get a full-width state, at the end of the block.
+            parts = []
             for c in self.conjuncts:
-                s, lo, hi, active, ranges = self._conjunct(c, LO[sl], HI[sl])
+                s, lo, hi, active, ranges = self._conjunct(c, LO, HI, block)
                 if witnesses:
                     new = np.flatnonzero((s == SAT) & (status != SAT))
                     if new.size and lo is not None:
-                        W[new[:, None], c.support] = self._build(
+                        values = self._build(
                             c,
                             lo[new],
                             hi[new],
                             [act[new] for act in active],
                             [tuple(x[new] for x in r) for r in ranges],
                         )
+                        parts.append((new, c.support, values))
                 # Any SAT disjunct decides SAT; otherwise any UNKNOWN one leaves it open.
                 status = np.where(
                     (status == SAT) | (s == SAT),
@@ -552,18 +563,30 @@ class Program:
                 ).astype(np.int8)
             out[sl] = status
             if witnesses:
-                found.append(W[status == SAT])
+                sat = np.flatnonzero(status == SAT)
+                # The box's lower corner elsewhere (fancy indexing copies already).
+                W = LO[block[sat]].astype(np.float64, copy=False)
+                at = np.full(status.size, -1)
+                at[sat] = np.arange(sat.size)
+                for new, support, values in parts:
+                    W[at[new][:, None], support] = values
+                found.append(W)
         if not witnesses:
             return out
         return out, (np.concatenate(found) if found else np.empty((0, LO.shape[1])))
 
-    def _conjunct(self, c: _Conjunct, LO, HI):
-        n = LO.shape[0]
+    def _conjunct(self, c: _Conjunct, LO, HI, block):
+        n = block.size
         if c.support.size == 0:
             s = UNKNOWN if c.opaque else SAT
             return np.full(n, s, dtype=np.int8), None, None, [], []
-        lo = np.maximum(LO[:, c.support], c.blo)
-        hi = np.minimum(HI[:, c.support], c.bhi)
+        at = np.ix_(block, c.support)
+        lo = np.maximum(LO[at], c.blo)
+        hi = np.minimum(HI[at], c.bhi)
+        if c.integral and lo.size and max(np.abs(lo).max(), np.abs(hi).max()) <= 100:
+            # Grid cells and small integers: the same values in int8, 8x less memory to
+            # stream through in the passes below.
+            lo, hi = lo.astype(np.int8), hi.astype(np.int8)
         rows = np.arange(n)[:, None]
         # Empty boxes stay empty: forcing must not move an empty side onto the other.
         empty = (lo > hi).any(1)
@@ -601,7 +624,8 @@ class Program:
             ranges.append((m, M))
         tlo, thi, _, _ = self._tables
         for chains, a, b in c.moving:
-            m, M = self._moving_range(chains, lo, hi, tlo, thi)
+            code = self._codes(chains, lo, hi)
+            m, M = tlo[code].sum(1), thi[code].sum(1)
             unsat |= (M < a) | (m > b)
             act = ~((m >= a) & (M <= b))
             ex = _hits(m, M, a, b)
@@ -610,14 +634,14 @@ class Program:
             # on the exact set of achievable counts.
             need = np.flatnonzero(act & ~ex & ~unsat)
             if need.size:
-                reach = self._reach(self._codes(chains, lo[need], hi[need]))
+                reach = self._reach(code[need])
                 top = reach.shape[1] - 1
                 lo_i, hi_i = int(max(a, 0)), int(min(b, top))
                 ex[need] = reach[:, lo_i : hi_i + 1].any(1) if lo_i <= hi_i else False
                 unsat[need] |= ~ex[need]
             active.append(act)
             exact.append(ex)
-            ranges.append((m, M))
+            ranges.append((m, M, code))  # the codes again for the witnesses (_build)
         for a in c.mixed:
             m_unsat, act, ex, corner = self._mixed(a, lo, hi)
             unsat |= m_unsat
@@ -782,18 +806,17 @@ class Program:
             target = target - chosen
         return bits
 
-    def _moving_range(self, chains, lo, hi, tlo, thi):
-        code = self._codes(chains, lo, hi)
-        return tlo[code].sum(1), thi[code].sum(1)
-
     def _codes(self, chains, lo, hi):
-        # Per frame: 0 or 1 when fixed, 2 when free (binary cells only).
+        # Per frame: 0 or 1 when fixed, 2 when free (binary cells only; an empty side,
+        # lo > hi, also reads 2: such rows are UNSAT already).
         lv = lo[:, chains]
-        state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64)
-        weights = 3 ** np.arange(chains.shape[1])
-        return (state * weights).sum(2)
+        state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64, copy=False)
+        code = state[..., 0].copy()
+        for f in range(1, chains.shape[1]):
+            code += 3**f * state[..., f]
+        return code
 
-    def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64):
+    def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64, rows=None):
         """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.
 
         A box that stays UNKNOWN is split on its first free variable of
@@ -803,12 +826,15 @@ class Program:
         variables stays UNKNOWN (for z3).
 
         Returns ``(status, witnesses, n_split)``, witnesses in row order of the
-        SAT rows, ``n_split`` the number of rows decided by splitting.
+        SAT rows, ``n_split`` the number of rows decided by splitting. ``rows``
+        as for :meth:`decide`.
         """
-        status, W = self.decide(LO, HI, witnesses=True)
+        status, W = self.decide(LO, HI, witnesses=True, rows=rows)
         unknown = np.flatnonzero(status == UNKNOWN)
         if not unknown.size or not self.split_vars.size:
             return status, W, 0
+        if rows is not None:  # the few boxes left open: copies from here on
+            LO, HI = LO[rows], HI[rows]
         found = dict(zip(np.flatnonzero(status == SAT).tolist(), W, strict=True))
         cand = self.split_vars
         n_split = 0
@@ -875,7 +901,7 @@ class Program:
             act = active[k]
             pos = coef > 0
             L, H = lo[:, cols], hi[:, cols]
-            vals = np.where(pos, L, H)  # the minimising corner
+            vals = np.where(pos, L, H).astype(np.float64)  # the minimising corner
             if np.all(np.abs(coef) == 1):
                 # Unit coefficients: walk up from the minimum to max(a, m), one variable at a time.
                 delta = np.maximum(a, m) - m
@@ -890,18 +916,18 @@ class Program:
             k += 1
         _, _, arg_lo, arg_hi = self._tables
         for chains, a, b in c.moving:
-            m = ranges[k][0]
-            act = active[k]
-            M = ranges[k][1]
-            code = self._codes(chains, lo, hi)
+            m, M, code = ranges[k]
+            act = np.flatnonzero(active[k])
+            m, M, code = m[act], M[act], code[act]
             at_min = (a <= m) & (m <= b)
-            bits = np.where(at_min[:, None, None], arg_lo[code], arg_hi[code])
+            bits = arg_lo[code]
+            if not at_min.all():
+                bits[~at_min] = arg_hi[code[~at_min]]
             # Neither end is inside [a, b]: an inner total, found by backtracking.
-            inner = np.flatnonzero(act & ~at_min & ~((a <= M) & (M <= b)))
+            inner = np.flatnonzero(~at_min & ~((a <= M) & (M <= b)))
             if inner.size:
                 bits[inner] = self._moving_patterns(code[inner], a, b)
-            rows = np.arange(v.shape[0])[:, None, None]
-            v[rows, chains] = np.where(act[:, None, None], bits, v[rows, chains])
+            v[act[:, None, None], chains] = bits  # active rows only
             k += 1
         for a in c.mixed:
             # An active inequality, claimed SAT: its minimising corner.
