@@ -344,10 +344,10 @@ def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
     a_file.write_text("keep")
     slow = ["eval", str(tree), "--scenario", "stage5", "--episodes", "10000"]
     cases = [
-        (["--json", str(tmp_path / "nodir" / "x.json")], "folder does not exist"),
-        (["--json", str(tmp_path)], "is a directory"),
-        (["--json", str(tree)], "would overwrite an input"),
-        (["--plot", str(a_file)], "exists and is not a folder"),
+        (["--json", str(tmp_path / "nodir" / "x.json")], "the folder of --json does not exist"),
+        (["--json", str(tmp_path)], "--json exists and is not a regular file"),
+        (["--json", str(tree)], "--json would overwrite the input"),
+        (["--plot", str(a_file)], "--plot exists and is not a folder"),
     ]
     for extra, message in cases:
         start = time.monotonic()
@@ -415,3 +415,15 @@ def test_max_steps_is_capped(tmp_path, capsys):
     path.write_text("max_steps = 100000000\n" + SCENARIO)
     err = _one_line_exit_2(["eval", "baseline", "--scenario", str(path)], capsys, path)
     assert "max_steps: 100000000 steps is over the limit" in err
+
+
+def test_table_checks_its_outputs_and_numbers_first(tmp_path, capsys):
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("keep")
+    err = _one_line_exit_2(["table", "--episodes", "1", "-o", str(a_file)], capsys, a_file)
+    assert "-o exists and is not a folder" in err
+    (tmp_path / "out" / "table.md").mkdir(parents=True)
+    err = _one_line_exit_2(["table", "--episodes", "1", "-o", str(tmp_path / "out")], capsys)
+    assert "table.md: -o exists and is not a regular file" in err
+    err = _one_line_exit_2(["table", "--seed", "-5", "-o", str(tmp_path)], capsys)
+    assert "--seed: must be at least 0" in err

@@ -14,7 +14,7 @@ import os
 import re
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
@@ -127,29 +127,28 @@ def register(sub) -> None:
     t.set_defaults(func=_table)
 
 
-def _check_outputs(*, inputs, files=(), dirs=()) -> None:
-    """Refuse unusable output paths before any work: a missing folder, a directory, an input."""
-    sources = {os.path.realpath(p) for p in inputs if p is not None and os.path.exists(p)}
+def _check_outputs(*, inputs, files=(), dirs=(), option: str) -> None:
+    """Refuse unusable outputs before any work; create the output folders.
+
+    Files go through :func:`~xain_verify._io.check_output_path` (a missing
+    folder, a directory, an output that is an input); a folder that exists
+    as something else, or cannot be created, is refused here.
+    """
     for d in dirs:
         if d is None:
             continue
         if d.exists() and not d.is_dir():
-            raise InputError("exists and is not a folder", path=d, fix="choose another folder")
+            raise InputError(
+                f"{option} exists and is not a folder", path=d, fix="choose another folder"
+            )
         try:
             d.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"cannot create the folder ({exc.strerror})", path=d) from None
+    sources = [p for p in inputs if p is not None and os.path.exists(p)]
     for f in files:
-        if f is None:
-            continue
-        if f.is_dir():
-            raise InputError("is a directory, not a file", path=f, fix="give a file name")
-        if not f.parent.is_dir():
-            raise InputError(
-                "the output's folder does not exist", path=f, fix="create it or choose another"
-            )
-        if os.path.realpath(f) in sources:
-            raise InputError("the output would overwrite an input", path=f, fix="choose another")
+        if f is not None:
+            check_output_path(f, inputs=sources, option=option)
 
 
 def _labels(specs) -> list[str]:
@@ -205,7 +204,8 @@ def _eval(args) -> ExitCode:
 
     scenarios = suite(args.suite) if args.suite else [load_scenario(args.scenario)]
     inputs = [*args.policy, *(s.path for s in scenarios)]
-    _check_outputs(inputs=inputs, files=[args.json], dirs=[args.plot])
+    _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
+    _check_outputs(inputs=inputs, files=[args.json], option="--json")
     # Every policy is loaded before any is run, so that a bad file fails fast.
     labels = _labels(args.policy)
     policies = {
@@ -330,7 +330,10 @@ def _table(args) -> ExitCode:
     figures = args.out / "figures"
     inputs = [*(str(p) for p in specs.values()), *(s.path for s in scenarios)]
     _check_outputs(
-        inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
+        inputs=inputs,
+        files=[args.out / "table.md", args.out / "table.json"],
+        dirs=[args.out, figures],
+        option="-o",
     )
     policies = {title: load_policy(spec) for title, spec in specs.items()}
     schema = load_schema("crowdnav")
