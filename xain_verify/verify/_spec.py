@@ -16,11 +16,12 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 
 from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
 from ..exceptions import InputError, ParameterError
-from . import _expr
+from . import lang
 
 __all__ = ["BoundSpec", "Spec", "available_specs", "load_spec", "specs_dir"]
 
@@ -89,9 +90,9 @@ class Spec:
         if clash:
             raise InputError(f"parameter {clash[0]!r} has the name of a feature", path=self.path)
         node, src = self._condition
-        condition = _expr.bind(node, src, schema, self.parameters, kind="condition")
+        condition = lang.bind(node, src, schema, self.parameters, kind="condition")
         node, src = self._forbidden
-        forbidden = _expr.bind(node, src, schema, self.parameters, kind="actions")
+        forbidden = lang.bind(node, src, schema, self.parameters, kind="actions")
         return BoundSpec(spec=self, schema=schema, condition=condition, forbidden=forbidden)
 
 
@@ -205,7 +206,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         where = f"parameters.{pname}"
         if (
             not _IDENT.match(pname)
-            or pname in _expr._KEYWORDS
+            or pname in lang.KEYWORDS
             or pname in ("actions", "moving_cells")
         ):
             raise InputError(f"bad parameter name {pname!r}", path=path, where=where)
@@ -238,16 +239,12 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
             raise
         except InputError as exc:
             raise ParameterError(exc.problem, key=key, value=value, fix=exc.fix) from None
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ParameterError(
-                f"parameter {pname!r} must be a finite number", key=key, value=value
-            )
-        effective[pname] = v
+        effective[pname] = v  # finite and within the limits: see _check_param_value
 
     parsed = {}
     for key in ("condition", "forbidden"):
         value = data[key]
-        node, src = _expr.parse(value, path=path, locate=_make_locate(text, key, value))
+        node, src = lang.parse(value, path=path, locate=_make_locate(text, key, value))
         parsed[key] = (node, src)
     return Spec(
         name=data["name"],
@@ -264,7 +261,12 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
     )
 
 
+#: Longest list parameter (lists are grid indices).
+MAX_LIST = 1024
+
+
 def _check_param_value(value, *, path, where) -> None:
+    """Types and the spec language's limits on constants (see :mod:`.lang`)."""
     ok = isinstance(value, (bool, int, float)) or (
         isinstance(value, list)
         and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
@@ -273,6 +275,28 @@ def _check_param_value(value, *, path, where) -> None:
         raise InputError(
             "a parameter is a number, true/false or a list of integers", path=path, where=where
         )
+    if isinstance(value, bool):
+        return
+    if isinstance(value, list):
+        if len(value) > MAX_LIST:
+            raise InputError(
+                f"a list parameter has at most {MAX_LIST} elements", path=path, where=where
+            )
+        numbers = value
+    else:
+        numbers = [value]
+    for v in numbers:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise InputError(f"parameter value {v} is not a finite number", path=path, where=where)
+        # Integers first by size (cheap), so that no huge exact value is compared.
+        problem = (
+            lang.magnitude_problem(lang.MAX_MAGNITUDE * 2)
+            if isinstance(v, int) and v.bit_length() > 140
+            else lang.magnitude_problem(Fraction(v))
+        )
+        if problem:
+            shown = repr(v) if len(repr(v)) <= 24 else repr(v)[:20] + "..."
+            raise InputError(f"parameter value {shown} {problem}", path=path, where=where)
 
 
 def _table_where(text: str, table: str) -> str:
@@ -286,8 +310,11 @@ def _table_where(text: str, table: str) -> str:
 def _coerce_override(value, default, pname: str, path, where: str):
     if isinstance(value, str):
         try:
+            if len(value) > lang.MAX_LENGTH:
+                raise ValueError("too long")
             value = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, ValueError, KeyError):
+            # ValueError: e.g. an integer of more than 4300 digits; KeyError: `1\nw = 2`.
             raise InputError(
                 f"cannot read the value {value!r} of parameter {pname!r}",
                 path=path,
@@ -302,8 +329,7 @@ def _coerce_override(value, default, pname: str, path, where: str):
         raise InputError(
             f"parameter {pname!r} is {_kind(default)}, got {value!r}", path=path, where=where
         )
-    if isinstance(value, list):
-        _check_param_value(value, path=path, where=f"parameters.{pname}")
+    _check_param_value(value, path=path, where=where)
     return value
 
 
