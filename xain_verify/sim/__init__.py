@@ -7,8 +7,10 @@ Importing this package registers ``xain/CrowdNav-v0`` with gymnasium::
     envs = gymnasium.make_vec("xain/CrowdNav-v0", num_envs=8, scenario="stage5",
                               vectorization_mode="vector_entry_point")  # batched, fast backend
 
-Public modules: :mod:`.metrics` (Table-I metrics from trajectories) and
-:mod:`.evaluate` (rollouts and the policy protocol).
+Public modules: :mod:`.metrics` (Table-I metrics from trajectories, the one
+summary), :mod:`.rollout` (the one rollout path), :mod:`.evaluate` (policies
+in scenarios, the policy protocol) and :mod:`.oscillation` (the paper's
+Algorithm 3: per-leaf states inside and outside oscillation).
 """
 
 import gymnasium
