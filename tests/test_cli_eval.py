@@ -427,3 +427,28 @@ def test_table_checks_its_outputs_and_numbers_first(tmp_path, capsys):
     assert "table.md: -o exists and is not a regular file" in err
     err = _one_line_exit_2(["table", "--seed", "-5", "-o", str(tmp_path)], capsys)
     assert "--seed: must be at least 0" in err
+
+
+def test_eval_collision_rule_reaches_the_env(tmp_path, capsys):
+    body = tmp_path / "wall.toml"
+    # Driving straight at a wall 0.74 m ahead: the footprint touches it at
+    # step 5, the paper's lidar rule fires at step 6 (see test_sim_env).
+    body.write_text(
+        "[arena]\nsize = [10.0, 10.0]\nwalls = false\n[start]\nx = 0.0\ny = 0.0\nheading = 0\n"
+        "[goal]\nx = 3.0\ny = 0.0\n[[obstacles]]\nkind = 'box'\ncenter = [1.24, 0.0]\n"
+        "size = [1.0, 4.0]\n"
+    )
+    tree = tmp_path / "tree.json"
+    _tiny_tree(tree)  # the goal is straight ahead: forward
+    steps = {}
+    for rule in ("footprint", "lidar"):
+        out = tmp_path / f"{rule}.json"
+        argv = ["eval", str(tree), "--scenario", str(body), "--episodes", "1"]
+        assert main([*argv, "--collision", rule, "--json", str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc["collision"] == rule
+        (episode,) = doc["results"][0]["episodes"]
+        assert episode["event"] == "collision"
+        steps[rule] = episode["steps"]
+    capsys.readouterr()
+    assert steps == {"footprint": 5, "lidar": 6}
