@@ -33,7 +33,9 @@ Stuck
     ``STUCK_WINDOW_S`` (10 s), and during its last 10 s the robot never gets
     farther than ``STUCK_RADIUS_M`` (0.5 m) from where it was at the start of
     those 10 s. Rotation is allowed, so dithering on the spot until the
-    timeout is stuck. Why these values: 0.5 m is about one robot length
+    timeout is stuck. A collision ends "without the goal" too: a robot that
+    sat dithering for 10 s until a pedestrian walked into it is stuck and
+    crashed. Why these values: 0.5 m is about one robot length
     (0.51 m), less than any gap a detour needs; in 10 s even the slow
     actions (0.5 m/s) cover 5 m, ten times the radius, so a robot that is
     still making its way (or waiting a few seconds for a pedestrian) is not
