@@ -344,10 +344,10 @@ def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
     a_file.write_text("keep")
     slow = ["eval", str(tree), "--scenario", "stage5", "--episodes", "10000"]
     cases = [
-        (["--json", str(tmp_path / "nodir" / "x.json")], "folder does not exist"),
-        (["--json", str(tmp_path)], "is a directory"),
-        (["--json", str(tree)], "would overwrite an input"),
-        (["--plot", str(a_file)], "exists and is not a folder"),
+        (["--json", str(tmp_path / "nodir" / "x.json")], "the folder of --json does not exist"),
+        (["--json", str(tmp_path)], "--json exists and is not a regular file"),
+        (["--json", str(tree)], "--json would overwrite the input"),
+        (["--plot", str(a_file)], "--plot exists and is not a folder"),
     ]
     for extra, message in cases:
         start = time.monotonic()
@@ -415,3 +415,40 @@ def test_max_steps_is_capped(tmp_path, capsys):
     path.write_text("max_steps = 100000000\n" + SCENARIO)
     err = _one_line_exit_2(["eval", "baseline", "--scenario", str(path)], capsys, path)
     assert "max_steps: 100000000 steps is over the limit" in err
+
+
+def test_table_checks_its_outputs_and_numbers_first(tmp_path, capsys):
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("keep")
+    err = _one_line_exit_2(["table", "--episodes", "1", "-o", str(a_file)], capsys, a_file)
+    assert "-o exists and is not a folder" in err
+    (tmp_path / "out" / "table.md").mkdir(parents=True)
+    err = _one_line_exit_2(["table", "--episodes", "1", "-o", str(tmp_path / "out")], capsys)
+    assert "table.md: -o exists and is not a regular file" in err
+    err = _one_line_exit_2(["table", "--seed", "-5", "-o", str(tmp_path)], capsys)
+    assert "--seed: must be at least 0" in err
+
+
+def test_eval_collision_rule_reaches_the_env(tmp_path, capsys):
+    body = tmp_path / "wall.toml"
+    # Driving straight at a wall 0.74 m ahead: the footprint touches it at
+    # step 5, the paper's lidar rule fires at step 6 (see test_sim_env).
+    body.write_text(
+        "[arena]\nsize = [10.0, 10.0]\nwalls = false\n[start]\nx = 0.0\ny = 0.0\nheading = 0\n"
+        "[goal]\nx = 3.0\ny = 0.0\n[[obstacles]]\nkind = 'box'\ncenter = [1.24, 0.0]\n"
+        "size = [1.0, 4.0]\n"
+    )
+    tree = tmp_path / "tree.json"
+    _tiny_tree(tree)  # the goal is straight ahead: forward
+    steps = {}
+    for rule in ("footprint", "lidar"):
+        out = tmp_path / f"{rule}.json"
+        argv = ["eval", str(tree), "--scenario", str(body), "--episodes", "1"]
+        assert main([*argv, "--collision", rule, "--json", str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc["collision"] == rule
+        (episode,) = doc["results"][0]["episodes"]
+        assert episode["event"] == "collision"
+        steps[rule] = episode["steps"]
+    capsys.readouterr()
+    assert steps == {"footprint": 5, "lidar": 6}
