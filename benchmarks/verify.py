@@ -318,12 +318,14 @@ def run_scale(before: Path | None) -> int:
     print("\nscale: check as a user runs it (subprocesses, compiled bytecode; wall times, s)")
     tree = make_tree(SCALE_LEAVES)
     small = make_tree(STARTUP_LEAVES)
+    huge = make_tree(SIZES[-1][0])
     specs = default_specs("crowdnav")
     failures = 0
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         tree.save(d / "big.json")
         small.save(d / "small.json")
+        huge.save(d / "huge.json")
         folders = {"after": REPO} if before is None else {"before": before, "after": REPO}
         rows = {}
         for label, folder in folders.items():
@@ -338,7 +340,13 @@ def run_scale(before: Path | None) -> int:
             ]
             doc = json.loads(out.read_text())
             n_viol = sum(len(s["violations"]) for s in doc["trees"][0]["specs"])
+            engine_huge = []  # the report's own time_s: engine, not start-up or writing
+            huge_args = ["check", d / "huge.json", "--format", "json", "-o", d / "huge-out.json"]
+            for _ in range(2):
+                cli.time("-m", "xain_verify", *huge_args)
+                engine_huge.append(json.loads((d / "huge-out.json").read_text())["time_s"])
             rows[label] = dict(
+                huge=min(engine_huge),
                 start=start,
                 wall=min(walls),
                 engine=doc["time_s"],
@@ -380,6 +388,7 @@ def run_scale(before: Path | None) -> int:
         ("  engine (report time_s)", "engine", "{:.3f}"),
         ("  wall minus start-up", None, "{:.3f}"),
         ("naive / (wall minus start-up)", "ratio", "{:.1f}x"),
+        (f"engine, {huge.node_count}-node tree", "huge", "{:.3f}"),
         ("report bytes", "bytes", "{:,}"),
         ("report bytes per violating leaf", "per", "{:,.0f}"),
     ]
@@ -394,6 +403,7 @@ def run_scale(before: Path | None) -> int:
     targets = [
         (f"check --format json >= 20x the naive loop: {a['ratio']:.1f}x", a["ratio"] >= 20),
         (f"start-up <= 0.5 s: {a['start']:.3f} s", a["start"] <= 0.5),
+        (f"{huge.node_count}-node engine <= 0.5 s: {a['huge']:.3f} s", a["huge"] <= 0.5),
         (
             f"report bytes per violating leaf <= 400 (a tenth of format 1's ~4 kB): {a['per']:.0f}",
             a["per"] <= 400,

@@ -16,9 +16,19 @@ without any reasoning. The other leaves go to the interval program
 A condition whose relational atoms share no variable with the rest is
 decomposed (:meth:`Program.decomposition`): intervals decide the rest, and
 only the leaves they find SAT get a small z3 query on the relational part.
-Every SAT answer yields a witness state that is replayed through the tree and
-re-evaluated exactly (:func:`_replay`): a mismatch raises
-:class:`InternalCheckError`, never a silent pass.
+Every SAT answer yields a witness state. All witnesses of a spec are replayed
+together (:func:`_replay`): one batched ``tree.apply``, and the condition
+re-evaluated exactly on all of them at once (:func:`_holds`); a mismatch
+raises :class:`InternalCheckError`, never a silent pass.
+
+Before any leaf, :func:`non_vacuous` decides whether the spec can be violated
+at all (the condition over the whole domain box, a non-empty forbidden set);
+:func:`xain_verify.verify.check` refuses or flags a vacuous spec.
+
+A z3 query stopped by SIGINT (z3 handles the signal while it solves, so Python
+never sees it) comes back "unknown"; :func:`_answer` turns it into
+``KeyboardInterrupt``, so Ctrl-C stops a check instead of marking a leaf
+undecided.
 """
 
 from __future__ import annotations

@@ -195,9 +195,8 @@ class TreeReport:
         """The compact view of a witness: the non-grid features and the grid cells that are 1."""
         names = self.feature_names or tuple(f"x[{i}]" for i in range(len(witness)))
         w = np.asarray(witness)
-        keep = np.flatnonzero(
-            _grid_mask(len(w), self.grid) & (w != 0) | ~_grid_mask(len(w), self.grid)
-        )
+        grid = _grid_mask(len(w), self.grid)
+        keep = np.flatnonzero(~grid | (w != 0))
         return {names[i]: _num(v) for i, v in zip(keep.tolist(), w[keep].tolist(), strict=True)}
 
 
