@@ -220,3 +220,48 @@ def test_shipped_expert_through_eval_command(tmp_path):
         pytest.skip("eval command not available yet")
     assert code == 0, err
     assert json.loads(Path(tmp_path / "m.json").read_text())
+
+
+def test_ctrl_c_stops_extract_quickly_and_leaves_no_output(tmp_path):
+    """SIGINT mid-extraction: exit 130 within 2 s (1 s is the target), no tree, no temp file."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out, log = tmp_path / "t.json", tmp_path / "x.log"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "xain_verify",
+            "extract",
+            SHIPPED / "expert.zip",
+            "--quick",
+            "--no-progress",
+            "--log",
+            log,
+            "-o",
+            out,
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = proc.stderr.readline()  # the work has started: outputs checked, envs built
+        assert first.startswith("extract mviper from"), first
+        time.sleep(0.5)
+        start = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+        elapsed = time.monotonic() - start
+    finally:
+        proc.kill()
+    rest = proc.stderr.read()
+    assert code == 130, rest
+    assert elapsed < 2.0, elapsed
+    assert "interrupted" in rest and "Traceback" not in rest
+    assert not out.exists()
+    # The log holds the complete lines written before the interrupt, and nothing else is left.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.log"]
+    assert log.read_text().endswith("\n")

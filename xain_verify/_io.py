@@ -118,6 +118,18 @@ def check_output_path(
         raise InputError(
             f"{option} exists and is not a regular file", path=out, fix="give a file name"
         )
+    # The write goes through a temporary file in the same folder: try one now,
+    # so that an unwritable folder (/proc, read-only) fails before the work.
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise InputError(
+            f"cannot write in the folder of {option} ({exc.strerror})",
+            path=out,
+            fix="choose a writable folder",
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
     for src in inputs:
         src = Path(src)
         same = out.resolve() == src.resolve()

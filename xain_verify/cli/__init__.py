@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
 import sys
 import traceback
 
@@ -134,10 +135,16 @@ def _say(command: str, text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; return (and, as a script, exit with) its :class:`ExitCode`."""
+    """Run one command; return (and, as a script, exit with) its :class:`ExitCode`.
+
+    ``argv=None`` means the process's own command line (the console script);
+    then an interrupt ends the process at once with 130 (see :func:`_exit_now`).
+    """
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (2), --help and --version (0)
+        return exc.code if isinstance(exc.code, int) else int(ExitCode.BAD_INPUT)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     command = args.command
@@ -148,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.exit_code)
     except KeyboardInterrupt:
         print(f"xain-verify {command}: interrupted; no output written", file=sys.stderr)
+        if argv is None:
+            _exit_now(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. `xain-verify export ... | head`
         sys.stderr.close()
@@ -175,6 +184,22 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         return _internal(command, exc, args)
     return int(ExitCode.OK if code is None else code)
+
+
+def _exit_now(code: int) -> None:
+    """End the process at once, skipping interpreter teardown.
+
+    Tearing down torch, scikit-learn and friends takes seconds on a busy
+    machine; after Ctrl-C the user wants the prompt back within a second.
+    Nothing is lost: outputs are renamed into place only on success, and the
+    temporary files of an interrupted write are already removed.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _internal(command: str, exc: BaseException, args) -> int:

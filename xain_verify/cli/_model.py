@@ -29,7 +29,7 @@ def register(sub) -> None:
     )
     p.add_argument("model", type=Path, help="the model file")
     p.add_argument("-s", "--schema", required=True, help="schema name (e.g. crowdnav) or file")
-    p.add_argument("-o", "--output", required=True, type=Path, help="tree file to write")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="tree file to write")
     p.add_argument(
         "--trust-pickle",
         action="store_true",
@@ -57,7 +57,9 @@ def register(sub) -> None:
     p.add_argument("tree", type=Path)
     _schema_option(p)
     p.add_argument("--to", choices=["text", "dot", "sklearn"], default="text")
-    p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    p.add_argument(
+        "-o", "--output", metavar="FILE", help="file to write (default: standard output)"
+    )
     p.add_argument(
         "--decimals",
         type=int_option(low=0, high=17),

@@ -48,7 +48,7 @@ def register(sub) -> None:
         help="checkpoints and train.log (default: runs/train-CONFIG[-quick])",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("-o", "--output", required=True, type=Path, help="expert .zip to write")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="expert .zip to write")
     p.set_defaults(func=_train)
 
     p = sub.add_parser(
@@ -120,10 +120,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=_SEED, default=0, metavar="K")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quick", action="store_true", help="a tiny run for CI smoke tests")
-    p.add_argument(
-        "--log", type=Path, metavar="FILE", help="also write the round-by-round log to this file"
-    )
-    p.add_argument("-o", "--output", required=True, type=Path, help="tree .json to write")
+    p.add_argument("--log", metavar="FILE", help="also write the round-by-round log to this file")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="tree .json to write")
     p.set_defaults(func=_extract)
 
 

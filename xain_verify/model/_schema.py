@@ -405,6 +405,10 @@ class _SchemaParser(TableReader):
         )
         rows = self.get(t, "rows", int, "grid")
         cols = self.get(t, "cols", int, "grid")
+        if rows < 1 or cols < 1 or rows * cols > MAX_FEATURES:
+            raise self.error(
+                "grid", f"expected rows, cols >= 1 and at most {MAX_FEATURES:,} cells in all"
+            )
         row_edges = [float(x) for x in self.get(t, "row_edges_m", list, "grid")]
         col_edges = [float(x) for x in self.get(t, "col_edges_deg", list, "grid")]
         if len(row_edges) != rows + 1 or sorted(row_edges) != row_edges:
@@ -414,10 +418,8 @@ class _SchemaParser(TableReader):
         frames = self.get(t, "frames", list, "grid")
         if not frames or not all(isinstance(f, str) for f in frames):
             raise self.error("grid.frames", "expected a list of frame names, newest first")
-        if rows < 1 or cols < 1 or len(frames) * rows * cols > MAX_FEATURES:
-            raise self.error(
-                "grid", f"expected rows, cols >= 1 and at most {MAX_FEATURES:,} cells in all"
-            )
+        if len(frames) * rows * cols > MAX_FEATURES:
+            raise self.error("grid", f"more than {MAX_FEATURES:,} cells in all")
         fmt = self._name_format(self.get(t, "name_format", str, "grid"))
         return Grid(
             offset=self.get(t, "offset", int, "grid"),
