@@ -60,7 +60,9 @@ def _cartpole():
 
 
 @pytest.mark.parametrize("method", ["viper", "dagger"])
-def test_extraction_recovers_a_cartpole_controller(method):
+def test_extraction_recovers_a_cartpole_controller(method, capsys):
+    from tqdm import tqdm
+
     result = extract(
         _CartPoleExpert(),
         [_cartpole],
@@ -71,7 +73,13 @@ def test_extraction_recovers_a_cartpole_controller(method):
         max_samples=8_000,
         max_depth=6,
         seed=0,
+        progress=True,
+        log=lambda line: tqdm.write(line),
     )
+    # A progress bar on stderr (three steps per round); log lines through it.
+    err = capsys.readouterr()
+    assert f"{method} round 3/3" in err.err and "9/9" in err.err
+    assert err.out.count(f"{method} round") == 3
     best = result.best_evaluation
     assert best["eval_mean_return"] >= 475  # the time limit is 500
     assert result.tree.get_depth() <= 6

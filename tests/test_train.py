@@ -329,3 +329,25 @@ def test_training_is_seeded(tmp_path):
         hashes.append({n: t.numpy().tobytes() for n, t in expert.policy.state_dict().items()})
     assert hashes[0].keys() == hashes[1].keys()
     assert all(hashes[0][n] == hashes[1][n] for n in hashes[0])
+
+
+def test_pretraining_shows_a_progress_bar_and_logs_through_it(capsys):
+    from tqdm import tqdm
+
+    from xain_verify.train import stage_env_factory
+    from xain_verify.train._pretrain import pretrain
+
+    env = {"id": "xain/CrowdNav-v0", "kwargs": {"backend": "fast", "action_set": 6}}
+    make = stage_env_factory(env, "stage1")
+    probe = make()
+    policy = _policy(n_obs=probe.observation_space.shape[0], n_actions=6)
+    probe.close()
+    settings = {"teacher": "reactive", "rounds": 2, "episodes": 2, "epochs": 1, "batch_size": 64}
+    summary = pretrain(
+        policy, factories=[make], settings=settings, gamma=0.99, seed=0,
+        log=lambda line: tqdm.write(line), progress=True,
+    )  # fmt: skip
+    err = capsys.readouterr()
+    assert "pretrain" in err.err and "4/4" in err.err  # (1 rollout + 1 epoch) x 2 rounds
+    assert err.out.count("pretrain round") == 2
+    assert [r["round"] for r in summary["rounds"]] == [1, 2]
