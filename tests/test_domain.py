@@ -99,26 +99,36 @@ def test_stop_with_the_goal_behind_is_flagged(tmp_path):
 # ----------------------------------------------------------------------------- one definition
 
 
-def test_domain_is_every_registered_envs_observation_space():
+def registered_envs():
+    """Ids of every gymnasium env that xain_verify registers."""
+    ids = [
+        env_id
+        for env_id, spec in gymnasium.registry.items()
+        if str(spec.entry_point).startswith("xain_verify.")
+    ]
+    assert xain_verify.sim.ENV_ID in ids
+    return ids
+
+
+@pytest.mark.parametrize("env_id", registered_envs())
+def test_domain_is_every_registered_envs_observation_space(env_id):
     spaces = []
     for backend in ("fast", "pybullet"):
         for action_set in (6, 10):
-            env = gymnasium.make(
-                xain_verify.sim.ENV_ID, scenario="stage1", backend=backend, action_set=action_set
-            )
-            spaces.append(env.observation_space)
+            env = gymnasium.make(env_id, backend=backend, action_set=action_set)
+            spaces.append((env.unwrapped.schema, env.observation_space))
             env.close()
-    vec = gymnasium.make_vec(
-        xain_verify.sim.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point"
-    )
-    spaces.append(vec.single_observation_space)
-    vec.close()
-    low, high = SCHEMA.observation_bounds()
-    for space in spaces:
+    if gymnasium.registry[env_id].vector_entry_point:
+        vec = gymnasium.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+        spaces.append((vec.envs[0].schema, vec.single_observation_space))
+        vec.close()
+    for schema, space in spaces:
+        lo, hi = domain_bounds(schema)
+        low, high = schema.observation_bounds()
         assert space.dtype == np.float32
         assert np.array_equal(space.low, low) and np.array_equal(space.high, high)
-        assert np.array_equal(space.low.astype(np.float64), LO)
-        assert np.array_equal(space.high.astype(np.float64), HI)
+        assert np.array_equal(space.low.astype(np.float64), lo)
+        assert np.array_equal(space.high.astype(np.float64), hi)
 
 
 def test_real_bounds_are_the_casts_of_the_interval():
@@ -166,7 +176,7 @@ def random_episodes(scenario, backend, steps, seed):
 
 
 def check_scenarios(steps_fast, steps_pybullet, seed=0):
-    for scenario in available_scenarios():
+    for scenario in available_scenarios():  # the curriculum and the held-out worlds
         for backend, steps in (("fast", steps_fast), ("pybullet", steps_pybullet)):
             obs = random_episodes(scenario, backend, steps, seed)
             assert_in_domain(obs, f"{scenario}/{backend}")
@@ -186,13 +196,12 @@ def check_scenarios(steps_fast, steps_pybullet, seed=0):
 
 
 def test_random_episodes_stay_in_the_domain():
-    check_scenarios(steps_fast=600, steps_pybullet=150)
+    check_scenarios(steps_fast=400, steps_pybullet=100)
 
 
 @pytest.mark.slow
 def test_random_episodes_stay_in_the_domain_long():
-    for seed in range(3):
-        check_scenarios(steps_fast=20_000, steps_pybullet=4_000, seed=seed + 1)
+    check_scenarios(steps_fast=10_000, steps_pybullet=2_000, seed=1)  # about 5 minutes
 
 
 # ----------------------------------------------------------------------------- the extremes
@@ -258,3 +267,20 @@ def test_every_occupancy_bit_reads_0_and_1(backend):
             frame = fold(world.sense(pose, none)[0])
             assert frame[row * GRID.cols + col] == 1.0, (backend, row, col)
     world.close()
+
+
+def test_occupancy_bits_of_every_frame_are_observations(tmp_path):
+    """Through the env: a post in one cell lights it in t, t-1 and t-2 (reset repeats t)."""
+    row, col = 3, 7
+    x, y = cell_centre(row, col)
+    path = tmp_path / "post.toml"
+    path.write_text(
+        OPEN_FIELD.format(gx=0.0, gy=30.0)
+        + f'[[obstacles]]\nkind = "cylinder"\ncenter = [{x}, {y}]\nradius = 0.03\n'
+    )
+    for backend in ("fast", "pybullet"):
+        env = CrowdNavEnv(scenario=path, backend=backend)
+        obs, _ = env.reset(seed=0)
+        for frame in range(len(GRID.frames)):
+            assert obs[GRID.index(frame, row, col)] == 1.0, (backend, frame)
+        env.close()

@@ -278,3 +278,128 @@ def test_make_vec_uses_the_batched_env():
     assert obs.shape == (3, 213) and infos["pose"].shape == (3, 3)
     assert np.array_equal(obs[1], CrowdNavEnv(scenario="stage2").reset(seed=1)[0])
     envs.close()
+
+
+@pytest.mark.parametrize("backend", ["fast", "pybullet"])
+def test_lidar_collision_rule_is_the_papers(tmp_path, backend):
+    # The wall's face is 0.74 m ahead: the footprint (0.255 m ahead of the
+    # centre) touches it at step 5, 0.24 m away, the paper's nearest-range
+    # rule (under 0.22 m) fires one step later.
+    body = WALL_AHEAD.replace("center = [1.5, 0.0]", "center = [1.24, 0.0]")
+    steps = {}
+    for rule in ("footprint", "lidar"):
+        env = CrowdNavEnv(scenario=_scenario(tmp_path, body), backend=backend, collision=rule)
+        env.reset(seed=0)
+        k, term = 0, False
+        while not term and k < 20:
+            _, _, term, _, info = env.step(FORWARD)
+            k += 1
+        assert info["event"] == "collision"
+        steps[rule] = (k, float(info["scan"].min()))
+        env.close()
+    assert steps["footprint"][0] == 5 and steps["lidar"][0] == 6
+    assert steps["footprint"][1] >= 0.22 > steps["lidar"][1]
+
+
+def test_collision_rule_is_checked():
+    with pytest.raises(InputError, match="collision rule"):
+        CrowdNavEnv(scenario="stage1", collision="bumper")
+
+
+def test_start_and_goal_keep_clear_of_fixed_route_pedestrians(tmp_path):
+    # The pedestrian's walk starts inside the start and goal ranges; before the
+    # loader kept starts clear of it, some resets overlapped it and collided at step 1.
+    body = """
+[arena]
+size = [6.0, 6.0]
+[start]
+x = [-1.0, 1.0]
+y = [-1.0, 1.0]
+heading = [-180, 180]
+[goal]
+x = [-1.0, 1.0]
+y = [-1.0, 1.0]
+[[pedestrians]]
+route = [[0.0, 0.0], [2.5, 2.5]]
+speed = 1.0
+radius = 0.3
+"""
+    env = CrowdNavEnv(scenario=_scenario(tmp_path, body))
+    from xain_verify.sim._scene import footprint_clearance
+
+    for seed in range(60):
+        _, info = env.reset(seed=seed)
+        ped = np.array([[0.0, 0.0, 0.3]])
+        assert footprint_clearance(info["pose"], np.zeros((0, 5)), ped).min() > 0.3
+        assert np.hypot(*info["goal"]) > 0.3 + 0.2
+        info = env.step(STOP)[-1]
+        assert info["event"] != "collision", seed
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"max_steps": 0}, "max_steps must be an integer in 1..100000"),
+        ({"max_steps": 10**9}, "max_steps must be an integer"),
+        ({"max_steps": 2.5}, "max_steps must be an integer"),
+        ({"goal_tolerance": float("nan")}, "goal_tolerance must be a positive finite number"),
+        ({"goal_tolerance": -0.3}, "goal_tolerance must be a positive finite number"),
+        ({"proximity_range": 0.0}, "proximity_range must be a positive"),
+        ({"goal_reward": float("inf")}, "goal_reward must be a finite number"),
+        ({"collision_reward": "x"}, "collision_reward must be a finite number"),
+    ],
+)
+def test_env_numbers_are_checked(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        CrowdNavEnv(scenario="stage1", **kwargs)
+
+
+def test_rollout_counts_are_checked():
+    from xain_verify.sim.rollout import run_episodes
+
+    def policy(obs):
+        return np.zeros(len(obs), int)
+
+    for kwargs, message in (
+        ({"n_episodes": -1}, "n_episodes must be an integer at least 0"),
+        ({"n_episodes": 2, "n_parallel": 0}, "n_parallel must be an integer in 1..256"),
+        ({"n_episodes": 2, "n_parallel": 10**6}, "n_parallel must be an integer in 1..256"),
+    ):
+        with pytest.raises(InputError, match=message):
+            run_episodes(policy, CrowdNavEnv, seed=0, **kwargs)
+    assert run_episodes(policy, CrowdNavEnv, n_episodes=0, seed=0) == []
+
+
+def test_collision_plots_name_what_was_hit(tmp_path):
+    from xain_verify.sim._render import collision_target, plot_trajectories
+    from xain_verify.sim.evaluate import evaluate
+
+    class Forward:
+        def predict(self, obs):
+            return np.full(len(obs), FORWARD)
+
+    wall = evaluate(Forward(), scenario=_scenario(tmp_path, WALL_AHEAD), episodes=1)
+    (traj,) = wall.trajectories
+    assert traj.event == "collision"
+    kind, shape = collision_target(traj, traj.layout)
+    assert kind == "box" and shape[0] == pytest.approx(1.5)  # the wall ahead, not an arena wall
+    walker = WALL_AHEAD.replace(
+        '[[obstacles]]\nkind = "box"\ncenter = [1.5, 0.0]\nsize = [1.0, 4.0]\n',
+        "[[pedestrians]]\nroute = [[2.0, 0.0], [-2.0, 0.0]]\nspeed = 0.5\nradius = 0.25\n",
+    )
+    (hit,) = evaluate(
+        Forward(), scenario=_scenario(tmp_path, walker, "p.toml"), episodes=1
+    ).trajectories
+    assert hit.event == "collision"
+    kind, shape = collision_target(hit, hit.layout)
+    assert kind == "pedestrian" and shape[2] == 0.25
+    out = tmp_path / "plot.png"
+    plot_trajectories(
+        out,
+        scenario=CrowdNavEnv(scenario=tmp_path / "s.toml").scenario,
+        layouts=[traj.layout, hit.layout],
+        trajectories=[traj, hit],
+        schema=SCHEMA,
+    )
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

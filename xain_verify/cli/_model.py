@@ -8,15 +8,7 @@ from pathlib import Path
 
 from .._io import atomic_write_bytes, atomic_write_text, check_output_path, file_sha256, printable
 from ..exceptions import ExitCode, InputError
-from ..model import (
-    TreePolicy,
-    export_dot,
-    export_text,
-    from_sklearn,
-    load_schema,
-    load_sklearn_model,
-    to_sklearn,
-)
+from ..model import TreePolicy, load_schema
 from . import int_option
 
 
@@ -70,6 +62,7 @@ def register(sub) -> None:
 
 
 def _schema_option(p) -> None:
+    # The only way to a custom schema: a tree file names a registered schema, never a path.
     p.add_argument(
         "-s",
         "--schema",
@@ -89,6 +82,8 @@ def _load_tree(args) -> TreePolicy:
 
 
 def _import(args) -> ExitCode:
+    from ..model import from_sklearn, load_sklearn_model
+
     output = check_output_path(args.output, inputs=[args.model, *_schema_inputs(args)])
     schema = load_schema(args.schema)
     model = load_sklearn_model(args.model, trust_pickle=args.trust_pickle)
@@ -150,6 +145,8 @@ def _show(args) -> ExitCode:
 
 
 def _export(args) -> ExitCode:
+    from ..model import export_dot, export_text, to_sklearn
+
     output = None
     if args.output is not None:
         output = check_output_path(args.output, inputs=[args.tree, *_schema_inputs(args)])

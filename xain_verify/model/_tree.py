@@ -20,7 +20,7 @@ import numpy as np
 from .. import _float32
 from .._io import atomic_write_text, canonical_json, check_input_file, parse_json, sha256_hex
 from ..exceptions import InputError
-from ._schema import Schema, load_schema
+from ._schema import Schema, load_schema, registered_schema
 
 __all__ = [
     "FORMAT",
@@ -473,7 +473,13 @@ def _load(cls, path: Path, schema) -> TreePolicy:
     meta = _exact_keys(doc["schema"], ("name", "hash"), "schema")
     name = _typed(meta["name"], str, "schema.name")
     stored_hash = _typed(meta["hash"], str, "schema.hash")
-    schema = load_schema(schema if schema is not None else name)
+    if schema is not None:  # chosen by the caller (-s/--schema FILE)
+        schema = load_schema(schema)
+    else:  # named by the file: a registered name only, never a path
+        try:
+            schema = registered_schema(name)
+        except InputError as exc:
+            raise exc.located(where="schema.name") from None
     if stored_hash != schema.hash:
         raise InputError(
             f"schema hash {stored_hash} does not match schema {schema.name!r} ({schema.hash})",

@@ -12,10 +12,11 @@ from pathlib import Path
 from .. import __version__
 from .._io import atomic_write_text
 from ..exceptions import InputError
+from ..sim.metrics import summarize
+from ..sim.rollout import episode_success, run_episodes
 from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
 from ._registry import import_env_module
-from ._rollout import episode_success, run_episodes, summarize
 
 __all__ = ["make_env", "train"]
 
@@ -163,9 +164,9 @@ def _meta(config: TrainConfig, *, timesteps: int, wall: float, stage: int, histo
 
     schema = None
     if config.schema:
-        from ..model import load_schema
+        from ..model import registered_schema
 
-        s = load_schema(config.schema)
+        s = registered_schema(config.schema)
         schema = {"name": s.name, "hash": s.hash}
     return {
         "architecture": {

@@ -28,10 +28,9 @@ import time
 import numpy as np
 
 from ..exceptions import InternalCheckError
-from . import _expr
+from . import lang
 from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
-from ._smt import Session
 from ._spec import BoundSpec, Spec, load_spec
 
 __all__ = ["InternalCheckError", "check_tree", "domain_bounds", "non_vacuous"]
@@ -64,9 +63,11 @@ class _Boxes:
         self.leaves = b.leaves
         self.lo = np.maximum(b.low, self.dlo, out=b.low)
         self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        integral = np.flatnonzero(schema.integral)
-        self.lo[:, integral] = np.ceil(self.lo[:, integral])
-        self.hi[:, integral] = np.floor(self.hi[:, integral])
+        # In place, column mask broadcast (a fancy-indexed copy of the integral columns
+        # costs as much as the box computation itself on a large tree).
+        integral = np.asarray(schema.integral, dtype=bool)[None, :]
+        np.ceil(self.lo, out=self.lo, where=integral)
+        np.floor(self.hi, out=self.hi, where=integral)
         self.reachable = (self.lo <= self.hi).all(1)
 
 
@@ -96,10 +97,12 @@ def non_vacuous(bound: BoundSpec, *, timeout: float | None = None) -> bool | Non
         return bool(_holds(bound.condition, W[:1].astype(np.float32))[0])
     if status[0] == UNSAT:
         return False
+    from ._smt import Session  # z3 loads only when a query needs it (start-up time)
+
     session = Session(
         schema=schema,
         condition=bound.condition,
-        features=_expr.variables(bound.condition),
+        features=lang.variables(bound.condition),
         domain_lo=lo,
         domain_hi=hi,
         timeout_ms=_timeout_ms(timeout),
@@ -174,6 +177,8 @@ def _check_spec(
     session = None
 
     def new_session(condition, features):
+        from ._smt import Session  # z3 loads only when a query needs it (start-up time)
+
         return Session(
             schema=schema,
             condition=condition,
@@ -211,7 +216,7 @@ def _check_spec(
             found.append((sat, W, "intervals"))
         else:
             by_intervals -= sat.size
-            sub = new_session(parts[1], _expr.variables(parts[1]))
+            sub = new_session(parts[1], lang.variables(parts[1]))
             zvars = sub.features
             for k, w in zip(sat, W, strict=True):
                 res, x = solve(sub, parts[1], k, True)
@@ -224,7 +229,7 @@ def _check_spec(
     if not (first and any(len(ks) for ks, _, _ in found)):
         for k in to_solver:
             if session is None:
-                session = new_session(bound.condition, _expr.variables(bound.condition))
+                session = new_session(bound.condition, lang.variables(bound.condition))
             res, x = solve(session, bound.condition, k, bool(forbidden[k]))
             if res == "sat":
                 found.append((np.array([k]), x[None, :], "z3"))
@@ -252,7 +257,7 @@ def _check_spec(
     )
 
 
-def _answer(session: Session, ask, timeout):
+def _answer(session, ask, timeout):
     """Run one z3 query ``ask()``; a query z3 stopped on SIGINT is a KeyboardInterrupt."""
     t0 = time.perf_counter()
     result, info = ask()
@@ -264,7 +269,7 @@ def _answer(session: Session, ask, timeout):
     return result, info
 
 
-def _solve(session: Session, condition, leaf: int, lo, hi, extra: bool, timeout):
+def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
     """One z3 leaf query: ``("sat", float32 state)``, ``("unsat", None)`` or
     ``("unknown", reason)``.
 
@@ -276,12 +281,15 @@ def _solve(session: Session, condition, leaf: int, lo, hi, extra: bool, timeout)
         return "unknown", f"z3 returned unknown ({info})"
     if result == "unsat":
         return "unsat", None
-    for x in session.witnesses(info, lo, hi):
-        if _expr.evaluate(condition, x.astype(np.float32)):
+    model = info
+    for x in session.witnesses(model, lo, hi):
+        if lang.evaluate(condition, x.astype(np.float32)):
             return "sat", x
     # No float32 state next to z3's real model works: ask again over float32 values
     # only (exact, slower).
-    result, info = _answer(session, lambda: session.query_float32(leaf, lo, hi), timeout)
+    result, info = _answer(
+        session, lambda: session.query_float32(leaf, lo, hi, model=model), timeout
+    )
     if result == "unknown":
         return "unknown", f"float32 re-query undecided ({info})"
     return result, info
@@ -289,9 +297,7 @@ def _solve(session: Session, condition, leaf: int, lo, hi, extra: bool, timeout)
 
 def _holds(condition, X32: np.ndarray) -> np.ndarray:
     """The condition on each row of ``X32``, exactly (float32 values as exact rationals)."""
-    return np.fromiter(
-        (bool(_expr.evaluate(condition, x)) for x in X32), dtype=bool, count=X32.shape[0]
-    )
+    return lang.evaluate_batch(condition, X32)
 
 
 def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:
