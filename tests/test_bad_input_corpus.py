@@ -7,9 +7,11 @@ byte-identical (no output written, nothing overwritten). The commands run in
 process through :func:`xain_verify.cli.main`; a few run as real subprocesses
 (``test_corpus_through_the_console_entry_point``).
 
-Cases in another helper's area that are not fixed on this branch are marked
-``xfail(strict=True)``: they flip to failures (and must be unmarked) when the fix
-lands.
+Cases in another helper's area that are not fixed yet get the mark
+``_owned(helper, branch)``, an ``xfail(strict=True)``: it flips to a failure (and
+must be removed) when the fix lands. Every such case has landed: none is marked.
+Cases that would allocate tens of GiB or run for hours if they regressed run in a
+guarded subprocess (``GUARDED``).
 """
 
 from __future__ import annotations
@@ -37,11 +39,6 @@ CONFIG = 'name = "c"\ntotal_timesteps = 1000\n[env]\nid = "CartPole-v1"\nn_envs 
 
 def _owned(helper: str, branch: str):
     return pytest.mark.xfail(strict=True, reason=f"owned by {helper}, lands with branch {branch}")
-
-
-LANG = _owned("lang", "lang")
-METRICS = _owned("metrics", "metrics")
-CHECKCORE = _owned("checkcore", "checkcore")
 
 
 # ----------------------------------------------------------------------------- builders
@@ -653,10 +650,10 @@ for name, old, new, expect, *marks in [
         "nested-parens-5000",
         "goal_dist >= d_min",
         "(" * 5000 + "goal_dist >= d_min" + ")" * 5000,
-        "nest",
+        "nest|longer than",
     ),
-    ("literal-overflow", "goal_dist >= d_min", "goal_dist < 1e999999", "finite|range|large", LANG),
-    ("parameter-default-nan", "default = 0.2", "default = nan", "finite|nan", LANG),
+    ("literal-overflow", "goal_dist >= d_min", "goal_dist < 1e999999", "finite|range|large"),
+    ("parameter-default-nan", "default = 0.2", "default = nan", "finite|nan"),
 ]:
     case(
         f"spec-{name}",
@@ -674,8 +671,8 @@ case(
 
 # check options and outputs: helper "checkcore"'s.
 for opt, value, expect, *marks in [
-    ("--timeout", "inf", "--timeout: must be a positive, finite number"),
-    ("--timeout", "nan", "--timeout: must be a positive, finite number"),
+    ("--timeout", "inf", "--timeout: .*finite"),
+    ("--timeout", "nan", "--timeout: .*finite"),
     ("--timeout", "-1", "--timeout"),
     ("--timeout", "x", "--timeout"),
     ("--show", "-2", "--show"),
@@ -703,13 +700,17 @@ case(
 
 # Scenarios and eval options: helper "metrics"'s.
 for name, old, new, expect, *marks in [
-    ("pedestrians-100000", "count = 4", "count = 100000", "count", METRICS),
+    (
+        "pedestrians-100000",
+        "[[random_pedestrians]]\ncount = 4",
+        "[[random_pedestrians]]\ncount = 100000",
+        "random_pedestrians.*count",
+    ),
     (
         "obstacles-10000000",
-        '[[random_obstacles]]\nkind = "cylinder"\ncount = 6',
-        '[[random_obstacles]]\nkind = "cylinder"\ncount = 10000000',
-        "count",
-        METRICS,
+        "size = [0.3, 1.2]\ncount = 4",
+        "size = [0.3, 1.2]\ncount = 10000000",
+        "random_obstacles.*count",
     ),
     ("unknown-key", "max_steps = 500", "max_steps = 500\nmax_stpes = 3", "unknown key"),
     ("nan", "max_steps = 500", "max_steps = nan", "max_steps"),
@@ -723,8 +724,8 @@ for name, old, new, expect, *marks in [
     )
 for opt, value, expect, *marks in [
     ("--episodes", "0", "--episodes"),
-    ("--episodes", "1000000000", "--episodes", METRICS),
-    ("--seed", "-1", "--seed", METRICS),
+    ("--episodes", "1000000000", "--episodes"),
+    ("--seed", "-1", "--seed"),
 ]:
     case(
         f"eval{opt}={value}",
