@@ -1,5 +1,6 @@
 """The tree model: policy schemas, the tree-policy artifact and its conversions."""
 
+from ._edit import Change, Split, edit
 from ._export import export_dot, export_text
 from ._schema import Action, Feature, Grid, Schema, available_schemas, load_schema
 from ._sklearn import from_sklearn, load_sklearn_model, to_sklearn
@@ -7,12 +8,15 @@ from ._tree import LeafBoxes, TreePolicy, float32_floor
 
 __all__ = [
     "Action",
+    "Change",
     "Feature",
     "Grid",
     "LeafBoxes",
     "Schema",
+    "Split",
     "TreePolicy",
     "available_schemas",
+    "edit",
     "export_dot",
     "export_text",
     "float32_floor",

@@ -324,6 +324,40 @@ class TreePolicy:
             high=np.concatenate(out_high)[order],
         )
 
+    # ------------------------------------------------------------------ editing
+    def with_leaf_actions(self, actions, *, method: str = "edit", record=None) -> TreePolicy:
+        """A new tree with leaf actions replaced (``{leaf: action index or name}``).
+
+        Nothing is mutated; the new tree's provenance records this tree's
+        content hash and every change (:func:`xain_verify.model.edit`).
+        """
+        from ._edit import Change, edit
+
+        changes = [Change(int(leaf), self._action_index(a)) for leaf, a in actions.items()]
+        return edit(self, changes, method=method, record=record)
+
+    def split_leaf(
+        self, leaf: int, feature, threshold: float, *, left, right, method: str = "edit"
+    ) -> TreePolicy:
+        """A new tree where ``leaf`` tests ``x[feature] <= threshold`` (a float32 value).
+
+        ``left`` and ``right`` are the new leaves' actions (index or name);
+        ``feature`` is an index or a feature name. Node ids are kept; the two
+        new leaves are appended.
+        """
+        from ._edit import Change, Split, edit
+
+        f = (
+            feature
+            if isinstance(feature, (int, np.integer))
+            else self.schema.feature_index(feature)
+        )
+        sub = Split(int(f), float(threshold), self._action_index(left), self._action_index(right))
+        return edit(self, [Change(int(leaf), sub)], method=method)
+
+    def _action_index(self, a) -> int:
+        return int(a) if isinstance(a, (int, np.integer)) else self.schema.action_index(a)
+
     # ------------------------------------------------------------------ artifact
     def to_dict(self) -> dict:
         """The JSON document of the tree artifact (format described in README.md)."""

@@ -1,0 +1,179 @@
+"""Tree editing: new trees from old ones, with every change recorded.
+
+Edits never mutate a tree: they return a new :class:`TreePolicy` whose
+provenance records the parent's content hash and provenance and one entry
+per change. Node ids are stable: a replaced leaf keeps its id (it becomes
+the root of the new subtree) and new nodes are appended after the last
+node, so parent-before-child order holds and a change's ``leaf`` names the
+same node in the parent and in the child.
+
+A subtree is an action index (a leaf) or a :class:`Split`. A split's
+threshold must be a float32 value: with scikit-learn's routing a float32
+state goes left iff ``x <= threshold``, so the split routes exactly the
+states it says it routes (no rounding between the threshold written and the
+one applied).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Change", "Split", "edit", "subtree_nodes", "subtree_to_json"]
+
+
+@dataclass(frozen=True)
+class Split:
+    """An internal node of a new subtree: ``x[feature] <= threshold`` goes ``left``.
+
+    Parameters
+    ----------
+    feature : int
+    threshold : float
+        A float32 value (``float(np.float32(t)) == t``), finite.
+    left, right : int or Split
+        Action index (leaf) or a further split.
+    """
+
+    feature: int
+    threshold: float
+    left: int | Split
+    right: int | Split
+
+
+@dataclass(frozen=True)
+class Change:
+    """Replace leaf ``leaf`` by ``new`` (an action index or a :class:`Split`).
+
+    ``info`` is plain JSON recorded with the change (e.g. the spec and rule
+    that asked for it).
+    """
+
+    leaf: int
+    new: int | Split
+    info: dict = field(default_factory=dict)
+
+
+def subtree_nodes(sub: int | Split) -> int:
+    """Number of nodes of a subtree (1 for a leaf)."""
+    if isinstance(sub, Split):
+        return 1 + subtree_nodes(sub.left) + subtree_nodes(sub.right)
+    return 1
+
+
+def subtree_to_json(sub: int | Split, schema):
+    """A subtree as JSON: an action name, or ``{feature, threshold, left, right}``."""
+    if isinstance(sub, Split):
+        return {
+            "feature": schema.feature_names[sub.feature],
+            "threshold": sub.threshold,
+            "left": subtree_to_json(sub.left, schema),
+            "right": subtree_to_json(sub.right, schema),
+        }
+    return schema.action_names[int(sub)]
+
+
+def _check_subtree(sub, schema, where: str) -> None:
+    if isinstance(sub, Split):
+        if not 0 <= int(sub.feature) < schema.n_features:
+            raise ValueError(f"{where}: feature {sub.feature} is out of range")
+        t = float(sub.threshold)
+        if not np.isfinite(t) or float(np.float32(t)) != t:
+            raise ValueError(f"{where}: threshold {t!r} is not a finite float32 value")
+        _check_subtree(sub.left, schema, where)
+        _check_subtree(sub.right, schema, where)
+    elif not (isinstance(sub, (int, np.integer)) and 0 <= int(sub) < schema.n_actions):
+        raise ValueError(f"{where}: {sub!r} is not an action index of schema {schema.name!r}")
+
+
+def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
+    """A new tree with each change applied; see the module docstring.
+
+    Parameters
+    ----------
+    tree : TreePolicy
+    changes : iterable of Change
+        At most one change per leaf; every ``leaf`` must be a leaf of ``tree``.
+    method : str, default="edit"
+        ``provenance.method`` of the new tree.
+    record : dict, optional
+        Further plain-JSON provenance fields (e.g. a summary).
+
+    Returns
+    -------
+    TreePolicy
+        Validated like any tree; ``provenance`` holds ``parent`` (content hash
+        and provenance of ``tree``) and ``changes`` (leaf, old action, new
+        action name or subtree JSON, and each change's ``info``).
+
+    Raises
+    ------
+    ValueError
+        A change on a node that is not a leaf, two changes on one leaf, or a
+        subtree that does not fit the schema.
+    """
+    from ._tree import TreePolicy
+
+    schema = tree.schema
+    changes = list(changes)
+    seen: set[int] = set()
+    for c in changes:
+        leaf = int(c.leaf)
+        if not 0 <= leaf < tree.node_count or not tree.is_leaf[leaf]:
+            raise ValueError(f"node {leaf} is not a leaf of the tree")
+        if leaf in seen:
+            raise ValueError(f"two changes for leaf {leaf}")
+        seen.add(leaf)
+        _check_subtree(c.new, schema, f"change of leaf {leaf}")
+    left, right = tree.left.tolist(), tree.right.tolist()
+    feature, threshold = tree.feature.tolist(), tree.threshold.tolist()
+    action = tree.action.tolist()
+
+    def place(i: int, sub) -> None:
+        # Node i exists; make it `sub`, appending its descendants (ids after i).
+        if isinstance(sub, Split):
+            kids = []
+            for _ in (0, 1):
+                kids.append(len(left))
+                left.append(-1)
+                right.append(-1)
+                feature.append(-1)
+                threshold.append(0.0)
+                action.append(-1)
+            left[i], right[i] = kids
+            feature[i], threshold[i], action[i] = int(sub.feature), float(sub.threshold), -1
+            place(kids[0], sub.left)
+            place(kids[1], sub.right)
+        else:
+            left[i] = right[i] = feature[i] = -1
+            threshold[i] = 0.0
+            action[i] = int(sub)
+
+    log = []
+    for c in changes:
+        leaf = int(c.leaf)
+        log.append(
+            {
+                "leaf": leaf,
+                "old_action": schema.action_names[int(tree.action[leaf])],
+                "new": subtree_to_json(c.new, schema),
+                **c.info,
+            }
+        )
+        place(leaf, c.new)
+    provenance = {
+        "method": method,
+        "parent": {"content_hash": tree.content_hash, "provenance": tree.provenance},
+        **(record or {}),
+        "changes": log,
+    }
+    return TreePolicy(
+        schema=schema,
+        left=left,
+        right=right,
+        feature=feature,
+        threshold=threshold,
+        action=action,
+        provenance=provenance,
+    )
