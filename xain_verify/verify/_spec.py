@@ -21,9 +21,26 @@ from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
 from ..exceptions import InputError
 from . import _expr
 
-__all__ = ["BoundSpec", "Spec", "available_specs", "load_spec", "specs_dir"]
+__all__ = [
+    "BoundSpec",
+    "RepairRule",
+    "Spec",
+    "available_specs",
+    "bind_repair",
+    "load_spec",
+    "specs_dir",
+]
 
-_KEYS = {"name", "description", "source", "schemas", "condition", "forbidden", "parameters"}
+_KEYS = {
+    "name",
+    "description",
+    "source",
+    "schemas",
+    "condition",
+    "forbidden",
+    "parameters",
+    "repair",
+}
 _PARAM_KEYS = {"default", "description"}
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -67,6 +84,8 @@ class Spec:
     _condition: tuple = field(repr=False, default=())
     _forbidden: tuple = field(repr=False, default=())
     _schemas_where: str = field(repr=False, default="")
+    #: Parsed ``[repair]`` rules (see :func:`bind_repair`); None without a ``[repair]`` table.
+    repair: tuple | None = field(repr=False, default=None)
 
     def bind(self, schema) -> BoundSpec:
         """Resolve names against ``schema`` and type-check; see :class:`BoundSpec`.
@@ -248,6 +267,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         _condition=parsed["condition"],
         _forbidden=parsed["forbidden"],
         _schemas_where=_key_where(text, "schemas"),
+        repair=_parse_repair(data.get("repair"), text, path),
     )
 
 
@@ -302,3 +322,141 @@ def _kind(v) -> str:
     if isinstance(v, float):
         return "a number"
     return "a list of integers"
+
+
+# ----------------------------------------------------------------------------- [repair]
+# The repair table: ordered rules, each a guard (a condition in the spec language)
+# and an action set. Parsed here with the spec's own parser; bound and type-checked
+# against a schema by bind_repair. Grammar and semantics: specs/README.md.
+
+_REPAIR_KEYS = {"description", "rules"}
+_RULE_KEYS = {"when", "action", "note"}
+_ACTION_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*(?:-[A-Za-z0-9_]+)*$")
+
+
+@dataclass(frozen=True)
+class RepairRule:
+    """One bound repair rule: where ``guard`` holds, use an action of ``actions``.
+
+    Attributes
+    ----------
+    index : int
+        1-based position in the file.
+    when : str
+        The guard as written.
+    guard : IR
+        The bound guard (bool).
+    actions : tuple of int
+        The allowed actions, in schema order; the fixer uses the first that
+        no other applicable spec forbids there (see ``xain_verify.repair``).
+    note : str
+    """
+
+    index: int
+    when: str
+    guard: object
+    actions: tuple
+    note: str = ""
+
+
+def _parse_repair(table, text: str, path: Path):
+    """Parse ``[repair]``: ``(description, rules)`` with each rule's ASTs, or None."""
+    if table is None:
+        return None
+    where = _table_where(text, "repair")
+    if not isinstance(table, dict):
+        raise InputError("'repair' must be a table", path=path, where=where)
+    extra = sorted(set(table) - _REPAIR_KEYS)
+    if extra:
+        raise InputError(
+            f"unknown key {extra[0]!r} in [repair]",
+            path=path,
+            where=where,
+            fix="[repair] has 'description' and [[repair.rules]] tables",
+        )
+    rules = table.get("rules")
+    if not isinstance(rules, list) or not rules or not all(isinstance(r, dict) for r in rules):
+        raise InputError(
+            "[repair] needs at least one [[repair.rules]] table",
+            path=path,
+            where=where,
+            fix='add [[repair.rules]] with action = "..." (and when = "...")',
+        )
+    starts = [n for n, line in enumerate(text.split("\n")) if line.strip() == "[[repair.rules]]"]
+    out = []
+    for k, rule in enumerate(rules):
+        # Lines of this rule's table, so that errors point into it.
+        first = starts[k] if k < len(starts) else 0
+        last = starts[k + 1] if k + 1 < len(starts) else len(text.split("\n"))
+        body = "\n".join(text.split("\n")[first:last])
+        rwhere = f"{first + 1}:1"
+        extra = sorted(set(rule) - _RULE_KEYS)
+        if extra:
+            raise InputError(
+                f"unknown key {extra[0]!r} in repair rule {k + 1}",
+                path=path,
+                where=rwhere,
+                fix="a rule has 'when', 'action' and 'note'",
+            )
+        for key in ("when", "action", "note"):
+            if key in rule and not isinstance(rule[key], str):
+                raise InputError(f"{key!r} must be a string", path=path, where=rwhere)
+        if "action" not in rule:
+            raise InputError(f"repair rule {k + 1} has no 'action'", path=path, where=rwhere)
+        parsed = {}
+        for key, default in (("when", "true"), ("action", None)):
+            value = rule.get(key, default)
+            expr = value
+            if key == "action" and _ACTION_NAME.match(value.strip()):
+                # A bare action name is the one-action set {name}.
+                expr = "{" + value.strip() + "}"
+            found = _make_locate(body, key, value) if key in rule else None
+            locate = None
+            if found is not None:
+
+                def locate(pos, _f=found, _first=first, _bare=expr is not value):
+                    line, col = _f(max(pos - 1, 0) if _bare else pos)
+                    return line + _first, col
+
+            parsed[key] = (*_expr.parse(expr, path=path, locate=locate), value)
+        out.append((parsed["when"], parsed["action"], rule.get("note", ""), rwhere))
+    return (table.get("description", ""), tuple(out))
+
+
+def bind_repair(spec: Spec, schema) -> tuple[RepairRule, ...]:
+    """Bind and type-check a spec's repair rules against ``schema``.
+
+    Raises
+    ------
+    InputError
+        No ``[repair]`` table; a guard that is not a condition or names what
+        the schema lacks (a tag, a feature, an action); an empty action set;
+        or an action that the spec itself forbids (a rule must repair).
+    """
+    if spec.repair is None:
+        raise InputError(
+            f"spec {spec.name!r} has no [repair] table, so it cannot be repaired",
+            path=spec.path,
+            fix="add [[repair.rules]] (specs/README.md, 'Repair'), or check it with "
+            "'xain-verify check' only",
+        )
+    forbidden = spec.bind(schema).forbidden
+    names = schema.action_names
+    out = []
+    for k, (when, action, note, where) in enumerate(spec.repair[1]):
+        guard = _expr.bind(when[0], when[1], schema, spec.parameters, kind="condition")
+        actions = _expr.bind(action[0], action[1], schema, spec.parameters, kind="actions")
+        if not actions:
+            raise InputError(
+                f"repair rule {k + 1}: the action set is empty", path=spec.path, where=where
+            )
+        bad = sorted(actions & forbidden)
+        if bad:
+            raise InputError(
+                f"repair rule {k + 1}: action {names[bad[0]]!r} is forbidden by the spec itself",
+                path=spec.path,
+                where=where,
+                fix=f"the spec forbids {', '.join(names[a] for a in sorted(forbidden))}",
+            )
+        out.append(RepairRule(k + 1, when[2], guard, tuple(sorted(actions)), note))
+    return tuple(out)

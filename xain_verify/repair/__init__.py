@@ -1,0 +1,24 @@
+"""Repair tree policies against their specs without retraining, and prove the repair.
+
+>>> from xain_verify import TreePolicy
+>>> from xain_verify.repair import fix
+>>> result = fix(TreePolicy.load("trees/crowdnav/mviper.json"))   # doctest: +SKIP
+>>> result.exit_code, result.summary_line                          # doctest: +SKIP
+
+Each spec's ``[repair]`` table (specs/README.md, "Repair") says what to do
+where the spec is violated; :func:`fix` rewrites only the flagged leaves,
+re-verifies every spec, iterates to a fixed point and records every change in
+the output tree's provenance. See :mod:`xain_verify.repair._fix`.
+"""
+
+from ._fix import MAX_ATOM_CELLS, MAX_ROUNDS, MAX_SPLITS, Conflict, FixResult, fix, split_points
+
+__all__ = [
+    "MAX_ATOM_CELLS",
+    "MAX_ROUNDS",
+    "MAX_SPLITS",
+    "Conflict",
+    "FixResult",
+    "fix",
+    "split_points",
+]

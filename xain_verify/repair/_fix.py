@@ -1,0 +1,666 @@
+"""Spec-driven repair: detect with the check engine, rewrite flagged leaves, re-verify.
+
+One round:
+
+1. **Detect.** :func:`xain_verify.verify.check` on the current tree against
+   every applicable spec (the same engine, the same witnesses).
+2. **Realize.** Each flagged leaf (for the first spec, in the order given,
+   that flags it) becomes a subtree over its own box. Within the box the
+   target is: the old action where the spec's condition is false, otherwise
+   the action of the spec's first repair rule whose guard holds. The box is
+   split, breadth-first, on the axis-aligned tests that decide the condition
+   and the guards (a single feature against a constant; a cell of an
+   ``any``/``none``/``all``/``count``/``moving`` term over at most
+   :data:`MAX_ATOM_CELLS` cells), only on features the box leaves undecided,
+   at float32-exact thresholds. Each part is decided exactly by the interval
+   program of the check engine (:class:`~xain_verify.verify._intervals.Program`,
+   UNSAT claims are exact). A part where the condition or a guard stays
+   undecided and no such test is left (``moving_cells < 1``, "more obstacles
+   on the right", a relational term) or the per-leaf budget
+   (:data:`MAX_SPLITS` tests) is spent is *decided over the box*: the
+   condition is taken to hold on the whole part (sound: every rule action is
+   allowed by the spec, and the change stays inside the flagged leaf), and a
+   guard is evaluated at the part's representative state (free cells empty,
+   i.e. the box's known obstacles, as the paper reads a leaf; real features
+   at the box's midpoint). Each change says which was done.
+3. **Choose.** A rule naming several actions uses the first (schema order)
+   that no other spec forbids where that spec's condition may hold on the part.
+   If a rule's action is forbidden by another spec at a state where both
+   conditions and the rule's guard hold exactly, the specs contradict each
+   other there: :class:`Conflict` with that witness state.
+4. **Re-verify** every spec on the new tree and repeat until no spec is
+   violated (certified) or :data:`MAX_ROUNDS` rounds pass without a fixed point.
+
+Leaves no spec flags are never touched; node ids are stable
+(:mod:`xain_verify.model._edit`), so every change names a node of the output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import numpy as np
+
+from ..exceptions import ExitCode, InputError
+from ..model import Change, Split, TreePolicy
+from ..verify import Report, available_specs, check, load_spec
+from ..verify import _expr as E
+from ..verify._engine import _Boxes
+from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program, f32_below, f32_floor
+from ..verify._spec import Spec, bind_repair
+
+__all__ = ["MAX_ATOM_CELLS", "MAX_ROUNDS", "MAX_SPLITS", "Conflict", "FixResult", "fix"]
+
+#: Splits added at most per flagged leaf per round; past it the part is decided over its box.
+MAX_SPLITS = 32
+#: A count/any/none/moving term over more cells than this is not split on.
+MAX_ATOM_CELLS = 8
+#: Rounds of detect-realize-reverify before giving up on a fixed point (exit 1).
+MAX_ROUNDS = 10
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """Specs that demand contradictory actions (or no rule covers a state).
+
+    ``witness`` is a float32 state of the domain reaching ``leaf`` of the
+    output tree, on which the reason holds exactly.
+    """
+
+    reason: str
+    leaf: int
+    specs: tuple
+    witness: np.ndarray
+
+
+@dataclass
+class FixResult:
+    """The outcome of :func:`fix`.
+
+    Attributes
+    ----------
+    tree : TreePolicy
+        The repaired tree (provenance: parent hash, every change, summary).
+    report : Report
+        The final check of ``tree`` against every spec.
+    changes : list of dict
+        One per rewritten leaf: ``leaf``, ``old_action``, ``new`` (action name
+        or subtree JSON), ``spec``, ``rules``, ``round``, ``how``
+        (``"whole leaf"`` or ``"split"``) and ``decided_over_box`` (what was
+        not split exactly, if anything).
+    summary : dict
+        Node counts in the paper's style (see :attr:`summary_line`).
+    conflict : Conflict or None
+    rounds : int
+    exit_code : ExitCode
+        0 certified against every spec, 1 conflict or no fixed point,
+        3 undecided (a solver timeout).
+    """
+
+    tree: TreePolicy
+    report: Report
+    changes: list
+    summary: dict
+    conflict: Conflict | None
+    rounds: int
+    exit_code: ExitCode
+    time_s: float = 0.0
+    original: TreePolicy | None = field(default=None, repr=False)
+
+    @property
+    def summary_line(self) -> str:
+        s = self.summary
+        return (
+            f"{s['nodes_modified']} of {s['nodes_before']} nodes modified; "
+            f"{s['leaves_split']} leaves split (+{s['nodes_added']} nodes); "
+            f"{s['leaves_relabelled']} leaves relabelled; "
+            f"{s['nodes_after']} nodes after repair"
+        )
+
+
+# ----------------------------------------------------------------------------- rules
+
+
+@dataclass
+class _Bound:
+    """One spec prepared for repair: condition, forbidden set, rules and their programs."""
+
+    spec: Spec
+    condition: object
+    forbidden: frozenset
+    rules: tuple
+    programs: dict = field(default_factory=dict)
+
+    def program(self, ir, schema) -> Program:
+        key = id(ir)
+        if key not in self.programs:
+            self.programs[key] = (Program(ir, schema), ir)
+        return self.programs[key][0]
+
+
+def _prepare(specs, schema, params) -> list[_Bound]:
+    out = []
+    names = set()
+    for s in specs:
+        spec = s if isinstance(s, Spec) else load_spec(s)
+        if params and spec.name in params:
+            spec = load_spec(spec.path, params=params[spec.name])
+        names.add(spec.name)
+        bound = spec.bind(schema)
+        out.append(_Bound(spec, bound.condition, bound.forbidden, bind_repair(spec, schema)))
+    for name in params or {}:
+        if name not in names:
+            raise InputError(
+                f"parameters given for spec {name!r}, which is not being repaired",
+                fix=f"specs being repaired: {', '.join(sorted(names))}",
+            )
+    return out
+
+
+# ----------------------------------------------------------------------------- split points
+
+
+def _linear(ir):
+    """``(coefficients by feature, constant)`` of a linear IR term, or None."""
+    t = type(ir)
+    if t is E.Const:
+        return {}, ir.value
+    if t is E.Var:
+        return {ir.index: Fraction(1)}, Fraction(0)
+    if t is E.Add:
+        coef, const = {}, Fraction(0)
+        for s in ir.terms:
+            sub = _linear(s)
+            if sub is None:
+                return None
+            for k, v in sub[0].items():
+                coef[k] = coef.get(k, 0) + v
+            const += sub[1]
+        return coef, const
+    if t is E.Mul:
+        a, b = _linear(ir.left), _linear(ir.right)
+        if a is None or b is None:
+            return None
+        if not a[0]:
+            a, b = b, a
+        if b[0]:
+            return None
+        return {k: v * b[1] for k, v in a[0].items()}, a[1] * b[1]
+    if t is E.Div:
+        a = _linear(ir.left)
+        if a is None:
+            return None
+        return {k: v / ir.divisor for k, v in a[0].items()}, a[1] / ir.divisor
+    return None
+
+
+def _thresholds(schema, f: int, b: Fraction) -> list[float]:
+    """float32-exact thresholds that separate ``x < b``, ``x == b`` and ``x > b`` for feature f."""
+    kind = schema.features[f].kind
+    if kind == "binary":
+        return [0.5]
+    if kind == "int":
+        lo = math.floor(b)
+        return [lo - 0.5, lo + 0.5] if b == lo else [lo + 0.5]
+    return [f32_below(b), f32_floor(b)]
+
+
+def split_points(ir, schema) -> list[tuple[int, float]]:
+    """Axis-aligned tests ``(feature, float32 threshold)`` that decide the atoms of ``ir``.
+
+    Single-feature comparisons (also under ``abs``) give their boundary;
+    comparisons of a sum of at most :data:`MAX_ATOM_CELLS` binary cells, and
+    ``moving`` terms over as few cells, give a test per cell. Anything else
+    (many cells, several real features) gives none: it is decided over the box.
+    """
+    out: list[tuple[int, float]] = []
+
+    def cmp(c):
+        for side, other in ((c.left, c.right), (c.right, c.left)):
+            if type(side) is E.Abs:
+                lin, k = _linear(side.operand), _linear(other)
+                if lin is not None and k is not None and len(lin[0]) == 1 and not k[0]:
+                    ((f, a),) = lin[0].items()
+                    for sign in (1, -1):
+                        out.extend(
+                            (f, t) for t in _thresholds(schema, f, (sign * k[1] - lin[1]) / a)
+                        )
+                return
+        if type(c.left) is E.Moving or type(c.right) is E.Moving:
+            mov = c.left if type(c.left) is E.Moving else c.right
+            cells = [v for chain in mov.chains for v in chain]
+            if len(cells) <= MAX_ATOM_CELLS:
+                out.extend((v, 0.5) for v in cells)
+            return
+        a, b = _linear(c.left), _linear(c.right)
+        if a is None or b is None:
+            return
+        coef = dict(a[0])
+        for k, v in b[0].items():
+            coef[k] = coef.get(k, 0) - v
+        coef = {k: v for k, v in coef.items() if v != 0}
+        if len(coef) == 1:
+            ((f, v),) = coef.items()
+            out.extend((f, t) for t in _thresholds(schema, f, (b[1] - a[1]) / v))
+        elif len(coef) <= MAX_ATOM_CELLS and all(schema.features[f].kind == "binary" for f in coef):
+            out.extend((f, 0.5) for f in coef)
+
+    def walk(n):
+        t = type(n)
+        if t is E.Cmp:
+            cmp(n)
+        elif t in (E.And, E.Or):
+            for v in n.values:
+                walk(v)
+        elif t is E.NotB:
+            walk(n.operand)
+
+    walk(ir)
+    return list(dict.fromkeys(out))
+
+
+# ----------------------------------------------------------------------------- realization
+
+
+@dataclass
+class _Part:
+    """A sub-box of a flagged leaf on its way to a label."""
+
+    owner: int  # index into the round's flagged leaves
+    lo: np.ndarray
+    hi: np.ndarray
+    stage: int  # -1: deciding the condition; r >= 0: deciding rule r's guard
+    node: dict  # filled with {"split": ...} or {"action": ...}
+    approx: list = field(default_factory=list)
+    fallback: int = -1  # first rule whose guard was not refuted on this part
+
+
+def _status(prog: Program, lo, hi):
+    st, W, _ = prog.decide_split(lo, hi)
+    return st, W
+
+
+def _representative(schema, lo, hi) -> np.ndarray:
+    """Free integral features at their lower bound (free cells empty), reals at the midpoint."""
+    x = lo.copy()
+    real = ~schema.integral
+    mid = (lo[real] + hi[real]) / 2
+    x[real] = np.clip(mid.astype(np.float32).astype(np.float64), lo[real], hi[real])
+    return x.astype(np.float32).astype(np.float64)
+
+
+def _split_box(schema, part: _Part, f: int, t: float):
+    lo_l, hi_l = part.lo.copy(), part.hi.copy()
+    lo_r, hi_r = part.lo.copy(), part.hi.copy()
+    if schema.integral[f]:
+        hi_l[f] = math.floor(t)
+        lo_r[f] = math.floor(t) + 1
+    else:
+        hi_l[f] = t
+        lo_r[f] = float(np.nextafter(np.float32(t), np.float32(np.inf)))
+    return (lo_l, hi_l), (lo_r, hi_r)
+
+
+def _first_split(points, lo, hi, schema):
+    for f, t in points:
+        if schema.integral[f]:
+            if lo[f] <= math.floor(t) and math.floor(t) + 1 <= hi[f]:
+                return f, t
+        elif lo[f] <= t < hi[f]:
+            return f, t
+    return None
+
+
+class _Realizer:
+    """Turns the flagged leaves of one round (for one spec) into subtrees."""
+
+    def __init__(self, tree, bound: _Bound, others: list[_Bound]) -> None:
+        self.tree, self.b, self.others = tree, bound, others
+        self.schema = tree.schema
+        sc = self.schema
+        self.cond = bound.program(bound.condition, sc)
+        self.not_cond = bound.program(E.NotB(bound.condition), sc)
+        self.cond_points = split_points(bound.condition, sc)
+        self.guards = [
+            (
+                bound.program(r.guard, sc),
+                bound.program(E.NotB(r.guard), sc),
+                split_points(r.guard, sc),
+            )
+            for r in bound.rules
+        ]
+
+    def run(self, leaves, lo, hi):
+        """Subtree nodes (nested dicts) for each leaf, and the parts' labels."""
+        roots = [{} for _ in leaves]
+        splits = [0] * len(leaves)
+        pending = [_Part(k, lo[k], hi[k], -1, roots[k]) for k in range(len(leaves))]
+        done: list[_Part] = []
+        while pending:
+            by_stage: dict[int, list[_Part]] = {}
+            for p in pending:
+                by_stage.setdefault(p.stage, []).append(p)
+            pending = []
+            for stage, parts in by_stage.items():
+                LO = np.array([p.lo for p in parts])
+                HI = np.array([p.hi for p in parts])
+                if stage == -1:
+                    yes, no, points = self.cond, self.not_cond, self.cond_points
+                elif stage < len(self.guards):
+                    yes, no, points = self.guards[stage]
+                else:
+                    done += parts  # no rule left: resolved below
+                    continue
+                s_yes, _ = _status(yes, LO, HI)
+                s_no, _ = _status(no, LO, HI)
+                at_point: list[_Part] = []
+                for p, sy, sn in zip(parts, s_yes, s_no, strict=True):
+                    if sy == UNSAT:  # false on the whole part
+                        if stage == -1:
+                            p.node["action"] = int(self.tree.action[leaves[p.owner]])
+                            p.node["kind"] = "old"
+                        else:
+                            p.stage += 1
+                            pending.append(p)
+                        continue
+                    if stage >= 0 and p.fallback < 0:
+                        p.fallback = stage
+                    if sn == UNSAT:  # true on the whole part
+                        self._advance(p, stage, pending, done, holds=True)
+                        continue
+                    cut = _first_split(points, p.lo, p.hi, self.schema)
+                    if cut is not None and splits[p.owner] < MAX_SPLITS:
+                        splits[p.owner] += 1
+                        f, t = cut
+                        (a_lo, a_hi), (b_lo, b_hi) = _split_box(self.schema, p, f, t)
+                        left, right = {}, {}
+                        p.node["split"] = (f, t)
+                        p.node["left"], p.node["right"] = left, right
+                        for bl, bh, nd in ((a_lo, a_hi, left), (b_lo, b_hi, right)):
+                            pending.append(
+                                _Part(p.owner, bl, bh, stage, nd, list(p.approx), p.fallback)
+                            )
+                        continue
+                    # Undecided and nothing left to split on: decide over the part.
+                    if stage == -1:
+                        what = " ".join(_source_text(self.b.spec).split())
+                        p.approx.append(f"condition {what!r} taken to hold on the whole part")
+                        self._advance(p, stage, pending, done, holds=True)
+                    else:
+                        at_point.append(p)
+                if at_point:
+                    self._decide_at_points(yes, stage, at_point, pending, done)
+                    at_point = []
+        return roots, done
+
+    def _decide_at_points(self, prog, stage, parts, pending, done) -> None:
+        """A guard at each part's representative state, exactly (a point box), in one call."""
+        rule = self.b.rules[stage]
+        X = np.array([_representative(self.schema, p.lo, p.hi) for p in parts], dtype=np.float64)
+        st = prog.decide(X, X)
+        for p, s, x in zip(parts, st, X, strict=True):
+            holds = bool(s == SAT) if s != UNKNOWN else bool(E.evaluate(rule.guard, x))
+            p.approx.append(
+                f"guard of rule {rule.index} ({rule.when}) decided at the part's "
+                f"known obstacles: {'true' if holds else 'false'}"
+            )
+            self._advance(p, stage, pending, done, holds=holds)
+
+    def _advance(self, p: _Part, stage: int, pending, done, *, holds: bool) -> None:
+        if stage == -1:
+            p.stage = 0
+            pending.append(p)
+        elif holds:
+            p.node["rule"] = stage
+            done.append(p)
+        else:
+            p.stage += 1
+            pending.append(p)
+
+
+# ----------------------------------------------------------------------------- fix
+
+
+def fix(
+    tree: TreePolicy,
+    specs=None,
+    *,
+    params: dict | None = None,
+    timeout: float | None = 10.0,
+    max_rounds: int = MAX_ROUNDS,
+) -> FixResult:
+    """Repair ``tree`` against ``specs`` by their ``[repair]`` rules; see the module docstring.
+
+    Parameters
+    ----------
+    tree : TreePolicy
+    specs : list of Spec or str, optional
+        Default: every shipped spec that applies to the tree's schema. Every
+        spec must have a ``[repair]`` table.
+    params : dict, optional
+        ``{spec name: {parameter: value}}`` overrides, as ``--param``.
+    timeout : float or None, default=10.0
+        Per-query z3 timeout of the checks.
+    max_rounds : int, default=MAX_ROUNDS
+
+    Returns
+    -------
+    FixResult
+        ``exit_code`` 0 only when the output is certified against every spec.
+
+    Raises
+    ------
+    InputError
+        A spec without ``[repair]``, a rule that does not bind to the schema
+        (unknown action, tag or feature; not a condition), or a rule action
+        the spec forbids.
+    """
+    t0 = time.perf_counter()
+    schema = tree.schema
+    if specs is None:
+        specs = [s for s in (load_spec(n) for n in available_specs()) if schema.name in s.schemas]
+        if not specs:
+            raise InputError(f"no shipped spec applies to schema {schema.name!r}")
+    elif isinstance(specs, (str, Spec)):
+        specs = [specs]
+    bound = _prepare(list(specs), schema, params)
+    current = tree
+    changes: list[dict] = []
+    conflict = None
+    exit_code = ExitCode.VIOLATED
+    rounds = 0
+    report = None
+    for rounds in range(1, max_rounds + 2):
+        report = check([current], [b.spec for b in bound], timeout=timeout)
+        tr = report.trees[0]
+        if any(r.undecided for r in tr.results):
+            exit_code = ExitCode.UNDECIDED
+            break
+        flagged: dict[int, int] = {}
+        for i, r in enumerate(tr.results):
+            for v in r.violations:
+                flagged.setdefault(v.leaf, i)
+        if not flagged:
+            exit_code = ExitCode.OK
+            break
+        if rounds > max_rounds:
+            break
+        current, new_changes, conflict = _round(current, bound, flagged, rounds)
+        changes += new_changes
+        if conflict is not None:
+            report = check([current], [b.spec for b in bound], timeout=timeout)
+            break
+    summary = _summary(tree, current, changes)
+    provenance = {
+        "method": "repair",
+        "parent": {"content_hash": tree.content_hash, "provenance": tree.provenance},
+        "specs": [
+            {"name": b.spec.name, "file_hash": b.spec.file_hash, "parameters": b.spec.parameters}
+            for b in bound
+        ],
+        "summary": summary,
+        "changes": changes,
+    }
+    out = TreePolicy(
+        schema=schema,
+        left=current.left,
+        right=current.right,
+        feature=current.feature,
+        threshold=current.threshold,
+        action=current.action,
+        provenance=provenance,
+    )
+    # The last check was of these very node arrays; only the provenance (and so the
+    # content hash) differs, and no check result depends on the provenance.
+    tr = report.trees[0]
+    report = dataclasses.replace(
+        report, trees=[dataclasses.replace(tr, content_hash=out.content_hash)]
+    )
+    return FixResult(
+        tree=out,
+        report=report,
+        changes=changes,
+        summary=summary,
+        conflict=conflict,
+        rounds=rounds,
+        exit_code=exit_code,
+        time_s=time.perf_counter() - t0,
+        original=tree,
+    )
+
+
+def _source_text(spec: Spec) -> str:
+    return spec._condition[1].text
+
+
+def _round(tree, bound, flagged, round_no):
+    """One realize step: a new tree, its change records, and a conflict if one was proven."""
+    from ..model import edit
+
+    boxes = _Boxes(tree)
+    pos = {int(leaf): k for k, leaf in enumerate(boxes.leaves)}
+    changes, records, conflict = [], [], None
+    schema = tree.schema
+    for i, b in enumerate(bound):
+        leaves = sorted(leaf for leaf, s in flagged.items() if s == i)
+        if not leaves:
+            continue
+        ks = [pos[leaf] for leaf in leaves]
+        lo, hi = boxes.lo[ks], boxes.hi[ks]
+        realizer = _Realizer(tree, b, [o for o in bound if o is not b])
+        roots, done = realizer.run(leaves, lo, hi)
+        # Parts that reached the end of the rules: the first rule not refuted there, or a gap.
+        for p in done:
+            if "rule" in p.node:
+                continue
+            if p.fallback >= 0:
+                p.node["rule"] = p.fallback
+                p.approx.append(f"no guard held at the known obstacles; rule {p.fallback + 1} used")
+                continue
+            st, W = _status(b.cond, p.lo[None], p.hi[None])
+            if st[0] == SAT and conflict is None:
+                conflict = Conflict(
+                    f"no repair rule of spec {b.spec.name!r} applies to this state",
+                    leaves[p.owner],
+                    (b.spec.name,),
+                    W[0].astype(np.float32),
+                )
+            p.node["action"] = int(tree.action[leaves[p.owner]])
+            p.node["kind"] = "old"
+        labelled = [p for p in done if "rule" in p.node]
+        conflict = _choose_actions(schema, b, bound, labelled, leaves, conflict)
+        by_owner: dict[int, list[_Part]] = {}
+        for p in done:
+            by_owner.setdefault(p.owner, []).append(p)
+        for k, leaf in enumerate(leaves):
+            parts = by_owner.get(k, [])
+            sub = _to_subtree(roots[k])
+            rules = sorted({p.node["rule"] + 1 for p in parts if "rule" in p.node})
+            approx = sorted({a for p in parts for a in p.approx})
+            changes.append(Change(leaf, sub))
+            records.append(
+                {
+                    "leaf": leaf,
+                    "spec": b.spec.name,
+                    "rules": rules,
+                    "round": round_no,
+                    "how": "split" if isinstance(sub, Split) else "whole leaf",
+                    "decided_over_box": approx,
+                }
+            )
+    new = edit(tree, changes, method="repair")
+    log = new.provenance["changes"]
+    for rec, entry in zip(records, log, strict=True):
+        rec["old_action"] = entry["old_action"]
+        rec["new"] = entry["new"]
+    return new, records, conflict
+
+
+def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
+    """Pick each labelled part's action from its rule's set; find proven contradictions."""
+    if not parts:
+        return conflict
+    LO = np.array([p.lo for p in parts])
+    HI = np.array([p.hi for p in parts])
+    others = [o for o in bound if o is not b]
+    maybe = {id(o): _status(o.program(o.condition, schema), LO, HI)[0] != UNSAT for o in others}
+    for row, p in enumerate(parts):
+        rule = b.rules[p.node["rule"]]
+        choice = None
+        for a in rule.actions:
+            if not any(a in o.forbidden and maybe[id(o)][row] for o in others):
+                choice = a
+                break
+        if choice is None:
+            choice = rule.actions[0]
+            if conflict is None and not p.approx:
+                conflict = _prove_conflict(schema, b, rule, p, choice, others, leaves)
+        p.node["action"] = choice
+    return conflict
+
+
+def _prove_conflict(schema, b, rule, p, action, others, leaves):
+    earlier = [E.NotB(r.guard) for r in b.rules[: rule.index - 1]]
+    for o in others:
+        if action not in o.forbidden:
+            continue
+        both = E.And((b.condition, rule.guard, *earlier, o.condition))
+        st, W = _status(Program(both, schema), p.lo[None], p.hi[None])
+        if st[0] == SAT:
+            return Conflict(
+                f"spec {b.spec.name!r} (rule {rule.index}) demands "
+                f"{schema.action_names[action]!r}, which spec {o.spec.name!r} forbids here",
+                leaves[p.owner],
+                (b.spec.name, o.spec.name),
+                W[0].astype(np.float32),
+            )
+    return None
+
+
+def _to_subtree(node: dict):
+    """Nested part dicts -> :class:`Split` / action index, merging equal-action siblings."""
+    if "split" in node:
+        left, right = _to_subtree(node["left"]), _to_subtree(node["right"])
+        if not isinstance(left, Split) and not isinstance(right, Split) and left == right:
+            return left
+        f, t = node["split"]
+        return Split(int(f), float(t), left, right)
+    return int(node["action"])
+
+
+def _summary(before: TreePolicy, after: TreePolicy, changes: list) -> dict:
+    original = {c["leaf"] for c in changes if c["leaf"] < before.node_count}
+    split = {c["leaf"] for c in changes if c["leaf"] < before.node_count and c["how"] == "split"}
+    return {
+        "nodes_before": before.node_count,
+        "nodes_after": after.node_count,
+        "nodes_modified": len(original),
+        "leaves_split": len(split),
+        "leaves_relabelled": len(original - split),
+        "nodes_added": after.node_count - before.node_count,
+        "changes": len(changes),
+    }
