@@ -59,6 +59,8 @@ __all__ = ["MAX_ATOM_CELLS", "MAX_ROUNDS", "MAX_SPLITS", "Conflict", "FixResult"
 MAX_SPLITS = 32
 #: A count/any/none/moving term over more cells than this is not split on.
 MAX_ATOM_CELLS = 8
+#: Split moving terms on cells whose position has a fixed frame (see _chain_split).
+CHAIN_SPLITS = True
 #: Rounds of detect-realize-reverify before giving up on a fixed point (exit 1).
 MAX_ROUNDS = 10
 
@@ -315,6 +317,52 @@ def _first_split(points, lo, hi, schema):
     return None
 
 
+def _moving_chains(ir) -> np.ndarray:
+    """Feature indices ``(positions, frames)`` of every moving term in ``ir``."""
+    out: list[tuple] = []
+
+    def walk(n):
+        t = type(n)
+        if t is E.Moving:
+            out.extend(n.chains)
+        elif t is E.Cmp:
+            walk(n.left)
+            walk(n.right)
+        elif t in (E.And, E.Or):
+            for v in n.values:
+                walk(v)
+        elif t is E.Add:
+            for v in n.terms:
+                walk(v)
+        elif t in (E.NotB, E.Abs):
+            walk(n.operand)
+
+    walk(ir)
+    if not out:
+        return np.empty((0, 0), dtype=np.int64)
+    return np.array(list(dict.fromkeys(out)), dtype=np.int64)
+
+
+def _chain_split(chains: np.ndarray, lo, hi):
+    """A moving term's free cell whose grid position has a frame the part already fixes.
+
+    Such a cell decides whether that position moves (it does iff the cell
+    differs from the fixed frame), so splitting on it is decisive and cheap,
+    unlike splitting on every cell of ``moving_cells``. Positions with a known
+    obstacle (a frame fixed to 1) come first: if one of them moves, the scene
+    is moving where it matters, and the leaf keeps its own action there.
+    """
+    if chains.size == 0:
+        return None
+    free = lo[chains] < hi[chains]
+    mixed = free.any(1) & ~free.all(1)
+    if not mixed.any():
+        return None
+    occupied = mixed & ((lo[chains] == 1) & ~free).any(1)
+    k = int(np.argmax(occupied)) if occupied.any() else int(np.argmax(mixed))
+    return int(chains[k][np.argmax(free[k])]), 0.5
+
+
 class _Realizer:
     """Turns the flagged leaves of one round (for one spec) into subtrees."""
 
@@ -325,6 +373,10 @@ class _Realizer:
         self.cond = bound.program(bound.condition, sc)
         self.not_cond = bound.program(E.NotB(bound.condition), sc)
         self.cond_points = split_points(bound.condition, sc)
+        # Per stage (-1: the condition, r: rule r's guard): the grid chains of its moving terms.
+        chains = {-1: _moving_chains(bound.condition)}
+        chains.update({r: _moving_chains(rule.guard) for r, rule in enumerate(bound.rules)})
+        self.chains = chains
         self.guards = [
             (
                 bound.program(r.guard, sc),
@@ -336,6 +388,7 @@ class _Realizer:
 
     def run(self, leaves, lo, hi):
         """Subtree nodes (nested dicts) for each leaf, and the parts' labels."""
+        chains = self.chains
         roots = [{} for _ in leaves]
         splits = [0] * len(leaves)
         pending = [_Part(k, lo[k], hi[k], -1, roots[k]) for k in range(len(leaves))]
@@ -373,6 +426,8 @@ class _Realizer:
                         self._advance(p, stage, pending, done, holds=True)
                         continue
                     cut = _first_split(points, p.lo, p.hi, self.schema)
+                    if cut is None and CHAIN_SPLITS:
+                        cut = _chain_split(chains[stage], p.lo, p.hi)
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
                         splits[p.owner] += 1
                         f, t = cut
@@ -561,7 +616,7 @@ def _round(tree, bound, flagged, round_no):
                 p.node["rule"] = p.fallback
                 p.approx.append(f"no guard held at the known obstacles; rule {p.fallback + 1} used")
                 continue
-            st, W = _status(b.cond, p.lo[None], p.hi[None])
+            st, W = _status(realizer.cond, p.lo[None], p.hi[None])
             if st[0] == SAT and conflict is None:
                 conflict = Conflict(
                     f"no repair rule of spec {b.spec.name!r} applies to this state",
@@ -572,6 +627,8 @@ def _round(tree, bound, flagged, round_no):
             p.node["action"] = int(tree.action[leaves[p.owner]])
             p.node["kind"] = "old"
         labelled = [p for p in done if "rule" in p.node]
+        for p in labelled:
+            p.node["old"] = int(tree.action[leaves[p.owner]])
         conflict = _choose_actions(schema, b, bound, labelled, leaves, conflict)
         by_owner: dict[int, list[_Part]] = {}
         for p in done:
@@ -593,6 +650,8 @@ def _round(tree, bound, flagged, round_no):
                 }
             )
     new = edit(tree, changes, method="repair")
+    if conflict is not None:  # name the leaf of the output tree that the witness reaches
+        conflict = dataclasses.replace(conflict, leaf=int(new.apply(conflict.witness[None])[0]))
     log = new.provenance["changes"]
     for rec, entry in zip(records, log, strict=True):
         rec["old_action"] = entry["old_action"]
@@ -601,7 +660,13 @@ def _round(tree, bound, flagged, round_no):
 
 
 def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
-    """Pick each labelled part's action from its rule's set; find proven contradictions."""
+    """Pick each labelled part's action from its rule's set; find proven contradictions.
+
+    A rule naming several actions uses the one nearest the leaf's own action in
+    (v, w) (ties: schema order) that no other spec forbids where that spec's
+    condition may hold on the part: rotate-right becomes slow-forward-right, not
+    forward-left, so a repair keeps the tree's own turn where it can.
+    """
     if not parts:
         return conflict
     LO = np.array([p.lo for p in parts])
@@ -611,7 +676,7 @@ def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
     for row, p in enumerate(parts):
         rule = b.rules[p.node["rule"]]
         choice = None
-        for a in rule.actions:
+        for a in _nearest_first(schema, rule.actions, int(p.node["old"])):
             if not any(a in o.forbidden and maybe[id(o)][row] for o in others):
                 choice = a
                 break
@@ -621,6 +686,13 @@ def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
                 conflict = _prove_conflict(schema, b, rule, p, choice, others, leaves)
         p.node["action"] = choice
     return conflict
+
+
+def _nearest_first(schema, actions, old: int) -> list[int]:
+    o = schema.actions[old]
+    return sorted(
+        actions, key=lambda a: (math.hypot(schema.actions[a].v - o.v, schema.actions[a].w - o.w), a)
+    )
 
 
 def _prove_conflict(schema, b, rule, p, action, others, leaves):

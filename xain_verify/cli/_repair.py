@@ -1,0 +1,252 @@
+"""``fix``: repair a tree against its specs, re-verify it, and (optionally) measure it."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .._io import atomic_write_text, check_output_path
+from ..exceptions import ExitCode, InputError
+from ._check import _parse_params
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "fix",
+        help="repair a tree by its specs' [repair] rules; exit 0 only when certified",
+        description="Check TREE against each spec, rewrite every violating leaf by the spec's "
+        "[repair] rules (splitting it exactly where the rules' tests are axis-aligned, "
+        "deciding over the leaf's box where they are not), re-verify every spec and repeat "
+        "until none is violated. Leaves no spec flags keep their actions. The output "
+        "tree's provenance records the parent's hash and every change. Default specs: "
+        "every shipped spec for the tree's schema; each needs a [repair] table.",
+        epilog="Exit codes: 0 repaired and certified against every spec (only then are -o "
+        "and --certificate written), 1 specs demand contradictory actions (a witness "
+        "state is printed) or no fixed point, 2 bad input (nothing written), 3 undecided.",
+    )
+    p.add_argument("tree", type=Path, metavar="TREE", help="tree file (.json)")
+    p.add_argument(
+        "--spec",
+        action="append",
+        default=None,
+        metavar="NAME|FILE",
+        help="a shipped spec name or a spec file (repeatable; default: all shipped specs "
+        "for the schema)",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="SPEC.NAME=VALUE",
+        help="override a spec parameter, e.g. blocking.C_F=[3,4,5,6]",
+    )
+    p.add_argument("-s", "--schema", metavar="NAME|FILE", help="schema of a non-shipped tree")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="FIXED.json")
+    p.add_argument(
+        "--certificate", type=Path, metavar="FILE", help="write a JSON certificate (exit 0 only)"
+    )
+    p.add_argument(
+        "--report", type=Path, metavar="FILE", help="write the final check's JSON report"
+    )
+    p.add_argument("--format", choices=["text", "json"], default="text")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
+    )
+    p.add_argument(
+        "--eval",
+        action="append",
+        default=[],
+        metavar="SCENARIO",
+        help="after a certified repair, run the original and the fixed tree on the same "
+        "seeds in SCENARIO and print both Table-I rows (repeatable)",
+    )
+    p.add_argument("--episodes", type=int, default=100, help="--eval episodes (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="--eval: episode k uses seed SEED + k")
+    p.add_argument(
+        "--show", type=int, default=10, metavar="N", help="text: changed leaves listed (10)"
+    )
+    p.set_defaults(func=_fix)
+
+
+def _fix(args) -> ExitCode:
+    from ..model import TreePolicy
+    from ..repair import fix
+    from ..verify import certificate, load_spec, to_json
+
+    if not args.timeout > 0:
+        raise InputError(f"--timeout must be positive, got {args.timeout}")
+    if args.episodes < 1:
+        raise InputError(f"--episodes must be at least 1, got {args.episodes}")
+    outputs = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}
+    for option, path in outputs.items():
+        if path is not None:
+            check_output_path(path, inputs=[args.tree], option=option)
+    tree = TreePolicy.load(args.tree, schema=args.schema)
+    scenarios = []
+    if args.eval:
+        from ..sim import load_scenario
+
+        scenarios = [load_scenario(s) for s in args.eval]
+    specs = None if args.spec is None else [load_spec(s) for s in args.spec]
+    result = fix(tree, specs, params=_parse_params(args.param), timeout=args.timeout)
+
+    doc = _result_dict(result, args)
+    evals = []
+    if result.exit_code == ExitCode.OK:
+        result.tree.save(args.output)
+        if args.certificate is not None:
+            atomic_write_text(
+                args.certificate, json.dumps(certificate(result.report), indent=1) + "\n"
+            )
+        for scenario in scenarios:
+            evals.append(_evaluate(result.original, result.tree, scenario, args))
+        doc["eval"] = evals
+    if args.report is not None:
+        atomic_write_text(args.report, to_json(result.report))
+    if args.format == "json":
+        sys.stdout.write(json.dumps(doc, indent=1) + "\n")
+    else:
+        sys.stdout.write(_text(result, args, doc))
+    return result.exit_code
+
+
+def _result_dict(result, args) -> dict:
+    from ..verify._report import to_dict
+
+    tr = result.report.trees[0]
+    doc = {
+        "tree": str(args.tree),
+        "output": str(args.output) if result.exit_code == ExitCode.OK else None,
+        "exit_code": int(result.exit_code),
+        "verdict": "certified" if result.exit_code == ExitCode.OK else tr.verdict,
+        "rounds": result.rounds,
+        "time_s": result.time_s,
+        "parent_hash": result.original.content_hash,
+        "content_hash": result.tree.content_hash,
+        "summary": {**result.summary, "line": result.summary_line},
+        "specs": [r.name for r in tr.results],
+        "changes": result.changes,
+        "check": to_dict(result.report),
+    }
+    if result.conflict is not None:
+        c = result.conflict
+        doc["conflict"] = {
+            "reason": c.reason,
+            "leaf": c.leaf,
+            "specs": list(c.specs),
+            "witness": c.witness.tolist(),
+            "nonzero": _nonzero(result.tree.schema, c.witness),
+        }
+    return doc
+
+
+def _nonzero(schema, x) -> dict:
+    grid = schema.grid.offset if schema.grid is not None else schema.n_features
+    names = schema.feature_names
+    return {
+        names[i]: float(v) for i, v in enumerate(x.tolist()) if i < grid or (v != 0 and i >= grid)
+    }
+
+
+def _evaluate(original, fixed, scenario, args) -> dict:
+    from ..sim.evaluate import evaluate
+
+    rows = {}
+    for label, policy in (("original", original), ("fixed", fixed)):
+        r = evaluate(policy, scenario=scenario, episodes=args.episodes, seed=args.seed)
+        rows[label] = r.summary
+    a, b = rows["original"], rows["fixed"]
+    worse = []
+    if b["crash_pct"] > a["crash_pct"]:
+        worse.append(f"crash rate rose from {a['crash_pct']:.0f}% to {b['crash_pct']:.0f}%")
+    if b["success_pct"] < a["success_pct"]:
+        worse.append(f"success fell from {a['success_pct']:.0f}% to {b['success_pct']:.0f}%")
+    return {
+        "scenario": scenario.name,
+        "heldout": scenario.heldout,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "original": a,
+        "fixed": b,
+        "worse": worse,
+    }
+
+
+def _text(result, args, doc) -> str:
+    from ..sim.metrics import format_table
+
+    tr = result.report.trees[0]
+    names = ", ".join(r.name for r in tr.results)
+    lines = []
+    if result.exit_code == ExitCode.OK:
+        lines.append(
+            f"{args.tree} -> {args.output}: certified against {names} "
+            f"({result.rounds} rounds, {result.time_s:.2f} s)"
+        )
+    else:
+        verdict = doc["verdict"]
+        lines.append(
+            f"{args.tree}: not repaired ({verdict}, exit {int(result.exit_code)}); no tree written"
+        )
+    lines.append(result.summary_line)
+    by_spec: dict[str, list] = {}
+    for c in result.changes:
+        by_spec.setdefault(c["spec"], []).append(c)
+    for spec, cs in by_spec.items():
+        split = sum(c["how"] == "split" for c in cs)
+        approx = sum(bool(c["decided_over_box"]) for c in cs)
+        lines.append(
+            f"  {spec}: {len(cs)} leaves rewritten ({split} split, {len(cs) - split} whole leaf; "
+            f"{approx} partly decided over the box)"
+        )
+    for c in result.changes[: args.show]:
+        new = c["new"] if isinstance(c["new"], str) else f"subtree ({_actions(c['new'])})"
+        lines.append(
+            f"    leaf {c['leaf']} [{c['spec']}, rules {c['rules']}]: {c['old_action']} -> {new}"
+        )
+        for a in c["decided_over_box"]:
+            lines.append(f"      decided over the box: {a}")
+    if len(result.changes) > args.show:
+        lines.append(f"    ... {len(result.changes) - args.show} more (--format json lists all)")
+    if result.conflict is not None:
+        c = doc["conflict"]
+        shown = ", ".join(f"{k}={v:g}" for k, v in c["nonzero"].items())
+        lines.append(f"conflict at leaf {c['leaf']}: {c['reason']}")
+        lines.append(f"  witness (non-grid features and occupied cells): {shown}")
+    elif result.exit_code != ExitCode.OK:
+        for r in tr.results:
+            if r.violations or r.undecided:
+                lines.append(
+                    f"  {r.name}: {len(r.violations)} violating, {len(r.undecided)} undecided "
+                    "leaves remain"
+                )
+    for e in doc.get("eval", []):
+        held = " (held out)" if e["heldout"] else ""
+        lines.append(
+            f"eval {e['scenario']}{held}, {e['episodes']} episodes, seeds "
+            f"{e['seed']}..{e['seed'] + e['episodes'] - 1}, same seeds for both trees:"
+        )
+        lines.append(format_table({"original": e["original"], "fixed": e["fixed"]}))
+        for w in e["worse"]:
+            lines.append(f"WORSE after repair on {e['scenario']}: {w}")
+    return "\n".join(lines) + "\n"
+
+
+def _actions(sub) -> str:
+    out: list[str] = []
+
+    def walk(n):
+        if isinstance(n, str):
+            if n not in out:
+                out.append(n)
+        else:
+            walk(n["left"])
+            walk(n["right"])
+
+    walk(sub)
+    return ", ".join(out)
