@@ -344,13 +344,14 @@ def _moving_chains(ir) -> np.ndarray:
 
 
 def _chain_split(chains: np.ndarray, lo, hi):
-    """A moving term's free cell whose grid position has a frame the part already fixes.
+    """A moving term's free cell at a grid position where the part fixes an obstacle.
 
-    Such a cell decides whether that position moves (it does iff the cell
-    differs from the fixed frame), so splitting on it is decisive and cheap,
-    unlike splitting on every cell of ``moving_cells``. Positions with a known
-    obstacle (a frame fixed to 1) come first: if one of them moves, the scene
-    is moving where it matters, and the leaf keeps its own action there.
+    A position whose cell is known occupied in some frame moves iff one of its
+    free frames is empty, so splitting on those cells is decisive and cheap
+    (two tests per known obstacle), unlike splitting on every cell of
+    ``moving_cells``: where a known obstacle moves, the scene is moving where
+    it matters and the leaf keeps its own action. Positions known empty are
+    not split on (there are many, and an empty cell says little).
     """
     if chains.size == 0:
         return None
@@ -359,7 +360,9 @@ def _chain_split(chains: np.ndarray, lo, hi):
     if not mixed.any():
         return None
     occupied = mixed & ((lo[chains] == 1) & ~free).any(1)
-    k = int(np.argmax(occupied)) if occupied.any() else int(np.argmax(mixed))
+    if not occupied.any():
+        return None
+    k = int(np.argmax(occupied))
     return int(chains[k][np.argmax(free[k])]), 0.5
 
 
