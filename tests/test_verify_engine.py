@@ -45,7 +45,7 @@ def test_handbuilt_has_exactly_the_known_freezing_leaf(handbuilt):
     assert all(res[n].verdict == "certified" for n in SHIPPED if n != "freezing")
     v = res["freezing"].violations[0]
     assert v.action == "stop" and v.found_by == "intervals"
-    assert v.path == ["occ[t][r0][c4] > 0.5", "occ[t-1][r0][c4] > 0.5"]
+    assert report.trees[0].leaf_path(v) == ["occ[t][r0][c4] > 0.5", "occ[t-1][r0][c4] > 0.5"]
     # The witness is a full state that replays: leaf 18, stop, perfectly still.
     x = np.array(v.witness, dtype=np.float32)
     assert x.shape == (handbuilt.schema.n_features,)
@@ -54,7 +54,8 @@ def test_handbuilt_has_exactly_the_known_freezing_leaf(handbuilt):
     g = handbuilt.schema.grid
     frames = [x[g.indices(f)] for f in range(3)]
     assert np.array_equal(frames[0], frames[1]) and np.array_equal(frames[1], frames[2])
-    assert v.nonzero["occ[t][r0][c4]"] == 1 and "goal_dist" in v.nonzero
+    nonzero = report.trees[0].nonzero(v.witness)
+    assert nonzero["occ[t][r0][c4]"] == 1 and "goal_dist" in nonzero
 
 
 def test_repaired_twin_is_certified_in_both_modes(repaired):
@@ -141,6 +142,7 @@ def test_z3_witness_that_is_not_float32_is_requeried(handbuilt, tmp_path):
     )
     r = results(check([handbuilt], [spec]))["eq"]
     assert r.verdict == "certified"
+    assert r.outcome == "vacuous"  # no float32 state satisfies the condition anywhere
     assert r.z3_queries == 2  # the real query and the float32 re-query
     spec = spec_file(
         tmp_path, "goal_bearing + goal_dist == 0.25 and goal_dist <= 0", "{forward}", "eq2"
@@ -148,24 +150,6 @@ def test_z3_witness_that_is_not_float32_is_requeried(handbuilt, tmp_path):
     r = results(check([handbuilt], [spec]))["eq2"]
     assert r.violating_leaves == [9]
     assert r.violations[0].witness[1] == 0.25
-
-
-def test_float32_segments_enumerate_exactly():
-    for lo, hi in [
-        (1.0, 1.0000009536743164),
-        (-1.0, -0.25),
-        (float(np.float32(-1e-40)), float(np.float32(1e-40))),
-        (0.0, 3.0),
-    ]:
-        segs = _smt.float32_segments(lo, hi)
-        values = [a + k * u for a, u, c in segs for k in (0, c)]
-        assert min(values) == lo and max(values) == float(np.float32(hi))
-        total = sum(c + 1 for _, _, c in segs)
-        bits = np.array([lo, hi], dtype=np.float32).view(np.int32).astype(np.int64)
-        if lo >= 0:
-            assert total == bits[1] - bits[0] + 1
-        elif hi <= 0:
-            assert total == bits[0] - bits[1] + 1
 
 
 def test_first_stops_at_one_violation(fitted):

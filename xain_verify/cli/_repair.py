@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
-from ._check import _parse_params
+from ._check import _parse_params, _spec_files
 
 
 def register(sub) -> None:
@@ -76,24 +76,33 @@ def register(sub) -> None:
 def _fix(args) -> ExitCode:
     from ..model import TreePolicy
     from ..repair import fix
-    from ..verify import certificate, load_spec, to_json
+    from ..verify import ParameterError, certificate, write_json
 
     if not args.timeout > 0:
         raise InputError(f"--timeout must be positive, got {args.timeout}")
     if args.episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {args.episodes}")
-    outputs = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}
-    for option, path in outputs.items():
+    params, written = _parse_params(args.param)
+    # Outputs are checked before any work: never an input (the tree, a spec file), never
+    # each other.
+    inputs = [args.tree, *_spec_files(args)]
+    for option in ("-o", "--certificate", "--report"):
+        path = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}[
+            option
+        ]
         if path is not None:
-            check_output_path(path, inputs=[args.tree], option=option)
+            check_output_path(path, inputs=inputs, option=option)
+            inputs.append(path)
     tree = TreePolicy.load(args.tree, schema=args.schema)
     scenarios = []
     if args.eval:
         from ..sim import load_scenario
 
         scenarios = [load_scenario(s) for s in args.eval]
-    specs = None if args.spec is None else [load_spec(s) for s in args.spec]
-    result = fix(tree, specs, params=_parse_params(args.param), timeout=args.timeout)
+    try:
+        result = fix(tree, args.spec, params=params, timeout=args.timeout)
+    except ParameterError as exc:
+        raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
 
     doc = _result_dict(result, args)
     evals = []
@@ -107,7 +116,7 @@ def _fix(args) -> ExitCode:
             evals.append(_evaluate(result.original, result.tree, scenario, args))
         doc["eval"] = evals
     if args.report is not None:
-        atomic_write_text(args.report, to_json(result.report))
+        write_json(result.report, args.report)
     if args.format == "json":
         sys.stdout.write(json.dumps(doc, indent=1) + "\n")
     else:
@@ -116,8 +125,6 @@ def _fix(args) -> ExitCode:
 
 
 def _result_dict(result, args) -> dict:
-    from ..verify._report import to_dict
-
     tr = result.report.trees[0]
     doc = {
         "tree": str(args.tree),
@@ -131,7 +138,7 @@ def _result_dict(result, args) -> dict:
         "summary": {**result.summary, "line": result.summary_line},
         "specs": [r.name for r in tr.results],
         "changes": result.changes,
-        "check": to_dict(result.report),
+        "check": result.report.to_dict(),
     }
     if result.conflict is not None:
         c = result.conflict

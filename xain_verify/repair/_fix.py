@@ -45,12 +45,13 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..exceptions import ExitCode, InputError
+from .. import _float32
+from ..exceptions import ExitCode
 from ..model import Change, Split, TreePolicy
-from ..verify import Report, available_specs, check, load_spec
+from ..verify import Report, check
 from ..verify import _expr as E
 from ..verify._engine import _Boxes
-from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program, f32_below, f32_floor
+from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
 from ..verify._spec import Spec, bind_repair
 
 __all__ = ["MAX_ATOM_CELLS", "MAX_ROUNDS", "MAX_SPLITS", "Conflict", "FixResult", "fix"]
@@ -144,22 +145,16 @@ class _Bound:
         return self.programs[key][0]
 
 
-def _prepare(specs, schema, params) -> list[_Bound]:
+def _prepare(tree, specs, params) -> list[_Bound]:
+    """The specs chosen and given parameters exactly as :func:`~xain_verify.verify.check` does."""
+    from ..verify import _choose, _key, _route_params
+
+    chosen = _route_params(_choose([tree], specs), params or {})[_key(tree, specs)]
     out = []
-    names = set()
-    for s in specs:
-        spec = s if isinstance(s, Spec) else load_spec(s)
-        if params and spec.name in params:
-            spec = load_spec(spec.path, params=params[spec.name])
-        names.add(spec.name)
-        bound = spec.bind(schema)
-        out.append(_Bound(spec, bound.condition, bound.forbidden, bind_repair(spec, schema)))
-    for name in params or {}:
-        if name not in names:
-            raise InputError(
-                f"parameters given for spec {name!r}, which is not being repaired",
-                fix=f"specs being repaired: {', '.join(sorted(names))}",
-            )
+    for spec in chosen:
+        spec = spec.spec if hasattr(spec, "spec") else spec
+        bound = spec.bind(tree.schema)
+        out.append(_Bound(spec, bound.condition, bound.forbidden, bind_repair(spec, tree.schema)))
     return out
 
 
@@ -208,7 +203,7 @@ def _thresholds(schema, f: int, b: Fraction) -> list[float]:
     if kind == "int":
         lo = math.floor(b)
         return [lo - 0.5, lo + 0.5] if b == lo else [lo + 0.5]
-    return [f32_below(b), f32_floor(b)]
+    return [_float32.below(b), _float32.floor(b)]
 
 
 def split_points(ir, schema) -> list[tuple[int, float]]:
@@ -500,7 +495,8 @@ def fix(
         Default: every shipped spec that applies to the tree's schema. Every
         spec must have a ``[repair]`` table.
     params : dict, optional
-        ``{spec name: {parameter: value}}`` overrides, as ``--param``.
+        Parameter overrides keyed ``"SPEC.NAME"``, as for
+        :func:`~xain_verify.verify.check` (and ``--param``).
     timeout : float or None, default=10.0
         Per-query z3 timeout of the checks.
     max_rounds : int, default=MAX_ROUNDS
@@ -519,13 +515,13 @@ def fix(
     """
     t0 = time.perf_counter()
     schema = tree.schema
-    if specs is None:
-        specs = [s for s in (load_spec(n) for n in available_specs()) if schema.name in s.schemas]
-        if not specs:
-            raise InputError(f"no shipped spec applies to schema {schema.name!r}")
-    elif isinstance(specs, (str, Spec)):
-        specs = [specs]
-    bound = _prepare(list(specs), schema, params)
+    bound = _prepare(tree, specs, params)
+    checked = [b.spec for b in bound]
+
+    def verify(t):
+        # vacuous="error": a spec no tree can violate certifies nothing (exit 2).
+        return check([t], checked, timeout=timeout, vacuous="error")
+
     current = tree
     changes: list[dict] = []
     conflict = None
@@ -533,7 +529,7 @@ def fix(
     rounds = 0
     report = None
     for rounds in range(1, max_rounds + 2):
-        report = check([current], [b.spec for b in bound], timeout=timeout)
+        report = verify(current)
         tr = report.trees[0]
         if any(r.undecided for r in tr.results):
             exit_code = ExitCode.UNDECIDED
@@ -550,7 +546,7 @@ def fix(
         current, new_changes, conflict = _round(current, bound, flagged, rounds)
         changes += new_changes
         if conflict is not None:
-            report = check([current], [b.spec for b in bound], timeout=timeout)
+            report = verify(current)
             break
     summary = _summary(tree, current, changes)
     provenance = {
@@ -576,7 +572,7 @@ def fix(
     # content hash) differs, and no check result depends on the provenance.
     tr = report.trees[0]
     report = dataclasses.replace(
-        report, trees=[dataclasses.replace(tr, content_hash=out.content_hash)]
+        report, trees=[dataclasses.replace(tr, content_hash=out.content_hash, tree=out)]
     )
     return FixResult(
         tree=out,
