@@ -210,7 +210,12 @@ def test_shipped_specs_load_and_bind(crowdnav):
 def test_shipped_defaults():
     assert load_spec("freezing").parameters == {"m_A": 1}
     assert load_spec("collision").parameters == {"C_F": [4, 5], "n": 2}
-    assert load_spec("blocking").parameters == {"m_A": 1, "C_F": [4, 5], "n_r": 3}
+    assert load_spec("blocking").parameters == {
+        "m_A": 1,
+        "C_F": [4, 5],
+        "n_r": 3,
+        "bearing_max": 0.8,
+    }
 
 
 def test_error_position_is_inside_the_toml_file(tmp_path, crowdnav):

@@ -195,15 +195,21 @@ def _linear(ir):
     return None
 
 
-def _thresholds(schema, f: int, b: Fraction) -> list[float]:
-    """float32-exact thresholds that separate ``x < b``, ``x == b`` and ``x > b`` for feature f."""
+_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+
+
+def _thresholds(schema, f: int, b: Fraction, op: str) -> list[float]:
+    """The float32-exact threshold(s) ``t`` with ``x <= t`` iff ``x op b`` (or its negation)."""
     kind = schema.features[f].kind
     if kind == "binary":
         return [0.5]
     if kind == "int":
-        lo = math.floor(b)
-        return [lo - 0.5, lo + 0.5] if b == lo else [lo + 0.5]
-    return [_float32.below(b), _float32.floor(b)]
+        at = {"<=": [math.floor(b) + 0.5], "<": [math.ceil(b) - 0.5]}
+    else:
+        at = {"<=": [_float32.floor(b)], "<": [_float32.below(b)]}
+    at[">"], at[">="] = at["<="], at["<"]
+    at["=="] = at["!="] = list(dict.fromkeys(at["<"] + at["<="]))
+    return at[op]
 
 
 def split_points(ir, schema) -> list[tuple[int, float]]:
@@ -216,16 +222,19 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
     """
     out: list[tuple[int, float]] = []
 
+    def bound(f, a, k, op, c):
+        # a * x + k  op  c, as thresholds on x.
+        out.extend((f, t) for t in _thresholds(schema, f, (c - k) / a, op if a > 0 else _FLIP[op]))
+
     def cmp(c):
-        for side, other in ((c.left, c.right), (c.right, c.left)):
+        for side, other, op in ((c.left, c.right, c.op), (c.right, c.left, _FLIP[c.op])):
             if type(side) is E.Abs:
                 lin, k = _linear(side.operand), _linear(other)
                 if lin is not None and k is not None and len(lin[0]) == 1 and not k[0]:
+                    # |y| op c: y op c, and y (flipped op) -c.
                     ((f, a),) = lin[0].items()
-                    for sign in (1, -1):
-                        out.extend(
-                            (f, t) for t in _thresholds(schema, f, (sign * k[1] - lin[1]) / a)
-                        )
+                    bound(f, a, lin[1], op, k[1])
+                    bound(f, a, lin[1], _FLIP[op], -k[1])
                 return
         if type(c.left) is E.Moving or type(c.right) is E.Moving:
             mov = c.left if type(c.left) is E.Moving else c.right
@@ -242,7 +251,7 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
         coef = {k: v for k, v in coef.items() if v != 0}
         if len(coef) == 1:
             ((f, v),) = coef.items()
-            out.extend((f, t) for t in _thresholds(schema, f, (b[1] - a[1]) / v))
+            bound(f, v, a[1] - b[1], c.op, Fraction(0))
         elif len(coef) <= MAX_ATOM_CELLS and all(schema.features[f].kind == "binary" for f in coef):
             out.extend((f, 0.5) for f in coef)
 
@@ -267,7 +276,7 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
 class _Part:
     """A sub-box of a flagged leaf on its way to a label."""
 
-    owner: int  # index into the round's flagged leaves
+    owner: int  # index into the items of one realizer run
     lo: np.ndarray
     hi: np.ndarray
     stage: int  # -1: deciding the condition; r >= 0: deciding rule r's guard
@@ -384,13 +393,18 @@ class _Realizer:
             for r in bound.rules
         ]
 
-    def run(self, leaves, lo, hi):
-        """Subtree nodes (nested dicts) for each leaf, and the parts' labels."""
+    def run(self, leaves, lo, hi, roots, splits):
+        """Fill each item's node dict (item k: tree leaf ``leaves[k]``, box ``lo[k]..hi[k]``).
+
+        Returns the parts that got a rule (or ran out of rules) and the parts
+        where the condition is false, which keep the leaf's own action (and
+        may go on to the next spec that flags the leaf). ``splits`` counts the
+        tests added per item, shared across specs of one leaf.
+        """
         chains = self.chains
-        roots = [{} for _ in leaves]
-        splits = [0] * len(leaves)
         pending = [_Part(k, lo[k], hi[k], -1, roots[k]) for k in range(len(leaves))]
         done: list[_Part] = []
+        kept: list[_Part] = []
         while pending:
             by_stage: dict[int, list[_Part]] = {}
             for p in pending:
@@ -413,7 +427,7 @@ class _Realizer:
                     if sy == UNSAT:  # false on the whole part
                         if stage == -1:
                             p.node["action"] = int(self.tree.action[leaves[p.owner]])
-                            p.node["kind"] = "old"
+                            kept.append(p)
                         else:
                             p.stage += 1
                             pending.append(p)
@@ -448,7 +462,7 @@ class _Realizer:
                 if at_point:
                     self._decide_at_points(yes, stage, at_point, pending, done)
                     at_point = []
-        return roots, done
+        return done, kept
 
     def _decide_at_points(self, prog, stage, parts, pending, done) -> None:
         """A guard at each part's representative state, exactly (a point box), in one call."""
@@ -534,10 +548,10 @@ def fix(
         if any(r.undecided for r in tr.results):
             exit_code = ExitCode.UNDECIDED
             break
-        flagged: dict[int, int] = {}
+        flagged: dict[int, list[int]] = {}
         for i, r in enumerate(tr.results):
             for v in r.violations:
-                flagged.setdefault(v.leaf, i)
+                flagged.setdefault(v.leaf, []).append(i)
         if not flagged:
             exit_code = ExitCode.OK
             break
@@ -597,16 +611,32 @@ def _round(tree, bound, flagged, round_no):
 
     boxes = _Boxes(tree)
     pos = {int(leaf): k for k, leaf in enumerate(boxes.leaves)}
-    changes, records, conflict = [], [], None
+    conflict = None
     schema = tree.schema
+    order = sorted(flagged)
+    roots = {leaf: {} for leaf in order}
+    splits = dict.fromkeys(order, 0)
+    # Open parts per leaf, still to be handed to the leaf's next flagging spec.
+    open_parts = {leaf: [(boxes.lo[pos[leaf]], boxes.hi[pos[leaf]], roots[leaf])] for leaf in order}
+    used: dict[int, list] = {leaf: [] for leaf in order}  # (spec, rule) pairs
+    approx: dict[int, set] = {leaf: set() for leaf in order}
     for i, b in enumerate(bound):
-        leaves = sorted(leaf for leaf, s in flagged.items() if s == i)
-        if not leaves:
+        items = [(leaf, part) for leaf in order if i in flagged[leaf] for part in open_parts[leaf]]
+        if not items:
             continue
-        ks = [pos[leaf] for leaf in leaves]
-        lo, hi = boxes.lo[ks], boxes.hi[ks]
+        leaves = [leaf for leaf, _ in items]
+        lo = np.array([part[0] for _, part in items])
+        hi = np.array([part[1] for _, part in items])
+        nodes = [part[2] for _, part in items]
+        budget = [splits[leaf] for leaf in leaves]
         realizer = _Realizer(tree, b, [o for o in bound if o is not b])
-        roots, done = realizer.run(leaves, lo, hi)
+        done, kept = realizer.run(leaves, lo, hi, nodes, budget)
+        for k, leaf in enumerate(leaves):
+            splits[leaf] = max(splits[leaf], budget[k])
+        for leaf in {leaf for leaf, _ in items}:
+            open_parts[leaf] = []
+        for p in kept:
+            open_parts[leaves[p.owner]].append((p.lo, p.hi, p.node))
         # Parts that reached the end of the rules: the first rule not refuted there, or a gap.
         for p in done:
             if "rule" in p.node:
@@ -624,30 +654,29 @@ def _round(tree, bound, flagged, round_no):
                     W[0].astype(np.float32),
                 )
             p.node["action"] = int(tree.action[leaves[p.owner]])
-            p.node["kind"] = "old"
         labelled = [p for p in done if "rule" in p.node]
         for p in labelled:
             p.node["old"] = int(tree.action[leaves[p.owner]])
+            leaf = leaves[p.owner]
+            if (b.spec.name, p.node["rule"] + 1) not in used[leaf]:
+                used[leaf].append((b.spec.name, p.node["rule"] + 1))
+            approx[leaf].update(f"{b.spec.name}: {a}" for a in p.approx)
         conflict = _choose_actions(schema, b, bound, labelled, leaves, conflict)
-        by_owner: dict[int, list[_Part]] = {}
-        for p in done:
-            by_owner.setdefault(p.owner, []).append(p)
-        for k, leaf in enumerate(leaves):
-            parts = by_owner.get(k, [])
-            sub = _to_subtree(roots[k])
-            rules = sorted({p.node["rule"] + 1 for p in parts if "rule" in p.node})
-            approx = sorted({a for p in parts for a in p.approx})
-            changes.append(Change(leaf, sub))
-            records.append(
-                {
-                    "leaf": leaf,
-                    "spec": b.spec.name,
-                    "rules": rules,
-                    "round": round_no,
-                    "how": "split" if isinstance(sub, Split) else "whole leaf",
-                    "decided_over_box": approx,
-                }
-            )
+    changes, records = [], []
+    for leaf in order:
+        sub = _to_subtree(roots[leaf])
+        changes.append(Change(leaf, sub))
+        records.append(
+            {
+                "leaf": leaf,
+                "spec": bound[flagged[leaf][0]].spec.name,
+                "specs": [bound[i].spec.name for i in flagged[leaf]],
+                "rules": [f"{name}#{r}" for name, r in sorted(used[leaf])],
+                "round": round_no,
+                "how": "split" if isinstance(sub, Split) else "whole leaf",
+                "decided_over_box": sorted(approx[leaf]),
+            }
+        )
     new = edit(tree, changes, method="repair")
     if conflict is not None:  # name the leaf of the output tree that the witness reaches
         conflict = dataclasses.replace(conflict, leaf=int(new.apply(conflict.witness[None])[0]))
