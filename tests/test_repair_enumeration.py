@@ -18,7 +18,7 @@ witness must reach the named leaf and satisfy both specs' conditions.
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_verify_differential import CONDITIONS, SCHEMA, STATES, np_eval, trees
 
@@ -75,6 +75,8 @@ def _check_fixed(tree, drawn, tmp_path):
     spec_objs = [_write(tmp_path, k, *s) for k, s in enumerate(drawn)]
     bound = [s.bind(SCHEMA) for s in spec_objs]
     before = check([tree], spec_objs).trees[0]
+    # A vacuous spec (no state satisfies its condition) certifies nothing: fix refuses it.
+    assume(all(r.non_vacuous is not False for r in before.results))
     flagged = {leaf for r in before.results for leaf in r.violating_leaves}
     result = fix(tree, spec_objs)
     if result.exit_code == ExitCode.VIOLATED:

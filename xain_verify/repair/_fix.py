@@ -710,7 +710,7 @@ def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
                 break
         if choice is None:
             choice = rule.actions[0]
-            if conflict is None and not p.approx:
+            if conflict is None:
                 conflict = _prove_conflict(schema, b, rule, p, choice, others, leaves)
         p.node["action"] = choice
     return conflict
@@ -728,8 +728,14 @@ def _prove_conflict(schema, b, rule, p, action, others, leaves):
     for o in others:
         if action not in o.forbidden:
             continue
-        both = E.And((b.condition, rule.guard, *earlier, o.condition))
+        both = E.And(tuple(dict.fromkeys((b.condition, rule.guard, *earlier, o.condition))))
         st, W = _status(Program(both, schema), p.lo[None], p.hi[None])
+        if st[0] == UNKNOWN:
+            # Intervals left it open: try the part's own corners, exactly.
+            for x in (_representative(schema, p.lo, p.hi), p.lo, p.hi):
+                if E.evaluate(both, x.astype(np.float32)):
+                    st, W = np.array([SAT]), x[None]
+                    break
         if st[0] == SAT:
             return Conflict(
                 f"spec {b.spec.name!r} (rule {rule.index}) demands "
