@@ -32,7 +32,7 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the frame the path leaves
     # open: where the obstacle was not there at t-2 the scene moves and stop is allowed.
     assert "1 of 19 nodes modified; 1 leaves split (+2 nodes)" in stdout
-    assert "leaf 18 [freezing" in stdout and "stop -> subtree (stop, rotate-left)" in stdout
+    assert "leaf 18 [freezing#1]: stop -> subtree (stop, rotate-left)" in stdout
     fixed = TreePolicy.load(out)
     parent = TreePolicy.load(HANDBUILT)
     prov = fixed.provenance

@@ -203,19 +203,18 @@ def _text(result, args, doc) -> str:
     lines.append(result.summary_line)
     by_spec: dict[str, list] = {}
     for c in result.changes:
-        by_spec.setdefault(c["spec"], []).append(c)
-    for spec, cs in by_spec.items():
+        for spec in c["specs"]:
+            by_spec.setdefault(spec, []).append(c)
+    for spec, cs in sorted(by_spec.items()):
         split = sum(c["how"] == "split" for c in cs)
-        approx = sum(bool(c["decided_over_box"]) for c in cs)
+        approx = sum(any(a.startswith(f"{spec}:") for a in c["decided_over_box"]) for c in cs)
         lines.append(
             f"  {spec}: {len(cs)} leaves rewritten ({split} split, {len(cs) - split} whole leaf; "
             f"{approx} partly decided over the box)"
         )
     for c in result.changes[: args.show]:
         new = c["new"] if isinstance(c["new"], str) else f"subtree ({_actions(c['new'])})"
-        lines.append(
-            f"    leaf {c['leaf']} [{c['spec']}, rules {c['rules']}]: {c['old_action']} -> {new}"
-        )
+        lines.append(f"    leaf {c['leaf']} [{', '.join(c['rules'])}]: {c['old_action']} -> {new}")
         for a in c["decided_over_box"]:
             lines.append(f"      decided over the box: {a}")
     if len(result.changes) > args.show:

@@ -64,14 +64,19 @@ def subtree_nodes(sub: int | Split) -> int:
 
 def subtree_to_json(sub: int | Split, schema):
     """A subtree as JSON: an action name, or ``{feature, threshold, left, right}``."""
-    if isinstance(sub, Split):
-        return {
-            "feature": schema.feature_names[sub.feature],
-            "threshold": sub.threshold,
-            "left": subtree_to_json(sub.left, schema),
-            "right": subtree_to_json(sub.right, schema),
-        }
-    return schema.action_names[int(sub)]
+    features, actions = schema.feature_names, schema.action_names
+
+    def walk(n):
+        if isinstance(n, Split):
+            return {
+                "feature": features[n.feature],
+                "threshold": n.threshold,
+                "left": walk(n.left),
+                "right": walk(n.right),
+            }
+        return actions[int(n)]
+
+    return walk(sub)
 
 
 def _check_subtree(sub, schema, where: str) -> None:

@@ -285,9 +285,16 @@ class _Part:
     fallback: int = -1  # first rule whose guard was not refuted on this part
 
 
-def _status(prog: Program, lo, hi):
-    st, W, _ = prog.decide_split(lo, hi)
-    return st, W
+def _status(prog: Program, lo, hi, *, witnesses: bool = False):
+    """UNSAT/SAT/UNKNOWN per box; case splits (and witnesses) only where needed."""
+    if witnesses:
+        st, W, _ = prog.decide_split(lo, hi)
+        return st, W
+    st = prog.decide(lo, hi)
+    open_ = np.flatnonzero(st == UNKNOWN)
+    if open_.size:
+        st[open_] = prog.decide_split(lo[open_], hi[open_])[0]
+    return st, None
 
 
 def _representative(schema, lo, hi) -> np.ndarray:
@@ -419,6 +426,12 @@ class _Realizer:
                     yes, no, points = self.guards[stage]
                 else:
                     done += parts  # no rule left: resolved below
+                    continue
+                if stage >= 0 and self.b.rules[stage].guard == E.TRUE:
+                    # `when` omitted: the rule applies to every part that gets here.
+                    for p in parts:
+                        p.fallback = stage if p.fallback < 0 else p.fallback
+                        self._advance(p, stage, pending, done, holds=True)
                     continue
                 s_yes, _ = _status(yes, LO, HI)
                 s_no, _ = _status(no, LO, HI)
@@ -645,7 +658,7 @@ def _round(tree, bound, flagged, round_no):
                 p.node["rule"] = p.fallback
                 p.approx.append(f"no guard held at the known obstacles; rule {p.fallback + 1} used")
                 continue
-            st, W = _status(realizer.cond, p.lo[None], p.hi[None])
+            st, W = _status(realizer.cond, p.lo[None], p.hi[None], witnesses=True)
             if st[0] == SAT and conflict is None:
                 conflict = Conflict(
                     f"no repair rule of spec {b.spec.name!r} applies to this state",
@@ -700,7 +713,16 @@ def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
     LO = np.array([p.lo for p in parts])
     HI = np.array([p.hi for p in parts])
     others = [o for o in bound if o is not b]
-    maybe = {id(o): _status(o.program(o.condition, schema), LO, HI)[0] != UNSAT for o in others}
+    maybe = {}
+    for o in others:
+        # Only parts whose rule offers an action this spec forbids need its condition.
+        rows = np.array(
+            [bool(o.forbidden & set(b.rules[p.node["rule"]].actions)) for p in parts], dtype=bool
+        )
+        m = np.zeros(len(parts), dtype=bool)
+        if rows.any():
+            m[rows] = _status(o.program(o.condition, schema), LO[rows], HI[rows])[0] != UNSAT
+        maybe[id(o)] = m
     for row, p in enumerate(parts):
         rule = b.rules[p.node["rule"]]
         choice = None
@@ -729,7 +751,7 @@ def _prove_conflict(schema, b, rule, p, action, others, leaves):
         if action not in o.forbidden:
             continue
         both = E.And(tuple(dict.fromkeys((b.condition, rule.guard, *earlier, o.condition))))
-        st, W = _status(Program(both, schema), p.lo[None], p.hi[None])
+        st, W = _status(Program(both, schema), p.lo[None], p.hi[None], witnesses=True)
         if st[0] == UNKNOWN:
             # Intervals left it open: try the part's own corners, exactly.
             for x in (_representative(schema, p.lo, p.hi), p.lo, p.hi):
