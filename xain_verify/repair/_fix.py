@@ -58,8 +58,10 @@ __all__ = ["MAX_ATOM_CELLS", "MAX_ROUNDS", "MAX_SPLITS", "Conflict", "FixResult"
 
 #: Splits added at most per flagged leaf per round; past it the part is decided over its box.
 MAX_SPLITS = 32
-#: A count/any/none/moving term over more cells than this is not split on.
+#: A count or moving term over more cells than this is not split on.
 MAX_ATOM_CELLS = 8
+#: An any/none/all term (a chain of one test per cell) is split on up to this many cells.
+MAX_CHAIN_CELLS = 32
 #: Split moving terms on cells whose position has a fixed frame (see _chain_split).
 CHAIN_SPLITS = True
 #: Rounds of detect-realize-reverify before giving up on a fixed point (exit 1).
@@ -212,6 +214,21 @@ def _thresholds(schema, f: int, b: Fraction, op: str) -> list[float]:
     return at[op]
 
 
+def _is_any_none_all(coef: dict, k: Fraction, op: str) -> bool:
+    """Whether ``sum(coef * x) + k op 0`` over binary cells is any/none/all (a chain of tests)."""
+    signs = set(coef.values())
+    if signs not in ({Fraction(1)}, {Fraction(-1)}):
+        return False
+    n = len(coef)
+    sign = next(iter(signs))
+    # sum op' b, with the sum of the cells (0..n) on the left.
+    b, op = -k / sign, op if sign > 0 else _FLIP[op]
+    at = {"<=": [math.floor(b) + 0.5], "<": [math.ceil(b) - 0.5]}
+    at[">"], at[">="] = at["<="], at["<"]
+    at["=="] = at["!="] = at["<"] + at["<="]
+    return all(t in (0.5, n - 0.5) or t < 0 or t > n for t in at[op])
+
+
 def split_points(ir, schema) -> list[tuple[int, float]]:
     """Axis-aligned tests ``(feature, float32 threshold)`` that decide the atoms of ``ir``.
 
@@ -252,7 +269,10 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
         if len(coef) == 1:
             ((f, v),) = coef.items()
             bound(f, v, a[1] - b[1], c.op, Fraction(0))
-        elif len(coef) <= MAX_ATOM_CELLS and all(schema.features[f].kind == "binary" for f in coef):
+        elif all(schema.features[f].kind == "binary" for f in coef) and (
+            len(coef) <= MAX_ATOM_CELLS
+            or (len(coef) <= MAX_CHAIN_CELLS and _is_any_none_all(coef, a[1] - b[1], c.op))
+        ):
             out.extend((f, 0.5) for f in coef)
 
     def walk(n):
