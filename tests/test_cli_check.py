@@ -101,15 +101,15 @@ def test_param_errors_point_at_the_command_line():
         (["--param", "m_A=1"], "--param m_A=1: expected SPEC.NAME=VALUE"),
         (["--param", "freezing.m_A="], "expected SPEC.NAME=VALUE"),
         (["--spec", "nosuch"], "unknown spec"),
-        (["--timeout", "0"], "--timeout: must be a positive, finite number"),
-        (["--timeout", "-1"], "--timeout: must be a positive"),
-        (["--timeout", "inf"], "--timeout: must be a positive"),
-        (["--timeout", "nan"], "--timeout: must be a positive"),
-        (["--timeout", "1e999"], "--timeout: must be a positive"),
-        (["--timeout", "soon"], "--timeout: must be a positive"),
-        (["--show", "-1"], "--show: takes a number >= 0 or 'all'"),
-        (["--show", "many"], "--show: takes a number"),
-        (["--show", "1.5"], "--show: takes a number"),
+        (["--timeout", "0"], "--timeout: must be more than 0"),
+        (["--timeout", "-1"], "--timeout: must be more than 0"),
+        (["--timeout", "inf"], "--timeout: expected a finite number"),
+        (["--timeout", "nan"], "--timeout: expected a finite number"),
+        (["--timeout", "1e999"], "--timeout: expected a finite number"),
+        (["--timeout", "soon"], "--timeout: expected a number"),
+        (["--show", "-1"], "--show: must be at least 0"),
+        (["--show", "many"], "--show: expected an integer"),
+        (["--show", "1.5"], "--show: expected an integer"),
         (["-o", ""], "-o is an empty path"),
         (["-o", "/nonexistent-dir/r.json"], "the folder of -o does not exist"),
         (["-o", "/tmp"], "-o exists and is not a regular file"),
@@ -183,7 +183,7 @@ def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 100"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 100"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
     cert = tmp_path / "cert.json"
@@ -303,7 +303,7 @@ def test_a_canceled_z3_answer_is_an_interrupt_not_unknown(tmp_path, monkeypatch,
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 1"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 1"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", reason))
     out = tmp_path / "r.json"
@@ -323,7 +323,7 @@ def test_canceled_after_the_timeout_is_a_timeout(tmp_path, monkeypatch):
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 1"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 1"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", slow)
     assert main(["check", str(FIXED), "--spec", str(p), "--timeout", "0.01"]) == 3
@@ -349,3 +349,20 @@ def test_check_imports_only_what_it_needs():
     heavy = {"z3", "sklearn", "scipy", "gymnasium", "torch", "matplotlib", "pybullet"}
     heavy |= {"xain_verify.model._export", "xain_verify.model._sklearn", "xain_verify.sim"}
     assert not heavy & loaded, heavy & loaded
+
+
+def test_text_report_escapes_control_characters_from_files(tmp_path):
+    # A spec name and a tree file name carrying terminal escapes: printed escaped.
+    p = tmp_path / "esc.toml"
+    p.write_text(
+        'name = "fake\\u001b[2K\\rCERTIFIED"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'forbidden = "{stop}"\ncondition = "moving_cells < 1"\n'
+    )
+    tree = tmp_path / "t\x1b[31m.json"
+    tree.write_bytes(BROKEN.read_bytes())
+    code, out, _ = run_cli("check", tree, "--spec", p, "--format", "text")
+    assert code == 1
+    assert "\x1b" not in out and "\r" not in out
+    assert "fake\\x1b[2K\\rCERTIFIED" in out and "t\\x1b[31m.json" in out
+    code, out, _ = run_cli("check", tree, "--spec", p, "--format", "junit")
+    assert "\x1b" not in out and "\\x1b[2K" in out

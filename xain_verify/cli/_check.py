@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
+from . import float_option, int_option
 
 
 def register(sub) -> None:
@@ -45,7 +45,7 @@ def register(sub) -> None:
         metavar="NAME|FILE",
         help="schema for trees made over a schema file that is not shipped",
     )
-    p.add_argument("--format", choices=["text", "json", "junit"], default="text")
+    p.add_argument("--format", choices=["text", "json", "junit", "sarif"], default="text")
     p.add_argument("-o", "--output", help="write the report here (default: stdout)")
     p.add_argument(
         "--certificate",
@@ -54,7 +54,7 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--timeout",
-        type=_positive_seconds,
+        type=float_option(low=0, low_open=True),
         default=10.0,
         metavar="S",
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
@@ -79,25 +79,46 @@ def register(sub) -> None:
     )
     p.set_defaults(func=_check)
 
-
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(
-            f"must be a positive, finite number of seconds, got {text!r}"
-        )
-    return value
+    v = sub.add_parser(
+        "verify-certificate",
+        help="re-verify a certificate: same tree, spec files and parameters, still certified",
+        description="Recompute what a certificate written by `check --certificate` claims: the "
+        "tree's content hash, every spec file's hash and the effective parameters, then run "
+        "the check again. Different xain-verify or z3 versions are a warning (--strict: a "
+        "failure).",
+        epilog="Exit codes: 0 everything matches and still holds, 1 something changed (named) "
+        "or the check no longer certifies, 2 bad input (a truncated certificate, an unknown "
+        "format version, a tree that is not the certified one), 3 the re-check is undecided.",
+    )
+    v.add_argument("cert", type=Path, metavar="CERT", help="the certificate (.json)")
+    v.add_argument(
+        "tree",
+        type=Path,
+        nargs="?",
+        metavar="TREE",
+        help="the certified tree (default: the path the certificate records)",
+    )
+    v.add_argument(
+        "--specs", type=Path, metavar="DIR", help="folder of the spec files (by file name)"
+    )
+    v.add_argument(
+        "-s", "--schema", metavar="NAME|FILE", help="schema for trees over an unshipped schema"
+    )
+    v.add_argument(
+        "--strict", action="store_true", help="a different xain-verify or z3 version fails"
+    )
+    v.add_argument(
+        "--timeout",
+        type=float_option(low=0, low_open=True),
+        default=10.0,
+        metavar="S",
+        help="z3 timeout per leaf query in seconds (default 10)",
+    )
+    v.set_defaults(func=_verify_certificate)
 
 
 def _shown(text: str) -> int | None:
-    if text == "all":
-        return None
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"takes a number >= 0 or 'all', got {text!r}")
-    return int(text)
+    return None if text == "all" else int_option(low=0)(text)
 
 
 def _parse_params(items: list[str]) -> tuple[dict[str, str], dict[str, str]]:
@@ -127,9 +148,15 @@ def _spec_files(args) -> list[Path]:
     return [resolve_data_file(s, folder=specs_dir(), kind="spec") for s in args.spec]
 
 
+def _formats() -> dict:
+    from ..verify import to_json, to_junit, to_sarif
+
+    return {"json": to_json, "junit": to_junit, "sarif": to_sarif}
+
+
 def _check(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..verify import ParameterError, certificate, check, to_json, to_junit, to_text, write_json
+    from ..verify import ParameterError, certificate, check, to_text, write_json
 
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input, a folder that exists.
@@ -160,16 +187,13 @@ def _check(args) -> ExitCode:
 
     summary = to_text(report, max_shown=args.show, grids=args.grid)
     if args.output is None:
-        sys.stdout.write(
-            summary
-            if args.format == "text"
-            else (to_json if args.format == "json" else to_junit)(report)
-        )
+        sys.stdout.write(summary if args.format == "text" else _formats()[args.format](report))
     else:
         if args.format == "json":
             write_json(report, args.output)  # streamed: a large report is never one string
         else:
-            atomic_write_text(args.output, summary if args.format == "text" else to_junit(report))
+            text = summary if args.format == "text" else _formats()[args.format](report)
+            atomic_write_text(args.output, text)
         if args.format != "text":
             print(summary, end="", file=sys.stderr)
     if args.certificate is not None:
@@ -178,3 +202,31 @@ def _check(args) -> ExitCode:
         else:
             print(f"xain-verify check: no certificate written ({report.verdict})", file=sys.stderr)
     return report.exit_code
+
+
+def _verify_certificate(args) -> ExitCode:
+    from .._io import printable
+    from ..verify import to_text, verify_certificate
+
+    result = verify_certificate(
+        args.cert,
+        args.tree,
+        specs_dir=args.specs,
+        strict=args.strict,
+        timeout=args.timeout,
+        schema=args.schema,
+    )
+    for w in result.warnings:
+        print(printable(f"xain-verify verify-certificate: warning: {w}"), file=sys.stderr)
+    for c in result.changes:
+        print(printable(f"changed: {c}"))
+    if result.report is not None:
+        sys.stdout.write(to_text(result.report, max_shown=5))
+    if result.verified:
+        what = "verified: the tree, spec files and parameters match and every spec still holds"
+    elif result.changes:
+        what = f"NOT verified: {len(result.changes)} change(s) since certification"
+    else:
+        what = f"NOT verified: the check is now {result.report.verdict}"
+    print(printable(f"certificate {args.cert}: {what} (exit {int(result.exit_code)})"))
+    return result.exit_code

@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from ..exceptions import InternalCheckError
-from . import _expr
+from . import lang
 from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._spec import BoundSpec, Spec, load_spec
@@ -63,9 +63,11 @@ class _Boxes:
         self.leaves = b.leaves
         self.lo = np.maximum(b.low, self.dlo, out=b.low)
         self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        integral = np.flatnonzero(schema.integral)
-        self.lo[:, integral] = np.ceil(self.lo[:, integral])
-        self.hi[:, integral] = np.floor(self.hi[:, integral])
+        # In place, column mask broadcast (a fancy-indexed copy of the integral columns
+        # costs as much as the box computation itself on a large tree).
+        integral = np.asarray(schema.integral, dtype=bool)[None, :]
+        np.ceil(self.lo, out=self.lo, where=integral)
+        np.floor(self.hi, out=self.hi, where=integral)
         self.reachable = (self.lo <= self.hi).all(1)
 
 
@@ -100,7 +102,7 @@ def non_vacuous(bound: BoundSpec, *, timeout: float | None = None) -> bool | Non
     session = Session(
         schema=schema,
         condition=bound.condition,
-        features=_expr.variables(bound.condition),
+        features=lang.variables(bound.condition),
         domain_lo=lo,
         domain_hi=hi,
         timeout_ms=_timeout_ms(timeout),
@@ -214,7 +216,7 @@ def _check_spec(
             found.append((sat, W, "intervals"))
         else:
             by_intervals -= sat.size
-            sub = new_session(parts[1], _expr.variables(parts[1]))
+            sub = new_session(parts[1], lang.variables(parts[1]))
             zvars = sub.features
             for k, w in zip(sat, W, strict=True):
                 res, x = solve(sub, parts[1], k, True)
@@ -227,7 +229,7 @@ def _check_spec(
     if not (first and any(len(ks) for ks, _, _ in found)):
         for k in to_solver:
             if session is None:
-                session = new_session(bound.condition, _expr.variables(bound.condition))
+                session = new_session(bound.condition, lang.variables(bound.condition))
             res, x = solve(session, bound.condition, k, bool(forbidden[k]))
             if res == "sat":
                 found.append((np.array([k]), x[None, :], "z3"))
@@ -279,12 +281,15 @@ def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
         return "unknown", f"z3 returned unknown ({info})"
     if result == "unsat":
         return "unsat", None
-    for x in session.witnesses(info, lo, hi):
-        if _expr.evaluate(condition, x.astype(np.float32)):
+    model = info
+    for x in session.witnesses(model, lo, hi):
+        if lang.evaluate(condition, x.astype(np.float32)):
             return "sat", x
     # No float32 state next to z3's real model works: ask again over float32 values
     # only (exact, slower).
-    result, info = _answer(session, lambda: session.query_float32(leaf, lo, hi), timeout)
+    result, info = _answer(
+        session, lambda: session.query_float32(leaf, lo, hi, model=model), timeout
+    )
     if result == "unknown":
         return "unknown", f"float32 re-query undecided ({info})"
     return result, info
@@ -292,9 +297,7 @@ def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
 
 def _holds(condition, X32: np.ndarray) -> np.ndarray:
     """The condition on each row of ``X32``, exactly (float32 values as exact rationals)."""
-    return np.fromiter(
-        (bool(_expr.evaluate(condition, x)) for x in X32), dtype=bool, count=X32.shape[0]
-    )
+    return lang.evaluate_batch(condition, X32)
 
 
 def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:
