@@ -1,6 +1,7 @@
 """The tree model: policy schemas, the tree-policy artifact and its conversions."""
 
 from .._float32 import floor_array as float32_floor
+from ._edit import Change, Split, edit
 from ._schema import (
     Action,
     Feature,
@@ -32,12 +33,15 @@ def __getattr__(name: str):
 
 __all__ = [
     "Action",
+    "Change",
     "Feature",
     "Grid",
     "LeafBoxes",
     "Schema",
+    "Split",
     "TreePolicy",
     "available_schemas",
+    "edit",
     "export_dot",
     "export_text",
     "float32_floor",
