@@ -22,7 +22,7 @@ from ..exceptions import ExitCode, XainError
 __all__ = ["build_parser", "main"]
 
 #: Modules that add subcommands, in the order they are listed in ``--help``.
-_COMMAND_MODULES = ["_model", "_train", "_check", "_sim"]
+_COMMAND_MODULES = ["_model", "_train", "_check", "_sim", "_simtest"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -70,6 +70,7 @@ __all__ = [
     "available_scenarios",
     "curriculum",
     "load_scenario",
+    "scene_from_options",
 ]
 
 #: The folder of the shipped scenarios (the package is installed editable).
@@ -263,6 +264,67 @@ class Scenario:
             where="goal",
             fix="move the goal or its range into free space",
         )
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """What ``CrowdNavEnv.reset(options=...)`` injects; see :func:`scene_from_options`."""
+
+    layout: Layout | None = None
+    previous_action: int | None = None
+    history: tuple = ()
+
+
+_SCENE_KEYS = {"layout", "previous_action", "history"}
+
+
+def scene_from_options(options, *, n_actions: int) -> _Scene:
+    """Validate the scene given to ``CrowdNavEnv.reset(options=...)``.
+
+    Keys (all optional; without them ``reset`` samples the scenario as usual):
+
+    ``layout``
+        A full :class:`Layout` (start pose, goal, static boxes and circles,
+        pedestrian routes, speeds and radii) used instead of a sample of the
+        scenario; the scenario still gives the arena (for pictures) and the
+        step limit.
+    ``previous_action``
+        The action reported as taken before the first step (default 3, stop).
+    ``history``
+        Up to two earlier robot poses ``(x, y, heading)``, newest first: the
+        t-1 and t-2 frames of the first observation are sensed there (with
+        the pedestrians where they stand at reset) instead of repeating the
+        t frame. Witness replay uses it to give a state its past.
+
+    Raises
+    ------
+    InputError
+        On unknown keys or malformed values.
+    """
+    if options is None:
+        return _Scene()
+    if not isinstance(options, dict):
+        raise InputError("reset options must be a dict")
+    unknown = set(options) - _SCENE_KEYS
+    if unknown:
+        raise InputError(
+            f"unknown reset option(s) {', '.join(sorted(unknown))}",
+            fix=f"use {', '.join(sorted(_SCENE_KEYS))}",
+        )
+    layout = options.get("layout")
+    if layout is not None and not isinstance(layout, Layout):
+        raise InputError("reset option 'layout' must be a xain_verify.sim.Layout")
+    prev = options.get("previous_action")
+    if prev is not None:
+        if isinstance(prev, bool) or not isinstance(prev, int | np.integer):
+            raise InputError(f"reset option 'previous_action' must be an int, got {prev!r}")
+        if not 0 <= prev < n_actions:
+            raise InputError(f"previous_action {prev} is outside Discrete({n_actions})")
+        prev = int(prev)
+    history = tuple(np.asarray(p, float).reshape(3) for p in options.get("history", ()))
+    if len(history) > 2 or any(not np.isfinite(p).all() for p in history):
+        raise InputError("reset option 'history' takes at most two finite (x, y, heading) poses")
+    return _Scene(layout, prev, history)
 
 
 def _draw(rng, value) -> float:

@@ -14,7 +14,7 @@ from ..exceptions import InputError
 from ..model import load_schema
 from ._lidar import MAX_RANGE, GridFolder, make_world
 from ._pedestrians import Crowd
-from ._scenario import load_scenario
+from ._scenario import load_scenario, scene_from_options
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
 __all__ = ["CrowdNavEnv"]
@@ -82,6 +82,13 @@ class CrowdNavEnv(gym.Env):
     Drawn from the scenario (fixed values or uniform ranges) with the env's
     ``np_random``: robot pose, goal, randomly placed obstacles and
     pedestrian routes. The previous action is 3 (stop).
+
+    ``reset(options={"layout": ..., "previous_action": ..., "history": ...})``
+    injects a full scene instead, as gymnasium envs take options: a
+    :class:`~xain_verify.sim.Layout`, the previous action, and up to two
+    earlier poses at which the t-1 and t-2 frames are sensed (see
+    :func:`~xain_verify.sim._scenario.scene_from_options`). Both backends
+    build the injected scene the same way.
 
     ## Episode End
 
@@ -178,7 +185,8 @@ class CrowdNavEnv(gym.Env):
     # The episode state lives in a few plain attributes so that step() stays cheap.
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        layout = self.scenario.sample(self.np_random)
+        scene = scene_from_options(options, n_actions=self.action_space.n)
+        layout = self.scenario.sample(self.np_random) if scene.layout is None else scene.layout
         self._layout = layout
         self._world.build(layout.boxes, layout.circles, layout.radii)
         self._crowd = Crowd(
@@ -191,11 +199,13 @@ class CrowdNavEnv(gym.Env):
         self._pose = layout.start.astype(float).copy()
         self._goal = layout.goal.astype(float).copy()
         self._steps = 0
-        self._prev_action = self._stop
+        self._prev_action = self._stop if scene.previous_action is None else scene.previous_action
         self._recent = deque([0] * OSCILLATION_WINDOW, maxlen=OSCILLATION_WINDOW)
         self._scan, _ = self._world.sense(self._pose, self._crowd.pos)
-        frame = self._grid(self._scan)
-        self._frames = deque([frame, frame, frame], maxlen=3)
+        frames = [self._grid(self._scan)]
+        for pose in scene.history:
+            frames.append(self._grid(self._world.sense(pose, self._crowd.pos)[0]))
+        self._frames = deque(frames + frames[-1:] * (3 - len(frames)), maxlen=3)
         self._dist = self._goal_distance()
         return self._observation(), self._info(None)
 

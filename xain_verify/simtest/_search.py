@@ -1,0 +1,222 @@
+"""The property search behind ``xain-verify simtest``: generate, run in parallel, shrink.
+
+Hypothesis runs a test function one example at a time, which leaves no room
+for parallel episodes. The search therefore runs hypothesis twice over one
+test function (one database key):
+
+1. **Collect**: hypothesis generates ``examples`` worlds (saved failures
+   from the example database first) and the test body only records them;
+   the database is read, never written, in this pass.
+2. **Run**: the recorded worlds run as episodes in ``jobs`` processes; the
+   results come back in generation order.
+3. **Shrink** (only if a world fails): hypothesis runs again with the same
+   seed. It draws the same worlds, in the same order, up to the first
+   failing one (their results are looked up, not re-run), then shrinks that
+   failure one episode at a time and saves it to the database, so that the
+   next run tries it first.
+
+The target of shrinking is the first property (in ``PROPERTIES`` order) broken
+by the first failing world; a world counts as failing while it breaks that
+property. Every step but (2) is sequential and (2) returns results in order,
+so the outcome does not depend on ``jobs``.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+from hypothesis import HealthCheck, Phase, Verbosity, given, settings
+from hypothesis import seed as hypothesis_seed
+from hypothesis.database import DirectoryBasedExampleDatabase, ReadOnlyDatabase
+
+from ._properties import PropertyFailure, failures, resolve_properties, run_world
+from ._world import World
+
+__all__ = ["SearchResult", "search"]
+
+_HEALTH = [HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large]
+
+
+@dataclass
+class SearchResult:
+    """What :func:`search` found.
+
+    Attributes
+    ----------
+    examples : int
+        Worlds run in the generation pass.
+    failing : dict
+        ``{property: number of those worlds that break it}``.
+    property : str or None
+        The property that was shrunk (None when nothing failed).
+    world, first_world : World or None
+        The shrunk failing world, and the first failing world before shrinking.
+    reason : str
+        How the shrunk world breaks the property.
+    trajectory, layout
+        Its episode.
+    shrink_episodes : int
+        Episodes run while shrinking.
+    time_s : dict
+        Seconds spent collecting, running and shrinking.
+    """
+
+    examples: int
+    failing: dict
+    property: str | None = None
+    world: World | None = None
+    first_world: World | None = None
+    reason: str = ""
+    trajectory: object = None
+    layout: object = None
+    shrink_episodes: int = 0
+    time_s: dict = field(default_factory=dict)
+
+
+# Worker processes load the policy once, then run worlds sent as their tables.
+_WORKER: dict = {}
+
+
+def _init_worker(policy, names, backend) -> None:
+    _WORKER.update(policy=policy, properties=resolve_properties(names), backend=backend)
+
+
+def _run_one(data: dict) -> dict:
+    trajectory, _ = run_world(_WORKER["policy"], World(data), backend=_WORKER["backend"])
+    return failures(trajectory, _WORKER["properties"])
+
+
+def search(
+    policy,
+    strategy,
+    *,
+    properties=None,
+    examples: int = 100,
+    seed: int = 0,
+    database=None,
+    jobs: int = 1,
+    backend: str = "fast",
+    key: bytes = b"",
+    progress: bool = False,
+) -> SearchResult:
+    """Search ``strategy``'s worlds for one where ``policy`` breaks a property; shrink it.
+
+    Parameters
+    ----------
+    policy : Policy
+        Picklable when ``jobs > 1`` (trees and the baseline are).
+    strategy : SearchStrategy of World
+    properties : list of str, optional
+        Property names (default: all of ``PROPERTIES``).
+    examples : int
+        Worlds to generate.
+    seed : int
+        Hypothesis seed: the same seed draws the same worlds.
+    database : path, optional
+        Folder of the hypothesis example database (None: no database).
+    jobs : int
+        Processes for the episodes of the generation pass.
+    key : bytes
+        Extra database key (e.g. the policy's hash), so that different
+        policies and strategies keep separate failures.
+    progress : bool
+        Show tqdm progress bars on stderr.
+    """
+    props = resolve_properties(properties)
+    names = [p.name for p in props]
+    db = None if database is None else DirectoryBasedExampleDatabase(str(database))
+    state = {"collect": True, "seen": [], "cache": {}, "target": None, "last": None, "runs": 0}
+
+    def simtest_body(world):
+        if state["collect"]:
+            state["seen"].append(world)
+            return
+        text = world.to_toml()
+        broken = state["cache"].get(text)
+        if broken is None:
+            trajectory, _ = run_world(policy, world, backend=backend)
+            broken = state["cache"][text] = failures(trajectory, props)
+            state["runs"] += 1
+            if bar is not None:
+                bar.update()
+        if state["target"] in broken:
+            state["last"] = world
+            raise PropertyFailure(broken[state["target"]])
+
+    simtest_body._hypothesis_internal_add_digest = b"xain-simtest:" + key
+
+    def wrapped(database_, phases):
+        s = settings(
+            max_examples=examples,
+            database=database_,
+            phases=phases,
+            deadline=None,
+            suppress_health_check=_HEALTH,
+            print_blob=False,
+            report_multiple_bugs=False,
+            verbosity=Verbosity.quiet,
+        )
+        return s(hypothesis_seed(seed)(given(strategy)(simtest_body)))
+
+    bar = None
+    t0 = time.perf_counter()
+    wrapped(
+        None if db is None else ReadOnlyDatabase(db), [Phase.explicit, Phase.reuse, Phase.generate]
+    )()
+    worlds = list(dict.fromkeys(state["seen"]))  # a replayed world may come twice
+    t1 = time.perf_counter()
+    results = _run_all(policy, worlds, names, backend, jobs, progress)
+    t2 = time.perf_counter()
+    failing = {n: sum(n in r for r in results) for n in names}
+    out = SearchResult(
+        examples=len(worlds), failing=failing, time_s={"collect": t1 - t0, "run": t2 - t1}
+    )
+    first = next((i for i, r in enumerate(results) if r), None)
+    if first is None:
+        return out
+    state["cache"] = {w.to_toml(): r for w, r in zip(worlds, results, strict=True)}
+    state["target"] = next(n for n in names if n in results[first])
+    state["collect"] = False
+    out.property, out.first_world = state["target"], worlds[first]
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(desc=f"shrinking ({state['target']})", unit=" episodes")
+    try:
+        wrapped(db, [Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])()
+    except PropertyFailure:
+        pass
+    finally:
+        if bar is not None:
+            bar.close()
+    # Hypothesis replays the minimal example last; should it have drawn other
+    # worlds than the collect pass (it never has), the unshrunk failure stands.
+    out.world = state["last"] or worlds[first]
+    out.shrink_episodes = state["runs"]
+    out.trajectory, out.layout = run_world(policy, out.world, backend=backend)
+    out.reason = failures(out.trajectory, props).get(out.property, "")
+    out.time_s["shrink"] = time.perf_counter() - t2
+    return out
+
+
+def _run_all(policy, worlds, names, backend, jobs, progress) -> list[dict]:
+    tables = [w.data for w in worlds]
+    if progress:
+        from tqdm import tqdm
+
+        def bar(it):
+            return tqdm(it, total=len(tables), desc="episodes", unit=" episodes")
+    else:
+
+        def bar(it):
+            return it
+
+    if jobs <= 1:
+        _init_worker(policy, names, backend)
+        return list(bar(map(_run_one, tables)))
+    with ProcessPoolExecutor(
+        max_workers=jobs, initializer=_init_worker, initargs=(policy, names, backend)
+    ) as pool:
+        return list(bar(pool.map(_run_one, tables)))
