@@ -15,6 +15,11 @@ _PROPERTY_NAMES = ("no-collision", "no-freeze", "no-oscillation", "reaches-goal"
 
 
 def register(sub) -> None:
+    _register_simtest(sub)
+    _register_replay(sub)
+
+
+def _register_simtest(sub) -> None:
     p = sub.add_parser(
         "simtest",
         help="search simulated worlds for an episode that breaks a property, and shrink it",
@@ -141,3 +146,146 @@ def _simtest(args) -> ExitCode:
     print(f"  plot: {png_path}")
     print(f"  re-run: xain-verify eval {args.policy} --scenario {toml_path} --episodes 1")
     return ExitCode.VIOLATED
+
+
+def _register_replay(sub) -> None:
+    p = sub.add_parser(
+        "replay",
+        help="turn a check witness into a simulated scene and run the tree on from it",
+        description="Build a pybullet scene whose lidar produces exactly a witness's three "
+        "occupancy frames (thin pillars inside the occupied cells, frames sensed at the "
+        "poses the previous action implies), with the goal at the witness's distance and "
+        "bearing; check that the observation equals the witness and that the tree picks "
+        "the reported action, then run on for N steps and report what happens. A witness "
+        "no such scene can produce is reported as not realisable, with the reason.",
+        epilog="Exit codes: 0 the scene reproduces the witness and the tree picks the "
+        "reported action (with --all: every witness does), 1 not realisable or not "
+        "reproduced, 2 bad input.",
+    )
+    p.add_argument("tree", type=Path, help="the tree .json the report was made for")
+    p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
+    p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
+    p.add_argument("--index", type=int, default=0, help="which witness (default 0, the first)")
+    p.add_argument("--steps", type=int, default=50, help="steps to run on (default 50)")
+    p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
+    p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
+    p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
+    p.set_defaults(func=_replay)
+
+
+def _witnesses(args, tree):
+    from ..verify import load_report
+
+    report = load_report(args.report)
+    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
+    if not mine:
+        raise InputError(
+            "the report holds no results for this tree (no matching content hash)",
+            path=args.report,
+            fix=f"run `xain-verify check {args.tree} --format json -o REPORT.json`",
+        )
+    found = [
+        (r.name, k, v)
+        for t in mine
+        for r in t.results
+        if args.spec is None or r.name == args.spec
+        for k, v in enumerate(r.violations)
+    ]
+    if not found:
+        what = f"of spec {args.spec!r} " if args.spec else ""
+        raise InputError(f"the report has no witness {what}for this tree", path=args.report)
+    return mine[0], found
+
+
+def _replay(args) -> ExitCode:
+    from ..model import TreePolicy
+    from ..simtest._replay import replay
+
+    if args.steps < 1:
+        raise InputError(f"--steps must be at least 1, got {args.steps}")
+    tree = TreePolicy.load(args.tree)
+    treport, found = _witnesses(args, tree)
+    if args.all:
+        if args.plot is not None:
+            raise InputError("--plot needs a single witness", fix="drop --all or --plot")
+        reasons: dict[str, int] = {}
+        good = 0
+        for name, k, v in found:
+            out = replay(tree, v.witness, v.action, steps=args.steps, backend=args.backend)
+            ok = _reproduced(out)
+            good += ok
+            line = out["consequence"] if ok else _failure(out)
+            print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
+            if not ok:
+                kind = out["reason"].split(":")[0] if not out["realisable"] else _failure(out)
+                reasons[kind] = reasons.get(kind, 0) + 1
+        print(f"realisable and reproduced: {good} of {len(found)} witnesses")
+        for kind, n in sorted(reasons.items(), key=lambda kv: -kv[1]):
+            print(f"  {n:4d}  {kind}")
+        return ExitCode.OK if good == len(found) else ExitCode.VIOLATED
+    if not 0 <= args.index < len(found):
+        raise InputError(
+            f"--index {args.index} is out of range: the report has {len(found)} witness(es)"
+        )
+    name, k, v = found[args.index]
+    print(f"witness {k} of {name} (leaf {v.leaf}, action {v.action}): {treport.nonzero(v.witness)}")
+    out = replay(tree, v.witness, v.action, steps=args.steps, backend=args.backend)
+    if not out["realisable"]:
+        print(f"not realisable: {out['reason']}")
+        return ExitCode.VIOLATED
+    r = out["realisation"]
+    g = r.layout.goal
+    print(
+        f"scene ({args.backend}): {len(r.layout.circles)} pillars, goal at "
+        f"({g[0]:.3f}, {g[1]:.3f}) m, previous action {tree.schema.actions[r.previous_action].name}"
+        f", robot at t-1 {_pose(r.history[0])}"
+        + (f", t-2 {_pose(r.history[1])}" if len(r.history) > 1 else "")
+    )
+    if out["observation_equal"]:
+        print("observation equals the witness cell for cell")
+    else:
+        print(f"observation differs from the witness in {', '.join(out['mismatch'])}")
+    same = out["action"] == v.action
+    print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
+    print(f"then: the robot {out['consequence']}")
+    if args.plot is not None:
+        _plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
+        print(f"plot: {args.plot}")
+    return ExitCode.OK if _reproduced(out) else ExitCode.VIOLATED
+
+
+def _reproduced(out) -> bool:
+    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
+
+
+def _failure(out) -> str:
+    if not out["realisable"]:
+        return f"not realisable: {out['reason']}"
+    if not out["observation_equal"]:
+        return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
+    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+
+
+def _pose(p) -> str:
+    return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
+
+
+def _plot_replay(path, tree, out, *, title) -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from ..sim._render import plot_trajectories
+
+    r, t = out["realisation"], out["trajectory"]
+    pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])
+    lo, hi = pts.min(0) - 0.6, pts.max(0) + 0.6
+    view = SimpleNamespace(arena=(lo[0], lo[1], hi[0], hi[1]), name="replay")
+    plot_trajectories(
+        path,
+        scenario=view,
+        layouts=[r.layout],
+        trajectories=[t],
+        schema=tree.schema,
+        title=title,
+    )

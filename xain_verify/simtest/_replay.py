@@ -1,0 +1,379 @@
+"""Witness replay: a formal counterexample as a physical scene, and what happens next.
+
+A witness of ``check`` is one state: goal distance and bearing, the previous
+action, and three occupancy frames (t, t-1, t-2). :func:`realise` looks for
+a scene whose lidar produces exactly that state, and :func:`replay` runs the
+tree on from it.
+
+The scene
+---------
+The robot stands at the origin facing +x at time t. Its poses at t-1 and
+t-2 follow from the motion model run backwards: the previous action (the
+witness's) leads from t-1 to t, and some action, tried in turn (the
+previous action first, then stop, then the rest), from t-2 to t-1. Each
+frame is sensed at its own pose (``reset(options={"history": ...})``).
+Obstacles are thin pillars (2 cm radius), each centred on a beam inside
+one occupied cell of one frame. A pillar is *safe* when, from each of the
+three poses, every beam that could meet it ends in an occupied cell of that
+frame (or it is out of range or out of view), and it does not touch the
+robot's footprint at any of the poses. Safe pillars are picked greedily
+until every occupied cell of every frame is lit; the scene is then sensed
+with the ray caster, and cells left dark by a nearer pillar get another
+pillar. The goal is placed at the witness's distance and bearing. The scene
+is finally built in pybullet through ``CrowdNavEnv.reset(options=...)`` and
+the observation is compared with the witness cell for cell.
+
+Not realisable
+--------------
+A witness is reported as not realisable, with the reason, when: the goal is
+already within the goal tolerance (the episode has ended); the previous
+action is not an action index; an occupied cell admits no pillar that
+stays clear of the footprint; every pillar in an occupied cell would also
+light a free cell of another frame (the frames are inconsistent with the
+motion and a still world); or a cell stays dark behind nearer hits on every
+beam through it. The search is sound for "realisable" (the scene is built
+and checked) but not complete for "not realisable": a scene with moving
+pedestrians or larger shapes might realise a witness that pillars cannot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..sim._lidar import BEAM_ANGLES, MAX_RANGE, GridFolder, cast_rays
+from ..sim._scenario import Layout
+from ..sim._scene import footprint_clearance
+
+__all__ = ["Realisation", "realise", "replay"]
+
+PILLAR_RADIUS = 0.02
+_STEP = float(BEAM_ANGLES[1] - BEAM_ANGLES[0])
+_DT = 0.1
+_ROUNDS = 6
+
+
+@dataclass
+class Realisation:
+    """A witness turned into a scene, or the reason it cannot be.
+
+    Attributes
+    ----------
+    realisable : bool
+    reason : str
+        Why not (empty when realisable).
+    layout : Layout or None
+        The scene at t (pillars, goal, the robot at the origin).
+    previous_action : int
+    history : list of ndarray
+        Robot poses at t-1 and t-2.
+    """
+
+    realisable: bool
+    reason: str = ""
+    layout: Layout | None = None
+    previous_action: int = 3
+    history: list = field(default_factory=list)
+
+    @property
+    def options(self) -> dict:
+        """The ``reset(options=...)`` of :class:`~xain_verify.sim.CrowdNavEnv` that builds it."""
+        return {
+            "layout": self.layout,
+            "previous_action": self.previous_action,
+            "history": self.history,
+        }
+
+
+def _unwrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _before(pose, v, w):
+    """The pose from which the command ``(v, w)`` held for one step reaches ``pose``."""
+    x, y, th = pose
+    if w == 0.0:
+        return np.array([x - v * _DT * math.cos(th), y - v * _DT * math.sin(th), th])
+    th0 = th - w * _DT
+    return np.array(
+        [
+            x - v / w * (math.sin(th) - math.sin(th0)),
+            y + v / w * (math.cos(th) - math.cos(th0)),
+            _unwrap(th0),
+        ]
+    )
+
+
+class _Geometry:
+    """Which cells of a frame a pillar can light, seen from one pose."""
+
+    def __init__(self, grid) -> None:
+        self.edges = np.asarray(grid.row_edges_m, float)
+        self.rows, self.cols = grid.rows, grid.cols
+        self.beam_col = GridFolder(grid).beam_col
+
+    def rows_of(self, lo, hi):
+        """Rows whose ranges meet ``[lo, hi]`` (below the first edge or past the range: none)."""
+        e = self.edges
+        return [r for r in range(self.rows) if lo < e[r + 1] and hi >= e[r] and e[r] < MAX_RANGE]
+
+    def seen(self, pose, cx, cy, rho):
+        """``(cells, hit)``: cells a pillar may light from ``pose`` and whether a beam surely
+        meets it; ``cells`` is None when the pillar covers the lidar."""
+        dx, dy = cx - pose[0], cy - pose[1]
+        d = math.hypot(dx, dy)
+        if d <= rho:
+            return None, True
+        if d - rho >= MAX_RANGE:
+            return set(), False
+        theta = _unwrap(math.atan2(dy, dx) - pose[2])
+        half = math.asin(rho / d)
+        off = np.abs(_unwrap(BEAM_ANGLES - theta))
+        beams = np.flatnonzero(off <= half + _STEP)
+        if not len(beams):
+            return set(), False
+        rows = self.rows_of(d - rho, min(d, MAX_RANGE))
+        cols = set(self.beam_col[beams].tolist())
+        hit = bool((off < 0.8 * half).any()) and d < MAX_RANGE
+        return {(r, c) for r in rows for c in cols}, hit
+
+
+def realise(witness, *, schema, goal_tolerance: float = 0.3) -> Realisation:
+    """Find a scene whose observation is ``witness``, or say why there is none.
+
+    Parameters
+    ----------
+    witness : ndarray of shape (n_features,)
+        A state of the ``crowdnav`` schema.
+    schema : Schema
+    goal_tolerance : float
+        The env's goal tolerance (m).
+    """
+    w = np.asarray(witness, np.float64)
+    dist = w[schema.feature_index("goal_dist")]
+    bearing = w[schema.feature_index("goal_bearing")]
+    prev = w[schema.feature_index("prev_action")]
+    if dist <= goal_tolerance:
+        return Realisation(
+            False,
+            f"goal already reached: goal_dist = {dist:g} m is within the {goal_tolerance:g} m "
+            "goal tolerance, so the episode has ended before the policy acts",
+        )
+    if not float(prev).is_integer() or not 0 <= prev < len(schema.actions):
+        return Realisation(False, f"prev_action = {prev:g} is not an action index")
+    prev = int(prev)
+    grid = schema.grid
+    frames = [
+        w[grid.indices(k)].reshape(grid.rows, grid.cols) > 0.5 for k in range(len(grid.frames))
+    ]
+    p0 = np.zeros(3)
+    a = schema.actions[prev]
+    p1 = _before(p0, a.v, a.w)
+    b = float(np.clip(bearing, -math.pi, math.pi))
+    goal = np.array([dist * math.cos(b), dist * math.sin(b)])
+    order = [prev, schema.action_index("stop"), *range(len(schema.actions))]
+    first_reason = None
+    for a2 in dict.fromkeys(order):
+        act = schema.actions[a2]
+        poses = [p0, p1, _before(p1, act.v, act.w)][: len(frames)]
+        circles, reason = _place(poses, frames, schema)
+        if circles is not None:
+            layout = Layout(
+                start=p0,
+                goal=goal,
+                boxes=np.zeros((0, 5)),
+                circles=circles,
+                routes=[],
+                speeds=np.zeros(0),
+                radii=np.zeros(0),
+            )
+            return Realisation(True, "", layout, prev, [p.copy() for p in poses[1:]])
+        first_reason = first_reason or reason
+    return Realisation(False, first_reason + " (tried every action from t-2 to t-1)")
+
+
+def _place(poses, frames, schema):
+    """Pillars that light exactly ``frames`` from ``poses``, or ``(None, reason)``."""
+    geo = _Geometry(schema.grid)
+    grid = schema.grid
+    rho = PILLAR_RADIUS
+    wanted = {(k, r, c) for k, f in enumerate(frames) for r, c in zip(*np.nonzero(f), strict=True)}
+    # Candidates: pillars centred on every other beam of each wanted cell, at a few ranges.
+    cands, covers, trouble = [], [], {}
+    for k, r, c in sorted(wanted):
+        lo, hi = geo.edges[r] + rho + 1e-3, min(geo.edges[r + 1], MAX_RANGE) - 1e-3
+        beams = np.flatnonzero(geo.beam_col == c)[1:-1:2]
+        why = {"footprint": 0, "spill": {}}
+        for d in np.linspace(lo, hi, 4) if hi > lo else []:
+            for beam in beams:
+                ang = poses[k][2] + BEAM_ANGLES[beam]
+                cx, cy = poses[k][0] + d * math.cos(ang), poses[k][1] + d * math.sin(ang)
+                pillar = np.array([[cx, cy, rho]])
+                if any(footprint_clearance(p, np.zeros((0, 5)), pillar)[0] <= 0 for p in poses):
+                    why["footprint"] += 1
+                    continue
+                cov, safe = set(), True
+                for j, p in enumerate(poses):
+                    cells, hit = geo.seen(p, cx, cy, rho)
+                    bad = [] if cells is None else [x for x in cells if not frames[j][x]]
+                    if cells is None or bad:
+                        safe = False
+                        if (
+                            bad and j != k
+                        ):  # spilling within its own frame is a bad spot, not a reason
+                            key = (j, bad[0])
+                            why["spill"][key] = why["spill"].get(key, 0) + 1
+                        break
+                    if hit and len(cells) == 1:
+                        cov.add((j, *next(iter(cells))))
+                if safe:
+                    cands.append((cx, cy))
+                    covers.append(cov)
+        trouble[(k, r, c)] = why
+
+    def name(k, r, c):
+        return grid.cell_name(k, r, c)
+
+    chosen: list[int] = []
+    lit: set = set()
+    for _ in range(_ROUNDS):
+        missing = wanted - lit
+        if not missing:
+            break
+        # Greedy cover of what is still dark, skipping pillars already placed.
+        todo = set(missing)
+        while todo:
+            best = max(
+                (i for i in range(len(cands)) if i not in chosen),
+                key=lambda i: len(covers[i] & todo),
+                default=None,
+            )
+            if best is None or not covers[best] & todo:
+                break
+            chosen.append(best)
+            todo -= covers[best]
+        if todo:
+            k, r, c = sorted(todo)[0]
+            why = trouble[(k, r, c)]
+            if why["spill"]:
+                j, cell = max(why["spill"], key=why["spill"].get)
+                return None, (
+                    f"frames inconsistent with the motion: every obstacle in {name(k, r, c)} "
+                    f"would also show in {name(j, *cell)}, which is free"
+                )
+            if why["footprint"]:
+                return None, f"{name(k, r, c)} lies inside the robot's footprint (a collision)"
+            return None, f"no obstacle can light {name(k, r, c)} alone"
+        circles = np.array([[*cands[i], rho] for i in chosen])
+        lit = set()
+        for j, p in enumerate(poses):
+            got = geo_fold(schema, p, circles)
+            extra = got & ~frames[j]
+            if extra.any():
+                r, c = map(int, np.argwhere(extra)[0])
+                return None, f"a free cell {name(j, r, c)} is lit by the obstacles of other cells"
+            lit |= {(j, int(r), int(c)) for r, c in np.argwhere(got)}
+    missing = wanted - lit
+    if missing:
+        k, r, c = sorted(missing)[0]
+        return None, f"{name(k, r, c)} is hidden behind nearer hits on every beam through it"
+    return np.array([[*cands[i], rho] for i in chosen]).reshape(-1, 3), ""
+
+
+def geo_fold(schema, pose, circles) -> np.ndarray:
+    """The occupancy frame (rows x cols, bool) the ray caster gives at ``pose``."""
+    grid = schema.grid
+    ranges = cast_rays(pose, np.zeros((0, 5)), circles)
+    return GridFolder(grid)(ranges).reshape(grid.rows, grid.cols) > 0.5
+
+
+def replay(tree, witness, action: str, *, steps: int = 50, backend: str = "pybullet"):
+    """Realise a witness, check it in the simulator, and run the tree on from it.
+
+    Returns
+    -------
+    dict
+        ``realisable``, ``reason``; when realisable also ``observation_equal``
+        (every grid cell and the previous action equal, goal distance and
+        bearing within float32 rounding), ``mismatch`` (feature names that
+        differ), ``action`` (the tree's choice in the scene), ``reported``
+        (the witness's action), ``consequence`` (a sentence),
+        ``trajectory`` and ``realisation``.
+    """
+    from ..sim import CrowdNavEnv
+    from ..sim.metrics import Trajectory, freeze_events, step_lengths
+
+    schema = tree.schema
+    r = realise(witness, schema=schema)
+    out = {"realisable": r.realisable, "reason": r.reason, "realisation": r}
+    if not r.realisable:
+        return out
+    env = CrowdNavEnv(
+        scenario=_empty_scenario(r.layout.goal), backend=backend, action_set=10, max_steps=steps
+    )
+    try:
+        obs, info = env.reset(options=r.options)
+        w = np.asarray(witness, np.float32)
+        names = schema.feature_names if hasattr(schema, "feature_names") else None
+        diff = np.flatnonzero(obs != w)
+        real = [schema.feature_index("goal_dist"), schema.feature_index("goal_bearing")]
+        close = np.isclose(obs[real], w[real], rtol=1e-6, atol=1e-6)
+        mismatch = [int(i) for i in diff if i not in real] + [
+            int(i) for i, ok in zip(real, close, strict=True) if not ok
+        ]
+        out["observation_equal"] = not mismatch
+        out["mismatch"] = [names[i] if names else f"x[{i}]" for i in mismatch]
+        first = int(np.asarray(tree.predict(obs[None]))[0])
+        out["action"] = schema.actions[first].name
+        out["reported"] = action
+        poses, actions, rewards = [info["pose"]], [], []
+        a, event = first, None
+        for _ in range(steps):
+            obs, reward, term, trunc, info = env.step(a)
+            poses.append(info["pose"])
+            actions.append(a)
+            rewards.append(reward)
+            if term or trunc:
+                event = info["event"]
+                break
+            a = int(np.asarray(tree.predict(obs[None]))[0])
+    finally:
+        env.close()
+    traj = Trajectory(
+        actions=actions, rewards=rewards, event=event, poses=poses, goal=r.layout.goal
+    )
+    out["trajectory"] = traj
+    moved = float(step_lengths(traj.poses).sum())
+    turned = float(np.abs(np.diff(np.unwrap(traj.poses[:, 2]))).sum())
+    n = traj.steps
+    if event == "collision":
+        text = f"collides at step {n}"
+    elif event == "goal":
+        text = f"reaches the goal at step {n}"
+    elif moved < 1e-3 and turned < 1e-3:
+        text = f"stays frozen for {n} steps (moves {moved:.3f} m, turns {turned:.3f} rad)"
+    else:
+        frozen = freeze_events(traj)
+        text = f"moves {moved:.2f} m and turns {turned:.2f} rad in {n} steps"
+        if frozen:
+            s, e = frozen[0]
+            text += f", standing still from step {s} for {e - s} steps"
+    out["consequence"] = text
+    return out
+
+
+def _empty_scenario(goal):
+    """An open 60 x 60 m arena around the origin: walls far beyond the 4 m lidar."""
+    from ._world import World
+
+    return World(
+        {
+            "name": "replay",
+            "description": "witness replay",
+            "arena": {"size": [60.0, 60.0]},
+            "start": {"x": 0.0, "y": 0.0, "heading": 0.0},
+            "goal": {"x": float(goal[0]), "y": float(goal[1])},
+        }
+    ).to_scenario()
