@@ -5,6 +5,13 @@ tree must not take in them (``forbidden``). The tree violates the spec when
 some state of the schema's domain satisfies the condition and the tree's
 action for it is in the forbidden set.
 
+An optional ``assume`` is a domain constraint: an expression like the
+condition that holds in every state the policy can act in (for example
+``goal_dist > 0.3``: while the episode runs the goal is farther than the
+goal tolerance). It is conjoined with the condition, so no witness lies
+outside it; it says which states can occur, the condition which ones are
+dangerous.
+
 Errors in a spec file carry ``file:line:column``; for an expression, the
 line and column are those of the offending character inside the TOML file.
 """
@@ -24,7 +31,16 @@ from . import _expr
 
 __all__ = ["BoundSpec", "Spec", "available_specs", "load_spec", "specs_dir"]
 
-_KEYS = {"name", "description", "source", "schemas", "condition", "forbidden", "parameters"}
+_KEYS = {
+    "name",
+    "description",
+    "source",
+    "schemas",
+    "condition",
+    "forbidden",
+    "parameters",
+    "assume",
+}
 _PARAM_KEYS = {"default", "description"}
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -68,6 +84,9 @@ class Spec:
     _condition: tuple = field(repr=False, default=())
     _forbidden: tuple = field(repr=False, default=())
     _schemas_where: str = field(repr=False, default="")
+    #: ``assume``: a domain constraint (states that can occur while the policy acts),
+    #: conjoined with the condition at bind time; None when the file has none.
+    _assume: tuple | None = field(repr=False, default=None)
 
     def bind(self, schema) -> BoundSpec:
         """Resolve names against ``schema`` and type-check; see :class:`BoundSpec`.
@@ -90,6 +109,10 @@ class Spec:
             raise InputError(f"parameter {clash[0]!r} has the name of a feature", path=self.path)
         node, src = self._condition
         condition = _expr.bind(node, src, schema, self.parameters, kind="condition")
+        if self._assume is not None:
+            node, src = self._assume
+            assume = _expr.bind(node, src, schema, self.parameters, kind="condition")
+            condition = _expr.And((assume, condition))
         node, src = self._forbidden
         forbidden = _expr.bind(node, src, schema, self.parameters, kind="actions")
         return BoundSpec(spec=self, schema=schema, condition=condition, forbidden=forbidden)
@@ -244,8 +267,12 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
             )
         effective[pname] = v
 
-    parsed = {}
-    for key in ("condition", "forbidden"):
+    if "assume" in data and not isinstance(data["assume"], str):
+        raise err("assume", "'assume' must be a string")
+    parsed = {"assume": None}
+    for key in ("condition", "forbidden", "assume"):
+        if key not in data:
+            continue
         value = data[key]
         node, src = _expr.parse(value, path=path, locate=_make_locate(text, key, value))
         parsed[key] = (node, src)
@@ -260,6 +287,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         file_hash=sha256_hex(text.encode("utf-8")),
         _condition=parsed["condition"],
         _forbidden=parsed["forbidden"],
+        _assume=parsed["assume"],
         _schemas_where=_key_where(text, "schemas"),
     )
 
