@@ -122,7 +122,7 @@ def test_check_world_raises_on_a_broken_property():
     with pytest.raises(PropertyFailure, match="reaches-goal"):
         check_world(ReactiveController(), world, properties=["reaches-goal"])
     traj, layout = run_world(ReactiveController(), world)
-    assert traj.steps == 30 and layout.boxes.shape[0] == 3 + 4
+    assert traj.length == 30 and layout.boxes.shape[0] == 3 + 4
 
 
 @pytest.fixture(scope="module")

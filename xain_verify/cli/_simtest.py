@@ -11,7 +11,7 @@ from ..exceptions import ExitCode, InputError
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
-_PROPERTY_NAMES = ("no-collision", "no-freeze", "no-oscillation", "reaches-goal")
+_PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
 
 
 def register(sub) -> None:
@@ -133,7 +133,7 @@ def _simtest(args) -> ExitCode:
         first={"obstacles": first.n_obstacles, "pedestrians": first.n_pedestrians},
         shrink_episodes=result.shrink_episodes,
         event=result.trajectory.event,
-        steps=result.trajectory.steps,
+        steps=result.trajectory.length,
     )
     atomic_write_text(args.out / "report.json", json.dumps(doc, indent=1) + "\n")
     print(f"FAIL {stem}: {result.reason}")

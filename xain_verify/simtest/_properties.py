@@ -30,7 +30,7 @@ class Property:
 
 
 def _no_collision(t) -> str | None:
-    return f"collides at step {t.steps}" if t.event == "collision" else None
+    return f"collides at step {t.length}" if t.event == "collision" else None
 
 
 def _no_freeze(t) -> str | None:
@@ -39,6 +39,16 @@ def _no_freeze(t) -> str | None:
         return None
     a, b = events[0]
     return f"freezes from step {a} for {b - a} steps ({(b - a) * t.dt:.1f} s)"
+
+
+def _not_stuck(t) -> str | None:
+    start = metrics.stuck_start(t)
+    if start is None:
+        return None
+    return (
+        f"stuck from step {start}: within {metrics.STUCK_RADIUS_M:g} m for the last "
+        f"{metrics.STUCK_WINDOW_S:g} s without reaching the goal"
+    )
 
 
 def _no_oscillation(t) -> str | None:
@@ -50,7 +60,7 @@ def _no_oscillation(t) -> str | None:
 def _reaches_goal(t) -> str | None:
     if t.event == "goal":
         return None
-    return f"does not reach the goal within {t.steps} steps (ends in {t.event})"
+    return f"does not reach the goal within {t.length} steps (ends in {t.event})"
 
 
 #: The shipped properties, in the order they are checked and reported.
@@ -62,6 +72,12 @@ PROPERTIES: dict[str, Property] = {
             "no-freeze",
             "the robot never stands still for 2 s away from the goal (metrics.freeze_events)",
             _no_freeze,
+        ),
+        Property(
+            "not-stuck",
+            "the robot does not end the episode stuck: within 0.5 m for its last 10 s without "
+            "reaching the goal (metrics.stuck_start)",
+            _not_stuck,
         ),
         Property(
             "no-oscillation",

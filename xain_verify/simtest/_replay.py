@@ -347,7 +347,7 @@ def replay(tree, witness, action: str, *, steps: int = 50, backend: str = "pybul
     out["trajectory"] = traj
     moved = float(step_lengths(traj.poses).sum())
     turned = float(np.abs(np.diff(np.unwrap(traj.poses[:, 2]))).sum())
-    n = traj.steps
+    n = traj.length
     if event == "collision":
         text = f"collides at step {n}"
     elif event == "goal":
