@@ -264,7 +264,10 @@ def _place(poses, frames, schema):
                     f"would also show in {name(j, *cell)}, which is free"
                 )
             if why["footprint"]:
-                return None, f"{name(k, r, c)} lies inside the robot's footprint (a collision)"
+                return None, (
+                    f"{name(k, r, c)} lies inside the robot's footprint: no "
+                    f"{PILLAR_RADIUS * 100:g} cm pillar fits in its part outside (a collision)"
+                )
             return None, f"no obstacle can light {name(k, r, c)} alone"
         circles = np.array([[*cands[i], rho] for i in chosen])
         lit = set()
