@@ -11,7 +11,7 @@
    property ``reaches-goal``: the obstacles of the first failing world and of
    the shrunk one, the episodes and the seconds. Target: at most 3 obstacles
    within 120 s. Hypothesis tries the simplest world first, so in the U-trap the
-   first failure is often already the three walls; the same search in random
+   first failure is often already the three walls; ``no-oscillation`` in random
    cluttered arenas (``worlds(obstacles=(2, 8))``) shows the shrinker's work.
 
 Usage::
@@ -105,9 +105,9 @@ def main() -> None:
     shrinking(
         policy,
         "random arenas",
-        worlds(obstacles=(2, 8), max_steps=300),
+        worlds(obstacles=(2, 8), pedestrians=(0, 2), max_steps=300),
         args.examples,
-        "reaches-goal",
+        "no-oscillation",
     )
 
 
