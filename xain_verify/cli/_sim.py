@@ -20,7 +20,9 @@ from . import int_option
 
 #: First seed reserved for evaluation (see the module docstring).
 EVAL_SEED = 10_000
-MAX_EPISODES = 10_000  # per world and policy
+#: Per world and policy; the same cap as ``xain_verify.sim.evaluate.MAX_EPISODES``
+#: (not imported: the CLI starts without the sim extra's modules).
+MAX_EPISODES = 10_000
 MAX_SEED = 2**62
 
 _DEFINITIONS = (
@@ -161,11 +163,15 @@ def _safe(text: str) -> str:
 
 def _run(policies: dict, scenarios, args) -> dict:
     """world name -> policy label -> EvalResult, every policy on the same seeds."""
+    import sys
+
     from ..sim.evaluate import evaluate
 
-    return {
-        s.name: {
-            label: evaluate(
+    out: dict = {}
+    for s in scenarios:
+        out[s.name] = {}
+        for label, policy in policies.items():
+            out[s.name][label] = evaluate(
                 policy,
                 scenario=s,
                 episodes=args.episodes,
@@ -173,10 +179,9 @@ def _run(policies: dict, scenarios, args) -> dict:
                 backend=args.backend,
                 collision=args.collision,
             )
-            for label, policy in policies.items()
-        }
-        for s in scenarios
-    }
+            if len(scenarios) * len(policies) > 1:
+                print(f"  done: {s.name}, {label}", file=sys.stderr, flush=True)
+    return out
 
 
 def _pooled(results: dict, schema) -> dict:
@@ -283,11 +288,13 @@ def _eval(args) -> ExitCode:
     return ExitCode.OK
 
 
-#: Table I: the paper's columns, then stuck and success; Table II: freezing.
+#: Table I: the paper's columns, then stuck and success. Its "% freeze" is the
+#: public env's count (every episode ending at neither goal nor collision), as in
+#: the paper's evaluation; Table II adds the stricter measures next to it.
 TABLE_I = [
     ("reward_per_step", "reward/step", "{:.3f}"),
     ("crash_pct", "% crash", "rate"),
-    ("freeze_pct", "% freeze", "rate"),
+    ("freezing_public_pct", "% freeze (public env)", "rate"),
     ("oscillation_pct", "oscillation %", "rate"),
     ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
     ("path_length_m", "path length (m)", "{:.2f}"),
@@ -296,7 +303,7 @@ TABLE_I = [
 ]
 TABLE_II = [
     ("freezing_public_pct", "% freezing (public env)", "rate"),
-    ("freeze_pct", "% freeze (still 2 s)", "rate"),
+    ("freeze_pct", "% freeze (still for 2 s)", "rate"),
     ("stuck_pct", "% stuck", "rate"),
     ("dither_pct", "% dither", "rate"),
     ("reversals_per_min", "reversals/min", "{:.0f}"),

@@ -1,4 +1,4 @@
-"""Verification results and their formats: text, JSON (written and read back), JUnit XML, certificate.
+"""Verification results and their formats: text, JSON (written and read back), JUnit XML.
 
 The JSON report (format ``xain-check-report``) is documented in
 ``specs/README.md``. Version 2 stores a witness compactly: the non-grid
@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import time
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -21,8 +20,6 @@ from .._io import atomic_open, printable
 from ..exceptions import ExitCode, InputError
 
 __all__ = [
-    "CERTIFICATE_FORMAT",
-    "CERTIFICATE_VERSION",
     "REPORT_FORMAT",
     "REPORT_VERSION",
     "Report",
@@ -30,10 +27,10 @@ __all__ = [
     "TreeReport",
     "Undecided",
     "Violation",
-    "certificate",
     "load_report",
     "to_json",
     "to_junit",
+    "to_sarif",
     "to_text",
     "write_json",
 ]
@@ -41,9 +38,6 @@ __all__ = [
 REPORT_FORMAT = "xain-check-report"
 #: Version 2: compact witnesses, feature names and grid layout per tree, no paths.
 REPORT_VERSION = 2
-CERTIFICATE_FORMAT = "xain-certificate"
-#: Version 2 adds the per-spec non-vacuity record.
-CERTIFICATE_VERSION = 2
 #: Largest report file :func:`load_report` reads (a 100k-node tree's report is a few MB).
 MAX_REPORT_BYTES = 512 * 2**20
 
@@ -771,6 +765,103 @@ def to_junit(report: Report) -> str:
     return "\n".join(out) + "\n"
 
 
+def to_sarif(report: Report) -> str:
+    """SARIF 2.1.0: one run, a rule per spec, a result per violating (or undecided) leaf.
+
+    Each result is located on the tree file (``physicalLocation``, line 1: a
+    tree file has no line per node) and on the leaf (``logicalLocations``,
+    ``nodes[LEAF]``), so code scanning shows it as an annotation on the tree.
+    Violations are ``error``; undecided leaves and vacuous specs ``warning``.
+    The witness is in the result's ``properties``.
+    """
+    from urllib.parse import quote
+
+    from .. import __version__
+
+    rules, index, results = [], {}, []
+    for t in report.trees:
+        uri = quote((t.path or "tree.json").replace("\\", "/"))
+        where = {"artifactLocation": {"uri": uri}, "region": {"startLine": 1}}
+
+        def result(rule: str, level: str, text: str, leaf=None, props=None, where=where, t=t):
+            r = {
+                "ruleId": rule,
+                "ruleIndex": index[rule],
+                "level": level,
+                "message": {"text": printable(text)},
+                "locations": [{"physicalLocation": where}],
+            }
+            if leaf is not None:
+                r["locations"][0]["logicalLocations"] = [
+                    {
+                        "name": f"leaf {leaf}",
+                        "fullyQualifiedName": f"nodes[{leaf}]",
+                        "kind": "element",
+                    }
+                ]
+                r["partialFingerprints"] = {"xainLeaf/v1": f"{t.content_hash}:{rule}:{leaf}"}
+            if props:
+                r["properties"] = props
+            results.append(r)
+
+        for r in t.results:
+            if r.name not in index:
+                index[r.name] = len(rules)
+                rules.append(
+                    {
+                        "id": r.name,
+                        "name": r.name,
+                        "shortDescription": {"text": printable(f"spec {r.name}")},
+                        "fullDescription": {"text": printable(r.source or r.name)},
+                        "properties": {"parameters": r.parameters},
+                    }
+                )
+            for v in r.violations:
+                result(
+                    r.name,
+                    "error",
+                    f"leaf {v.leaf} takes the forbidden action {v.action} in a state that "
+                    f"satisfies spec {r.name} ({_fmt_params(r.parameters)}); witness: "
+                    f"{json.dumps(t.nonzero(v.witness))}",
+                    v.leaf,
+                    {"action": v.action, "found_by": v.found_by, "witness": t.nonzero(v.witness)},
+                )
+            for u in r.undecided:
+                result(
+                    r.name, "warning", f"leaf {u.leaf} ({u.action}) undecided: {u.reason}", u.leaf
+                )
+            if r.outcome == "vacuous":
+                result(
+                    r.name,
+                    "warning",
+                    f"spec {r.name} is vacuous ({_fmt_params(r.parameters)}): it cannot be violated",
+                )
+    log = {
+        "$schema": "https://json.schemastore.org/sarif-2.1.0.json",
+        "version": "2.1.0",
+        "runs": [
+            {
+                "tool": {
+                    "driver": {
+                        "name": "xain-verify",
+                        "version": __version__,
+                        "rules": rules,
+                    }
+                },
+                "invocations": [
+                    {
+                        "executionSuccessful": True,
+                        "exitCode": int(report.exit_code),
+                        "properties": {"verdict": report.verdict},
+                    }
+                ],
+                "results": results,
+            }
+        ],
+    }
+    return json.dumps(log, indent=1, allow_nan=False) + "\n"
+
+
 def versions() -> dict:
     import numpy
     import z3
@@ -782,51 +873,4 @@ def versions() -> dict:
         "z3": z3.get_version_string(),
         "numpy": numpy.__version__,
         "python": platform.python_version(),
-    }
-
-
-def certificate(report: Report) -> dict:
-    """The certificate document; only for a report whose every spec is certified.
-
-    Each spec records ``non_vacuous``: true when its condition was shown
-    satisfiable over the schema's domain with a non-empty forbidden set (so the
-    certificate says something), null when that check was undecided.
-    """
-    if report.verdict != "certified":
-        raise ValueError("a certificate needs every spec certified")
-    return {
-        "format": CERTIFICATE_FORMAT,
-        "format_version": CERTIFICATE_VERSION,
-        "statement": "every leaf query (leaf box, schema domain, spec condition, forbidden "
-        "action) was answered UNSAT: no state of the domain makes the tree take a "
-        "forbidden action in a state satisfying the condition",
-        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "versions": versions(),
-        "time_s": report.time_s,
-        "trees": [
-            {
-                **_tree_identity(t),
-                "specs": [
-                    {
-                        "name": r.name,
-                        "path": r.path,
-                        "file_hash": r.file_hash,
-                        "parameters": r.parameters,
-                        "solver_only": r.solver_only,
-                        "non_vacuous": r.non_vacuous,
-                        "queries": {
-                            "leaves": r.leaves,
-                            "unreachable": r.unreachable,
-                            "allowed_action": r.allowed,
-                            "by_intervals": r.by_intervals,
-                            "z3": r.z3_queries,
-                            "unsat": r.leaves,
-                        },
-                        "time_s": r.time_s,
-                    }
-                    for r in t.results
-                ],
-            }
-            for t in report.trees
-        ],
     }
