@@ -272,7 +272,7 @@ def _place(poses, frames, schema):
         circles = np.array([[*cands[i], rho] for i in chosen])
         lit = set()
         for j, p in enumerate(poses):
-            got = geo_fold(schema, p, circles)
+            got = _frame_at(schema, p, circles)
             extra = got & ~frames[j]
             if extra.any():
                 r, c = map(int, np.argwhere(extra)[0])
@@ -285,7 +285,7 @@ def _place(poses, frames, schema):
     return np.array([[*cands[i], rho] for i in chosen]).reshape(-1, 3), ""
 
 
-def geo_fold(schema, pose, circles) -> np.ndarray:
+def _frame_at(schema, pose, circles) -> np.ndarray:
     """The occupancy frame (rows x cols, bool) the ray caster gives at ``pose``."""
     grid = schema.grid
     ranges = cast_rays(pose, np.zeros((0, 5)), circles)
@@ -319,7 +319,7 @@ def replay(tree, witness, action: str, *, steps: int = 50, backend: str = "pybul
     try:
         obs, info = env.reset(options=r.options)
         w = np.asarray(witness, np.float32)
-        names = schema.feature_names if hasattr(schema, "feature_names") else None
+        names = schema.feature_names
         diff = np.flatnonzero(obs != w)
         real = [schema.feature_index("goal_dist"), schema.feature_index("goal_bearing")]
         close = np.isclose(obs[real], w[real], rtol=1e-6, atol=1e-6)
@@ -327,7 +327,7 @@ def replay(tree, witness, action: str, *, steps: int = 50, backend: str = "pybul
             int(i) for i, ok in zip(real, close, strict=True) if not ok
         ]
         out["observation_equal"] = not mismatch
-        out["mismatch"] = [names[i] if names else f"x[{i}]" for i in mismatch]
+        out["mismatch"] = [names[i] for i in mismatch]
         first = int(np.asarray(tree.predict(obs[None]))[0])
         out["action"] = schema.actions[first].name
         out["reported"] = action

@@ -159,14 +159,14 @@ def _generic_worlds(draw, cfg: _Config) -> World:
     labels = components(free)
     cells = np.flatnonzero(free)
     if not len(cells):
-        _reject(draw)
+        reject()  # rare: no free start, goal or walk
     start = centres.reshape(-1, 2)[cells[draw(st.integers(0, len(cells) - 1), label="start")]]
     same = cells[labels.ravel()[cells] == _label_at(labels, centres, start)]
     d = np.hypot(*(centres.reshape(-1, 2)[same] - start).T)
     lo, hi = cfg.goal_distance
     goals = same[(d >= lo) & (d <= hi)]
     if not len(goals):
-        _reject(draw)
+        reject()  # rare: no free start, goal or walk
     goal = centres.reshape(-1, 2)[goals[draw(st.integers(0, len(goals) - 1), label="goal")]]
     heading = draw(_floats(-180.0, 180.0), label="heading")
     peds = _draw_pedestrians(draw, cfg, centres.reshape(-1, 2)[cells], start, goal)
@@ -199,7 +199,7 @@ def _draw_pedestrians(draw, cfg, free_points, start, goal) -> list:
     firsts = free_points[away]
     n = draw(st.integers(*cfg.pedestrians), label="pedestrians")
     if n and not len(firsts):
-        _reject(draw)
+        reject()  # rare: no free start, goal or walk
     peds = []
     for _ in range(n):
         a = firsts[draw(st.integers(0, len(firsts) - 1))]
@@ -207,11 +207,6 @@ def _draw_pedestrians(draw, cfg, free_points, start, goal) -> list:
         v = draw(_floats(*cfg.speed))
         peds.append({"route": [a.tolist(), b.tolist()], "speed": v, "radius": _PED_RADIUS})
     return peds
-
-
-def _reject(draw):
-    # Rare: only worlds that leave no free start, goal or walk are rejected.
-    reject()
 
 
 def scenario_worlds(scenario="utrap", *, max_steps: int | None = None) -> st.SearchStrategy[World]:
@@ -328,7 +323,7 @@ def _scenario_worlds(draw, sc: Scenario, raw: dict, max_steps: int) -> World:
     try:
         parsed = world.to_scenario()
     except InputError:  # a start or goal inside an obstacle
-        _reject(draw)
+        reject()
     if not has_free_path(parsed, keep[0], keep[1]):
-        _reject(draw)
+        reject()
     return world
