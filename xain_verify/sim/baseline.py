@@ -10,7 +10,7 @@ import numpy as np
 
 from ..model import load_schema
 
-__all__ = ["ReactiveController"]
+__all__ = ["FollowController", "ReactiveController"]
 
 
 class ReactiveController:
@@ -18,6 +18,9 @@ class ReactiveController:
 
     Rules, first match wins:
 
+    0. With ``stop_within`` set and the target nearer than that: turn on the
+       spot towards it if its bearing exceeds ``steer``, else stop (a follower
+       keeps its distance; 0, the default, disables the rule).
     1. If an occupied cell lies in the corridor ahead (centre within
        ``corridor`` m of the heading line and less than ``lookahead`` m
        ahead), rotate on the spot: in the same direction as the previous step
@@ -35,6 +38,12 @@ class ReactiveController:
         Size (m) of the corridor ahead that must be free to drive.
     steer, turn_on_spot : float
         Bearing thresholds (rad).
+    schema : str or Schema
+        The observation layout (an env's ``schema``).
+    target : tuple of str
+        Schema names of the target's distance and bearing features.
+    stop_within : float
+        Distance (m) of rule 0.
 
     Notes
     -----
@@ -50,8 +59,12 @@ class ReactiveController:
         corridor: float = 0.4,
         steer: float = 0.25,
         turn_on_spot: float = 1.6,
+        schema="crowdnav",
+        target: tuple[str, str] = ("goal_dist", "goal_bearing"),
+        stop_within: float = 0.0,
     ) -> None:
-        self.schema = schema = load_schema("crowdnav")
+        self.schema = schema = load_schema(schema)
+        self.stop_within = stop_within
         grid = schema.grid
         r = np.asarray(grid.row_edges_m)
         a = np.deg2rad(np.asarray(grid.col_edges_deg))
@@ -71,8 +84,8 @@ class ReactiveController:
             n: act(n)
             for n in ("forward-left", "rotate-left", "forward", "forward-right", "rotate-right")
         }
-        self._bearing = schema.feature_index("goal_bearing")
-        self._dist = schema.feature_index("goal_dist")
+        self._dist, self._bearing = (schema.feature_index(n) for n in target)
+        self._stop = act("stop")
         forward_left = schema.actions[self._a["forward-left"]]
         self.turn_radius = forward_left.v / forward_left.w
         self._prev = schema.feature_index("prev_action")
@@ -87,6 +100,10 @@ class ReactiveController:
         occ = o[self._cells] > 0.5
         bearing = o[self._bearing]
         prev = int(o[self._prev])
+        if o[self._dist] < self.stop_within:
+            if abs(bearing) > self.steer:
+                return a["rotate-left"] if bearing > 0 else a["rotate-right"]
+            return self._stop
         if occ[self._corridor].any():
             if prev in (a["rotate-left"], a["rotate-right"]):
                 return prev
@@ -102,3 +119,20 @@ class ReactiveController:
         if bearing < -self.steer and not occ[self._near_right].any():
             return a["rotate-right"] if on_spot else a["forward-right"]
         return a["forward"]
+
+
+class FollowController(ReactiveController):
+    """The reactive controller for the warehouse: target features of the ``warehouse``
+    schema, and rule 0 on at 1.2 m, inside the following band (0.8-2.0 m).
+
+    It leaves the room (stage 1's target lies 2 m past the door, beyond the exit
+    line) and finds the person; following, it stops behind the person, and also
+    in front of them when the person walks towards it: it blocks (the failure
+    the warehouse is for).
+    """
+
+    def __init__(self, **kwargs) -> None:
+        kwargs.setdefault("schema", "warehouse")
+        kwargs.setdefault("target", ("target_dist", "target_bearing"))
+        kwargs.setdefault("stop_within", 1.2)
+        super().__init__(**kwargs)
