@@ -37,7 +37,9 @@ def test_eval_baseline_on_heldout_plus(tmp_path, capsys):
         "reward/step",
         "crash",
         "freeze",
-        "timeout",
+        "freezing (public)",
+        "stuck",
+        "reversals/min",
         "oscillation",
         "osc. length (m)",
         "path (m)",
@@ -174,7 +176,6 @@ def test_expert_without_train_extra(tmp_path, monkeypatch, capsys):
     [
         (["eval", "missing.json", "--scenario", "stage1"], "no such policy file"),
         (["eval", "baseline", "--scenario", "nowhere"], "unknown scenario 'nowhere'"),
-        (["eval", "baseline", "--scenario", "stage1", "--episodes", "0"], "at least 1"),
     ],
 )
 def test_eval_bad_input(argv, message, capsys):

@@ -4,24 +4,47 @@ A schema is a TOML data file (``xain_verify/model/schemas/NAME.toml`` for the
 shipped ones, or any path). It names every feature with its kind and domain,
 describes the occupancy grid that the spec language and the repairs reason
 about, and lists the actions with their velocities and tags.
+
+Names stay names: a schema reference inside a data file (a tree's
+``schema.name``) is resolved by :func:`registered_schema`, which accepts a
+registered name only, never a path. A schema file is read only when a person
+names it: :func:`load_schema` with a path, ``-s/--schema FILE`` on the
+command line.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
+import string
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from .. import _float32
 from .._io import TableReader, canonical_json, read_toml, resolve_data_file, sha256_hex
+from .._limits import MAX_ACTIONS
 from ..exceptions import InputError
 
-__all__ = ["KNOWN_TAGS", "Action", "Feature", "Grid", "Schema", "available_schemas", "load_schema"]
+__all__ = [
+    "KNOWN_TAGS",
+    "NAME_PATTERN",
+    "Action",
+    "Feature",
+    "Grid",
+    "Schema",
+    "available_schemas",
+    "load_schema",
+    "registered_schema",
+]
 
 _SCHEMA_DIR = Path(__file__).with_name("schemas")
+#: A schema name: ASCII lower-case letters, digits, ``-`` and ``_``, starting
+#: with a letter, at most 64 characters. No ``/``, ``.`` or ``\\``: never a path.
+NAME_PATTERN = re.compile(r"[a-z][a-z0-9_-]{0,63}")
 
 #: Tags with a fixed meaning; each is checked against the action's velocities.
 KNOWN_TAGS = {
@@ -35,6 +58,12 @@ KNOWN_TAGS = {
 }
 
 _FEATURE_KINDS = ("real", "int", "binary")
+#: Integral bounds stay exact in float32 up to this magnitude.
+_INT_LIMIT = 2**24
+
+#: Caps of a schema file (crowdnav: 213 features, 10 actions, names under 20 characters).
+MAX_FEATURES = 100_000
+MAX_NAME_LENGTH = 200
 
 
 @dataclass(frozen=True)
@@ -171,6 +200,30 @@ class Schema:
         """Upper bound of every feature's domain, shape ``(n_features,)``."""
         return np.array([f.high for f in self.features], dtype=np.float64)
 
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The domain as float32 states: what an env emits and what a certificate covers.
+
+        A state is float32 (trees route float32 input), so the domain of a real
+        feature is the set of values a float32 cast of some ``x`` in
+        ``[low, high]`` can produce: ``float32(low) .. float32(high)``, every
+        float32 value in between (:func:`xain_verify._float32.cast`). Each end
+        rounds to nearest, which is outward when the nearest float32 lies
+        outside (``float32(pi) > pi``). Integral features keep their integer
+        bounds, exact in float32. Every env's ``observation_space`` is
+        ``Box(*schema.observation_bounds())`` and the verifier's domain is the
+        same pair (:func:`xain_verify.verify.domain_bounds`).
+
+        Returns
+        -------
+        low, high : ndarray of shape (n_features,), float32
+            Fresh arrays, bounds included.
+        """
+        low = np.empty(self.n_features, np.float32)
+        high = np.empty(self.n_features, np.float32)
+        for i, f in enumerate(self.features):
+            low[i], high[i] = _float32.cast(f.low, f.high)
+        return low, high
+
     @cached_property
     def integral(self) -> np.ndarray:
         """Boolean mask of the features restricted to integer values (int and binary)."""
@@ -255,6 +308,28 @@ def load_schema(name_or_path: str | os.PathLike[str] | Schema) -> Schema:
     return _cached_load(path.resolve())
 
 
+def registered_schema(name) -> Schema:
+    """The shipped schema called ``name``, for a reference read from a data file.
+
+    ``name`` must match :data:`NAME_PATTERN` and be one of
+    :func:`available_schemas`; it is checked before any file is touched, so a
+    path (``"../../etc/passwd"``) is refused without being opened.
+
+    Raises
+    ------
+    InputError
+        If ``name`` is not a registered schema name.
+    """
+    fix = "use a shipped schema name, or give the schema file explicitly (-s/--schema FILE)"
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."
+        raise InputError(f"{shown} is not a schema name (a name, never a path)", fix=fix)
+    if name not in available_schemas():
+        names = ", ".join(available_schemas())
+        raise InputError(f"unknown schema {name!r} (shipped: {names})", fix=fix)
+    return _cached_load((_SCHEMA_DIR / f"{name}.toml").resolve())
+
+
 _CACHE: dict[tuple[Path, float], Schema] = {}
 
 
@@ -277,9 +352,18 @@ class _SchemaParser(TableReader):
             self.data, "", {"name", "version", "description", "features", "grid", "actions"}
         )
         name = self.get(d, "name", str, "")
+        if not NAME_PATTERN.fullmatch(name):
+            raise self.error(
+                "name",
+                f"{name[:60]!r} is not a valid schema name",
+                fix="use lower-case ASCII letters, digits, - and _, starting with a letter",
+            )
         version = self.get(d, "version", int, "", default=1)
         description = self.get(d, "description", str, "", default="")
-        features = [self.feature(i, t) for i, t in enumerate(self.get(d, "features", list, ""))]
+        listed = self.get(d, "features", list, "")
+        if len(listed) > MAX_FEATURES:
+            raise self.error("features", f"more than {MAX_FEATURES:,} features")
+        features = [self.feature(i, t) for i, t in enumerate(listed)]
         grid = None
         if "grid" in d:
             grid = self.grid(self.get(d, "grid", dict, ""))
@@ -305,7 +389,10 @@ class _SchemaParser(TableReader):
         if len(set(names)) != len(names):
             dup = next(n for n in names if names.count(n) > 1)
             raise self.error("features", f"feature name {dup!r} is used twice")
-        actions = [self.action(i, t) for i, t in enumerate(self.get(d, "actions", list, ""))]
+        listed = self.get(d, "actions", list, "")
+        if len(listed) > MAX_ACTIONS:
+            raise self.error("actions", f"more than {MAX_ACTIONS:,} actions")
+        actions = [self.action(i, t) for i, t in enumerate(listed)]
         if not actions:
             raise self.error("actions", "a schema needs at least one action")
         if len({a.name for a in actions}) != len(actions):
@@ -332,10 +419,15 @@ class _SchemaParser(TableReader):
         high = float(self.get(t, "high", (int, float), where, default=1))
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
             raise self.error(where, "the domain needs finite low <= high")
+        # States are float32: bounds beyond float32 could not be emitted, and
+        # integers beyond 2^24 would not be exact.
+        limit = _float32.MAX if kind == "real" else float(_INT_LIMIT)
+        if not (-limit <= low and high <= limit):
+            raise self.error(where, f"the bounds must lie within +-{limit:g} (exact in float32)")
         if kind != "real" and not (low.is_integer() and high.is_integer()):
             raise self.error(where, f"a {kind} feature needs integer bounds")
         return Feature(
-            name=self.get(t, "name", str, where),
+            name=self._name(t, where),
             kind=kind,
             low=low,
             high=high,
@@ -369,11 +461,11 @@ class _SchemaParser(TableReader):
         frames = self.get(t, "frames", list, "grid")
         if not frames or not all(isinstance(f, str) for f in frames):
             raise self.error("grid.frames", "expected a list of frame names, newest first")
-        fmt = self.get(t, "name_format", str, "grid")
-        try:
-            fmt.format(frame="t", row=0, col=0)
-        except (KeyError, IndexError, ValueError) as exc:
-            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        if rows < 1 or cols < 1 or len(frames) * rows * cols > MAX_FEATURES:
+            raise self.error(
+                "grid", f"expected rows, cols >= 1 and at most {MAX_FEATURES:,} cells in all"
+            )
+        fmt = self._name_format(self.get(t, "name_format", str, "grid"))
         return Grid(
             offset=self.get(t, "offset", int, "grid"),
             frames=tuple(frames),
@@ -384,6 +476,36 @@ class _SchemaParser(TableReader):
             name_format=fmt,
             description=self.get(t, "description", str, "grid", default=""),
         )
+
+    def _name_format(self, fmt: str) -> str:
+        """A cell-name template: only ``{frame}``, ``{row}``, ``{col}``, widths below 100.
+
+        No attribute or index lookups (``{row.__class__}``) and no huge widths
+        (``{row:999999999}``): a schema is data, formatting it must not
+        evaluate names or allocate without bound.
+        """
+        try:
+            fields = list(string.Formatter().parse(fmt))
+        except ValueError as exc:
+            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        for _, name, spec, conversion in fields:
+            if name is None:
+                continue
+            if name not in ("frame", "row", "col") or conversion or "{" in (spec or ""):
+                raise self.error(
+                    "grid.name_format",
+                    f"field {{{name}}} is not allowed",
+                    fix="use {frame}, {row} and {col}, optionally with a width such as {row:02d}",
+                )
+            if any(len(w) > 2 for w in re.findall(r"\d+", spec or "")):
+                raise self.error("grid.name_format", f"width in {{{name}:{spec}}} is over 99")
+        try:
+            fmt.format(frame="t", row=0, col=0)
+        except (KeyError, IndexError, ValueError) as exc:
+            raise self.error("grid.name_format", f"bad format string ({exc})") from None
+        if len(fmt) > MAX_NAME_LENGTH:
+            raise self.error("grid.name_format", f"longer than {MAX_NAME_LENGTH} characters")
+        return fmt
 
     def action(self, i: int, t) -> Action:
         where = f"actions[{i}]"
@@ -398,4 +520,10 @@ class _SchemaParser(TableReader):
         for tag, rule in KNOWN_TAGS.items():
             if rule is not None and rule(v, w) and tag not in tags:
                 raise self.error(f"{where}.tags", f"v={v}, w={w} calls for the tag {tag!r}")
-        return Action(index=i, name=self.get(t, "name", str, where), v=v, w=w, tags=tags)
+        return Action(index=i, name=self._name(t, where), v=v, w=w, tags=tags)
+
+    def _name(self, t: dict, where: str) -> str:
+        name = self.get(t, "name", str, where)
+        if not 0 < len(name) <= MAX_NAME_LENGTH:
+            raise self.error(f"{where}.name", f"expected 1 to {MAX_NAME_LENGTH} characters")
+        return name

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import importlib
 import json
 import os
 import sys
@@ -11,10 +10,13 @@ import time
 from pathlib import Path
 
 from .. import __version__
+from .._io import atomic_write_text
 from ..exceptions import InputError
+from ..sim.metrics import summarize
+from ..sim.rollout import episode_success, run_episodes
 from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
-from ._rollout import episode_success, run_episodes, summarize
+from ._registry import import_env_module
 
 __all__ = ["make_env", "train"]
 
@@ -24,15 +26,14 @@ LOG = "train.log"
 
 
 def make_env(env_id: str, env_import: str = "", **kwargs):
-    """``gymnasium.make(env_id, **kwargs)`` after importing the module that registers it.
+    """``gymnasium.make(env_id, **kwargs)`` for an env of the registry (``_registry.ENVS``).
 
     Module level (not a closure) so that ``functools.partial`` of it pickles for
     subprocess envs.
     """
     import gymnasium
 
-    if env_import:
-        importlib.import_module(env_import)
+    import_env_module(env_id, env_import)
     return gymnasium.make(env_id, **kwargs)
 
 
@@ -238,7 +239,7 @@ def train(
     from stable_baselines3 import PPO
     from tqdm import tqdm
 
-    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    log = log or (lambda line: tqdm.write(line, file=sys.stderr))  # through the bars
     th.set_num_threads(1)  # the machine is shared; PPO on a small MLP gains nothing from more
     output = Path(output)
     if not output.parent.is_dir():
@@ -267,10 +268,7 @@ def train(
                 "checkpoint was made with another configuration", path=path, where="config_name"
             )
 
-    try:
-        importlib.import_module(config.env_import) if config.env_import else None
-    except ImportError as exc:
-        raise InputError(f"cannot import env module ({exc})", where="env.import") from None
+    import_env_module(config.env_id, config.env_import)
 
     vec = _vec_env(config, state["stage"], config.seed + state["timesteps"])
     model = PPO(
@@ -306,6 +304,7 @@ def train(
             gamma=float(config.ppo.get("gamma", 0.99)),
             seed=config.seed,
             log=log,
+            progress=progress,
         )
         summary["seconds"] = round(time.monotonic() - t0, 1)
         state["pretrain"] = summary
@@ -365,8 +364,8 @@ def train(
                 "eval_events": ev["events"],
             }
             state["history"].append(record)
-            with open(ckdir / LOG, "a", encoding="utf-8") as fh:
-                fh.write(json.dumps(record) + "\n")
+            # The whole log rewritten atomically: an interrupt never leaves half a line.
+            atomic_write_text(ckdir / LOG, "".join(json.dumps(r) + "\n" for r in state["history"]))
             bar.set_postfix(stage=name, success=f"{ev['success_rate']:.2f}")
             log(
                 f"[{record['wall_seconds']:7.0f}s] step {model.num_timesteps:>9,} stage {name}: "
