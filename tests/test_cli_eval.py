@@ -194,11 +194,11 @@ def test_eval_unknown_policy_type(tmp_path, capsys):
 @pytest.mark.slow
 def test_heldout_evaluation_is_the_same_on_both_backends():
     """The closing-note evaluation (20 episodes), pybullet against fast: same outcomes."""
-    from xain_verify.sim import ReactiveController
+    from xain_verify.sim import CrowdNavEnv
     from xain_verify.sim.evaluate import evaluate
 
     runs = {
-        b: evaluate(ReactiveController(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
+        b: evaluate(CrowdNavEnv.baseline(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
         for b in ("fast", "pybullet")
     }
     fast, ref = runs["fast"], runs["pybullet"]

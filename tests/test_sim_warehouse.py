@@ -20,7 +20,6 @@ from xain_verify.sim._warehouse_metrics import (
     warehouse_summary,
 )
 from xain_verify.sim._warehouse_world import Person, warehouse_map
-from xain_verify.sim.baseline import FollowController
 from xain_verify.sim.metrics import Trajectory
 
 SCHEMA = load_schema("warehouse")
@@ -88,7 +87,9 @@ def test_blocking_metric_on_hand_made_trajectories():
     assert not blocking_steps(away).any()
     s = warehouse_summary([traj, behind, away])
     assert s["blocking_pct"] == pytest.approx((100 * 4 / 9) / 3)
-    assert s["blocking_episodes_pct"] == pytest.approx(100 / 3)
+    assert s["blocking_episodes_pct"] == pytest.approx(100 / 3) and s["blocking_steps"] == 4
+    lo, hi = s["blocking_episodes_pct_ci"]
+    assert lo < 100 / 3 < hi
 
 
 def test_following_distance_is_after_each_step():
@@ -144,8 +145,9 @@ def test_check_env(backend, stage):
 def test_spaces_follow_the_warehouse_schema():
     env = WarehouseEnv(stage="follow")
     assert env.schema.name == "warehouse" and env.stage == 3
-    assert np.array_equal(env.observation_space.low, SCHEMA.low.astype(np.float32))
-    assert np.array_equal(env.observation_space.high, SCHEMA.high.astype(np.float32))
+    low, high = SCHEMA.observation_bounds()
+    assert np.array_equal(env.observation_space.low, low)
+    assert np.array_equal(env.observation_space.high, high)
     assert env.action_space.n == 6 and WarehouseEnv(action_set=10).action_space.n == 10
     for bad in (0, 4, "run"):
         with pytest.raises(InputError, match="stage"):
@@ -177,7 +179,7 @@ def _trajectory(steps, stage):
 
 def test_seeded_determinism_and_observation_head():
     env = WarehouseEnv(stage=3)
-    a, b = (_episode(env, FollowController(), 4) for _ in range(2))
+    a, b = (_episode(env, WarehouseEnv.baseline(), 4) for _ in range(2))
     assert len(a) == len(b)
     for (o1, i1, r1), (o2, i2, r2) in zip(a, b, strict=True):
         assert np.array_equal(o1, o2) and r1 == r2
@@ -197,7 +199,7 @@ def test_env_waits_are_the_blocking_metric():
     env = WarehouseEnv(stage=3)
     seen = 0
     for seed in range(12):
-        steps = _episode(env, FollowController(), seed)
+        steps = _episode(env, WarehouseEnv.baseline(), seed)
         waits = np.array([i["person_waiting"] for _, i, _ in steps[1:]])
         assert np.array_equal(blocking_steps(_trajectory(steps, 3)), waits)
         seen += waits.sum()
@@ -205,7 +207,7 @@ def test_env_waits_are_the_blocking_metric():
 
 
 def test_stages_end_as_documented():
-    teacher = FollowController()
+    teacher = WarehouseEnv.baseline()
     ends = {}
     for stage in (1, 2, 3):
         env = WarehouseEnv(stage=stage)

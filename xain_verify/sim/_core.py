@@ -9,6 +9,8 @@ navigation task has in common:
   over the 0.1 s step);
 - the world backend (``fast`` or ``pybullet``), the 512-beam lidar and the
   radial occupancy grid, and the three-frame history;
+- the collision rule (``collision="footprint"``, the default, or ``"lidar"``,
+  the paper's public env: nearest range under ``LIDAR_COLLISION_RANGE``);
 - the observation: target distance and bearing, the previous action, the three
   grid frames;
 - the episode bookkeeping: step count, previous action, the oscillation window,
@@ -36,7 +38,12 @@ from ..model import load_schema
 from ._lidar import MAX_RANGE, GridFolder, make_world
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
-__all__ = ["NavEnv"]
+__all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "NavEnv"]
+
+#: ``collision=`` values: the footprint overlap (default) or the paper's lidar rule.
+COLLISION_RULES = ("footprint", "lidar")
+#: The paper's public env flags a collision when the nearest lidar range is under this (m).
+LIDAR_COLLISION_RANGE = 0.22
 
 
 class NavEnv(gym.Env):
@@ -48,6 +55,8 @@ class NavEnv(gym.Env):
     action_set : {6, 10}
         The schema's first 6 or all 10 actions.
     render_mode : None or "rgb_array"
+    collision : {"footprint", "lidar"}
+        The collision rule (see the module docstring).
     proximity_reward, proximity_range, oscillation_reward : float
         The shared reward terms (see :meth:`_shaping`).
 
@@ -65,6 +74,8 @@ class NavEnv(gym.Env):
     schema_name: ClassVar[str]
     #: Schema names of the target distance and bearing features.
     target_features: ClassVar[tuple[str, str]] = ("goal_dist", "goal_bearing")
+    #: Keyword arguments of the task's :meth:`baseline` controller.
+    baseline_kwargs: ClassVar[dict] = {}
 
     def __init__(
         self,
@@ -72,6 +83,7 @@ class NavEnv(gym.Env):
         backend: str = "fast",
         action_set: int = 6,
         render_mode: str | None = None,
+        collision: str = "footprint",
         proximity_reward: float = -0.1,
         proximity_range: float = 0.5,
         oscillation_reward: float = -0.1,
@@ -80,10 +92,15 @@ class NavEnv(gym.Env):
             raise InputError(f"action_set must be 6 or 10, got {action_set!r}")
         if backend not in ("fast", "pybullet"):
             raise InputError(f"unknown backend {backend!r}", fix="use 'fast' or 'pybullet'")
+        if collision not in COLLISION_RULES:
+            raise InputError(
+                f"unknown collision rule {collision!r}", fix="use 'footprint' or 'lidar'"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"unknown render_mode {render_mode!r}", fix="use 'rgb_array'")
         self.schema = load_schema(self.schema_name)
         self.backend = backend
+        self.collision = collision
         self.render_mode = render_mode
         self.proximity_reward = proximity_reward
         self.proximity_range = proximity_range
@@ -105,9 +122,8 @@ class NavEnv(gym.Env):
         self._d_max = float(schema.high[0])
         self._obs_size = len(schema.low)
         self.action_space = spaces.Discrete(action_set)
-        self.observation_space = spaces.Box(
-            schema.low.astype(np.float32), schema.high.astype(np.float32), dtype=np.float32
-        )
+        # The checker's domain, by construction (one definition: Schema.observation_bounds).
+        self.observation_space = spaces.Box(*schema.observation_bounds(), dtype=np.float32)
         self._world = make_world(backend)
         self._layout = None
 
@@ -155,10 +171,17 @@ class NavEnv(gym.Env):
         self._recent.append(self._signs[a])
         return before
 
-    def _sensed(self, scan: np.ndarray) -> None:
-        """Take the scan at the new pose: the newest grid frame."""
+    def _sensed(self, scan: np.ndarray, collided: bool) -> bool:
+        """Take the scan at the new pose (the newest grid frame); return the collision verdict.
+
+        ``collided`` is the backend's footprint verdict; under ``collision="lidar"``
+        the verdict is the scan's instead.
+        """
         self._scan = scan
         self._frames.appendleft(self._grid(scan))
+        if self.collision == "lidar":
+            return float(scan.min()) < LIDAR_COLLISION_RANGE
+        return collided
 
     def _shaping(self, reward: float, scan: np.ndarray) -> float:
         """``reward`` plus the proximity penalty and the oscillation penalty of this step.
@@ -206,6 +229,17 @@ class NavEnv(gym.Env):
         }
 
     # -- public ---------------------------------------------------------------------------------
+
+    @classmethod
+    def baseline(cls):
+        """The task's built-in reactive controller (``eval``'s ``baseline``, a pretraining teacher).
+
+        A :class:`~xain_verify.sim.ReactiveController` over the task's schema
+        with the task's ``baseline_kwargs``.
+        """
+        from .baseline import ReactiveController
+
+        return ReactiveController(schema=cls.schema_name, **cls.baseline_kwargs)
 
     @property
     def layout(self):

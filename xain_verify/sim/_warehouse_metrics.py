@@ -46,10 +46,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ._pedestrians import ROBOT_RADIUS
-from .metrics import Trajectory, step_lengths
+from .metrics import Trajectory, step_lengths, wilson_interval
 
 __all__ = [
     "BLOCK_LOOKAHEAD",
+    "COLUMNS",
     "FOLLOW_MAX",
     "FOLLOW_MIN",
     "FOLLOW_SUCCESS_SHARE",
@@ -133,29 +134,32 @@ def warehouse_episode_metrics(
     blocked = blocking_steps(traj)
     dist = following_distances(traj)
     lo, hi = band
-    n = max(traj.steps, 1)
+    n = max(traj.length, 1)
     return {
         "stage": traj.extra.get("stage"),
         "event": traj.event,
-        "success": traj.event == "goal",
+        "success": bool(traj.success),
         "crash": traj.event == "collision",
         "blocking_steps": int(blocked.sum()),
         "blocking_pct": 100.0 * float(blocked.sum()) / n,
         "follow_distance_m": float(dist.mean()) if dist.size else math.nan,
         "in_band_pct": 100.0 * float(((dist >= lo) & (dist <= hi)).mean()) if dist.size else 0.0,
         "path_length_m": float(step_lengths(traj.poses).sum()),
-        "steps": traj.steps,
+        "steps": traj.length,
     }
 
 
 def warehouse_summary(trajectories: Sequence[Trajectory], **kwargs) -> dict:
-    """Means over episodes of :func:`warehouse_episode_metrics`.
+    """Means over episodes of :func:`warehouse_episode_metrics` (the warehouse's extra keys).
 
-    Returns ``episodes``, ``success_pct``, ``crash_pct``, ``blocking_pct`` (mean
-    of the episodes' % of time blocking), ``blocking_episodes_pct`` (episodes with
-    any blocking step), ``follow_distance_m``, ``in_band_pct`` and
-    ``path_length_m`` (mean over all episodes: a follow episode's path is what
-    the robot drove in the episode's fixed duration).
+    Returns ``blocking_pct`` (the mean over episodes of the % of time blocking:
+    the paper's "Avg % blocking"), ``blocking_episodes_pct`` (episodes with a
+    blocking step, with its 95% Wilson interval ``blocking_episodes_pct_ci``
+    and count ``blocking_episodes_pct_n``), ``blocking_steps`` (in all
+    episodes), ``follow_distance_m``, ``in_band_pct`` and ``path_all_m`` (the
+    mean path over *all* episodes: a follow episode's path is what the robot
+    drove in its fixed duration). Success, crashes and the rest are
+    :func:`~xain_verify.sim.metrics.summarize`'s.
     """
     per = [warehouse_episode_metrics(t, **kwargs) for t in trajectories]
     if not per:
@@ -165,13 +169,26 @@ def warehouse_summary(trajectories: Sequence[Trajectory], **kwargs) -> dict:
         vals = [m[key] for m in per if not (isinstance(m[key], float) and math.isnan(m[key]))]
         return float(np.mean(vals)) if vals else math.nan
 
+    n = len(per)
+    k = sum(m["blocking_steps"] > 0 for m in per)
+    lo, hi = wilson_interval(k, n)
     return {
-        "episodes": len(per),
-        "success_pct": 100.0 * mean("success"),
-        "crash_pct": 100.0 * mean("crash"),
         "blocking_pct": mean("blocking_pct"),
-        "blocking_episodes_pct": 100.0 * float(np.mean([m["blocking_steps"] > 0 for m in per])),
+        "blocking_episodes_pct": 100.0 * k / n,
+        "blocking_episodes_pct_ci": [100.0 * lo, 100.0 * hi],
+        "blocking_episodes_pct_n": k,
+        "blocking_steps": int(sum(m["blocking_steps"] for m in per)),
         "follow_distance_m": mean("follow_distance_m"),
         "in_band_pct": mean("in_band_pct"),
-        "path_length_m": mean("path_length_m"),
+        "path_all_m": mean("path_length_m"),
     }
+
+
+#: The warehouse's columns for :func:`~xain_verify.sim.metrics.format_table`.
+COLUMNS = [
+    ("blocking_pct", "% time blocking", "{:.2f}"),
+    ("blocking_episodes_pct", "blocking episodes", "rate"),
+    ("follow_distance_m", "follow dist. (m)", "{:.2f}"),
+    ("in_band_pct", "% in band", "{:.0f}"),
+    ("path_all_m", "path, all (m)", "{:.2f}"),
+]

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..model import load_schema
 
-__all__ = ["FollowController", "ReactiveController"]
+__all__ = ["ReactiveController"]
 
 
 class ReactiveController:
@@ -39,9 +39,10 @@ class ReactiveController:
     steer, turn_on_spot : float
         Bearing thresholds (rad).
     schema : str or Schema
-        The observation layout (an env's ``schema``).
-    target : tuple of str
-        Schema names of the target's distance and bearing features.
+        The observation layout: an env's ``schema``, with the target's
+        distance and bearing as features 0 and 1 and the previous action as
+        feature 2 (the XAI-N layout every :class:`~xain_verify.sim._core.NavEnv`
+        has). Use an env's :meth:`~xain_verify.sim._core.NavEnv.baseline`.
     stop_within : float
         Distance (m) of rule 0.
 
@@ -59,8 +60,7 @@ class ReactiveController:
         corridor: float = 0.4,
         steer: float = 0.25,
         turn_on_spot: float = 1.6,
-        schema="crowdnav",
-        target: tuple[str, str] = ("goal_dist", "goal_bearing"),
+        schema,
         stop_within: float = 0.0,
     ) -> None:
         self.schema = schema = load_schema(schema)
@@ -84,11 +84,11 @@ class ReactiveController:
             n: act(n)
             for n in ("forward-left", "rotate-left", "forward", "forward-right", "rotate-right")
         }
-        self._dist, self._bearing = (schema.feature_index(n) for n in target)
+        self._dist, self._bearing = 0, 1
         self._stop = act("stop")
         forward_left = schema.actions[self._a["forward-left"]]
         self.turn_radius = forward_left.v / forward_left.w
-        self._prev = schema.feature_index("prev_action")
+        self._prev = 2
 
     def predict(self, obs_batch) -> np.ndarray:
         """Action index for each observation, shape ``(n,)``."""
@@ -119,20 +119,3 @@ class ReactiveController:
         if bearing < -self.steer and not occ[self._near_right].any():
             return a["rotate-right"] if on_spot else a["forward-right"]
         return a["forward"]
-
-
-class FollowController(ReactiveController):
-    """The reactive controller for the warehouse: target features of the ``warehouse``
-    schema, and rule 0 on at 1.2 m, inside the following band (0.8-2.0 m).
-
-    It leaves the room (stage 1's target lies 2 m past the door, beyond the exit
-    line) and finds the person; following, it stops behind the person, and also
-    in front of them when the person walks towards it: it blocks (the failure
-    the warehouse is for).
-    """
-
-    def __init__(self, **kwargs) -> None:
-        kwargs.setdefault("schema", "warehouse")
-        kwargs.setdefault("target", ("target_dist", "target_bearing"))
-        kwargs.setdefault("stop_within", 1.2)
-        super().__init__(**kwargs)

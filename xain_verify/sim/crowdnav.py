@@ -2,33 +2,23 @@
 
 from __future__ import annotations
 
-import math
-from collections import deque
-from typing import ClassVar
-
-import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from ..exceptions import InputError
-from ..model import load_schema
-from ._lidar import MAX_RANGE, GridFolder, make_world
+from ._core import COLLISION_RULES, LIDAR_COLLISION_RANGE, NavEnv
 from ._pedestrians import Crowd
 from ._scenario import load_scenario
-from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
 __all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "CrowdNavEnv"]
 
-#: ``collision=`` values: the footprint overlap (default) or the paper's lidar rule.
-COLLISION_RULES = ("footprint", "lidar")
-#: The paper's public env flags a collision when the nearest lidar range is under this (m).
-LIDAR_COLLISION_RANGE = 0.22
 
-
-class CrowdNavEnv(gym.Env):
+class CrowdNavEnv(NavEnv):
     """A differential-drive robot with a 2-D lidar navigates to a goal among
     static obstacles and walking pedestrians (the XAI-N paper's crowd
     navigation task, after its public JackalCrowdEnv).
+
+    The robot, lidar, grid, observation and bookkeeping are the navigation
+    core's (:class:`xain_verify.sim._core.NavEnv`); this class adds the
+    scenario, the crowd, the goal reward and the episode end.
 
     ## Action Space
 
@@ -143,9 +133,8 @@ class CrowdNavEnv(gym.Env):
     several of these envs with one batched sensing call.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
-
-    dt = 0.1
+    schema_name = "crowdnav"
+    target_features = ("goal_dist", "goal_bearing")
 
     def __init__(
         self,
@@ -164,50 +153,29 @@ class CrowdNavEnv(gym.Env):
         proximity_range: float = 0.5,
         oscillation_reward: float = -0.1,
     ) -> None:
-        if action_set not in (6, 10):
-            raise InputError(f"action_set must be 6 or 10, got {action_set!r}")
-        if backend not in ("fast", "pybullet"):
-            raise InputError(f"unknown backend {backend!r}", fix="use 'fast' or 'pybullet'")
-        if collision not in COLLISION_RULES:
-            raise InputError(
-                f"unknown collision rule {collision!r}", fix="use 'footprint' or 'lidar'"
-            )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise InputError(f"unknown render_mode {render_mode!r}", fix="use 'rgb_array'")
+        super().__init__(
+            backend=backend,
+            action_set=action_set,
+            render_mode=render_mode,
+            collision=collision,
+            proximity_reward=proximity_reward,
+            proximity_range=proximity_range,
+            oscillation_reward=oscillation_reward,
+        )
         self.scenario = load_scenario(scenario)
-        self.schema = load_schema("crowdnav")
-        self.backend = backend
-        self.collision = collision
-        self.render_mode = render_mode
         self.max_steps = self.scenario.max_steps if max_steps is None else int(max_steps)
         self.goal_tolerance = goal_tolerance
         self.progress_reward = progress_reward
         self.goal_reward = goal_reward
         self.collision_reward = collision_reward
-        self.proximity_reward = proximity_reward
-        self.proximity_range = proximity_range
-        self.oscillation_reward = oscillation_reward
 
-        actions = self.schema.actions[:action_set]
-        self._v = np.array([a.v for a in actions])
-        self._w = np.array([a.w for a in actions])
-        self._signs = turn_signs(range(action_set), self.schema).tolist()
-        self._stop = self.schema.action_index("stop")
-        self._grid = GridFolder(self.schema.grid)
-        self._d_max = float(self.schema.high[self.schema.feature_index("goal_dist")])
-        self._obs_size = len(self.schema.low)
-        self.action_space = spaces.Discrete(action_set)
-        # The checker's domain, by construction (one definition: Schema.observation_bounds).
-        self.observation_space = spaces.Box(*self.schema.observation_bounds(), dtype=np.float32)
-        self._world = make_world(backend)
-        self._layout = None
+    @property
+    def arena(self):
+        return self.scenario.arena
 
-    # The episode state lives in a few plain attributes so that step() stays cheap.
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         layout = self.scenario.sample(self.np_random)
-        self._layout = layout
-        self._world.build(layout.boxes, layout.circles, layout.radii)
         self._crowd = Crowd(
             routes=layout.routes,
             speeds=layout.speeds,
@@ -215,63 +183,24 @@ class CrowdNavEnv(gym.Env):
             boxes=layout.boxes,
             circles=layout.circles,
         )
-        self._pose = layout.start.astype(float).copy()
-        self._goal = layout.goal.astype(float).copy()
-        self._steps = 0
-        self._prev_action = self._stop
-        self._recent = deque([0] * OSCILLATION_WINDOW, maxlen=OSCILLATION_WINDOW)
-        self._scan, _ = self._world.sense(self._pose, self._crowd.pos)
-        frame = self._grid(self._scan)
-        self._frames = deque([frame, frame, frame], maxlen=3)
-        self._dist = self._goal_distance()
+        self._begin(layout, self._crowd.pos)
         return self._observation(), self._info(None)
 
+    # step() in parts (_move_robot, then the crowd and sensing, then _conclude), so that a
+    # vector env can move crowds and sense for many envs at once.
     def step(self, action):
         before = self._move_robot(action)
         self._crowd.step(before, self.dt)
         scan, collided = self._world.sense(self._pose, self._crowd.pos)
         return self._conclude(scan, collided)
 
-    # step() in parts, so that a vector env can move crowds and sense for many envs at once.
-    def _move_robot(self, action) -> np.ndarray:
-        """Apply ``action`` for one step; return the robot's position before it."""
-        if self._layout is None:
-            raise RuntimeError("call reset() before step()")
-        a = int(action)
-        if not 0 <= a < self.action_space.n:
-            raise InputError(f"action {action!r} is outside Discrete({self.action_space.n})")
-        v, w = self._v[a], self._w[a]
-        x, y, th = self._pose
-        if w == 0.0:
-            x, y = x + v * self.dt * math.cos(th), y + v * self.dt * math.sin(th)
-        else:
-            th1 = th + w * self.dt
-            x += v / w * (math.sin(th1) - math.sin(th))
-            y -= v / w * (math.cos(th1) - math.cos(th))
-            th = th1
-        th = (th + math.pi) % (2 * math.pi) - math.pi
-        before = self._pose[:2]
-        self._pose = np.array([x, y, th])
-        self._steps += 1
-        self._prev_action = a
-        self._recent.append(self._signs[a])
-        return before
-
     def _conclude(self, scan: np.ndarray, collided: bool):
         """The ``step`` result, given the scan and the collision verdict at the new pose."""
-        self._scan = scan
-        self._frames.appendleft(self._grid(scan))
-        dist = self._goal_distance()
+        collided = self._sensed(scan, collided)
+        dist = self._target_distance()
         reward = self.progress_reward * (self._dist - dist)
         self._dist = dist
-        nearest = float(scan.min())
-        if self.collision == "lidar":
-            collided = nearest < LIDAR_COLLISION_RANGE
-        if nearest < self.proximity_range:
-            reward += self.proximity_reward * (1.0 - nearest / self.proximity_range)
-        s0, s1, _, s3, s4 = self._recent
-        if self._steps >= OSCILLATION_WINDOW and window_oscillates(s0, s1, s3, s4):
-            reward += self.oscillation_reward
+        reward = self._shaping(reward, scan)
 
         event = None
         if collided:
@@ -286,49 +215,5 @@ class CrowdNavEnv(gym.Env):
             event = "timeout"
         return self._observation(), float(reward), terminated, truncated, self._info(event)
 
-    def _goal_distance(self) -> float:
-        return math.hypot(self._goal[0] - self._pose[0], self._goal[1] - self._pose[1])
-
-    def _observation(self) -> np.ndarray:
-        dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]
-        bearing = (math.atan2(dy, dx) - self._pose[2] + math.pi) % (2 * math.pi) - math.pi
-        # In bounds by construction: float32 rounding keeps |bearing| <= float32(pi).
-        obs = np.empty(self._obs_size, np.float32)
-        obs[:3] = min(self._dist, self._d_max), bearing, self._prev_action
-        n = len(self._frames[0])
-        for i, frame in enumerate(self._frames):
-            obs[3 + i * n : 3 + (i + 1) * n] = frame
-        return obs
-
-    def _info(self, event) -> dict:
-        return {
-            "scan": self._scan.copy(),
-            "pose": self._pose.copy(),
-            "goal": self._goal.copy(),
-            "pedestrians": self._crowd.poses,
-            "event": event,
-        }
-
-    @property
-    def layout(self):
-        """The current episode's :class:`~xain_verify.sim.Layout` (None before reset)."""
-        return self._layout
-
-    def render(self):
-        if self.render_mode != "rgb_array" or self._layout is None:
-            return None
-        from ._render import top_down
-
-        return top_down(
-            layout=self._layout,
-            arena=self.scenario.arena,
-            pose=self._pose,
-            pedestrians=self._crowd.poses,
-            radii=self._crowd.radii,
-            scan=self._scan,
-            max_range=MAX_RANGE,
-        )
-
-    def close(self) -> None:
-        self._world.close()
-        super().close()
+    def _pedestrian_poses(self) -> np.ndarray:
+        return self._crowd.poses

@@ -50,9 +50,9 @@ def load_policy(spec: str | os.PathLike[str]) -> Policy:
     """
     text = os.fspath(spec)
     if text == "baseline":
-        from .baseline import ReactiveController
+        from .crowdnav import CrowdNavEnv
 
-        return ReactiveController()
+        return CrowdNavEnv.baseline()
     path = Path(text)
     if not path.is_file():
         raise InputError(

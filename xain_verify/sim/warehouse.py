@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from ..exceptions import InputError
@@ -111,12 +113,18 @@ class WarehouseEnv(NavEnv):
     ``gymnasium.make("xain/Warehouse-v0", stage=3)`` with keyword arguments
     ``stage`` (1, 2, 3 or the names ``"leave"``, ``"find"``, ``"follow"``),
     ``backend`` (``"fast"`` or ``"pybullet"``), ``action_set`` (6 or 10),
-    ``render_mode`` (None or ``"rgb_array"``), ``max_steps``, and the reward
+    ``render_mode`` (None or ``"rgb_array"``), ``max_steps``, ``collision``
+    (``"footprint"`` or ``"lidar"``, as for ``CrowdNavEnv``), and the reward
     and distance constants above.
     """
 
     schema_name = "warehouse"
     target_features = ("target_dist", "target_bearing")
+    #: The baseline follows: it stops within 1.2 m of the target, inside the band
+    #: (0.8-2.0 m). Stage 1's target lies beyond the exit line, so it still leaves
+    #: the room; following, it stops behind the person, and also in front of them
+    #: when the person walks towards it: it blocks (the failure this task is for).
+    baseline_kwargs: ClassVar[dict] = {"stop_within": 1.2}
 
     def __init__(
         self,
@@ -126,6 +134,7 @@ class WarehouseEnv(NavEnv):
         action_set: int = 6,
         render_mode: str | None = None,
         max_steps: int | None = None,
+        collision: str = "footprint",
         person_speed: tuple[float, float] = (0.4, 0.8),
         find_distance: float = 1.5,
         lose_distance: float = 5.0,
@@ -150,6 +159,7 @@ class WarehouseEnv(NavEnv):
             backend=backend,
             action_set=action_set,
             render_mode=render_mode,
+            collision=collision,
             proximity_reward=proximity_reward,
             proximity_range=proximity_range,
             oscillation_reward=oscillation_reward,
@@ -213,7 +223,7 @@ class WarehouseEnv(NavEnv):
         return max(FOLLOW_MIN - d, d - FOLLOW_MAX, 0.0)
 
     def _conclude(self, scan: np.ndarray, collided: bool):
-        self._sensed(scan)
+        collided = self._sensed(scan, collided)
         person = self._person
         out = self.world.left_room(self._pose)
         if self.stage == 3 or (self.stage == 2 and out):

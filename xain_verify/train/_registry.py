@@ -26,14 +26,21 @@ __all__ = [
 #: gymnasium id -> the package module whose import registers it ("" : gymnasium's own).
 ENVS = {
     "xain/CrowdNav-v0": "xain_verify.sim",
+    "xain/Warehouse-v0": "xain_verify.sim",
     "CartPole-v1": "",
 }
 
 
 def _reactive():
-    from ..sim.baseline import ReactiveController
+    from ..sim import CrowdNavEnv
 
-    return ReactiveController()
+    return CrowdNavEnv.baseline()
+
+
+def _follow():
+    from ..sim import WarehouseEnv
+
+    return WarehouseEnv.baseline()
 
 
 #: Teacher name -> factory. ``"xain_verify.sim.baseline:ReactiveController"`` is
@@ -41,6 +48,7 @@ def _reactive():
 TEACHERS = {
     "reactive": _reactive,
     "xain_verify.sim.baseline:ReactiveController": _reactive,
+    "follow": _follow,
 }
 
 
