@@ -155,7 +155,9 @@ def test_all_policy_kinds_share_the_protocol(tmp_path):
     tree = _tiny_tree(path)
     obs = np.zeros((4, 213), np.float32)
     obs[:, 1] = [-1.0, 0.0, 1.0, 0.1]
-    for policy in (load_policy("baseline"), load_policy(path)):
+    from xain_verify.sim import CrowdNavEnv
+
+    for policy in (load_policy("baseline", env=CrowdNavEnv), load_policy(path)):
         assert isinstance(policy, Policy)
         actions = policy.predict(obs)
         assert actions.shape == (4,) and actions.dtype.kind == "i"

@@ -288,3 +288,56 @@ def test_trajectories_match_across_backends():
         assert np.mean(np.abs(i_fast["scan"] - i_ref["scan"]) < 0.01) > 0.98
         same += np.array_equal(o_fast[GRID.indices(0)], o_ref[GRID.indices(0)])
     assert same >= 0.95 * len(fast)
+
+
+# -- eval and Table III ---------------------------------------------------------------------
+
+
+def test_world_picks_the_env_and_policies_must_speak_its_schema(tmp_path):
+    from conftest import small_tree
+
+    from xain_verify.sim import CrowdNavEnv, load_world
+    from xain_verify.sim.evaluate import evaluate, load_policy
+
+    assert load_world("warehouse-follow")[0] is WarehouseEnv
+    assert load_world("stage1")[0] is CrowdNavEnv
+    r = evaluate(WarehouseEnv.baseline(), scenario="warehouse-follow", episodes=3, seed=0)
+    assert {"blocking_pct", "blocking_episodes_pct_ci", "in_band_pct"} <= set(r.summary)
+    assert r.trajectories[0].scenario == "warehouse-follow"
+    path = tmp_path / "crowd.json"
+    small_tree(load_schema("crowdnav")).save(path)
+    with pytest.raises(InputError, match="speaks schema 'crowdnav'"):
+        load_policy(path, env=WarehouseEnv)
+    with pytest.raises(InputError, match="speaks schema 'warehouse'"):
+        evaluate(WarehouseEnv.baseline(), scenario="stage1", episodes=1)
+
+
+def test_cli_eval_and_table_iii(tmp_path):
+    import json
+
+    from conftest import run_cli, small_tree
+
+    tree = tmp_path / "w.json"
+    small_tree(SCHEMA).save(tree)
+    out = tmp_path / "plots"
+    code, stdout, err = run_cli(
+        "eval", "baseline", tree, "--scenario", "warehouse-follow", "--episodes", "2",
+        "--json", tmp_path / "e.json", "--plot", out,
+    )  # fmt: skip
+    assert code == 0, err
+    assert "% time blocking" in stdout and "follow dist. (m)" in stdout
+    doc = json.loads((tmp_path / "e.json").read_text())
+    episode = doc["results"][0]["episodes"][0]
+    assert {"blocking_pct", "follow_distance_m", "in_band_pct"} <= set(episode)
+    assert len(list(out.glob("*.png"))) == 2
+    code, stdout, err = run_cli(
+        "table", "--task", "warehouse", "--mviper", tree, "--episodes", "1", "-o", tmp_path / "t",
+    )  # fmt: skip
+    assert code == 0, err
+    md = (tmp_path / "t" / "table.md").read_text()
+    assert "# Table III" in md and "seeds 9000000..9000000" in md
+    rows = {r["policy"]: r for r in json.loads((tmp_path / "t" / "table.json").read_text())["rows"]}
+    row = rows["M-VIPER"]
+    assert row["tree"]["nodes"] == 3 and row["tree"]["flagged_alg5"] == 1  # the stop leaf
+    assert set(row["stages"]) == {"warehouse-leave", "warehouse-find", "warehouse-follow"}
+    assert (tmp_path / "t" / "figures" / "warehouse-follow.png").stat().st_size > 0

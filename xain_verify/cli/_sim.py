@@ -47,7 +47,9 @@ def _common(p, *, episodes: int, seed: int) -> None:
         "--seed",
         type=int_option(low=0, high=MAX_SEED),
         default=seed,
-        help=f"episode k uses seed SEED + k (default {seed})",
+        help="episode k uses seed SEED + k (default "
+        + (str(seed) if seed is not None else f"{EVAL_SEED}; warehouse {WAREHOUSE_EVAL_SEED}")
+        + ")",
     )
     p.add_argument(
         "--backend",
@@ -87,10 +89,14 @@ def register(sub) -> None:
         "--schema",
         metavar="NAME|FILE",
         help="schema of tree files made over a schema file that is not shipped "
-        "(its features and actions must be those of crowdnav, which the simulator speaks)",
+        "(its features and actions must be those of the world's env schema)",
     )
     where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--scenario", help="shipped scenario name or .toml path")
+    where.add_argument(
+        "--scenario",
+        help="a world: a shipped CrowdNav scenario name or .toml path, or a warehouse stage "
+        "(warehouse-leave, warehouse-find, warehouse-follow)",
+    )
     where.add_argument(
         "--suite",
         choices=["heldout"],
@@ -103,24 +109,38 @@ def register(sub) -> None:
 
     t = sub.add_parser(
         "table",
-        help="reproduce the paper's Tables I and II on the held-out suite",
+        help="reproduce the paper's Tables I and II (crowdnav) or III (warehouse)",
         description="Evaluate the expert, the M-VIPER tree and, when given, the tree with "
         "the oscillation fix and the tree with every fix on every world of the held-out "
         "suite, on evaluation seeds (10000 up by default, never used in tuning). Writes "
         "OUT/table.md (Table I pooled over the suite and per world, Table II: freezing "
         "before and after), OUT/table.json, and OUT/figures/WORLD.png: the same episodes "
-        "under every policy side by side, in the style of the paper's Figure 4.",
+        "under every policy side by side, in the style of the paper's Figure 4. "
+        "With --task warehouse: Table III instead, blocking before and after the "
+        "blocking fix (--xain) on warehouse-follow, with path length, success, crashes, "
+        "following distance, the leaves the blocking spec flags and the leaves the fix "
+        "changed, success per stage, and figures with the person's track and the "
+        "blocking spots (seeds 9000000 up by default: never used in training, "
+        "extraction or tuning of the warehouse).",
         epilog=_DEFINITIONS,
     )
-    t.add_argument("--expert", type=Path, default=Path("trees/crowdnav/expert.zip"))
-    t.add_argument("--mviper", type=Path, default=Path("trees/crowdnav/mviper.json"))
+    t.add_argument(
+        "--task",
+        choices=["crowdnav", "warehouse"],
+        default="crowdnav",
+        help="crowdnav: Tables I and II (default); warehouse: Table III",
+    )
+    t.add_argument("--expert", type=Path, help="default: trees/TASK/expert.zip")
+    t.add_argument("--mviper", type=Path, help="default: trees/TASK/mviper.json")
     t.add_argument(
         "--oscillation-fix", type=Path, metavar="TREE", help="the oscillation-fixed tree"
     )
-    t.add_argument("--xain", type=Path, metavar="TREE", help="the tree with every fix")
+    t.add_argument(
+        "--xain", type=Path, metavar="TREE", help="the tree with every fix (warehouse: blocking)"
+    )
     t.add_argument("--baseline", action="store_true", help="add the built-in reactive controller")
     t.add_argument("--suite", choices=["heldout"], default="heldout")
-    _common(t, episodes=50, seed=EVAL_SEED)
+    _common(t, episodes=50, seed=None)
     t.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     t.set_defaults(func=_table)
 
@@ -179,34 +199,47 @@ def _run(policies: dict, scenarios, args) -> dict:
     }
 
 
-def _pooled(results: dict, schema) -> dict:
+def _pooled(results: dict, env) -> dict:
     """Policy label -> summary over the episodes of every world."""
+    from ..model import load_schema
     from ..sim.metrics import summarize
 
     labels = next(iter(results.values()))
-    return {
-        label: summarize([t for r in results.values() for t in r[label].trajectories], schema)
-        for label in labels
-    }
+    schema = load_schema(env.schema_name)
+    out = {}
+    for label in labels:
+        trajs = [t for r in results.values() for t in r[label].trajectories]
+        out[label] = summarize(trajs, schema) | env.task_summary(trajs)
+    return out
+
+
+def _worlds(names) -> tuple:
+    """The env class and the worlds of ``names`` (one task: the worlds of a suite share it)."""
+    from ..sim import load_world
+
+    pairs = [load_world(n) for n in names]
+    env = pairs[0][0]
+    if any(e is not env for e, _ in pairs):
+        raise InputError("the worlds belong to different tasks", fix="evaluate them separately")
+    return env, [w for _, w in pairs]
 
 
 def _eval(args) -> ExitCode:
     from ..model import load_schema
-    from ..sim import load_scenario
     from ..sim._render import plot_trajectories
     from ..sim._scenario import suite
     from ..sim.evaluate import load_policy
-    from ..sim.metrics import episode_metrics, format_table
+    from ..sim.metrics import COLUMNS, episode_metrics, format_table
 
-    scenarios = suite(args.suite) if args.suite else [load_scenario(args.scenario)]
+    env, scenarios = _worlds(suite(args.suite) if args.suite else [args.scenario])
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, files=[args.json], dirs=[args.plot])
     # Every policy is loaded before any is run, so that a bad file fails fast.
     labels = _labels(args.policy)
     policies = {
-        label: _tree_over(spec, args.schema)
+        label: _tree_over(spec, args.schema, env)
         if args.schema and spec.endswith(".json")
-        else load_policy(spec)
+        else load_policy(spec, env=env)
         for label, spec in zip(labels, args.policy, strict=True)
     }
     seeds = f"seeds {args.seed}..{args.seed + args.episodes - 1}"
@@ -224,14 +257,16 @@ def _eval(args) -> ExitCode:
             f"scenario {s.name}{heldout}, {args.episodes} episodes, {seeds}, "
             f"backend {args.backend}{rule}"
         )
-    schema = load_schema("crowdnav")
+    schema = load_schema(env.schema_name)
+    columns = COLUMNS + env.task_columns
     results = _run(policies, scenarios, args)
     if args.suite:
         rows = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-        rows.update({f"pooled: {label}": s for label, s in _pooled(results, schema).items()})
-        print(format_table(rows, first="world: policy"))
+        rows.update({f"pooled: {label}": s for label, s in _pooled(results, env).items()})
+        print(format_table(rows, columns=columns, first="world: policy"))
     else:
-        print(format_table({label: r.summary for label, r in results[scenarios[0].name].items()}))
+        rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
+        print(format_table(rows, columns=columns))
     if args.json is not None:
         entries = [
             {
@@ -239,7 +274,8 @@ def _eval(args) -> ExitCode:
                 "scenario": world,
                 "summary": r.summary,
                 "episodes": [
-                    {"seed": t.seed, **episode_metrics(t, schema)} for t in r.trajectories
+                    {"seed": t.seed, **episode_metrics(t, schema), **env.task_metrics(t)}
+                    for t in r.trajectories
                 ],
             }
             for world, by in results.items()
@@ -253,7 +289,7 @@ def _eval(args) -> ExitCode:
                 "results": entries,
                 "pooled": [
                     {"policy": spec, "summary": s}
-                    for spec, s in zip(args.policy, _pooled(results, schema).values(), strict=True)
+                    for spec, s in zip(args.policy, _pooled(results, env).values(), strict=True)
                 ],
             }
         else:
@@ -277,7 +313,9 @@ def _eval(args) -> ExitCode:
                     schema=schema,
                     title=f"{label} on {world}: {s['success_pct']:.0f}% success, "
                     f"{s['crash_pct']:.0f}% crash, {s['stuck_pct']:.0f}% stuck, "
-                    f"{s['oscillation_pct']:.0f}% oscillation",
+                    f"{s['oscillation_pct']:.0f}% oscillation"
+                    + (f", {s['blocking_pct']:.2f}% blocking" if "blocking_pct" in s else ""),
+                    marks=env.plot_marks,
                 )
                 print(f"plot: {out}")
     return ExitCode.OK
@@ -314,9 +352,15 @@ def _table(args) -> ExitCode:
     from ..sim._render import plot_comparison
     from ..sim._scenario import suite
     from ..sim.evaluate import load_policy
-    from ..sim.metrics import format_cell
 
-    scenarios = suite(args.suite)
+    for key, name in (("expert", "expert.zip"), ("mviper", "mviper.json")):
+        if getattr(args, key) is None:
+            setattr(args, key, Path("trees") / args.task / name)
+    if args.task == "warehouse":
+        return _table_iii(args)
+    if args.seed is None:
+        args.seed = EVAL_SEED
+    env, scenarios = _worlds(suite(args.suite))
     specs = {title: getattr(args, key) for key, title in _ROWS if getattr(args, key) is not None}
     if args.baseline:
         specs["baseline (reactive)"] = "baseline"
@@ -325,23 +369,15 @@ def _table(args) -> ExitCode:
     _check_outputs(
         inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
     )
-    policies = {title: load_policy(spec) for title, spec in specs.items()}
-    schema = load_schema("crowdnav")
+    policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
+    schema = load_schema(env.schema_name)
     last = args.seed + args.episodes - 1
     print(
         f"suite {args.suite}: {len(scenarios)} worlds x {args.episodes} episodes, seeds "
         f"{args.seed}..{last}, backend {args.backend}, collision {args.collision}"
     )
     results = _run(policies, scenarios, args)
-    pooled = _pooled(results, schema)
-
-    def markdown(rows: dict, columns, first: str) -> str:
-        head = [first, "episodes", *(title for _, title, _ in columns)]
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for name, s in rows.items():
-            cells = [name, str(s["episodes"]), *(format_cell(s, k, f) for k, _, f in columns)]
-            lines.append("| " + " | ".join(cells) + " |")
-        return "\n".join(lines)
+    pooled = _pooled(results, env)
 
     command = (
         f"xain-verify table --suite {args.suite} --episodes {args.episodes} --seed {args.seed} "
@@ -362,11 +398,11 @@ def _table(args) -> ExitCode:
             f"`{args.collision}`. Rates: percent of episodes with a 95% Wilson interval. "
             f"Regenerate with:\n\n```\n{command}\n```",
             "## Table I (pooled over the suite)",
-            markdown(pooled, TABLE_I, "policy"),
+            _markdown(pooled, TABLE_I, "policy"),
             "## Table II: freezing",
-            markdown(pooled, TABLE_II, "policy"),
+            _markdown(pooled, TABLE_II, "policy"),
             "## Table I per world",
-            markdown(per_world, TABLE_I, "world: policy"),
+            _markdown(per_world, TABLE_I, "world: policy"),
             "## Figures",
             "\n".join(f"- `figures/{_safe(s.name)}.png`" for s in scenarios),
         ]
@@ -403,20 +439,187 @@ def _table(args) -> ExitCode:
     return ExitCode.OK
 
 
-def _tree_over(path: str, schema: str):
-    """A tree over a custom schema, if it is laid out like crowdnav (features and actions)."""
-    from ..model import TreePolicy, load_schema
+def _markdown(rows: dict, columns, first: str) -> str:
+    """A markdown table: one row per name, ``episodes``, then ``columns`` (key, title, format)."""
+    from ..sim.metrics import format_cell
 
-    tree, sim = TreePolicy.load(path, schema=schema), load_schema("crowdnav")
-    if (tree.schema.feature_names, tree.schema.action_names) != (
-        sim.feature_names,
-        sim.action_names,
-    ):
-        raise InputError(
-            f"schema {tree.schema.name!r} does not have crowdnav's features and actions",
-            path=path,
-            fix="the simulator produces crowdnav states",
-        )
+    head = [first, "episodes", *(title for _, title, _ in columns)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, s in rows.items():
+        cells = [name, str(s["episodes"]), *(format_cell(s, k, f) for k, _, f in columns)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+#: First seed of Table III: the warehouse's training (seeds up to ~3.2 million and
+#: 1,000,000.. for evaluations), extraction (up to ~7,000,050) and pretraining never reach it.
+WAREHOUSE_EVAL_SEED = 9_000_000
+#: Table III: the paper's "Avg % blocking", then the trade-off it states, then ours.
+TABLE_III = [
+    ("blocking_pct", "avg % time blocking", "{:.2f}"),
+    ("blocking_episodes_pct", "% episodes with blocking", "rate"),
+    ("path_all_m", "path length (m)", "{:.2f}"),
+    ("success_pct", "% success", "rate"),
+    ("crash_pct", "% crash", "rate"),
+    ("follow_distance_m", "follow distance (m)", "{:.2f}"),
+    ("in_band_pct", "% in band", "{:.0f}"),
+]
+STAGE_COLUMNS = [
+    ("success_pct", "% success", "rate"),
+    ("crash_pct", "% crash", "rate"),
+    ("path_all_m", "path length (m)", "{:.2f}"),
+    ("blocking_pct", "avg % time blocking", "{:.2f}"),
+]
+_ROWS_III = [
+    ("expert", "Expert (PPO)"),
+    ("mviper", "M-VIPER"),
+    ("xain", "M-VIPER + blocking fix"),
+]
+
+
+def _tree_counts(policy) -> dict:
+    """Nodes, leaves flagged by ``blocking`` (as shipped and as Algorithm 5 with n_r = 0),
+    and the leaves a repair changed (from the tree's provenance), for Table III."""
+    from ..verify import check, load_spec
+
+    if not hasattr(policy, "node_count"):
+        return {}
+    out = {"nodes": policy.node_count, "leaves": policy.n_leaves}
+    for key, params in (("flagged", None), ("flagged_alg5", {"blocking.n_r": 0})):
+        report = check([policy], [load_spec("blocking")], params=params)
+        (result,) = report.trees[0].results
+        if result.undecided:
+            raise InputError(f"the blocking check was undecided ({key}); nothing is reported")
+        out[key] = len(result.violations)
+    changes = policy.provenance.get("changes")
+    if isinstance(changes, list):
+        out["changed"] = len(changes)
+    return out
+
+
+def _table_iii(args) -> ExitCode:
+    """Table III: blocking before and after the blocking fix, in the warehouse."""
+    from ..model import load_schema
+    from ..sim import WarehouseEnv
+    from ..sim._render import plot_comparison
+    from ..sim.evaluate import load_policy
+    from ..sim.warehouse import STAGES, warehouse_stage
+
+    if args.seed is None:
+        args.seed = WAREHOUSE_EVAL_SEED
+    env = WarehouseEnv
+    specs = {
+        title: getattr(args, key) for key, title in _ROWS_III if getattr(args, key) is not None
+    }
+    if args.baseline:
+        specs["baseline (reactive)"] = "baseline"
+    figures = args.out / "figures"
+    inputs = [str(p) for p in specs.values()]
+    _check_outputs(
+        inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
+    )
+    policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
+    stages = [warehouse_stage(k) for k in STAGES]
+    last = args.seed + args.episodes - 1
+    print(
+        f"warehouse: {len(stages)} stages x {args.episodes} episodes, seeds {args.seed}..{last}, "
+        f"backend {args.backend}, collision {args.collision}"
+    )
+    results = _run(policies, stages, args)
+    follow = results["warehouse-follow"]
+    counts = {title: _tree_counts(p) for title, p in policies.items()}
+    rows = {}
+    for title, r in follow.items():
+        c = counts[title]
+        rows[title] = r.summary | {
+            "nodes": c.get("nodes"),
+            "flagged": c.get("flagged"),
+            "flagged_alg5": c.get("flagged_alg5"),
+            "changed": c.get("changed"),
+        }
+    tree_columns = [
+        ("nodes", "nodes", "{}"),
+        ("flagged_alg5", "leaves flagged (Alg. 5)", "{}"),
+        ("flagged", "leaves violating `blocking`", "{}"),
+        ("changed", "leaves changed", "{}"),
+    ]
+    per_stage = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
+    command = (
+        f"xain-verify table --task warehouse --episodes {args.episodes} --seed {args.seed} "
+        f"--backend {args.backend} --collision {args.collision}"
+        + "".join(f" --{k} {getattr(args, k)}" for k, _ in _ROWS_III if getattr(args, k))
+        + (" --baseline" if args.baseline else "")
+        + f" -o {args.out}"
+    )
+    md = "\n\n".join(
+        [
+            "# Table III: blocking in the warehouse",
+            f"World `warehouse-follow` (the person walks a route; the robot starts 1.2-2.5 m "
+            f"from them and follows), {args.episodes} episodes, seeds {args.seed}..{last} "
+            f"(never used in training, extraction or tuning), backend `{args.backend}`, "
+            f"collision rule `{args.collision}`. Blocking: the person waits because the robot "
+            f"stands in their path (xain_verify/sim/_warehouse_metrics.py); avg % time "
+            f"blocking is the mean over episodes of the share of steps the person waited. "
+            f"Path length: the mean over all episodes of the distance driven in the "
+            f"episode's 30 s. Rates: percent of episodes with a 95% Wilson interval. Leaves "
+            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0` "
+            f"(Algorithm 5 as written: stationary leaves without a forward action) and with "
+            f"the shipped parameters; leaves changed: the repair's recorded changes. "
+            f"Regenerate with:\n\n```\n{command}\n```",
+            "## Table III",
+            _markdown(rows, TABLE_III + tree_columns, "policy"),
+            "## Success per stage",
+            _markdown(per_stage, STAGE_COLUMNS, "stage: policy"),
+            "## Figures",
+            "- `figures/warehouse-follow.png`: the same episodes under each policy; the "
+            "person's track in orange, blocking spots (the robot where the person waited) "
+            "as red dots",
+        ]
+    )
+    schema = load_schema(env.schema_name)
+    plot_comparison(
+        figures / "warehouse-follow.png",
+        scenario=warehouse_stage("follow"),
+        runs={label: r.trajectories for label, r in follow.items()},
+        schema=schema,
+        rows=4,
+        title="warehouse-follow: the same episodes under each policy",
+        marks=env.plot_marks,
+    )
+    doc = {
+        "command": command,
+        "world": "warehouse-follow",
+        "episodes": args.episodes,
+        "seeds": [args.seed, last],
+        "backend": args.backend,
+        "collision": args.collision,
+        "rows": [
+            {
+                "policy": title,
+                "file": str(specs[title]),
+                "tree": counts[title],
+                "follow": follow[title].summary,
+                "stages": {w: by[title].summary for w, by in results.items()},
+            }
+            for title in policies
+        ],
+    }
+    atomic_write_text(args.out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
+    atomic_write_text(args.out / "table.md", md + "\n")
+    print(md)
+    return ExitCode.OK
+
+
+def _tree_over(path: str, schema: str, env):
+    """A tree over a custom schema, if it is laid out like the env's (features and actions)."""
+    from ..model import TreePolicy
+    from ..sim.evaluate import check_policy
+
+    tree = TreePolicy.load(path, schema=schema)
+    try:
+        check_policy(tree, env)
+    except InputError as exc:
+        raise exc.located(path=path) from None
     return tree
 
 

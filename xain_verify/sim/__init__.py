@@ -18,7 +18,7 @@ import gymnasium
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
-from .warehouse import WarehouseEnv
+from .warehouse import WarehouseEnv, WarehouseStage
 
 __all__ = [
     "CrowdNavEnv",
@@ -26,10 +26,43 @@ __all__ = [
     "ReactiveController",
     "Scenario",
     "WarehouseEnv",
+    "WarehouseStage",
     "available_scenarios",
     "curriculum",
+    "envs",
     "load_scenario",
+    "load_world",
 ]
+
+#: The tasks, by the schema they speak: a policy runs in the env of its schema.
+#: Warehouse first: its world names are few and fixed, CrowdNav's are any scenario file.
+_ENVS = (WarehouseEnv, CrowdNavEnv)
+
+
+def envs() -> dict:
+    """Schema name -> env class of every task."""
+    return {env.schema_name: env for env in _ENVS}
+
+
+def load_world(spec):
+    """The env class and the world ``spec`` names, for ``eval`` and ``table``.
+
+    A warehouse stage (``warehouse-leave``, ``warehouse-find``,
+    ``warehouse-follow``, or a :class:`WarehouseStage`) or a CrowdNav scenario
+    (shipped name, TOML path or :class:`Scenario`). Returns ``(env_class,
+    world)``; ``env_class(**{env_class.world_key: world})`` builds the env.
+
+    Raises
+    ------
+    InputError
+        If ``spec`` names no world (the scenario loader's message).
+    """
+    for env in _ENVS:
+        world = env.find_world(spec)
+        if world is not None:
+            return env, world
+    raise AssertionError("CrowdNavEnv.find_world accepts or raises")  # pragma: no cover
+
 
 ENV_ID = "xain/CrowdNav-v0"
 

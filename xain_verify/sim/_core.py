@@ -76,6 +76,12 @@ class NavEnv(gym.Env):
     target_features: ClassVar[tuple[str, str]] = ("goal_dist", "goal_bearing")
     #: Keyword arguments of the task's :meth:`baseline` controller.
     baseline_kwargs: ClassVar[dict] = {}
+    #: The constructor keyword that selects a world (a scenario, a stage).
+    world_key: ClassVar[str]
+    #: The task's own columns for :func:`~xain_verify.sim.metrics.format_table`.
+    task_columns: ClassVar[list] = []
+    #: The task's own plot marks: ``(name, flags(trajectory) -> bool (T,))`` pairs.
+    plot_marks: ClassVar[tuple] = ()
 
     def __init__(
         self,
@@ -229,6 +235,22 @@ class NavEnv(gym.Env):
         }
 
     # -- public ---------------------------------------------------------------------------------
+
+    @classmethod
+    def find_world(cls, spec):
+        """The task's world named by ``spec`` (an object with ``name``, ``arena``,
+        ``heldout`` and ``path``), or None if ``spec`` names no world of this task."""
+        raise NotImplementedError
+
+    @classmethod
+    def task_metrics(cls, traj) -> dict:
+        """The task's own per-episode metrics (beyond Table I's); none by default."""
+        return {}
+
+    @classmethod
+    def task_summary(cls, trajectories) -> dict:
+        """The task's own summary keys (beyond Table I's); none by default."""
+        return {}
 
     @classmethod
     def baseline(cls):

@@ -77,7 +77,7 @@ MAX_PANELS = 9
 
 
 def plot_trajectories(
-    path: str | os.PathLike[str], *, scenario, layouts, trajectories, schema, title=""
+    path: str | os.PathLike[str], *, scenario, layouts, trajectories, schema, title="", marks=()
 ) -> None:
     """Save a PNG of episodes in one scenario.
 
@@ -100,6 +100,10 @@ def plot_trajectories(
         collision, the final footprint and the shape it hit (red outlines).
     schema : Schema
         For the actions' turn directions.
+    marks : sequence of (name, function)
+        A task's own step flags, ``function(trajectory) -> bool (T,)``: the
+        robot's position after each flagged step is drawn as a red dot (the
+        warehouse's blocking spots, see ``NavEnv.plot_marks``).
     """
     same = all(
         np.array_equal(lay.boxes, layouts[0].boxes)
@@ -115,11 +119,19 @@ def plot_trajectories(
         ]
         cols = min(len(cells), 3)
         panels = [cells[i : i + cols] for i in range(0, len(cells), cols)]
-    _save_grid(path, scenario, panels, schema, title or scenario.name, size=6.4 if same else 3.2)
+    size = 6.4 if same else 3.2
+    _save_grid(path, scenario, panels, schema, title or scenario.name, size=size, marks=marks)
 
 
 def plot_comparison(
-    path: str | os.PathLike[str], *, scenario, runs: dict, schema, rows: int = 3, title=""
+    path: str | os.PathLike[str],
+    *,
+    scenario,
+    runs: dict,
+    schema,
+    rows: int = 3,
+    title="",
+    marks=(),
 ) -> None:
     """Save a PNG in the style of the paper's Figure 4: the same episodes under several policies.
 
@@ -134,6 +146,8 @@ def plot_comparison(
     schema : Schema
     rows : int
         The first ``rows`` episodes get a row each.
+    marks : sequence of (name, function)
+        As for :func:`plot_trajectories`.
     """
     labels = list(runs)
     n = min(rows, min(len(t) for t in runs.values()))
@@ -148,10 +162,10 @@ def plot_comparison(
         ]
         for i in range(n)
     ]
-    _save_grid(path, scenario, panels, schema, title or scenario.name, size=3.6)
+    _save_grid(path, scenario, panels, schema, title or scenario.name, size=3.6, marks=marks)
 
 
-def _save_grid(path, scenario, panels, schema, title, *, size) -> None:
+def _save_grid(path, scenario, panels, schema, title, *, size, marks=()) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -177,7 +191,7 @@ def _save_grid(path, scenario, panels, schema, title, *, size) -> None:
                 ax.set_axis_off()
                 continue
             layout, trajs, panel_title = panels[r][c]
-            _draw_panel(ax, scenario, layout, trajs, schema, label)
+            _draw_panel(ax, scenario, layout, trajs, schema, label, marks)
             if panel_title:
                 ax.set_title(panel_title, fontsize=8)
     fig.suptitle(title)
@@ -187,7 +201,7 @@ def _save_grid(path, scenario, panels, schema, title, *, size) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
+def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> None:
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, Rectangle
 
@@ -250,6 +264,10 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label) -> None:
                     label=label("stuck"),
                 )
             )
+        for name, flags in marks:
+            steps = np.flatnonzero(flags(traj))
+            if steps.size:
+                ax.plot(*p[steps + 1].T, "o", color="red", ms=4, zorder=6, label=label(name))
         if traj.event == "collision":
             _draw_collision(ax, traj, layout, label)
         ax.plot(*p[0], "o", color="k", ms=4, zorder=5)

@@ -134,7 +134,12 @@ class CrowdNavEnv(NavEnv):
     """
 
     schema_name = "crowdnav"
-    target_features = ("goal_dist", "goal_bearing")
+    world_key = "scenario"
+
+    @classmethod
+    def find_world(cls, spec):
+        """A scenario by shipped name or path (any other name is an InputError)."""
+        return load_scenario(spec)
 
     def __init__(
         self,

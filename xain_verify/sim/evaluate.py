@@ -1,4 +1,8 @@
-"""Evaluate policies in a scenario: trajectories and the Table-I summary.
+"""Evaluate policies in a world: trajectories, the Table-I summary and the task's own.
+
+Nothing here names a task or a schema: the world (a CrowdNav scenario or a
+warehouse stage, :func:`~xain_verify.sim.load_world`) picks the env, the env
+its schema, its baseline controller and its own metrics.
 
 Every policy kind (a tree, an expert, the built-in baseline) is used through
 one small protocol, :class:`Policy`: ``predict(obs_batch) -> actions``, and
@@ -15,12 +19,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..exceptions import InputError
-from ..model import load_schema
-from ._scenario import load_scenario
 from .metrics import Trajectory, summarize
 from .rollout import run_episodes
 
-__all__ = ["EvalResult", "Policy", "evaluate", "load_policy"]
+__all__ = ["EvalResult", "Policy", "check_policy", "evaluate", "load_policy", "policy_schema"]
 
 
 @runtime_checkable
@@ -39,20 +41,28 @@ class EvalResult:
     summary: dict
 
 
-def load_policy(spec: str | os.PathLike[str]) -> Policy:
+def load_policy(spec: str | os.PathLike[str], *, env=None) -> Policy:
     """Resolve a policy argument: ``"baseline"``, a tree ``.json`` or an expert ``.zip``.
+
+    Parameters
+    ----------
+    spec : str or path-like
+    env : NavEnv subclass, optional
+        The task the policy is to run in: ``"baseline"`` is its
+        :meth:`~xain_verify.sim._core.NavEnv.baseline` (required for it), and
+        a tree or expert must speak its schema (:func:`check_policy`).
 
     Raises
     ------
     InputError
-        If the file is missing or of an unknown kind, the tree is not over the
-        ``crowdnav`` schema, or the ``train`` extra needed for experts is missing.
+        If the file is missing or of an unknown kind, the policy does not
+        speak the env's schema, or the ``train`` extra needed for experts is missing.
     """
     text = os.fspath(spec)
     if text == "baseline":
-        from .crowdnav import CrowdNavEnv
-
-        return CrowdNavEnv.baseline()
+        if env is None:
+            raise InputError("'baseline' needs a world to choose its controller", fix="name one")
+        return env.baseline()
     path = Path(text)
     if not path.is_file():
         raise InputError(
@@ -61,14 +71,8 @@ def load_policy(spec: str | os.PathLike[str]) -> Policy:
     if path.suffix == ".json":
         from ..model import TreePolicy
 
-        tree = TreePolicy.load(path)
-        if tree.schema.name != "crowdnav":
-            raise InputError(
-                f"the tree is over schema {tree.schema.name!r}; the simulator speaks 'crowdnav'",
-                path=path,
-            )
-        return tree
-    if path.suffix == ".zip":
+        policy = TreePolicy.load(path)
+    elif path.suffix == ".zip":
         try:
             from ..train import load_expert
         except ImportError as exc:
@@ -77,11 +81,51 @@ def load_policy(spec: str | os.PathLike[str]) -> Policy:
                 path=path,
                 fix="pip install 'xain-verify[train]'",
             ) from None
-        return load_expert(path)
+        policy = load_expert(path)
+    else:
+        raise InputError(
+            f"unknown policy file type {path.suffix!r}",
+            path=path,
+            fix="give a tree .json, an expert .zip or 'baseline'",
+        )
+    if env is not None:
+        try:
+            check_policy(policy, env)
+        except InputError as exc:
+            raise exc.located(path=path) from None
+    return policy
+
+
+def policy_schema(policy) -> str | None:
+    """The name of the schema a policy speaks (a tree's, an expert's, a controller's)."""
+    schema = getattr(policy, "schema", None)
+    return getattr(schema, "name", schema)
+
+
+def check_policy(policy, env) -> None:
+    """Refuse a policy whose schema is not the env's.
+
+    Another shipped schema is refused even when laid out alike (``warehouse``
+    and ``crowdnav`` are: their goals differ). A tree over a schema file of its
+    own (not shipped) runs if its features and actions are the env schema's, in order.
+    """
+    from ..model import available_schemas, load_schema
+
+    theirs, ours = getattr(policy, "schema", None), env.schema_name
+    name = policy_schema(policy)
+    if name in (None, ours):
+        return
+    sim = load_schema(ours)
+    if (
+        name not in available_schemas()
+        and hasattr(theirs, "feature_names")
+        and (theirs.feature_names, theirs.action_names) == (sim.feature_names, sim.action_names)
+    ):
+        return
     raise InputError(
-        f"unknown policy file type {path.suffix!r}",
-        path=path,
-        fix="give a tree .json, an expert .zip or 'baseline'",
+        f"the policy speaks schema {policy_schema(policy)!r}; this world's env "
+        f"({env.__name__}) speaks {ours!r}",
+        fix="evaluate it in a world of its own task",
     )
 
 
@@ -97,24 +141,31 @@ def evaluate(
 ) -> EvalResult:
     """Run ``episodes`` episodes with seeds ``seed, seed + 1, ...`` and summarise them.
 
-    ``n_parallel`` envs are stepped in lockstep so that the policy acts on a
-    batch; the episodes do not depend on it.
+    ``scenario`` names the world (:func:`~xain_verify.sim.load_world`: a
+    CrowdNav scenario or a warehouse stage), which picks the env; the policy
+    must speak its schema. ``n_parallel`` envs are stepped in lockstep so that
+    the policy acts on a batch; the episodes do not depend on it. The summary
+    is Table I's (:func:`~xain_verify.sim.metrics.summarize`) plus the task's
+    own keys (``env.task_summary``, e.g. the warehouse's blocking).
 
     The env uses the 10-action set so that trees repaired with the slow
     actions run unchanged; a 6-action policy simply never picks 6-9.
     """
-    from .crowdnav import CrowdNavEnv
+    from ..model import load_schema
+    from . import load_world
 
     if episodes < 1:
         raise InputError(f"episodes must be at least 1, got {episodes}")
-    scenario = load_scenario(scenario)
-    schema = load_schema("crowdnav")
+    env, world = load_world(scenario)
+    check_policy(policy, env)
+    schema = load_schema(env.schema_name)
 
     def make_env():
-        return CrowdNavEnv(scenario=scenario, backend=backend, action_set=10, **env_kwargs)
+        return env(**{env.world_key: world}, backend=backend, action_set=10, **env_kwargs)
 
     trajectories = run_episodes(
         policy.predict, make_env, n_episodes=episodes, seed=seed, n_parallel=n_parallel
     )
     layouts = [t.layout for t in trajectories]
-    return EvalResult(trajectories, layouts, summarize(trajectories, schema))
+    summary = summarize(trajectories, schema) | env.task_summary(trajectories)
+    return EvalResult(trajectories, layouts, summary)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -9,8 +10,17 @@ import numpy as np
 from ..exceptions import InputError
 from ._core import NavEnv
 from ._scenario import Layout
-from ._warehouse_metrics import FOLLOW_MAX, FOLLOW_MIN, FOLLOW_SUCCESS_SHARE
+from ._warehouse_metrics import (
+    COLUMNS,
+    FOLLOW_MAX,
+    FOLLOW_MIN,
+    FOLLOW_SUCCESS_SHARE,
+    blocking_steps,
+    warehouse_episode_metrics,
+    warehouse_summary,
+)
 from ._warehouse_world import (
+    ARENA,
     Person,
     sample_near_person,
     sample_person,
@@ -18,10 +28,40 @@ from ._warehouse_world import (
     warehouse_map,
 )
 
-__all__ = ["STAGES", "WarehouseEnv"]
+__all__ = ["STAGES", "WarehouseEnv", "WarehouseStage", "warehouse_stage"]
 
 #: Stage number -> (name, default step limit).
 STAGES = {1: ("leave", 300), 2: ("find", 500), 3: ("follow", 300)}
+
+
+@dataclass(frozen=True)
+class WarehouseStage:
+    """A warehouse stage as a world to evaluate in (what a scenario is to ``CrowdNavEnv``).
+
+    ``name`` is ``warehouse-leave``, ``warehouse-find`` or ``warehouse-follow``.
+    """
+
+    number: int
+    name: str
+    max_steps: int
+    arena: tuple = ARENA
+    heldout: bool = False
+    path: None = None
+
+
+def warehouse_stage(spec) -> WarehouseStage | None:
+    """The stage named by ``spec`` (1-3, ``"leave"``/``"find"``/``"follow"``, with or without
+    the ``warehouse-`` prefix, or a :class:`WarehouseStage`), or None."""
+    if isinstance(spec, WarehouseStage):
+        return spec
+    if isinstance(spec, str):
+        text = spec.removeprefix("warehouse-")
+        names = {name: k for k, (name, _) in STAGES.items()}
+        spec = int(text) if text.isdigit() else names.get(text)
+    if isinstance(spec, int) and not isinstance(spec, bool) and spec in STAGES:
+        name, steps = STAGES[spec]
+        return WarehouseStage(spec, f"warehouse-{name}", steps)
+    return None
 
 
 class WarehouseEnv(NavEnv):
@@ -111,7 +151,9 @@ class WarehouseEnv(NavEnv):
     ## Arguments
 
     ``gymnasium.make("xain/Warehouse-v0", stage=3)`` with keyword arguments
-    ``stage`` (1, 2, 3 or the names ``"leave"``, ``"find"``, ``"follow"``),
+    ``stage`` (1, 2, 3 or the names ``"leave"``, ``"find"``, ``"follow"``; as
+    worlds for ``xain-verify eval --scenario``: ``warehouse-leave``,
+    ``warehouse-find``, ``warehouse-follow``),
     ``backend`` (``"fast"`` or ``"pybullet"``), ``action_set`` (6 or 10),
     ``render_mode`` (None or ``"rgb_array"``), ``max_steps``, ``collision``
     (``"footprint"`` or ``"lidar"``, as for ``CrowdNavEnv``), and the reward
@@ -119,12 +161,17 @@ class WarehouseEnv(NavEnv):
     """
 
     schema_name = "warehouse"
-    target_features = ("target_dist", "target_bearing")
     #: The baseline follows: it stops within 1.2 m of the target, inside the band
     #: (0.8-2.0 m). Stage 1's target lies beyond the exit line, so it still leaves
     #: the room; following, it stops behind the person, and also in front of them
     #: when the person walks towards it: it blocks (the failure this task is for).
     baseline_kwargs: ClassVar[dict] = {"stop_within": 1.2}
+    world_key = "stage"
+    task_columns = COLUMNS
+    plot_marks = (("blocking", blocking_steps),)
+    find_world = staticmethod(warehouse_stage)
+    task_metrics = staticmethod(warehouse_episode_metrics)
+    task_summary = staticmethod(warehouse_summary)
 
     def __init__(
         self,
@@ -147,11 +194,8 @@ class WarehouseEnv(NavEnv):
         proximity_range: float = 0.5,
         oscillation_reward: float = -0.1,
     ) -> None:
-        names = {name: k for k, (name, _) in STAGES.items()}
-        if isinstance(stage, str) and stage.isdigit():
-            stage = int(stage)
-        stage = names.get(stage, stage)
-        if stage not in STAGES:
+        world = warehouse_stage(stage)
+        if world is None:
             raise InputError(
                 f"unknown warehouse stage {stage!r}", fix="use 1, 2, 3, 'leave', 'find' or 'follow'"
             )
@@ -164,9 +208,10 @@ class WarehouseEnv(NavEnv):
             proximity_range=proximity_range,
             oscillation_reward=oscillation_reward,
         )
-        self.stage = stage
+        self.scenario = world
+        self.stage = world.number
         self.world = warehouse_map()
-        self.max_steps = STAGES[stage][1] if max_steps is None else int(max_steps)
+        self.max_steps = world.max_steps if max_steps is None else int(max_steps)
         self.person_speed = tuple(person_speed)
         self.find_distance = find_distance
         self.lose_distance = lose_distance
@@ -175,7 +220,6 @@ class WarehouseEnv(NavEnv):
         self.follow_reward = follow_reward
         self.lost_reward = lost_reward
         self.collision_reward = collision_reward
-        self.name = f"warehouse-{STAGES[stage][0]}"
         self._person: Person | None = None
 
     @property
