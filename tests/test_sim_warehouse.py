@@ -341,3 +341,28 @@ def test_cli_eval_and_table_iii(tmp_path):
     assert row["tree"]["nodes"] == 3 and row["tree"]["flagged_alg5"] == 1  # the stop leaf
     assert set(row["stages"]) == {"warehouse-leave", "warehouse-find", "warehouse-follow"}
     assert (tmp_path / "t" / "figures" / "warehouse-follow.png").stat().st_size > 0
+
+
+def test_quick_training_profile_learns_to_leave_the_room(tmp_path):
+    """``xain-verify train --env warehouse --quick``: the CI smoke profile (stage 1 only)."""
+    from conftest import run_cli
+
+    from xain_verify.sim.rollout import run_episodes
+    from xain_verify.train import load_expert
+
+    expert_path = tmp_path / "expert.zip"
+    code, _, err = run_cli(
+        "train", "--env", "warehouse", "--quick", "--no-progress",
+        "--checkpoint-dir", tmp_path / "ck", "-o", expert_path,
+    )  # fmt: skip
+    assert code == 0, err
+    expert = load_expert(expert_path)
+    assert expert.schema == "warehouse" and expert.env["stages"] == ["leave"]
+    assert expert.env["id"] == "xain/Warehouse-v0"
+    rng = np.random.default_rng(0)
+
+    def success(policy):
+        eps = run_episodes(policy, lambda: WarehouseEnv(stage=1), n_episodes=10, seed=77)
+        return np.mean([t.success for t in eps])
+
+    assert success(expert.predict) >= success(lambda o: rng.integers(0, 6, len(o))) + 0.3
