@@ -36,6 +36,7 @@ from gymnasium import spaces
 from ..exceptions import InputError
 from ..model import load_schema
 from ._lidar import MAX_RANGE, GridFolder, make_world
+from ._scenario import MAX_MAX_STEPS
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
 __all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "NavEnv"]
@@ -104,6 +105,10 @@ class NavEnv(gym.Env):
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"unknown render_mode {render_mode!r}", fix="use 'rgb_array'")
+        self._check_numbers(
+            positive={"proximity_range": proximity_range},
+            finite={"proximity_reward": proximity_reward, "oscillation_reward": oscillation_reward},
+        )
         self.schema = load_schema(self.schema_name)
         self.backend = backend
         self.collision = collision
@@ -134,6 +139,29 @@ class NavEnv(gym.Env):
         self._layout = None
 
     # -- for subclasses -------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_numbers(*, max_steps=None, positive=(), finite=()) -> None:
+        """Refuse a step limit outside ``1..MAX_MAX_STEPS`` and constants that are not
+        (positive) finite numbers, naming the argument."""
+        if max_steps is not None and (
+            isinstance(max_steps, bool)
+            or not isinstance(max_steps, int)
+            or not 1 <= max_steps <= MAX_MAX_STEPS
+        ):
+            raise InputError(
+                f"max_steps must be an integer in 1..{MAX_MAX_STEPS}, got {max_steps!r}"
+            )
+        for names, must_be_positive in ((positive, True), (finite, False)):
+            for name, value in dict(names).items():
+                if (
+                    isinstance(value, bool)
+                    or not isinstance(value, int | float)
+                    or not math.isfinite(value)
+                    or (must_be_positive and value <= 0)
+                ):
+                    kind = "a positive finite number" if must_be_positive else "a finite number"
+                    raise InputError(f"{name} must be {kind}, got {value!r}")
 
     def _begin(self, layout, pedestrians_xy: np.ndarray) -> None:
         """Build the world of ``layout`` and start the bookkeeping of a new episode.

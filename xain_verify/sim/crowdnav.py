@@ -167,6 +167,15 @@ class CrowdNavEnv(NavEnv):
             proximity_range=proximity_range,
             oscillation_reward=oscillation_reward,
         )
+        self._check_numbers(
+            max_steps=max_steps,
+            positive={"goal_tolerance": goal_tolerance},
+            finite={
+                "progress_reward": progress_reward,
+                "goal_reward": goal_reward,
+                "collision_reward": collision_reward,
+            },
+        )
         self.scenario = load_scenario(scenario)
         self.max_steps = self.scenario.max_steps if max_steps is None else int(max_steps)
         self.goal_tolerance = goal_tolerance

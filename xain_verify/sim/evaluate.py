@@ -22,7 +22,18 @@ from ..exceptions import InputError
 from .metrics import Trajectory, summarize
 from .rollout import run_episodes
 
-__all__ = ["EvalResult", "Policy", "check_policy", "evaluate", "load_policy", "policy_schema"]
+__all__ = [
+    "MAX_EPISODES",
+    "EvalResult",
+    "Policy",
+    "check_policy",
+    "evaluate",
+    "load_policy",
+    "policy_schema",
+]
+
+#: The most episodes one evaluation runs (per scenario and policy).
+MAX_EPISODES = 10_000
 
 
 @runtime_checkable
@@ -81,6 +92,12 @@ def load_policy(spec: str | os.PathLike[str], *, env=None) -> Policy:
                 path=path,
                 fix="pip install 'xain-verify[train]'",
             ) from None
+        import torch
+
+        # A small MLP on a batch of a few observations gains nothing from intra-op
+        # threads, and on a shared machine they contend (benchmarks/sim.py measures
+        # the expert's batch time with the default threads against one).
+        torch.set_num_threads(1)
         policy = load_expert(path)
     else:
         raise InputError(
@@ -154,8 +171,14 @@ def evaluate(
     from ..model import load_schema
     from . import load_world
 
-    if episodes < 1:
-        raise InputError(f"episodes must be at least 1, got {episodes}")
+    if (
+        isinstance(episodes, bool)
+        or not isinstance(episodes, int)
+        or not 1 <= episodes <= MAX_EPISODES
+    ):
+        raise InputError(f"episodes must be an integer in 1..{MAX_EPISODES}, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     env, world = load_world(scenario)
     check_policy(policy, env)
     schema = load_schema(env.schema_name)

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ._core import NavEnv
-from ._scenario import Layout
+from ._scenario import ROBOT_MAX_SPEED, Layout
 from ._warehouse_metrics import (
     COLUMNS,
     FOLLOW_MAX,
@@ -208,6 +208,27 @@ class WarehouseEnv(NavEnv):
             proximity_range=proximity_range,
             oscillation_reward=oscillation_reward,
         )
+        self._check_numbers(
+            max_steps=max_steps,
+            positive={
+                "find_distance": find_distance,
+                "lose_distance": lose_distance,
+                "person_speed[0]": person_speed[0],
+            },
+            finite={
+                "person_speed[1]": person_speed[1],
+                "progress_reward": progress_reward,
+                "goal_reward": goal_reward,
+                "follow_reward": follow_reward,
+                "lost_reward": lost_reward,
+                "collision_reward": collision_reward,
+            },
+        )
+        if not person_speed[0] <= person_speed[1] <= ROBOT_MAX_SPEED:
+            raise InputError(
+                f"person_speed must be [low, high] with low <= high <= {ROBOT_MAX_SPEED:g} m/s "
+                f"(the robot's top speed), got {person_speed!r}"
+            )
         self.scenario = world
         self.stage = world.number
         self.world = warehouse_map()
