@@ -156,7 +156,9 @@ def test_all_policy_kinds_share_the_protocol(tmp_path):
     tree = _tiny_tree(path)
     obs = np.zeros((4, 213), np.float32)
     obs[:, 1] = [-1.0, 0.0, 1.0, 0.1]
-    for policy in (load_policy("baseline"), load_policy(path)):
+    from xain_verify.sim import CrowdNavEnv
+
+    for policy in (load_policy("baseline", env=CrowdNavEnv), load_policy(path)):
         assert isinstance(policy, Policy)
         actions = policy.predict(obs)
         assert actions.shape == (4,) and actions.dtype.kind == "i"
@@ -195,11 +197,11 @@ def test_eval_unknown_policy_type(tmp_path, capsys):
 @pytest.mark.slow
 def test_heldout_evaluation_is_the_same_on_both_backends():
     """The closing-note evaluation (20 episodes), pybullet against fast: same outcomes."""
-    from xain_verify.sim import ReactiveController
+    from xain_verify.sim import CrowdNavEnv
     from xain_verify.sim.evaluate import evaluate
 
     runs = {
-        b: evaluate(ReactiveController(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
+        b: evaluate(CrowdNavEnv.baseline(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
         for b in ("fast", "pybullet")
     }
     fast, ref = runs["fast"], runs["pybullet"]

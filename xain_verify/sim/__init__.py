@@ -1,9 +1,11 @@
-"""Simulated worlds: the crowd-navigation env, its scenarios and navigation metrics.
+"""Simulated worlds: the crowd-navigation and warehouse envs, scenarios and metrics.
 
-Importing this package registers ``xain/CrowdNav-v0`` with gymnasium::
+Importing this package registers ``xain/CrowdNav-v0`` and ``xain/Warehouse-v0``
+with gymnasium::
 
     import gymnasium, xain_verify.sim
     env = gymnasium.make("xain/CrowdNav-v0", scenario="stage1", backend="fast")
+    env = gymnasium.make("xain/Warehouse-v0", stage=3)  # follow the person
     envs = gymnasium.make_vec("xain/CrowdNav-v0", num_envs=8, scenario="stage5",
                               vectorization_mode="vector_entry_point")  # batched, fast backend
 
@@ -18,16 +20,51 @@ import gymnasium
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
+from .warehouse import WarehouseEnv, WarehouseStage
 
 __all__ = [
     "CrowdNavEnv",
     "Layout",
     "ReactiveController",
     "Scenario",
+    "WarehouseEnv",
+    "WarehouseStage",
     "available_scenarios",
     "curriculum",
+    "envs",
     "load_scenario",
+    "load_world",
 ]
+
+#: The tasks, by the schema they speak: a policy runs in the env of its schema.
+#: Warehouse first: its world names are few and fixed, CrowdNav's are any scenario file.
+_ENVS = (WarehouseEnv, CrowdNavEnv)
+
+
+def envs() -> dict:
+    """Schema name -> env class of every task."""
+    return {env.schema_name: env for env in _ENVS}
+
+
+def load_world(spec):
+    """The env class and the world ``spec`` names, for ``eval`` and ``table``.
+
+    A warehouse stage (``warehouse-leave``, ``warehouse-find``,
+    ``warehouse-follow``, or a :class:`WarehouseStage`) or a CrowdNav scenario
+    (shipped name, TOML path or :class:`Scenario`). Returns ``(env_class,
+    world)``; ``env_class(**{env_class.world_key: world})`` builds the env.
+
+    Raises
+    ------
+    InputError
+        If ``spec`` names no world (the scenario loader's message).
+    """
+    for env in _ENVS:
+        world = env.find_world(spec)
+        if world is not None:
+            return env, world
+    raise AssertionError("CrowdNavEnv.find_world accepts or raises")  # pragma: no cover
+
 
 ENV_ID = "xain/CrowdNav-v0"
 
@@ -37,3 +74,8 @@ if ENV_ID not in gymnasium.registry:
         entry_point="xain_verify.sim.crowdnav:CrowdNavEnv",
         vector_entry_point="xain_verify.sim.vector:CrowdNavVectorEnv",
     )
+
+WAREHOUSE_ID = "xain/Warehouse-v0"
+
+if WAREHOUSE_ID not in gymnasium.registry:
+    gymnasium.register(id=WAREHOUSE_ID, entry_point="xain_verify.sim.warehouse:WarehouseEnv")
