@@ -24,7 +24,7 @@ from test_verify_differential import CONDITIONS, SCHEMA, STATES, np_eval, trees
 
 from xain_verify.exceptions import ExitCode
 from xain_verify.repair import fix
-from xain_verify.verify import _expr, check, load_spec
+from xain_verify.verify import check, lang, load_spec
 from xain_verify.verify._spec import bind_repair
 
 ACTIONS = SCHEMA.action_names
@@ -64,8 +64,8 @@ def _write(tmp_path, k, condition, forbidden, rules, last_catch_all):
 
 
 def _forbidden_set(forbidden: str) -> set[int]:
-    node, src = _expr.parse(forbidden)
-    return set(_expr.bind(node, src, SCHEMA, {}, kind="actions"))
+    node, src = lang.parse(forbidden)
+    return set(lang.bind(node, src, SCHEMA, {}, kind="actions"))
 
 
 _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -49,7 +49,7 @@ from .. import _float32
 from ..exceptions import ExitCode
 from ..model import Change, Split, TreePolicy
 from ..verify import Report, check
-from ..verify import _expr as E
+from ..verify import lang as E
 from ..verify._engine import _Boxes
 from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
 from ..verify._spec import Spec, bind_repair
@@ -165,35 +165,35 @@ def _prepare(tree, specs, params) -> list[_Bound]:
 
 def _linear(ir):
     """``(coefficients by feature, constant)`` of a linear IR term, or None."""
-    t = type(ir)
-    if t is E.Const:
-        return {}, ir.value
-    if t is E.Var:
-        return {ir.index: Fraction(1)}, Fraction(0)
-    if t is E.Add:
-        coef, const = {}, Fraction(0)
-        for s in ir.terms:
-            sub = _linear(s)
-            if sub is None:
+    match ir:
+        case E.Const(value=v):
+            return {}, v
+        case E.Var(index=i):
+            return {i: Fraction(1)}, Fraction(0)
+        case E.Add(terms=terms):
+            coef, const = {}, Fraction(0)
+            for t in terms:
+                sub = _linear(t)
+                if sub is None:
+                    return None
+                for k, v in sub[0].items():
+                    coef[k] = coef.get(k, 0) + v
+                const += sub[1]
+            return coef, const
+        case E.Mul(left=left, right=right):
+            a, b = _linear(left), _linear(right)
+            if a is None or b is None:
                 return None
-            for k, v in sub[0].items():
-                coef[k] = coef.get(k, 0) + v
-            const += sub[1]
-        return coef, const
-    if t is E.Mul:
-        a, b = _linear(ir.left), _linear(ir.right)
-        if a is None or b is None:
-            return None
-        if not a[0]:
-            a, b = b, a
-        if b[0]:
-            return None
-        return {k: v * b[1] for k, v in a[0].items()}, a[1] * b[1]
-    if t is E.Div:
-        a = _linear(ir.left)
-        if a is None:
-            return None
-        return {k: v / ir.divisor for k, v in a[0].items()}, a[1] / ir.divisor
+            if not a[0]:
+                a, b = b, a
+            if b[0]:
+                return None
+            return {k: v * b[1] for k, v in a[0].items()}, a[1] * b[1]
+        case E.Div(left=left, divisor=d):
+            a = _linear(left)
+            if a is None:
+                return None
+            return {k: v / d for k, v in a[0].items()}, a[1] / d
     return None
 
 
@@ -245,7 +245,7 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
 
     def cmp(c):
         for side, other, op in ((c.left, c.right, c.op), (c.right, c.left, _FLIP[c.op])):
-            if type(side) is E.Abs:
+            if isinstance(side, E.Abs):
                 lin, k = _linear(side.operand), _linear(other)
                 if lin is not None and k is not None and len(lin[0]) == 1 and not k[0]:
                     # |y| op c: y op c, and y (flipped op) -c.
@@ -253,8 +253,8 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
                     bound(f, a, lin[1], op, k[1])
                     bound(f, a, lin[1], _FLIP[op], -k[1])
                 return
-        if type(c.left) is E.Moving or type(c.right) is E.Moving:
-            mov = c.left if type(c.left) is E.Moving else c.right
+        if isinstance(c.left, E.Moving) or isinstance(c.right, E.Moving):
+            mov = c.left if isinstance(c.left, E.Moving) else c.right
             cells = [v for chain in mov.chains for v in chain]
             if len(cells) <= MAX_ATOM_CELLS:
                 out.extend((v, 0.5) for v in cells)
@@ -276,14 +276,14 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
             out.extend((f, 0.5) for f in coef)
 
     def walk(n):
-        t = type(n)
-        if t is E.Cmp:
-            cmp(n)
-        elif t in (E.And, E.Or):
-            for v in n.values:
-                walk(v)
-        elif t is E.NotB:
-            walk(n.operand)
+        match n:
+            case E.Cmp():
+                cmp(n)
+            case E.And(values=vs) | E.Or(values=vs):
+                for v in vs:
+                    walk(v)
+            case E.Not(operand=o):
+                walk(o)
 
     walk(ir)
     return list(dict.fromkeys(out))
@@ -353,20 +353,20 @@ def _moving_chains(ir) -> np.ndarray:
     out: list[tuple] = []
 
     def walk(n):
-        t = type(n)
-        if t is E.Moving:
-            out.extend(n.chains)
-        elif t is E.Cmp:
-            walk(n.left)
-            walk(n.right)
-        elif t in (E.And, E.Or):
-            for v in n.values:
-                walk(v)
-        elif t is E.Add:
-            for v in n.terms:
-                walk(v)
-        elif t in (E.NotB, E.Abs):
-            walk(n.operand)
+        match n:
+            case E.Moving(chains=chains):
+                out.extend(chains)
+            case E.Cmp(left=left, right=right):
+                walk(left)
+                walk(right)
+            case E.And(values=vs) | E.Or(values=vs):
+                for v in vs:
+                    walk(v)
+            case E.Add(terms=terms):
+                for v in terms:
+                    walk(v)
+            case E.Not(operand=o) | E.Abs(operand=o):
+                walk(o)
 
     walk(ir)
     if not out:
@@ -405,7 +405,7 @@ class _Realizer:
         self.schema = tree.schema
         sc = self.schema
         self.cond = bound.program(bound.condition, sc)
-        self.not_cond = bound.program(E.NotB(bound.condition), sc)
+        self.not_cond = bound.program(E.Not(bound.condition), sc)
         self.cond_points = split_points(bound.condition, sc)
         # Per stage (-1: the condition, r: rule r's guard): the grid chains of its moving terms.
         chains = {-1: _moving_chains(bound.condition)}
@@ -414,7 +414,7 @@ class _Realizer:
         self.guards = [
             (
                 bound.program(r.guard, sc),
-                bound.program(E.NotB(r.guard), sc),
+                bound.program(E.Not(r.guard), sc),
                 split_points(r.guard, sc),
             )
             for r in bound.rules
@@ -766,7 +766,7 @@ def _nearest_first(schema, actions, old: int) -> list[int]:
 
 
 def _prove_conflict(schema, b, rule, p, action, others, leaves):
-    earlier = [E.NotB(r.guard) for r in b.rules[: rule.index - 1]]
+    earlier = [E.Not(r.guard) for r in b.rules[: rule.index - 1]]
     for o in others:
         if action not in o.forbidden:
             continue

@@ -457,7 +457,7 @@ def _parse_repair(table, text: str, path: Path):
                     line, col = _f(max(pos - 1, 0) if _bare else pos)
                     return line + _first, col
 
-            parsed[key] = (*_expr.parse(expr, path=path, locate=locate), value)
+            parsed[key] = (*lang.parse(expr, path=path, locate=locate), value)
         out.append((parsed["when"], parsed["action"], rule.get("note", ""), rwhere))
     return (table.get("description", ""), tuple(out))
 
@@ -483,8 +483,8 @@ def bind_repair(spec: Spec, schema) -> tuple[RepairRule, ...]:
     names = schema.action_names
     out = []
     for k, (when, action, note, where) in enumerate(spec.repair[1]):
-        guard = _expr.bind(when[0], when[1], schema, spec.parameters, kind="condition")
-        actions = _expr.bind(action[0], action[1], schema, spec.parameters, kind="actions")
+        guard = lang.bind(when[0], when[1], schema, spec.parameters, kind="condition")
+        actions = lang.bind(action[0], action[1], schema, spec.parameters, kind="actions")
         if not actions:
             raise InputError(
                 f"repair rule {k + 1}: the action set is empty", path=spec.path, where=where
