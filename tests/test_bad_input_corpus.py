@@ -299,9 +299,9 @@ for cmd in (show, export, check):
     case(f"{c}-tree-missing", lambda tmp: tmp / "nope.json", cmd, "No such file")
     case(
         f"{c}-tree-custom-schema-unknown",
-        _tree(_set("schema", "name", value="warehouse")),
+        _tree(_set("schema", "name", value="greenhouse")),
         cmd,
-        "unknown schema 'warehouse'",
+        "unknown schema 'greenhouse'",
     )
     case(
         f"{c}-tree-bad-utf8",
@@ -371,8 +371,8 @@ case(
 case(
     "show-schema-unknown",
     _copy(TREE, "t.json"),
-    lambda tmp, p: ["show", p, "-s", "warehouse"],
-    "unknown schema 'warehouse'",
+    lambda tmp, p: ["show", p, "-s", "greenhouse"],
+    "unknown schema 'greenhouse'",
 )
 case(
     "import-output-is-model",
