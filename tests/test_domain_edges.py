@@ -18,6 +18,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from xain_verify import TreePolicy, _float32, load_schema
 from xain_verify.verify import check, domain_bounds, load_spec
@@ -186,8 +187,17 @@ def test_edge_witnesses_replay_and_match_the_oracle_long(tmp_path):
         run_case(tmp_path, seed)
 
 
-def test_witness_at_each_real_edge():
-    """A leaf reachable only at one end of a real feature: the witness sits exactly there."""
+def test_witness_at_each_real_edge(tmp_path):
+    """A leaf reachable only at one end of a real feature: the witness sits exactly there.
+
+    The spec is freezing without its ``assume`` (which excludes goal_dist <= 0.3, where
+    the episode has ended), so that every end of the domain itself is reachable.
+    """
+    text = (REPO / "specs/freezing.toml").read_text()
+    assert 'assume = "goal_dist > 0.3"' in text
+    spec = tmp_path / "freezing_everywhere.toml"
+    spec.write_text(text.replace('assume = "goal_dist > 0.3"', ""))
+    spec = load_spec(spec)
     for i in (DIST, BEARING):
         for end, side in ((LO[i], "low"), (HI[i], "high")):
             inside = float(_float32.next_up(end) if side == "low" else _float32.next_down(end))
@@ -202,7 +212,7 @@ def test_witness_at_each_real_edge():
                 action=[-1, STOP[0] if stop_left else 2, 2 if stop_left else STOP[0]],
             )
             for solver_only in (False, True):
-                (r,) = check([tree], ["freezing"], solver_only=solver_only).trees[0].results
+                (r,) = check([tree], [spec], solver_only=solver_only).trees[0].results
                 (v,) = r.violations
                 w = np.asarray(v.witness, np.float32)
                 assert float(w[i]) == end, (i, side)
