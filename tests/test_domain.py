@@ -18,6 +18,7 @@ from sklearn.tree import DecisionTreeClassifier
 
 import xain_verify.sim
 from xain_verify import _float32, load_schema
+from xain_verify.exceptions import InputError
 from xain_verify.model import from_sklearn
 from xain_verify.sim import CrowdNavEnv, available_scenarios
 from xain_verify.sim._lidar import GridFolder, make_world
@@ -209,8 +210,12 @@ def test_random_episodes_stay_in_the_domain_long():
 
 def test_goal_dist_extremes_are_observations(tmp_path):
     j = SCHEMA.feature_index("goal_dist")
-    _, obs = first_observation(tmp_path, 0.0, 0.0)  # standing on the goal
-    assert obs[j] == LO[j] == 0.0
+    # The low end is not: no episode starts within the goal tolerance (the specs'
+    # assume goal_dist > 0.3), but the smallest distance above it is observed.
+    with pytest.raises(InputError, match=r"within 0\.3 m of the start"):
+        first_observation(tmp_path, 0.0, 0.0)
+    _, obs = first_observation(tmp_path, 0.0, 0.3 + 1e-12)
+    assert obs[j] == np.float32(0.3) and float(obs[j]) > 0.3
     env, obs = first_observation(tmp_path, 0.0, 30.0)  # beyond the clip
     assert obs[j] == HI[j] == 20.0
     obs, *_ = env.step(FORWARD)

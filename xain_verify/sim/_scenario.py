@@ -93,6 +93,10 @@ MAX_WAYPOINTS = 50
 MAX_MAX_STEPS = 100_000
 MAX_EXTENT = 1_000.0  # m, the largest arena side and coordinate magnitude
 _TRIES = 200  # attempts at a free start or goal
+#: A goal is drawn farther than this from the start: the env's default goal tolerance.
+#: Closer, the episode would be over before the policy acts; the shipped specs'
+#: ``assume = "goal_dist > 0.3"`` relies on it (specs/README.md, "File format").
+MIN_GOAL_DISTANCE = 0.3
 _BATCH = 16  # candidate positions drawn for each random obstacle or waypoint
 
 Range = tuple[float, float]
@@ -280,13 +284,15 @@ class Scenario:
                     continue
             else:
                 goal = np.array([_draw(rng, g["x"]), _draw(rng, g["y"])])
-            if point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE and (
-                point_clearance(goal[None], np.zeros((0, 5)), walkers)[0] > _GOAL_CLEARANCE
+            if (
+                np.hypot(*(goal - start[:2])) > MIN_GOAL_DISTANCE
+                and point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE
+                and point_clearance(goal[None], np.zeros((0, 5)), walkers)[0] > _GOAL_CLEARANCE
             ):
                 return goal
         raise InputError(
-            "no free goal: every goal drawn lies inside an obstacle or on a "
-            "pedestrian's first route point",
+            "no free goal: every goal drawn lies inside an obstacle, on a "
+            f"pedestrian's first route point or within {MIN_GOAL_DISTANCE} m of the start",
             path=self.path,
             where="goal",
             fix="move the goal or its range into free space",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..exceptions import InputError
 from ._core import COLLISION_RULES, LIDAR_COLLISION_RANGE, NavEnv
 from ._pedestrians import Crowd
 from ._scenario import load_scenario, scene_from_options
@@ -58,9 +59,9 @@ class CrowdNavEnv(NavEnv):
     bounds are ``float32(±pi)`` = ±3.1415927, just outside ±pi: the goal
     straight behind reads -3.1415927. Every bound is an observation the env
     emits (``tests/test_domain.py``), with two caveats: ``prev_action`` stays
-    within 0..5 with ``action_set=6``, and ``goal_dist`` reads 0 only when the
-    robot stands exactly on the goal (an episode ends within
-    ``goal_tolerance``).
+    within 0..5 with ``action_set=6``, and the policy never sees ``goal_dist``
+    at or below ``goal_tolerance``: an episode ends there, and ``reset``
+    refuses a start within it (scenarios draw goals more than 0.3 m away).
 
     The lidar has 512 beams, beam ``i`` at ``-120 + i * 240 / 511`` degrees,
     4 m range. The grid has 7 rings (edges 0.1, 0.3, 0.5, 0.7, 1, 2, 3, 4 m)
@@ -211,6 +212,12 @@ class CrowdNavEnv(NavEnv):
             previous_action=scene.previous_action,
             history=scene.history,
         )
+        if self._dist <= self.goal_tolerance:
+            # An episode over before it starts; the specs assume the policy never acts here.
+            raise InputError(
+                f"the start is within the goal tolerance ({self.goal_tolerance} m) of the goal",
+                fix="place the goal farther from the start",
+            )
         return self._observation(), self._info(None)
 
     # step() in parts (_move_robot, then the crowd and sensing, then _conclude), so that a
