@@ -301,39 +301,29 @@ class TreePolicy:
 
     def leaf_boxes(self) -> LeafBoxes:
         """The exact float32 box of every leaf; see :class:`LeafBoxes`."""
-        n, nf = self.node_count, self.schema.n_features
-        leaf = self.is_leaf
-        out_leaves, out_low, out_high = [], [], []
-        # Breadth-first, one level at a time: memory is one level's boxes plus the output.
-        level = np.array([0])
-        low = np.full((1, nf), -np.inf)
-        high = np.full((1, nf), np.inf)
-        while level.size:
-            is_leaf = leaf[level]
-            out_leaves.append(level[is_leaf])
-            out_low.append(low[is_leaf])
-            out_high.append(high[is_leaf])
-            inner = level[~is_leaf]
-            lo, hi = low[~is_leaf], high[~is_leaf]
-            f = self.feature[inner]
-            t32 = self._threshold32[inner].astype(np.float64)
-            k = np.arange(inner.size)
-            lo_l, hi_l = lo, hi.copy()
-            hi_l[k, f] = np.minimum(hi_l[k, f], t32)
-            lo_r, hi_r = lo.copy(), hi
-            above = _float32.next_up(self._threshold32[inner]).astype(np.float64)
-            lo_r[k, f] = np.maximum(lo_r[k, f], above)
-            level = np.concatenate([self.left[inner], self.right[inner]])
-            low = np.concatenate([lo_l, lo_r])
-            high = np.concatenate([hi_l, hi_r])
-        leaves = np.concatenate(out_leaves)
-        order = np.argsort(leaves)
-        assert leaves.shape[0] == int(leaf.sum()) and n > 0
-        return LeafBoxes(
-            leaves=leaves[order],
-            low=np.concatenate(out_low)[order],
-            high=np.concatenate(out_high)[order],
-        )
+        nf = self.schema.n_features
+        leaves = np.flatnonzero(self.is_leaf)
+        low = np.full((leaves.size, nf), -np.inf)
+        high = np.full((leaves.size, nf), np.inf)
+        t32 = self._threshold32.astype(np.float64)
+        above = _float32.next_up(self._threshold32).astype(np.float64)
+        # Every leaf walks up to the root at once, one ancestor a step: a step tightens
+        # one column per leaf, so no (leaf, column) pair repeats within a step. The
+        # work is the sum of the leaves' depths; memory is the output.
+        rows, node = np.arange(leaves.size), leaves
+        keep = node != 0
+        rows, node = rows[keep], node[keep]
+        while node.size:
+            p = self.parents[node]
+            f = self.feature[p]
+            left = self.left[p] == node
+            r, c = rows[left], f[left]
+            high[r, c] = np.minimum(high[r, c], t32[p[left]])
+            r, c = rows[~left], f[~left]
+            low[r, c] = np.maximum(low[r, c], above[p[~left]])
+            keep = p != 0
+            rows, node = rows[keep], p[keep]
+        return LeafBoxes(leaves=leaves, low=low, high=high)
 
     # ------------------------------------------------------------------ artifact
     def to_dict(self) -> dict:

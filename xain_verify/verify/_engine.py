@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from fractions import Fraction
 
 import numpy as np
 
@@ -332,6 +333,8 @@ def _holds(condition, X32: np.ndarray) -> np.ndarray:
             v = float(node.value)
             if node.value.denominator == 1 and abs(v) < _EXACT_INT:
                 return v, 0.0, True
+            if Fraction(v) == node.value:  # a dyadic constant such as 0.5: exact in float64
+                return v, 0.0, False
             return v, abs(v) * _U + _TINY, False
         if t is _expr.Var:
             return X[:, node.index], 0.0, bool(ints[node.index])
