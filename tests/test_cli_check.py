@@ -183,7 +183,7 @@ def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 100"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 100"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
     cert = tmp_path / "cert.json"
@@ -303,7 +303,7 @@ def test_a_canceled_z3_answer_is_an_interrupt_not_unknown(tmp_path, monkeypatch,
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 1"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 1"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", reason))
     out = tmp_path / "r.json"
@@ -323,7 +323,7 @@ def test_canceled_after_the_timeout_is_a_timeout(tmp_path, monkeypatch):
     p = tmp_path / "rel.toml"
     p.write_text(
         'name = "rel"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'forbidden = "actions"\ncondition = "goal_dist + goal_bearing >= 1"\n'
+        'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 1"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", slow)
     assert main(["check", str(FIXED), "--spec", str(p), "--timeout", "0.01"]) == 3

@@ -1,7 +1,7 @@
 """Witness replay: the engine's vectorised exact evaluation against the reference evaluator.
 
-``_engine._holds`` evaluates a bound condition on many float32 states at once;
-``_expr.evaluate`` (exact Fractions, one state at a time) is the reference.
+``_engine._holds`` (``lang.evaluate_batch``) evaluates a bound condition on many float32 states;
+``lang.evaluate`` (exact Fractions, one state at a time) is the reference.
 Conditions are random IR over crowdnav's real, int and grid features; states
 are random domain states, and constants are often taken from the states
 themselves (sums and products of their exact values, plus or minus one float32
@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from xain_verify import load_schema
 from xain_verify.verify import _engine
-from xain_verify.verify import _expr as E
+from xain_verify.verify import lang as E
 
 SCHEMA = load_schema("crowdnav")
 REAL, INT = [0, 1], [2]
@@ -78,8 +78,8 @@ def conditions(draw, depth=0):
         values = tuple(draw(st.lists(conditions(depth + 1), min_size=2, max_size=3)))
         return (E.And if kind == "and" else E.Or)(values)
     if kind == "not":
-        return E.NotB(draw(conditions(depth + 1)))
-    return E.BoolC(draw(st.booleans()))
+        return E.Not(draw(conditions(depth + 1)))
+    return E.BoolConst(draw(st.booleans()))
 
 
 def on_boundary(cond, X: np.ndarray, rng) -> E.Cmp:
@@ -99,7 +99,7 @@ def test_vectorised_equals_reference_on_random_witnesses(cond, seed, boundary):
     rng = np.random.default_rng(seed)
     X = states(rng, 64)
     if boundary:
-        cond = on_boundary(E.BoolC(True), X, rng)
+        cond = on_boundary(E.BoolConst(True), X, rng)
     got = _engine._holds(cond, X)
     want = np.array([bool(E.evaluate(cond, x)) for x in X])
     assert got.dtype == bool and got.shape == (X.shape[0],)

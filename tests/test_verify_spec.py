@@ -7,7 +7,7 @@ import pytest
 
 from xain_verify import InputError, load_schema
 from xain_verify.verify import ParseError, available_specs, load_spec
-from xain_verify.verify import _expr as E
+from xain_verify.verify import lang as E
 
 PARAMS = {"m_A": 1, "C_F": [4, 5], "n": 2, "d": 0.2}
 
@@ -210,7 +210,12 @@ def test_shipped_specs_load_and_bind(crowdnav):
 def test_shipped_defaults():
     assert load_spec("freezing").parameters == {"m_A": 1}
     assert load_spec("collision").parameters == {"C_F": [4, 5], "n": 2}
-    assert load_spec("blocking").parameters == {"m_A": 1, "C_F": [4, 5], "n_r": 3}
+    assert load_spec("blocking").parameters == {
+        "m_A": 1,
+        "C_F": [4, 5],
+        "n_r": 3,
+        "bearing_max": 0.8,
+    }
 
 
 def test_error_position_is_inside_the_toml_file(tmp_path, crowdnav):

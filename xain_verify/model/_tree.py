@@ -302,28 +302,60 @@ class TreePolicy:
     def leaf_boxes(self) -> LeafBoxes:
         """The exact float32 box of every leaf; see :class:`LeafBoxes`."""
         nf = self.schema.n_features
-        leaves = np.flatnonzero(self.is_leaf)
+        leaves = self.leaves
         low = np.full((leaves.size, nf), -np.inf)
         high = np.full((leaves.size, nf), np.inf)
+        rows = np.arange(leaves.size)
         t32 = self._threshold32.astype(np.float64)
         above = _float32.next_up(self._threshold32).astype(np.float64)
-        # Every leaf walks up to the root at once, one ancestor a step: a step tightens
-        # one column per leaf, so no (leaf, column) pair repeats within a step. The
-        # work is the sum of the leaves' depths; memory is the output.
-        rows, node = np.arange(leaves.size), leaves
-        keep = node != 0
-        rows, node = rows[keep], node[keep]
-        while node.size:
-            p = self.parents[node]
-            f = self.feature[p]
-            left = self.left[p] == node
-            r, c = rows[left], f[left]
-            high[r, c] = np.minimum(high[r, c], t32[p[left]])
-            r, c = rows[~left], f[~left]
-            low[r, c] = np.maximum(low[r, c], above[p[~left]])
-            keep = p != 0
-            rows, node = rows[keep], p[keep]
+        # Walk every leaf's path upwards at once, one ancestor per step (at most
+        # MAX_DEPTH steps): each step tightens one column of each row, in place.
+        child, node = leaves, self.parents[leaves]
+        while (up := node >= 0).any():
+            r, c, n = rows[up], child[up], node[up]
+            f = self.feature[n]
+            left = self.left[n] == c
+            rl, fl, nl = r[left], f[left], n[left]
+            high[rl, fl] = np.minimum(high[rl, fl], t32[nl])
+            rr, fr, nr = r[~left], f[~left], n[~left]
+            low[rr, fr] = np.maximum(low[rr, fr], above[nr])
+            child, node = child.copy(), node.copy()
+            child[up], node[up] = n, self.parents[n]
         return LeafBoxes(leaves=leaves, low=low, high=high)
+
+    # ------------------------------------------------------------------ editing
+    def with_leaf_actions(self, actions, *, method: str = "edit", record=None) -> TreePolicy:
+        """A new tree with leaf actions replaced (``{leaf: action index or name}``).
+
+        Nothing is mutated; the new tree's provenance records this tree's
+        content hash and every change (:func:`xain_verify.model.edit`).
+        """
+        from ._edit import Change, edit
+
+        changes = [Change(int(leaf), self._action_index(a)) for leaf, a in actions.items()]
+        return edit(self, changes, method=method, record=record)
+
+    def split_leaf(
+        self, leaf: int, feature, threshold: float, *, left, right, method: str = "edit"
+    ) -> TreePolicy:
+        """A new tree where ``leaf`` tests ``x[feature] <= threshold`` (a float32 value).
+
+        ``left`` and ``right`` are the new leaves' actions (index or name);
+        ``feature`` is an index or a feature name. Node ids are kept; the two
+        new leaves are appended.
+        """
+        from ._edit import Change, Split, edit
+
+        f = (
+            feature
+            if isinstance(feature, (int, np.integer))
+            else self.schema.feature_index(feature)
+        )
+        sub = Split(int(f), float(threshold), self._action_index(left), self._action_index(right))
+        return edit(self, [Change(int(leaf), sub)], method=method)
+
+    def _action_index(self, a) -> int:
+        return int(a) if isinstance(a, (int, np.integer)) else self.schema.action_index(a)
 
     # ------------------------------------------------------------------ artifact
     def to_dict(self) -> dict:

@@ -33,14 +33,12 @@ undecided.
 
 from __future__ import annotations
 
-import itertools
 import time
-from fractions import Fraction
 
 import numpy as np
 
 from ..exceptions import InternalCheckError
-from . import _expr
+from . import lang
 from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._spec import BoundSpec, Spec, load_spec
@@ -114,7 +112,7 @@ def non_vacuous(bound: BoundSpec, *, timeout: float | None = None) -> bool | Non
     session = Session(
         schema=schema,
         condition=bound.condition,
-        features=_expr.variables(bound.condition),
+        features=lang.variables(bound.condition),
         domain_lo=lo,
         domain_hi=hi,
         timeout_ms=_timeout_ms(timeout),
@@ -218,7 +216,7 @@ def _check_spec(
         if parts is not None:
             # Independent parts: intervals for one, small z3 queries for the other.
             program = Program(parts[0], schema)
-        status, W, _ = program.decide_split(boxes.lo[candidates], boxes.hi[candidates])
+        status, W, _ = program.decide_split(boxes.lo, boxes.hi, rows=candidates)
         sat = candidates[status == SAT]
         to_solver = candidates[status == UNKNOWN]
         by_intervals = int(candidates.size - to_solver.size)
@@ -228,7 +226,7 @@ def _check_spec(
             found.append((sat, W, "intervals"))
         else:
             by_intervals -= sat.size
-            sub = new_session(parts[1], _expr.variables(parts[1]))
+            sub = new_session(parts[1], lang.variables(parts[1]))
             zvars = sub.features
             for k, w in zip(sat, W, strict=True):
                 res, x = solve(sub, parts[1], k, True)
@@ -241,7 +239,7 @@ def _check_spec(
     if not (first and any(len(ks) for ks, _, _ in found)):
         for k in to_solver:
             if session is None:
-                session = new_session(bound.condition, _expr.variables(bound.condition))
+                session = new_session(bound.condition, lang.variables(bound.condition))
             res, x = solve(session, bound.condition, k, bool(forbidden[k]))
             if res == "sat":
                 found.append((np.array([k]), x[None, :], "z3"))
@@ -293,114 +291,23 @@ def _solve(session, condition, leaf: int, lo, hi, extra: bool, timeout):
         return "unknown", f"z3 returned unknown ({info})"
     if result == "unsat":
         return "unsat", None
-    for x in session.witnesses(info, lo, hi):
-        if _expr.evaluate(condition, x.astype(np.float32)):
+    model = info
+    for x in session.witnesses(model, lo, hi):
+        if lang.evaluate(condition, x.astype(np.float32)):
             return "sat", x
     # No float32 state next to z3's real model works: ask again over float32 values
     # only (exact, slower).
-    result, info = _answer(session, lambda: session.query_float32(leaf, lo, hi), timeout)
+    result, info = _answer(
+        session, lambda: session.query_float32(leaf, lo, hi, model=model), timeout
+    )
     if result == "unknown":
         return "unknown", f"float32 re-query undecided ({info})"
     return result, info
 
 
-_U = 2.0**-52  # twice float64's unit roundoff: bounds the relative error of one operation
-_TINY = 2.0**-1000  # absolute slack for underflow (the spec language bounds its constants)
-_EXACT_INT = 2.0**52  # integers below this add and multiply exactly in float64
-
-
 def _holds(condition, X32: np.ndarray) -> np.ndarray:
-    """The condition on each row of ``X32``, exactly (float32 values as exact rationals).
-
-    Vectorised: every number is computed in float64 with a bound on its distance
-    to the exact rational value (integers below 2**52 carry none); a comparison
-    is decided from the float64 difference only where that difference is
-    farther from zero than its bound. Rows where some comparison is that close
-    (or overflows) are evaluated by the exact reference evaluator
-    (:func:`._expr.evaluate`, Fractions), so the result equals the reference's
-    on every row (``tests/test_verify_replay.py``).
-    """
-    X = X32.astype(np.float64)  # exact
-    n = X.shape[0]
-    # A feature whose values are all integers (int and binary ones) is exact in sums.
-    ints = (X == np.round(X)).all(0) & (np.abs(X) < _EXACT_INT).all(0)
-    close = np.zeros(n, dtype=bool)
-
-    def num(node):
-        """(float64 values, error bound, exact integers?) of a number node."""
-        t = type(node)
-        if t is _expr.Const:
-            v = float(node.value)
-            if node.value.denominator == 1 and abs(v) < _EXACT_INT:
-                return v, 0.0, True
-            if Fraction(v) == node.value:  # a dyadic constant such as 0.5: exact in float64
-                return v, 0.0, False
-            return v, abs(v) * _U + _TINY, False
-        if t is _expr.Var:
-            return X[:, node.index], 0.0, bool(ints[node.index])
-        if t is _expr.Moving:
-            out = np.zeros(n)
-            for chain in node.chains:
-                for a, b in itertools.pairwise(chain):
-                    out += X[:, a] != X[:, b]
-            return out, 0.0, True
-        if t is _expr.Abs:
-            a, ea, ia = num(node.operand)
-            return np.abs(a), ea, ia
-        if t is _expr.Add:
-            parts = [num(s) for s in node.terms]
-            total = sum(v for v, _, _ in parts)
-            size = sum(np.abs(v) for v, _, _ in parts)
-            err = sum(e for _, e, _ in parts)
-            if all(i for _, _, i in parts) and np.all(size < _EXACT_INT):
-                return total, err, True
-            return total, err + len(parts) * _U * size + _TINY, False
-        if t is _expr.Mul:
-            (a, ea, ia), (b, eb, ib) = num(node.left), num(node.right)
-            v = a * b
-            if ia and ib and np.all(np.abs(v) < _EXACT_INT):
-                return v, 0.0, True
-            return v, np.abs(a) * eb + np.abs(b) * ea + ea * eb + np.abs(v) * _U + _TINY, False
-        if t is _expr.Div:  # a / d is a * (1/d), exactly; float(1/d) carries its rounding
-            a, ea, _ = num(node.left)
-            q = float(1 / node.divisor)
-            eq = abs(q) * _U + _TINY
-            v = a * q
-            return v, np.abs(a) * eq + abs(q) * ea + ea * eq + np.abs(v) * _U + _TINY, False
-        raise TypeError(f"not a number: {node!r}")  # pragma: no cover
-
-    def boolean(node):
-        nonlocal close
-        t = type(node)
-        if t is _expr.BoolC:
-            return np.full(n, node.value)
-        if t is _expr.And:
-            return np.logical_and.reduce([boolean(v) for v in node.values])
-        if t is _expr.Or:
-            return np.logical_or.reduce([boolean(v) for v in node.values])
-        if t is _expr.NotB:
-            return ~boolean(node.operand)
-        (a, ea, _), (b, eb, _) = num(node.left), num(node.right)
-        d = np.broadcast_to(a - b, (n,))
-        # A computed difference of 0 is exact (gradual underflow); otherwise it is off
-        # by at most ea + eb plus its own rounding.
-        err = ea + eb + np.abs(d) * _U
-        close |= ~np.isfinite(d) | ~np.isfinite(err) | ((np.abs(d) <= err) & (err > 0))
-        sign = np.sign(d)
-        return {
-            "<": sign < 0,
-            "<=": sign <= 0,
-            "==": sign == 0,
-            "!=": sign != 0,
-            ">": sign > 0,
-            ">=": sign >= 0,
-        }[node.op]
-
-    with np.errstate(all="ignore"):
-        out = np.array(boolean(condition), dtype=bool)
-    for row in np.flatnonzero(close).tolist():
-        out[row] = bool(_expr.evaluate(condition, X32[row]))
-    return out
+    """The condition on each row of ``X32``, exactly (float32 values as exact rationals)."""
+    return lang.evaluate_batch(condition, X32)
 
 
 def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:

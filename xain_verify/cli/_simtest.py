@@ -1,0 +1,291 @@
+"""``simtest``: property search in drawn worlds; ``replay``: witnesses as physical scenes."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from .._io import atomic_write_text, file_sha256
+from ..exceptions import ExitCode, InputError
+
+# Listed here, not imported: registering a command must not import the sim extra.
+# tests/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
+_PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
+
+
+def register(sub) -> None:
+    _register_simtest(sub)
+    _register_replay(sub)
+
+
+def _register_simtest(sub) -> None:
+    p = sub.add_parser(
+        "simtest",
+        help="search simulated worlds for an episode that breaks a property, and shrink it",
+        description="Draw worlds with hypothesis (random walled arenas, or a scenario's random "
+        "parts with --scenario), run POLICY in each, and check episode properties. On a "
+        "failure, hypothesis shrinks the world to a minimal one, which is written under "
+        "--out as a scenario file (re-run it with `xain-verify eval POLICY --scenario "
+        "FILE`) with a trajectory plot. The example database under --out makes a rerun "
+        "try the last failure first. POLICY is a tree .json, an expert .zip or 'baseline'.",
+        epilog="Properties are defined in xain_verify.simtest.PROPERTIES. "
+        "Exit codes: 0 nothing failed, 1 a property failed, 2 bad input.",
+    )
+    p.add_argument("policy", help="tree .json, expert .zip, or 'baseline'")
+    p.add_argument(
+        "--property",
+        action="append",
+        choices=_PROPERTY_NAMES,
+        metavar="P",
+        help=f"property to check (repeatable; default all: {', '.join(_PROPERTY_NAMES)})",
+    )
+    p.add_argument(
+        "--scenario",
+        metavar="NAME|FILE",
+        help="draw the random parts of this scenario (e.g. utrap, stage3, a .toml); "
+        "default: random walled 8 x 8 m arenas",
+    )
+    p.add_argument("--examples", type=int, default=100, help="worlds to draw (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default 0)")
+    p.add_argument(
+        "--out", type=Path, default=Path("simtest-out"), help="output folder (default simtest-out)"
+    )
+    p.add_argument("--jobs", type=int, default=1, help="episode processes (default 1)")
+    p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=_simtest)
+
+
+def _simtest(args) -> ExitCode:
+    from ..model import load_schema
+    from ..sim._render import plot_trajectories
+    from ..sim.evaluate import load_policy
+    from ..simtest import search
+    from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
+
+    if args.examples < 1:
+        raise InputError(f"--examples must be at least 1, got {args.examples}")
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError("--out exists and is not a folder", path=args.out)
+    policy = load_policy(args.policy)
+    try:
+        strategy = worlds() if args.scenario is None else scenario_worlds(args.scenario)
+    except InvalidArgument as exc:
+        raise InputError(str(exc)) from None
+    names = args.property or []
+    where = "random arenas" if args.scenario is None else f"scenario {args.scenario}"
+    ident = args.policy if args.policy == "baseline" else file_sha256(args.policy)
+    key = f"{ident}|{where}|{','.join(names)}".encode()
+    args.out.mkdir(parents=True, exist_ok=True)
+    print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
+    result = search(
+        policy,
+        strategy,
+        properties=names,
+        examples=args.examples,
+        seed=args.seed,
+        database=args.out / "hypothesis",
+        jobs=args.jobs,
+        backend=args.backend,
+        key=key,
+        progress=not args.no_progress,
+    )
+    for name, n in result.failing.items():
+        print(f"  {name:15s} {n} of {result.examples} worlds fail")
+    doc = {
+        "policy": args.policy,
+        "worlds": where,
+        "seed": args.seed,
+        "examples": result.examples,
+        "failing": result.failing,
+        "time_s": result.time_s,
+    }
+    if result.property is None:
+        print("PASS: no world breaks a property")
+        atomic_write_text(args.out / "report.json", json.dumps(doc, indent=1) + "\n")
+        return ExitCode.OK
+    w, first = result.world, result.first_world
+    stem = result.property
+    toml_path, png_path = args.out / f"{stem}.toml", args.out / f"{stem}.png"
+    header = (
+        f"# xain-verify simtest: {os.path.basename(args.policy)} breaks {stem}: "
+        f"{result.reason}\n# re-run: xain-verify eval {args.policy} --scenario {toml_path} "
+        "--episodes 1\n"
+    )
+    atomic_write_text(toml_path, header + w.to_toml())
+    plot_trajectories(
+        png_path,
+        scenario=w.to_scenario(),
+        layouts=[result.layout],
+        trajectories=[result.trajectory],
+        schema=load_schema("crowdnav"),
+        title=f"{os.path.basename(args.policy)}: {stem}: {result.reason}",
+    )
+    doc.update(
+        property=stem,
+        reason=result.reason,
+        scenario=str(toml_path),
+        plot=str(png_path),
+        shrunk={"obstacles": w.n_obstacles, "pedestrians": w.n_pedestrians},
+        first={"obstacles": first.n_obstacles, "pedestrians": first.n_pedestrians},
+        shrink_episodes=result.shrink_episodes,
+        event=result.trajectory.event,
+        steps=result.trajectory.length,
+    )
+    atomic_write_text(args.out / "report.json", json.dumps(doc, indent=1) + "\n")
+    print(f"FAIL {stem}: {result.reason}")
+    print(
+        f"  shrunk world: {w.n_obstacles} obstacles, {w.n_pedestrians} pedestrians "
+        f"(first failure: {first.n_obstacles} obstacles, {first.n_pedestrians} pedestrians; "
+        f"{result.shrink_episodes} episodes of shrinking)"
+    )
+    print(f"  scenario: {toml_path}")
+    print(f"  plot: {png_path}")
+    print(f"  re-run: xain-verify eval {args.policy} --scenario {toml_path} --episodes 1")
+    return ExitCode.VIOLATED
+
+
+def _register_replay(sub) -> None:
+    p = sub.add_parser(
+        "replay",
+        help="turn a check witness into a simulated scene and run the tree on from it",
+        description="Build a pybullet scene whose lidar produces exactly a witness's three "
+        "occupancy frames (thin pillars inside the occupied cells, frames sensed at the "
+        "poses the previous action implies), with the goal at the witness's distance and "
+        "bearing; check that the observation equals the witness and that the tree picks "
+        "the reported action, then run on for N steps and report what happens. A witness "
+        "no such scene can produce is reported as not realisable, with the reason.",
+        epilog="Exit codes: 0 the scene reproduces the witness and the tree picks the "
+        "reported action (with --all: every witness does), 1 not realisable or not "
+        "reproduced, 2 bad input.",
+    )
+    p.add_argument("tree", type=Path, help="the tree .json the report was made for")
+    p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
+    p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
+    p.add_argument("--index", type=int, default=0, help="which witness (default 0, the first)")
+    p.add_argument("--steps", type=int, default=50, help="steps to run on (default 50)")
+    p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
+    p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
+    p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
+    p.set_defaults(func=_replay)
+
+
+def _witnesses(args, tree):
+    from ..verify import load_report
+
+    report = load_report(args.report)
+    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
+    if not mine:
+        raise InputError(
+            "the report holds no results for this tree (no matching content hash)",
+            path=args.report,
+            fix=f"run `xain-verify check {args.tree} --format json -o REPORT.json`",
+        )
+    found = [
+        (r.name, k, v)
+        for t in mine
+        for r in t.results
+        if args.spec is None or r.name == args.spec
+        for k, v in enumerate(r.violations)
+    ]
+    if not found:
+        what = f"of spec {args.spec!r} " if args.spec else ""
+        raise InputError(f"the report has no witness {what}for this tree", path=args.report)
+    return mine[0], found
+
+
+def _replay(args) -> ExitCode:
+    from ..model import TreePolicy
+    from ..simtest._replay import replay
+
+    if args.steps < 1:
+        raise InputError(f"--steps must be at least 1, got {args.steps}")
+    tree = TreePolicy.load(args.tree)
+    treport, found = _witnesses(args, tree)
+    if args.all:
+        if args.plot is not None:
+            raise InputError("--plot needs a single witness", fix="drop --all or --plot")
+        reasons: dict[str, int] = {}
+        good = 0
+        for name, k, v in found:
+            out = replay(tree, v.witness, v.action, steps=args.steps, backend=args.backend)
+            ok = _reproduced(out)
+            good += ok
+            line = out["consequence"] if ok else _failure(out)
+            print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
+            if not ok:
+                kind = out["reason"].split(":")[0] if not out["realisable"] else _failure(out)
+                reasons[kind] = reasons.get(kind, 0) + 1
+        print(f"realisable and reproduced: {good} of {len(found)} witnesses")
+        for kind, n in sorted(reasons.items(), key=lambda kv: -kv[1]):
+            print(f"  {n:4d}  {kind}")
+        return ExitCode.OK if good == len(found) else ExitCode.VIOLATED
+    if not 0 <= args.index < len(found):
+        raise InputError(
+            f"--index {args.index} is out of range: the report has {len(found)} witness(es)"
+        )
+    name, k, v = found[args.index]
+    print(f"witness {k} of {name} (leaf {v.leaf}, action {v.action}): {treport.nonzero(v.witness)}")
+    out = replay(tree, v.witness, v.action, steps=args.steps, backend=args.backend)
+    if not out["realisable"]:
+        print(f"not realisable: {out['reason']}")
+        return ExitCode.VIOLATED
+    r = out["realisation"]
+    g = r.layout.goal
+    print(
+        f"scene ({args.backend}): {len(r.layout.circles)} pillars, goal at "
+        f"({g[0]:.3f}, {g[1]:.3f}) m, previous action {tree.schema.actions[r.previous_action].name}"
+        f", robot at t-1 {_pose(r.history[0])}"
+        + (f", t-2 {_pose(r.history[1])}" if len(r.history) > 1 else "")
+    )
+    if out["observation_equal"]:
+        print("observation equals the witness cell for cell")
+    else:
+        print(f"observation differs from the witness in {', '.join(out['mismatch'])}")
+    same = out["action"] == v.action
+    print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
+    print(f"then: the robot {out['consequence']}")
+    if args.plot is not None:
+        _plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
+        print(f"plot: {args.plot}")
+    return ExitCode.OK if _reproduced(out) else ExitCode.VIOLATED
+
+
+def _reproduced(out) -> bool:
+    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
+
+
+def _failure(out) -> str:
+    if not out["realisable"]:
+        return f"not realisable: {out['reason']}"
+    if not out["observation_equal"]:
+        return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
+    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+
+
+def _pose(p) -> str:
+    return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
+
+
+def _plot_replay(path, tree, out, *, title) -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from ..sim._render import plot_trajectories
+
+    r, t = out["realisation"], out["trajectory"]
+    pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])
+    lo, hi = pts.min(0) - 0.6, pts.max(0) + 0.6
+    view = SimpleNamespace(arena=(lo[0], lo[1], hi[0], hi[1]), name="replay")
+    plot_trajectories(
+        path,
+        scenario=view,
+        layouts=[r.layout],
+        trajectories=[t],
+        schema=tree.schema,
+        title=title,
+    )
