@@ -20,7 +20,8 @@ that sample.
 
 The scale section (``--scale`` runs it alone) times ``xain-verify check`` as a
 user runs it, in subprocesses with compiled bytecode (as an installed package
-has), on a 20,143-node tree with more than 4,000 violating leaves:
+has), on a 20,143-node tree with more than 4,000 violating leaves (fitted on
+freeze-prone labels: 30% of the still states relabelled stop):
 
 * ``check --format json -o FILE`` wall time minus the start-up time (``check``
   on a 79-node tree), against a naive per-leaf z3 loop over every leaf and
@@ -96,15 +97,26 @@ def synthetic_states(n: int, rng: np.random.Generator, schema) -> tuple[np.ndarr
     return X, y
 
 
-def make_tree(leaves: int, seed: int = SEED):
+def make_tree(leaves: int, seed: int = SEED, *, stop_share: float = 0.0):
+    """A CART tree on synthetic states; ``stop_share`` relabels that share of the
+    still states as stop (a freeze-prone driver: many violating leaves)."""
     schema = load_schema("crowdnav")
     rng = np.random.default_rng(seed + leaves)
     X, y = synthetic_states(max(20000, 4 * leaves), rng, schema)
+    if stop_share:
+        g = schema.grid
+        still = (X[:, g.indices(0).ravel()] == X[:, g.indices(1).ravel()]).all(1)
+        y[still & (rng.random(y.size) < stop_share)] = schema.action_index("stop")
     clf = DecisionTreeClassifier(max_leaf_nodes=leaves, random_state=seed).fit(X, y)
     return from_sklearn(
         clf,
         schema=schema,
-        provenance={"method": "benchmark", "seed": seed, "leaves": leaves},
+        provenance={
+            "method": "benchmark",
+            "seed": seed,
+            "leaves": leaves,
+            **({"stop_share": stop_share} if stop_share else {}),
+        },
     )
 
 
@@ -315,7 +327,8 @@ def _float32_cases(trees) -> int:
 
 # ----------------------------------------------------------------------------- scale
 
-SCALE_LEAVES = 10072  # 20,143 nodes; about 4,700 (spec, leaf) violations on 4,012 leaves
+SCALE_LEAVES = 10072  # 20,143 nodes
+SCALE_STOP_SHARE = 0.3  # freeze-prone labels: 4,204 violating leaves (5,209 (spec, leaf) pairs)
 STARTUP_LEAVES = 40  # 79 nodes
 REPO = Path(__file__).resolve().parents[1]
 
@@ -370,7 +383,7 @@ def run_scale(before: Path | None) -> int:
     from xain_verify.verify import load_report
 
     print("\nscale: check as a user runs it (subprocesses, compiled bytecode; wall times, s)")
-    tree = make_tree(SCALE_LEAVES)
+    tree = make_tree(SCALE_LEAVES, stop_share=SCALE_STOP_SHARE)
     small = make_tree(STARTUP_LEAVES)
     huge = make_tree(SIZES[-1][0])
     specs = default_specs("crowdnav")
@@ -416,21 +429,23 @@ def run_scale(before: Path | None) -> int:
         f"  tree: {tree.node_count} nodes, {tree.n_leaves} leaves; {distinct} violating leaves "
         f"({sum(map(len, engine_viol.values()))} (spec, leaf) pairs) over {len(specs)} specs"
     )
-    failures += distinct <= 4000
+    if distinct <= 4000:
+        print("  NOT the intended workload: 4,000 violating leaves or fewer")
+        failures += 1
     clf = to_sklearn(tree)
     t0 = time.perf_counter()
-    unconfirmed = 0
+    unconfirmed = mismatches = 0
     for spec in specs:
         sat, bad = naive_full(tree, spec, clf)
         unconfirmed += bad
-        same = sat == engine_viol[spec.name]
-        failures += not same
-        if not same:
+        if sat != engine_viol[spec.name]:
+            mismatches += 1
             print(f"  {spec.name}: MISMATCH between the engine and the naive loop")
+    failures += mismatches
     naive = time.perf_counter() - t0
     print(
         f"  naive per-leaf z3 loop, all specs: {naive:.2f} s; verdicts "
-        f"{'identical leaf for leaf' if not failures else 'DIFFER'}"
+        f"{'identical leaf for leaf' if not mismatches else 'DIFFER'}"
         f"{f' ({unconfirmed} naive witnesses did not replay in sklearn)' if unconfirmed else ''}"
     )
     print(f"  {'':34}" + "".join(f"{k:>12}" for k in rows))
@@ -471,7 +486,7 @@ def run_scale(before: Path | None) -> int:
         )  # fmt: skip
     for text, ok in targets:
         print(f"  target: {text}: {'met' if ok else 'NOT MET'}")
-    assert failures == 0, "the engine and the naive loop disagree"
+    assert failures == 0, "the engine and the naive loop disagree, or the tree is not the workload"
     return 0
 
 
