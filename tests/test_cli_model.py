@@ -161,3 +161,47 @@ def test_readme_synopsis_lists_every_option_of_every_command():
                 assert any(re.search(rf"{f}\b", heading) for f in action.option_strings), (
                     f"{name}: {action.option_strings} missing from the README synopsis"
                 )
+
+
+def test_trees_over_a_custom_schema_open_with_dash_s(tmp_path):
+    """show, export and eval take -s FILE for a tree made over a schema file that is not shipped."""
+    from conftest import REPO
+
+    from xain_verify import TreePolicy
+
+    text = (REPO / "xain_verify" / "model" / "schemas" / "crowdnav.toml").read_text()
+    schema = tmp_path / "copy.toml"
+    schema.write_text(text.replace('name = "crowdnav"', 'name = "crowdnav-copy"', 1))
+    tree = TreePolicy.load(EXAMPLE)
+    custom = TreePolicy(
+        schema=str(schema),
+        left=tree.left,
+        right=tree.right,
+        feature=tree.feature,
+        threshold=tree.threshold,
+        action=tree.action,
+    )
+    path = tmp_path / "t.json"
+    custom.save(path)
+    code, _, err = run_cli("show", path)
+    assert code == 2 and "unknown schema 'crowdnav-copy'" in err
+    code, out, err = run_cli("show", path, "-s", schema)
+    assert code == 0 and "crowdnav-copy" in out, err
+    code, out, err = run_cli("export", path, "--schema", schema)
+    assert code == 0 and "action: stop" in out, err
+    code, out, err = run_cli("eval", path, "-s", schema, "--scenario", "stage1", "--episodes", "1")
+    assert code == 0 and "t.json" in out, err
+    # A schema the simulator cannot feed is refused before any episode.
+    other = tmp_path / "other.toml"
+    other.write_text(schema.read_text().replace('name = "stop"', 'name = "halt"'))
+    other_tree = TreePolicy(
+        schema=str(other),
+        left=tree.left,
+        right=tree.right,
+        feature=tree.feature,
+        threshold=tree.threshold,
+        action=tree.action,
+    )
+    other_tree.save(tmp_path / "o.json")
+    code, _, err = run_cli("eval", tmp_path / "o.json", "-s", other, "--scenario", "stage1")
+    assert code == 2 and "does not have crowdnav's features and actions" in err
