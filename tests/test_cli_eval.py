@@ -156,7 +156,9 @@ def test_all_policy_kinds_share_the_protocol(tmp_path):
     tree = _tiny_tree(path)
     obs = np.zeros((4, 213), np.float32)
     obs[:, 1] = [-1.0, 0.0, 1.0, 0.1]
-    for policy in (load_policy("baseline"), load_policy(path)):
+    from xain_verify.sim import CrowdNavEnv
+
+    for policy in (load_policy("baseline", env=CrowdNavEnv), load_policy(path)):
         assert isinstance(policy, Policy)
         actions = policy.predict(obs)
         assert actions.shape == (4,) and actions.dtype.kind == "i"
@@ -195,11 +197,11 @@ def test_eval_unknown_policy_type(tmp_path, capsys):
 @pytest.mark.slow
 def test_heldout_evaluation_is_the_same_on_both_backends():
     """The closing-note evaluation (20 episodes), pybullet against fast: same outcomes."""
-    from xain_verify.sim import ReactiveController
+    from xain_verify.sim import CrowdNavEnv
     from xain_verify.sim.evaluate import evaluate
 
     runs = {
-        b: evaluate(ReactiveController(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
+        b: evaluate(CrowdNavEnv.baseline(), scenario="heldout_plus", episodes=20, seed=0, backend=b)
         for b in ("fast", "pybullet")
     }
     fast, ref = runs["fast"], runs["pybullet"]
@@ -344,10 +346,10 @@ def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
     a_file.write_text("keep")
     slow = ["eval", str(tree), "--scenario", "stage5", "--episodes", "10000"]
     cases = [
-        (["--json", str(tmp_path / "nodir" / "x.json")], "folder does not exist"),
-        (["--json", str(tmp_path)], "is a directory"),
-        (["--json", str(tree)], "would overwrite an input"),
-        (["--plot", str(a_file)], "exists and is not a folder"),
+        (["--json", str(tmp_path / "nodir" / "x.json")], "the folder of --json does not exist"),
+        (["--json", str(tmp_path)], "--json exists and is not a regular file"),
+        (["--json", str(tree)], "--json would overwrite the input"),
+        (["--plot", str(a_file)], "--plot exists and is not a folder"),
     ]
     for extra, message in cases:
         start = time.monotonic()
@@ -415,3 +417,40 @@ def test_max_steps_is_capped(tmp_path, capsys):
     path.write_text("max_steps = 100000000\n" + SCENARIO)
     err = _one_line_exit_2(["eval", "baseline", "--scenario", str(path)], capsys, path)
     assert "max_steps: 100000000 steps is over the limit" in err
+
+
+def test_table_checks_its_outputs_and_numbers_first(tmp_path, capsys):
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("keep")
+    err = _one_line_exit_2(["table", "--episodes", "1", "-o", str(a_file)], capsys, a_file)
+    assert "-o exists and is not a folder" in err
+    (tmp_path / "out" / "table.md").mkdir(parents=True)
+    err = _one_line_exit_2(["table", "--episodes", "1", "-o", str(tmp_path / "out")], capsys)
+    assert "table.md: -o exists and is not a regular file" in err
+    err = _one_line_exit_2(["table", "--seed", "-5", "-o", str(tmp_path)], capsys)
+    assert "--seed: must be at least 0" in err
+
+
+def test_eval_collision_rule_reaches_the_env(tmp_path, capsys):
+    body = tmp_path / "wall.toml"
+    # Driving straight at a wall 0.74 m ahead: the footprint touches it at
+    # step 5, the paper's lidar rule fires at step 6 (see test_sim_env).
+    body.write_text(
+        "[arena]\nsize = [10.0, 10.0]\nwalls = false\n[start]\nx = 0.0\ny = 0.0\nheading = 0\n"
+        "[goal]\nx = 3.0\ny = 0.0\n[[obstacles]]\nkind = 'box'\ncenter = [1.24, 0.0]\n"
+        "size = [1.0, 4.0]\n"
+    )
+    tree = tmp_path / "tree.json"
+    _tiny_tree(tree)  # the goal is straight ahead: forward
+    steps = {}
+    for rule in ("footprint", "lidar"):
+        out = tmp_path / f"{rule}.json"
+        argv = ["eval", str(tree), "--scenario", str(body), "--episodes", "1"]
+        assert main([*argv, "--collision", rule, "--json", str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc["collision"] == rule
+        (episode,) = doc["results"][0]["episodes"]
+        assert episode["event"] == "collision"
+        steps[rule] = episode["steps"]
+    capsys.readouterr()
+    assert steps == {"footprint": 5, "lidar": 6}
