@@ -204,4 +204,4 @@ def test_trees_over_a_custom_schema_open_with_dash_s(tmp_path):
     )
     other_tree.save(tmp_path / "o.json")
     code, _, err = run_cli("eval", tmp_path / "o.json", "-s", other, "--scenario", "stage1")
-    assert code == 2 and "does not have crowdnav's features and actions" in err
+    assert code == 2 and "speaks 'crowdnav'" in err and len(err.strip().splitlines()) == 1

@@ -142,3 +142,11 @@ def test_makefile_runs_the_tool_with_dash_P():
 def test_docs_run_the_console_script():
     for doc in [REPO / "README.md", *Path(REPO, "trees").rglob("README.md")]:
         assert "python -m xain_verify" not in doc.read_text(), doc
+
+
+def test_readme_lists_the_registry():
+    from xain_verify.train._registry import ENVS, TEACHERS
+
+    readme = (REPO / "README.md").read_text()
+    for name in [*ENVS, *(t for t in TEACHERS if ":" not in t)]:
+        assert f"`{name}`" in readme, name
