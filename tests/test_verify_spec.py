@@ -213,7 +213,7 @@ def test_shipped_defaults():
     assert load_spec("blocking").parameters == {
         "m_A": 1,
         "C_F": [4, 5],
-        "n_r": 3,
+        "n_r": 5,
         "bearing_max": 0.8,
     }
 
