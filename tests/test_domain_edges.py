@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from xain_verify import TreePolicy, _float32, load_schema
-from xain_verify.verify import check, domain_bounds, load_spec
+from xain_verify.verify import check, domain_bounds, load_spec, specs_dir
 
 SCHEMA = load_schema("crowdnav")
 # What the env emits: the float32 cast of each bound (independent of the checker's code).
@@ -186,8 +186,12 @@ def test_edge_witnesses_replay_and_match_the_oracle_long(tmp_path):
         run_case(tmp_path, seed)
 
 
-def test_witness_at_each_real_edge():
+def test_witness_at_each_real_edge(tmp_path):
     """A leaf reachable only at one end of a real feature: the witness sits exactly there."""
+    # The schema's edges, without the shipped specs' domain constraint (assume goal_dist > 0.3).
+    text = (specs_dir() / "freezing.toml").read_text()
+    spec = tmp_path / "freezing.toml"
+    spec.write_text("\n".join(x for x in text.splitlines() if not x.startswith("assume")))
     for i in (DIST, BEARING):
         for end, side in ((LO[i], "low"), (HI[i], "high")):
             inside = float(_float32.next_up(end) if side == "low" else _float32.next_down(end))
@@ -202,7 +206,7 @@ def test_witness_at_each_real_edge():
                 action=[-1, STOP[0] if stop_left else 2, 2 if stop_left else STOP[0]],
             )
             for solver_only in (False, True):
-                (r,) = check([tree], ["freezing"], solver_only=solver_only).trees[0].results
+                (r,) = check([tree], [spec], solver_only=solver_only).trees[0].results
                 (v,) = r.violations
                 w = np.asarray(v.witness, np.float32)
                 assert float(w[i]) == end, (i, side)

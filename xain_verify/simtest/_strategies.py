@@ -311,7 +311,7 @@ def _scenario_worlds(draw, sc: Scenario, raw: dict, max_steps: int) -> World:
     data = {k: v for k, v in raw.items() if k not in ("random_obstacles", "random_pedestrians")}
     data.pop("stage", None)
     data.update(
-        name=f"{sc.name}_world",
+        name=f"{sc.path.stem}_world",  # a file-name-safe name (eval --plot names files by it)
         description=f"drawn from scenario {sc.name} by xain_verify.simtest.strategies",
         max_steps=max_steps,
         start=start,
