@@ -5,7 +5,11 @@
    (in process) and ``jobs=2`` (a process pool, its start-up included), in the
    same process, alternating, best of ``--repeats``. Target: ratio >= 1.8.
    The machine is shared: the 1-minute load average is printed before and
-   after; a ratio measured under load says little.
+   after, and the CPU seconds of each run (this process and its workers). With
+   the kernel's autogroup scheduling, all processes of one session share one
+   session's CPU share, so while other sessions keep the cores busy a second
+   worker gets no extra CPU and the ratio stays near 1: compare the CPU seconds
+   (the work does not grow with J) and measure the ratio on an idle machine.
 2. **Shrinking.** ``search`` on the held-out U-trap (``sim/scenarios/heldout/utrap.toml``,
    a property search, i.e. evaluation: nothing is tuned on it) with the
    property ``reaches-goal``: the obstacles of the first failing world and of
@@ -60,18 +64,23 @@ def parallel(policy, examples: int, repeats: int) -> None:
     world_list = _collect(scenario_worlds("utrap"), examples, seed=0)
     names = ["reaches-goal"]
     best = {1: 0.0, 2: 0.0}
+    cpu = {1: 0.0, 2: 0.0}
     load = os.getloadavg()[0]
     results = {}
     for _ in range(repeats):
         for jobs in (1, 2):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), os.times()
             results[jobs] = _run_all(policy, world_list, names, "fast", jobs, False)
-            best[jobs] = max(best[jobs], len(world_list) / (time.perf_counter() - t))
+            rate = len(world_list) / (time.perf_counter() - t)
+            if rate > best[jobs]:
+                d = os.times()
+                best[jobs] = rate
+                cpu[jobs] = d.user + d.children_user - c.user - c.children_user
     assert results[1] == results[2], "results depend on --jobs"
     ratio = best[2] / best[1]
     print(f"parallel episodes ({len(world_list)} U-trap worlds, best of {repeats}):")
-    print(f"  --jobs 1: {best[1]:.2f} episodes/s")
-    print(f"  --jobs 2: {best[2]:.2f} episodes/s")
+    print(f"  --jobs 1: {best[1]:.2f} episodes/s ({cpu[1]:.1f} CPU s)")
+    print(f"  --jobs 2: {best[2]:.2f} episodes/s ({cpu[2]:.1f} CPU s)")
     print(f"  ratio {ratio:.2f} (target >= 1.8): {'met' if ratio >= 1.8 else 'NOT met'}")
     print(f"  load average before {load:.2f}, after {os.getloadavg()[0]:.2f} (2 cores)")
 
