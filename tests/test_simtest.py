@@ -115,13 +115,16 @@ def test_properties_on_hand_made_episodes():
 
 
 def test_check_world_raises_on_a_broken_property():
-    from xain_verify.sim import ReactiveController
+    from xain_verify.sim import CrowdNavEnv
+    from xain_verify.sim.evaluate import load_policy
     from xain_verify.simtest import PropertyFailure
+
+    baseline = load_policy("baseline", env=CrowdNavEnv)
 
     world = find(scenario_worlds("utrap", max_steps=30), lambda w: True, settings=SHRINK)
     with pytest.raises(PropertyFailure, match="reaches-goal"):
-        check_world(ReactiveController(), world, properties=["reaches-goal"])
-    traj, layout = run_world(ReactiveController(), world)
+        check_world(baseline, world, properties=["reaches-goal"])
+    traj, layout = run_world(baseline, world)
     assert traj.length == 30 and layout.boxes.shape[0] == 3 + 4
 
 

@@ -70,7 +70,9 @@ def _simtest(args) -> ExitCode:
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     if args.out.exists() and not args.out.is_dir():
         raise InputError("--out exists and is not a folder", path=args.out)
-    policy = load_policy(args.policy)
+    from ..sim import CrowdNavEnv
+
+    policy = load_policy(args.policy, env=CrowdNavEnv)
     try:
         strategy = worlds() if args.scenario is None else scenario_worlds(args.scenario)
     except InvalidArgument as exc:
