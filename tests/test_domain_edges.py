@@ -18,10 +18,9 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from conftest import REPO
 
 from xain_verify import TreePolicy, _float32, load_schema
-from xain_verify.verify import check, domain_bounds, load_spec
+from xain_verify.verify import check, domain_bounds, load_spec, specs_dir
 
 SCHEMA = load_schema("crowdnav")
 # What the env emits: the float32 cast of each bound (independent of the checker's code).
@@ -188,16 +187,11 @@ def test_edge_witnesses_replay_and_match_the_oracle_long(tmp_path):
 
 
 def test_witness_at_each_real_edge(tmp_path):
-    """A leaf reachable only at one end of a real feature: the witness sits exactly there.
-
-    The spec is freezing without its ``assume`` (which excludes goal_dist <= 0.3, where
-    the episode has ended), so that every end of the domain itself is reachable.
-    """
-    text = (REPO / "specs/freezing.toml").read_text()
-    assert 'assume = "goal_dist > 0.3"' in text
-    spec = tmp_path / "freezing_everywhere.toml"
-    spec.write_text(text.replace('assume = "goal_dist > 0.3"', ""))
-    spec = load_spec(spec)
+    """A leaf reachable only at one end of a real feature: the witness sits exactly there."""
+    # The schema's edges, without the shipped specs' domain constraint (assume goal_dist > 0.3).
+    text = (specs_dir() / "freezing.toml").read_text()
+    spec = tmp_path / "freezing.toml"
+    spec.write_text("\n".join(x for x in text.splitlines() if not x.startswith("assume")))
     for i in (DIST, BEARING):
         for end, side in ((LO[i], "low"), (HI[i], "high")):
             inside = float(_float32.next_up(end) if side == "low" else _float32.next_down(end))
