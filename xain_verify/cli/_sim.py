@@ -14,7 +14,7 @@ import os
 import re
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
@@ -147,29 +147,28 @@ def register(sub) -> None:
     t.set_defaults(func=_table)
 
 
-def _check_outputs(*, inputs, files=(), dirs=()) -> None:
-    """Refuse unusable output paths before any work: a missing folder, a directory, an input."""
-    sources = {os.path.realpath(p) for p in inputs if p is not None and os.path.exists(p)}
+def _check_outputs(*, inputs, files=(), dirs=(), option: str) -> None:
+    """Refuse unusable outputs before any work; create the output folders.
+
+    Files go through :func:`~xain_verify._io.check_output_path` (a missing
+    folder, a directory, an output that is an input); a folder that exists
+    as something else, or cannot be created, is refused here.
+    """
     for d in dirs:
         if d is None:
             continue
         if d.exists() and not d.is_dir():
-            raise InputError("exists and is not a folder", path=d, fix="choose another folder")
+            raise InputError(
+                f"{option} exists and is not a folder", path=d, fix="choose another folder"
+            )
         try:
             d.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"cannot create the folder ({exc.strerror})", path=d) from None
+    sources = [p for p in inputs if p is not None and os.path.exists(p)]
     for f in files:
-        if f is None:
-            continue
-        if f.is_dir():
-            raise InputError("is a directory, not a file", path=f, fix="give a file name")
-        if not f.parent.is_dir():
-            raise InputError(
-                "the output's folder does not exist", path=f, fix="create it or choose another"
-            )
-        if os.path.realpath(f) in sources:
-            raise InputError("the output would overwrite an input", path=f, fix="choose another")
+        if f is not None:
+            check_output_path(f, inputs=sources, option=option)
 
 
 def _labels(specs) -> list[str]:
@@ -238,7 +237,8 @@ def _eval(args) -> ExitCode:
 
     env, scenarios = _worlds(suite(args.suite) if args.suite else [args.scenario])
     inputs = [*args.policy, *(s.path for s in scenarios)]
-    _check_outputs(inputs=inputs, files=[args.json], dirs=[args.plot])
+    _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
+    _check_outputs(inputs=inputs, files=[args.json], option="--json")
     # Every policy is loaded before any is run, so that a bad file fails fast.
     labels = _labels(args.policy)
     policies = {
@@ -374,7 +374,10 @@ def _table(args) -> ExitCode:
     figures = args.out / "figures"
     inputs = [*(str(p) for p in specs.values()), *(s.path for s in scenarios)]
     _check_outputs(
-        inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
+        inputs=inputs,
+        files=[args.out / "table.md", args.out / "table.json"],
+        dirs=[args.out, figures],
+        option="-o",
     )
     policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
     schema = load_schema(env.schema_name)
@@ -492,8 +495,14 @@ def _tree_counts(policy) -> dict:
     if not hasattr(policy, "node_count"):
         return {}
     out = {"nodes": policy.node_count, "leaves": policy.n_leaves}
-    for key, params in (("flagged", None), ("flagged_alg5", {"blocking.n_r": 0})):
-        report = check([policy], [load_spec("blocking")], params=params)
+    spec = load_spec("blocking")
+    # Algorithm 5 as written: every stationary leaf without a forward action (no front
+    # rows required clear, any goal bearing: 4 rad is beyond float32(pi)).
+    alg5 = {"blocking.n_r": 0}
+    if "bearing_max" in spec.parameters:
+        alg5["blocking.bearing_max"] = 4.0
+    for key, params in (("flagged", None), ("flagged_alg5", alg5)):
+        report = check([policy], [spec], params=params)
         (result,) = report.trees[0].results
         if result.undecided:
             raise InputError(f"the blocking check was undecided ({key}); nothing is reported")
@@ -523,7 +532,10 @@ def _table_iii(args) -> ExitCode:
     figures = args.out / "figures"
     inputs = [str(p) for p in specs.values()]
     _check_outputs(
-        inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
+        inputs=inputs,
+        files=[args.out / "table.md", args.out / "table.json"],
+        dirs=[args.out, figures],
+        option="-o",
     )
     policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
     stages = [warehouse_stage(k) for k in STAGES]
@@ -569,9 +581,10 @@ def _table_iii(args) -> ExitCode:
             f"blocking is the mean over episodes of the share of steps the person waited. "
             f"Path length: the mean over all episodes of the distance driven in the "
             f"episode's 30 s. Rates: percent of episodes with a 95% Wilson interval. Leaves "
-            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0` "
-            f"(Algorithm 5 as written: stationary leaves without a forward action) and with "
-            f"the shipped parameters; leaves changed: the repair's recorded changes. "
+            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0 "
+            f"--param blocking.bearing_max=4` (Algorithm 5 as written: stationary leaves "
+            f"without a forward action) and with the shipped parameters; leaves changed: "
+            f"the repair's recorded changes. "
             f"Regenerate with:\n\n```\n{command}\n```",
             "## Table III",
             _markdown(rows, TABLE_III + tree_columns, "policy"),

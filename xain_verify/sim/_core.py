@@ -163,22 +163,28 @@ class NavEnv(gym.Env):
                     kind = "a positive finite number" if must_be_positive else "a finite number"
                     raise InputError(f"{name} must be {kind}, got {value!r}")
 
-    def _begin(self, layout, pedestrians_xy: np.ndarray) -> None:
+    def _begin(
+        self, layout, pedestrians_xy: np.ndarray, *, previous_action=None, history=()
+    ) -> None:
         """Build the world of ``layout`` and start the bookkeeping of a new episode.
 
         Sets the pose, the first scan and frames, and ``_target`` (``layout.goal``)
-        and ``_dist``.
+        and ``_dist``. An injected scene (``reset(options=...)``) may give the
+        previous action and up to two earlier robot poses (newest first) whose
+        scans fill the t-1 and t-2 frames; by default they repeat the first frame.
         """
         self._layout = layout
         self._world.build(layout.boxes, layout.circles, layout.radii)
         self._pose = layout.start.astype(float).copy()
         self._target = layout.goal.astype(float).copy()
         self._steps = 0
-        self._prev_action = self._stop
+        self._prev_action = self._stop if previous_action is None else previous_action
         self._recent = deque([0] * OSCILLATION_WINDOW, maxlen=OSCILLATION_WINDOW)
         self._scan, _ = self._world.sense(self._pose, pedestrians_xy)
-        frame = self._grid(self._scan)
-        self._frames = deque([frame, frame, frame], maxlen=3)
+        frames = [self._grid(self._scan)]
+        for pose in history:
+            frames.append(self._grid(self._world.sense(pose, pedestrians_xy)[0]))
+        self._frames = deque(frames + frames[-1:] * (3 - len(frames)), maxlen=3)
         self._dist = self._target_distance()
 
     def _move_robot(self, action) -> np.ndarray:

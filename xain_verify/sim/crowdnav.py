@@ -6,7 +6,7 @@ import numpy as np
 
 from ._core import COLLISION_RULES, LIDAR_COLLISION_RANGE, NavEnv
 from ._pedestrians import Crowd
-from ._scenario import load_scenario
+from ._scenario import load_scenario, scene_from_options
 
 __all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "CrowdNavEnv"]
 
@@ -86,6 +86,13 @@ class CrowdNavEnv(NavEnv):
     Drawn from the scenario (fixed values or uniform ranges) with the env's
     ``np_random``: robot pose, goal, randomly placed obstacles and
     pedestrian routes. The previous action is 3 (stop).
+
+    ``reset(options={"layout": ..., "previous_action": ..., "history": ...})``
+    injects a full scene instead, as gymnasium envs take options: a
+    :class:`~xain_verify.sim.Layout`, the previous action, and up to two
+    earlier poses at which the t-1 and t-2 frames are sensed (see
+    :func:`~xain_verify.sim._scenario.scene_from_options`). Both backends
+    build the injected scene the same way.
 
     ## Episode End
 
@@ -189,7 +196,8 @@ class CrowdNavEnv(NavEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        layout = self.scenario.sample(self.np_random)
+        scene = scene_from_options(options, n_actions=self.action_space.n)
+        layout = self.scenario.sample(self.np_random) if scene.layout is None else scene.layout
         self._crowd = Crowd(
             routes=layout.routes,
             speeds=layout.speeds,
@@ -197,7 +205,12 @@ class CrowdNavEnv(NavEnv):
             boxes=layout.boxes,
             circles=layout.circles,
         )
-        self._begin(layout, self._crowd.pos)
+        self._begin(
+            layout,
+            self._crowd.pos,
+            previous_action=scene.previous_action,
+            history=scene.history,
+        )
         return self._observation(), self._info(None)
 
     # step() in parts (_move_robot, then the crowd and sensing, then _conclude), so that a
