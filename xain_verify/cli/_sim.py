@@ -389,15 +389,7 @@ def _table(args) -> ExitCode:
     results = _run(policies, scenarios, args)
     pooled = _pooled(results, env)
 
-    command = (
-        f"xain-verify table --suite {args.suite} --episodes {args.episodes} --seed {args.seed} "
-        f"--backend {args.backend} --collision {args.collision}"
-        + "".join(
-            f" --{k.replace('_', '-')} {getattr(args, k)}" for k, _ in _ROWS if getattr(args, k)
-        )
-        + (" --baseline" if args.baseline else "")
-        + f" -o {args.out}"
-    )
+    command = _command(args, f"--suite {args.suite}", _ROWS)
     worlds = ", ".join(f"`{s.name}`" for s in scenarios)
     per_world = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
     md = "\n\n".join(
@@ -443,8 +435,26 @@ def _table(args) -> ExitCode:
             for title in policies
         ],
     }
-    atomic_write_text(args.out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
-    atomic_write_text(args.out / "table.md", md + "\n")
+    return _write_table(args.out, md, doc)
+
+
+def _command(args, what: str, rows) -> str:
+    """The ``table`` command line that regenerates a table (recorded in its files)."""
+    return (
+        f"xain-verify table {what} --episodes {args.episodes} --seed {args.seed} "
+        f"--backend {args.backend} --collision {args.collision}"
+        + "".join(
+            f" --{k.replace('_', '-')} {getattr(args, k)}" for k, _ in rows if getattr(args, k)
+        )
+        + (" --baseline" if args.baseline else "")
+        + f" -o {args.out}"
+    )
+
+
+def _write_table(out: Path, md: str, doc: dict) -> ExitCode:
+    """Write OUT/table.json and OUT/table.md (atomically) and print the markdown."""
+    atomic_write_text(out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
+    atomic_write_text(out / "table.md", md + "\n")
     print(md)
     return ExitCode.OK
 
@@ -563,13 +573,7 @@ def _table_iii(args) -> ExitCode:
         ("changed", "leaves changed", "{}"),
     ]
     per_stage = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-    command = (
-        f"xain-verify table --task warehouse --episodes {args.episodes} --seed {args.seed} "
-        f"--backend {args.backend} --collision {args.collision}"
-        + "".join(f" --{k} {getattr(args, k)}" for k, _ in _ROWS_III if getattr(args, k))
-        + (" --baseline" if args.baseline else "")
-        + f" -o {args.out}"
-    )
+    command = _command(args, "--task warehouse", _ROWS_III)
     md = "\n\n".join(
         [
             "# Table III: blocking in the warehouse",
@@ -624,10 +628,7 @@ def _table_iii(args) -> ExitCode:
             for title in policies
         ],
     }
-    atomic_write_text(args.out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
-    atomic_write_text(args.out / "table.md", md + "\n")
-    print(md)
-    return ExitCode.OK
+    return _write_table(args.out, md, doc)
 
 
 def _tree_over(path: str, schema: str, env):
