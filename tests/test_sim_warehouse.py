@@ -152,6 +152,11 @@ def test_spaces_follow_the_warehouse_schema():
     for bad in (0, 4, "run"):
         with pytest.raises(InputError, match="stage"):
             WarehouseEnv(stage=bad)
+    for bad in ({"max_steps": 0}, {"person_speed": (0.5, 1.5)}, {"follow_reward": float("nan")}):
+        with pytest.raises(InputError):
+            WarehouseEnv(**bad)
+    with pytest.raises(InputError, match="no options"):
+        env.reset(seed=0, options={"scene": {}})
 
 
 def _episode(env, policy, seed):

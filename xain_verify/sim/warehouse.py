@@ -248,6 +248,11 @@ class WarehouseEnv(NavEnv):
         return self.world.arena
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options:
+            raise InputError(
+                f"WarehouseEnv.reset takes no options, got {sorted(options)!r}",
+                fix="scene injection is CrowdNavEnv's; the warehouse draws its episodes",
+            )
         super().reset(seed=seed)
         rng, world = self.np_random, self.world
         room = int(rng.integers(len(world.rooms)))
