@@ -389,15 +389,7 @@ def _table(args) -> ExitCode:
     results = _run(policies, scenarios, args)
     pooled = _pooled(results, env)
 
-    command = (
-        f"xain-verify table --suite {args.suite} --episodes {args.episodes} --seed {args.seed} "
-        f"--backend {args.backend} --collision {args.collision}"
-        + "".join(
-            f" --{k.replace('_', '-')} {getattr(args, k)}" for k, _ in _ROWS if getattr(args, k)
-        )
-        + (" --baseline" if args.baseline else "")
-        + f" -o {args.out}"
-    )
+    command = _command(args, f"--suite {args.suite}", _ROWS)
     worlds = ", ".join(f"`{s.name}`" for s in scenarios)
     per_world = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
     md = "\n\n".join(
@@ -443,8 +435,26 @@ def _table(args) -> ExitCode:
             for title in policies
         ],
     }
-    atomic_write_text(args.out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
-    atomic_write_text(args.out / "table.md", md + "\n")
+    return _write_table(args.out, md, doc)
+
+
+def _command(args, what: str, rows) -> str:
+    """The ``table`` command line that regenerates a table (recorded in its files)."""
+    return (
+        f"xain-verify table {what} --episodes {args.episodes} --seed {args.seed} "
+        f"--backend {args.backend} --collision {args.collision}"
+        + "".join(
+            f" --{k.replace('_', '-')} {getattr(args, k)}" for k, _ in rows if getattr(args, k)
+        )
+        + (" --baseline" if args.baseline else "")
+        + f" -o {args.out}"
+    )
+
+
+def _write_table(out: Path, md: str, doc: dict) -> ExitCode:
+    """Write OUT/table.json and OUT/table.md (atomically) and print the markdown."""
+    atomic_write_text(out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
+    atomic_write_text(out / "table.md", md + "\n")
     print(md)
     return ExitCode.OK
 
@@ -495,8 +505,14 @@ def _tree_counts(policy) -> dict:
     if not hasattr(policy, "node_count"):
         return {}
     out = {"nodes": policy.node_count, "leaves": policy.n_leaves}
-    for key, params in (("flagged", None), ("flagged_alg5", {"blocking.n_r": 0})):
-        report = check([policy], [load_spec("blocking")], params=params)
+    spec = load_spec("blocking")
+    # Algorithm 5 as written: every stationary leaf without a forward action (no front
+    # rows required clear, any goal bearing: 4 rad is beyond float32(pi)).
+    alg5 = {"blocking.n_r": 0}
+    if "bearing_max" in spec.parameters:
+        alg5["blocking.bearing_max"] = 4.0
+    for key, params in (("flagged", None), ("flagged_alg5", alg5)):
+        report = check([policy], [spec], params=params)
         (result,) = report.trees[0].results
         if result.undecided:
             raise InputError(f"the blocking check was undecided ({key}); nothing is reported")
@@ -526,7 +542,10 @@ def _table_iii(args) -> ExitCode:
     figures = args.out / "figures"
     inputs = [str(p) for p in specs.values()]
     _check_outputs(
-        inputs=inputs, files=[args.out / "table.md", args.out / "table.json"], dirs=[figures]
+        inputs=inputs,
+        files=[args.out / "table.md", args.out / "table.json"],
+        dirs=[args.out, figures],
+        option="-o",
     )
     policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
     stages = [warehouse_stage(k) for k in STAGES]
@@ -554,13 +573,7 @@ def _table_iii(args) -> ExitCode:
         ("changed", "leaves changed", "{}"),
     ]
     per_stage = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-    command = (
-        f"xain-verify table --task warehouse --episodes {args.episodes} --seed {args.seed} "
-        f"--backend {args.backend} --collision {args.collision}"
-        + "".join(f" --{k} {getattr(args, k)}" for k, _ in _ROWS_III if getattr(args, k))
-        + (" --baseline" if args.baseline else "")
-        + f" -o {args.out}"
-    )
+    command = _command(args, "--task warehouse", _ROWS_III)
     md = "\n\n".join(
         [
             "# Table III: blocking in the warehouse",
@@ -572,9 +585,10 @@ def _table_iii(args) -> ExitCode:
             f"blocking is the mean over episodes of the share of steps the person waited. "
             f"Path length: the mean over all episodes of the distance driven in the "
             f"episode's 30 s. Rates: percent of episodes with a 95% Wilson interval. Leaves "
-            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0` "
-            f"(Algorithm 5 as written: stationary leaves without a forward action) and with "
-            f"the shipped parameters; leaves changed: the repair's recorded changes. "
+            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0 "
+            f"--param blocking.bearing_max=4` (Algorithm 5 as written: stationary leaves "
+            f"without a forward action) and with the shipped parameters; leaves changed: "
+            f"the repair's recorded changes. "
             f"Regenerate with:\n\n```\n{command}\n```",
             "## Table III",
             _markdown(rows, TABLE_III + tree_columns, "policy"),
@@ -614,10 +628,7 @@ def _table_iii(args) -> ExitCode:
             for title in policies
         ],
     }
-    atomic_write_text(args.out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
-    atomic_write_text(args.out / "table.md", md + "\n")
-    print(md)
-    return ExitCode.OK
+    return _write_table(args.out, md, doc)
 
 
 def _tree_over(path: str, schema: str, env):
