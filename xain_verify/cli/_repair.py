@@ -65,17 +65,78 @@ def register(sub) -> None:
         help="after a certified repair, run the original and the fixed tree on the same "
         "seeds in SCENARIO and print both Table-I rows (repeatable)",
     )
-    p.add_argument("--episodes", type=int, default=100, help="--eval episodes (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="--eval: episode k uses seed SEED + k")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=100,
+        help="--eval episodes, and --oscillation episodes per --scenario (default 100)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="--eval, --oscillation: episode k uses seed SEED + k"
+    )
+    _oscillation_options(p)
     p.add_argument(
         "--show", type=int, default=10, metavar="N", help="text: changed leaves listed (10)"
     )
     p.set_defaults(func=_fix)
 
 
+def _oscillation_options(p) -> None:
+    g = p.add_argument_group(
+        "oscillation fix (the paper's Algorithms 3 and 4; xain_verify.repair.fix_oscillation)",
+        "Run TREE in each --scenario, slow down (or split and slow down) every leaf that "
+        "oscillates, then repair and re-verify every spec as above.",
+    )
+    g.add_argument("--oscillation", action="store_true", help="apply the oscillation fix first")
+    g.add_argument(
+        "--scenario",
+        action="append",
+        default=[],
+        metavar="S",
+        help="a training world to observe the tree in (repeatable; held-out worlds refused)",
+    )
+    g.add_argument("--window", type=int, default=5, metavar="L", help="history length (5)")
+    g.add_argument("--z", action="store_true", help="slow every flagged leaf whole, never split")
+    g.add_argument(
+        "--detector",
+        choices=["window5", "dither", "both"],
+        default="window5",
+        help="window5: the paper's rule; dither: in-place left/right alternation; both",
+    )
+
+
+def _oscillation_scenarios(args) -> list:
+    """The --oscillation arguments checked before any work; the scenarios loaded."""
+    if not args.oscillation:
+        for option, given in (("--scenario", args.scenario), ("--z", args.z)):
+            if given:
+                raise InputError(f"{option} needs --oscillation", fix="add --oscillation")
+        return []
+    from ..sim import load_scenario
+
+    if not args.scenario:
+        raise InputError("--oscillation needs a --scenario", fix="e.g. --scenario stage5")
+    if args.window < (5 if args.detector != "dither" else 2):
+        raise InputError(
+            f"--window {args.window} is too short for the {args.detector} detector",
+            fix="use --window 5 or more",
+        )
+    out = []
+    for name in args.scenario:
+        s = load_scenario(name)
+        if s.heldout:
+            raise InputError(
+                f"--scenario {name}: a held-out world",
+                fix="observe the tree on training worlds (stage1..stage5) so the held-out "
+                "suite stays unseen",
+            )
+        out.append(s)
+    return out
+
+
 def _fix(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..repair import fix
+    from ..repair import fix, fix_oscillation
     from ..verify import ParameterError, certificate, write_json
 
     if not args.timeout > 0:
@@ -93,6 +154,7 @@ def _fix(args) -> ExitCode:
         if path is not None:
             check_output_path(path, inputs=inputs, option=option)
             inputs.append(path)
+    observe = _oscillation_scenarios(args)
     tree = TreePolicy.load(args.tree, schema=args.schema)
     scenarios = []
     if args.eval:
@@ -100,7 +162,21 @@ def _fix(args) -> ExitCode:
 
         scenarios = [load_scenario(s) for s in args.eval]
     try:
-        result = fix(tree, args.spec, params=params, timeout=args.timeout)
+        if args.oscillation:
+            result = fix_oscillation(
+                tree,
+                scenarios=observe,
+                episodes=args.episodes,
+                window=args.window,
+                z=args.z,
+                seed=args.seed,
+                detector=args.detector,
+                specs=args.spec,
+                params=params,
+                timeout=args.timeout,
+            )
+        else:
+            result = fix(tree, args.spec, params=params, timeout=args.timeout)
     except ParameterError as exc:
         raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
 
@@ -140,6 +216,8 @@ def _result_dict(result, args) -> dict:
         "changes": result.changes,
         "check": result.report.to_dict(),
     }
+    if getattr(result, "oscillation", None) is not None:
+        doc["oscillation"] = result.oscillation
     if result.conflict is not None:
         c = result.conflict
         doc["conflict"] = {
@@ -201,6 +279,13 @@ def _text(result, args, doc) -> str:
             f"{args.tree}: not repaired ({verdict}, exit {int(result.exit_code)}); no tree written"
         )
     lines.append(result.summary_line)
+    if "oscillation" in doc:
+        o = doc["oscillation"]
+        lines.append(
+            f"oscillation: {len(o['flagged'])} leaves flagged by {o['detector']} (L={o['window']}) "
+            f"in {o['episodes']} episodes x {', '.join(o['scenarios'])} ({o['steps']} steps); "
+            f"{len(o['skipped'])} left alone (why: --format json)"
+        )
     by_spec: dict[str, list] = {}
     for c in result.changes:
         for spec in c["specs"]:

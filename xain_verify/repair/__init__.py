@@ -9,9 +9,19 @@ Each spec's ``[repair]`` table (specs/README.md, "Repair") says what to do
 where the spec is violated; :func:`fix` rewrites only the flagged leaves,
 re-verifies every spec, iterates to a fixed point and records every change in
 the output tree's provenance. See :mod:`xain_verify.repair._fix`.
+:func:`fix_oscillation` is the paper's oscillation fix (Algorithms 3 and 4),
+re-verified the same way; see :mod:`xain_verify.repair._oscillation`.
 """
 
 from ._fix import MAX_ATOM_CELLS, MAX_ROUNDS, MAX_SPLITS, Conflict, FixResult, fix, split_points
+from ._oscillation import (
+    OscillationFixResult,
+    OscillationPlan,
+    alleviate_oscillation,
+    best_split,
+    fix_oscillation,
+    slow_variant,
+)
 
 __all__ = [
     "MAX_ATOM_CELLS",
@@ -19,6 +29,12 @@ __all__ = [
     "MAX_SPLITS",
     "Conflict",
     "FixResult",
+    "OscillationFixResult",
+    "OscillationPlan",
+    "alleviate_oscillation",
+    "best_split",
     "fix",
+    "fix_oscillation",
+    "slow_variant",
     "split_points",
 ]
