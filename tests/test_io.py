@@ -66,3 +66,12 @@ def test_printable_escapes_control_and_format_characters():
     assert printable("x\ny\rz") == "x\\ny\\rz"
     assert printable("\u202eevil") == "\\u202eevil"  # right-to-left override
     assert "\x1b" not in printable("\x9b31m")  # C1 CSI
+
+
+def test_read_toml_refuses_an_integer_too_long_to_convert(tmp_path):
+    from xain_verify._io import read_toml
+
+    p = tmp_path / "big.toml"
+    p.write_text("k = " + "9" * 5000 + "\n")
+    with pytest.raises(InputError, match="4300 digits"):
+        read_toml(p, kind="spec")

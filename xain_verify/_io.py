@@ -329,6 +329,12 @@ def read_toml(path: str | os.PathLike[str], *, kind: str) -> tuple[dict, str]:
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
         where = f"{m.group(1)}:{m.group(2)}" if m else None
         raise InputError(f"not valid TOML ({exc})", path=path, where=where) from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits (int's str limit)
+        raise InputError(
+            f"a value cannot be read ({exc})".split(";")[0] + ")",
+            path=path,
+            fix="write numbers with fewer digits",
+        ) from None
 
 
 class TableReader:
