@@ -70,8 +70,9 @@ def test_the_readme_snippet_runs(tmp_path):
     snippet = re.search(r"```python\n(# test_my_policy.py\n.*?)```", readme, re.S).group(1)
     (tmp_path / "test_my_policy.py").write_text(snippet)
     proc = subprocess.run(
+        # A fixed hypothesis seed: the same worlds on every run, so the promise is testable.
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--rootdir", tmp_path,
-         tmp_path / "test_my_policy.py"],
+         "--hypothesis-seed=0", tmp_path / "test_my_policy.py"],
         cwd=REPO, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
