@@ -118,6 +118,18 @@ def check_output_path(
         raise InputError(
             f"{option} exists and is not a regular file", path=out, fix="give a file name"
         )
+    # The write goes through a temporary file in the same folder: try one now,
+    # so that an unwritable folder (/proc, read-only) fails before the work.
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise InputError(
+            f"cannot write in the folder of {option} ({exc.strerror})",
+            path=out,
+            fix="choose a writable folder",
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
     for src in inputs:
         src = Path(src)
         same = out.resolve() == src.resolve()
@@ -317,6 +329,12 @@ def read_toml(path: str | os.PathLike[str], *, kind: str) -> tuple[dict, str]:
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
         where = f"{m.group(1)}:{m.group(2)}" if m else None
         raise InputError(f"not valid TOML ({exc})", path=path, where=where) from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits (int's str limit)
+        raise InputError(
+            f"a value cannot be read ({exc})".split(";")[0] + ")",
+            path=path,
+            fix="write numbers with fewer digits",
+        ) from None
 
 
 class TableReader:

@@ -70,6 +70,7 @@ __all__ = [
     "available_scenarios",
     "curriculum",
     "load_scenario",
+    "scene_from_options",
     "suite",
 ]
 
@@ -92,6 +93,10 @@ MAX_WAYPOINTS = 50
 MAX_MAX_STEPS = 100_000
 MAX_EXTENT = 1_000.0  # m, the largest arena side and coordinate magnitude
 _TRIES = 200  # attempts at a free start or goal
+#: A goal is drawn farther than this from the start: the env's default goal tolerance.
+#: Closer, the episode would be over before the policy acts; the shipped specs'
+#: ``assume = "goal_dist > 0.3"`` relies on it (specs/README.md, "File format").
+MIN_GOAL_DISTANCE = 0.3
 _BATCH = 16  # candidate positions drawn for each random obstacle or waypoint
 
 Range = tuple[float, float]
@@ -279,17 +284,80 @@ class Scenario:
                     continue
             else:
                 goal = np.array([_draw(rng, g["x"]), _draw(rng, g["y"])])
-            if point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE and (
-                point_clearance(goal[None], np.zeros((0, 5)), walkers)[0] > _GOAL_CLEARANCE
+            if (
+                np.hypot(*(goal - start[:2])) > MIN_GOAL_DISTANCE
+                and point_clearance(goal[None], boxes, circles)[0] > _GOAL_CLEARANCE
+                and point_clearance(goal[None], np.zeros((0, 5)), walkers)[0] > _GOAL_CLEARANCE
             ):
                 return goal
         raise InputError(
-            "no free goal: every goal drawn lies inside an obstacle or on a "
-            "pedestrian's first route point",
+            "no free goal: every goal drawn lies inside an obstacle, on a "
+            f"pedestrian's first route point or within {MIN_GOAL_DISTANCE} m of the start",
             path=self.path,
             where="goal",
             fix="move the goal or its range into free space",
         )
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """What ``CrowdNavEnv.reset(options=...)`` injects; see :func:`scene_from_options`."""
+
+    layout: Layout | None = None
+    previous_action: int | None = None
+    history: tuple = ()
+
+
+_SCENE_KEYS = {"layout", "previous_action", "history"}
+
+
+def scene_from_options(options, *, n_actions: int) -> _Scene:
+    """Validate the scene given to ``CrowdNavEnv.reset(options=...)``.
+
+    Keys (all optional; without them ``reset`` samples the scenario as usual):
+
+    ``layout``
+        A full :class:`Layout` (start pose, goal, static boxes and circles,
+        pedestrian routes, speeds and radii) used instead of a sample of the
+        scenario; the scenario still gives the arena (for pictures) and the
+        step limit.
+    ``previous_action``
+        The action reported as taken before the first step (default 3, stop).
+    ``history``
+        Up to two earlier robot poses ``(x, y, heading)``, newest first: the
+        t-1 and t-2 frames of the first observation are sensed there (with
+        the pedestrians where they stand at reset) instead of repeating the
+        t frame. Witness replay uses it to give a state its past.
+
+    Raises
+    ------
+    InputError
+        On unknown keys or malformed values.
+    """
+    if options is None:
+        return _Scene()
+    if not isinstance(options, dict):
+        raise InputError("reset options must be a dict")
+    unknown = set(options) - _SCENE_KEYS
+    if unknown:
+        raise InputError(
+            f"unknown reset option(s) {', '.join(sorted(unknown))}",
+            fix=f"use {', '.join(sorted(_SCENE_KEYS))}",
+        )
+    layout = options.get("layout")
+    if layout is not None and not isinstance(layout, Layout):
+        raise InputError("reset option 'layout' must be a xain_verify.sim.Layout")
+    prev = options.get("previous_action")
+    if prev is not None:
+        if isinstance(prev, bool) or not isinstance(prev, int | np.integer):
+            raise InputError(f"reset option 'previous_action' must be an int, got {prev!r}")
+        if not 0 <= prev < n_actions:
+            raise InputError(f"previous_action {prev} is outside Discrete({n_actions})")
+        prev = int(prev)
+    history = tuple(np.asarray(p, float).reshape(3) for p in options.get("history", ()))
+    if len(history) > 2 or any(not np.isfinite(p).all() for p in history):
+        raise InputError("reset option 'history' takes at most two finite (x, y, heading) poses")
+    return _Scene(layout, prev, history)
 
 
 def _draw(rng, value) -> float:

@@ -18,6 +18,9 @@ class ReactiveController:
 
     Rules, first match wins:
 
+    0. With ``stop_within`` set and the target nearer than that: turn on the
+       spot towards it if its bearing exceeds ``steer``, else stop (a follower
+       keeps its distance; 0, the default, disables the rule).
     1. If an occupied cell lies in the corridor ahead (centre within
        ``corridor`` m of the heading line and less than ``lookahead`` m
        ahead), rotate on the spot: in the same direction as the previous step
@@ -35,6 +38,13 @@ class ReactiveController:
         Size (m) of the corridor ahead that must be free to drive.
     steer, turn_on_spot : float
         Bearing thresholds (rad).
+    schema : str or Schema
+        The observation layout: an env's ``schema``, with the target's
+        distance and bearing as features 0 and 1 and the previous action as
+        feature 2 (the XAI-N layout every :class:`~xain_verify.sim._core.NavEnv`
+        has). Use an env's :meth:`~xain_verify.sim._core.NavEnv.baseline`.
+    stop_within : float
+        Distance (m) of rule 0.
 
     Notes
     -----
@@ -50,8 +60,11 @@ class ReactiveController:
         corridor: float = 0.4,
         steer: float = 0.25,
         turn_on_spot: float = 1.6,
+        schema,
+        stop_within: float = 0.0,
     ) -> None:
-        self.schema = schema = load_schema("crowdnav")
+        self.schema = schema = load_schema(schema)
+        self.stop_within = stop_within
         grid = schema.grid
         r = np.asarray(grid.row_edges_m)
         a = np.deg2rad(np.asarray(grid.col_edges_deg))
@@ -71,11 +84,11 @@ class ReactiveController:
             n: act(n)
             for n in ("forward-left", "rotate-left", "forward", "forward-right", "rotate-right")
         }
-        self._bearing = schema.feature_index("goal_bearing")
-        self._dist = schema.feature_index("goal_dist")
+        self._dist, self._bearing = 0, 1
+        self._stop = act("stop")
         forward_left = schema.actions[self._a["forward-left"]]
         self.turn_radius = forward_left.v / forward_left.w
-        self._prev = schema.feature_index("prev_action")
+        self._prev = 2
 
     def predict(self, obs_batch) -> np.ndarray:
         """Action index for each observation, shape ``(n,)``."""
@@ -87,6 +100,10 @@ class ReactiveController:
         occ = o[self._cells] > 0.5
         bearing = o[self._bearing]
         prev = int(o[self._prev])
+        if o[self._dist] < self.stop_within:
+            if abs(bearing) > self.steer:
+                return a["rotate-left"] if bearing > 0 else a["rotate-right"]
+            return self._stop
         if occ[self._corridor].any():
             if prev in (a["rotate-left"], a["rotate-right"]):
                 return prev
