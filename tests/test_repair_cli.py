@@ -29,9 +29,10 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     out, cert, rep = tmp_path / "fixed.json", tmp_path / "c.json", tmp_path / "r.json"
     code, stdout, err = run_cli("fix", HANDBUILT, "-o", out, "--certificate", cert, "--report", rep)
     assert code == 0, err
-    # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the frame the path leaves
-    # open: where the obstacle was not there at t-2 the scene moves and stop is allowed.
-    assert "1 of 19 nodes modified; 1 leaves split (+2 nodes)" in stdout
+    # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the spec's assumption
+    # (goal_dist > 0.3) and on the frame the path leaves open: where the obstacle was
+    # not there at t-2 the scene moves and stop is allowed.
+    assert "1 of 19 nodes modified; 1 leaves split (+4 nodes)" in stdout
     assert "leaf 18 [freezing#1]: stop -> subtree (stop, rotate-left)" in stdout
     fixed = TreePolicy.load(out)
     parent = TreePolicy.load(HANDBUILT)
@@ -41,10 +42,15 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     (change,) = prov["changes"]
     assert change["leaf"] == 18 and change["old_action"] == "stop"
     assert change["new"] == {
-        "feature": "occ[t-2][r0][c4]",
-        "threshold": 0.5,
+        "feature": "goal_dist",
+        "threshold": float(np.nextafter(np.float32(0.3), np.float32(0))),  # float32 below 0.3
         "left": "stop",
-        "right": "rotate-left",
+        "right": {
+            "feature": "occ[t-2][r0][c4]",
+            "threshold": 0.5,
+            "left": "stop",
+            "right": "rotate-left",
+        },
     }
     assert change["specs"] == ["freezing"] and change["rules"] == ["freezing#1"]
     assert any("decided at the part's known obstacles" in a for a in change["decided_over_box"])
@@ -56,6 +62,7 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     X = parent.schema.sample(20_000, random_state=0)
     X[:, 73:143] = X[:, 3:73]
     X[:, 143:213] = X[:, 3:73]  # still: three equal frames
+    X = X[X[:, 0] > 0.3]  # the specs assume goal_dist > 0.3
     assert np.array_equal(fixed.predict(X), twin.predict(X))
     Y = parent.schema.sample(20_000, random_state=1)
     moved = parent.apply(Y) != 18
@@ -66,7 +73,7 @@ def test_fix_json_summary(tmp_path):
     code, stdout, _ = run_cli("fix", HANDBUILT, "-o", tmp_path / "f.json", "--format", "json")
     doc = json.loads(stdout)
     assert code == 0 and doc["verdict"] == "certified"
-    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 21
+    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 23
     assert doc["summary"]["line"].startswith("1 of 19 nodes modified")
 
 
