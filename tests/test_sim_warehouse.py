@@ -340,7 +340,7 @@ def test_cli_eval_and_table_iii(tmp_path):
     )  # fmt: skip
     assert code == 0, err
     md = (tmp_path / "t" / "table.md").read_text()
-    assert "# Table III" in md and "seeds 9000000..9000000" in md
+    assert "# Table III" in md and "seeds 9500000..9500000" in md
     rows = {r["policy"]: r for r in json.loads((tmp_path / "t" / "table.json").read_text())["rows"]}
     row = rows["M-VIPER"]
     assert row["tree"]["nodes"] == 3 and row["tree"]["flagged_alg5"] == 1  # the stop leaf

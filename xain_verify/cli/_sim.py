@@ -122,7 +122,7 @@ def register(sub) -> None:
         "blocking fix (--xain) on warehouse-follow, with path length, success, crashes, "
         "following distance, the leaves the blocking spec flags and the leaves the fix "
         "changed, success per stage, and figures with the person's track and the "
-        "blocking spots (seeds 9000000 up by default: never used in training, "
+        "blocking spots (seeds 9500000 up by default: never used in training, "
         "extraction or tuning of the warehouse).",
         epilog=_DEFINITIONS,
     )
@@ -472,8 +472,10 @@ def _markdown(rows: dict, columns, first: str) -> str:
 
 
 #: First seed of Table III: the warehouse's training (seeds up to ~3.2 million and
-#: 1,000,000.. for evaluations), extraction (up to ~7,000,050) and pretraining never reach it.
-WAREHOUSE_EVAL_SEED = 9_000_000
+#: 1,000,000.. for evaluations), extraction (up to ~7,000,050) and pretraining never reach
+#: it. Seeds 9,000,000..9,000,099 were looked at while choosing the shipped repair's
+#: parameter (trees/warehouse/README.md), so the reported table starts past them.
+WAREHOUSE_EVAL_SEED = 9_500_000
 #: Table III: the paper's "Avg % blocking", then the trade-off it states, then ours.
 TABLE_III = [
     ("blocking_pct", "avg % time blocking", "{:.2f}"),
@@ -579,7 +581,12 @@ def _table_iii(args) -> ExitCode:
             "# Table III: blocking in the warehouse",
             f"World `warehouse-follow` (the person walks a route; the robot starts 1.2-2.5 m "
             f"from them and follows), {args.episodes} episodes, seeds {args.seed}..{last} "
-            f"(never used in training, extraction or tuning), backend `{args.backend}`, "
+            + (
+                "(never used in training, extraction or tuning), "
+                if args.seed >= WAREHOUSE_EVAL_SEED
+                else "(below the reserved 9500000: may overlap seeds used in tuning), "
+            )
+            + f"backend `{args.backend}`, "
             f"collision rule `{args.collision}`. Blocking: the person waits because the robot "
             f"stands in their path (xain_verify/sim/_warehouse_metrics.py); avg % time "
             f"blocking is the mean over episodes of the share of steps the person waited. "
