@@ -116,10 +116,14 @@ def _oscillation_scenarios(args) -> list:
 
     if not args.scenario:
         raise InputError("--oscillation needs a --scenario", fix="e.g. --scenario stage5")
-    if args.window < (5 if args.detector != "dither" else 2):
+    from ..sim.metrics import DITHER_MIN_REVERSALS, OSCILLATION_WINDOW
+
+    # The shortest history a flagged pattern fits in: five steps, or a dither's turns.
+    shortest = OSCILLATION_WINDOW if args.detector != "dither" else DITHER_MIN_REVERSALS + 1
+    if args.window < shortest:
         raise InputError(
             f"--window {args.window} is too short for the {args.detector} detector",
-            fix="use --window 5 or more",
+            fix=f"use --window {shortest} or more",
         )
     out = []
     for name in args.scenario:
