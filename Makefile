@@ -15,18 +15,24 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The main job: certify the shipped trees and evaluate them on the held-out world.
+# The main job, the whole loop on the shipped data: find the violations of the shipped
+# M-VIPER tree, repair it without retraining (reproducing trees/crowdnav/xain.json bit
+# for bit), certify the repair and verify the certificate, then measure the expert, the
+# tree before and after repair and the reactive baseline on the held-out suite.
 # `check` exits 1 on a violated spec; that is a finding, not a failure of the demo.
+XV := $(PYTHON) -P -m xain_verify
 demo: $(STAMP)
 	mkdir -p runs/demo
-	$(PYTHON) -P -m xain_verify show trees/crowdnav/mviper.json
-	$(PYTHON) -P -m xain_verify check trees/crowdnav/mviper.json --show 3 \
-		--format text --certificate runs/demo/mviper.cert.json || [ $$? -eq 1 ]
-	$(PYTHON) -P -m xain_verify check trees/examples/handbuilt.json || [ $$? -eq 1 ]
-	$(PYTHON) -P -m xain_verify check trees/examples/handbuilt_repaired.json \
-		--certificate runs/demo/handbuilt_repaired.cert.json
-	$(PYTHON) -P -m xain_verify eval trees/crowdnav/expert.zip trees/crowdnav/mviper.json baseline \
-		--scenario heldout_plus --episodes 20 --seed 0 --json runs/demo/heldout.json --plot runs/demo
+	$(XV) show trees/crowdnav/mviper.json
+	$(XV) check trees/crowdnav/mviper.json --show 3 || [ $$? -eq 1 ]
+	$(XV) fix trees/crowdnav/mviper.json -o runs/demo/xain.json \
+		--certificate runs/demo/xain.cert.json --report runs/demo/xain.report.json --show 3
+	cmp runs/demo/xain.json trees/crowdnav/xain.json
+	$(XV) verify-certificate runs/demo/xain.cert.json runs/demo/xain.json
+	$(XV) check trees/examples/handbuilt.json --spec freezing || [ $$? -eq 1 ]
+	$(XV) eval trees/crowdnav/expert.zip trees/crowdnav/mviper.json trees/crowdnav/xain.json \
+		baseline --suite heldout --episodes 6 --seed 10000 \
+		--json runs/demo/heldout.json --plot runs/demo
 
 test: $(STAMP)
 	$(PYTHON) -m pytest -q
