@@ -207,7 +207,7 @@ def test_heldout_evaluation_is_the_same_on_both_backends():
     fast, ref = runs["fast"], runs["pybullet"]
     assert [t.event for t in fast.trajectories] == [t.event for t in ref.trajectories]
     for a, b in zip(fast.trajectories, ref.trajectories, strict=True):
-        assert a.steps == b.steps and np.abs(a.poses - b.poses).max() < 1e-6
+        assert a.length == b.length and np.abs(a.poses - b.poses).max() < 1e-6
     for key in ("crash_pct", "success_pct", "oscillation_pct", "freeze_pct"):
         assert fast.summary[key] == ref.summary[key]
 
