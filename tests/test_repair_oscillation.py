@@ -8,6 +8,7 @@ import pytest
 from conftest import REPO, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_sim_oscillation import _alternating_tree  # LRLRL on the spot: leaves 1, 2 rotate
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.repair import alleviate_oscillation, best_split, fix_oscillation, slow_variant
@@ -161,18 +162,6 @@ def test_recorded_states_are_routed_as_the_split_counted(rows):
         if X[osc, f].max() < X[~osc, f].min() or X[osc, f].min() > X[~osc, f].max():
             assert np.array_equal(slow, osc)
             break
-
-
-def _alternating_tree():
-    """Rotate-right after a rotate-left and rotate-left otherwise: LRLRL on the spot."""
-    return TreePolicy(
-        schema="crowdnav",
-        left=[1, -1, -1],
-        right=[2, -1, -1],
-        feature=[2, 0, 0],
-        threshold=[1.5, 0, 0],
-        action=[0, A["rotate-right"], A["rotate-left"]],
-    )
 
 
 def test_fix_oscillation_slows_the_dithering_leaves_and_reverifies():
