@@ -184,22 +184,28 @@ def _run(policies: dict, scenarios, args) -> dict:
     """world name -> policy label -> EvalResult, every policy on the same seeds."""
     import sys
 
+    from tqdm import tqdm
+
     from ..sim.evaluate import evaluate
 
     out: dict = {}
-    for s in scenarios:
-        out[s.name] = {}
-        for label, policy in policies.items():
-            out[s.name][label] = evaluate(
-                policy,
-                scenario=s,
-                episodes=args.episodes,
-                seed=args.seed,
-                backend=args.backend,
-                collision=args.collision,
-            )
-            if len(scenarios) * len(policies) > 1:
-                print(f"  done: {s.name}, {label}", file=sys.stderr, flush=True)
+    # One step per (world, policy) on stderr; tqdm leaves it out when stderr is no terminal.
+    with tqdm(
+        total=len(scenarios) * len(policies), unit="run", file=sys.stderr, disable=None
+    ) as bar:
+        for s in scenarios:
+            out[s.name] = {}
+            for label, policy in policies.items():
+                bar.set_description(f"{s.name}: {label}")
+                out[s.name][label] = evaluate(
+                    policy,
+                    scenario=s,
+                    episodes=args.episodes,
+                    seed=args.seed,
+                    backend=args.backend,
+                    collision=args.collision,
+                )
+                bar.update()
     return out
 
 
