@@ -366,3 +366,16 @@ def test_text_report_escapes_control_characters_from_files(tmp_path):
     assert "fake\\x1b[2K\\rCERTIFIED" in out and "t\\x1b[31m.json" in out
     code, out, _ = run_cli("check", tree, "--spec", p, "--format", "junit")
     assert "\x1b" not in out and "\\x1b[2K" in out
+
+
+def test_many_z3_queries_get_a_progress_bar_only_on_a_terminal(capsys):
+    from tqdm import tqdm
+
+    from xain_verify.verify._engine import PROGRESS_QUERIES, _progress
+
+    few = list(range(PROGRESS_QUERIES - 1))
+    assert _progress(few, name="s") is few
+    bar = _progress(list(range(PROGRESS_QUERIES)), name="freezing")
+    assert isinstance(bar, tqdm) and list(bar) == list(range(PROGRESS_QUERIES))
+    # Under pytest stderr is no terminal: tqdm leaves the bar out, reports stay clean.
+    assert bar.disable and "z3 queries" not in capsys.readouterr().err

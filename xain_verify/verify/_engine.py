@@ -125,6 +125,24 @@ def _timeout_ms(timeout: float | None) -> int | None:
     return None if timeout is None else max(1, round(timeout * 1000))
 
 
+#: z3 queries in one spec from which ``check`` shows a progress bar (on a terminal).
+PROGRESS_QUERIES = 20
+
+
+def _progress(items, *, name: str):
+    """``items`` with a tqdm bar on stderr when there are many z3 queries to wait for.
+
+    The interval decisions take well under a second even on a 100,000-node tree;
+    what a user waits for is z3, up to ``--timeout`` per leaf. tqdm leaves the bar
+    out when stderr is not a terminal, so reports and CI logs are unchanged.
+    """
+    if len(items) < PROGRESS_QUERIES:
+        return items
+    from tqdm import tqdm
+
+    return tqdm(items, desc=f"{name}: z3 queries", unit="leaf", disable=None, leave=False)
+
+
 def check_tree(
     tree,
     specs,
@@ -237,7 +255,7 @@ def _check_spec(
                     if first:
                         break
     if not (first and any(len(ks) for ks, _, _ in found)):
-        for k in to_solver:
+        for k in _progress(to_solver, name=bound.spec.name):
             if session is None:
                 session = new_session(bound.condition, lang.variables(bound.condition))
             res, x = solve(session, bound.condition, k, bool(forbidden[k]))
