@@ -11,19 +11,8 @@ from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
 
 
-def register(sub) -> None:
-    p = sub.add_parser(
-        "check",
-        help="verify trees against spec files (SMT); exit 0 certified, 1 violated, 3 undecided",
-        description="Check every leaf of each tree against each spec: is there a state of the "
-        "schema's domain that reaches the leaf, satisfies the spec's condition, and gets a "
-        "forbidden action? Intervals decide what they decide exactly; z3 decides the rest. "
-        "Every violation comes with a witness state that was replayed through the tree. "
-        "Default specs: every shipped spec for the tree's schema.",
-        epilog="Exit codes: 0 every spec certified, 1 a spec is violated, 2 bad input, "
-        "3 undecided (a solver timeout or unknown; nothing was certified).",
-    )
-    p.add_argument("trees", nargs="+", type=Path, metavar="TREE", help="tree files (.json)")
+def add_spec_options(p) -> None:
+    """``--spec``, ``--param`` and ``-s/--schema``: how ``check`` and ``fix`` choose specs."""
     p.add_argument(
         "--spec",
         action="append",
@@ -45,6 +34,22 @@ def register(sub) -> None:
         metavar="NAME|FILE",
         help="schema for trees made over a schema file that is not shipped",
     )
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "check",
+        help="verify trees against spec files (SMT); exit 0 certified, 1 violated, 3 undecided",
+        description="Check every leaf of each tree against each spec: is there a state of the "
+        "schema's domain that reaches the leaf, satisfies the spec's condition, and gets a "
+        "forbidden action? Intervals decide what they decide exactly; z3 decides the rest. "
+        "Every violation comes with a witness state that was replayed through the tree. "
+        "Default specs: every shipped spec for the tree's schema.",
+        epilog="Exit codes: 0 every spec certified, 1 a spec is violated, 2 bad input, "
+        "3 undecided (a solver timeout or unknown; nothing was certified).",
+    )
+    p.add_argument("trees", nargs="+", type=Path, metavar="TREE", help="tree files (.json)")
+    add_spec_options(p)
     p.add_argument("--format", choices=["text", "json", "junit", "sarif"], default="text")
     p.add_argument("-o", "--output", help="write the report here (default: stdout)")
     p.add_argument(

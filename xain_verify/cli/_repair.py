@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
 from ..exceptions import ExitCode, InputError
-from ._check import _parse_params, _spec_files
+from ._check import _parse_params, _spec_files, add_spec_options
 
 
 def register(sub) -> None:
@@ -26,22 +26,7 @@ def register(sub) -> None:
         "state is printed) or no fixed point, 2 bad input (nothing written), 3 undecided.",
     )
     p.add_argument("tree", type=Path, metavar="TREE", help="tree file (.json)")
-    p.add_argument(
-        "--spec",
-        action="append",
-        default=None,
-        metavar="NAME|FILE",
-        help="a shipped spec name or a spec file (repeatable; default: all shipped specs "
-        "for the schema)",
-    )
-    p.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="SPEC.NAME=VALUE",
-        help="override a spec parameter, e.g. blocking.C_F=[3,4,5,6]",
-    )
-    p.add_argument("-s", "--schema", metavar="NAME|FILE", help="schema of a non-shipped tree")
+    add_spec_options(p)
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FIXED.json")
     p.add_argument(
         "--certificate", type=Path, metavar="FILE", help="write a JSON certificate (exit 0 only)"
