@@ -57,12 +57,17 @@ class LeafBoxes:
     low, high : ndarray of shape (n_leaves, n_features), float64
         Closed bounds, float32-representable: a float32 state ``x`` reaches
         ``leaves[k]`` iff ``low[k] <= x <= high[k]`` element-wise. Unbounded
-        sides are ``-inf`` / ``+inf``; the schema's domain is not applied.
+        sides are ``-inf`` / ``+inf``; the schema's domain is not applied
+        unless asked for (:meth:`TreePolicy.leaf_boxes`).
+    empty : ndarray of shape (n_leaves,), bool, or None
+        With the domain applied: which boxes are empty (no domain state
+        reaches the leaf). None otherwise.
     """
 
     leaves: np.ndarray
     low: np.ndarray
     high: np.ndarray
+    empty: np.ndarray | None = None
 
 
 class TreePolicy:
@@ -299,29 +304,59 @@ class TreePolicy:
         """Action index chosen for each state."""
         return self.action[self.apply(X)]
 
-    def leaf_boxes(self) -> LeafBoxes:
-        """The exact float32 box of every leaf; see :class:`LeafBoxes`."""
+    def leaf_boxes(self, *, domain: bool = False) -> LeafBoxes:
+        """The exact float32 box of every leaf; see :class:`LeafBoxes`.
+
+        With ``domain=True`` each box is intersected with the schema's domain
+        (:meth:`Schema.observation_bounds`), the ends of integral features
+        rounded inward to integers, and :attr:`LeafBoxes.empty` is set: the
+        boxes every verification query ranges over. Folding the domain into the
+        walk is exact (``max`` and ``ceil`` commute) and spares full passes
+        over the ``(n_leaves, n_features)`` arrays.
+        """
         nf = self.schema.n_features
         leaves = self.leaves
-        low = np.full((leaves.size, nf), -np.inf)
-        high = np.full((leaves.size, nf), np.inf)
-        rows = np.arange(leaves.size)
         t32 = self._threshold32.astype(np.float64)
         above = _float32.next_up(self._threshold32).astype(np.float64)
+        if domain:
+            dlo, dhi = (b.astype(np.float64) for b in self.schema.observation_bounds())
+            integral = np.asarray(self.schema.integral, dtype=bool)
+            dlo[integral], dhi[integral] = np.ceil(dlo[integral]), np.floor(dhi[integral])
+            on_int = integral[self.feature]  # internal nodes' features (leaves read garbage)
+            t32 = np.where(on_int, np.floor(t32), t32)
+            above = np.where(on_int, np.ceil(above), above)
+            low = np.empty((leaves.size, nf))
+            high = np.empty((leaves.size, nf))
+            low[:] = dlo
+            high[:] = dhi
+            empty = ~(dlo <= dhi).all() | np.zeros(leaves.size, dtype=bool)
+        else:
+            low = np.full((leaves.size, nf), -np.inf)
+            high = np.full((leaves.size, nf), np.inf)
+            empty = None
         # Walk every leaf's path upwards at once, one ancestor per step (at most
-        # MAX_DEPTH steps): each step tightens one column of each row, in place.
-        child, node = leaves, self.parents[leaves]
-        while (up := node >= 0).any():
-            r, c, n = rows[up], child[up], node[up]
+        # MAX_DEPTH steps), on the rows still below the root: each step tightens
+        # one column of each row, in place.
+        r = np.arange(leaves.size)
+        c, n = leaves, self.parents[leaves]
+        keep = n >= 0
+        r, c, n = r[keep], c[keep], n[keep]
+        while n.size:
             f = self.feature[n]
             left = self.left[n] == c
-            rl, fl, nl = r[left], f[left], n[left]
-            high[rl, fl] = np.minimum(high[rl, fl], t32[nl])
-            rr, fr, nr = r[~left], f[~left], n[~left]
-            low[rr, fr] = np.maximum(low[rr, fr], above[nr])
-            child, node = child.copy(), node.copy()
-            child[up], node[up] = n, self.parents[n]
-        return LeafBoxes(leaves=leaves, low=low, high=high)
+            rl, fl = r[left], f[left]
+            high[rl, fl] = np.minimum(high[rl, fl], t32[n[left]])
+            right = ~left
+            rr, fr = r[right], f[right]
+            low[rr, fr] = np.maximum(low[rr, fr], above[n[right]])
+            if empty is not None:
+                # A row touches one entry per step; an entry is final after its last
+                # update, so checking updated entries finds every empty box.
+                empty[r] |= low[r, f] > high[r, f]
+            c, n = n, self.parents[n]
+            keep = n >= 0
+            r, c, n = r[keep], c[keep], n[keep]
+        return LeafBoxes(leaves=leaves, low=low, high=high, empty=empty)
 
     # ------------------------------------------------------------------ editing
     def with_leaf_actions(self, actions, *, method: str = "edit", record=None) -> TreePolicy:

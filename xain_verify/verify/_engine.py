@@ -67,18 +67,12 @@ class _Boxes:
     """Leaf boxes intersected with the domain, shared by every spec checked on one tree."""
 
     def __init__(self, tree) -> None:
-        schema = tree.schema
-        self.dlo, self.dhi = domain_bounds(schema)
-        b = tree.leaf_boxes()
-        self.leaves = b.leaves
-        self.lo = np.maximum(b.low, self.dlo, out=b.low)
-        self.hi = np.minimum(b.high, self.dhi, out=b.high)
-        # In place, column mask broadcast (a fancy-indexed copy of the integral columns
-        # costs as much as the box computation itself on a large tree).
-        integral = np.asarray(schema.integral, dtype=bool)[None, :]
-        np.ceil(self.lo, out=self.lo, where=integral)
-        np.floor(self.hi, out=self.hi, where=integral)
-        self.reachable = (self.lo <= self.hi).all(1)
+        self.dlo, self.dhi = domain_bounds(tree.schema)
+        # The domain and the integer rounding are folded into the boxes' walk: no full
+        # passes over the (n_leaves, n_features) arrays (tree.leaf_boxes(domain=True)).
+        b = tree.leaf_boxes(domain=True)
+        self.leaves, self.lo, self.hi = b.leaves, b.low, b.high
+        self.reachable = ~b.empty
 
 
 def bind(spec, schema) -> BoundSpec:

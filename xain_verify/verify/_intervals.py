@@ -419,6 +419,18 @@ class _Conjunct:
             if a.kind == "moving"
         ]
         self.mixed = [_MixedAtom(a, local) for a in atoms if a.kind == "mixed"]
+        # Columns of the bounds and the linear atoms: a box already empty there, or whose
+        # linear range misses its limits, is UNSAT whatever the wide atoms (moving, mixed)
+        # say. Deciding that on these few columns first spares gathering the whole support
+        # (every grid cell, for a moving count) for such rows. None when it spares nothing.
+        cheap = set(np.flatnonzero(np.isfinite(self.blo) | np.isfinite(self.bhi)).tolist())
+        for cols, *_ in self.linear:
+            cheap.update(cols.tolist())
+        self.cheap = (
+            np.array(sorted(cheap), dtype=np.int64)
+            if cheap and len(cheap) < self.support.size and (self.moving or self.mixed)
+            else None
+        )
         # Which pairs of (linear + moving + mixed) atoms share a variable.
         cols = (
             [set(c.tolist()) for c, *_ in self.linear]
@@ -543,9 +555,11 @@ class Program:
             # SAT): only SAT rows get a full-width state, at the end of the block.
             parts = []
             for c in self.conjuncts:
-                s, lo, hi, active, ranges = self._conjunct(c, LO, HI, block)
+                # The rows the cheap columns leave open (the others are UNSAT for c).
+                keep = self._may_hold(c, LO, HI, block)
+                s_keep, lo, hi, active, ranges = self._conjunct(c, LO, HI, block[keep])
                 if witnesses:
-                    new = np.flatnonzero((s == SAT) & (status != SAT))
+                    new = np.flatnonzero((s_keep == SAT) & (status[keep] != SAT))
                     if new.size and lo is not None:
                         values = self._build(
                             c,
@@ -554,7 +568,9 @@ class Program:
                             [act[new] for act in active],
                             [tuple(x[new] for x in r) for r in ranges],
                         )
-                        parts.append((new, c.support, values))
+                        parts.append((keep[new], c.support, values))
+                s = np.full(block.size, UNSAT, dtype=np.int8)
+                s[keep] = s_keep
                 # Any SAT disjunct decides SAT; otherwise any UNKNOWN one leaves it open.
                 status = np.where(
                     (status == SAT) | (s == SAT),
@@ -574,6 +590,29 @@ class Program:
         if not witnesses:
             return out
         return out, (np.concatenate(found) if found else np.empty((0, LO.shape[1])))
+
+    def _may_hold(self, c: _Conjunct, LO, HI, block) -> np.ndarray:
+        """Positions in ``block`` whose box is not refuted by ``c``'s bounds and linear
+        atoms alone (read on :attr:`_Conjunct.cheap` only).
+
+        Exact: :meth:`_conjunct` finds every other row UNSAT too, since tightening
+        a box (bounds, then forcing) only shrinks each linear atom's range.
+        """
+        if c.cheap is None:
+            return np.arange(block.size)
+        at = np.ix_(block, c.support[c.cheap])
+        lo = np.maximum(LO[at], c.blo[c.cheap])
+        hi = np.minimum(HI[at], c.bhi[c.cheap])
+        ok = ~(lo > hi).any(1)  # the same comparisons as _conjunct's, NaN-free or not
+        pos = {int(v): k for k, v in enumerate(c.cheap.tolist())}
+        for cols, coef, a, b in c.linear:
+            ix = [pos[int(v)] for v in cols.tolist()]
+            L, H = lo[:, ix], hi[:, ix]
+            p = coef > 0
+            m = np.where(p, coef * L, coef * H).sum(1)
+            M = np.where(p, coef * H, coef * L).sum(1)
+            ok &= ~((M < a) | (m > b))
+        return np.flatnonzero(ok)
 
     def _conjunct(self, c: _Conjunct, LO, HI, block):
         n = block.size
@@ -900,8 +939,9 @@ class Program:
             m = ranges[k][0]
             act = active[k]
             pos = coef > 0
-            L, H = lo[:, cols], hi[:, cols]
-            vals = np.where(pos, L, H).astype(np.float64)  # the minimising corner
+            # float64: H - L below would wrap around in int8 (boxes of small integers).
+            L, H = lo[:, cols].astype(np.float64), hi[:, cols].astype(np.float64)
+            vals = np.where(pos, L, H)  # the minimising corner
             if np.all(np.abs(coef) == 1):
                 # Unit coefficients: walk up from the minimum to max(a, m), one variable at a time.
                 delta = np.maximum(a, m) - m
