@@ -87,6 +87,38 @@ def test_leaf_boxes_are_exact(crowdnav, fitted_tree):
             assert policy.apply(x)[0] != boxes.leaves[i]
 
 
+def _domain_boxes_reference(policy):
+    """leaf_boxes() intersected with the domain by full-array passes (the former engine code)."""
+    b = policy.leaf_boxes()
+    dlo, dhi = (x.astype(np.float64) for x in policy.schema.observation_bounds())
+    integral = np.asarray(policy.schema.integral, dtype=bool)[None, :]
+    lo, hi = np.maximum(b.low, dlo), np.minimum(b.high, dhi)
+    np.ceil(lo, out=lo, where=integral)
+    np.floor(hi, out=hi, where=integral)
+    return lo, hi, (lo > hi).any(1)
+
+
+def test_leaf_boxes_with_domain_match_full_array_intersection(crowdnav, fitted_tree):
+    cell = crowdnav.grid.indices(0).ravel()[0]
+    dist = crowdnav.feature_index("goal_dist")
+    # A contradictory path: cell <= 0.5, then cell > 0.3 (no integer between: empty).
+    contradictory = TreePolicy(
+        schema=crowdnav,
+        left=[1, 3, -1, 5, -1, -1, -1],
+        right=[2, 4, -1, 6, -1, -1, -1],
+        feature=[dist, cell, -1, cell, -1, -1, -1],
+        threshold=[1.0, 0.5, 0, 0.3, 0, 0, 0],
+        action=[-1, -1, 2, -1, 3, 1, 0],
+    )
+    assert contradictory.leaf_boxes(domain=True).empty.any()
+    for policy in (fitted_tree[1], contradictory):
+        got = policy.leaf_boxes(domain=True)
+        lo, hi, empty = _domain_boxes_reference(policy)
+        assert np.array_equal(got.low, lo) and np.array_equal(got.high, hi)
+        assert np.array_equal(got.empty, empty)
+        assert policy.leaf_boxes().empty is None
+
+
 def test_structure_statistics(crowdnav):
     policy = small_tree(crowdnav)
     assert (policy.node_count, policy.n_leaves, policy.max_depth) == (3, 2, 1)
