@@ -336,26 +336,27 @@ class TreePolicy:
             empty = None
         # Walk every leaf's path upwards at once, one ancestor per step (at most
         # MAX_DEPTH steps), on the rows still below the root: each step tightens
-        # one column of each row, in place.
-        r = np.arange(leaves.size)
+        # one entry of each row (so no index repeats within a step), in place, on
+        # flat views (1-D gathers are cheaper than 2-D fancy indexing).
+        low_f, high_f = low.reshape(-1), high.reshape(-1)
+        base = np.arange(leaves.size) * nf
         c, n = leaves, self.parents[leaves]
         keep = n >= 0
-        r, c, n = r[keep], c[keep], n[keep]
+        base, c, n = base[keep], c[keep], n[keep]
         while n.size:
-            f = self.feature[n]
+            idx = base + self.feature[n]
             left = self.left[n] == c
-            rl, fl = r[left], f[left]
-            high[rl, fl] = np.minimum(high[rl, fl], t32[n[left]])
-            right = ~left
-            rr, fr = r[right], f[right]
-            low[rr, fr] = np.maximum(low[rr, fr], above[n[right]])
+            lo_k, hi_k = low_f[idx], high_f[idx]
+            hi_k = np.where(left, np.minimum(hi_k, t32[n]), hi_k)
+            lo_k = np.where(left, lo_k, np.maximum(lo_k, above[n]))
+            high_f[idx], low_f[idx] = hi_k, lo_k
             if empty is not None:
-                # A row touches one entry per step; an entry is final after its last
-                # update, so checking updated entries finds every empty box.
-                empty[r] |= low[r, f] > high[r, f]
+                # An entry is final after its last update: checking the updated entries
+                # finds every empty box.
+                empty[base[lo_k > hi_k] // nf] = True
             c, n = n, self.parents[n]
             keep = n >= 0
-            r, c, n = r[keep], c[keep], n[keep]
+            base, c, n = base[keep], c[keep], n[keep]
         return LeafBoxes(leaves=leaves, low=low, high=high, empty=empty)
 
     # ------------------------------------------------------------------ editing
