@@ -848,12 +848,14 @@ class Program:
     def _codes(self, chains, lo, hi):
         # Per frame: 0 or 1 when fixed, 2 when free (binary cells only; an empty side,
         # lo > hi, also reads 2: such rows are UNSAT already).
-        lv = lo[:, chains]
-        state = np.where(lv == hi[:, chains], lv, 2).astype(np.int64, copy=False)
-        code = state[..., 0].copy()
-        for f in range(1, chains.shape[1]):
-            code += 3**f * state[..., f]
-        return code
+        # Frame by frame, in float64 (small integers, exact): no (rows, positions, frames)
+        # temporaries.
+        code = None
+        for f in range(chains.shape[1]):
+            lv = lo[:, chains[:, f]]
+            term = np.where(lv == hi[:, chains[:, f]], lv, 2) * float(3**f)
+            code = term if code is None else code + term
+        return code.astype(np.int64)
 
     def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64, rows=None):
         """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.
