@@ -328,7 +328,7 @@ def _float32_cases(trees) -> int:
 # ----------------------------------------------------------------------------- scale
 
 SCALE_LEAVES = 10072  # 20,143 nodes
-SCALE_STOP_SHARE = 0.3  # freeze-prone labels: 4,204 violating leaves (5,209 (spec, leaf) pairs)
+SCALE_STOP_SHARE = 0.3  # freeze-prone labels: 4,053 violating leaves (4,536 (spec, leaf) pairs)
 STARTUP_LEAVES = 40  # 79 nodes
 REPO = Path(__file__).resolve().parents[1]
 
