@@ -62,7 +62,7 @@ MAX_SPLITS = 32
 MAX_ATOM_CELLS = 8
 #: An any/none/all term (a chain of one test per cell) is split on up to this many cells.
 MAX_CHAIN_CELLS = 32
-#: Split moving terms on cells whose position has a fixed frame (see _chain_split).
+#: Split moving terms on cells whose position has a fixed frame (see _chain_splits).
 CHAIN_SPLITS = True
 #: Rounds of detect-realize-reverify before giving up on a fixed point (exit 1).
 MAX_ROUNDS = 10
@@ -374,27 +374,30 @@ def _moving_chains(ir) -> np.ndarray:
     return np.array(list(dict.fromkeys(out)), dtype=np.int64)
 
 
-def _chain_split(chains: np.ndarray, lo, hi):
-    """A moving term's free cell at a grid position where the part fixes an obstacle.
+def _chain_splits(chains: np.ndarray, lo, hi):
+    """Per box (rows of ``lo``/``hi``): a moving term's free cell at a grid position where
+    the box fixes an obstacle, as ``(feature, 0.5)``, or ``(-1, 0.5)`` for none.
 
     A position whose cell is known occupied in some frame moves iff one of its
     free frames is empty, so splitting on those cells is decisive and cheap
     (two tests per known obstacle), unlike splitting on every cell of
     ``moving_cells``: where a known obstacle moves, the scene is moving where
     it matters and the leaf keeps its own action. Positions known empty are
-    not split on (there are many, and an empty cell says little).
+    not split on (there are many, and an empty cell says little). Vectorised
+    over the boxes of one batch: per-part Python here dominated large repairs.
     """
-    if chains.size == 0:
+    n = lo.shape[0]
+    if chains.size == 0 or n == 0:
         return None
-    free = lo[chains] < hi[chains]
-    mixed = free.any(1) & ~free.all(1)
-    if not mixed.any():
-        return None
-    occupied = mixed & ((lo[chains] == 1) & ~free).any(1)
-    if not occupied.any():
-        return None
-    k = int(np.argmax(occupied))
-    return int(chains[k][np.argmax(free[k])]), 0.5
+    L, H = lo[:, chains], hi[:, chains]  # (boxes, positions, frames)
+    free = L < H
+    mixed = free.any(2) & ~free.all(2)
+    occupied = mixed & ((L == 1) & ~free).any(2)
+    has = occupied.any(1)
+    k = np.argmax(occupied, axis=1)  # first occupied position per box
+    frame = np.argmax(free[np.arange(n), k], axis=1)  # its first free frame
+    feat = np.where(has, chains[k, frame], -1)
+    return [(int(f), 0.5) for f in feat]
 
 
 class _Realizer:
@@ -455,8 +458,10 @@ class _Realizer:
                     continue
                 s_yes, _ = _status(yes, LO, HI)
                 s_no, _ = _status(no, LO, HI)
+                # Chain cuts of the whole batch at once (only used where no point cuts).
+                chain_cut = _chain_splits(chains[stage], LO, HI) if CHAIN_SPLITS else None
                 at_point: list[_Part] = []
-                for p, sy, sn in zip(parts, s_yes, s_no, strict=True):
+                for j, (p, sy, sn) in enumerate(zip(parts, s_yes, s_no, strict=True)):
                     if sy == UNSAT:  # false on the whole part
                         if stage == -1:
                             p.node["action"] = int(self.tree.action[leaves[p.owner]])
@@ -471,8 +476,8 @@ class _Realizer:
                         self._advance(p, stage, pending, done, holds=True)
                         continue
                     cut = _first_split(points, p.lo, p.hi, self.schema)
-                    if cut is None and CHAIN_SPLITS:
-                        cut = _chain_split(chains[stage], p.lo, p.hi)
+                    if cut is None and chain_cut is not None and chain_cut[j][0] >= 0:
+                        cut = chain_cut[j]
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
                         splits[p.owner] += 1
                         f, t = cut
