@@ -64,8 +64,10 @@ def subtree_nodes(sub: int | Split) -> int:
 
 def subtree_to_json(sub: int | Split, schema):
     """A subtree as JSON: an action name, or ``{feature, threshold, left, right}``."""
-    features, actions = schema.feature_names, schema.action_names
+    return _subtree_json(sub, schema.feature_names, schema.action_names)
 
+
+def _subtree_json(sub, features, actions):
     def walk(n):
         if isinstance(n, Split):
             return {
@@ -118,9 +120,16 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
         A change on a node that is not a leaf, two changes on one leaf, or a
         subtree that does not fit the schema.
     """
+    return _edit(tree, changes, method=method, record=record)
+
+
+def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str | None = None):
+    """:func:`edit`; ``parent_hash``: ``tree.content_hash`` when the caller already has it
+    (hashing re-serialises the whole tree)."""
     from ._tree import TreePolicy
 
     schema = tree.schema
+    features, actions = schema.feature_names, schema.action_names
     changes = list(changes)
     seen: set[int] = set()
     for c in changes:
@@ -161,15 +170,18 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
         log.append(
             {
                 "leaf": leaf,
-                "old_action": schema.action_names[int(tree.action[leaf])],
-                "new": subtree_to_json(c.new, schema),
+                "old_action": actions[int(tree.action[leaf])],
+                "new": _subtree_json(c.new, features, actions),
                 **c.info,
             }
         )
         place(leaf, c.new)
     provenance = {
         "method": method,
-        "parent": {"content_hash": tree.content_hash, "provenance": tree.provenance},
+        "parent": {
+            "content_hash": tree.content_hash if parent_hash is None else parent_hash,
+            "provenance": tree.provenance,
+        },
         **(record or {}),
         "changes": log,
     }

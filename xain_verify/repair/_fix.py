@@ -580,9 +580,11 @@ def fix(
     exit_code = ExitCode.VIOLATED
     rounds = 0
     report = None
+    tree_hash = None  # the first check's hash of `tree` (hashing re-serialises it)
     for rounds in range(1, max_rounds + 2):
         report = verify(current)
         tr = report.trees[0]
+        tree_hash = tree_hash or tr.content_hash
         if any(r.undecided for r in tr.results):
             exit_code = ExitCode.UNDECIDED
             break
@@ -595,7 +597,7 @@ def fix(
             break
         if rounds > max_rounds:
             break
-        current, new_changes, conflict = _round(current, bound, flagged, rounds)
+        current, new_changes, conflict = _round(current, tr.content_hash, bound, flagged, rounds)
         changes += new_changes
         if conflict is not None:
             report = verify(current)
@@ -603,7 +605,10 @@ def fix(
     summary = _summary(tree, current, changes)
     provenance = {
         "method": "repair",
-        "parent": {"content_hash": tree.content_hash, "provenance": tree.provenance},
+        "parent": {
+            "content_hash": tree_hash or tree.content_hash,
+            "provenance": tree.provenance,
+        },
         "specs": [
             {"name": b.spec.name, "file_hash": b.spec.file_hash, "parameters": b.spec.parameters}
             for b in bound
@@ -643,9 +648,9 @@ def _source_text(spec: Spec) -> str:
     return spec._condition[1].text
 
 
-def _round(tree, bound, flagged, round_no):
+def _round(tree, tree_hash, bound, flagged, round_no):
     """One realize step: a new tree, its change records, and a conflict if one was proven."""
-    from ..model import edit
+    from ..model._edit import _edit
 
     boxes = _Boxes(tree)
     pos = {int(leaf): k for k, leaf in enumerate(boxes.leaves)}
@@ -715,7 +720,7 @@ def _round(tree, bound, flagged, round_no):
                 "decided_over_box": sorted(approx[leaf]),
             }
         )
-    new = edit(tree, changes, method="repair")
+    new = _edit(tree, changes, method="repair", record=None, parent_hash=tree_hash)
     if conflict is not None:  # name the leaf of the output tree that the witness reaches
         conflict = dataclasses.replace(conflict, leaf=int(new.apply(conflict.witness[None])[0]))
     log = new.provenance["changes"]
