@@ -184,11 +184,16 @@ class Schema:
 
     @property
     def feature_names(self) -> list[str]:
-        return [f.name for f in self.features]
+        return list(self._names[0])  # a fresh list: callers may own it
 
     @property
     def action_names(self) -> list[str]:
-        return [a.name for a in self.actions]
+        return list(self._names[1])
+
+    @cached_property
+    def _names(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        # Read inside fix and check loops; the schema is immutable.
+        return tuple(f.name for f in self.features), tuple(a.name for a in self.actions)
 
     @cached_property
     def low(self) -> np.ndarray:
