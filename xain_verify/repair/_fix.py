@@ -338,14 +338,19 @@ def _split_box(schema, part: _Part, f: int, t: float):
     return (lo_l, hi_l), (lo_r, hi_r)
 
 
-def _first_split(points, lo, hi, schema):
-    for f, t in points:
-        if schema.integral[f]:
-            if lo[f] <= math.floor(t) and math.floor(t) + 1 <= hi[f]:
-                return f, t
-        elif lo[f] <= t < hi[f]:
-            return f, t
-    return None
+def _first_splits(points, lo, hi, schema) -> np.ndarray:
+    """Per box (rows of ``lo``/``hi``): the index of the first of ``points`` that cuts it
+    into two non-empty parts (an integral feature between two integers), or -1."""
+    if not points or lo.shape[0] == 0:
+        return np.full(lo.shape[0], -1, dtype=np.int64)
+    f = np.array([f for f, _ in points], dtype=np.int64)
+    t = np.array([t for _, t in points], dtype=np.float64)
+    ft = np.floor(t)
+    A, B = lo[:, f], hi[:, f]
+    cuts = np.where(
+        np.asarray(schema.integral, dtype=bool)[f], (A <= ft) & (ft + 1 <= B), (A <= t) & (t < B)
+    )
+    return np.where(cuts.any(1), np.argmax(cuts, axis=1), -1)
 
 
 def _moving_chains(ir) -> np.ndarray:
@@ -460,6 +465,7 @@ class _Realizer:
                 s_no, _ = _status(no, LO, HI)
                 # Chain cuts of the whole batch at once (only used where no point cuts).
                 chain_cut = _chain_splits(chains[stage], LO, HI) if CHAIN_SPLITS else None
+                point_cut = _first_splits(points, LO, HI, self.schema)
                 at_point: list[_Part] = []
                 for j, (p, sy, sn) in enumerate(zip(parts, s_yes, s_no, strict=True)):
                     if sy == UNSAT:  # false on the whole part
@@ -475,7 +481,7 @@ class _Realizer:
                     if sn == UNSAT:  # true on the whole part
                         self._advance(p, stage, pending, done, holds=True)
                         continue
-                    cut = _first_split(points, p.lo, p.hi, self.schema)
+                    cut = None if point_cut[j] < 0 else points[point_cut[j]]
                     if cut is None and chain_cut is not None and chain_cut[j][0] >= 0:
                         cut = chain_cut[j]
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
