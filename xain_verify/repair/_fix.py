@@ -380,8 +380,8 @@ def _moving_chains(ir) -> np.ndarray:
 
 
 def _chain_splits(chains: np.ndarray, lo, hi):
-    """Per box (rows of ``lo``/``hi``): a moving term's free cell at a grid position where
-    the box fixes an obstacle, as ``(feature, 0.5)``, or ``(-1, 0.5)`` for none.
+    """Per box (rows of ``lo``/``hi``): a moving term's free cell (its feature, to cut at
+    0.5) at a grid position where the box fixes an obstacle, or -1 for none.
 
     A position whose cell is known occupied in some frame moves iff one of its
     free frames is empty, so splitting on those cells is decisive and cheap
@@ -393,7 +393,7 @@ def _chain_splits(chains: np.ndarray, lo, hi):
     """
     n = lo.shape[0]
     if chains.size == 0 or n == 0:
-        return None
+        return np.full(n, -1, dtype=np.int64)
     L, H = lo[:, chains], hi[:, chains]  # (boxes, positions, frames)
     free = L < H
     mixed = free.any(2) & ~free.all(2)
@@ -401,8 +401,7 @@ def _chain_splits(chains: np.ndarray, lo, hi):
     has = occupied.any(1)
     k = np.argmax(occupied, axis=1)  # first occupied position per box
     frame = np.argmax(free[np.arange(n), k], axis=1)  # its first free frame
-    feat = np.where(has, chains[k, frame], -1)
-    return [(int(f), 0.5) for f in feat]
+    return np.where(has, chains[k, frame], -1)
 
 
 class _Realizer:
@@ -462,10 +461,19 @@ class _Realizer:
                         self._advance(p, stage, pending, done, holds=True)
                     continue
                 s_yes, _ = _status(yes, LO, HI)
-                s_no, _ = _status(no, LO, HI)
-                # Chain cuts of the whole batch at once (only used where no point cuts).
-                chain_cut = _chain_splits(chains[stage], LO, HI) if CHAIN_SPLITS else None
-                point_cut = _first_splits(points, LO, HI, self.schema)
+                # The negation, and the cuts, only where they are read below: on parts
+                # where the condition (guard) may hold, resp. is undecided.
+                live = np.flatnonzero(s_yes != UNSAT)
+                s_no = np.full(len(parts), UNKNOWN, dtype=s_yes.dtype)
+                if live.size:
+                    s_no[live] = _status(no, LO[live], HI[live])[0]
+                open_ = live[s_no[live] != UNSAT]
+                point_cut = np.full(len(parts), -1, dtype=np.int64)
+                chain_cut = point_cut.copy()  # feature of a moving cell, cut at 0.5
+                if open_.size:
+                    point_cut[open_] = _first_splits(points, LO[open_], HI[open_], self.schema)
+                    if CHAIN_SPLITS:
+                        chain_cut[open_] = _chain_splits(chains[stage], LO[open_], HI[open_])
                 at_point: list[_Part] = []
                 for j, (p, sy, sn) in enumerate(zip(parts, s_yes, s_no, strict=True)):
                     if sy == UNSAT:  # false on the whole part
@@ -482,8 +490,8 @@ class _Realizer:
                         self._advance(p, stage, pending, done, holds=True)
                         continue
                     cut = None if point_cut[j] < 0 else points[point_cut[j]]
-                    if cut is None and chain_cut is not None and chain_cut[j][0] >= 0:
-                        cut = chain_cut[j]
+                    if cut is None and chain_cut[j] >= 0:
+                        cut = int(chain_cut[j]), 0.5
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
                         splits[p.owner] += 1
                         f, t = cut
