@@ -326,16 +326,22 @@ def _representative(schema, lo, hi) -> np.ndarray:
     return x.astype(np.float32).astype(np.float64)
 
 
-def _split_box(schema, part: _Part, f: int, t: float):
-    lo_l, hi_l = part.lo.copy(), part.hi.copy()
-    lo_r, hi_r = part.lo.copy(), part.hi.copy()
-    if schema.integral[f]:
-        hi_l[f] = math.floor(t)
-        lo_r[f] = math.floor(t) + 1
-    else:
-        hi_l[f] = t
-        lo_r[f] = float(np.nextafter(np.float32(t), np.float32(np.inf)))
-    return (lo_l, hi_l), (lo_r, hi_r)
+def _split_boxes(schema, lo, hi, cuts) -> None:
+    """Give each ``(row, f, t, left, right)`` of ``cuts`` the two halves of box ``row``
+    cut by the test ``x[f] <= t`` (an integral feature at integers, a real one at the
+    next float32 above ``t``), in one pass over the batch."""
+    rows = np.array([c[0] for c in cuts], dtype=np.int64)
+    f = np.array([c[1] for c in cuts], dtype=np.int64)
+    t = np.array([c[2] for c in cuts], dtype=np.float64)
+    integral = np.asarray(schema.integral, dtype=bool)[f]
+    ft = np.floor(t)
+    up = np.nextafter(t.astype(np.float32), np.float32(np.inf)).astype(np.float64)
+    k = np.arange(rows.size)
+    lo_l, hi_l, lo_r, hi_r = lo[rows], hi[rows], lo[rows], hi[rows]
+    hi_l[k, f] = np.where(integral, ft, t)
+    lo_r[k, f] = np.where(integral, ft + 1, up)
+    for i, (_, _, _, left, right) in enumerate(cuts):
+        left.lo, left.hi, right.lo, right.hi = lo_l[i], hi_l[i], lo_r[i], hi_r[i]
 
 
 def _first_splits(points, lo, hi, schema) -> np.ndarray:
@@ -475,6 +481,7 @@ class _Realizer:
                     if CHAIN_SPLITS:
                         chain_cut[open_] = _chain_splits(chains[stage], LO[open_], HI[open_])
                 at_point: list[_Part] = []
+                cuts: list[tuple] = []  # (row, feature, threshold, left part, right part)
                 for j, (p, sy, sn) in enumerate(zip(parts, s_yes, s_no, strict=True)):
                     if sy == UNSAT:  # false on the whole part
                         if stage == -1:
@@ -494,15 +501,16 @@ class _Realizer:
                         cut = int(chain_cut[j]), 0.5
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
                         splits[p.owner] += 1
-                        f, t = cut
-                        (a_lo, a_hi), (b_lo, b_hi) = _split_box(self.schema, p, f, t)
                         left, right = {}, {}
-                        p.node["split"] = (f, t)
+                        p.node["split"] = cut
                         p.node["left"], p.node["right"] = left, right
-                        for bl, bh, nd in ((a_lo, a_hi, left), (b_lo, b_hi, right)):
-                            pending.append(
-                                _Part(p.owner, bl, bh, stage, nd, list(p.approx), p.fallback)
-                            )
+                        # Boxes filled in below, for all cut parts of the batch at once.
+                        pair = [
+                            _Part(p.owner, None, None, stage, nd, list(p.approx), p.fallback)
+                            for nd in (left, right)
+                        ]
+                        pending += pair
+                        cuts.append((j, *cut, *pair))
                         continue
                     # Undecided and nothing left to split on: decide over the part.
                     if stage == -1:
@@ -511,6 +519,8 @@ class _Realizer:
                         self._advance(p, stage, pending, done, holds=True)
                     else:
                         at_point.append(p)
+                if cuts:
+                    _split_boxes(self.schema, LO, HI, cuts)
                 if at_point:
                     self._decide_at_points(yes, stage, at_point, pending, done)
                     at_point = []
