@@ -144,8 +144,9 @@ def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str |
     feature, threshold = tree.feature.tolist(), tree.threshold.tolist()
     action = tree.action.tolist()
 
-    def place(i: int, sub) -> None:
+    def place(i: int, sub):
         # Node i exists; make it `sub`, appending its descendants (ids after i).
+        # Returns `sub` as JSON (one walk for the nodes and the change log).
         if isinstance(sub, Split):
             kids = []
             for _ in (0, 1):
@@ -157,25 +158,22 @@ def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str |
                 action.append(-1)
             left[i], right[i] = kids
             feature[i], threshold[i], action[i] = int(sub.feature), float(sub.threshold), -1
-            place(kids[0], sub.left)
-            place(kids[1], sub.right)
-        else:
-            left[i] = right[i] = feature[i] = -1
-            threshold[i] = 0.0
-            action[i] = int(sub)
+            return {
+                "feature": features[sub.feature],
+                "threshold": sub.threshold,
+                "left": place(kids[0], sub.left),
+                "right": place(kids[1], sub.right),
+            }
+        left[i] = right[i] = feature[i] = -1
+        threshold[i] = 0.0
+        action[i] = int(sub)
+        return actions[int(sub)]
 
     log = []
     for c in changes:
         leaf = int(c.leaf)
-        log.append(
-            {
-                "leaf": leaf,
-                "old_action": actions[int(tree.action[leaf])],
-                "new": _subtree_json(c.new, features, actions),
-                **c.info,
-            }
-        )
-        place(leaf, c.new)
+        old = actions[action[leaf]]  # not yet placed: changes are on distinct leaves
+        log.append({"leaf": leaf, "old_action": old, "new": place(leaf, c.new), **c.info})
     provenance = {
         "method": method,
         "parent": {
