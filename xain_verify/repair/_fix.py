@@ -482,7 +482,11 @@ class _Realizer:
                         chain_cut[open_] = _chain_splits(chains[stage], LO[open_], HI[open_])
                 at_point: list[_Part] = []
                 cuts: list[tuple] = []  # (row, feature, threshold, left part, right part)
-                for j, (p, sy, sn) in enumerate(zip(parts, s_yes, s_no, strict=True)):
+                # Python scalars: the loop below is per part.
+                point_cut, chain_cut = point_cut.tolist(), chain_cut.tolist()
+                for j, (p, sy, sn) in enumerate(
+                    zip(parts, s_yes.tolist(), s_no.tolist(), strict=True)
+                ):
                     if sy == UNSAT:  # false on the whole part
                         if stage == -1:
                             p.node["action"] = int(self.tree.action[leaves[p.owner]])
@@ -498,7 +502,7 @@ class _Realizer:
                         continue
                     cut = None if point_cut[j] < 0 else points[point_cut[j]]
                     if cut is None and chain_cut[j] >= 0:
-                        cut = int(chain_cut[j]), 0.5
+                        cut = chain_cut[j], 0.5
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
                         splits[p.owner] += 1
                         left, right = {}, {}
