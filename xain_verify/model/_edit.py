@@ -16,6 +16,7 @@ one applied).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,16 +83,21 @@ def _subtree_json(sub, features, actions):
 
 
 def _check_subtree(sub, schema, where: str) -> None:
-    if isinstance(sub, Split):
-        if not 0 <= int(sub.feature) < schema.n_features:
-            raise ValueError(f"{where}: feature {sub.feature} is out of range")
-        t = float(sub.threshold)
-        if not np.isfinite(t) or float(np.float32(t)) != t:
-            raise ValueError(f"{where}: threshold {t!r} is not a finite float32 value")
-        _check_subtree(sub.left, schema, where)
-        _check_subtree(sub.right, schema, where)
-    elif not (isinstance(sub, (int, np.integer)) and 0 <= int(sub) < schema.n_actions):
-        raise ValueError(f"{where}: {sub!r} is not an action index of schema {schema.name!r}")
+    n_features, n_actions = schema.n_features, schema.n_actions
+
+    def walk(n):
+        if isinstance(n, Split):
+            if not 0 <= int(n.feature) < n_features:
+                raise ValueError(f"{where}: feature {n.feature} is out of range")
+            t = float(n.threshold)
+            if not math.isfinite(t) or float(np.float32(t)) != t:
+                raise ValueError(f"{where}: threshold {t!r} is not a finite float32 value")
+            walk(n.left)
+            walk(n.right)
+        elif not (isinstance(n, (int, np.integer)) and 0 <= int(n) < n_actions):
+            raise ValueError(f"{where}: {n!r} is not an action index of schema {schema.name!r}")
+
+    walk(sub)
 
 
 def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
@@ -132,9 +138,10 @@ def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str |
     features, actions = schema.feature_names, schema.action_names
     changes = list(changes)
     seen: set[int] = set()
+    is_leaf = tree.is_leaf
     for c in changes:
         leaf = int(c.leaf)
-        if not 0 <= leaf < tree.node_count or not tree.is_leaf[leaf]:
+        if not 0 <= leaf < tree.node_count or not is_leaf[leaf]:
             raise ValueError(f"node {leaf} is not a leaf of the tree")
         if leaf in seen:
             raise ValueError(f"two changes for leaf {leaf}")
