@@ -292,7 +292,7 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
 # ----------------------------------------------------------------------------- realization
 
 
-@dataclass
+@dataclass(slots=True)  # tens of thousands per round on a large tree
 class _Part:
     """A sub-box of a flagged leaf on its way to a label."""
 
@@ -731,7 +731,8 @@ def _round(tree, tree_hash, bound, flagged, round_no):
             leaf = leaves[p.owner]
             if (b.spec.name, p.node["rule"] + 1) not in used[leaf]:
                 used[leaf].append((b.spec.name, p.node["rule"] + 1))
-            approx[leaf].update(f"{b.spec.name}: {a}" for a in p.approx)
+            if p.approx:
+                approx[leaf].update(f"{b.spec.name}: {a}" for a in p.approx)
         conflict = _choose_actions(schema, b, bound, labelled, leaves, conflict)
     changes, records = [], []
     for leaf in order:
