@@ -301,7 +301,7 @@ class _Part:
     hi: np.ndarray
     stage: int  # -1: deciding the condition; r >= 0: deciding rule r's guard
     node: dict  # filled with {"split": ...} or {"action": ...}
-    approx: list = field(default_factory=list)
+    approx: tuple = ()  # notes on approximations; shared by a part's halves until one adds
     fallback: int = -1  # first rule whose guard was not refuted on this part
 
 
@@ -510,7 +510,7 @@ class _Realizer:
                         p.node["left"], p.node["right"] = left, right
                         # Boxes filled in below, for all cut parts of the batch at once.
                         pair = [
-                            _Part(p.owner, None, None, stage, nd, list(p.approx), p.fallback)
+                            _Part(p.owner, None, None, stage, nd, p.approx, p.fallback)
                             for nd in (left, right)
                         ]
                         pending += pair
@@ -519,7 +519,7 @@ class _Realizer:
                     # Undecided and nothing left to split on: decide over the part.
                     if stage == -1:
                         what = " ".join(_source_text(self.b.spec).split())
-                        p.approx.append(f"condition {what!r} taken to hold on the whole part")
+                        p.approx += (f"condition {what!r} taken to hold on the whole part",)
                         self._advance(p, stage, pending, done, holds=True)
                     else:
                         at_point.append(p)
@@ -537,9 +537,9 @@ class _Realizer:
         st = prog.decide(X, X)
         for p, s, x in zip(parts, st, X, strict=True):
             holds = bool(s == SAT) if s != UNKNOWN else bool(E.evaluate(rule.guard, x))
-            p.approx.append(
+            p.approx += (
                 f"guard of rule {rule.index} ({rule.when}) decided at the part's "
-                f"known obstacles: {'true' if holds else 'false'}"
+                f"known obstacles: {'true' if holds else 'false'}",
             )
             self._advance(p, stage, pending, done, holds=holds)
 
@@ -714,7 +714,7 @@ def _round(tree, tree_hash, bound, flagged, round_no):
                 continue
             if p.fallback >= 0:
                 p.node["rule"] = p.fallback
-                p.approx.append(f"no guard held at the known obstacles; rule {p.fallback + 1} used")
+                p.approx += (f"no guard held at the known obstacles; rule {p.fallback + 1} used",)
                 continue
             st, W = _status(realizer.cond, p.lo[None], p.hi[None], witnesses=True)
             if st[0] == SAT and conflict is None:
