@@ -16,6 +16,7 @@ one applied).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,8 +65,10 @@ def subtree_nodes(sub: int | Split) -> int:
 
 def subtree_to_json(sub: int | Split, schema):
     """A subtree as JSON: an action name, or ``{feature, threshold, left, right}``."""
-    features, actions = schema.feature_names, schema.action_names
+    return _subtree_json(sub, schema.feature_names, schema.action_names)
 
+
+def _subtree_json(sub, features, actions):
     def walk(n):
         if isinstance(n, Split):
             return {
@@ -80,16 +83,21 @@ def subtree_to_json(sub: int | Split, schema):
 
 
 def _check_subtree(sub, schema, where: str) -> None:
-    if isinstance(sub, Split):
-        if not 0 <= int(sub.feature) < schema.n_features:
-            raise ValueError(f"{where}: feature {sub.feature} is out of range")
-        t = float(sub.threshold)
-        if not np.isfinite(t) or float(np.float32(t)) != t:
-            raise ValueError(f"{where}: threshold {t!r} is not a finite float32 value")
-        _check_subtree(sub.left, schema, where)
-        _check_subtree(sub.right, schema, where)
-    elif not (isinstance(sub, (int, np.integer)) and 0 <= int(sub) < schema.n_actions):
-        raise ValueError(f"{where}: {sub!r} is not an action index of schema {schema.name!r}")
+    n_features, n_actions = schema.n_features, schema.n_actions
+
+    def walk(n):
+        if isinstance(n, Split):
+            if not 0 <= int(n.feature) < n_features:
+                raise ValueError(f"{where}: feature {n.feature} is out of range")
+            t = float(n.threshold)
+            if not math.isfinite(t) or float(np.float32(t)) != t:
+                raise ValueError(f"{where}: threshold {t!r} is not a finite float32 value")
+            walk(n.left)
+            walk(n.right)
+        elif not (isinstance(n, (int, np.integer)) and 0 <= int(n) < n_actions):
+            raise ValueError(f"{where}: {n!r} is not an action index of schema {schema.name!r}")
+
+    walk(sub)
 
 
 def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
@@ -118,14 +126,22 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
         A change on a node that is not a leaf, two changes on one leaf, or a
         subtree that does not fit the schema.
     """
+    return _edit(tree, changes, method=method, record=record)
+
+
+def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str | None = None):
+    """:func:`edit`; ``parent_hash``: ``tree.content_hash`` when the caller already has it
+    (hashing re-serialises the whole tree)."""
     from ._tree import TreePolicy
 
     schema = tree.schema
+    features, actions = schema.feature_names, schema.action_names
     changes = list(changes)
     seen: set[int] = set()
+    is_leaf = tree.is_leaf
     for c in changes:
         leaf = int(c.leaf)
-        if not 0 <= leaf < tree.node_count or not tree.is_leaf[leaf]:
+        if not 0 <= leaf < tree.node_count or not is_leaf[leaf]:
             raise ValueError(f"node {leaf} is not a leaf of the tree")
         if leaf in seen:
             raise ValueError(f"two changes for leaf {leaf}")
@@ -135,8 +151,9 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
     feature, threshold = tree.feature.tolist(), tree.threshold.tolist()
     action = tree.action.tolist()
 
-    def place(i: int, sub) -> None:
+    def place(i: int, sub):
         # Node i exists; make it `sub`, appending its descendants (ids after i).
+        # Returns `sub` as JSON (one walk for the nodes and the change log).
         if isinstance(sub, Split):
             kids = []
             for _ in (0, 1):
@@ -148,28 +165,28 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
                 action.append(-1)
             left[i], right[i] = kids
             feature[i], threshold[i], action[i] = int(sub.feature), float(sub.threshold), -1
-            place(kids[0], sub.left)
-            place(kids[1], sub.right)
-        else:
-            left[i] = right[i] = feature[i] = -1
-            threshold[i] = 0.0
-            action[i] = int(sub)
+            return {
+                "feature": features[sub.feature],
+                "threshold": sub.threshold,
+                "left": place(kids[0], sub.left),
+                "right": place(kids[1], sub.right),
+            }
+        left[i] = right[i] = feature[i] = -1
+        threshold[i] = 0.0
+        action[i] = int(sub)
+        return actions[int(sub)]
 
     log = []
     for c in changes:
         leaf = int(c.leaf)
-        log.append(
-            {
-                "leaf": leaf,
-                "old_action": schema.action_names[int(tree.action[leaf])],
-                "new": subtree_to_json(c.new, schema),
-                **c.info,
-            }
-        )
-        place(leaf, c.new)
+        old = actions[action[leaf]]  # not yet placed: changes are on distinct leaves
+        log.append({"leaf": leaf, "old_action": old, "new": place(leaf, c.new), **c.info})
     provenance = {
         "method": method,
-        "parent": {"content_hash": tree.content_hash, "provenance": tree.provenance},
+        "parent": {
+            "content_hash": tree.content_hash if parent_hash is None else parent_hash,
+            "provenance": tree.provenance,
+        },
         **(record or {}),
         "changes": log,
     }

@@ -62,7 +62,7 @@ MAX_SPLITS = 32
 MAX_ATOM_CELLS = 8
 #: An any/none/all term (a chain of one test per cell) is split on up to this many cells.
 MAX_CHAIN_CELLS = 32
-#: Split moving terms on cells whose position has a fixed frame (see _chain_split).
+#: Split moving terms on cells whose position has a fixed frame (see _chain_splits).
 CHAIN_SPLITS = True
 #: Rounds of detect-realize-reverify before giving up on a fixed point (exit 1).
 MAX_ROUNDS = 10
@@ -292,7 +292,7 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
 # ----------------------------------------------------------------------------- realization
 
 
-@dataclass
+@dataclass(slots=True)  # tens of thousands per round on a large tree
 class _Part:
     """A sub-box of a flagged leaf on its way to a label."""
 
@@ -301,7 +301,7 @@ class _Part:
     hi: np.ndarray
     stage: int  # -1: deciding the condition; r >= 0: deciding rule r's guard
     node: dict  # filled with {"split": ...} or {"action": ...}
-    approx: list = field(default_factory=list)
+    approx: tuple = ()  # notes on approximations; shared by a part's halves until one adds
     fallback: int = -1  # first rule whose guard was not refuted on this part
 
 
@@ -326,26 +326,37 @@ def _representative(schema, lo, hi) -> np.ndarray:
     return x.astype(np.float32).astype(np.float64)
 
 
-def _split_box(schema, part: _Part, f: int, t: float):
-    lo_l, hi_l = part.lo.copy(), part.hi.copy()
-    lo_r, hi_r = part.lo.copy(), part.hi.copy()
-    if schema.integral[f]:
-        hi_l[f] = math.floor(t)
-        lo_r[f] = math.floor(t) + 1
-    else:
-        hi_l[f] = t
-        lo_r[f] = float(np.nextafter(np.float32(t), np.float32(np.inf)))
-    return (lo_l, hi_l), (lo_r, hi_r)
+def _split_boxes(schema, lo, hi, cuts) -> None:
+    """Give each ``(row, f, t, left, right)`` of ``cuts`` the two halves of box ``row``
+    cut by the test ``x[f] <= t`` (an integral feature at integers, a real one at the
+    next float32 above ``t``), in one pass over the batch."""
+    rows = np.array([c[0] for c in cuts], dtype=np.int64)
+    f = np.array([c[1] for c in cuts], dtype=np.int64)
+    t = np.array([c[2] for c in cuts], dtype=np.float64)
+    integral = np.asarray(schema.integral, dtype=bool)[f]
+    ft = np.floor(t)
+    up = np.nextafter(t.astype(np.float32), np.float32(np.inf)).astype(np.float64)
+    k = np.arange(rows.size)
+    lo_l, hi_l, lo_r, hi_r = lo[rows], hi[rows], lo[rows], hi[rows]
+    hi_l[k, f] = np.where(integral, ft, t)
+    lo_r[k, f] = np.where(integral, ft + 1, up)
+    for i, (_, _, _, left, right) in enumerate(cuts):
+        left.lo, left.hi, right.lo, right.hi = lo_l[i], hi_l[i], lo_r[i], hi_r[i]
 
 
-def _first_split(points, lo, hi, schema):
-    for f, t in points:
-        if schema.integral[f]:
-            if lo[f] <= math.floor(t) and math.floor(t) + 1 <= hi[f]:
-                return f, t
-        elif lo[f] <= t < hi[f]:
-            return f, t
-    return None
+def _first_splits(points, lo, hi, schema) -> np.ndarray:
+    """Per box (rows of ``lo``/``hi``): the index of the first of ``points`` that cuts it
+    into two non-empty parts (an integral feature between two integers), or -1."""
+    if not points or lo.shape[0] == 0:
+        return np.full(lo.shape[0], -1, dtype=np.int64)
+    f = np.array([f for f, _ in points], dtype=np.int64)
+    t = np.array([t for _, t in points], dtype=np.float64)
+    ft = np.floor(t)
+    A, B = lo[:, f], hi[:, f]
+    cuts = np.where(
+        np.asarray(schema.integral, dtype=bool)[f], (A <= ft) & (ft + 1 <= B), (A <= t) & (t < B)
+    )
+    return np.where(cuts.any(1), np.argmax(cuts, axis=1), -1)
 
 
 def _moving_chains(ir) -> np.ndarray:
@@ -374,27 +385,29 @@ def _moving_chains(ir) -> np.ndarray:
     return np.array(list(dict.fromkeys(out)), dtype=np.int64)
 
 
-def _chain_split(chains: np.ndarray, lo, hi):
-    """A moving term's free cell at a grid position where the part fixes an obstacle.
+def _chain_splits(chains: np.ndarray, lo, hi):
+    """Per box (rows of ``lo``/``hi``): a moving term's free cell (its feature, to cut at
+    0.5) at a grid position where the box fixes an obstacle, or -1 for none.
 
     A position whose cell is known occupied in some frame moves iff one of its
     free frames is empty, so splitting on those cells is decisive and cheap
     (two tests per known obstacle), unlike splitting on every cell of
     ``moving_cells``: where a known obstacle moves, the scene is moving where
     it matters and the leaf keeps its own action. Positions known empty are
-    not split on (there are many, and an empty cell says little).
+    not split on (there are many, and an empty cell says little). Vectorised
+    over the boxes of one batch: per-part Python here dominated large repairs.
     """
-    if chains.size == 0:
-        return None
-    free = lo[chains] < hi[chains]
-    mixed = free.any(1) & ~free.all(1)
-    if not mixed.any():
-        return None
-    occupied = mixed & ((lo[chains] == 1) & ~free).any(1)
-    if not occupied.any():
-        return None
-    k = int(np.argmax(occupied))
-    return int(chains[k][np.argmax(free[k])]), 0.5
+    n = lo.shape[0]
+    if chains.size == 0 or n == 0:
+        return np.full(n, -1, dtype=np.int64)
+    L, H = lo[:, chains], hi[:, chains]  # (boxes, positions, frames)
+    free = L < H
+    mixed = free.any(2) & ~free.all(2)
+    occupied = mixed & ((L == 1) & ~free).any(2)
+    has = occupied.any(1)
+    k = np.argmax(occupied, axis=1)  # first occupied position per box
+    frame = np.argmax(free[np.arange(n), k], axis=1)  # its first free frame
+    return np.where(has, chains[k, frame], -1)
 
 
 class _Realizer:
@@ -454,9 +467,26 @@ class _Realizer:
                         self._advance(p, stage, pending, done, holds=True)
                     continue
                 s_yes, _ = _status(yes, LO, HI)
-                s_no, _ = _status(no, LO, HI)
+                # The negation, and the cuts, only where they are read below: on parts
+                # where the condition (guard) may hold, resp. is undecided.
+                live = np.flatnonzero(s_yes != UNSAT)
+                s_no = np.full(len(parts), UNKNOWN, dtype=s_yes.dtype)
+                if live.size:
+                    s_no[live] = _status(no, LO[live], HI[live])[0]
+                open_ = live[s_no[live] != UNSAT]
+                point_cut = np.full(len(parts), -1, dtype=np.int64)
+                chain_cut = point_cut.copy()  # feature of a moving cell, cut at 0.5
+                if open_.size:
+                    point_cut[open_] = _first_splits(points, LO[open_], HI[open_], self.schema)
+                    if CHAIN_SPLITS:
+                        chain_cut[open_] = _chain_splits(chains[stage], LO[open_], HI[open_])
                 at_point: list[_Part] = []
-                for p, sy, sn in zip(parts, s_yes, s_no, strict=True):
+                cuts: list[tuple] = []  # (row, feature, threshold, left part, right part)
+                # Python scalars: the loop below is per part.
+                point_cut, chain_cut = point_cut.tolist(), chain_cut.tolist()
+                for j, (p, sy, sn) in enumerate(
+                    zip(parts, s_yes.tolist(), s_no.tolist(), strict=True)
+                ):
                     if sy == UNSAT:  # false on the whole part
                         if stage == -1:
                             p.node["action"] = int(self.tree.action[leaves[p.owner]])
@@ -470,28 +500,31 @@ class _Realizer:
                     if sn == UNSAT:  # true on the whole part
                         self._advance(p, stage, pending, done, holds=True)
                         continue
-                    cut = _first_split(points, p.lo, p.hi, self.schema)
-                    if cut is None and CHAIN_SPLITS:
-                        cut = _chain_split(chains[stage], p.lo, p.hi)
+                    cut = None if point_cut[j] < 0 else points[point_cut[j]]
+                    if cut is None and chain_cut[j] >= 0:
+                        cut = chain_cut[j], 0.5
                     if cut is not None and splits[p.owner] < MAX_SPLITS:
                         splits[p.owner] += 1
-                        f, t = cut
-                        (a_lo, a_hi), (b_lo, b_hi) = _split_box(self.schema, p, f, t)
                         left, right = {}, {}
-                        p.node["split"] = (f, t)
+                        p.node["split"] = cut
                         p.node["left"], p.node["right"] = left, right
-                        for bl, bh, nd in ((a_lo, a_hi, left), (b_lo, b_hi, right)):
-                            pending.append(
-                                _Part(p.owner, bl, bh, stage, nd, list(p.approx), p.fallback)
-                            )
+                        # Boxes filled in below, for all cut parts of the batch at once.
+                        pair = [
+                            _Part(p.owner, None, None, stage, nd, p.approx, p.fallback)
+                            for nd in (left, right)
+                        ]
+                        pending += pair
+                        cuts.append((j, *cut, *pair))
                         continue
                     # Undecided and nothing left to split on: decide over the part.
                     if stage == -1:
                         what = " ".join(_source_text(self.b.spec).split())
-                        p.approx.append(f"condition {what!r} taken to hold on the whole part")
+                        p.approx += (f"condition {what!r} taken to hold on the whole part",)
                         self._advance(p, stage, pending, done, holds=True)
                     else:
                         at_point.append(p)
+                if cuts:
+                    _split_boxes(self.schema, LO, HI, cuts)
                 if at_point:
                     self._decide_at_points(yes, stage, at_point, pending, done)
                     at_point = []
@@ -504,9 +537,9 @@ class _Realizer:
         st = prog.decide(X, X)
         for p, s, x in zip(parts, st, X, strict=True):
             holds = bool(s == SAT) if s != UNKNOWN else bool(E.evaluate(rule.guard, x))
-            p.approx.append(
+            p.approx += (
                 f"guard of rule {rule.index} ({rule.when}) decided at the part's "
-                f"known obstacles: {'true' if holds else 'false'}"
+                f"known obstacles: {'true' if holds else 'false'}",
             )
             self._advance(p, stage, pending, done, holds=holds)
 
@@ -575,9 +608,11 @@ def fix(
     exit_code = ExitCode.VIOLATED
     rounds = 0
     report = None
+    tree_hash = None  # the first check's hash of `tree` (hashing re-serialises it)
     for rounds in range(1, max_rounds + 2):
         report = verify(current)
         tr = report.trees[0]
+        tree_hash = tree_hash or tr.content_hash
         if any(r.undecided for r in tr.results):
             exit_code = ExitCode.UNDECIDED
             break
@@ -590,7 +625,7 @@ def fix(
             break
         if rounds > max_rounds:
             break
-        current, new_changes, conflict = _round(current, bound, flagged, rounds)
+        current, new_changes, conflict = _round(current, tr.content_hash, bound, flagged, rounds)
         changes += new_changes
         if conflict is not None:
             report = verify(current)
@@ -598,7 +633,10 @@ def fix(
     summary = _summary(tree, current, changes)
     provenance = {
         "method": "repair",
-        "parent": {"content_hash": tree.content_hash, "provenance": tree.provenance},
+        "parent": {
+            "content_hash": tree_hash or tree.content_hash,
+            "provenance": tree.provenance,
+        },
         "specs": [
             {"name": b.spec.name, "file_hash": b.spec.file_hash, "parameters": b.spec.parameters}
             for b in bound
@@ -638,9 +676,9 @@ def _source_text(spec: Spec) -> str:
     return spec._condition[1].text
 
 
-def _round(tree, bound, flagged, round_no):
+def _round(tree, tree_hash, bound, flagged, round_no):
     """One realize step: a new tree, its change records, and a conflict if one was proven."""
-    from ..model import edit
+    from ..model._edit import _edit
 
     boxes = _Boxes(tree)
     pos = {int(leaf): k for k, leaf in enumerate(boxes.leaves)}
@@ -676,7 +714,7 @@ def _round(tree, bound, flagged, round_no):
                 continue
             if p.fallback >= 0:
                 p.node["rule"] = p.fallback
-                p.approx.append(f"no guard held at the known obstacles; rule {p.fallback + 1} used")
+                p.approx += (f"no guard held at the known obstacles; rule {p.fallback + 1} used",)
                 continue
             st, W = _status(realizer.cond, p.lo[None], p.hi[None], witnesses=True)
             if st[0] == SAT and conflict is None:
@@ -693,7 +731,8 @@ def _round(tree, bound, flagged, round_no):
             leaf = leaves[p.owner]
             if (b.spec.name, p.node["rule"] + 1) not in used[leaf]:
                 used[leaf].append((b.spec.name, p.node["rule"] + 1))
-            approx[leaf].update(f"{b.spec.name}: {a}" for a in p.approx)
+            if p.approx:
+                approx[leaf].update(f"{b.spec.name}: {a}" for a in p.approx)
         conflict = _choose_actions(schema, b, bound, labelled, leaves, conflict)
     changes, records = [], []
     for leaf in order:
@@ -710,7 +749,7 @@ def _round(tree, bound, flagged, round_no):
                 "decided_over_box": sorted(approx[leaf]),
             }
         )
-    new = edit(tree, changes, method="repair")
+    new = _edit(tree, changes, method="repair", record=None, parent_hash=tree_hash)
     if conflict is not None:  # name the leaf of the output tree that the witness reaches
         conflict = dataclasses.replace(conflict, leaf=int(new.apply(conflict.witness[None])[0]))
     log = new.provenance["changes"]
