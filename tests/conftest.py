@@ -56,3 +56,37 @@ def small_tree(schema, **overrides) -> TreePolicy:
     )
     arrays.update(overrides)
     return TreePolicy(schema=schema, **arrays)
+
+
+def assert_backends_agree(make_env, actions, *, seed: int, info_keys=("pose",)) -> None:
+    """Run ``actions`` from ``reset(seed)`` on the fast and the pybullet backend and compare.
+
+    Episodes restart at their end. Events must be equal and include a collision (the
+    verdict is exercised); ``info_keys`` equal at every step; goal features exact; scans
+    within 1 cm on all but a few grazing beams; the t grid equal on 95% of the steps.
+    """
+    runs = {}
+    for backend in ("fast", "pybullet"):
+        env = make_env(backend)
+        obs, info = env.reset(seed=seed)
+        seq = [(obs, info, None)]
+        for a in actions:
+            obs, _, term, trunc, info = env.step(int(a))
+            seq.append((obs, info, info["event"]))
+            if term or trunc:
+                obs, info = env.reset()
+                seq.append((obs, info, "reset"))
+        grid = env.unwrapped.schema.grid
+        env.close()
+        runs[backend] = seq
+    fast, ref = runs["fast"], runs["pybullet"]
+    assert [e for *_, e in fast] == [e for *_, e in ref]
+    assert any(e == "collision" for *_, e in fast)
+    same = 0
+    for (o_fast, i_fast, _), (o_ref, i_ref, _) in zip(fast, ref, strict=True):
+        for key in info_keys:
+            assert np.array_equal(i_fast[key], i_ref[key]), key
+        assert np.array_equal(o_fast[:3], o_ref[:3])
+        assert np.mean(np.abs(i_fast["scan"] - i_ref["scan"]) < 0.01) > 0.98
+        same += np.array_equal(o_fast[grid.indices(0)], o_ref[grid.indices(0)])
+    assert same >= 0.95 * len(fast)

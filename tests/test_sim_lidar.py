@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import assert_backends_agree
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -200,32 +201,10 @@ def test_backends_agree_on_random_scenes(worlds):
 
 def test_env_trajectories_match_across_backends():
     """The same seed and actions give the same poses, events and scans in both envs."""
-    rng = np.random.default_rng(5)
-    actions = rng.choice([0, 2, 2, 2, 4], size=150)
-    runs = {}
-    for backend in ("fast", "pybullet"):
-        env = CrowdNavEnv(scenario="stage4", backend=backend)
-        obs, info = env.reset(seed=11)
-        seq = [(obs, info, None)]
-        for a in actions:
-            obs, _, term, trunc, info = env.step(int(a))
-            seq.append((obs, info, info["event"]))
-            if term or trunc:
-                obs, info = env.reset()
-                seq.append((obs, info, "reset"))
-        env.close()
-        runs[backend] = seq
-    fast, ref = runs["fast"], runs["pybullet"]
-    assert [e for *_, e in fast] == [e for *_, e in ref]
-    assert any(e == "collision" for *_, e in fast)  # the verdict was exercised
-    same = 0
-    for (o_fast, i_fast, _), (o_ref, i_ref, _) in zip(fast, ref, strict=True):
-        assert np.array_equal(i_fast["pose"], i_ref["pose"])
-        assert np.array_equal(o_fast[:3], o_ref[:3])
-        # All but a few grazing beams agree to 1 cm (the random-scene test pins those down).
-        assert np.mean(np.abs(i_fast["scan"] - i_ref["scan"]) < 0.01) > 0.98
-        same += np.array_equal(o_fast[GRID.indices(0)], o_ref[GRID.indices(0)])
-    assert same >= 0.95 * len(fast)
+    actions = np.random.default_rng(5).choice([0, 2, 2, 2, 4], size=150)
+    assert_backends_agree(
+        lambda backend: CrowdNavEnv(scenario="stage4", backend=backend), actions, seed=11
+    )
 
 
 @pytest.mark.parametrize("world", [FastWorld, PybulletWorld])

@@ -5,6 +5,7 @@ import math
 import gymnasium
 import numpy as np
 import pytest
+from conftest import assert_backends_agree
 from gymnasium.utils.env_checker import check_env
 
 import xain_verify.sim  # noqa: F401  (registers the envs)
@@ -267,32 +268,13 @@ def test_collision_with_a_wall(tmp_path):
 
 def test_trajectories_match_across_backends():
     """Same seed and actions: the same poses, person, events and grids on both backends."""
-    rng = np.random.default_rng(3)
-    actions = rng.choice([0, 2, 2, 2, 4, 3], size=160)
-    runs = {}
-    for backend in ("fast", "pybullet"):
-        env = WarehouseEnv(stage=3, backend=backend)
-        obs, info = env.reset(seed=2)
-        seq = [(obs, info, None)]
-        for a in actions:
-            obs, _, term, trunc, info = env.step(int(a))
-            seq.append((obs, info, info["event"]))
-            if term or trunc:
-                obs, info = env.reset()
-                seq.append((obs, info, "reset"))
-        env.close()
-        runs[backend] = seq
-    fast, ref = runs["fast"], runs["pybullet"]
-    assert [e for *_, e in fast] == [e for *_, e in ref]
-    assert any(e == "collision" for *_, e in fast)
-    same = 0
-    for (o_fast, i_fast, _), (o_ref, i_ref, _) in zip(fast, ref, strict=True):
-        assert np.array_equal(i_fast["pose"], i_ref["pose"])
-        assert np.array_equal(i_fast["pedestrians"], i_ref["pedestrians"])
-        assert np.array_equal(o_fast[:3], o_ref[:3])
-        assert np.mean(np.abs(i_fast["scan"] - i_ref["scan"]) < 0.01) > 0.98
-        same += np.array_equal(o_fast[GRID.indices(0)], o_ref[GRID.indices(0)])
-    assert same >= 0.95 * len(fast)
+    actions = np.random.default_rng(3).choice([0, 2, 2, 2, 4, 3], size=160)
+    assert_backends_agree(
+        lambda backend: WarehouseEnv(stage=3, backend=backend),
+        actions,
+        seed=2,
+        info_keys=("pose", "pedestrians"),
+    )
 
 
 # -- eval and Table III ---------------------------------------------------------------------
