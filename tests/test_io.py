@@ -75,3 +75,14 @@ def test_read_toml_refuses_an_integer_too_long_to_convert(tmp_path):
     p.write_text("k = " + "9" * 5000 + "\n")
     with pytest.raises(InputError, match="4300 digits"):
         read_toml(p, kind="spec")
+
+
+def test_output_folder_that_is_a_file_is_refused_and_a_new_one_is_made(tmp_path):
+    from xain_verify._io import check_output_dir
+
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(InputError, match="--plot exists and is not a folder"):
+        check_output_dir(tmp_path / "f", option="--plot", create=True)
+    assert (tmp_path / "f").read_text() == "x"
+    assert check_output_dir(tmp_path / "new/deep", option="--plot", create=True).is_dir()
+    assert not check_output_dir(tmp_path / "later", option="--out").exists()

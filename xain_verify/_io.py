@@ -23,6 +23,7 @@ __all__ = [
     "atomic_write_text",
     "canonical_json",
     "check_input_file",
+    "check_output_dir",
     "check_output_path",
     "file_sha256",
     "parse_json",
@@ -141,6 +142,29 @@ def check_output_path(
                 path=out,
                 fix="choose another output path",
             )
+    return out
+
+
+def check_output_dir(
+    path: str | os.PathLike[str], *, option: str, create: bool = False, fix: str | None = None
+) -> Path:
+    """Refuse an output folder that exists as something else; with ``create``, make it.
+
+    Called before any work, like :func:`check_output_path` for files.
+
+    Raises
+    ------
+    InputError
+        Naming the option (``--plot exists and is not a folder``).
+    """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} exists and is not a folder", path=out, fix=fix)
+    if create:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the folder ({exc.strerror})", path=out) from None
     return out
 
 

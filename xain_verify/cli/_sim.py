@@ -14,7 +14,7 @@ import os
 import re
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_path
+from .._io import atomic_write_text, check_output_dir, check_output_path
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
@@ -155,16 +155,8 @@ def _check_outputs(*, inputs, files=(), dirs=(), option: str) -> None:
     as something else, or cannot be created, is refused here.
     """
     for d in dirs:
-        if d is None:
-            continue
-        if d.exists() and not d.is_dir():
-            raise InputError(
-                f"{option} exists and is not a folder", path=d, fix="choose another folder"
-            )
-        try:
-            d.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create the folder ({exc.strerror})", path=d) from None
+        if d is not None:
+            check_output_dir(d, option=option, create=True, fix="choose another folder")
     sources = [p for p in inputs if p is not None and os.path.exists(p)]
     for f in files:
         if f is not None:

@@ -6,7 +6,7 @@ import json
 import os
 from pathlib import Path
 
-from .._io import atomic_write_text, file_sha256
+from .._io import atomic_write_text, check_output_dir, file_sha256
 from ..exceptions import ExitCode, InputError
 
 # Listed here, not imported: registering a command must not import the sim extra.
@@ -68,8 +68,7 @@ def _simtest(args) -> ExitCode:
         raise InputError(f"--examples must be at least 1, got {args.examples}")
     if args.jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError("--out exists and is not a folder", path=args.out)
+    check_output_dir(args.out, option="--out")
     from ..sim import CrowdNavEnv
 
     policy = load_policy(args.policy, env=CrowdNavEnv)

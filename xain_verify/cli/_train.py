@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_path, printable
+from .._io import atomic_write_text, check_output_dir, check_output_path, printable
 from .._limits import MAX_EPISODES, MAX_ROUNDS, MAX_SAMPLES, MAX_SEED, MAX_TIMESTEPS
 from ..exceptions import ExitCode, InputError
 from ..model._tree import MAX_DEPTH, MAX_NODES
@@ -142,8 +142,7 @@ def _train(args) -> ExitCode:
     ckdir = args.checkpoint_dir or Path("runs") / (
         f"train-{config.name}" + ("-quick" if args.quick else "")
     )
-    if ckdir.exists() and not ckdir.is_dir():
-        raise InputError("--checkpoint-dir is not a folder", path=ckdir)
+    check_output_dir(ckdir, option="--checkpoint-dir")
     # Checked before minutes of training: the output is none of the files read or written.
     output = check_output_path(
         args.output, inputs=[config.source, *(ckdir / n for n in (CHECKPOINT, BEST, LOG))]
