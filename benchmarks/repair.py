@@ -11,7 +11,10 @@ Trees:
 Each figure is the best of ``--repeats`` runs in this process; ``check`` is
 timed in the same run (``xain_verify.verify.check`` on the input tree, all
 shipped specs). The repair's time includes every round's re-verification.
-Node growth (nodes before and after, leaves rewritten) is printed too.
+Node growth (nodes before and after, leaves rewritten) is printed too, and
+the same repair with ``split_moving=True`` (stillness split exactly on the
+known obstacles' frames: the default before it became an option) as the
+baseline, with its ratio to the default.
 
 Run: ``python benchmarks/repair.py`` (``--quick``: the shipped tree only).
 """
@@ -47,6 +50,7 @@ def bench(name: str, tree: TreePolicy, *, repeats: int, limit_s=None, limit_rati
     t_check, report = _best(lambda: check(tree), repeats)
     flagged = {v.leaf for r in report.trees[0].results for v in r.violations}
     t_fix, result = _best(lambda: fix(tree), repeats)
+    t_split, split = _best(lambda: fix(tree, split_moving=True), repeats)
     s = result.summary
     ratio = t_fix / t_check
     ok = result.exit_code == 0
@@ -65,6 +69,12 @@ def bench(name: str, tree: TreePolicy, *, repeats: int, limit_s=None, limit_rati
         f"{int(result.exit_code)}), ratio {ratio:.2f}x; {', '.join(verdict)}"
     )
     print(f"  {result.summary_line}; growth {s['nodes_after'] / s['nodes_before']:.2f}x")
+    print(
+        f"  baseline split_moving=True: fix {t_split:.3f} s ({t_split / t_check:.2f}x check; "
+        f"the default takes {t_fix / t_split:.2f}x its time), exit {int(split.exit_code)}, "
+        f"{split.summary['nodes_after']} nodes after repair "
+        f"(growth {split.summary['nodes_after'] / split.summary['nodes_before']:.2f}x)"
+    )
     return ok
 
 
@@ -81,9 +91,7 @@ def main(argv=None) -> int:
     )
     if not args.quick:
         tree = make_tree(10_000)
-        ok &= bench(
-            "synthetic CART (10,000 leaves)", tree, repeats=max(1, args.repeats - 2), limit_ratio=5
-        )
+        ok &= bench("synthetic CART (10,000 leaves)", tree, repeats=args.repeats, limit_ratio=5)
     return 0 if ok else 1
 
 

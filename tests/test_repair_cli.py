@@ -30,9 +30,9 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     code, stdout, err = run_cli("fix", HANDBUILT, "-o", out, "--certificate", cert, "--report", rep)
     assert code == 0, err
     # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the spec's assumption
-    # (goal_dist > 0.3) and on the frame the path leaves open: where the obstacle was
-    # not there at t-2 the scene moves and stop is allowed.
-    assert "1 of 19 nodes modified; 1 leaves split (+4 nodes)" in stdout
+    # (goal_dist > 0.3); its stillness is decided over the rest of the leaf, as the
+    # paper's whole-leaf fix does.
+    assert "1 of 19 nodes modified; 1 leaves split (+2 nodes)" in stdout
     assert "leaf 18 [freezing#1]: stop -> subtree (stop, rotate-left)" in stdout
     fixed = TreePolicy.load(out)
     parent = TreePolicy.load(HANDBUILT)
@@ -45,12 +45,7 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
         "feature": "goal_dist",
         "threshold": float(np.nextafter(np.float32(0.3), np.float32(0))),  # float32 below 0.3
         "left": "stop",
-        "right": {
-            "feature": "occ[t-2][r0][c4]",
-            "threshold": 0.5,
-            "left": "stop",
-            "right": "rotate-left",
-        },
+        "right": "rotate-left",
     }
     assert change["specs"] == ["freezing"] and change["rules"] == ["freezing#1"]
     assert any("decided at the part's known obstacles" in a for a in change["decided_over_box"])
@@ -69,11 +64,30 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     assert np.array_equal(fixed.predict(Y[moved]), parent.predict(Y[moved]))
 
 
+def test_split_moving_keeps_stop_where_a_known_obstacle_moved(tmp_path):
+    out = tmp_path / "fixed.json"
+    code, stdout, err = run_cli("fix", HANDBUILT, "-o", out, "--split-moving")
+    assert code == 0, err
+    # Also split on the frame the path leaves open: where the obstacle ahead was not
+    # there at t-2 the scene moves and stop is allowed.
+    assert "1 of 19 nodes modified; 1 leaves split (+4 nodes)" in stdout
+    fixed = TreePolicy.load(out)
+    (change,) = fixed.provenance["changes"]
+    assert fixed.provenance["split_moving"] is True
+    assert change["new"]["right"] == {
+        "feature": "occ[t-2][r0][c4]",
+        "threshold": 0.5,
+        "left": "stop",
+        "right": "rotate-left",
+    }
+    assert run_cli("check", out)[0] == 0
+
+
 def test_fix_json_summary(tmp_path):
     code, stdout, _ = run_cli("fix", HANDBUILT, "-o", tmp_path / "f.json", "--format", "json")
     doc = json.loads(stdout)
     assert code == 0 and doc["verdict"] == "certified"
-    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 23
+    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 21
     assert doc["summary"]["line"].startswith("1 of 19 nodes modified")
 
 

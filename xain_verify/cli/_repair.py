@@ -43,6 +43,13 @@ def register(sub) -> None:
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
     )
     p.add_argument(
+        "--split-moving",
+        action="store_true",
+        help="also split stillness terms (moving_cells) exactly on the frames of the "
+        "leaf's known obstacles, instead of deciding them over the leaf's part: a known "
+        "obstacle that moved keeps the leaf's action (larger trees, slower)",
+    )
+    p.add_argument(
         "--eval",
         action="append",
         default=[],
@@ -163,9 +170,16 @@ def _fix(args) -> ExitCode:
                 specs=args.spec,
                 params=params,
                 timeout=args.timeout,
+                split_moving=args.split_moving,
             )
         else:
-            result = fix(tree, args.spec, params=params, timeout=args.timeout)
+            result = fix(
+                tree,
+                args.spec,
+                params=params,
+                timeout=args.timeout,
+                split_moving=args.split_moving,
+            )
     except ParameterError as exc:
         raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
 

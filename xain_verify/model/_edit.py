@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Change", "Split", "edit", "subtree_nodes", "subtree_to_json"]
+__all__ = ["Change", "Split", "edit", "origins", "subtree_nodes", "subtree_to_json"]
 
 
 @dataclass(frozen=True)
@@ -199,3 +199,18 @@ def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str |
         action=action,
         provenance=provenance,
     )
+
+
+def origins(edited, n_parent: int) -> np.ndarray:
+    """Per node of ``edited`` (a tree :func:`edit` made from a tree of ``n_parent``
+    nodes): its node in the parent tree. A kept node is itself; a new node is the
+    replaced leaf at the root of its subtree, so its box lies inside that leaf's box.
+    """
+    anc = np.arange(edited.node_count, dtype=np.int64)
+    new = anc >= n_parent
+    anc[new] = edited.parents[new]
+    # Pointer jumping: parent ids are smaller than child ids, and kept nodes map to
+    # themselves, so this ends after about log2(depth of the new subtrees) steps.
+    while (m := anc >= n_parent).any():
+        anc[m] = anc[anc[m]]
+    return anc

@@ -304,8 +304,11 @@ class TreePolicy:
         """Action index chosen for each state."""
         return self.action[self.apply(X)]
 
-    def leaf_boxes(self, *, domain: bool = False) -> LeafBoxes:
+    def leaf_boxes(self, *, domain: bool = False, leaves=None) -> LeafBoxes:
         """The exact float32 box of every leaf; see :class:`LeafBoxes`.
+
+        ``leaves`` (node ids of leaves, in increasing order) limits the walk to
+        those leaves' paths; :attr:`LeafBoxes.leaves` is then that array.
 
         With ``domain=True`` each box is intersected with the schema's domain
         (:meth:`Schema.observation_bounds`), the ends of integral features
@@ -315,7 +318,17 @@ class TreePolicy:
         over the ``(n_leaves, n_features)`` arrays.
         """
         nf = self.schema.n_features
-        leaves = self.leaves
+        if leaves is None:
+            leaves = self.leaves
+        else:
+            leaves = np.asarray(leaves, dtype=np.int64)
+            if leaves.size and (
+                leaves[0] < 0
+                or leaves[-1] >= self.node_count
+                or (np.diff(leaves) <= 0).any()
+                or not self.is_leaf[leaves].all()
+            ):
+                raise ValueError("leaves must be increasing node ids of leaves")
         t32 = self._threshold32.astype(np.float64)
         above = _float32.next_up(self._threshold32).astype(np.float64)
         if domain:

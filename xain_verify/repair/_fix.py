@@ -22,7 +22,9 @@ One round:
    allowed by the spec, and the change stays inside the flagged leaf), and a
    guard is evaluated at the part's representative state (free cells empty,
    i.e. the box's known obstacles, as the paper reads a leaf; real features
-   at the box's midpoint). Each change says which was done.
+   at the box's midpoint). Each change says which was done. With
+   ``split_moving`` a ``moving`` term is also split on the other frames of
+   the positions the box knows occupied (:func:`_chain_splits`).
 3. **Choose.** A rule naming several actions uses the first (schema order)
    that no other spec forbids where that spec's condition may hold on the part.
    If a rule's action is forbidden by another spec at a state where both
@@ -30,6 +32,11 @@ One round:
    other there: :class:`Conflict` with that witness state.
 4. **Re-verify** every spec on the new tree and repeat until no spec is
    violated (certified) or :data:`MAX_ROUNDS` rounds pass without a fixed point.
+   The re-check asks the engine again about every (leaf, spec) pair except
+   those the last check already proved: a leaf with its origin's action
+   inside a leaf the spec certified (:func:`_proven`; a sub-box of an UNSAT
+   box is UNSAT). The report counts them as ``inherited``. ``xain-verify
+   check`` and ``verify-certificate`` on the output check everything afresh.
 
 Leaves no spec flags are never touched; node ids are stable
 (:mod:`xain_verify.model._edit`), so every change names a node of the output.
@@ -38,6 +45,7 @@ Leaves no spec flags are never touched; node ids are stable
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import time
 from dataclasses import dataclass, field
@@ -50,7 +58,7 @@ from ..exceptions import ExitCode
 from ..model import Change, Split, TreePolicy
 from ..verify import Report, check
 from ..verify import lang as E
-from ..verify._engine import _Boxes
+from ..verify._engine import _Boxes, check_tree
 from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
 from ..verify._spec import Spec, bind_repair
 
@@ -62,8 +70,6 @@ MAX_SPLITS = 32
 MAX_ATOM_CELLS = 8
 #: An any/none/all term (a chain of one test per cell) is split on up to this many cells.
 MAX_CHAIN_CELLS = 32
-#: Split moving terms on cells whose position has a fixed frame (see _chain_splits).
-CHAIN_SPLITS = True
 #: Rounds of detect-realize-reverify before giving up on a fixed point (exit 1).
 MAX_ROUNDS = 10
 
@@ -135,16 +141,24 @@ class _Bound:
     """One spec prepared for repair: condition, forbidden set, rules and their programs."""
 
     spec: Spec
+    bound: object  # the BoundSpec the check engine takes
     condition: object
     forbidden: frozenset
     rules: tuple
     programs: dict = field(default_factory=dict)
+    points: dict = field(default_factory=dict)
 
     def program(self, ir, schema) -> Program:
-        key = id(ir)
-        if key not in self.programs:
-            self.programs[key] = (Program(ir, schema), ir)
-        return self.programs[key][0]
+        # Keyed by the IR itself (frozen, structural equality): rounds rebuild the same
+        # negations and conjunctions, and compiling a program costs milliseconds.
+        if ir not in self.programs:
+            self.programs[ir] = Program(ir, schema)
+        return self.programs[ir]
+
+    def split_points(self, ir, schema) -> list:
+        if ir not in self.points:
+            self.points[ir] = split_points(ir, schema)
+        return self.points[ir]
 
 
 def _prepare(tree, specs, params) -> list[_Bound]:
@@ -156,7 +170,9 @@ def _prepare(tree, specs, params) -> list[_Bound]:
     for spec in chosen:
         spec = spec.spec if hasattr(spec, "spec") else spec
         bound = spec.bind(tree.schema)
-        out.append(_Bound(spec, bound.condition, bound.forbidden, bind_repair(spec, tree.schema)))
+        out.append(
+            _Bound(spec, bound, bound.condition, bound.forbidden, bind_repair(spec, tree.schema))
+        )
     return out
 
 
@@ -318,11 +334,12 @@ def _status(prog: Program, lo, hi, *, witnesses: bool = False):
 
 
 def _representative(schema, lo, hi) -> np.ndarray:
-    """Free integral features at their lower bound (free cells empty), reals at the midpoint."""
+    """Free integral features at their lower bound (free cells empty), reals at the midpoint
+    (of a box, or of each row of a batch of boxes)."""
     x = lo.copy()
-    real = ~schema.integral
-    mid = (lo[real] + hi[real]) / 2
-    x[real] = np.clip(mid.astype(np.float32).astype(np.float64), lo[real], hi[real])
+    real = ~np.asarray(schema.integral, dtype=bool)
+    mid = (lo[..., real] + hi[..., real]) / 2
+    x[..., real] = np.clip(mid.astype(np.float32).astype(np.float64), lo[..., real], hi[..., real])
     return x.astype(np.float32).astype(np.float64)
 
 
@@ -413,13 +430,14 @@ def _chain_splits(chains: np.ndarray, lo, hi):
 class _Realizer:
     """Turns the flagged leaves of one round (for one spec) into subtrees."""
 
-    def __init__(self, tree, bound: _Bound, others: list[_Bound]) -> None:
+    def __init__(self, tree, bound: _Bound, others: list[_Bound], *, split_moving: bool) -> None:
         self.tree, self.b, self.others = tree, bound, others
+        self.split_moving = split_moving
         self.schema = tree.schema
         sc = self.schema
         self.cond = bound.program(bound.condition, sc)
         self.not_cond = bound.program(E.Not(bound.condition), sc)
-        self.cond_points = split_points(bound.condition, sc)
+        self.cond_points = bound.split_points(bound.condition, sc)
         # Per stage (-1: the condition, r: rule r's guard): the grid chains of its moving terms.
         chains = {-1: _moving_chains(bound.condition)}
         chains.update({r: _moving_chains(rule.guard) for r, rule in enumerate(bound.rules)})
@@ -428,7 +446,7 @@ class _Realizer:
             (
                 bound.program(r.guard, sc),
                 bound.program(E.Not(r.guard), sc),
-                split_points(r.guard, sc),
+                bound.split_points(r.guard, sc),
             )
             for r in bound.rules
         ]
@@ -478,7 +496,7 @@ class _Realizer:
                 chain_cut = point_cut.copy()  # feature of a moving cell, cut at 0.5
                 if open_.size:
                     point_cut[open_] = _first_splits(points, LO[open_], HI[open_], self.schema)
-                    if CHAIN_SPLITS:
+                    if self.split_moving:
                         chain_cut[open_] = _chain_splits(chains[stage], LO[open_], HI[open_])
                 at_point: list[_Part] = []
                 cuts: list[tuple] = []  # (row, feature, threshold, left part, right part)
@@ -533,14 +551,18 @@ class _Realizer:
     def _decide_at_points(self, prog, stage, parts, pending, done) -> None:
         """A guard at each part's representative state, exactly (a point box), in one call."""
         rule = self.b.rules[stage]
-        X = np.array([_representative(self.schema, p.lo, p.hi) for p in parts], dtype=np.float64)
+        X = _representative(
+            self.schema, np.array([p.lo for p in parts]), np.array([p.hi for p in parts])
+        )
         st = prog.decide(X, X)
-        for p, s, x in zip(parts, st, X, strict=True):
-            holds = bool(s == SAT) if s != UNKNOWN else bool(E.evaluate(rule.guard, x))
-            p.approx += (
-                f"guard of rule {rule.index} ({rule.when}) decided at the part's "
-                f"known obstacles: {'true' if holds else 'false'}",
-            )
+        notes = {
+            holds: f"guard of rule {rule.index} ({rule.when}) decided at the part's "
+            f"known obstacles: {'true' if holds else 'false'}"
+            for holds in (True, False)
+        }
+        for p, s, x in zip(parts, st.tolist(), X, strict=True):
+            holds = s == SAT if s != UNKNOWN else bool(E.evaluate(rule.guard, x))
+            p.approx += (notes[holds],)
             self._advance(p, stage, pending, done, holds=holds)
 
     def _advance(self, p: _Part, stage: int, pending, done, *, holds: bool) -> None:
@@ -565,6 +587,7 @@ def fix(
     params: dict | None = None,
     timeout: float | None = 10.0,
     max_rounds: int = MAX_ROUNDS,
+    split_moving: bool = False,
 ) -> FixResult:
     """Repair ``tree`` against ``specs`` by their ``[repair]`` rules; see the module docstring.
 
@@ -580,6 +603,15 @@ def fix(
     timeout : float or None, default=10.0
         Per-query z3 timeout of the checks.
     max_rounds : int, default=MAX_ROUNDS
+    split_moving : bool, default=False
+        Also split ``moving`` terms (``moving_cells < m_A``, the stillness of
+        ``freezing`` and ``blocking``) exactly at the positions where the
+        leaf's box knows an obstacle: on that position's other frames, so a
+        known obstacle that moved keeps the leaf's own action. By default a
+        stillness term the box leaves open is decided over the part (the
+        paper's whole-leaf change): with the shipped specs the split changed
+        nothing measurable in the world (``trees/crowdnav/README.md``) and it
+        makes trees larger and repairs slower (``benchmarks/repair.py``).
 
     Returns
     -------
@@ -594,13 +626,45 @@ def fix(
         the spec forbids.
     """
     t0 = time.perf_counter()
-    schema = tree.schema
     bound = _prepare(tree, specs, params)
     checked = [b.spec for b in bound]
+    # The realizer allocates hundreds of thousands of small objects (parts, node dicts)
+    # and makes no reference cycles: the cyclic collector would only rescan them (about a
+    # tenth of a large repair's time), and reference counting frees them all the same.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _fix(tree, bound, checked, timeout, max_rounds, split_moving, t0)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
 
-    def verify(t):
-        # vacuous="error": a spec no tree can violate certifies nothing (exit 2).
-        return check([t], checked, timeout=timeout, vacuous="error")
+
+def _fix(tree, bound, checked, timeout, max_rounds, split_moving, t0) -> FixResult:
+    """:func:`fix` after its specs are prepared."""
+    schema = tree.schema
+    vacuity = None
+
+    def verify(t, proven=None):
+        nonlocal vacuity
+        if vacuity is None:
+            # vacuous="error": a spec no tree can violate certifies nothing (exit 2).
+            report = check([t], checked, timeout=timeout, vacuous="error")
+            vacuity = [r.non_vacuous for r in report.trees[0].results]
+            return report
+        # Later rounds: the same bound specs straight to the engine, re-asking only what
+        # the last check did not prove. The edited trees' hashes go unused (the output's
+        # provenance names the input), so they are not computed.
+        t0 = time.perf_counter()
+        tr = check_tree(
+            t,
+            [b.bound for b in bound],
+            timeout=timeout,
+            vacuity=vacuity,
+            proven=proven,
+            content_hash="",
+        )
+        return Report(trees=[tr], time_s=time.perf_counter() - t0)
 
     current = tree
     changes: list[dict] = []
@@ -608,9 +672,10 @@ def fix(
     exit_code = ExitCode.VIOLATED
     rounds = 0
     report = None
+    proven = None  # per spec: the leaves of `current` the last check already proved
     tree_hash = None  # the first check's hash of `tree` (hashing re-serialises it)
     for rounds in range(1, max_rounds + 2):
-        report = verify(current)
+        report = verify(current, proven)
         tr = report.trees[0]
         tree_hash = tree_hash or tr.content_hash
         if any(r.undecided for r in tr.results):
@@ -625,10 +690,14 @@ def fix(
             break
         if rounds > max_rounds:
             break
-        current, new_changes, conflict = _round(current, tr.content_hash, bound, flagged, rounds)
+        edited, new_changes, conflict = _round(
+            current, tr.content_hash, bound, flagged, rounds, split_moving=split_moving
+        )
+        proven = _proven(current, edited, tr)
+        current = edited
         changes += new_changes
         if conflict is not None:
-            report = verify(current)
+            report = verify(current, proven)
             break
     summary = _summary(tree, current, changes)
     provenance = {
@@ -641,6 +710,7 @@ def fix(
             {"name": b.spec.name, "file_hash": b.spec.file_hash, "parameters": b.spec.parameters}
             for b in bound
         ],
+        "split_moving": split_moving,
         "summary": summary,
         "changes": changes,
     }
@@ -672,19 +742,43 @@ def fix(
     )
 
 
+def _proven(before: TreePolicy, after: TreePolicy, tr) -> list[np.ndarray]:
+    """Per spec of ``tr`` (the check of ``before``): the leaves of ``after`` whose query
+    that check already answered UNSAT, so the re-check need not ask again.
+
+    A leaf of ``after`` lies inside the box of its origin leaf in ``before``
+    (:func:`~xain_verify.model._edit.origins`: kept leaves are their own
+    origin, new ones the replaced leaf). Where the spec found the origin
+    neither violating nor undecided and the leaf has the origin's action, the
+    leaf's query is a restriction of an UNSAT query, so it is UNSAT. Every
+    other leaf (a new action, or a replaced leaf's part for the spec that
+    flagged it) is checked again in full.
+    """
+    from ..model._edit import origins
+
+    origin = origins(after, before.node_count)
+    same = after.is_leaf & (after.action == before.action[origin])
+    out = []
+    for r in tr.results:
+        open_ = np.zeros(before.node_count, dtype=bool)
+        open_[[v.leaf for v in r.violations] + [u.leaf for u in r.undecided]] = True
+        out.append(same & ~open_[origin])
+    return out
+
+
 def _source_text(spec: Spec) -> str:
     return spec._condition[1].text
 
 
-def _round(tree, tree_hash, bound, flagged, round_no):
+def _round(tree, tree_hash, bound, flagged, round_no, *, split_moving: bool):
     """One realize step: a new tree, its change records, and a conflict if one was proven."""
     from ..model._edit import _edit
 
-    boxes = _Boxes(tree)
-    pos = {int(leaf): k for k, leaf in enumerate(boxes.leaves)}
+    order = sorted(flagged)
+    boxes = _Boxes(tree, order)  # the flagged leaves' boxes only
+    pos = {leaf: k for k, leaf in enumerate(order)}
     conflict = None
     schema = tree.schema
-    order = sorted(flagged)
     roots = {leaf: {} for leaf in order}
     splits = dict.fromkeys(order, 0)
     # Open parts per leaf, still to be handed to the leaf's next flagging spec.
@@ -700,7 +794,7 @@ def _round(tree, tree_hash, bound, flagged, round_no):
         hi = np.array([part[1] for _, part in items])
         nodes = [part[2] for _, part in items]
         budget = [splits[leaf] for leaf in leaves]
-        realizer = _Realizer(tree, b, [o for o in bound if o is not b])
+        realizer = _Realizer(tree, b, [o for o in bound if o is not b], split_moving=split_moving)
         done, kept = realizer.run(leaves, lo, hi, nodes, budget)
         for k, leaf in enumerate(leaves):
             splits[leaf] = max(splits[leaf], budget[k])
@@ -772,23 +866,24 @@ def _choose_actions(schema, b: _Bound, bound, parts, leaves, conflict):
     LO = np.array([p.lo for p in parts])
     HI = np.array([p.hi for p in parts])
     others = [o for o in bound if o is not b]
-    maybe = {}
+    rule_of = np.array([p.node["rule"] for p in parts], dtype=np.int64)
+    # Per part: the actions some other spec forbids where its condition may hold there.
+    # Only parts whose rule offers an action a spec forbids need that spec's condition.
+    barred: list[set] = [set() for _ in parts]
     for o in others:
-        # Only parts whose rule offers an action this spec forbids need its condition.
-        rows = np.array(
-            [bool(o.forbidden & set(b.rules[p.node["rule"]].actions)) for p in parts], dtype=bool
-        )
-        m = np.zeros(len(parts), dtype=bool)
-        if rows.any():
-            m[rows] = _status(o.program(o.condition, schema), LO[rows], HI[rows])[0] != UNSAT
-        maybe[id(o)] = m
+        offers = np.array([bool(o.forbidden & set(r.actions)) for r in b.rules], dtype=bool)
+        rows = np.flatnonzero(offers[rule_of])
+        if rows.size:
+            st = _status(o.program(o.condition, schema), LO[rows], HI[rows])[0]
+            for row in rows[st != UNSAT].tolist():
+                barred[row] |= o.forbidden
+    order: dict[tuple, list] = {}  # (rule, old action) -> the rule's actions, nearest first
     for row, p in enumerate(parts):
         rule = b.rules[p.node["rule"]]
-        choice = None
-        for a in _nearest_first(schema, rule.actions, int(p.node["old"])):
-            if not any(a in o.forbidden and maybe[id(o)][row] for o in others):
-                choice = a
-                break
+        key = (rule.index, p.node["old"])
+        if key not in order:
+            order[key] = _nearest_first(schema, rule.actions, int(p.node["old"]))
+        choice = next((a for a in order[key] if a not in barred[row]), None)
         if choice is None:
             choice = rule.actions[0]
             if conflict is None:
@@ -810,7 +905,7 @@ def _prove_conflict(schema, b, rule, p, action, others, leaves):
         if action not in o.forbidden:
             continue
         both = E.And(tuple(dict.fromkeys((b.condition, rule.guard, *earlier, o.condition))))
-        st, W = _status(Program(both, schema), p.lo[None], p.hi[None], witnesses=True)
+        st, W = _status(b.program(both, schema), p.lo[None], p.hi[None], witnesses=True)
         if st[0] == UNKNOWN:
             # Intervals left it open: try the part's own corners, exactly.
             for x in (_representative(schema, p.lo, p.hi), p.lo, p.hi):

@@ -238,6 +238,7 @@ def fix_oscillation(
     timeout: float | None = 10.0,
     backend: str = "fast",
     repair_specs: bool = True,
+    split_moving: bool = False,
     **env_kwargs,
 ) -> FixResult:
     """Detect (Algorithm 3), alleviate (Algorithm 4), re-verify every spec; see the module doc.
@@ -264,6 +265,8 @@ def fix_oscillation(
         Run the spec repairs on the slowed tree to a fixed point. With False
         the slowed tree is only checked (exit 0 iff it is certified): the
         oscillation fix alone, for measuring it.
+    split_moving : bool, default=False
+        As for :func:`~xain_verify.repair.fix`.
 
     Returns
     -------
@@ -306,7 +309,7 @@ def fix_oscillation(
         for c in plan.changes
     ]
     if repair_specs:
-        rep = fix(plan.tree, specs, params=params, timeout=timeout)
+        rep = fix(plan.tree, specs, params=params, timeout=timeout, split_moving=split_moving)
     else:
         rep = _check_only(plan.tree, specs, params, timeout, check)
     info = {

@@ -76,6 +76,7 @@ def check(
     first: bool = False,
     paths=None,
     vacuous: str = "flag",
+    proven=None,
 ) -> Report:
     """Check tree policies against specs: the library form of ``xain-verify check``.
 
@@ -112,6 +113,15 @@ def check(
         report's verdict ``"vacuous"`` and its exit code 2, and no certificate
         can be made. ``"error"``: raise :class:`InputError` before any work
         (what ``xain-verify check`` does).
+    proven : list, optional
+        Incremental re-checks (what :func:`xain_verify.repair.fix` does after
+        each edit): per tree, a list with one entry per checked spec, None or
+        a boolean array over the tree's node ids marking leaves whose query is
+        already known UNSAT for that spec. They are counted as ``inherited``
+        and not queried again. The caller vouches for them: mark a leaf only
+        when its box lies inside a leaf of an earlier check that this spec
+        (same parameters) certified, with the same action (a sub-box of an
+        UNSAT box is UNSAT).
 
     Returns
     -------
@@ -171,6 +181,7 @@ def check(
                 first=first,
                 tree_path=None if paths is None else str(paths[i]),
                 vacuity=[v for _, v in pairs],
+                proven=None if proven is None else proven[i],
             )
         )
     return Report(trees=out, time_s=time.perf_counter() - t0)

@@ -67,6 +67,7 @@ def certificate(report: Report) -> dict:
                             "leaves": r.leaves,
                             "unreachable": r.unreachable,
                             "allowed_action": r.allowed,
+                            "inherited": r.inherited,
                             "by_intervals": r.by_intervals,
                             "z3": r.z3_queries,
                             "unsat": r.leaves,

@@ -64,13 +64,14 @@ def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Boxes:
-    """Leaf boxes intersected with the domain, shared by every spec checked on one tree."""
+    """Leaf boxes intersected with the domain, shared by every spec checked on one tree
+    (of ``leaves`` only, when given: node ids in increasing order)."""
 
-    def __init__(self, tree) -> None:
+    def __init__(self, tree, leaves=None) -> None:
         self.dlo, self.dhi = domain_bounds(tree.schema)
         # The domain and the integer rounding are folded into the boxes' walk: no full
         # passes over the (n_leaves, n_features) arrays (tree.leaf_boxes(domain=True)).
-        b = tree.leaf_boxes(domain=True)
+        b = tree.leaf_boxes(domain=True, leaves=leaves)
         self.leaves, self.lo, self.hi = b.leaves, b.low, b.high
         self.reachable = ~b.empty
 
@@ -146,15 +147,27 @@ def check_tree(
     first: bool = False,
     tree_path: str | None = None,
     vacuity: list | None = None,
+    proven: list | None = None,
+    content_hash: str | None = None,
 ) -> TreeReport:
     """Check one tree against specs; see :func:`xain_verify.verify.check`.
 
     ``vacuity`` holds each spec's :func:`non_vacuous` answer, when the caller
-    has already decided it (recorded in the results).
+    has already decided it (recorded in the results). ``proven`` holds, per
+    spec, None or a boolean array over the tree's node ids: the leaves whose
+    query is already known UNSAT (see :func:`xain_verify.verify.check`).
+    ``content_hash`` is recorded instead of hashing the tree (which
+    re-serialises it) when the caller has it, or has no use for it.
     """
     t0 = time.perf_counter()
     bound = [bind(s, tree.schema) for s in specs]
-    boxes = _Boxes(tree)
+    if proven is not None and len(proven) != len(bound):
+        raise ValueError(f"proven has {len(proven)} entries for {len(bound)} specs")
+    masks = [None if p is None else _proven_mask(tree, p) for p in proven or [None] * len(bound)]
+    need = None  # the leaves some spec still asks about: only their boxes are needed
+    if masks and all(m is not None for m in masks):
+        need = tree.leaves[~np.logical_and.reduce([m[tree.leaves] for m in masks])]
+    boxes = _Boxes(tree, need)
     prep = time.perf_counter() - t0
     results = [
         _check_spec(
@@ -165,12 +178,13 @@ def check_tree(
             solver_only=solver_only,
             first=first,
             non_vacuous=None if vacuity is None else vacuity[i],
+            proven=masks[i],
         )
         for i, b in enumerate(bound)
     ]
     return TreeReport(
         path=tree_path,
-        content_hash=tree.content_hash,
+        content_hash=tree.content_hash if content_hash is None else content_hash,
         schema=tree.schema.name,
         schema_hash=tree.schema.hash,
         nodes=tree.node_count,
@@ -184,13 +198,25 @@ def check_tree(
 
 
 def _check_spec(
-    tree, bound: BoundSpec, boxes: _Boxes, *, timeout, solver_only, first, non_vacuous=None
+    tree,
+    bound: BoundSpec,
+    boxes: _Boxes,
+    *,
+    timeout,
+    solver_only,
+    first,
+    non_vacuous=None,
+    proven=None,
 ):
     t0 = time.perf_counter()
     schema = tree.schema
     leaves = boxes.leaves
     forbidden = np.isin(tree.action[leaves], np.array(sorted(bound.forbidden), dtype=np.int64))
-    candidates = np.flatnonzero(forbidden & boxes.reachable)
+    # Known UNSAT from an earlier check (a sub-box of a proven leaf, same action): not
+    # asked again. Leaves without a box here are proven for every spec.
+    inherited = np.zeros(leaves.size, dtype=bool) if proven is None else proven[leaves]
+    n_inherited = 0 if proven is None else int(proven[tree.leaves].sum())
+    candidates = np.flatnonzero(forbidden & boxes.reachable & ~inherited)
     timeout_ms = _timeout_ms(timeout)
     undecided: list[Undecided] = []
     # Witnesses found, replayed together at the end: (leaf positions, states, found by).
@@ -221,7 +247,7 @@ def _check_spec(
     if solver_only:
         # Every leaf is a z3 query over every feature: the reference the intervals are tested against.
         session = new_session(bound.condition, range(schema.n_features))
-        to_solver = np.arange(leaves.size)
+        to_solver = np.flatnonzero(~inherited)
     else:
         program = Program(bound.condition, schema)
         parts = program.decomposition()
@@ -265,9 +291,10 @@ def _check_spec(
         file_hash=spec.file_hash,
         source=spec.source,
         parameters=dict(spec.parameters),
-        leaves=int(leaves.size),
-        unreachable=int((~boxes.reachable).sum()),
-        allowed=int((~forbidden & boxes.reachable).sum()),
+        leaves=tree.n_leaves,
+        unreachable=int((~boxes.reachable & ~inherited).sum()),
+        allowed=int((~forbidden & boxes.reachable & ~inherited).sum()),
+        inherited=n_inherited,
         by_intervals=by_intervals,
         z3_queries=sum(s.queries for s in (session, sub) if s is not None),
         violations=violations,
@@ -277,6 +304,13 @@ def _check_spec(
         stopped_at_first=bool(first and violations),
         non_vacuous=non_vacuous,
     )
+
+
+def _proven_mask(tree, proven) -> np.ndarray:
+    mask = np.asarray(proven)
+    if mask.dtype != bool or mask.shape != (tree.node_count,):
+        raise ValueError(f"a proven mask must be a bool array of shape ({tree.node_count},)")
+    return mask
 
 
 def _answer(session, ask, timeout):

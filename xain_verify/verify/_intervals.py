@@ -42,6 +42,7 @@ built from the same box (:func:`witness`), which the engine replays.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -316,11 +317,18 @@ def _dnf(n: E.BoolExpr) -> list[list[E.BoolExpr]]:
 # ----------------------------------------------------------------------------- programs
 
 
+def _frozen(*arrays):
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+@functools.cache  # a pure function of the frame count, and every Program needs it
 def _moving_tables(n_frames: int):
     """min/max changes and the argmin/argmax bit pattern for every per-frame code.
 
     Per frame a grid position is fixed 0 (code 0), fixed 1 (code 1) or free
-    (code 2); the chain's code is ``sum(code_f * 3**f)``.
+    (code 2); the chain's code is ``sum(code_f * 3**f)``. Read-only arrays.
     """
     size = 3**n_frames
     lo = np.zeros(size, dtype=np.int64)
@@ -338,12 +346,14 @@ def _moving_tables(n_frames: int):
             if ch >= hi[code]:
                 hi[code], arg_hi[code] = ch, bits
         lo[code], arg_lo[code] = best
-    return lo, hi, arg_lo, arg_hi
+    return _frozen(lo, hi, arg_lo, arg_hi)
 
 
+@functools.cache
 def _moving_sets(n_frames: int):
     """For every per-frame code: the bitmask of achievable change counts, and a
-    bit pattern achieving each count (``-1`` rows where it is not achievable)."""
+    bit pattern achieving each count (``-1`` rows where it is not achievable).
+    Read-only arrays."""
     size = 3**n_frames
     sets = np.zeros(size, dtype=np.int64)
     arg = np.full((size, n_frames, n_frames), -1, dtype=np.int64)
@@ -354,7 +364,7 @@ def _moving_sets(n_frames: int):
             if not sets[code] >> ch & 1:
                 sets[code] |= 1 << ch
                 arg[code, ch] = bits
-    return sets, arg
+    return _frozen(sets, arg)
 
 
 class _MixedAtom:

@@ -105,8 +105,10 @@ class SpecResult:
 
     Every leaf's query is answered by exactly one of: ``unreachable`` (its box
     misses the domain), ``allowed`` (its action is not forbidden),
-    ``by_intervals`` and ``z3_queries`` (in solver-only mode every leaf is a
-    z3 query and the first two counts are informational).
+    ``inherited`` (known UNSAT from an earlier check: its box lies inside a
+    leaf proven for this spec with the same action; only repair's re-checks
+    have these), ``by_intervals`` and ``z3_queries`` (in solver-only mode
+    every other leaf is a z3 query and the first two counts are informational).
 
     ``non_vacuous`` is True when the condition was shown satisfiable over the
     schema's domain with a non-empty forbidden set (a spec that could be
@@ -132,6 +134,8 @@ class SpecResult:
     solver_only: bool = False
     stopped_at_first: bool = False
     non_vacuous: bool | None = None
+    #: Leaves known UNSAT from an earlier check and not queried again (repair's re-check).
+    inherited: int = 0
 
     @property
     def verdict(self) -> str:
@@ -485,6 +489,7 @@ class _Reader:
             raise self.error(where, "expected an object")
         g = self.get
         counts = {k: g(d, k, int, where) for k in _COUNTS}
+        counts["inherited"] = g(d, "inherited", int, where, optional=True, default=0)
         vs = g(d, "violations", list, where)
         us = g(d, "undecided", list, where)
         return SpecResult(
@@ -660,7 +665,9 @@ def to_text(
             lines.append(
                 f"  {r.name} ({_fmt_params(r.parameters)}): {r.outcome.upper()} in "
                 f"{r.time_s * 1000:.1f} ms{mode} — {r.leaves} leaves: {r.unreachable} "
-                f"unreachable, {r.allowed} allowed action, {r.by_intervals} by intervals, "
+                f"unreachable, {r.allowed} allowed action, "
+                f"{f'{r.inherited} inherited, ' if r.inherited else ''}"
+                f"{r.by_intervals} by intervals, "
                 f"{r.z3_queries} z3 queries; {len(r.violations)} violating, "
                 f"{len(r.undecided)} undecided"
             )
