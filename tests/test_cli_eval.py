@@ -8,6 +8,7 @@ import pytest
 from test_sim_scenarios import BASE
 
 from xain_verify import TreePolicy
+from xain_verify._io import file_sha256
 from xain_verify.cli import main
 from xain_verify.sim.evaluate import Policy, load_policy
 
@@ -280,6 +281,8 @@ def test_table_writes_markdown_json_and_figures(tmp_path, capsys):
         "M-VIPER + oscillation fix",
     ]
     assert doc["seeds"] == [10000, 10000]
+    # Each row names the bytes it measured.
+    assert {r["file_sha256"] for r in doc["rows"]} == {file_sha256(tree)}
     # The same tree twice gives the same row.
     assert doc["rows"][1]["pooled"] == doc["rows"][2]["pooled"]
     for world in (

@@ -427,6 +427,7 @@ def _table(args) -> ExitCode:
             {
                 "policy": title,
                 "file": str(specs[title]),
+                "file_sha256": _policy_hash(specs[title]),
                 "pooled": pooled[title],
                 "worlds": {w: by[title].summary for w, by in results.items()},
             }
@@ -434,6 +435,13 @@ def _table(args) -> ExitCode:
         ],
     }
     return _write_table(args.out, md, doc)
+
+
+def _policy_hash(spec) -> str | None:
+    """The measured file's identity (``file_sha256``), None for the built-in baseline."""
+    from .._io import file_sha256
+
+    return None if str(spec) == "baseline" else file_sha256(spec)
 
 
 def _command(args, what: str, rows) -> str:
@@ -626,6 +634,7 @@ def _table_iii(args) -> ExitCode:
             {
                 "policy": title,
                 "file": str(specs[title]),
+                "file_sha256": _policy_hash(specs[title]),
                 "tree": counts[title],
                 "follow": follow[title].summary,
                 "stages": {w: by[title].summary for w, by in results.items()},
