@@ -71,14 +71,14 @@ def _forbidden_set(forbidden: str) -> set[int]:
 _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
-def _check_fixed(tree, drawn, tmp_path):
+def _check_fixed(tree, drawn, tmp_path, *, split_moving=False):
     spec_objs = [_write(tmp_path, k, *s) for k, s in enumerate(drawn)]
     bound = [s.bind(SCHEMA) for s in spec_objs]
     before = check([tree], spec_objs).trees[0]
     # A vacuous spec (no state satisfies its condition) certifies nothing: fix refuses it.
     assume(all(r.non_vacuous is not False for r in before.results))
     flagged = {leaf for r in before.results for leaf in r.violating_leaves}
-    result = fix(tree, spec_objs)
+    result = fix(tree, spec_objs, split_moving=split_moving)
     if result.exit_code == ExitCode.VIOLATED:
         c = result.conflict
         assert (c is not None and len(drawn) == 2) or result.rounds > 1
@@ -139,8 +139,15 @@ def test_fix_two_specs_against_enumeration(tmp_path, tree, drawn):
     _check_fixed(tree, drawn, tmp_path)
 
 
+@settings(max_examples=15, **_SETTINGS)
+@given(tree=trees(), drawn=specs(n_max=2))
+def test_fix_split_moving_against_enumeration(tmp_path, tree, drawn):
+    # Stillness split on the known obstacles' frames: the same three guarantees.
+    _check_fixed(tree, drawn, tmp_path, split_moving=True)
+
+
 @pytest.mark.slow
 @settings(max_examples=300, **_SETTINGS)
-@given(tree=trees(), drawn=specs(n_max=2))
-def test_fix_against_enumeration_long(tmp_path, tree, drawn):
-    _check_fixed(tree, drawn, tmp_path)
+@given(tree=trees(), drawn=specs(n_max=2), split_moving=st.booleans())
+def test_fix_against_enumeration_long(tmp_path, tree, drawn, split_moving):
+    _check_fixed(tree, drawn, tmp_path, split_moving=split_moving)
