@@ -6,7 +6,7 @@ from conftest import REPO, run_cli
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.sim import CrowdNavEnv
-from xain_verify.simtest._replay import realise, replay
+from xain_verify.simtest._replay import realise, realise_in_box, replay
 
 HANDBUILT = REPO / "trees/examples/handbuilt.json"
 AT_REST = REPO / "tests/data/freezing-at-rest.toml"
@@ -37,15 +37,72 @@ def test_the_freezing_witness_at_rest_replays_and_stays_frozen(reports, tmp_path
 
 
 def test_the_default_freezing_witness_is_not_realisable_with_the_reason(reports):
-    code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"])
+    code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--exact")
     assert code == 1
     # The shipped specs assume goal_dist > 0.3, so the goal is not the reason; the motion is:
     # prev_action = forward-left moved the robot 0.1 m, yet occ[r0][c4] stayed lit.
     assert "goal_dist': 0.30000001" in out
     assert "not realisable: frames inconsistent with the motion" in out
-    code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--all")
+    code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--all", "--exact")
     assert code == 1
     assert "realisable and reproduced: 0 of 1 witnesses" in out
+
+
+def test_an_unrealisable_witness_is_replayed_by_a_state_of_its_leaf(reports):
+    # Leaf 18 (stop, an obstacle ahead at t and t-1) allows any previous action: rotating
+    # on the spot keeps the obstacle in its cell, a still scene the robot freezes in.
+    code, out, err = run_cli("replay", HANDBUILT, "--report", reports["default"], "--steps", "20")
+    assert code == 0, out + err
+    assert "the witness is not realisable: frames inconsistent with the motion" in out
+    assert "replaying instead a state of leaf 18 on which freezing's condition holds" in out
+    assert "observation equals the searched state cell for cell" in out
+    assert "the tree picks stop, as reported" in out
+    assert "stays frozen for 20 steps" in out
+    code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--all")
+    assert code == 0
+    assert "realisable and reproduced: 1 of 1 witnesses (1 by a state of the witness's leaf)" in out
+
+
+def test_searched_states_lie_in_the_leaf_and_violate_the_spec(tmp_path):
+    from xain_verify.verify import lang, load_report, load_spec
+
+    mviper = REPO / "trees/crowdnav/mviper.json"
+    tree = TreePolicy.load(mviper)
+    path = tmp_path / "m.json"
+    code, _, err = run_cli("check", mviper, "--spec", "collision", "--format", "json", "-o", path)
+    assert code == 1, err
+    result = load_report(path).trees[0].results[0]
+    condition = load_spec("collision").bind(tree.schema).condition
+    searched = 0
+    for v in result.violations[:12]:
+        box = tree.leaf_boxes(domain=True, leaves=[v.leaf])
+        r = realise_in_box(v.witness, box.low[0], box.high[0], schema=tree.schema)
+        if not r.realisable:
+            continue
+        x = r.state.astype(np.float64)
+        assert ((box.low[0] <= x) & (x <= box.high[0])).all()
+        assert tree.apply(r.state[None])[0] == v.leaf
+        # The witness's obstacles at t are all there.
+        t = tree.schema.grid.indices(0)
+        assert (r.state[t] >= v.witness[t]).all()
+        out = replay(
+            tree, v.witness, v.action, steps=5, backend="fast", leaf=v.leaf, condition=condition
+        )
+        assert out["realisable"] and out["observation_equal"], out
+        assert lang.evaluate_batch(condition, out["state"][None])[0]
+        searched += out["searched"]
+    assert searched >= 6
+
+
+def test_no_search_when_the_spec_file_changed(tmp_path):
+    spec = tmp_path / "freezing.toml"
+    spec.write_text((REPO / "specs/freezing.toml").read_text())
+    report = tmp_path / "r.json"
+    assert run_cli("check", HANDBUILT, "--spec", spec, "--format", "json", "-o", report)[0] == 1
+    spec.write_text(spec.read_text() + "\n# edited\n")
+    code, out, _ = run_cli("replay", HANDBUILT, "--report", report, "--backend", "fast")
+    assert code == 1
+    assert "not realisable" in out and "is gone or has changed since" in out
 
 
 def test_goal_reached_is_a_reason():

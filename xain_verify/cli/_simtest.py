@@ -158,7 +158,10 @@ def _register_replay(sub) -> None:
         "poses the previous action implies), with the goal at the witness's distance and "
         "bearing; check that the observation equals the witness and that the tree picks "
         "the reported action, then run on for N steps and report what happens. A witness "
-        "no such scene can produce is reported as not realisable, with the reason.",
+        "no such scene can produce is reported as not realisable, with the reason; then "
+        "its leaf is searched for a state that is (the witness's frame t, earlier frames as "
+        "a still world shows them, the spec's condition true on it), and that state is "
+        "replayed instead, said plainly (--exact: the witness only).",
         epilog="Exit codes: 0 the scene reproduces the witness and the tree picks the "
         "reported action (with --all: every witness does), 1 not realisable or not "
         "reproduced, 2 bad input.",
@@ -171,6 +174,11 @@ def _register_replay(sub) -> None:
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
     p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
+    p.add_argument(
+        "--exact",
+        action="store_true",
+        help="replay the witness itself only: no search of its leaf when it is not realisable",
+    )
     p.set_defaults(func=_replay)
 
 
@@ -198,6 +206,22 @@ def _witnesses(args, tree):
     return mine[0], found
 
 
+def _conditions(treport, schema) -> dict:
+    """Per spec of the report: its bound condition, re-read from the spec file the report
+    names (with the report's parameters), or None when that file is gone or changed."""
+    from ..verify import load_spec
+
+    out = {}
+    for r in treport.results:
+        try:
+            spec = load_spec(r.path, params=r.parameters)
+        except InputError:
+            out[r.name] = None
+            continue
+        out[r.name] = spec.bind(schema).condition if spec.file_hash == r.file_hash else None
+    return out
+
+
 def _replay(args) -> ExitCode:
     from ..model import TreePolicy
     from ..simtest._replay import replay
@@ -206,21 +230,41 @@ def _replay(args) -> ExitCode:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
     tree = TreePolicy.load(args.tree)
     treport, found = _witnesses(args, tree)
+    conditions = {} if args.exact else _conditions(treport, tree.schema)
+
+    def run(name, v):
+        return replay(
+            tree,
+            v.witness,
+            v.action,
+            steps=args.steps,
+            backend=args.backend,
+            leaf=v.leaf,
+            condition=conditions.get(name),
+        )
+
     if args.all:
         if args.plot is not None:
             raise InputError("--plot needs a single witness", fix="drop --all or --plot")
         reasons: dict[str, int] = {}
-        good = 0
+        good = searched = 0
         for name, k, v in found:
-            out = replay(tree, v.witness, v.action, steps=args.steps, backend=args.backend)
+            out = run(name, v)
             ok = _reproduced(out)
             good += ok
+            searched += ok and out["searched"]
             line = out["consequence"] if ok else _failure(out)
+            if ok and out["searched"]:
+                kind = out["witness_reason"].split(":")[0]
+                line = f"[witness not realisable ({kind}); a state of its leaf replayed] {line}"
             print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
             if not ok:
                 kind = out["reason"].split(":")[0] if not out["realisable"] else _failure(out)
                 reasons[kind] = reasons.get(kind, 0) + 1
-        print(f"realisable and reproduced: {good} of {len(found)} witnesses")
+        print(
+            f"realisable and reproduced: {good} of {len(found)} witnesses"
+            + (f" ({searched} by a state of the witness's leaf)" if searched else "")
+        )
         for kind, n in sorted(reasons.items(), key=lambda kv: -kv[1]):
             print(f"  {n:4d}  {kind}")
         return ExitCode.OK if good == len(found) else ExitCode.VIOLATED
@@ -230,10 +274,21 @@ def _replay(args) -> ExitCode:
         )
     name, k, v = found[args.index]
     print(f"witness {k} of {name} (leaf {v.leaf}, action {v.action}): {treport.nonzero(v.witness)}")
-    out = replay(tree, v.witness, v.action, steps=args.steps, backend=args.backend)
+    out = run(name, v)
     if not out["realisable"]:
         print(f"not realisable: {out['reason']}")
+        if not args.exact and conditions.get(name) is None:
+            print(
+                f"(its leaf was not searched: the spec file the report names for {name} "
+                "is gone or has changed since)"
+            )
         return ExitCode.VIOLATED
+    if out["searched"]:
+        print(f"the witness is not realisable: {out['witness_reason']}")
+        print(
+            f"replaying instead a state of leaf {v.leaf} on which {name}'s condition holds: "
+            f"{treport.nonzero(out['state'])}"
+        )
     r = out["realisation"]
     g = r.layout.goal
     print(
@@ -242,10 +297,11 @@ def _replay(args) -> ExitCode:
         f", robot at t-1 {_pose(r.history[0])}"
         + (f", t-2 {_pose(r.history[1])}" if len(r.history) > 1 else "")
     )
+    what = "the searched state" if out["searched"] else "the witness"
     if out["observation_equal"]:
-        print("observation equals the witness cell for cell")
+        print(f"observation equals {what} cell for cell")
     else:
-        print(f"observation differs from the witness in {', '.join(out['mismatch'])}")
+        print(f"observation differs from {what} in {', '.join(out['mismatch'])}")
     same = out["action"] == v.action
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")

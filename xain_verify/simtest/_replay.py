@@ -47,7 +47,7 @@ from ..sim._lidar import BEAM_ANGLES, MAX_RANGE, GridFolder, cast_rays
 from ..sim._scenario import Layout
 from ..sim._scene import footprint_clearance
 
-__all__ = ["Realisation", "realise", "replay"]
+__all__ = ["Realisation", "realise", "realise_in_box", "replay"]
 
 PILLAR_RADIUS = 0.02
 _STEP = float(BEAM_ANGLES[1] - BEAM_ANGLES[0])
@@ -69,6 +69,9 @@ class Realisation:
     previous_action : int
     history : list of ndarray
         Robot poses at t-1 and t-2.
+    state : ndarray or None
+        The observation the scene produces (float32): the witness itself, or,
+        from :func:`realise_in_box`, the state found in the box.
     """
 
     realisable: bool
@@ -76,6 +79,7 @@ class Realisation:
     layout: Layout | None = None
     previous_action: int = 3
     history: list = field(default_factory=list)
+    state: np.ndarray | None = None
 
     @property
     def options(self) -> dict:
@@ -152,54 +156,116 @@ def realise(witness, *, schema, goal_tolerance: float = 0.3) -> Realisation:
         The env's goal tolerance (m).
     """
     w = np.asarray(witness, np.float64)
+    frames = _frames(w, schema)
+    return _realise(w, schema, goal_tolerance, [w[schema.feature_index("prev_action")]], frames)
+
+
+def realise_in_box(
+    witness, lo, hi, *, schema, goal_tolerance: float = 0.3, accept=None
+) -> Realisation:
+    """A scene whose observation lies in the box ``lo..hi`` and equals ``witness`` at t.
+
+    For a witness :func:`realise` finds inconsistent with the motion (an
+    obstacle at t and an empty frame t-1 in front of a robot that drove): the
+    goal and the occupied cells at t stay the witness's, the earlier frames
+    are what a still world shows from the earlier poses, constrained only by
+    the box (its cells fixed at 1 are lit, its cells fixed at 0 stay dark),
+    and the previous action is any the box allows (the witness's first).
+    Frame t is tried as the witness has it first, then with more cells lit
+    where the box allows them. The
+    returned :attr:`Realisation.state` is the observation the scene gives;
+    it lies in the box. ``accept(state) -> bool`` (e.g. the spec's condition,
+    exactly) rejects a scene and the search goes on.
+    """
+    w = np.asarray(witness, np.float64)
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    grid = schema.grid
+    t_frame = _frames(w, schema)[0]
+    n = len(grid.frames)
+    allow = [hi[grid.indices(k)] >= 1 for k in range(n)]
+    want = [t_frame | (lo[grid.indices(0)] >= 1)] + [lo[grid.indices(k)] >= 1 for k in range(1, n)]
+    i = schema.feature_index("prev_action")
+    first = w[i]
+    previous = [
+        first,
+        *(a for a in range(len(schema.actions)) if lo[i] <= a <= hi[i] and a != first),
+    ]
+    # Frame t as the witness has it first; then also lit wherever the box allows (an
+    # obstacle the box requires earlier may show at t too), ``accept`` judging the result.
+    strict = _realise(w, schema, goal_tolerance, previous, want, [t_frame, *allow[1:]], accept)
+    if strict.realisable:
+        return strict
+    loose = _realise(w, schema, goal_tolerance, previous, want, allow, accept)
+    return loose if loose.realisable else strict
+
+
+def _frames(w, schema) -> list[np.ndarray]:
+    grid = schema.grid
+    return [w[grid.indices(k)].reshape(grid.rows, grid.cols) > 0.5 for k in range(len(grid.frames))]
+
+
+def _realise(w, schema, goal_tolerance, previous, want, allow=None, accept=None) -> Realisation:
+    """The first scene, over the previous actions ``previous`` and every action from t-2
+    to t-1, whose frames light every ``want`` cell and only ``allow`` cells (default:
+    exactly ``want``) and whose state ``accept`` takes (default: any)."""
     dist = w[schema.feature_index("goal_dist")]
     bearing = w[schema.feature_index("goal_bearing")]
-    prev = w[schema.feature_index("prev_action")]
     if dist <= goal_tolerance:
         return Realisation(
             False,
             f"goal already reached: goal_dist = {dist:g} m is within the {goal_tolerance:g} m "
             "goal tolerance, so the episode has ended before the policy acts",
         )
-    if not float(prev).is_integer() or not 0 <= prev < len(schema.actions):
-        return Realisation(False, f"prev_action = {prev:g} is not an action index")
-    prev = int(prev)
-    grid = schema.grid
-    frames = [
-        w[grid.indices(k)].reshape(grid.rows, grid.cols) > 0.5 for k in range(len(grid.frames))
-    ]
-    p0 = np.zeros(3)
-    a = schema.actions[prev]
-    p1 = _before(p0, a.v, a.w)
+    bad = [p for p in previous if not float(p).is_integer() or not 0 <= p < len(schema.actions)]
+    if bad:
+        return Realisation(False, f"prev_action = {bad[0]:g} is not an action index")
+    allow = want if allow is None else allow
     b = float(np.clip(bearing, -math.pi, math.pi))
     goal = np.array([dist * math.cos(b), dist * math.sin(b)])
-    order = [prev, schema.action_index("stop"), *range(len(schema.actions))]
+    p0 = np.zeros(3)
     first_reason = None
-    for a2 in dict.fromkeys(order):
-        act = schema.actions[a2]
-        poses = [p0, p1, _before(p1, act.v, act.w)][: len(frames)]
-        circles, reason = _place(poses, frames, schema)
-        if circles is not None:
-            layout = Layout(
-                start=p0,
-                goal=goal,
-                boxes=np.zeros((0, 5)),
-                circles=circles,
-                routes=[],
-                speeds=np.zeros(0),
-                radii=np.zeros(0),
-            )
-            return Realisation(True, "", layout, prev, [p.copy() for p in poses[1:]])
-        first_reason = first_reason or reason
+    for prev in (int(p) for p in previous):
+        a = schema.actions[prev]
+        p1 = _before(p0, a.v, a.w)
+        order = [prev, schema.action_index("stop"), *range(len(schema.actions))]
+        for a2 in dict.fromkeys(order):
+            act = schema.actions[a2]
+            poses = [p0, p1, _before(p1, act.v, act.w)][: len(want)]
+            circles, reason, got = _place(poses, want, allow, schema)
+            if circles is not None:
+                layout = Layout(
+                    start=p0,
+                    goal=goal,
+                    boxes=np.zeros((0, 5)),
+                    circles=circles,
+                    routes=[],
+                    speeds=np.zeros(0),
+                    radii=np.zeros(0),
+                )
+                state = w.astype(np.float32)
+                state[schema.feature_index("prev_action")] = prev
+                grid = schema.grid
+                for k, frame in enumerate(got):
+                    state[grid.indices(k)] = frame
+                if accept is not None and not accept(state):
+                    first_reason = first_reason or "no scene found satisfies the condition"
+                    continue
+                return Realisation(
+                    True, "", layout, prev, [p.copy() for p in poses[1:]], state=state
+                )
+            first_reason = first_reason or reason
     return Realisation(False, first_reason + " (tried every action from t-2 to t-1)")
 
 
-def _place(poses, frames, schema):
-    """Pillars that light exactly ``frames`` from ``poses``, or ``(None, reason)``."""
+def _place(poses, want, allow, schema):
+    """Pillars that, from ``poses``, light every cell of ``want`` and no cell outside
+    ``allow`` (per frame, rows x cols bool): ``(circles, "", frames lit)`` or
+    ``(None, reason, None)``."""
     geo = _Geometry(schema.grid)
     grid = schema.grid
     rho = PILLAR_RADIUS
-    wanted = {(k, r, c) for k, f in enumerate(frames) for r, c in zip(*np.nonzero(f), strict=True)}
+    frames = allow  # a pillar is safe when every cell it may light is allowed
+    wanted = {(k, r, c) for k, f in enumerate(want) for r, c in zip(*np.nonzero(f), strict=True)}
     # Candidates: pillars centred on every other beam of each wanted cell, at a few ranges.
     cands, covers, trouble = [], [], {}
     for k, r, c in sorted(wanted):
@@ -259,30 +325,46 @@ def _place(poses, frames, schema):
             why = trouble[(k, r, c)]
             if why["spill"]:
                 j, cell = max(why["spill"], key=why["spill"].get)
-                return None, (
-                    f"frames inconsistent with the motion: every obstacle in {name(k, r, c)} "
-                    f"would also show in {name(j, *cell)}, which is free"
+                return (
+                    None,
+                    (
+                        f"frames inconsistent with the motion: every obstacle in {name(k, r, c)} "
+                        f"would also show in {name(j, *cell)}, which is free"
+                    ),
+                    None,
                 )
             if why["footprint"]:
-                return None, (
-                    f"{name(k, r, c)} lies inside the robot's footprint: no "
-                    f"{PILLAR_RADIUS * 100:g} cm pillar fits in its part outside (a collision)"
+                return (
+                    None,
+                    (
+                        f"{name(k, r, c)} lies inside the robot's footprint: no "
+                        f"{PILLAR_RADIUS * 100:g} cm pillar fits in its part outside (a collision)"
+                    ),
+                    None,
                 )
-            return None, f"no obstacle can light {name(k, r, c)} alone"
+            return None, f"no obstacle can light {name(k, r, c)} alone", None
         circles = np.array([[*cands[i], rho] for i in chosen])
-        lit = set()
+        lit, sensed = set(), []
         for j, p in enumerate(poses):
             got = _frame_at(schema, p, circles)
             extra = got & ~frames[j]
             if extra.any():
                 r, c = map(int, np.argwhere(extra)[0])
-                return None, f"a free cell {name(j, r, c)} is lit by the obstacles of other cells"
+                return (
+                    None,
+                    f"a free cell {name(j, r, c)} is lit by the obstacles of other cells",
+                    None,
+                )
             lit |= {(j, int(r), int(c)) for r, c in np.argwhere(got)}
+            sensed.append(got)
     missing = wanted - lit
     if missing:
         k, r, c = sorted(missing)[0]
-        return None, f"{name(k, r, c)} is hidden behind nearer hits on every beam through it"
-    return np.array([[*cands[i], rho] for i in chosen]).reshape(-1, 3), ""
+        return None, f"{name(k, r, c)} is hidden behind nearer hits on every beam through it", None
+    circles = np.array([[*cands[i], rho] for i in chosen]).reshape(-1, 3)
+    if not chosen:  # no pillar: every frame is empty
+        sensed = [np.zeros((grid.rows, grid.cols), dtype=bool) for _ in poses]
+    return circles, "", sensed
 
 
 def _frame_at(schema, pose, circles) -> np.ndarray:
@@ -292,27 +374,64 @@ def _frame_at(schema, pose, circles) -> np.ndarray:
     return GridFolder(grid)(ranges).reshape(grid.rows, grid.cols) > 0.5
 
 
-def replay(tree, witness, action: str, *, steps: int = 50, backend: str = "pybullet"):
+def replay(
+    tree,
+    witness,
+    action: str,
+    *,
+    steps: int = 50,
+    backend: str = "pybullet",
+    leaf: int | None = None,
+    condition=None,
+):
     """Realise a witness, check it in the simulator, and run the tree on from it.
+
+    With ``leaf`` and ``condition`` (the violation's leaf and the bound spec's
+    condition), a witness that is not realisable is not the end: the leaf's
+    box is searched (:func:`realise_in_box`) for a realisable state with the
+    witness's frame t on which the condition holds exactly, and that state is
+    replayed instead (``searched``; ``witness_reason`` says why the witness
+    itself was not realisable).
 
     Returns
     -------
     dict
-        ``realisable``, ``reason``; when realisable also ``observation_equal``
-        (every grid cell and the previous action equal, goal distance and
-        bearing within float32 rounding), ``mismatch`` (feature names that
-        differ), ``action`` (the tree's choice in the scene), ``reported``
-        (the witness's action), ``consequence`` (a sentence),
-        ``trajectory`` and ``realisation``.
+        ``realisable``, ``reason``, ``searched``; when realisable also
+        ``state`` (what was replayed), ``observation_equal`` (every grid cell
+        and the previous action equal, goal distance and bearing within
+        float32 rounding), ``mismatch`` (feature names that differ),
+        ``action`` (the tree's choice in the scene), ``reported`` (the
+        witness's action), ``consequence`` (a sentence), ``trajectory`` and
+        ``realisation``.
     """
     from ..sim import CrowdNavEnv
     from ..sim.metrics import Trajectory, freeze_events, step_lengths
+    from ..verify import lang
 
     schema = tree.schema
     r = realise(witness, schema=schema)
-    out = {"realisable": r.realisable, "reason": r.reason, "realisation": r}
+    out = {"realisable": r.realisable, "reason": r.reason, "realisation": r, "searched": False}
+    if not r.realisable and leaf is not None and condition is not None:
+        box = tree.leaf_boxes(domain=True, leaves=[int(leaf)])
+
+        def violates(state):
+            x = state[None]
+            return bool(tree.apply(x)[0] == leaf and lang.evaluate_batch(condition, x)[0])
+
+        found = realise_in_box(witness, box.low[0], box.high[0], schema=schema, accept=violates)
+        if found.realisable:
+            out.update(
+                realisable=True,
+                searched=True,
+                witness_reason=r.reason,
+                reason="",
+                realisation=found,
+            )
+            r = found
     if not r.realisable:
         return out
+    witness = r.state
+    out["state"] = witness
     env = CrowdNavEnv(
         scenario=_empty_scenario(r.layout.goal), backend=backend, action_set=10, max_steps=steps
     )
