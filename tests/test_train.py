@@ -331,6 +331,32 @@ def test_training_is_seeded(tmp_path):
     assert all(hashes[0][n] == hashes[1][n] for n in hashes[0])
 
 
+def test_select_last_outputs_the_last_checkpoint(tmp_path):
+    # A run whose best evaluation is not its last: the output follows `select`.
+    config = _cartpole(curriculum={"stop_success": 1.01})
+    ck = tmp_path / "ck"
+    train(config, output=tmp_path / "best.zip", checkpoint_dir=ck, progress=False)
+    log = [json.loads(x) for x in (ck / "train.log").read_text().splitlines()]
+    train(
+        _cartpole(total_timesteps=12288, curriculum={"stop_success": 1.01}),
+        output=tmp_path / "last.zip",
+        checkpoint_dir=ck,
+        resume=True,
+        progress=False,
+        select="last",
+    )
+    last = load_expert(tmp_path / "last.zip")
+    ckpt = load_expert(ck / "checkpoint.zip")
+    assert last.meta["provenance"]["timesteps"] == 12288
+    assert last.meta["provenance"]["selected"] == "last"
+    assert last.meta["provenance"]["selected_evaluation"]["timesteps"] == 12288
+    a, b = last.policy.state_dict(), ckpt.policy.state_dict()
+    assert all(a[n].numpy().tobytes() == b[n].numpy().tobytes() for n in a)
+    assert len(log) == 2
+    with pytest.raises(ValueError, match="select"):
+        train(config, output=tmp_path / "x.zip", checkpoint_dir=ck, progress=False, select="worst")
+
+
 def test_pretraining_shows_a_progress_bar_and_logs_through_it(capsys):
     from tqdm import tqdm
 

@@ -48,6 +48,12 @@ def register(sub) -> None:
         help="checkpoints and train.log (default: runs/train-CONFIG[-quick])",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--select",
+        choices=["best", "last"],
+        default="best",
+        help="the output: the best evaluation on the final stage (default) or the last checkpoint",
+    )
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="expert .zip to write")
     p.set_defaults(func=_train)
 
@@ -153,8 +159,9 @@ def _train(args) -> ExitCode:
         checkpoint_dir=ckdir,
         resume=args.resume,
         progress=not args.no_progress,
+        select=args.select,
     )
-    last = summary["best"] or summary["last_evaluation"] or {}
+    last = (summary["best"] if args.select == "best" else None) or summary["last_evaluation"] or {}
     print(
         f"wrote {printable(output)}: {summary['timesteps']:,} steps in "
         f"{summary['wall_seconds']:.0f} s ({summary['stop_reason']}), stage {last.get('stage')}, "

@@ -204,6 +204,7 @@ def train(
     resume: bool = False,
     progress: bool = True,
     log=None,
+    select: str = "best",
 ) -> dict:
     """Train a PPO expert over ``config``'s curriculum and write the expert file.
 
@@ -214,7 +215,8 @@ def train(
     ``total_timesteps``, at the wall budget, or when the final stage reaches
     ``stop_success``. A checkpoint (weights, optimizer, trainer state) is
     written after each evaluation; the best evaluation on the final stage is
-    kept as ``best.zip`` and becomes the output.
+    kept as ``best.zip`` and becomes the output (``select="last"``: the last
+    checkpoint instead).
 
     Parameters
     ----------
@@ -229,12 +231,18 @@ def train(
         Show a progress bar on stderr.
     log : callable, optional
         Receives one human-readable line per evaluation (default: stderr).
+    select : {"best", "last"}, default="best"
+        Which checkpoint becomes the output: the best evaluation on the final
+        stage, or the last one (for an expert made for a behaviour other than
+        success, such as the freezing expert of Table II).
 
     Returns
     -------
     dict
         Summary: timesteps, wall seconds, final stage, last evaluation, output hash.
     """
+    if select not in ("best", "last"):
+        raise ValueError(f"select must be 'best' or 'last', got {select!r}")
     import torch as th
     from stable_baselines3 import PPO
     from tqdm import tqdm
@@ -398,7 +406,7 @@ def train(
     if time.monotonic() >= deadline and stop_reason == "timesteps":
         stop_reason = "wall budget"
     best = ckdir / BEST
-    source = best if best.exists() else ckdir / CHECKPOINT
+    source = best if best.exists() and select == "best" else ckdir / CHECKPOINT
     if not source.exists():
         save(source)
     # The output is the checkpoint without optimizer or trainer state.
@@ -411,7 +419,9 @@ def train(
         "timesteps_total": int(model.num_timesteps),
         "wall_seconds_total": round(time.monotonic() - started, 1),
         "evaluations": state["history"],
-        "selected_evaluation": state["best"] or (state["history"] or [None])[-1],
+        "selected": select,
+        "selected_evaluation": (state["best"] if select == "best" else None)
+        or (state["history"] or [None])[-1],
         "pretrain": state.get("pretrain"),
     }
     for key in ("format", "format_version", "observation", "n_actions"):
