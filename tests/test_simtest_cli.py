@@ -53,8 +53,11 @@ def test_nothing_failing_exits_0(tmp_path):
     "args, message",
     [
         (["nowhere.json"], "no such policy file"),
-        ([TREE, "--examples", "0"], "--examples must be at least 1"),
-        ([TREE, "--jobs", "0"], "--jobs must be at least 1"),
+        ([TREE, "--examples", "0"], "--examples: must be at least 1"),
+        ([TREE, "--examples", "100001"], "--examples: must be at most 100,000"),
+        ([TREE, "--jobs", "0"], "--jobs: must be at least 1"),
+        ([TREE, "--jobs", "65"], "--jobs: must be at most 64"),
+        ([TREE, "--seed", "-1"], "--seed: must be at least 0"),
         ([TREE, "--scenario", "nowhere"], "unknown scenario"),
         ([TREE, "--property", "fast"], "invalid choice"),
         ([TREE, "--out", TREE], "--out exists and is not a folder"),

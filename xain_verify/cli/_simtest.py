@@ -7,11 +7,17 @@ import os
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_dir, file_sha256
+from .._limits import MAX_ENVS, MAX_SEED
 from ..exceptions import ExitCode, InputError
+from . import int_option
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
+#: Drawn worlds per search (each is at least one episode per property).
+MAX_EXAMPLES = 100_000
+#: Episode processes, as many as a training run's envs at most.
+MAX_JOBS = MAX_ENVS
 
 
 def register(sub) -> None:
@@ -46,12 +52,27 @@ def _register_simtest(sub) -> None:
         help="draw the random parts of this scenario (e.g. utrap, stage3, a .toml); "
         "default: random walled 8 x 8 m arenas",
     )
-    p.add_argument("--examples", type=int, default=100, help="worlds to draw (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="hypothesis seed (default 0)")
+    p.add_argument(
+        "--examples",
+        type=int_option(low=1, high=MAX_EXAMPLES),
+        default=100,
+        help=f"worlds to draw (default 100, at most {MAX_EXAMPLES:,})",
+    )
+    p.add_argument(
+        "--seed",
+        type=int_option(low=0, high=MAX_SEED),
+        default=0,
+        help="hypothesis seed (default 0)",
+    )
     p.add_argument(
         "--out", type=Path, default=Path("simtest-out"), help="output folder (default simtest-out)"
     )
-    p.add_argument("--jobs", type=int, default=1, help="episode processes (default 1)")
+    p.add_argument(
+        "--jobs",
+        type=int_option(low=1, high=MAX_JOBS),
+        default=1,
+        help=f"episode processes (default 1, at most {MAX_JOBS})",
+    )
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_simtest)
@@ -64,10 +85,6 @@ def _simtest(args) -> ExitCode:
     from ..simtest import search
     from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
 
-    if args.examples < 1:
-        raise InputError(f"--examples must be at least 1, got {args.examples}")
-    if args.jobs < 1:
-        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     check_output_dir(args.out, option="--out")
     from ..sim import CrowdNavEnv
 
