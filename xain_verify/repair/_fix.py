@@ -627,22 +627,29 @@ def fix(
     """
     t0 = time.perf_counter()
     bound = _prepare(tree, specs, params)
-    checked = [b.spec for b in bound]
     # The realizer allocates hundreds of thousands of small objects (parts, node dicts)
     # and makes no reference cycles: the cyclic collector would only rescan them (about a
     # tenth of a large repair's time), and reference counting frees them all the same.
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        return _fix(tree, bound, checked, timeout, max_rounds, split_moving, t0)
+        return _fix(
+            tree,
+            bound,
+            timeout=timeout,
+            max_rounds=max_rounds,
+            split_moving=split_moving,
+            started=t0,
+        )
     finally:
         if gc_was_enabled:
             gc.enable()
 
 
-def _fix(tree, bound, checked, timeout, max_rounds, split_moving, t0) -> FixResult:
-    """:func:`fix` after its specs are prepared."""
+def _fix(tree, bound, *, timeout, max_rounds, split_moving, started) -> FixResult:
+    """:func:`fix` after its specs are prepared (``started``: its start time)."""
     schema = tree.schema
+    checked = [b.spec for b in bound]
     vacuity = None
 
     def verify(t, proven=None):
@@ -737,7 +744,7 @@ def _fix(tree, bound, checked, timeout, max_rounds, split_moving, t0) -> FixResu
         conflict=conflict,
         rounds=rounds,
         exit_code=exit_code,
-        time_s=time.perf_counter() - t0,
+        time_s=time.perf_counter() - started,
         original=tree,
     )
 
