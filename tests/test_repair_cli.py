@@ -30,10 +30,11 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     code, stdout, err = run_cli("fix", HANDBUILT, "-o", out, "--certificate", cert, "--report", rep)
     assert code == 0, err
     # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the spec's assumption
-    # (goal_dist > 0.3); its stillness is decided over the rest of the leaf, as the
-    # paper's whole-leaf fix does.
-    assert "1 of 19 nodes modified; 1 leaves split (+2 nodes)" in stdout
-    assert "leaf 18 [freezing#1]: stop -> subtree (stop, rotate-left)" in stdout
+    # (goal_dist > 0.3) and on the previous action (rules 1-2 keep a turn on the spot
+    # going); its stillness is decided over the rest of the leaf, as the paper's
+    # whole-leaf fix does.
+    assert "1 of 19 nodes modified; 1 leaves split (+18 nodes)" in stdout
+    assert "leaf 18 [freezing#1, freezing#2, freezing#3]: stop -> subtree" in stdout
     fixed = TreePolicy.load(out)
     parent = TreePolicy.load(HANDBUILT)
     prov = fixed.provenance
@@ -41,45 +42,54 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     assert prov["parent"]["content_hash"] == parent.content_hash
     (change,) = prov["changes"]
     assert change["leaf"] == 18 and change["old_action"] == "stop"
-    assert change["new"] == {
-        "feature": "goal_dist",
-        "threshold": float(np.nextafter(np.float32(0.3), np.float32(0))),  # float32 below 0.3
-        "left": "stop",
-        "right": "rotate-left",
-    }
-    assert change["specs"] == ["freezing"] and change["rules"] == ["freezing#1"]
+    assert change["new"]["feature"] == "goal_dist" and change["new"]["left"] == "stop"
+    assert change["new"]["threshold"] == float(np.nextafter(np.float32(0.3), np.float32(0)))
+    assert change["specs"] == ["freezing"]
+    assert change["rules"] == ["freezing#1", "freezing#2", "freezing#3"]
     assert any("decided at the part's known obstacles" in a for a in change["decided_over_box"])
     assert json.loads(cert.read_text())["trees"][0]["content_hash"] == fixed.content_hash
     assert run_cli("check", out)[0] == 0
-    # Where the scene is still, the same action as the paper's whole-leaf fix (the
-    # hand-repaired twin); everywhere else, the original tree's action.
+    # Where the scene is still: a robot already turning right on the spot keeps turning
+    # right (rule 2); otherwise the same action as the paper's whole-leaf fix (the
+    # hand-repaired twin, rotate-left: the obstacle is on the right); everywhere else,
+    # the original tree's action.
     twin = TreePolicy.load(REPO / "trees/examples/handbuilt_repaired.json")
-    X = parent.schema.sample(20_000, random_state=0)
+    schema = parent.schema
+    X = schema.sample(20_000, random_state=0)
     X[:, 73:143] = X[:, 3:73]
     X[:, 143:213] = X[:, 3:73]  # still: three equal frames
     X = X[X[:, 0] > 0.3]  # the specs assume goal_dist > 0.3
-    assert np.array_equal(fixed.predict(X), twin.predict(X))
-    Y = parent.schema.sample(20_000, random_state=1)
+    right = np.isin(
+        X[:, 2], [schema.action_index(a) for a in ("rotate-right", "slow-rotate-right")]
+    )
+    in_leaf = parent.apply(X) == 18
+    assert right.any() and (in_leaf & right).any() and (in_leaf & ~right).any()
+    assert np.array_equal(fixed.predict(X[~right]), twin.predict(X[~right]))
+    assert (fixed.predict(X[in_leaf & right]) == schema.action_index("rotate-right")).all()
+    Y = schema.sample(20_000, random_state=1)
     moved = parent.apply(Y) != 18
     assert np.array_equal(fixed.predict(Y[moved]), parent.predict(Y[moved]))
 
 
 def test_split_moving_keeps_stop_where_a_known_obstacle_moved(tmp_path):
     out = tmp_path / "fixed.json"
-    code, stdout, err = run_cli("fix", HANDBUILT, "-o", out, "--split-moving")
+    code, _, err = run_cli("fix", HANDBUILT, "-o", out, "--split-moving")
     assert code == 0, err
     # Also split on the frame the path leaves open: where the obstacle ahead was not
     # there at t-2 the scene moves and stop is allowed.
-    assert "1 of 19 nodes modified; 1 leaves split (+4 nodes)" in stdout
     fixed = TreePolicy.load(out)
     (change,) = fixed.provenance["changes"]
     assert fixed.provenance["split_moving"] is True
-    assert change["new"]["right"] == {
-        "feature": "occ[t-2][r0][c4]",
-        "threshold": 0.5,
-        "left": "stop",
-        "right": "rotate-left",
-    }
+    assert change["new"]["right"]["feature"] == "occ[t-2][r0][c4]"
+    assert change["new"]["right"]["left"] == "stop"
+    # The moving part keeps stop: the obstacle ahead was not there at t-2.
+    schema = fixed.schema
+    x = np.zeros(schema.n_features, np.float32)
+    x[0], x[2] = 2.0, schema.action_index("rotate-left")
+    x[schema.grid.index(0, 0, 4)] = x[schema.grid.index(1, 0, 4)] = 1
+    assert fixed.predict(x[None])[0] == schema.action_index("stop")
+    x[schema.grid.index(2, 0, 4)] = 1  # still: rule 1 keeps the left turn going
+    assert fixed.predict(x[None])[0] == schema.action_index("rotate-left")
     assert run_cli("check", out)[0] == 0
 
 
@@ -87,7 +97,7 @@ def test_fix_json_summary(tmp_path):
     code, stdout, _ = run_cli("fix", HANDBUILT, "-o", tmp_path / "f.json", "--format", "json")
     doc = json.loads(stdout)
     assert code == 0 and doc["verdict"] == "certified"
-    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 21
+    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 37
     assert doc["summary"]["line"].startswith("1 of 19 nodes modified")
 
 
