@@ -161,7 +161,7 @@ def _train(args) -> ExitCode:
         progress=not args.no_progress,
         select=args.select,
     )
-    last = (summary["best"] if args.select == "best" else None) or summary["last_evaluation"] or {}
+    last = summary["selected_evaluation"] or {}
     print(
         f"wrote {printable(output)}: {summary['timesteps']:,} steps in "
         f"{summary['wall_seconds']:.0f} s ({summary['stop_reason']}), stage {last.get('stage')}, "

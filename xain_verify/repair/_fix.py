@@ -142,11 +142,17 @@ class _Bound:
 
     spec: Spec
     bound: object  # the BoundSpec the check engine takes
-    condition: object
-    forbidden: frozenset
     rules: tuple
     programs: dict = field(default_factory=dict)
     points: dict = field(default_factory=dict)
+
+    @property
+    def condition(self):
+        return self.bound.condition
+
+    @property
+    def forbidden(self) -> frozenset:
+        return self.bound.forbidden
 
     def program(self, ir, schema) -> Program:
         # Keyed by the IR itself (frozen, structural equality): rounds rebuild the same
@@ -170,9 +176,7 @@ def _prepare(tree, specs, params) -> list[_Bound]:
     for spec in chosen:
         spec = spec.spec if hasattr(spec, "spec") else spec
         bound = spec.bind(tree.schema)
-        out.append(
-            _Bound(spec, bound, bound.condition, bound.forbidden, bind_repair(spec, tree.schema))
-        )
+        out.append(_Bound(spec, bound, bind_repair(spec, tree.schema)))
     return out
 
 

@@ -264,7 +264,6 @@ def _place(poses, want, allow, schema):
     geo = _Geometry(schema.grid)
     grid = schema.grid
     rho = PILLAR_RADIUS
-    frames = allow  # a pillar is safe when every cell it may light is allowed
     wanted = {(k, r, c) for k, f in enumerate(want) for r, c in zip(*np.nonzero(f), strict=True)}
     # Candidates: pillars centred on every other beam of each wanted cell, at a few ranges.
     cands, covers, trouble = [], [], {}
@@ -283,7 +282,7 @@ def _place(poses, want, allow, schema):
                 cov, safe = set(), True
                 for j, p in enumerate(poses):
                     cells, hit = geo.seen(p, cx, cy, rho)
-                    bad = [] if cells is None else [x for x in cells if not frames[j][x]]
+                    bad = [] if cells is None else [x for x in cells if not allow[j][x]]
                     if cells is None or bad:
                         safe = False
                         if (
@@ -347,7 +346,7 @@ def _place(poses, want, allow, schema):
         lit, sensed = set(), []
         for j, p in enumerate(poses):
             got = _frame_at(schema, p, circles)
-            extra = got & ~frames[j]
+            extra = got & ~allow[j]
             if extra.any():
                 r, c = map(int, np.argwhere(extra)[0])
                 return (

@@ -239,7 +239,8 @@ def train(
     Returns
     -------
     dict
-        Summary: timesteps, wall seconds, final stage, last evaluation, output hash.
+        Summary: timesteps, wall seconds, final stage, the last, best and selected
+        evaluations, output hash.
     """
     if select not in ("best", "last"):
         raise ValueError(f"select must be 'best' or 'last', got {select!r}")
@@ -409,6 +410,8 @@ def train(
     source = best if best.exists() and select == "best" else ckdir / CHECKPOINT
     if not source.exists():
         save(source)
+    last = state["history"][-1] if state["history"] else None
+    selected = (state["best"] if select == "best" else None) or last
     # The output is the checkpoint without optimizer or trainer state.
     chosen = load_expert(source)
     meta = dict(chosen.meta)
@@ -420,8 +423,7 @@ def train(
         "wall_seconds_total": round(time.monotonic() - started, 1),
         "evaluations": state["history"],
         "selected": select,
-        "selected_evaluation": (state["best"] if select == "best" else None)
-        or (state["history"] or [None])[-1],
+        "selected_evaluation": selected,
         "pretrain": state.get("pretrain"),
     }
     for key in ("format", "format_version", "observation", "n_actions"):
@@ -433,8 +435,9 @@ def train(
         "wall_seconds": round(time.monotonic() - started, 1),
         "stage": state["stage"],
         "stop_reason": stop_reason,
-        "last_evaluation": state["history"][-1] if state["history"] else None,
+        "last_evaluation": last,
         "best": state["best"],
+        "selected_evaluation": selected,
         "output": str(output),
         "sha256": digest,
     }
