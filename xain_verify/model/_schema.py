@@ -35,6 +35,7 @@ __all__ = [
     "Action",
     "Feature",
     "Grid",
+    "Robot",
     "Schema",
     "available_schemas",
     "load_schema",
@@ -104,6 +105,26 @@ class Action:
 
 
 @dataclass(frozen=True)
+class Robot:
+    """The robot's footprint and control period (a schema's optional ``[robot]`` table).
+
+    The footprint is a ``length_m x width_m`` rectangle centred on the pose, its
+    length along the heading; the grid's rings and sectors are measured from the
+    same centre (the lidar's origin). Each action is held for
+    ``control_period_s`` seconds. Spec generation reads these
+    (:func:`xain_verify.specgen.footprint_cells`); they are not part of
+    :attr:`Schema.hash`, which covers what a tree's routing and actions mean
+    (features, grid, actions), so adding them leaves every recorded tree valid.
+    A generated spec records the geometry it assumed in its own text, and a
+    certificate records that file's hash.
+    """
+
+    length_m: float
+    width_m: float
+    control_period_s: float
+
+
+@dataclass(frozen=True)
 class Grid:
     """A radial occupancy grid repeated over several frames.
 
@@ -160,6 +181,7 @@ class Schema:
         actions: tuple[Action, ...],
         grid: Grid | None,
         source: str | None = None,
+        robot: Robot | None = None,
     ) -> None:
         self.name = name
         self.version = version
@@ -168,6 +190,8 @@ class Schema:
         self.actions = actions
         self.grid = grid
         self.source = source
+        #: The footprint and control period, or None when the file has no ``[robot]`` table.
+        self.robot = robot
         self._feature_index = {f.name: i for i, f in enumerate(features)}
         self._action_index = {a.name: a.index for a in actions}
 
@@ -354,7 +378,9 @@ class _SchemaParser(TableReader):
 
     def parse(self) -> Schema:
         d = self.table(
-            self.data, "", {"name", "version", "description", "features", "grid", "actions"}
+            self.data,
+            "",
+            {"name", "version", "description", "features", "grid", "actions", "robot"},
         )
         name = self.get(d, "name", str, "")
         if not NAME_PATTERN.fullmatch(name):
@@ -410,7 +436,18 @@ class _SchemaParser(TableReader):
             actions=tuple(actions),
             grid=grid,
             source=str(self.path),
+            robot=self.robot(self.get(d, "robot", dict, "")) if "robot" in d else None,
         )
+
+    def robot(self, t: dict) -> Robot:
+        self.table(t, "robot", {"length_m", "width_m", "control_period_s"})
+        values = {}
+        for key in ("length_m", "width_m", "control_period_s"):
+            x = float(self.get(t, key, (int, float), "robot"))
+            if not (math.isfinite(x) and 0 < x <= 100):
+                raise self.error(f"robot.{key}", f"expected a number in (0, 100], got {x!r}")
+            values[key] = x
+        return Robot(**values)
 
     def feature(self, i: int, t) -> Feature:
         where = f"features[{i}]"
