@@ -7,5 +7,13 @@
 """
 
 from ._footprint import TOLERANCE_M, SweptCells, beam_angles, footprint_cells
+from ._write import cells_expression, footprint_specs
 
-__all__ = ["TOLERANCE_M", "SweptCells", "beam_angles", "footprint_cells"]
+__all__ = [
+    "TOLERANCE_M",
+    "SweptCells",
+    "beam_angles",
+    "cells_expression",
+    "footprint_cells",
+    "footprint_specs",
+]

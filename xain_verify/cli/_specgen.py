@@ -1,0 +1,77 @@
+"""``spec footprint``: spec files derived from the robot's geometry."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .._io import atomic_write_text, check_output_dir
+from ..exceptions import ExitCode, InputError
+from . import float_option
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "spec",
+        help="generate spec files (footprint: the cells each action sweeps)",
+        description="Generate spec files from a schema.",
+    )
+    kinds = p.add_subparsers(dest="kind", metavar="KIND", parser_class=type(p))
+    kinds.required = True
+    f = kinds.add_parser(
+        "footprint",
+        help="one spec per swept-cell set: forbid an action where a cell its footprint "
+        "sweeps within the horizon is occupied at t",
+        description="From the schema's [robot] footprint and control period, each action's "
+        "(v, w) and the grid's ring and sector edges, compute a sound over-approximation of "
+        "the grid cells the footprint sweeps within the horizon, and write one spec per "
+        "group of actions with the same swept set (footprint-ACTION.toml), each with a "
+        "[repair] that takes an action whose own swept set is clear.",
+        epilog="Exit codes: 0 written, 2 bad input (nothing written).",
+    )
+    f.add_argument("-s", "--schema", required=True, metavar="NAME|FILE")
+    f.add_argument(
+        "--horizon",
+        type=float_option(low=0.0, low_open=True),
+        metavar="S",
+        help="seconds each action is held (default: the schema's control period)",
+    )
+    f.add_argument(
+        "--margin",
+        type=float_option(low=0.0, high=1.0),
+        default=0.0,
+        metavar="M",
+        help="metres of clearance kept around the moving footprint (default 0)",
+    )
+    f.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=Path,
+        metavar="DIR",
+        help="folder to write the spec files into (created if missing; existing "
+        "footprint-*.toml files there are replaced)",
+    )
+    f.set_defaults(func=_footprint)
+
+
+def _footprint(args) -> ExitCode:
+    from ..model import load_schema
+    from ..specgen import footprint_specs
+
+    out = check_output_dir(args.output, option="-o")
+    schema = load_schema(args.schema)
+    files, swept = footprint_specs(schema, horizon=args.horizon, margin=args.margin)
+    if not files:
+        raise InputError(f"no action of schema {schema.name!r} moves: nothing to forbid")
+    check_output_dir(out, option="-o", create=True)  # only once everything is computed
+    for name, text in files.items():
+        atomic_write_text(out / name, text)
+    for s in swept:
+        over = len(s.over_approximated)
+        unseen = "; also sweeps behind the field of view (unseen)" if s.unobserved else ""
+        print(
+            f"{s.action}: {len(s.cells)} cells ({over} over-approximated: not reached by a "
+            f"dense sample of the sweep){unseen}"
+        )
+    print(f"wrote {len(files)} spec files to {out}")
+    return ExitCode.OK
