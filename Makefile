@@ -21,11 +21,17 @@ install: $(STAMP)
 # tree before and after repair and the reactive baseline on the held-out suite.
 # `check` exits 1 on a violated spec; that is a finding, not a failure of the demo.
 XV := $(PYTHON) -P -m xain_verify
+# The default specs and the strict ones (specs/strict/, opt-in), in the order `fix`
+# applies them (sorted by name, as the default set is).
+DEMO_SPECS := --spec blocking --spec collision --spec specs/strict/dither-left.toml \
+	--spec specs/strict/dither-right.toml --spec specs/strict/footprint-forward.toml \
+	--spec specs/strict/footprint-forward-left.toml \
+	--spec specs/strict/footprint-forward-right.toml --spec freezing --spec goal-ahead-idle
 demo: $(STAMP)
 	mkdir -p runs/demo
 	$(XV) show trees/crowdnav/mviper.json
 	$(XV) check trees/crowdnav/mviper.json --show 3 || [ $$? -eq 1 ]
-	$(XV) fix trees/crowdnav/mviper.json -o runs/demo/xain.json \
+	$(XV) fix trees/crowdnav/mviper.json -o runs/demo/xain.json $(DEMO_SPECS) \
 		--certificate runs/demo/xain.cert.json --report runs/demo/xain.report.json --show 3
 	cmp runs/demo/xain.json trees/crowdnav/xain.json
 	$(XV) verify-certificate runs/demo/xain.cert.json runs/demo/xain.json

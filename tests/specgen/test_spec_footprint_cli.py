@@ -30,9 +30,9 @@ def test_writes_one_checkable_spec_per_swept_set(tmp_path):
         (cells,) = {swept[schema.action_names[a]] for a in bound.forbidden}
         assert cells and spec.repair
         assert all(f"occ[t][{r}]" in spec._condition[1].text for r, _ in cells)
-    # They check a shipped tree (which, certified against `collision`, still sweeps
-    # occupied cells: the side collisions the footprint specs exist for).
-    tree = TreePolicy.load(REPO / "trees/crowdnav/xain.json")
+    # They check a shipped tree: M-VIPER's drives forward-left into occupied cells
+    # beside it, which `collision`'s front cone never reads.
+    tree = TreePolicy.load(REPO / "trees/crowdnav/mviper.json")
     report = check([tree], [load_spec(out / "footprint-forward-left.toml")])
     assert report.trees[0].results[0].violations
 

@@ -28,7 +28,22 @@ def register(sub) -> None:
         "[repair] that takes an action whose own swept set is clear.",
         epilog="Exit codes: 0 written, 2 bad input (nothing written).",
     )
-    f.add_argument("-s", "--schema", required=True, metavar="NAME|FILE")
+    f.add_argument(
+        "-s",
+        "--schema",
+        required=True,
+        action="append",
+        metavar="NAME|FILE",
+        help="schema (repeatable: schemas with the same robot, grid and actions share files)",
+    )
+    f.add_argument(
+        "--tag",
+        action="append",
+        default=[],
+        metavar="TAG",
+        help="only actions with this tag get a spec (repeatable; default: every moving "
+        "action); the others stay allowed everywhere, so repairs may use them unguarded",
+    )
     f.add_argument(
         "--horizon",
         type=float_option(low=0.0, low_open=True),
@@ -59,10 +74,12 @@ def _footprint(args) -> ExitCode:
     from ..specgen import footprint_specs
 
     out = check_output_dir(args.output, option="-o")
-    schema = load_schema(args.schema)
-    files, swept = footprint_specs(schema, horizon=args.horizon, margin=args.margin)
+    schemas = [load_schema(s) for s in args.schema]
+    files, swept = footprint_specs(
+        schemas, horizon=args.horizon, margin=args.margin, tags=tuple(args.tag)
+    )
     if not files:
-        raise InputError(f"no action of schema {schema.name!r} moves: nothing to forbid")
+        raise InputError(f"no action of schema {schemas[0].name!r} moves: nothing to forbid")
     check_output_dir(out, option="-o", create=True)  # only once everything is computed
     for name, text in files.items():
         atomic_write_text(out / name, text)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+from ..exceptions import InputError
 from ._footprint import footprint_cells
 
 __all__ = ["cells_expression", "footprint_specs"]
@@ -43,15 +44,53 @@ def _toml_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def footprint_specs(schema, *, horizon: float | None = None, margin: float = 0.0) -> dict:
-    """The footprint spec files for ``schema``: ``{file name: TOML text}``.
+def footprint_specs(
+    schema, *, horizon: float | None = None, margin: float = 0.0, tags=()
+) -> tuple[dict, list]:
+    """The footprint spec files for one schema, or for several whose specs agree.
 
-    Parameters are those of :func:`footprint_cells`. Returns one file per
-    group of actions with the same non-empty swept set, in schema order, and
-    ``summary``: per action, the cell count, the over-approximated cells and
-    whether part of the sweep is unobserved.
+    ``schema`` is a :class:`~xain_verify.model.Schema` or a sequence of them;
+    several schemas give one set of files listing them all, and must have the
+    same robot, grid and actions (else :class:`InputError`). See
+    :func:`_footprint_specs` for the rest.
+    """
+    if not isinstance(schema, list | tuple):
+        return _footprint_specs(schema, horizon=horizon, margin=margin, tags=tags)
+    first, swept = _footprint_specs(schema[0], horizon=horizon, margin=margin, tags=tags)
+    line = f"schemas = [{_toml_string(schema[0].name)}]"
+    names = ", ".join(_toml_string(x.name) for x in schema)
+    for other in schema[1:]:
+        files, _ = _footprint_specs(other, horizon=horizon, margin=margin, tags=tags)
+        mine = {
+            k: v.replace(f"schemas = [{_toml_string(other.name)}]", line) for k, v in files.items()
+        }
+        if mine != first:
+            raise InputError(
+                f"schemas {schema[0].name!r} and {other.name!r} give different footprint specs "
+                "(robot, grid or actions differ)",
+                fix="generate them into separate folders",
+            )
+    return {k: v.replace(line, f"schemas = [{names}]") for k, v in first.items()}, swept
+
+
+def _footprint_specs(
+    schema, *, horizon: float | None = None, margin: float = 0.0, tags=()
+) -> tuple[dict, list]:
+    """The footprint spec files for ``schema``: ``({file name: TOML text}, swept)``.
+
+    ``horizon`` and ``margin`` are those of :func:`footprint_cells`; ``swept``
+    is its result. One file per group of actions with the same non-empty swept
+    set, in schema order; with ``tags``, only for actions carrying one of them
+    (``("forward",)``: the other actions are forbidden nowhere, so the repairs
+    may turn on the spot without a guard).
     """
     swept = footprint_cells(schema, horizon=horizon, margin=margin)
+    unknown = [t for t in tags if not schema.actions_with_tag(t)]
+    if unknown:
+        raise InputError(
+            f"no action of schema {schema.name!r} has the tag {unknown[0]!r}",
+            fix=f"use one of {', '.join(sorted({t for a in schema.actions for t in a.tags}))}",
+        )
     robot = schema.robot
     period = robot.control_period_s
     H = period if horizon is None else float(horizon)
@@ -59,10 +98,14 @@ def footprint_specs(schema, *, horizon: float | None = None, margin: float = 0.0
     for a, s in zip(schema.actions, swept, strict=True):
         if s.cells:
             groups.setdefault(s.cells, []).append(a)
+    # The groups that get a spec; an action outside them is forbidden by none.
+    specced = {c for c, m in groups.items() if not tags or any(t in m[0].tags for t in tags)}
     stops = [a.name for a in schema.actions if "stop" in a.tags]
     cols = schema.grid.cols
     files = {}
     for cells, members in groups.items():
+        if cells not in specced:
+            continue
         lead = members[0]
         name = f"footprint-{lead.name}"
         others = [(c, m) for c, m in groups.items() if c is not cells and not c >= cells]
@@ -75,27 +118,40 @@ def footprint_specs(schema, *, horizon: float | None = None, margin: float = 0.0
         turning = sorted((g for g in others if "forward" not in g[1][0].tags), key=dist)
         right = [(r, c) for r, c in cells if c < cols / 2]
         left = [(r, c) for r, c in cells if c >= cols / 2]
-        rules = [
-            (_clear(c), [x.name for x in m], f"{m[0].name}: its swept set is clear")
-            for c, m in forward
-        ]
-        for c, m in turning:
-            if m[0].w > 0 and right and left:
-                rules.append(
-                    (
-                        f"{_clear(c)} and count({_cell_list(right)}) >= count({_cell_list(left)})",
-                        [x.name for x in m],
-                        f"turn away (left) from obstacles swept on the right; {m[0].name} is clear",
-                    )
-                )
-        rules += [
-            (_clear(c), [x.name for x in m], f"{m[0].name}: its swept set is clear")
-            for c, m in turning
-        ]
+        away = f"count({_cell_list(right)}) >= count({_cell_list(left)})" if right and left else ""
+        rules = []  # (guard, action names, note); an empty guard always applies
+
+        def rule(c, m, extra="", note="", rules=rules):
+            guard = " and ".join(x for x in (_clear(c) if c in specced else "", extra) if x)
+            rules.append(
+                (guard, [x.name for x in m], note or f"{m[0].name}: its swept set is clear")
+            )
+            return not guard  # an unguarded rule ends the list: the rest never apply
+
+        done = any(rule(c, m) for c, m in forward)  # a straighter or slower action
+        lefts = [g for g in turning if g[1][0].w > 0]
+        rights = [g for g in turning if g[1][0].w < 0]
+        # Keep a turn on the spot already begun: choosing the side anew at every step
+        # dithers, since the obstacle changes side as the robot turns.
+        for side, group in (("rotate-left", lefts), ("rotate-right", rights)):
+            if not done and group and schema.actions_with_tag(side):
+                c, m = group[0]
+                rule(c, m, f"prev_action in tagged({side})", f"keep turning ({side} before)")
+        if not done and away and lefts:
+            c, m = lefts[0]
+            rule(c, m, away, f"turn away (left) from obstacles swept on the right ({m[0].name})")
+            # Otherwise away to the right: the right turns come first.
+            turning = rights + [g for g in turning if g[1][0].w >= 0]
+        done = done or any(rule(c, m) for c, m in turning)
+        repair_text = (
+            "Take an action whose own swept cells are clear: a straighter or slower one, "
+            "or turn on the spot away from the obstacle" + ("" if done else ", or stop") + "."
+        )
         lines = [
-            f"# Generated by `xain-verify spec footprint -s {schema.name}"
+            "# Generated by `xain-verify spec footprint"
             + (f" --horizon {H:g}" if horizon is not None else "")
             + (f" --margin {margin:g}" if margin else "")
+            + (" --tag " + " --tag ".join(tags) if tags else "")
             + "`; do not edit by hand.",
             f"name = {_toml_string(name)}",
             'description = """',
@@ -114,18 +170,13 @@ def footprint_specs(schema, *, horizon: float | None = None, margin: float = 0.0
             'assume = "goal_dist > 0.3"',
             "",
             "[repair]",
-            'description = "Take an action whose own swept cells are clear: a straighter or '
-            'slower one, turning on the spot away from the obstacle, or stopping."',
+            f"description = {_toml_string(repair_text)}",
         ]
         for guard, names, note in rules:
-            lines += [
-                "",
-                "[[repair.rules]]",
-                f"when = {_toml_string(guard)}",
-                f"action = {_toml_string(_actions(names))}",
-                f"note = {_toml_string(note)}",
-            ]
-        if stops:
+            lines += ["", "[[repair.rules]]"]
+            lines += [f"when = {_toml_string(guard)}"] if guard else []
+            lines += [f"action = {_toml_string(_actions(names))}", f"note = {_toml_string(note)}"]
+        if stops and not done:
             lines += [
                 "",
                 "[[repair.rules]]",
