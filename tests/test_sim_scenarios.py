@@ -180,6 +180,11 @@ FROZEN = {
     "heldout/crowd": "f729d995df8be36eb2c90c942c3a58f2f7d0d6b1357184e9ef20b75c57639395",
     "heldout/doorway": "42229852617095acd20161c5c485ef65117a3c921d7c2cf27d8bc38dddcf4426",
     "heldout/utrap": "a6cd43db1b7d7b7815870fc6b14a39f5755a4983d0eee6bab2e56c213d1e5084",
+    # The second suite, frozen in commit 2eccd10 before any generated-world training.
+    "heldout2/funnel": "9545877d1ec3ae2c2e9504cd2a762eb51242fbf7ff563d11c301cd2ce000bab9",
+    "heldout2/junction": "5db09721905076b7a9fd542187c72b1921681386df79453b506350b8875be8fd",
+    "heldout2/posts": "74b982222d4459ad8d1176621dfd3357853e7acc39e7f5fbc8e2d97f2e73fec4",
+    "heldout2/slalom": "2954f5357c785f5a4fd41f7f663b8b65e26185e6d5ce9c5d6e9aee9a832927be",
 }
 
 
@@ -224,3 +229,18 @@ def test_heldout_worlds_are_frozen_and_solvable(name):
     if name in ("heldout/aisles", "heldout/doorway"):
         assert not _free_path(lay, env.scenario.arena, 0.62)
     env.close()
+
+
+def test_suites_are_disjoint_and_named_in_the_cli():
+    from xain_verify.cli._sim import SUITE_NAMES
+    from xain_verify.sim._scenario import SUITES, suite
+
+    assert tuple(SUITES) == SUITE_NAMES
+    first = [s.name for s in suite("heldout")]
+    second = [s.name for s in suite("heldout2")]
+    assert first == [*(n for n in sorted(FROZEN) if n.startswith("heldout/")), "heldout_plus"]
+    assert second == [n for n in sorted(FROZEN) if n.startswith("heldout2/")]
+    # Every held-out world is in exactly one suite, and no suite world trains.
+    held = {n for n in available_scenarios() if load_scenario(n).heldout}
+    assert held == set(first) | set(second) and not set(first) & set(second)
+    assert not held & set(curriculum())

@@ -18,6 +18,9 @@ from .._io import atomic_write_text, check_output_dir, check_output_path
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
+#: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
+SUITE_NAMES = ("heldout", "heldout2")
+
 #: First seed reserved for evaluation (see the module docstring).
 EVAL_SEED = 10_000
 #: Per world and policy; the same cap as ``xain_verify.sim.evaluate.MAX_EPISODES``
@@ -101,8 +104,9 @@ def register(sub) -> None:
     )
     where.add_argument(
         "--suite",
-        choices=["heldout"],
-        help="every world of a suite: heldout = sim/scenarios/heldout/* and heldout_plus",
+        choices=SUITE_NAMES,
+        help="every world of a suite: heldout = sim/scenarios/heldout/* and heldout_plus; "
+        "heldout2 = sim/scenarios/heldout2/*",
     )
     _common(p, episodes=20, seed=0)
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
@@ -141,7 +145,7 @@ def register(sub) -> None:
         "--xain", type=Path, metavar="TREE", help="the tree with every fix (warehouse: blocking)"
     )
     t.add_argument("--baseline", action="store_true", help="add the built-in reactive controller")
-    t.add_argument("--suite", choices=["heldout"], default="heldout")
+    t.add_argument("--suite", choices=SUITE_NAMES, default="heldout")
     _common(t, episodes=50, seed=None)
     t.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
     t.set_defaults(func=_table)

@@ -384,15 +384,21 @@ def curriculum() -> list[str]:
     return [s.name for s in sorted(staged, key=lambda s: s.stage or 0) if s.stage is not None]
 
 
-#: Named suites of shipped scenarios (``xain-verify eval --suite NAME``).
-SUITES = ("heldout",)
+#: Named suites of shipped scenarios (``xain-verify eval --suite NAME``), each the
+#: held-out worlds of its folders (a name without a folder is a top-level file).
+SUITES = {
+    "heldout": ("heldout", ""),
+    "heldout2": ("heldout2",),
+}
 
 
 def suite(name: str) -> list[Scenario]:
     """The scenarios of a named suite, in a fixed order.
 
-    ``"heldout"``: every shipped scenario with ``heldout = true``, that is
-    the worlds in ``sim/scenarios/heldout/`` and ``heldout_plus``.
+    ``"heldout"``: the worlds in ``sim/scenarios/heldout/`` and ``heldout_plus``
+    (the first held-out suite). ``"heldout2"``: the worlds in
+    ``sim/scenarios/heldout2/``, a second suite frozen before any tuning of
+    the generated-world training. Only scenarios with ``heldout = true`` count.
 
     Raises
     ------
@@ -401,8 +407,9 @@ def suite(name: str) -> list[Scenario]:
     """
     if name not in SUITES:
         raise InputError(f"unknown suite {name!r}", fix=f"use one of {', '.join(SUITES)}")
-    worlds = [load_scenario(n) for n in available_scenarios()]
-    return [s for s in worlds if s.heldout]
+    folders = SUITES[name]
+    names = [n for n in available_scenarios() if n.rpartition("/")[0] in folders]
+    return [s for s in map(load_scenario, names) if s.heldout]
 
 
 def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
