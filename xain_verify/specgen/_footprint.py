@@ -232,16 +232,20 @@ def _touched(robot, v, w, horizon, angles, beam_col, row_edges, *, samples=40) -
     # Ranges out to the farthest a body point gets (the sweep reaches no farther).
     far = min(edges[-1], math.hypot(half_l, half_w) + (abs(v) + 1e-9) * horizon + 1e-3)
     rho = np.arange(edges[0], far, 0.002)  # 2 mm apart
-    out = set()
+    row = np.searchsorted(edges, rho, side="right") - 1
+    n_rows, n_cols = len(edges) - 1, int(beam_col.max()) + 1
+    hit = np.zeros((n_rows + 1, n_cols), bool)  # the extra row: beyond the last edge
+    px0, py0 = rho[None, :] * d[:, :1], rho[None, :] * d[:, 1:]
+    beyond = rho[None, :] > lo[:, None] + TOLERANCE_M
+    cols = np.broadcast_to(beam_col[:, None], px0.shape)
+    rows = np.broadcast_to(np.minimum(row, n_rows)[None, :], px0.shape)
     for x, y, th in _poses(v, w, np.linspace(0.0, horizon, samples + 1))[1:]:
         c, s = math.cos(th), math.sin(th)
-        px, py = rho[None, :] * d[:, :1] - x, rho[None, :] * d[:, 1:] - y
+        px, py = px0 - x, py0 - y
         inside = (np.abs(px * c + py * s) < half_l) & (np.abs(-px * s + py * c) < half_w)
-        inside &= rho[None, :] > lo[:, None] + TOLERANCE_M
-        beam, k = np.nonzero(inside)
-        rows = np.searchsorted(edges, rho[k], side="right") - 1
-        out.update(zip(rows.tolist(), beam_col[beam].tolist(), strict=True))
-    return {(r, c) for r, c in out if 0 <= r < len(edges) - 1}
+        inside &= beyond
+        hit[rows[inside], cols[inside]] = True
+    return {(int(r), int(c)) for r, c in zip(*np.nonzero(hit[:n_rows]), strict=True)}
 
 
 def footprint_cells(
