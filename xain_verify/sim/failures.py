@@ -12,8 +12,6 @@ episode flag (three reversals of the turn in a row).
 
 from __future__ import annotations
 
-import numpy as np
-
 from .evaluate import check_policy, load_policy
 from .metrics import dither_steps, turn_signs
 from .rollout import run_episodes
@@ -41,7 +39,7 @@ def measure(policy, scenario, *, episodes: int, seed: int, backend: str = "fast"
     from .metrics import summarize
 
     env, world = load_world(scenario)
-    pol = load_policy(policy)
+    pol = load_policy(policy, env=env)
     check_policy(pol, env)
     schema = load_schema(env.schema_name)
 
