@@ -2,7 +2,8 @@
 
 The real footprint (the sim's ``footprint_clearance``) moves along each
 action's arc; thin posts around the robot that it hits within the horizon are
-seen from the start pose by the fast backend's lidar, folded into the grid by
+seen from the start pose by the backend's lidar (fast; pybullet, the
+reference, in the slow suite), folded into the grid by
 the env's own ``GridFolder``. Every cell lit by a beam whose hit point the
 footprint sweeps must be in the generated set: that is the
 cell the spec reads.
@@ -15,7 +16,7 @@ import pytest
 
 from xain_verify.model import load_schema
 from xain_verify.sim._core import NavEnv
-from xain_verify.sim._lidar import BEAM_ANGLES, FastWorld, GridFolder
+from xain_verify.sim._lidar import BEAM_ANGLES, GridFolder, make_world
 from xain_verify.sim._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance
 from xain_verify.specgen import beam_angles, footprint_cells
 from xain_verify.specgen._footprint import _poses
@@ -47,15 +48,22 @@ def _inside_any(poses, pts):
     return ((np.abs(along) < ROBOT_LENGTH / 2) & (np.abs(across) < ROBOT_WIDTH / 2)).any(0)
 
 
-@pytest.mark.parametrize("horizon", [None, 0.4])
-def test_generated_cells_contain_every_touched_cell(horizon):
+@pytest.mark.parametrize(
+    "backend, horizon",
+    [
+        ("fast", None),
+        ("fast", 0.4),
+        pytest.param("pybullet", None, marks=pytest.mark.slow),
+    ],
+)
+def test_generated_cells_contain_every_touched_cell(backend, horizon):
     schema = load_schema("crowdnav")
     swept = footprint_cells(schema, horizon=horizon)
     period = schema.robot.control_period_s
     H = period if horizon is None else horizon
     rng = np.random.default_rng(2112)
     posts = _posts(rng, 1500)
-    world, folder = FastWorld(), GridFolder(schema.grid)
+    world, folder = make_world(backend), GridFolder(schema.grid)
     grid = schema.grid
     # Each post alone, seen from the start pose: its beams' hit points and lit cells.
     hits = []
@@ -63,6 +71,7 @@ def test_generated_cells_contain_every_touched_cell(horizon):
         world.build(np.zeros((0, 5)), post[None], np.zeros(0))
         ranges, _ = world.sense((0.0, 0.0, 0.0), np.zeros((0, 2)))
         hits.append(ranges)
+    world.close()
     hits = np.array(hits)  # (posts, beams)
     lit = np.array([folder(h) for h in hits]).reshape(len(posts), grid.rows, grid.cols)
     beam_col = np.clip(
@@ -127,3 +136,13 @@ def test_stop_sweeps_nothing_and_forward_sweeps_the_front():
     # straight front, and mirrors left to right.
     left, right = swept["rotate-left"].cells, swept["rotate-right"].cells
     assert {(r, 9 - c) for r, c in left} == right
+
+
+def test_every_forward_action_sweeps_collisions_front_cone():
+    """`collision` is implied by the footprint specs: its cells (rows 0..1 of columns
+    4..5) lie in every forward action's swept set (specs/README.md, "Decisions")."""
+    schema = load_schema("crowdnav")
+    front = {(r, c) for r in (0, 1) for c in (4, 5)}
+    for a, s in zip(schema.actions, footprint_cells(schema, touched=False), strict=True):
+        if "forward" in a.tags:
+            assert front <= s.cells, a.name
