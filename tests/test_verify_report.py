@@ -173,7 +173,7 @@ def test_bad_report_files(tmp_path):
 
 
 def test_interrupted_stream_leaves_no_file(many, tmp_path, monkeypatch):
-    from xain_verify.verify import _report
+    from xain_verify.verify import _report_json as _report
 
     _, report = many
     out = tmp_path / "r.json"

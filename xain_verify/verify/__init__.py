@@ -15,19 +15,9 @@ import time
 from ..exceptions import InputError, InternalCheckError, ParameterError, ParseError
 from ._certificate import CertificateCheck, certificate, load_certificate, verify_certificate
 from ._engine import bind, check_tree, domain_bounds, non_vacuous
-from ._report import (
-    Report,
-    SpecResult,
-    TreeReport,
-    Undecided,
-    Violation,
-    load_report,
-    to_json,
-    to_junit,
-    to_sarif,
-    to_text,
-    write_json,
-)
+from ._report import Report, SpecResult, TreeReport, Undecided, Violation
+from ._report_formats import to_junit, to_sarif, to_text
+from ._report_json import load_report, to_json, write_json
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
