@@ -58,9 +58,9 @@ from ..exceptions import ExitCode
 from ..model import Change, Split, TreePolicy
 from ..verify import Report, check
 from ..verify import lang as E
-from ..verify._engine import _Boxes, check_tree
-from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
-from ..verify._spec import Spec, bind_repair
+from ..verify.engine import SAT, UNKNOWN, UNSAT, Program, Spec, bind_repair, check_tree, specs_for
+from ..verify.engine import LeafBoxes as _Boxes
+from ..verify.lang import MIRROR as _FLIP
 
 __all__ = ["MAX_ATOM_CELLS", "MAX_ROUNDS", "MAX_SPLITS", "Conflict", "FixResult", "fix"]
 
@@ -169,9 +169,7 @@ class _Bound:
 
 def _prepare(tree, specs, params) -> list[_Bound]:
     """The specs chosen and given parameters exactly as :func:`~xain_verify.verify.check` does."""
-    from ..verify import _choose, _key, _route_params
-
-    chosen = _route_params(_choose([tree], specs), params or {})[_key(tree, specs)]
+    chosen = specs_for(tree, specs, params)
     out = []
     for spec in chosen:
         spec = spec.spec if hasattr(spec, "spec") else spec
@@ -184,40 +182,9 @@ def _prepare(tree, specs, params) -> list[_Bound]:
 
 
 def _linear(ir):
-    """``(coefficients by feature, constant)`` of a linear IR term, or None."""
-    match ir:
-        case E.Const(value=v):
-            return {}, v
-        case E.Var(index=i):
-            return {i: Fraction(1)}, Fraction(0)
-        case E.Add(terms=terms):
-            coef, const = {}, Fraction(0)
-            for t in terms:
-                sub = _linear(t)
-                if sub is None:
-                    return None
-                for k, v in sub[0].items():
-                    coef[k] = coef.get(k, 0) + v
-                const += sub[1]
-            return coef, const
-        case E.Mul(left=left, right=right):
-            a, b = _linear(left), _linear(right)
-            if a is None or b is None:
-                return None
-            if not a[0]:
-                a, b = b, a
-            if b[0]:
-                return None
-            return {k: v * b[1] for k, v in a[0].items()}, a[1] * b[1]
-        case E.Div(left=left, divisor=d):
-            a = _linear(left)
-            if a is None:
-                return None
-            return {k: v / d for k, v in a[0].items()}, a[1] / d
-    return None
-
-
-_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+    """``(coefficients by feature, constant)`` of a linear IR term without moving(), or None."""
+    form = E.linear_form(ir)
+    return None if form is None or form.moving else (form.coeffs, form.const)
 
 
 def _thresholds(schema, f: int, b: Fraction, op: str) -> list[float]:

@@ -43,7 +43,7 @@ from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._spec import BoundSpec, Spec, load_spec
 
-__all__ = ["InternalCheckError", "check_tree", "domain_bounds", "non_vacuous"]
+__all__ = ["InternalCheckError", "LeafBoxes", "check_tree", "domain_bounds", "non_vacuous"]
 
 #: z3's reasons for a query stopped by SIGINT (z3 catches the signal while it solves and
 #: Python never sees it). "canceled" is also what some z3 versions say on a timeout, so
@@ -63,7 +63,7 @@ def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
     return lo.astype(np.float64), hi.astype(np.float64)
 
 
-class _Boxes:
+class LeafBoxes:
     """Leaf boxes intersected with the domain, shared by every spec checked on one tree
     (of ``leaves`` only, when given: node ids in increasing order)."""
 
@@ -74,6 +74,9 @@ class _Boxes:
         b = tree.leaf_boxes(domain=True, leaves=leaves)
         self.leaves, self.lo, self.hi = b.leaves, b.low, b.high
         self.reachable = ~b.empty
+
+
+_Boxes = LeafBoxes  # the old private name (repair/_fix.py until it imports .engine)
 
 
 def bind(spec, schema) -> BoundSpec:
@@ -167,7 +170,7 @@ def check_tree(
     need = None  # the leaves some spec still asks about: only their boxes are needed
     if masks and all(m is not None for m in masks):
         need = tree.leaves[~np.logical_and.reduce([m[tree.leaves] for m in masks])]
-    boxes = _Boxes(tree, need)
+    boxes = LeafBoxes(tree, need)
     prep = time.perf_counter() - t0
     results = [
         _check_spec(
@@ -200,7 +203,7 @@ def check_tree(
 def _check_spec(
     tree,
     bound: BoundSpec,
-    boxes: _Boxes,
+    boxes: LeafBoxes,
     *,
     timeout,
     solver_only,
@@ -356,7 +359,7 @@ def _holds(condition, X32: np.ndarray) -> np.ndarray:
     return lang.evaluate_batch(condition, X32)
 
 
-def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:
+def _replay(tree, bound: BoundSpec, boxes: LeafBoxes, found) -> list[Violation]:
     """Check every witness of a spec at once against the tree and the spec.
 
     ``found`` lists ``(leaf positions, states, found by)``. One batched

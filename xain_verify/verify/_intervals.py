@@ -1,8 +1,7 @@
-"""Vectorised interval (box) reasoning over all leaves of a tree at once.
+"""Vectorised interval (box) reasoning over all leaves of a tree at once: the Program.
 
-The condition is put in negation normal form and expanded into a disjunction
-of conjunctions of atoms (DNF, capped at :data:`MAX_DISJUNCTS`). An atom is
-one of
+The condition is lowered to a disjunction of conjunctions of atoms
+(:mod:`._lowering`, DNF capped at :data:`MAX_DISJUNCTS`). An atom is one of
 
 ``bound``
     ``c*x + k op 0`` over one feature: folded into the box exactly (float32
@@ -35,342 +34,49 @@ that minimises it (and symmetrically), which is exact. It then claims
 
 A box left UNKNOWN (atoms sharing free cells, say ``moving_cells < 1 and
 any(front)``) is split on a free integral variable, up to a budget of parts
-(:meth:`Program.decide_split`): SAT if a part is, UNSAT if all parts are.
+(:func:`._splits.decide_split`): SAT if a part is, UNSAT if all parts are.
 Anything still UNKNOWN goes to z3. Every SAT claim comes with a witness
-built from the same box (:func:`witness`), which the engine replays.
+built from the same box (:meth:`Program.witness`), which the engine replays.
 """
 
 from __future__ import annotations
 
-import functools
-import itertools
 import math
-from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
 
-from .. import _float32
-from . import lang as E
+from . import lang
+from ._lowering import (
+    MAX_DISJUNCTS,
+    Atom,
+    BoundAtom,
+    ConstAtom,
+    LinearAtom,
+    MixedAtom,
+    MovingAtom,
+    OpaqueAtom,
+    TooManyDisjuncts,
+    dnf,
+    literal,
+    nnf,
+)
+from ._moving import frame_codes, moving_tables, patterns, reach
 
 __all__ = ["MAX_DISJUNCTS", "SAT", "UNKNOWN", "UNSAT", "Program"]
 
-#: Beyond this many disjuncts the condition is left to z3 as a whole.
-MAX_DISJUNCTS = 256
 #: Leaves handled per vectorised block (bounds the temporary memory).
 BLOCK = 4096
 
 UNSAT, SAT, UNKNOWN = 0, 1, 2
 
-# ----------------------------------------------------------------------------- lowering
-
-_NEGATE = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
-_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
-
-
-class _Opaque(Exception):
-    pass
-
-
-def _has_abs(n: E.NumExpr) -> bool:
-    match n:
-        case E.Abs():
-            return True
-        case E.Add(terms):
-            return any(_has_abs(t) for t in terms)
-        case E.Mul(a, b):
-            return _has_abs(a) or _has_abs(b)
-        case E.Div(a, _):
-            return _has_abs(a)
-    return False
-
-
-def _neg(n: E.NumExpr) -> E.NumExpr:
-    return E.Mul(E.Const(Fraction(-1)), n)
-
-
-def _nnf(n: E.BoolExpr, negate: bool = False) -> E.BoolExpr:
-    """Negation normal form; abs() at the top of one side of a comparison is expanded."""
-    match n:
-        case E.BoolConst(value):
-            return E.BoolConst(value != negate)
-        case E.Not(a):
-            return _nnf(a, not negate)
-        case E.And(values) | E.Or(values):
-            flip = isinstance(n, E.And) == negate
-            return (E.Or if flip else E.And)(tuple(_nnf(v, negate) for v in values))
-        case E.Cmp(op, left, right):
-            pass
-        case _:
-            raise E.unknown_node(n)
-    op = _NEGATE[op] if negate else op
-    if isinstance(right, E.Abs) and not _has_abs(left):
-        left, right, op = right, left, _FLIP[op]
-    if isinstance(left, E.Abs) and not _has_abs(right):
-        a, b = left.operand, right
-        if op in ("<", "<="):
-            return E.And((E.Cmp(op, a, b), E.Cmp(op, _neg(a), b)))
-        if op in (">", ">="):
-            return E.Or((E.Cmp(op, a, b), E.Cmp(op, _neg(a), b)))
-        eq = E.And(
-            (
-                E.Cmp(">=", b, E.Const(Fraction(0))),
-                E.Or((E.Cmp("==", a, b), E.Cmp("==", _neg(a), b))),
-            )
-        )
-        return eq if op == "==" else _nnf(eq, True)
-    if op == "!=":
-        return E.Or((E.Cmp("<", left, right), E.Cmp(">", left, right)))
-    return E.Cmp(op, left, right)
-
-
-def _linear(n: E.NumExpr):
-    """``(coeffs, const, moving)`` with moving a list of ``(coef, Moving)``; raises _Opaque."""
-    match n:
-        case E.Const(value):
-            return {}, value, []
-        case E.Var(i):
-            return {i: Fraction(1)}, Fraction(0), []
-        case E.Moving():
-            return {}, Fraction(0), [(Fraction(1), n)]
-        case E.Add(terms):
-            coeffs, const, moving = {}, Fraction(0), []
-            for t in terms:
-                c2, k2, m2 = _linear(t)
-                for i, v in c2.items():
-                    coeffs[i] = coeffs.get(i, 0) + v
-                const += k2
-                moving += m2
-            return {i: v for i, v in coeffs.items() if v != 0}, const, moving
-        case E.Div(other, divisor):
-            scale = 1 / divisor
-        case E.Mul(a, b):
-            lc, rc = _const(a), _const(b)
-            if lc is None and rc is None:
-                raise _Opaque  # a product of two non-constants: relational, for z3
-            scale, other = (lc, b) if lc is not None else (rc, a)
-        case E.Abs():
-            raise _Opaque
-        case _:
-            raise E.unknown_node(n)
-    c2, k2, m2 = _linear(other)
-    return (
-        {i: v * scale for i, v in c2.items() if v * scale != 0},
-        k2 * scale,
-        [(c * scale, m) for c, m in m2 if c * scale != 0],
-    )
-
-
-def _const(n):
-    try:
-        c, k, m = _linear(n)
-    except _Opaque:
-        return None
-    return k if not c and not m else None
-
-
-@dataclass
-class _Atom:
-    kind: str  # "bound", "linear", "moving", "mixed", "opaque", "true", "false"
-    var: int = -1
-    lo: float = -math.inf
-    hi: float = math.inf
-    vars: tuple = ()
-    coefs: tuple = ()
-    chains: tuple = ()
-    # "mixed": sum(coefs * vars) + sum(c * moving(chains) for c, chains in terms) op bound,
-    # op one of "<=", "<", "==", with exact Fraction coefficients.
-    terms: tuple = ()
-    op: str = ""
-    bound: Fraction = Fraction(0)
-
-
-def _clamp(r: tuple, lo: float, hi: float) -> tuple[float, float]:
-    """An inclusive integer range clamped to ``[lo - 1, hi + 1]`` (exactly; it may be huge)."""
-    a, b = r
-    a = a if a <= lo - 1 else min(a, hi + 1)
-    b = b if b >= hi + 1 else max(b, lo - 1)
-    return float(a), float(b)
-
-
-#: Coefficients and bounds of "mixed" atoms stay below this (their sums are estimated
-#: in float64 with an error bound, then computed exactly where the estimate is unsure).
-_MIXED_MAX = 2.0**500
-
-
-def _mixed(coeffs: dict, const: Fraction, moving: list, op: str) -> _Atom:
-    """``sum + const op 0`` as a "mixed" atom (see :class:`_Atom`), or opaque if huge."""
-    if op in (">", ">="):
-        coeffs = {i: -v for i, v in coeffs.items()}
-        moving = [(-c, m) for c, m in moving]
-        const, op = -const, _FLIP[op]
-    bound = -const
-    sizes = [abs(v) for v in coeffs.values()] + [abs(c) for c, _ in moving] + [abs(bound)]
-    if max(sizes) >= _MIXED_MAX:
-        return _Atom("opaque")
-    order = sorted(coeffs)
-    return _Atom(
-        "mixed",
-        vars=tuple(order),
-        coefs=tuple(coeffs[i] for i in order),
-        terms=tuple((c, m.chains) for c, m in moving),
-        op=op,
-        bound=bound,
-    )
-
-
-def _int_range(op: str, q: Fraction) -> tuple[float, float] | None:
-    """Integer ``v`` with ``v op q``, as an inclusive range; None if empty."""
-    if op == "<=":
-        return -math.inf, math.floor(q)
-    if op == "<":
-        return -math.inf, math.ceil(q) - 1
-    if op == ">=":
-        return math.ceil(q), math.inf
-    if op == ">":
-        return math.floor(q) + 1, math.inf
-    assert op == "=="
-    return (int(q), int(q)) if q.denominator == 1 else None
-
-
-def _atom(cmp: E.Cmp, schema) -> _Atom:
-    try:
-        coeffs, const, moving = _linear(E.Add((cmp.left, _neg(cmp.right))))
-    except _Opaque:
-        return _Atom("opaque")
-    op = cmp.op
-    # Now: sum(coeffs) + sum(moving) + const  op  0.
-    if not coeffs and not moving:
-        ok = {"<": const < 0, "<=": const <= 0, "==": const == 0, ">": const > 0, ">=": const >= 0}
-        return _Atom("true" if ok[op] else "false")
-    if moving:
-        if coeffs or len(moving) > 1:
-            return _mixed(coeffs, const, moving, op)
-        c, m = moving[0]
-        q = -const / c
-        r = _int_range(op if c > 0 else _FLIP[op], q)
-        if r is None:
-            return _Atom("false")
-        top = len(m.chains) * (max((len(ch) for ch in m.chains), default=1) - 1)
-        lo, hi = _clamp(r, 0, top)
-        return _Atom("moving", lo=lo, hi=hi, chains=m.chains)
-    if len(coeffs) == 1:
-        ((i, c),) = coeffs.items()
-        q = -const / c
-        op = op if c > 0 else _FLIP[op]
-        if schema.features[i].kind != "real":
-            r = _int_range(op, q)
-            if r is None:
-                return _Atom("false")
-            lo, hi = _clamp(r, float(schema.low[i]), float(schema.high[i]))
-            return _Atom("bound", var=i, lo=lo, hi=hi)
-        lo, hi = -math.inf, math.inf
-        if op == "<=":
-            hi = _float32.floor(q)
-        elif op == "<":
-            hi = _float32.below(q)
-        elif op == ">=":
-            lo = _float32.ceil(q)
-        elif op == ">":
-            lo = _float32.above(q)
-        else:
-            lo, hi = _float32.ceil(q), _float32.floor(q)  # empty unless q is a float32
-        return _Atom("bound", var=i, lo=lo, hi=hi)
-    if any(schema.features[i].kind == "real" for i in coeffs):
-        return _mixed(coeffs, const, moving, op)
-    scale = math.lcm(*(v.denominator for v in coeffs.values()))
-    ints = {i: int(v * scale) for i, v in coeffs.items()}
-    q = -const * scale
-    r = _int_range(op, q)
-    if r is None:
-        return _Atom("false")
-    # The vectorised sums are float64: exact only while every partial sum is an integer
-    # below 2**53. Larger coefficients go to z3.
-    reach = sum(
-        abs(c) * max(abs(float(schema.low[i])), abs(float(schema.high[i]))) for i, c in ints.items()
-    )
-    if reach + max((abs(x) for x in r if math.isfinite(x)), default=0) >= 2**52:
-        return _mixed(coeffs, const, moving, op)
-    order = sorted(ints)
-    return _Atom("linear", lo=r[0], hi=r[1], vars=tuple(order), coefs=tuple(ints[i] for i in order))
-
-
-def _dnf(n: E.BoolExpr) -> list[list[E.BoolExpr]]:
-    match n:
-        case E.Or(values):
-            out = []
-            for v in values:
-                out += _dnf(v)
-                if len(out) > MAX_DISJUNCTS:
-                    raise _Opaque
-            return out
-        case E.And(values):
-            out = [[]]
-            for v in values:
-                out = [a + b for a in out for b in _dnf(v)]
-                if len(out) > MAX_DISJUNCTS:
-                    raise _Opaque
-            return out
-    return [[n]]
-
-
 # ----------------------------------------------------------------------------- programs
 
 
-def _frozen(*arrays):
-    for a in arrays:
-        a.flags.writeable = False
-    return arrays
+class _MixedColumns:
+    """A :class:`MixedAtom` in local column numbers, with float64 copies of its constants."""
 
-
-@functools.cache  # a pure function of the frame count, and every Program needs it
-def _moving_tables(n_frames: int):
-    """min/max changes and the argmin/argmax bit pattern for every per-frame code.
-
-    Per frame a grid position is fixed 0 (code 0), fixed 1 (code 1) or free
-    (code 2); the chain's code is ``sum(code_f * 3**f)``. Read-only arrays.
-    """
-    size = 3**n_frames
-    lo = np.zeros(size, dtype=np.int64)
-    hi = np.zeros(size, dtype=np.int64)
-    arg_lo = np.zeros((size, n_frames), dtype=np.int64)
-    arg_hi = np.zeros((size, n_frames), dtype=np.int64)
-    for code in range(size):
-        digits = [(code // 3**f) % 3 for f in range(n_frames)]
-        options = [(d,) if d < 2 else (0, 1) for d in digits]
-        best = None
-        for bits in itertools.product(*options):
-            ch = sum(a != b for a, b in itertools.pairwise(bits))
-            if best is None or ch < best[0]:
-                best = (ch, bits)
-            if ch >= hi[code]:
-                hi[code], arg_hi[code] = ch, bits
-        lo[code], arg_lo[code] = best
-    return _frozen(lo, hi, arg_lo, arg_hi)
-
-
-@functools.cache
-def _moving_sets(n_frames: int):
-    """For every per-frame code: the bitmask of achievable change counts, and a
-    bit pattern achieving each count (``-1`` rows where it is not achievable).
-    Read-only arrays."""
-    size = 3**n_frames
-    sets = np.zeros(size, dtype=np.int64)
-    arg = np.full((size, n_frames, n_frames), -1, dtype=np.int64)
-    for code in range(size):
-        digits = [(code // 3**f) % 3 for f in range(n_frames)]
-        for bits in itertools.product(*[(d,) if d < 2 else (0, 1) for d in digits]):
-            ch = sum(a != b for a, b in itertools.pairwise(bits))
-            if not sets[code] >> ch & 1:
-                sets[code] |= 1 << ch
-                arg[code, ch] = bits
-    return _frozen(sets, arg)
-
-
-class _MixedAtom:
-    """A "mixed" atom in local column numbers, with float64 copies of its constants."""
-
-    def __init__(self, a: _Atom, local: dict) -> None:
+    def __init__(self, a: MixedAtom, local: dict) -> None:
         self.op = a.op
         self.vars = a.vars
         self.bound = a.bound
@@ -391,44 +97,45 @@ class _MixedAtom:
 class _Conjunct:
     """One conjunction of atoms, with its support in local column numbers."""
 
-    def __init__(self, atoms: list[_Atom], n_features: int) -> None:
+    def __init__(self, atoms: list[Atom], n_features: int) -> None:
         self.integral = False  # set by Program: every support feature integral
-        self.opaque = any(a.kind == "opaque" for a in atoms)
-        self.false = any(a.kind == "false" for a in atoms)
+        self.opaque = any(isinstance(a, OpaqueAtom) for a in atoms)
+        self.false = any(a == ConstAtom(False) for a in atoms)
         support = set()
         for a in atoms:
-            if a.kind == "bound":
-                support.add(a.var)
-            elif a.kind == "linear":
-                support.update(a.vars)
-            elif a.kind == "moving":
-                for chain in a.chains:
-                    support.update(chain)
-            elif a.kind == "mixed":
-                support.update(a.vars)
-                for _, chains in a.terms:
-                    for chain in chains:
+            match a:
+                case BoundAtom():
+                    support.add(a.var)
+                case LinearAtom():
+                    support.update(a.vars)
+                case MovingAtom():
+                    for chain in a.chains:
                         support.update(chain)
+                case MixedAtom():
+                    support.update(a.vars)
+                    for _, chains in a.terms:
+                        for chain in chains:
+                            support.update(chain)
         self.support = np.array(sorted(support), dtype=np.int64)
         local = {int(v): k for k, v in enumerate(self.support)}
         self.blo = np.full(len(local), -np.inf)
         self.bhi = np.full(len(local), np.inf)
         for a in atoms:
-            if a.kind == "bound":
+            if isinstance(a, BoundAtom):
                 k = local[a.var]
                 self.blo[k] = max(self.blo[k], a.lo)
                 self.bhi[k] = min(self.bhi[k], a.hi)
         self.linear = [
             (np.array([local[v] for v in a.vars]), np.array(a.coefs, dtype=np.float64), a.lo, a.hi)
             for a in atoms
-            if a.kind == "linear"
+            if isinstance(a, LinearAtom)
         ]
         self.moving = [
             (np.array([[local[v] for v in ch] for ch in a.chains], dtype=np.int64), a.lo, a.hi)
             for a in atoms
-            if a.kind == "moving"
+            if isinstance(a, MovingAtom)
         ]
-        self.mixed = [_MixedAtom(a, local) for a in atoms if a.kind == "mixed"]
+        self.mixed = [_MixedColumns(a, local) for a in atoms if isinstance(a, MixedAtom)]
         # Columns of the bounds and the linear atoms: a box already empty there, or whose
         # linear range misses its limits, is UNSAT whatever the wide atoms (moving, mixed)
         # say. Deciding that on these few columns first spares gathering the whole support
@@ -468,11 +175,10 @@ class Program:
     def __init__(self, condition, schema) -> None:
         self.schema = schema
         self.n_frames = len(schema.grid.frames) if schema.grid is not None else 1
-        self._tables = _moving_tables(self.n_frames)
-        self._sets, self._arg_by = _moving_sets(self.n_frames)
+        self._tables = moving_tables(self.n_frames)
         try:
-            disjuncts = _dnf(_nnf(condition))
-        except _Opaque:
+            disjuncts = dnf(nnf(condition))
+        except TooManyDisjuncts:
             self.decidable = False
             self.conjuncts = []
             self._disjuncts = []
@@ -482,7 +188,7 @@ class Program:
         self._disjuncts = disjuncts
         conj = [
             _Conjunct(
-                [_literal(c, schema) for c in d],
+                [literal(c, schema) for c in d],
                 schema.n_features,
             )
             for d in disjuncts
@@ -519,13 +225,12 @@ class Program:
             d
             for d in self._disjuncts
             if not _Conjunct(
-                [_literal(c, self.schema) for c in d],
+                [literal(c, self.schema) for c in d],
                 self.schema.n_features,
             ).false
         ]
-        kinds = [_literal(c, self.schema).kind for c in literals]
-        vars_ = [E.variables(c) for c in literals]
-        in_z3 = [k == "opaque" for k in kinds]
+        vars_ = [lang.variables(c) for c in literals]
+        in_z3 = [isinstance(literal(c, self.schema), OpaqueAtom) for c in literals]
         z3_vars = set().union(*(v for v, z in zip(vars_, in_z3, strict=True) if z))
         changed = True
         while changed:
@@ -538,7 +243,7 @@ class Program:
         z3_part = [c for c, z in zip(literals, in_z3, strict=True) if z]
         if not rest:
             return None
-        return E.And(tuple(rest)), E.And(tuple(z3_part))
+        return lang.And(tuple(rest)), lang.And(tuple(z3_part))
 
     # -- vectorised decision
     def decide(self, LO: np.ndarray, HI: np.ndarray, *, witnesses: bool = False, rows=None):
@@ -673,7 +378,7 @@ class Program:
             ranges.append((m, M))
         tlo, thi, _, _ = self._tables
         for chains, a, b in c.moving:
-            code = self._codes(chains, lo, hi)
+            code = frame_codes(chains, lo, hi)
             m, M = tlo[code].sum(1), thi[code].sum(1)
             unsat |= (M < a) | (m > b)
             act = ~((m >= a) & (M <= b))
@@ -683,10 +388,10 @@ class Program:
             # on the exact set of achievable counts.
             need = np.flatnonzero(act & ~ex & ~unsat)
             if need.size:
-                reach = self._reach(code[need])
-                top = reach.shape[1] - 1
+                reach_ = reach(code[need], self.n_frames)
+                top = reach_.shape[1] - 1
                 lo_i, hi_i = int(max(a, 0)), int(min(b, top))
-                ex[need] = reach[:, lo_i : hi_i + 1].any(1) if lo_i <= hi_i else False
+                ex[need] = reach_[:, lo_i : hi_i + 1].any(1) if lo_i <= hi_i else False
                 unsat[need] |= ~ex[need]
             active.append(act)
             exact.append(ex)
@@ -708,7 +413,7 @@ class Program:
         status = np.where(unsat, UNSAT, np.where(ok, SAT, UNKNOWN)).astype(np.int8)
         return status, lo, hi, active, ranges
 
-    def _mixed(self, a: _MixedAtom, lo, hi):
+    def _mixed(self, a: _MixedColumns, lo, hi):
         """``(unsat, active, exact, corner)`` of a mixed atom over each row's box.
 
         The atom's range over a box is exact: every term depends on its own
@@ -731,7 +436,7 @@ class Program:
         tmax = [a.coefs_f * vmax]
         counts = []
         for _, cf, chains in a.moving:
-            code = self._codes(chains, lo, hi)
+            code = frame_codes(chains, lo, hi)
             cmin, cmax = tlo[code].sum(1), thi[code].sum(1)
             counts.append((code, cmin, cmax))
             lo_c, hi_c = (cmin, cmax) if cf > 0 else (cmax, cmin)
@@ -788,7 +493,7 @@ class Program:
         exact = ~unsat if a.op != "==" else ~active
         return unsat, active, exact, (vmin, *(c[0] for c in counts))
 
-    def _on_lattice(self, a: _MixedAtom, L, H) -> np.ndarray:
+    def _on_lattice(self, a: _MixedColumns, L, H) -> np.ndarray:
         """Per row: can the sum equal the bound, given that each real feature is a
         multiple of the smallest float32 spacing in its box (integers: of 1)?"""
         real = np.array(
@@ -811,131 +516,11 @@ class Program:
             out[r] = cache[key]
         return out
 
-    def _reach(self, code, *, layers: bool = False):
-        """Achievable totals of a moving count, per row: bool array ``(rows, max + 1)``.
-
-        A subset-sum over grid positions of their achievable change counts.
-        With ``layers=True`` return every prefix's array, for backtracking.
-        """
-        sets = self._sets[code]
-        n_rows, n_pos = code.shape
-        top = (self.n_frames - 1) * n_pos
-        A = np.zeros((n_rows, top + 1), dtype=bool)
-        A[:, 0] = True
-        out = [A]
-        for p in range(n_pos):
-            new = np.zeros_like(A)
-            for d in range(self.n_frames):
-                has = ((sets[:, p] >> d) & 1).astype(bool)
-                if has.any():
-                    new[has, d:] |= A[has, : top + 1 - d]
-            A = new
-            if layers:
-                out.append(A)
-        return out if layers else A
-
-    def _moving_patterns(self, code, a, b):
-        """Bits ``(rows, n_pos, n_frames)`` giving each row a total in ``[a, b]`` (vectorised)."""
-        layers = self._reach(code, layers=True)
-        final = layers[-1]
-        top = final.shape[1] - 1
-        window = np.zeros(top + 1, dtype=bool)
-        window[int(max(a, 0)) : int(min(b, top)) + 1] = True
-        target = np.argmax(final & window, axis=1)  # smallest achievable total in [a, b]
-        rows = np.arange(code.shape[0])
-        bits = np.zeros((*code.shape, self.n_frames), dtype=np.int64)
-        sets = self._sets[code]
-        for p in range(code.shape[1] - 1, -1, -1):
-            chosen = np.full(rows.size, -1)
-            for d in range(self.n_frames):
-                ok = (chosen < 0) & ((sets[:, p] >> d) & 1).astype(bool) & (target >= d)
-                ok[ok] = layers[p][rows[ok], target[ok] - d]
-                chosen[ok] = d
-            bits[:, p] = self._arg_by[code[:, p], chosen]
-            target = target - chosen
-        return bits
-
-    def _codes(self, chains, lo, hi):
-        # Per frame: 0 or 1 when fixed, 2 when free (binary cells only; an empty side,
-        # lo > hi, also reads 2: such rows are UNSAT already).
-        # Frame by frame, in float64 (small integers, exact): no (rows, positions, frames)
-        # temporaries.
-        code = None
-        for f in range(chains.shape[1]):
-            lv = lo[:, chains[:, f]]
-            term = np.where(lv == hi[:, chains[:, f]], lv, 2) * float(3**f)
-            code = term if code is None else code + term
-        return code.astype(np.int64)
-
     def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64, rows=None):
-        """:meth:`decide` with witnesses, then case splits on the boxes left UNKNOWN.
+        """:meth:`decide` with witnesses and case splits: see :func:`._splits.decide_split`."""
+        from ._splits import decide_split
 
-        A box that stays UNKNOWN is split on its first free variable of
-        :attr:`split_vars` (``x = lo`` versus ``x >= lo + 1``; both integral);
-        it is SAT when a part is SAT and UNSAT when every part is, which is
-        exact. A box whose parts exceed ``max_boxes`` or run out of split
-        variables stays UNKNOWN (for z3).
-
-        Returns ``(status, witnesses, n_split)``, witnesses in row order of the
-        SAT rows, ``n_split`` the number of rows decided by splitting. ``rows``
-        as for :meth:`decide`.
-        """
-        status, W = self.decide(LO, HI, witnesses=True, rows=rows)
-        unknown = np.flatnonzero(status == UNKNOWN)
-        if not unknown.size or not self.split_vars.size:
-            return status, W, 0
-        if rows is not None:  # the few boxes left open: copies from here on
-            LO, HI = LO[rows], HI[rows]
-        found = dict(zip(np.flatnonzero(status == SAT).tolist(), W, strict=True))
-        cand = self.split_vars
-        n_split = 0
-        chunk = max(1, BLOCK // max_boxes)
-        for start in range(0, unknown.size, chunk):
-            owners = unknown[start : start + chunk]
-            pending = {int(o): 1 for o in owners}
-            used = dict(pending)
-            failed: set[int] = set()
-            lo, hi, own = LO[owners].copy(), HI[owners].copy(), owners.copy()
-            while own.size:
-                free = lo[:, cand] < hi[:, cand]
-                budget = np.array([used[int(o)] < max_boxes for o in own], dtype=bool)
-                ok = free.any(1) & budget
-                failed.update(own[~ok].tolist())
-                lo, hi, own, free = lo[ok], hi[ok], own[ok], free[ok]
-                if not own.size:
-                    break
-                j = cand[np.argmax(free, axis=1)]
-                r = np.arange(own.size)
-                lo_a, hi_a = lo.copy(), hi.copy()
-                hi_a[r, j] = lo[r, j]
-                lo_b, hi_b = lo, hi.copy()
-                lo_b = lo_b.copy()
-                lo_b[r, j] = lo[r, j] + 1
-                lo, hi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
-                own = np.concatenate([own, own])
-                for o in own[: own.size // 2].tolist():
-                    pending[o] += 1
-                    used[o] += 1
-                st, Wc = self.decide(lo, hi, witnesses=True)
-                for row, w in zip(np.flatnonzero(st == SAT).tolist(), Wc, strict=True):
-                    found.setdefault(int(own[row]), w)
-                for o in own[st == UNSAT].tolist():
-                    pending[o] -= 1
-                keep = (st == UNKNOWN) & np.array(
-                    [int(o) not in found and int(o) not in failed for o in own], dtype=bool
-                )
-                lo, hi, own = lo[keep], hi[keep], own[keep]
-            for o in owners.tolist():
-                if o in found:
-                    status[o] = SAT
-                elif o not in failed and pending[o] == 0:
-                    status[o] = UNSAT
-                else:
-                    continue
-                n_split += 1
-        sat_rows = np.flatnonzero(status == SAT)
-        W = np.array([found[i] for i in sat_rows.tolist()]).reshape(sat_rows.size, LO.shape[1])
-        return status, W, n_split
+        return decide_split(self, LO, HI, max_boxes=max_boxes, rows=rows)
 
     # -- witnesses
     def _build(self, c: _Conjunct, lo, hi, active, ranges) -> np.ndarray:
@@ -978,7 +563,7 @@ class Program:
             # Neither end is inside [a, b]: an inner total, found by backtracking.
             inner = np.flatnonzero(~at_min & ~((a <= M) & (M <= b)))
             if inner.size:
-                bits[inner] = self._moving_patterns(code[inner], a, b)
+                bits[inner] = patterns(code[inner], self.n_frames, a, b)
             v[act[:, None, None], chains] = bits  # active rows only
             k += 1
         for a in c.mixed:
@@ -1011,13 +596,3 @@ def _multiple(q: Fraction, gens: list) -> bool:
 
 def _hits(m, M, a, b):
     return ((a <= m) & (m <= b)) | ((a <= M) & (M <= b))
-
-
-def _literal(c: E.BoolExpr, schema) -> _Atom:
-    """The atom of a DNF literal: a comparison or a constant."""
-    match c:
-        case E.Cmp():
-            return _atom(c, schema)
-        case E.BoolConst(value):
-            return _Atom("true" if value else "false")
-    raise E.unknown_node(c)

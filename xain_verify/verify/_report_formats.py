@@ -12,8 +12,6 @@ from ._report import Report, TreeReport
 __all__ = ["draw_grid", "to_junit", "to_sarif", "to_text"]
 
 
-
-
 def _fmt_params(p: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items()) or "no parameters"
 

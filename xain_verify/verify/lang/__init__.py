@@ -67,6 +67,7 @@ from ._lexer import (
     Source,
     magnitude_problem,
 )
+from ._linear import MIRROR, LinearForm, linear_form
 from ._parser import parse
 
 __all__ = [
@@ -78,6 +79,7 @@ __all__ = [
     "MAX_LENGTH",
     "MAX_MAGNITUDE",
     "MIN_MAGNITUDE",
+    "MIRROR",
     "TRUE",
     "Abs",
     "Add",
@@ -88,6 +90,7 @@ __all__ = [
     "Const",
     "Div",
     "Expr",
+    "LinearForm",
     "Moving",
     "Mul",
     "Not",
@@ -99,6 +102,7 @@ __all__ = [
     "bind",
     "evaluate",
     "evaluate_batch",
+    "linear_form",
     "magnitude_problem",
     "parse",
     "unknown_node",
