@@ -16,7 +16,7 @@ from test_verify_differential import trees
 
 from xain_verify import TreePolicy
 from xain_verify.model import Change, Split, edit
-from xain_verify.model._edit import origins
+from xain_verify.model import node_origins as origins
 from xain_verify.repair import fix
 from xain_verify.repair._fix import _proven
 from xain_verify.verify import check, default_specs

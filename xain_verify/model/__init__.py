@@ -1,7 +1,7 @@
 """The tree model: policy schemas, the tree-policy artifact and its conversions."""
 
 from .._float32 import floor_array as float32_floor
-from ._edit import Change, Split, edit
+from ._edit import Change, Split, edit, node_origins
 from ._schema import (
     Action,
     Feature,
@@ -48,6 +48,7 @@ __all__ = [
     "from_sklearn",
     "load_schema",
     "load_sklearn_model",
+    "node_origins",
     "registered_schema",
     "to_sklearn",
 ]

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Change", "Split", "edit", "origins", "subtree_nodes", "subtree_to_json"]
+__all__ = ["Change", "Split", "edit", "node_origins", "subtree_nodes", "subtree_to_json"]
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,14 @@ def _check_subtree(sub, schema, where: str) -> None:
     walk(sub)
 
 
-def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
+def edit(
+    tree,
+    changes,
+    *,
+    method: str = "edit",
+    record: dict | None = None,
+    parent_hash: str | None = None,
+):
     """A new tree with each change applied; see the module docstring.
 
     Parameters
@@ -112,6 +119,9 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
         ``provenance.method`` of the new tree.
     record : dict, optional
         Further plain-JSON provenance fields (e.g. a summary).
+    parent_hash : str, optional
+        ``tree.content_hash``, when the caller already has it (hashing
+        re-serialises the whole tree).
 
     Returns
     -------
@@ -126,14 +136,6 @@ def edit(tree, changes, *, method: str = "edit", record: dict | None = None):
         A change on a node that is not a leaf, two changes on one leaf, or a
         subtree that does not fit the schema.
     """
-    return _edit(tree, changes, method=method, record=record)
-
-
-def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str | None = None):
-    """:func:`edit`; ``parent_hash``: ``tree.content_hash`` when the caller already has it
-    (hashing re-serialises the whole tree)."""
-    from ._tree import TreePolicy
-
     schema = tree.schema
     features, actions = schema.feature_names, schema.action_names
     changes = list(changes)
@@ -190,8 +192,7 @@ def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str |
         **(record or {}),
         "changes": log,
     }
-    return TreePolicy(
-        schema=schema,
+    return tree.replace(
         left=left,
         right=right,
         feature=feature,
@@ -201,7 +202,7 @@ def _edit(tree, changes, *, method: str, record: dict | None, parent_hash: str |
     )
 
 
-def origins(edited, n_parent: int) -> np.ndarray:
+def node_origins(edited, n_parent: int) -> np.ndarray:
     """Per node of ``edited`` (a tree :func:`edit` made from a tree of ``n_parent``
     nodes): its node in the parent tree. A kept node is itself; a new node is the
     replaced leaf at the root of its subtree, so its box lies inside that leaf's box.

@@ -20,6 +20,7 @@ import numpy as np
 from .. import _float32
 from .._io import atomic_write_text, canonical_json, check_input_file, parse_json, sha256_hex
 from ..exceptions import InputError
+from ._edit import Change, Split, edit
 from ._schema import Schema, load_schema, registered_schema
 
 __all__ = [
@@ -68,6 +69,10 @@ class LeafBoxes:
     low: np.ndarray
     high: np.ndarray
     empty: np.ndarray | None = None
+
+
+#: The constructor fields of a TreePolicy, in order (see :meth:`TreePolicy.replace`).
+_FIELDS = ("schema", "left", "right", "feature", "threshold", "action", "provenance")
 
 
 class TreePolicy:
@@ -373,14 +378,33 @@ class TreePolicy:
         return LeafBoxes(leaves=leaves, low=low, high=high, empty=empty)
 
     # ------------------------------------------------------------------ editing
+    def replace(self, **fields) -> TreePolicy:
+        """A new tree with the given constructor fields replaced; the others are this tree's.
+
+        The fields are ``schema``, ``left``, ``right``, ``feature``,
+        ``threshold``, ``action`` and ``provenance``; the result is validated
+        like any tree. The one way to copy a tree (nothing is mutated).
+
+        Examples
+        --------
+        >>> from xain_verify import TreePolicy
+        >>> tree = TreePolicy(schema="crowdnav", left=[1, -1, -1], right=[2, -1, -1],
+        ...                   feature=[0, -1, -1], threshold=[1.5, 0, 0], action=[-1, 3, 2])
+        >>> renamed = tree.replace(provenance={"method": "hand-built"})
+        >>> renamed.provenance, renamed.node_count, tree.provenance
+        ({'method': 'hand-built'}, 3, {})
+        """
+        unknown = sorted(set(fields) - set(_FIELDS))
+        if unknown:
+            raise TypeError(f"TreePolicy.replace() got unknown fields {unknown}")
+        return TreePolicy(**{**{f: getattr(self, f) for f in _FIELDS}, **fields})
+
     def with_leaf_actions(self, actions, *, method: str = "edit", record=None) -> TreePolicy:
         """A new tree with leaf actions replaced (``{leaf: action index or name}``).
 
         Nothing is mutated; the new tree's provenance records this tree's
         content hash and every change (:func:`xain_verify.model.edit`).
         """
-        from ._edit import Change, edit
-
         changes = [Change(int(leaf), self._action_index(a)) for leaf, a in actions.items()]
         return edit(self, changes, method=method, record=record)
 
@@ -393,8 +417,6 @@ class TreePolicy:
         ``feature`` is an index or a feature name. Node ids are kept; the two
         new leaves are appended.
         """
-        from ._edit import Change, Split, edit
-
         f = (
             feature
             if isinstance(feature, (int, np.integer))

@@ -56,6 +56,8 @@ import numpy as np
 from .. import _float32
 from ..exceptions import ExitCode
 from ..model import Change, Split, TreePolicy
+from ..model import edit as _edit
+from ..model import node_origins as origins
 from ..verify import Report, check
 from ..verify import lang as E
 from ..verify.engine import SAT, UNKNOWN, UNSAT, Program, Spec, bind_repair, check_tree, specs_for
@@ -725,15 +727,13 @@ def _proven(before: TreePolicy, after: TreePolicy, tr) -> list[np.ndarray]:
     that check already answered UNSAT, so the re-check need not ask again.
 
     A leaf of ``after`` lies inside the box of its origin leaf in ``before``
-    (:func:`~xain_verify.model._edit.origins`: kept leaves are their own
+    (:func:`~xain_verify.model.node_origins`: kept leaves are their own
     origin, new ones the replaced leaf). Where the spec found the origin
     neither violating nor undecided and the leaf has the origin's action, the
     leaf's query is a restriction of an UNSAT query, so it is UNSAT. Every
     other leaf (a new action, or a replaced leaf's part for the spec that
     flagged it) is checked again in full.
     """
-    from ..model._edit import origins
-
     origin = origins(after, before.node_count)
     same = after.is_leaf & (after.action == before.action[origin])
     out = []
@@ -750,8 +750,6 @@ def _source_text(spec: Spec) -> str:
 
 def _round(tree, tree_hash, bound, flagged, round_no, *, split_moving: bool):
     """One realize step: a new tree, its change records, and a conflict if one was proven."""
-    from ..model._edit import _edit
-
     order = sorted(flagged)
     boxes = _Boxes(tree, order)  # the flagged leaves' boxes only
     pos = {leaf: k for k, leaf in enumerate(order)}
