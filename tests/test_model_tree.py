@@ -152,7 +152,7 @@ def test_failed_save_keeps_the_old_file(tmp_path, crowdnav, monkeypatch):
     def broken_dump(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr("xain_verify._io.os.fsync", broken_dump)
+    monkeypatch.setattr("xain_verify._io._atomic.os.fsync", broken_dump)
     with pytest.raises(OSError, match="disk full"):
         policy.save(path)
     assert path.read_bytes() == before

@@ -1,0 +1,87 @@
+"""JSON: canonical bytes and their hashes, and the reader for untrusted JSON."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+
+from ..exceptions import InputError
+
+__all__ = ["canonical_json", "file_sha256", "parse_json", "sha256_hex"]
+
+
+def canonical_json(obj) -> bytes:
+    """JSON with sorted keys and no whitespace: the bytes that hashes are taken over."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def sha256_hex(data: bytes) -> str:
+    """``"sha256:"`` followed by the hex digest of ``data``."""
+    return "sha256:" + hashlib.sha256(data).hexdigest()
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """``"sha256:"`` hash of a file's bytes, read in blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return "sha256:" + h.hexdigest()
+
+
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not allowed")
+
+
+def _unique_keys(pairs):
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen = set()
+        dup = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise ValueError(f"key {dup!r} appears twice")
+    return out
+
+
+def parse_json(data: bytes | str, *, max_depth: int | None = None):
+    """Parse untrusted JSON: ``NaN``/``Infinity``, duplicate keys and deep nesting are refused.
+
+    The nesting depth is measured on the bytes before parsing (brackets outside
+    strings), so a file nested 200,000 deep costs one vectorised pass, not a
+    recursion. The limit is :data:`xain_verify._limits.MAX_JSON_DEPTH` by default.
+
+    Raises
+    ------
+    InputError
+        With ``line:column`` for a syntax error.
+    """
+    import numpy as np
+
+    from .._limits import MAX_JSON_DEPTH
+
+    limit = MAX_JSON_DEPTH if max_depth is None else max_depth
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    bare = np.frombuffer(_JSON_STRING.sub(b'""', raw), dtype=np.uint8)
+    step = np.isin(bare, (ord("["), ord("{"))).astype(np.int32) - np.isin(
+        bare, (ord("]"), ord("}"))
+    )
+    if bare.size and int(np.cumsum(step).max()) > limit:
+        raise InputError(f"JSON nested more than {limit} deep", fix="this is not a file we wrote")
+    try:
+        return json.loads(raw, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
+    except json.JSONDecodeError as exc:
+        raise InputError(
+            f"not valid JSON ({exc.msg})",
+            where=f"{exc.lineno}:{exc.colno}",
+            fix="the file may be truncated; regenerate it",
+        ) from None
+    except UnicodeDecodeError:
+        raise InputError("not UTF-8 JSON") from None
+    except ValueError as exc:  # NaN / Infinity literals, duplicate keys
+        raise InputError(f"{exc} in JSON", fix="write plain JSON with finite numbers") from None
+    except RecursionError:
+        raise InputError(f"JSON nested more than {limit} deep") from None
