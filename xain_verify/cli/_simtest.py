@@ -12,7 +12,7 @@ from ..exceptions import ExitCode, InputError
 from . import int_option
 
 # Listed here, not imported: registering a command must not import the sim extra.
-# tests/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
+# tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
 #: Drawn worlds per search (each is at least one episode per property).
 MAX_EXAMPLES = 100_000

@@ -12,7 +12,7 @@ questions (scan and collision) about the same primitives:
     Exact 2-D ray casting in numpy (slab test for boxes, quadratic for
     circles) and the separating-axis rule of :mod:`._scene`: several times
     cheaper (``benchmarks/sim.py``), batched over envs by :class:`FastBatch`,
-    and what training uses. ``tests/test_sim_lidar.py`` checks that the two
+    and what training uses. ``tests/sim/test_sim_lidar.py`` checks that the two
     agree.
 """
 

@@ -58,7 +58,7 @@ class CrowdNavEnv(NavEnv):
     Each value is computed in float64 and cast to float32, so the bearing's
     bounds are ``float32(±pi)`` = ±3.1415927, just outside ±pi: the goal
     straight behind reads -3.1415927. Every bound is an observation the env
-    emits (``tests/test_domain.py``), with two caveats: ``prev_action`` stays
+    emits (``tests/verify/test_domain.py``), with two caveats: ``prev_action`` stays
     within 0..5 with ``action_set=6``, and the policy never sees ``goal_dist``
     at or below ``goal_tolerance``: an episode ends there, and ``reset``
     refuses a start within it (scenarios draw goals more than 0.3 m away).

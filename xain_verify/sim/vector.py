@@ -23,7 +23,7 @@ class CrowdNavVectorEnv(VectorEnv):
     lidar and the collision rule run for all of them in one set of numpy
     calls, which divides the fixed cost of those calls by ``num_envs``. Every sub-env gives
     exactly what a lone ``CrowdNavEnv`` with the same seed and actions gives
-    (``tests/test_sim_env.py`` checks it).
+    (``tests/sim/test_sim_env.py`` checks it).
 
     Parameters
     ----------

@@ -9,8 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from .. import __version__
 from .._io import atomic_write_text
+from .._version import __version__
 from ..exceptions import InputError
 from ..sim.metrics import summarize
 from ..sim.rollout import episode_success, run_episodes

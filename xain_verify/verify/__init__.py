@@ -16,9 +16,17 @@ from ._certificate import CertificateCheck, certificate, load_certificate, verif
 # _choose, _key, _route_params: the old private names repair used (now engine.specs_for).
 from ._check import _choose, _key, _route_params, check, default_specs  # noqa: F401
 from ._engine import domain_bounds
-from ._report import Report, SpecResult, TreeReport, Undecided, Violation
+from ._report import (
+    Report,
+    SpecResult,
+    TreeReport,
+    Undecided,
+    Violation,
+    load_report,
+    to_json,
+    write_json,
+)
 from ._report_formats import to_junit, to_sarif, to_text
-from ._report_json import load_report, to_json, write_json
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [

@@ -219,7 +219,7 @@ def verify_certificate(
         none matching; a spec file that cannot be found or does not load.
     """
     from ..model import TreePolicy
-    from . import check
+    from ._check import check
     from ._spec import available_specs, load_spec
     from ._spec import specs_dir as shipped_dir
 

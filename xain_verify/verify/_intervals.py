@@ -62,13 +62,10 @@ from ._lowering import (
     nnf,
 )
 from ._moving import frame_codes, moving_tables, patterns, reach
+from ._splits import decide_split
+from ._status import BLOCK, SAT, UNKNOWN, UNSAT
 
 __all__ = ["MAX_DISJUNCTS", "SAT", "UNKNOWN", "UNSAT", "Program"]
-
-#: Leaves handled per vectorised block (bounds the temporary memory).
-BLOCK = 4096
-
-UNSAT, SAT, UNKNOWN = 0, 1, 2
 
 # ----------------------------------------------------------------------------- programs
 
@@ -518,8 +515,6 @@ class Program:
 
     def decide_split(self, LO: np.ndarray, HI: np.ndarray, *, max_boxes: int = 64, rows=None):
         """:meth:`decide` with witnesses and case splits: see :func:`._splits.decide_split`."""
-        from ._splits import decide_split
-
         return decide_split(self, LO, HI, max_boxes=max_boxes, rows=rows)
 
     # -- witnesses

@@ -180,7 +180,7 @@ def to_sarif(report: Report) -> str:
     """
     from urllib.parse import quote
 
-    from .. import __version__
+    from .._version import __version__
 
     rules, index, results = [], {}, []
     for t in report.trees:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._intervals import BLOCK, SAT, UNKNOWN, UNSAT
+from ._status import BLOCK, SAT, UNKNOWN, UNSAT
 
 __all__ = ["decide_split"]
 
