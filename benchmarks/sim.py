@@ -99,7 +99,8 @@ def main() -> None:
 
 def evaluation(episodes: int, n_envs: int, repeats: int, clock: Callable[[], float]) -> None:
     """Episodes/s of ``evaluate`` with 1 and ``n_envs`` envs; expert batch time by torch threads."""
-    from xain_verify.sim.evaluate import evaluate, load_policy
+    from xain_verify.sim.evaluate import evaluate
+    from xain_verify.train import load_policy
 
     tree = load_policy("trees/crowdnav/mviper.json")
     rates = {}

@@ -29,10 +29,10 @@ import argparse
 import os
 import time
 
-from xain_verify.sim.evaluate import load_policy
 from xain_verify.simtest import search
 from xain_verify.simtest._search import _run_all
 from xain_verify.simtest.strategies import scenario_worlds, worlds
+from xain_verify.train import load_policy
 
 TREE = "trees/crowdnav/mviper.json"
 

@@ -10,6 +10,20 @@ worst accepted input runs in bounded memory on a laptop.
 
 from __future__ import annotations
 
+#: Nodes of a tree policy (shipped trees: a few thousand).
+MAX_NODES = 500_000
+#: Depth of a tree policy: the verifier's and the exports' work grows with depth times
+#: nodes (a 500k-node chain is valid CART but unusable). Shipped trees are 20 deep;
+#: `extract` caps CART at this depth.
+MAX_DEPTH = 128
+#: Tree files larger than this are rejected before they are read.
+MAX_TREE_BYTES = 128 * 2**20
+
+#: Episodes of one evaluation, per world and policy (`eval`, `table`; Table I uses 50).
+MAX_EVAL_EPISODES = 10_000
+#: Evaluation seeds: episode k of a run uses seed SEED + k (any integer this far).
+MAX_EVAL_SEED = 2**62
+
 #: Nesting of JSON arrays/objects in any file read (tree files, expert members).
 #: Shipped files nest at most 6 deep.
 MAX_JSON_DEPTH = 64

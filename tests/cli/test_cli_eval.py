@@ -10,7 +10,8 @@ from support import BASE_SCENARIO as BASE
 from xain_verify import TreePolicy
 from xain_verify._io import file_sha256
 from xain_verify.cli import main
-from xain_verify.sim.evaluate import Policy, load_policy
+from xain_verify.sim.evaluate import Policy
+from xain_verify.train import load_policy
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -169,7 +170,7 @@ def test_all_policy_kinds_share_the_protocol(tmp_path):
 def test_expert_without_train_extra(tmp_path, monkeypatch, capsys):
     expert = tmp_path / "expert.zip"
     expert.write_bytes(b"PK\x05\x06" + b"\0" * 18)
-    monkeypatch.setitem(sys.modules, "xain_verify.train", None)  # import fails
+    monkeypatch.setitem(sys.modules, "torch", None)  # import fails
     code = main(["eval", str(expert), "--scenario", "stage1", "--episodes", "1"])
     err = capsys.readouterr().err
     assert code == 2 and "train extra" in err and err.count("\n") == 1

@@ -6,8 +6,8 @@ import pytest
 from support import small_tree
 
 from xain_verify import InputError, TreePolicy
+from xain_verify._limits import MAX_DEPTH
 from xain_verify.model import float32_floor, from_sklearn, to_sklearn
-from xain_verify.model._tree import MAX_DEPTH
 
 
 def boundary_states(policy, base):

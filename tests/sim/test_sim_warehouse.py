@@ -284,7 +284,8 @@ def test_world_picks_the_env_and_policies_must_speak_its_schema(tmp_path):
     from support import small_tree
 
     from xain_verify.sim import CrowdNavEnv, load_world
-    from xain_verify.sim.evaluate import evaluate, load_policy
+    from xain_verify.sim.evaluate import evaluate
+    from xain_verify.train import load_policy
 
     assert load_world("warehouse-follow")[0] is WarehouseEnv
     assert load_world("stage1")[0] is CrowdNavEnv

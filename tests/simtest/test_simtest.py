@@ -116,8 +116,8 @@ def test_properties_on_hand_made_episodes():
 
 def test_check_world_raises_on_a_broken_property():
     from xain_verify.sim import CrowdNavEnv
-    from xain_verify.sim.evaluate import load_policy
     from xain_verify.simtest import PropertyFailure
+    from xain_verify.train import load_policy
 
     baseline = load_policy("baseline", env=CrowdNavEnv)
 
@@ -130,7 +130,7 @@ def test_check_world_raises_on_a_broken_property():
 
 @pytest.fixture(scope="module")
 def mviper():
-    from xain_verify.sim.evaluate import load_policy
+    from xain_verify.train import load_policy
 
     return load_policy("trees/crowdnav/mviper.json")
 

@@ -14,10 +14,10 @@ What the runs show (and these tests keep true):
 import pytest
 from support import REPO
 
-from xain_verify.sim.evaluate import load_policy
 from xain_verify.simtest import run_world, search
 from xain_verify.simtest._properties import failures, resolve_properties
 from xain_verify.simtest.strategies import scenario_worlds, worlds
+from xain_verify.train import load_policy
 
 MVIPER = REPO / "trees/crowdnav/mviper.json"
 HANDBUILT = REPO / "trees/examples/handbuilt.json"

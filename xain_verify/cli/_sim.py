@@ -15,15 +15,14 @@ import re
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_dir, check_output_path
+from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
 #: First seed reserved for evaluation (see the module docstring).
 EVAL_SEED = 10_000
-#: Per world and policy; the same cap as ``xain_verify.sim.evaluate.MAX_EPISODES``
-#: (not imported: the CLI starts without the sim extra's modules).
-MAX_EPISODES = 10_000
-MAX_SEED = 2**62
+MAX_EPISODES = MAX_EVAL_EPISODES  # per world and policy
+MAX_SEED = MAX_EVAL_SEED
 
 _DEFINITIONS = (
     "Definitions (xain_verify.sim.metrics): freeze = at least 20 consecutive steps (2 s) "
@@ -228,10 +227,9 @@ def _worlds(names) -> tuple:
 
 def _eval(args) -> ExitCode:
     from ..model import load_schema
-    from ..sim._render import plot_trajectories
-    from ..sim._scenario import suite
-    from ..sim.evaluate import load_policy
+    from ..sim import plot_trajectories, suite
     from ..sim.metrics import COLUMNS, episode_metrics, format_table
+    from ..train import load_policy
 
     env, scenarios = _worlds(suite(args.suite) if args.suite else [args.scenario])
     inputs = [*args.policy, *(s.path for s in scenarios)]
@@ -354,9 +352,8 @@ _ROWS = [
 
 def _table(args) -> ExitCode:
     from ..model import load_schema
-    from ..sim._render import plot_comparison
-    from ..sim._scenario import suite
-    from ..sim.evaluate import load_policy
+    from ..sim import plot_comparison, suite
+    from ..train import load_policy
 
     for key, name in (("expert", "expert.zip"), ("mviper", "mviper.json")):
         if getattr(args, key) is None:
@@ -534,10 +531,9 @@ def _tree_counts(policy) -> dict:
 def _table_iii(args) -> ExitCode:
     """Table III: blocking before and after the blocking fix, in the warehouse."""
     from ..model import load_schema
-    from ..sim import WarehouseEnv
-    from ..sim._render import plot_comparison
-    from ..sim.evaluate import load_policy
+    from ..sim import WarehouseEnv, plot_comparison
     from ..sim.warehouse import STAGES, warehouse_stage
+    from ..train import load_policy
 
     if args.seed is None:
         args.seed = WAREHOUSE_EVAL_SEED

@@ -80,10 +80,10 @@ def _register_simtest(sub) -> None:
 
 def _simtest(args) -> ExitCode:
     from ..model import load_schema
-    from ..sim._render import plot_trajectories
-    from ..sim.evaluate import load_policy
+    from ..sim import plot_trajectories
     from ..simtest import search
     from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
+    from ..train import load_policy
 
     check_output_dir(args.out, option="--out")
     from ..sim import CrowdNavEnv
@@ -241,7 +241,7 @@ def _conditions(treport, schema) -> dict:
 
 def _replay(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..simtest._replay import replay
+    from ..simtest import replay
 
     if args.steps < 1:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
@@ -349,7 +349,7 @@ def _plot_replay(path, tree, out, *, title) -> None:
 
     import numpy as np
 
-    from ..sim._render import plot_trajectories
+    from ..sim import plot_trajectories
 
     r, t = out["realisation"], out["trajectory"]
     pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])

@@ -7,9 +7,16 @@ import sys
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_dir, check_output_path, printable
-from .._limits import MAX_EPISODES, MAX_ROUNDS, MAX_SAMPLES, MAX_SEED, MAX_TIMESTEPS
+from .._limits import (
+    MAX_DEPTH,
+    MAX_EPISODES,
+    MAX_NODES,
+    MAX_ROUNDS,
+    MAX_SAMPLES,
+    MAX_SEED,
+    MAX_TIMESTEPS,
+)
 from ..exceptions import ExitCode, InputError
-from ..model._tree import MAX_DEPTH, MAX_NODES
 from . import int_option
 
 _SEED = int_option(low=0, high=MAX_SEED)
@@ -132,8 +139,7 @@ def register(sub) -> None:
 
 
 def _train(args) -> ExitCode:
-    from ..train import load_config, train
-    from ..train._ppo import BEST, CHECKPOINT, LOG
+    from ..train import checkpoint_files, load_config, train
 
     overrides = {}
     if args.timesteps is not None:
@@ -150,9 +156,7 @@ def _train(args) -> ExitCode:
     )
     check_output_dir(ckdir, option="--checkpoint-dir")
     # Checked before minutes of training: the output is none of the files read or written.
-    output = check_output_path(
-        args.output, inputs=[config.source, *(ckdir / n for n in (CHECKPOINT, BEST, LOG))]
-    )
+    output = check_output_path(args.output, inputs=[config.source, *checkpoint_files(ckdir)])
     summary = train(
         config,
         output=output,

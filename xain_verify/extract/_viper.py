@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._limits import MAX_DEPTH
 from ..exceptions import InputError
-from ..model._tree import MAX_DEPTH
 from ..sim.metrics import summarize
 from ..sim.rollout import run_episodes
 
@@ -149,7 +149,7 @@ def extract(
         States drawn (with replacement) for each fit; VIPER and M-VIPER only.
     max_leaves, max_depth : int, optional
         CART size limit (at most one). The depth is capped at
-        :data:`~xain_verify.model._tree.MAX_DEPTH` in any case, the deepest
+        :data:`~xain_verify._limits.MAX_DEPTH` in any case, the deepest
         tree a tree file may hold.
     seed : int
     n_parallel : int

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import _float32
 from .._io import atomic_write_text, canonical_json, check_input_file, parse_json, sha256_hex
+from .._limits import MAX_DEPTH, MAX_NODES, MAX_TREE_BYTES
 from ..exceptions import InputError
 from ._edit import Change, Split, edit
 from ._schema import Schema, load_schema, registered_schema
@@ -35,14 +36,8 @@ __all__ = [
 
 FORMAT = "xain-tree"
 FORMAT_VERSION = 1
-#: Trees larger than this are rejected before any work is done on them.
-MAX_NODES = 500_000
-#: Deeper trees are rejected too: the verifier's and the exports' work grows with
-#: depth times nodes (a 500k-node chain is valid CART but unusable). Shipped
-#: trees are 20 deep; `extract` caps CART at this depth.
-MAX_DEPTH = 128
-#: Files larger than this are rejected before they are read.
-MAX_FILE_BYTES = 128 * 2**20
+#: The caps on a tree (xain_verify._limits), under the names this module has always had.
+MAX_FILE_BYTES = MAX_TREE_BYTES
 
 _LEAF = -1
 

@@ -17,10 +17,22 @@ Algorithm 3: per-leaf states inside and outside oscillation).
 
 import gymnasium
 
-from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario
+from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario, suite
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
 from .warehouse import WarehouseEnv, WarehouseStage
+
+# Plots load on first use: matplotlib is slow to import and most users never plot.
+_LAZY = {"plot_comparison": "._render", "plot_trajectories": "._render"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CrowdNavEnv",
@@ -34,6 +46,9 @@ __all__ = [
     "envs",
     "load_scenario",
     "load_world",
+    "plot_comparison",
+    "plot_trajectories",
+    "suite",
 ]
 
 #: The tasks, by the schema they speak: a policy runs in the env of its schema.

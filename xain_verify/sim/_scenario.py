@@ -422,7 +422,18 @@ def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
     else:
         path = resolve_data_file(text, folder=SCENARIO_DIR, kind="scenario")
     data, _ = read_toml(path, kind="scenario")
-    return _Parser(path, data).parse()
+    return parse_scenario(data, path=path)
+
+
+def parse_scenario(data: dict, *, path: str | os.PathLike[str]) -> Scenario:
+    """The :class:`Scenario` of a scenario file's parsed TOML tables (``path`` names it in errors).
+
+    Raises
+    ------
+    InputError
+        Naming the file and the key, as for :func:`load_scenario`.
+    """
+    return _Parser(Path(path), data).parse()
 
 
 class _Parser(TableReader):

@@ -9,10 +9,12 @@ Public surface:
 - :data:`PROPERTIES`, :func:`check_world`, :func:`run_world`: episode
   properties and how a policy is run in a world;
 - :func:`search`: the generate / run in parallel / shrink loop of
-  ``xain-verify simtest``.
+  ``xain-verify simtest``;
+- :func:`replay`: a check witness realised as a scene and rolled out.
 """
 
 from ._properties import PROPERTIES, Property, PropertyFailure, check_world, run_world
+from ._replay import replay
 from ._search import SearchResult, search
 from ._world import World
 
@@ -23,6 +25,7 @@ __all__ = [
     "SearchResult",
     "World",
     "check_world",
+    "replay",
     "run_world",
     "search",
 ]

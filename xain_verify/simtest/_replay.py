@@ -43,9 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sim._lidar import BEAM_ANGLES, MAX_RANGE, GridFolder, cast_rays
-from ..sim._scenario import Layout
-from ..sim._scene import footprint_clearance
+from ..sim.scene import BEAM_ANGLES, MAX_RANGE, GridFolder, Layout, cast_rays, footprint_clearance
 
 __all__ = ["Realisation", "realise", "realise_in_box", "replay"]
 

@@ -21,8 +21,7 @@ from hypothesis.errors import InvalidArgument as _HypothesisInvalidArgument
 
 from .._io import read_toml
 from ..exceptions import InputError
-from ..sim._scenario import ROBOT_MAX_SPEED, Scenario, load_scenario
-from ..sim._scene import point_clearance
+from ..sim.scene import ROBOT_MAX_SPEED, SCENARIO_DIR, Scenario, load_scenario, point_clearance
 from ._world import World, components, free_grid, has_free_path
 
 __all__ = ["InvalidArgument", "scenario_worlds", "worlds"]
@@ -246,8 +245,6 @@ def scenario_worlds(scenario="utrap", *, max_steps: int | None = None) -> st.Sea
 
 def _shipped(name):
     """``"heldout/utrap"`` and ``"utrap"`` name shipped files in the scenario folder's subfolders."""
-    from ..sim._scenario import SCENARIO_DIR
-
     if isinstance(name, str) and not name.endswith(".toml"):
         for candidate in (SCENARIO_DIR / f"{name}.toml", *SCENARIO_DIR.glob(f"*/{name}.toml")):
             if candidate.is_file():

@@ -13,12 +13,10 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from ..sim._scenario import Scenario, _Parser
-from ..sim._scene import ROBOT_LENGTH, ROBOT_WIDTH, point_clearance
+from ..sim.scene import ROBOT_LENGTH, ROBOT_WIDTH, Scenario, parse_scenario, point_clearance
 
 #: Free-path grid: cell size (m), and the clearance a cell centre needs (m):
 #: the footprint's circumscribed radius (the robot may turn anywhere on the
@@ -48,7 +46,7 @@ class World:
     def to_scenario(self) -> Scenario:
         """The :class:`~xain_verify.sim.Scenario` that the file's text parses to."""
         name = self.data.get("name", "world")
-        return _Parser(Path(f"{name}.toml"), tomllib.loads(self.to_toml())).parse()
+        return parse_scenario(tomllib.loads(self.to_toml()), path=f"{name}.toml")
 
     @property
     def n_obstacles(self) -> int:

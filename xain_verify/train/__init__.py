@@ -34,15 +34,18 @@ from ..sim.metrics import Trajectory, summarize
 from ..sim.rollout import run_episodes
 from ._config import TrainConfig, available_configs, load_config
 from ._expert import Expert, load_expert, save_expert
-from ._ppo import make_env, stage_env_factory, train
+from ._policies import load_policy
+from ._ppo import checkpoint_files, make_env, stage_env_factory, train
 
 __all__ = [
     "Expert",
     "TrainConfig",
     "Trajectory",
     "available_configs",
+    "checkpoint_files",
     "load_config",
     "load_expert",
+    "load_policy",
     "make_env",
     "run_episodes",
     "save_expert",

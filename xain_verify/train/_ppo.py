@@ -18,11 +18,16 @@ from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
 from ._registry import import_env_module
 
-__all__ = ["make_env", "train"]
+__all__ = ["checkpoint_files", "make_env", "train"]
 
 CHECKPOINT = "checkpoint.zip"
 BEST = "best.zip"
 LOG = "train.log"
+
+
+def checkpoint_files(folder) -> list[Path]:
+    """The files a training run reads and writes in its checkpoint folder."""
+    return [Path(folder) / name for name in (CHECKPOINT, BEST, LOG)]
 
 
 def make_env(env_id: str, env_import: str = "", **kwargs):
