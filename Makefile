@@ -34,8 +34,10 @@ demo: $(STAMP)
 		baseline --suite heldout --episodes 6 --seed 10000 \
 		--json runs/demo/heldout.json --plot runs/demo
 
+# The suite, then every docstring Example of the package (run from here: they read trees/).
 test: $(STAMP)
 	$(PYTHON) -m pytest -q
+	$(PYTHON) -m pytest -q --doctest-modules xain_verify
 
 test-slow: $(STAMP)
 	$(PYTHON) -m pytest -q -m slow

@@ -3,7 +3,8 @@
 The pipeline, one subpackage a stage: ``model`` (schemas, tree artifact),
 ``sim`` (simulated worlds), ``train`` (PPO expert), ``extract`` (VIPER),
 ``verify`` (SMT checks against spec files), ``repair`` (tree fixes),
-``simtest`` (property tests in simulation), ``report``; ``cli`` ties them together.
+``simtest`` (property tests in simulation), ``tables`` (the paper's tables);
+``cli`` ties them together. ARCHITECTURE.md draws how they depend on each other.
 """
 
 from ._version import __version__

@@ -3,7 +3,10 @@
 Every command exits with one of :class:`ExitCode`. Errors a user can cause
 (bad files, bad arguments) are :class:`InputError`; the CLI prints them as one
 line, ``FILE: PLACE: PROBLEM; FIX``, and exits with 2, never with a traceback.
-Every error class of the package is defined here, and only here.
+The error classes every command shares are defined here; a package adds its own
+only as a subclass of these (``simtest.strategies.InvalidArgument`` is an
+:class:`InputError` and hypothesis's ``InvalidArgument``; ``simtest.PropertyFailure``
+an ``AssertionError``, what pytest reports as a failed test).
 """
 
 from __future__ import annotations

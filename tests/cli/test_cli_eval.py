@@ -356,9 +356,9 @@ def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
         (["--plot", str(a_file)], "--plot exists and is not a folder"),
     ]
     for extra, message in cases:
-        start = time.monotonic()
+        start = time.process_time()
         assert message in _one_line_exit_2([*slow, *extra], capsys, tree, a_file)
-        assert time.monotonic() - start < 5  # 10000 episodes would take many minutes
+        assert time.process_time() - start < 5  # CPU s; 10000 episodes would take many minutes
     assert not (tmp_path / "nodir").exists()
 
 

@@ -202,10 +202,10 @@ def test_deep_chain_statistics_are_fast(crowdnav):
 
 def test_a_valid_chain_deeper_than_the_limit_is_refused_quickly(crowdnav):
     # 500k nodes, 250k deep: valid CART, but export and check would grow with depth x nodes.
-    start = time.perf_counter()
+    start = time.process_time()
     with pytest.raises(InputError, match=rf"249999 deep, more than the limit of {MAX_DEPTH}"):
         TreePolicy(schema=crowdnav, **_chain(249_999))
-    assert time.perf_counter() - start < 5
+    assert time.process_time() - start < 5  # CPU seconds: a depth x nodes walk takes minutes
     with pytest.raises(InputError, match="deep, more than the limit"):
         TreePolicy(schema=crowdnav, **_chain(MAX_DEPTH + 1))
 

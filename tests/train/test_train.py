@@ -12,7 +12,8 @@ import pytest
 from gymnasium import spaces
 
 from xain_verify.exceptions import InputError
-from xain_verify.train import load_config, load_expert, run_episodes, save_expert, train
+from xain_verify.sim.rollout import run_episodes
+from xain_verify.train import load_config, load_expert, save_expert, train
 from xain_verify.train._expert import policy_kwargs
 from xain_verify.train._ppo import _is_new_best
 

@@ -6,8 +6,9 @@ from sklearn.tree import DecisionTreeClassifier
 from support import REPO
 
 from xain_verify import ExitCode, TreePolicy, load_schema
+from xain_verify.exceptions import InternalCheckError
 from xain_verify.model import from_sklearn
-from xain_verify.verify import InternalCheckError, _intervals, _smt, check, load_spec
+from xain_verify.verify import _intervals, _smt, check, load_spec
 from xain_verify.verify import lang as E
 
 SHIPPED = ["freezing", "blocking", "collision", "goal-ahead-idle"]

@@ -73,10 +73,10 @@ def test_long_flat_sums_and_conjunctions_are_fine(tmp_path, capsys):
     cond = "goal_dist + " + " + ".join(["count(occ[t][0][0])"] * 400) + " >= 0"
     cond2 = " and ".join(["goal_dist >= 0"] * 500)
     for c in (cond, cond2):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         code = main(["check", str(TREE), "--spec", str(spec(tmp_path, c)), "--show", "0"])
         assert code == 1, capsys.readouterr().err
-        assert time.perf_counter() - t0 < 10
+        assert time.process_time() - t0 < 10  # CPU seconds
 
 
 @pytest.mark.parametrize(

@@ -8,8 +8,8 @@ import pytest
 from support import REPO
 
 from xain_verify import InputError, TreePolicy
+from xain_verify.exceptions import ParameterError
 from xain_verify.verify import (
-    ParameterError,
     Report,
     check,
     load_report,

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from xain_verify import InputError, load_schema
-from xain_verify.verify import ParseError, available_specs, load_spec
+from xain_verify.exceptions import ParseError
+from xain_verify.verify import available_specs, load_spec
 from xain_verify.verify import lang as E
 
 PARAMS = {"m_A": 1, "C_F": [4, 5], "n": 2, "d": 0.2}

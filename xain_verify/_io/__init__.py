@@ -8,13 +8,14 @@ from ``xain_verify._io``; the submodules are private.
 """
 
 from ._atomic import atomic_open, atomic_write_bytes, atomic_write_text
-from ._json import canonical_json, file_sha256, parse_json, sha256_hex
+from ._json import canonical_json, file_sha256, nan_to_null, parse_json, sha256_hex
 from ._paths import (
     check_input_file,
     check_output_dir,
     check_output_path,
     repo_data_dir,
     resolve_data_file,
+    safe_filename,
 )
 from ._text import printable
 from ._toml import MAX_TOML_BYTES, TableReader, read_toml, toml_position
@@ -30,11 +31,13 @@ __all__ = [
     "check_output_dir",
     "check_output_path",
     "file_sha256",
+    "nan_to_null",
     "parse_json",
     "printable",
     "read_toml",
     "repo_data_dir",
     "resolve_data_file",
+    "safe_filename",
     "sha256_hex",
     "toml_position",
 ]

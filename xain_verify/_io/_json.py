@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import re
 
 from ..exceptions import InputError
 
-__all__ = ["canonical_json", "file_sha256", "parse_json", "sha256_hex"]
+__all__ = ["canonical_json", "file_sha256", "nan_to_null", "parse_json", "sha256_hex"]
 
 
 def canonical_json(obj) -> bytes:
@@ -85,3 +86,14 @@ def parse_json(data: bytes | str, *, max_depth: int | None = None):
         raise InputError(f"{exc} in JSON", fix="write plain JSON with finite numbers") from None
     except RecursionError:
         raise InputError(f"JSON nested more than {limit} deep") from None
+
+
+def nan_to_null(obj):
+    """``obj`` with every float NaN (a mean over nothing) replaced by None, for JSON."""
+    if isinstance(obj, float) and math.isnan(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: nan_to_null(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [nan_to_null(v) for v in obj]
+    return obj

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.resources
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -16,6 +17,7 @@ __all__ = [
     "check_output_path",
     "repo_data_dir",
     "resolve_data_file",
+    "safe_filename",
 ]
 
 
@@ -160,3 +162,8 @@ def resolve_data_file(name_or_path: str | os.PathLike[str], *, folder: Path, kin
             f"unknown {kind} {text!r}", fix=f"use one of {names} or the path of a .toml file"
         )
     return shipped
+
+
+def safe_filename(text: str) -> str:
+    """``text`` as a file name: anything but letters, digits and ``_.-`` becomes ``_``."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)

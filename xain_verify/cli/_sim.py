@@ -1,26 +1,28 @@
-"""``eval`` and ``table``: roll policies out in simulated worlds; the paper's Tables I and II.
+"""``eval`` and ``table``: the options and the printing; the work is :mod:`xain_verify.tables`.
 
 Evaluation seeds: episode ``k`` of a run uses seed ``SEED + k``. Seeds from
-``EVAL_SEED`` (10000) up are reserved for evaluation: no training, extraction
-or tuning run in this repository uses them on a held-out world, and
-``table`` uses them by default.
+``EVAL_SEED`` (10000) up are reserved for evaluation (``xain_verify.tables``),
+and ``table`` uses them by default.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
-import re
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_dir, check_output_path
+from .._io import (
+    atomic_write_text,
+    check_output_dir,
+    check_output_path,
+    nan_to_null,
+    safe_filename,
+)
 from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode, InputError
+from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
 
-#: First seed reserved for evaluation (see the module docstring).
-EVAL_SEED = 10_000
 MAX_EPISODES = MAX_EVAL_EPISODES  # per world and policy
 MAX_SEED = MAX_EVAL_SEED
 
@@ -167,71 +169,14 @@ def _labels(specs) -> list[str]:
     return names if len(set(names)) == len(names) else [str(s) for s in specs]
 
 
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)
-
-
-def _run(policies: dict, scenarios, args) -> dict:
-    """world name -> policy label -> EvalResult, every policy on the same seeds."""
-    import sys
-
-    from tqdm import tqdm
-
-    from ..sim.evaluate import evaluate
-
-    out: dict = {}
-    # One step per (world, policy) on stderr; tqdm leaves it out when stderr is no terminal.
-    with tqdm(
-        total=len(scenarios) * len(policies), unit="run", file=sys.stderr, disable=None
-    ) as bar:
-        for s in scenarios:
-            out[s.name] = {}
-            for label, policy in policies.items():
-                bar.set_description(f"{s.name}: {label}")
-                out[s.name][label] = evaluate(
-                    policy,
-                    scenario=s,
-                    episodes=args.episodes,
-                    seed=args.seed,
-                    backend=args.backend,
-                    collision=args.collision,
-                )
-                bar.update()
-    return out
-
-
-def _pooled(results: dict, env) -> dict:
-    """Policy label -> summary over the episodes of every world."""
-    from ..model import load_schema
-    from ..sim.metrics import summarize
-
-    labels = next(iter(results.values()))
-    schema = load_schema(env.schema_name)
-    out = {}
-    for label in labels:
-        trajs = [t for r in results.values() for t in r[label].trajectories]
-        out[label] = summarize(trajs, schema) | env.task_summary(trajs)
-    return out
-
-
-def _worlds(names) -> tuple:
-    """The env class and the worlds of ``names`` (one task: the worlds of a suite share it)."""
-    from ..sim import load_world
-
-    pairs = [load_world(n) for n in names]
-    env = pairs[0][0]
-    if any(e is not env for e, _ in pairs):
-        raise InputError("the worlds belong to different tasks", fix="evaluate them separately")
-    return env, [w for _, w in pairs]
-
-
 def _eval(args) -> ExitCode:
     from ..model import load_schema
     from ..sim import plot_trajectories, suite
     from ..sim.metrics import COLUMNS, episode_metrics, format_table
+    from ..tables import evaluate_worlds, pooled, worlds_of
     from ..train import load_policy
 
-    env, scenarios = _worlds(suite(args.suite) if args.suite else [args.scenario])
+    env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
     _check_outputs(inputs=inputs, files=[args.json], option="--json")
@@ -260,10 +205,17 @@ def _eval(args) -> ExitCode:
         )
     schema = load_schema(env.schema_name)
     columns = COLUMNS + env.task_columns
-    results = _run(policies, scenarios, args)
+    results = evaluate_worlds(
+        policies,
+        scenarios,
+        episodes=args.episodes,
+        seed=args.seed,
+        backend=args.backend,
+        collision=args.collision,
+    )
     if args.suite:
         rows = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-        rows.update({f"pooled: {label}": s for label, s in _pooled(results, env).items()})
+        rows.update({f"pooled: {label}": s for label, s in pooled(results, env).items()})
         print(format_table(rows, columns=columns, first="world: policy"))
     else:
         rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
@@ -290,7 +242,7 @@ def _eval(args) -> ExitCode:
                 "results": entries,
                 "pooled": [
                     {"policy": spec, "summary": s}
-                    for spec, s in zip(args.policy, _pooled(results, env).values(), strict=True)
+                    for spec, s in zip(args.policy, pooled(results, env).values(), strict=True)
                 ],
             }
         else:
@@ -299,12 +251,12 @@ def _eval(args) -> ExitCode:
                 "heldout": scenarios[0].heldout,
                 "results": entries,
             }
-        atomic_write_text(args.json, json.dumps(_finite(doc), indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(nan_to_null(doc), indent=1) + "\n")
     if args.plot is not None:
         by_name = {s.name: s for s in scenarios}
         for world, by in results.items():
             for label, r in by.items():
-                out = args.plot / f"{_safe(world)}_{_safe(label)}.png"
+                out = args.plot / f"{safe_filename(world)}_{safe_filename(label)}.png"
                 s = r.summary
                 plot_trajectories(
                     out,
@@ -322,123 +274,60 @@ def _eval(args) -> ExitCode:
     return ExitCode.OK
 
 
-#: Table I: the paper's columns, then stuck and success. Its "% freeze" is the
-#: public env's count (every episode ending at neither goal nor collision), as in
-#: the paper's evaluation; Table II adds the stricter measures next to it.
-TABLE_I = [
-    ("reward_per_step", "reward/step", "{:.3f}"),
-    ("crash_pct", "% crash", "rate"),
-    ("freezing_public_pct", "% freeze (public env)", "rate"),
-    ("oscillation_pct", "oscillation %", "rate"),
-    ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
-    ("path_length_m", "path length (m)", "{:.2f}"),
-    ("stuck_pct", "% stuck", "rate"),
-    ("success_pct", "% success", "rate"),
-]
-TABLE_II = [
-    ("freezing_public_pct", "% freezing (public env)", "rate"),
-    ("freeze_pct", "% freeze (still for 2 s)", "rate"),
-    ("stuck_pct", "% stuck", "rate"),
-    ("dither_pct", "% dither", "rate"),
-    ("reversals_per_min", "reversals/min", "{:.0f}"),
-]
-_ROWS = [
-    ("expert", "Expert (PPO)"),
-    ("mviper", "M-VIPER"),
-    ("oscillation_fix", "M-VIPER + oscillation fix"),
-    ("xain", "XAI-N (every fix)"),
-]
+_ROWS = {
+    "crowdnav": [
+        ("expert", "Expert (PPO)"),
+        ("mviper", "M-VIPER"),
+        ("oscillation_fix", "M-VIPER + oscillation fix"),
+        ("xain", "XAI-N (every fix)"),
+    ],
+    "warehouse": [
+        ("expert", "Expert (PPO)"),
+        ("mviper", "M-VIPER"),
+        ("xain", "M-VIPER + blocking fix"),
+    ],
+}
 
 
 def _table(args) -> ExitCode:
-    from ..model import load_schema
-    from ..sim import plot_comparison, suite
-    from ..train import load_policy
+    from .. import tables
+    from ..sim import suite
 
     for key, name in (("expert", "expert.zip"), ("mviper", "mviper.json")):
         if getattr(args, key) is None:
             setattr(args, key, Path("trees") / args.task / name)
-    if args.task == "warehouse":
-        return _table_iii(args)
-    if args.seed is None:
-        args.seed = EVAL_SEED
-    env, scenarios = _worlds(suite(args.suite))
-    specs = {title: getattr(args, key) for key, title in _ROWS if getattr(args, key) is not None}
+    rows = _ROWS[args.task]
+    files = {title: getattr(args, key) for key, title in rows if getattr(args, key) is not None}
     if args.baseline:
-        specs["baseline (reactive)"] = "baseline"
-    figures = args.out / "figures"
-    inputs = [*(str(p) for p in specs.values()), *(s.path for s in scenarios)]
+        files["baseline (reactive)"] = "baseline"
+    inputs = [str(p) for p in files.values()]
+    if args.task == "crowdnav":
+        args.seed = EVAL_SEED if args.seed is None else args.seed
+        inputs += [s.path for s in suite(args.suite)]
+    else:
+        args.seed = WAREHOUSE_EVAL_SEED if args.seed is None else args.seed
     _check_outputs(
         inputs=inputs,
         files=[args.out / "table.md", args.out / "table.json"],
-        dirs=[args.out, figures],
+        dirs=[args.out, args.out / "figures"],
         option="-o",
     )
-    policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
-    schema = load_schema(env.schema_name)
-    last = args.seed + args.episodes - 1
-    print(
-        f"suite {args.suite}: {len(scenarios)} worlds x {args.episodes} episodes, seeds "
-        f"{args.seed}..{last}, backend {args.backend}, collision {args.collision}"
+    common = dict(
+        episodes=args.episodes,
+        seed=args.seed,
+        backend=args.backend,
+        collision=args.collision,
+        log=print,
     )
-    results = _run(policies, scenarios, args)
-    pooled = _pooled(results, env)
-
-    command = _command(args, f"--suite {args.suite}", _ROWS)
-    worlds = ", ".join(f"`{s.name}`" for s in scenarios)
-    per_world = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-    md = "\n\n".join(
-        [
-            f"# Tables I and II on the `{args.suite}` suite",
-            f"Worlds: {worlds}; {args.episodes} episodes each, seeds {args.seed}..{last} "
-            f"(reserved for evaluation), backend `{args.backend}`, collision rule "
-            f"`{args.collision}`. Rates: percent of episodes with a 95% Wilson interval. "
-            f"Regenerate with:\n\n```\n{command}\n```",
-            "## Table I (pooled over the suite)",
-            _markdown(pooled, TABLE_I, "policy"),
-            "## Table II: freezing",
-            _markdown(pooled, TABLE_II, "policy"),
-            "## Table I per world",
-            _markdown(per_world, TABLE_I, "world: policy"),
-            "## Figures",
-            "\n".join(f"- `figures/{_safe(s.name)}.png`" for s in scenarios),
-        ]
-    )
-    for s in scenarios:
-        plot_comparison(
-            figures / f"{_safe(s.name)}.png",
-            scenario=s,
-            runs={label: r.trajectories for label, r in results[s.name].items()},
-            schema=schema,
-            title=f"{s.name}: the same episodes under each policy",
-        )
-    doc = {
-        "command": command,
-        "suite": args.suite,
-        "scenarios": [s.name for s in scenarios],
-        "episodes": args.episodes,
-        "seeds": [args.seed, last],
-        "backend": args.backend,
-        "collision": args.collision,
-        "rows": [
-            {
-                "policy": title,
-                "file": str(specs[title]),
-                "file_sha256": _policy_hash(specs[title]),
-                "pooled": pooled[title],
-                "worlds": {w: by[title].summary for w, by in results.items()},
-            }
-            for title in policies
-        ],
-    }
-    return _write_table(args.out, md, doc)
-
-
-def _policy_hash(spec) -> str | None:
-    """The measured file's identity (``file_sha256``), None for the built-in baseline."""
-    from .._io import file_sha256
-
-    return None if str(spec) == "baseline" else file_sha256(spec)
+    if args.task == "crowdnav":
+        command = _command(args, f"--suite {args.suite}", rows)
+        table = tables.crowdnav_tables(files, suite=args.suite, command=command, **common)
+    else:
+        command = _command(args, "--task warehouse", rows)
+        table = tables.warehouse_table(files, command=command, **common)
+    table.save(args.out)
+    print(table.to_markdown())
+    return ExitCode.OK
 
 
 def _command(args, what: str, rows) -> str:
@@ -454,193 +343,6 @@ def _command(args, what: str, rows) -> str:
     )
 
 
-def _write_table(out: Path, md: str, doc: dict) -> ExitCode:
-    """Write OUT/table.json and OUT/table.md (atomically) and print the markdown."""
-    atomic_write_text(out / "table.json", json.dumps(_finite(doc), indent=1) + "\n")
-    atomic_write_text(out / "table.md", md + "\n")
-    print(md)
-    return ExitCode.OK
-
-
-def _markdown(rows: dict, columns, first: str) -> str:
-    """A markdown table: one row per name, ``episodes``, then ``columns`` (key, title, format)."""
-    from ..sim.metrics import format_cell
-
-    head = [first, "episodes", *(title for _, title, _ in columns)]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for name, s in rows.items():
-        cells = [name, str(s["episodes"]), *(format_cell(s, k, f) for k, _, f in columns)]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-#: First seed of Table III: the warehouse's training (seeds up to ~3.2 million and
-#: 1,000,000.. for evaluations), extraction (up to ~7,000,050) and pretraining never reach
-#: it. Seeds 9,000,000..9,000,099 were looked at while choosing the shipped repair's
-#: parameter (trees/warehouse/README.md), so the reported table starts past them.
-WAREHOUSE_EVAL_SEED = 9_500_000
-#: Table III: the paper's "Avg % blocking", then the trade-off it states, then ours.
-TABLE_III = [
-    ("blocking_pct", "avg % time blocking", "{:.2f}"),
-    ("blocking_episodes_pct", "% episodes with blocking", "rate"),
-    ("path_all_m", "path length (m)", "{:.2f}"),
-    ("success_pct", "% success", "rate"),
-    ("crash_pct", "% crash", "rate"),
-    ("follow_distance_m", "follow distance (m)", "{:.2f}"),
-    ("in_band_pct", "% in band", "{:.0f}"),
-]
-STAGE_COLUMNS = [
-    ("success_pct", "% success", "rate"),
-    ("crash_pct", "% crash", "rate"),
-    ("path_all_m", "path length (m)", "{:.2f}"),
-    ("blocking_pct", "avg % time blocking", "{:.2f}"),
-]
-_ROWS_III = [
-    ("expert", "Expert (PPO)"),
-    ("mviper", "M-VIPER"),
-    ("xain", "M-VIPER + blocking fix"),
-]
-
-
-def _tree_counts(policy) -> dict:
-    """Nodes, leaves flagged by ``blocking`` (as shipped and as Algorithm 5 with n_r = 0),
-    and the leaves a repair changed (from the tree's provenance), for Table III."""
-    from ..verify import check, load_spec
-
-    if not hasattr(policy, "node_count"):
-        return {}
-    out = {"nodes": policy.node_count, "leaves": policy.n_leaves}
-    spec = load_spec("blocking")
-    # Algorithm 5 as written: every stationary leaf without a forward action (no front
-    # rows required clear, any goal bearing: 4 rad is beyond float32(pi)).
-    alg5 = {"blocking.n_r": 0}
-    if "bearing_max" in spec.parameters:
-        alg5["blocking.bearing_max"] = 4.0
-    for key, params in (("flagged", None), ("flagged_alg5", alg5)):
-        report = check([policy], [spec], params=params)
-        (result,) = report.trees[0].results
-        if result.undecided:
-            raise InputError(f"the blocking check was undecided ({key}); nothing is reported")
-        out[key] = len(result.violations)
-    changes = policy.provenance.get("changes")
-    if isinstance(changes, list):
-        out["changed"] = len(changes)
-    return out
-
-
-def _table_iii(args) -> ExitCode:
-    """Table III: blocking before and after the blocking fix, in the warehouse."""
-    from ..model import load_schema
-    from ..sim import WarehouseEnv, plot_comparison
-    from ..sim.warehouse import STAGES, warehouse_stage
-    from ..train import load_policy
-
-    if args.seed is None:
-        args.seed = WAREHOUSE_EVAL_SEED
-    env = WarehouseEnv
-    specs = {
-        title: getattr(args, key) for key, title in _ROWS_III if getattr(args, key) is not None
-    }
-    if args.baseline:
-        specs["baseline (reactive)"] = "baseline"
-    figures = args.out / "figures"
-    inputs = [str(p) for p in specs.values()]
-    _check_outputs(
-        inputs=inputs,
-        files=[args.out / "table.md", args.out / "table.json"],
-        dirs=[args.out, figures],
-        option="-o",
-    )
-    policies = {title: load_policy(spec, env=env) for title, spec in specs.items()}
-    stages = [warehouse_stage(k) for k in STAGES]
-    last = args.seed + args.episodes - 1
-    print(
-        f"warehouse: {len(stages)} stages x {args.episodes} episodes, seeds {args.seed}..{last}, "
-        f"backend {args.backend}, collision {args.collision}"
-    )
-    results = _run(policies, stages, args)
-    follow = results["warehouse-follow"]
-    counts = {title: _tree_counts(p) for title, p in policies.items()}
-    rows = {}
-    for title, r in follow.items():
-        c = counts[title]
-        rows[title] = r.summary | {
-            "nodes": c.get("nodes"),
-            "flagged": c.get("flagged"),
-            "flagged_alg5": c.get("flagged_alg5"),
-            "changed": c.get("changed"),
-        }
-    tree_columns = [
-        ("nodes", "nodes", "{}"),
-        ("flagged_alg5", "leaves flagged (Alg. 5)", "{}"),
-        ("flagged", "leaves violating `blocking`", "{}"),
-        ("changed", "leaves changed", "{}"),
-    ]
-    per_stage = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-    command = _command(args, "--task warehouse", _ROWS_III)
-    md = "\n\n".join(
-        [
-            "# Table III: blocking in the warehouse",
-            f"World `warehouse-follow` (the person walks a route; the robot starts 1.2-2.5 m "
-            f"from them and follows), {args.episodes} episodes, seeds {args.seed}..{last} "
-            + (
-                "(never used in training, extraction or tuning), "
-                if args.seed >= WAREHOUSE_EVAL_SEED
-                else "(below the reserved 9500000: may overlap seeds used in tuning), "
-            )
-            + f"backend `{args.backend}`, "
-            f"collision rule `{args.collision}`. Blocking: the person waits because the robot "
-            f"stands in their path (xain_verify/sim/_warehouse_metrics.py); avg % time "
-            f"blocking is the mean over episodes of the share of steps the person waited. "
-            f"Path length: the mean over all episodes of the distance driven in the "
-            f"episode's 30 s. Rates: percent of episodes with a 95% Wilson interval. Leaves "
-            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0 "
-            f"--param blocking.bearing_max=4` (Algorithm 5 as written: stationary leaves "
-            f"without a forward action) and with the shipped parameters; leaves changed: "
-            f"the repair's recorded changes. "
-            f"Regenerate with:\n\n```\n{command}\n```",
-            "## Table III",
-            _markdown(rows, TABLE_III + tree_columns, "policy"),
-            "## Success per stage",
-            _markdown(per_stage, STAGE_COLUMNS, "stage: policy"),
-            "## Figures",
-            "- `figures/warehouse-follow.png`: the same episodes under each policy; the "
-            "person's track in orange, blocking spots (the robot where the person waited) "
-            "as red dots",
-        ]
-    )
-    schema = load_schema(env.schema_name)
-    plot_comparison(
-        figures / "warehouse-follow.png",
-        scenario=warehouse_stage("follow"),
-        runs={label: r.trajectories for label, r in follow.items()},
-        schema=schema,
-        rows=4,
-        title="warehouse-follow: the same episodes under each policy",
-        marks=env.plot_marks,
-    )
-    doc = {
-        "command": command,
-        "world": "warehouse-follow",
-        "episodes": args.episodes,
-        "seeds": [args.seed, last],
-        "backend": args.backend,
-        "collision": args.collision,
-        "rows": [
-            {
-                "policy": title,
-                "file": str(specs[title]),
-                "file_sha256": _policy_hash(specs[title]),
-                "tree": counts[title],
-                "follow": follow[title].summary,
-                "stages": {w: by[title].summary for w, by in results.items()},
-            }
-            for title in policies
-        ],
-    }
-    return _write_table(args.out, md, doc)
-
-
 def _tree_over(path: str, schema: str, env):
     """A tree over a custom schema, if it is laid out like the env's (features and actions)."""
     from ..model import TreePolicy
@@ -652,14 +354,3 @@ def _tree_over(path: str, schema: str, env):
     except InputError as exc:
         raise exc.located(path=path) from None
     return tree
-
-
-def _finite(obj):
-    """NaN (a mean over no episode) as JSON null."""
-    if isinstance(obj, float) and math.isnan(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    return obj

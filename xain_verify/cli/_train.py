@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -16,14 +15,11 @@ from .._limits import (
     MAX_SEED,
     MAX_TIMESTEPS,
 )
-from ..exceptions import ExitCode, InputError
+from ..exceptions import ExitCode
 from . import int_option
 
 _SEED = int_option(low=0, high=MAX_SEED)
 _EPISODES = int_option(low=1, high=MAX_EPISODES)
-
-#: Settings of ``extract --quick`` (a CI smoke test, well under a minute).
-QUICK_EXTRACT = {"iterations": 2, "episodes": 6, "eval_episodes": 6, "max_samples": 5_000}
 
 
 def register(sub) -> None:
@@ -175,53 +171,15 @@ def _train(args) -> ExitCode:
 
 
 def _extract(args) -> ExitCode:
-    import numpy as np
     from tqdm import tqdm
 
-    from ..extract import extract
-    from ..model import from_sklearn, registered_schema
-    from ..train import load_expert, run_episodes, stage_env_factory, summarize
+    from ..extract import extract_expert
 
     # Outputs are checked before any work: neither may be the expert or each other.
     output = check_output_path(args.output, inputs=[args.expert])
     log_path = None
     if args.log is not None:
         log_path = check_output_path(args.log, inputs=[args.expert, output], option="--log")
-    expert = load_expert(args.expert)
-    if expert.schema is None:
-        raise InputError(
-            "the expert records no policy schema, so its tree cannot be written",
-            path=args.expert,
-            where="expert.json:schema",
-        )
-    try:  # a name read from a file: registered names only, never a path
-        schema = registered_schema(expert.schema)
-    except InputError as exc:
-        raise exc.located(path=args.expert, where="expert.json:schema.name") from None
-    env = expert.env
-    if "id" not in env:
-        raise InputError(
-            "the expert records no env to roll out in", path=args.expert, where="expert.json:env"
-        )
-    stages = list(env.get("stages") or [])
-    if args.stage:
-        chosen = args.stage
-    elif args.method == "mviper":
-        chosen = stages or [None]
-    else:
-        chosen = stages[-1:] or [None]
-    factories = [stage_env_factory(env, s) for s in chosen]
-    # Fail on a bad stage or report scenario now, not after minutes of extraction.
-    for make in factories + ([stage_env_factory(env, args.report_on)] if args.report_on else []):
-        make().close()
-    params = {
-        "iterations": args.iterations,
-        "episodes": args.episodes,
-        "eval_episodes": args.eval_episodes,
-        "max_samples": args.max_samples,
-    }
-    if args.quick:
-        params = {k: min(v, QUICK_EXTRACT[k]) for k, v in params.items()}
     lines: list[str] = []
 
     def log(line: str) -> None:
@@ -230,52 +188,30 @@ def _extract(args) -> ExitCode:
         if log_path is not None:
             atomic_write_text(log_path, "\n".join(lines) + "\n")
 
-    log(f"extract {args.method} from {args.expert} ({expert.sha256}) on stages {chosen}")
-    result = extract(
-        expert,
-        factories,
+    policy = extract_expert(
+        args.expert,
         method=args.method,
+        stages=args.stage,
+        iterations=args.iterations,
+        episodes=args.episodes,
+        eval_episodes=args.eval_episodes,
+        max_samples=args.max_samples,
         max_leaves=args.max_leaves,
         max_depth=args.max_depth,
         seed=args.seed,
+        quick=args.quick,
+        report_on=args.report_on,
+        report_episodes=args.report_episodes,
         log=log,
         progress=not args.no_progress,
-        **params,
     )
-    provenance = {
-        "method": args.method,
-        "expert": {"file": args.expert.name, "sha256": expert.sha256},
-        "stages": chosen,
-        "parameters": result.parameters,
-        "data": result.data,
-        "best_iteration": result.best_iteration,
-        "iterations": result.iterations,
-        "seconds": result.seconds,
-    }
-    policy = from_sklearn(result.tree, schema=schema, provenance=provenance)
-    if args.report_on:
-        make = stage_env_factory(env, args.report_on)
-        n = args.report_episodes
-        tree_eps = run_episodes(policy.predict, make, n_episodes=n, seed=7_000_000, record=True)
-        exp_eps = run_episodes(expert.predict, make, n_episodes=n, seed=7_000_000, record=True)
-        report = {"scenario": args.report_on, "episodes": n}
-        for who, eps in (("tree", tree_eps), ("expert", exp_eps)):
-            S = np.concatenate([ep.states for ep in eps if ep.length])
-            report[who] = {
-                **summarize(eps),
-                "agreement_on_visited_states": float(
-                    np.mean(policy.predict(S) == expert.predict(S))
-                ),
-                "visited_states": int(S.shape[0]),
-            }
-        policy.provenance["heldout_report"] = report
-        log(f"held-out {args.report_on}: {json.dumps(report)}")
     policy.save(output)
-    best = result.best_evaluation
+    prov = policy.provenance
+    best = prov["iterations"][prov["best_iteration"] - 1]
     log(
-        f"wrote {output}: round {result.best_iteration} of {args.iterations}, "
+        f"wrote {output}: round {prov['best_iteration']} of {args.iterations}, "
         f"{policy.node_count} nodes, {policy.n_leaves} leaves, depth {policy.max_depth}, "
         f"eval return {best['eval_mean_return']:.2f} success {best['eval_success_rate']:.2f} "
-        f"in {result.seconds:.0f} s"
+        f"in {prov['seconds']:.0f} s"
     )
     return ExitCode.OK

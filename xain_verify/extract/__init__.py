@@ -4,6 +4,14 @@ See :func:`extract` for the algorithm and :func:`extract_expert` for the
 expert-file-to-tree-file path behind ``xain-verify extract``.
 """
 
+from ._expert import extract_expert
 from ._viper import METHODS, ExtractionResult, extract, resample, viper_weights
 
-__all__ = ["METHODS", "ExtractionResult", "extract", "resample", "viper_weights"]
+__all__ = [
+    "METHODS",
+    "ExtractionResult",
+    "extract",
+    "extract_expert",
+    "resample",
+    "viper_weights",
+]

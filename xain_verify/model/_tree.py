@@ -97,6 +97,24 @@ class TreePolicy:
     ------
     InputError
         If the arrays do not form a valid tree over the schema.
+
+    Examples
+    --------
+    Three nodes over the shipped ``crowdnav`` schema: stop within 1.5 m of the
+    goal, else go forward.
+
+    >>> import numpy as np
+    >>> from xain_verify import TreePolicy
+    >>> tree = TreePolicy(schema="crowdnav", left=[1, -1, -1], right=[2, -1, -1],
+    ...                   feature=[0, -1, -1], threshold=[1.5, 0, 0], action=[-1, 3, 2])
+    >>> tree.node_count, tree.n_leaves, tree.max_depth
+    (3, 2, 1)
+    >>> X = np.zeros((2, tree.schema.n_features), dtype=np.float32)
+    >>> X[:, 0] = [1.0, 4.0]  # goal_dist
+    >>> [tree.schema.action_names[a] for a in tree.predict(X)]
+    ['stop', 'forward']
+    >>> tree.describe_path(1)
+    ['goal_dist <= 1.5']
     """
 
     def __init__(

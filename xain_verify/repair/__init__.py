@@ -2,8 +2,13 @@
 
 >>> from xain_verify import TreePolicy
 >>> from xain_verify.repair import fix
->>> result = fix(TreePolicy.load("trees/crowdnav/mviper.json"))   # doctest: +SKIP
->>> result.exit_code, result.summary_line                          # doctest: +SKIP
+>>> from xain_verify.verify import check
+>>> tree = TreePolicy.load("trees/examples/handbuilt.json")  # leaf 18 freezes
+>>> result = fix(tree, ["freezing"])
+>>> int(result.exit_code), result.summary_line
+(0, '1 of 19 nodes modified; 1 leaves split (+18 nodes); 0 leaves relabelled; 37 nodes after repair')
+>>> check([result.tree], ["freezing"]).verdict
+'certified'
 
 Each spec's ``[repair]`` table (specs/README.md, "Repair") says what to do
 where the spec is violated; :func:`fix` rewrites only the flagged leaves,

@@ -104,6 +104,17 @@ def evaluate(
 
     The env uses the 10-action set so that trees repaired with the slow
     actions run unchanged; a 6-action policy simply never picks 6-9.
+
+    Examples
+    --------
+    >>> from xain_verify import TreePolicy
+    >>> from xain_verify.sim.evaluate import evaluate
+    >>> tree = TreePolicy.load("trees/crowdnav/xain.json")
+    >>> result = evaluate(tree, scenario="stage1", episodes=2, seed=10_000)
+    >>> len(result.trajectories), result.summary["episodes"]
+    (2, 2)
+    >>> sorted(k for k in result.summary if k.endswith("_pct"))[:3]
+    ['crash_pct', 'dither_pct', 'freeze_pct']
     """
     from ..model import load_schema
     from . import load_world

@@ -100,6 +100,17 @@ def worlds(
     ------
     InvalidArgument
         For a malformed or out-of-range argument.
+
+    Examples
+    --------
+    In a test, ``@given(world=worlds(obstacles=(1, 3)))``; here, the first world
+    hypothesis finds with two pedestrians:
+
+    >>> from hypothesis import find
+    >>> from xain_verify.simtest.strategies import worlds
+    >>> world = find(worlds(pedestrians=(0, 2)), lambda w: w.n_pedestrians == 2)
+    >>> world.n_pedestrians, world.to_scenario().name
+    (2, 'world')
     """
     w, h = _range("size", size, low=2.0, high=100.0)
     cfg = _Config(

@@ -30,8 +30,6 @@ A file that is not an expert file (including an SB3 ``model.zip``) is refused
 with an :class:`~xain_verify.exceptions.InputError` naming it.
 """
 
-from ..sim.metrics import Trajectory, summarize
-from ..sim.rollout import run_episodes
 from ._config import TrainConfig, available_configs, load_config
 from ._expert import Expert, load_expert, save_expert
 from ._policies import load_policy
@@ -40,16 +38,13 @@ from ._ppo import checkpoint_files, make_env, stage_env_factory, train
 __all__ = [
     "Expert",
     "TrainConfig",
-    "Trajectory",
     "available_configs",
     "checkpoint_files",
     "load_config",
     "load_expert",
     "load_policy",
     "make_env",
-    "run_episodes",
     "save_expert",
     "stage_env_factory",
-    "summarize",
     "train",
 ]

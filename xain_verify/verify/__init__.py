@@ -1,16 +1,35 @@
 """Verification of tree policies against spec files (SMT with interval pre-decision).
 
+Examples (from the repository's top folder, as ``make test`` runs them)
+--------
 >>> from xain_verify import TreePolicy
 >>> from xain_verify.verify import check, load_spec
->>> tree = TreePolicy.load("trees/examples/handbuilt.json")      # doctest: +SKIP
->>> report = check([tree], [load_spec("freezing")])              # doctest: +SKIP
->>> report.verdict, report.trees[0].results[0].violating_leaves  # doctest: +SKIP
+>>> tree = TreePolicy.load("trees/examples/handbuilt.json")
+>>> report = check([tree], [load_spec("freezing")])
+>>> report.verdict, report.trees[0].results[0].violating_leaves
 ('violated', [18])
+>>> int(report.exit_code)
+1
+
+A certified report gives a certificate, which anyone can re-verify from the
+tree and the spec files alone:
+
+>>> import json, os, tempfile
+>>> from xain_verify.verify import certificate, verify_certificate
+>>> repaired = "trees/examples/handbuilt_repaired.json"
+>>> report = check([TreePolicy.load(repaired)], ["freezing"])
+>>> report.verdict
+'certified'
+>>> path = os.path.join(tempfile.mkdtemp(), "cert.json")
+>>> with open(path, "w") as fh:
+...     json.dump(certificate(report), fh)
+>>> result = verify_certificate(path, repaired)
+>>> result.verified, result.changes
+(True, [])
 """
 
 from __future__ import annotations
 
-from ..exceptions import InternalCheckError, ParameterError, ParseError
 from ._certificate import CertificateCheck, certificate, load_certificate, verify_certificate
 
 # _choose, _key, _route_params: the old private names repair used (now engine.specs_for).
@@ -32,9 +51,6 @@ from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 __all__ = [
     "BoundSpec",
     "CertificateCheck",
-    "InternalCheckError",
-    "ParameterError",
-    "ParseError",
     "Report",
     "Spec",
     "SpecResult",
