@@ -24,6 +24,17 @@ MAX_EVAL_EPISODES = 10_000
 #: Evaluation seeds: episode k of a run uses seed SEED + k (any integer this far).
 MAX_EVAL_SEED = 2**62
 
+#: Steps of one episode: a scenario's max_steps, `replay --steps` (shipped: 300-600).
+MAX_EPISODE_STEPS = 100_000
+#: What one scenario file may ask for (shipped: a few of each).
+MAX_RANDOM_OBSTACLES = 200  # all random groups together
+MAX_PEDESTRIANS = 100  # fixed routes and random groups together
+MAX_OBSTACLES = 1_000  # fixed [[obstacles]]
+MAX_WAYPOINTS = 50
+MAX_EXTENT = 1_000.0  # m, the largest arena side and coordinate magnitude
+#: Drawn worlds of one `simtest` search (each is at least one episode per property).
+MAX_EXAMPLES = 100_000
+
 #: Nesting of JSON arrays/objects in any file read (tree files, expert members).
 #: Shipped files nest at most 6 deep.
 MAX_JSON_DEPTH = 64

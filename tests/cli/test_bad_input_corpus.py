@@ -750,6 +750,36 @@ case(
     "folder",
 )
 
+# Numeric options of replay, simtest, table and verify-certificate: refused by the one
+# option parser before any file is read (the paths named need not exist).
+for cmd, argv, opt, value, expect in [
+    ("replay", ["replay", TREE, "--report", "r.json"], "--steps", "0", "--steps: must be at least 1"),
+    ("replay", ["replay", TREE, "--report", "r.json"], "--steps", "1000001", "--steps: must be at most"),
+    ("replay", ["replay", TREE, "--report", "r.json"], "--steps", "2.5", "--steps: expected an integer"),
+    ("replay", ["replay", TREE, "--report", "r.json"], "--index", "-1", "--index: must be at least 0"),
+    ("replay", ["replay", TREE, "--report", "r.json"], "--index", "x", "--index: expected an integer"),
+    ("simtest", ["simtest", "baseline"], "--examples", "0", "--examples: must be at least 1"),
+    ("simtest", ["simtest", "baseline"], "--examples", "1000000", "--examples: must be at most"),
+    ("simtest", ["simtest", "baseline"], "--jobs", "0", "--jobs: must be at least 1"),
+    ("simtest", ["simtest", "baseline"], "--jobs", "65", "--jobs: must be at most"),
+    ("simtest", ["simtest", "baseline"], "--seed", "-1", "--seed: must be at least 0"),
+    ("simtest", ["simtest", "baseline"], "--seed", "nan", "--seed: expected an integer"),
+    ("table", ["table", "-o", "out"], "--episodes", "0", "--episodes: must be at least 1"),
+    ("table", ["table", "-o", "out"], "--episodes", "10001", "--episodes: must be at most"),
+    ("table", ["table", "-o", "out"], "--seed", "-1", "--seed: must be at least 0"),
+    ("table", ["table", "-o", "out"], "--seed", "1e3", "--seed: expected an integer"),
+    ("verify-certificate", ["verify-certificate", "c.json"], "--timeout", "0", "--timeout: must be more than 0"),
+    ("verify-certificate", ["verify-certificate", "c.json"], "--timeout", "inf", "--timeout: expected a finite number"),
+    ("verify-certificate", ["verify-certificate", "c.json"], "--timeout", "-5", "--timeout: must be more than 0"),
+    ("verify-certificate", ["verify-certificate", "c.json"], "--timeout", "x", "--timeout: expected a number"),
+]:  # fmt: skip
+    case(
+        f"{cmd}{opt}={value}",
+        None,
+        lambda tmp, p, a=argv, o=opt, v=value: [*a, o, v],
+        expect,
+    )
+
 #: Cases that, until fixed, allocate tens of GiB or run for hours: they run in a
 #: subprocess with a 4 GiB address-space limit and a time limit, so that an
 #: unfixed one fails (as its xfail expects) without harming the machine.

@@ -170,7 +170,7 @@ def test_both_backends_agree_on_a_replayed_scene(reports):
     [
         (["--index", "5"], "out of range"),
         (["--spec", "blocking"], "no witness of spec 'blocking'"),
-        (["--steps", "0"], "--steps must be at least 1"),
+        (["--steps", "0"], "--steps: must be at least 1"),
         (["--all", "--plot", "x.png"], "--plot needs a single witness"),
     ],
 )

@@ -7,15 +7,13 @@ import os
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_dir, file_sha256
-from .._limits import MAX_ENVS, MAX_SEED
+from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
-#: Drawn worlds per search (each is at least one episode per property).
-MAX_EXAMPLES = 100_000
 #: Episode processes, as many as a training run's envs at most.
 MAX_JOBS = MAX_ENVS
 
@@ -186,8 +184,18 @@ def _register_replay(sub) -> None:
     p.add_argument("tree", type=Path, help="the tree .json the report was made for")
     p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
     p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
-    p.add_argument("--index", type=int, default=0, help="which witness (default 0, the first)")
-    p.add_argument("--steps", type=int, default=50, help="steps to run on (default 50)")
+    p.add_argument(
+        "--index",
+        type=int_option(low=0, high=MAX_NODES),
+        default=0,
+        help="which witness (default 0, the first)",
+    )
+    p.add_argument(
+        "--steps",
+        type=int_option(low=1, high=MAX_EPISODE_STEPS),
+        default=50,
+        help=f"steps to run on (default 50, at most {MAX_EPISODE_STEPS})",
+    )
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
     p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
@@ -243,8 +251,6 @@ def _replay(args) -> ExitCode:
     from ..model import TreePolicy
     from ..simtest import replay
 
-    if args.steps < 1:
-        raise InputError(f"--steps must be at least 1, got {args.steps}")
     tree = TreePolicy.load(args.tree)
     treport, found = _witnesses(args, tree)
     conditions = {} if args.exact else _conditions(treport, tree.schema)

@@ -50,6 +50,14 @@ from pathlib import Path
 import numpy as np
 
 from .._io import TableReader, read_toml, repo_data_dir, resolve_data_file
+from .._limits import (
+    MAX_EPISODE_STEPS,
+    MAX_EXTENT,
+    MAX_OBSTACLES,
+    MAX_PEDESTRIANS,
+    MAX_RANDOM_OBSTACLES,
+    MAX_WAYPOINTS,
+)
 from ..exceptions import InputError
 from ._scene import (
     ROBOT_WIDTH,
@@ -85,13 +93,8 @@ _PLACE_CLEARANCE = 0.6  # random obstacles and pedestrians keep this far from st
 #: The start footprint keeps this far from a fixed-route pedestrian's first point
 #: (m): more than a pedestrian at the top speed (1 m/s) closes in one 0.1 s step.
 _WALKER_CLEARANCE = 0.3
-#: Caps on what a scenario file may ask for, checked before anything is allocated.
-MAX_RANDOM_OBSTACLES = 200  # per file, all groups together
-MAX_PEDESTRIANS = 100  # per file, fixed routes and random groups together
-MAX_OBSTACLES = 1_000  # fixed [[obstacles]] per file
-MAX_WAYPOINTS = 50
-MAX_MAX_STEPS = 100_000
-MAX_EXTENT = 1_000.0  # m, the largest arena side and coordinate magnitude
+#: A scenario's max_steps is at most this (xain_verify._limits).
+MAX_MAX_STEPS = MAX_EPISODE_STEPS
 _TRIES = 200  # attempts at a free start or goal
 #: A goal is drawn farther than this from the start: the env's default goal tolerance.
 #: Closer, the episode would be over before the policy acts; the shipped specs'
