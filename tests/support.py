@@ -25,7 +25,6 @@ from hypothesis import strategies as st
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.verify import lang, load_spec
-from xain_verify.verify import lang as E
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data"
@@ -161,36 +160,36 @@ def np_eval(ir, X):
     """Vectorised float64 evaluation (exact here: dyadic constants with few bits)."""
     n = X.shape[0]
     match ir:
-        case E.Const(value):
+        case lang.Const(value):
             return np.full(n, float(value))
-        case E.Var(i):
+        case lang.Var(i):
             return X[:, i].astype(np.float64)
-        case E.Add(terms):
+        case lang.Add(terms):
             return sum((np_eval(t, X) for t in terms), np.zeros(n))
-        case E.Mul(a, b):
+        case lang.Mul(a, b):
             return np_eval(a, X) * np_eval(b, X)
-        case E.Div(a, d):
+        case lang.Div(a, d):
             return np_eval(a, X) / float(d)
-        case E.Abs(a):
+        case lang.Abs(a):
             return np.abs(np_eval(a, X))
-        case E.Moving(chains):
+        case lang.Moving(chains):
             out = np.zeros(n)
             for chain in chains:
                 for a, b in itertools.pairwise(chain):
                     out += X[:, a] != X[:, b]
             return out
-        case E.Cmp(op, a, b):
+        case lang.Cmp(op, a, b):
             a, b = np_eval(a, X), np_eval(b, X)
             return {"<": a < b, "<=": a <= b, "==": a == b, "!=": a != b, ">": a > b, ">=": a >= b}[
                 op
             ]
-        case E.And(values):
+        case lang.And(values):
             return np.logical_and.reduce([np_eval(v, X) for v in values])
-        case E.Or(values):
+        case lang.Or(values):
             return np.logical_or.reduce([np_eval(v, X) for v in values])
-        case E.Not(a):
+        case lang.Not(a):
             return ~np_eval(a, X)
-        case E.BoolConst(value):
+        case lang.BoolConst(value):
             return np.full(n, value)
     raise TypeError(ir)
 

@@ -16,8 +16,8 @@ from xain_verify.sim.metrics import (
     freeze_events,
     oscillation_flags,
     oscillation_length,
-    oscillation_steps,
     reversal_steps,
+    steps_in_flagged_windows,
     stuck_start,
     summarize,
     turn_signs,
@@ -65,7 +65,7 @@ def test_window_five_detector(signs, flags):
 def test_oscillation_length_counts_steps_inside_flagged_windows():
     # Actions: 3 straight, then L L F R R (one flagged window), then 3 straight.
     actions = [F, F, F, FL, FL, F, FR, FR, F, F, F]
-    mask = oscillation_steps(turn_signs(actions, SCHEMA))
+    mask = steps_in_flagged_windows(turn_signs(actions, SCHEMA))
     assert mask.tolist() == [False] * 3 + [True] * 5 + [False] * 3
     # Step k moves (k + 1) cm, so the flagged steps 3..7 cover 4+5+6+7+8 cm.
     lengths = np.arange(1, 12) / 100.0

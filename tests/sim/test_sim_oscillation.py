@@ -5,7 +5,7 @@ import pytest
 from support import alternating_tree as _alternating_tree
 
 from xain_verify import InputError, TreePolicy, load_schema
-from xain_verify.sim.oscillation import detect_oscillation, oscillating_steps
+from xain_verify.sim.oscillation import detect_oscillation, steps_in_oscillating_histories
 
 SCHEMA = load_schema("crowdnav")
 L, R, F = 1, -1, 0
@@ -25,18 +25,23 @@ def _hysteresis_tree():
 
 def test_histories_cover_the_flagged_patterns():
     signs = [F, F, L, L, F, R, R, F, F, F, F, F]
-    assert oscillating_steps(signs).tolist() == [False] * 2 + [True] * 5 + [False] * 5
+    assert steps_in_oscillating_histories(signs).tolist() == [False] * 2 + [True] * 5 + [False] * 5
     # A longer history reaches further on both sides.
-    assert oscillating_steps(signs, window=6).tolist() == [False] + [True] * 7 + [False] * 4
+    assert (
+        steps_in_oscillating_histories(signs, window=6).tolist()
+        == [False] + [True] * 7 + [False] * 4
+    )
     alternation = [F, L, R, L, R, F, F]
-    assert not oscillating_steps(alternation).any()
+    assert not steps_in_oscillating_histories(alternation).any()
     # The four alternating turns (steps 1-4) lie in the histories ending at steps 4 and 5.
-    assert oscillating_steps(alternation, detector="dither").tolist() == [True] * 6 + [False]
-    assert oscillating_steps(alternation, detector="both").sum() == 6
+    assert steps_in_oscillating_histories(alternation, detector="dither").tolist() == [True] * 6 + [
+        False
+    ]
+    assert steps_in_oscillating_histories(alternation, detector="both").sum() == 6
     with pytest.raises(InputError, match="at least 5"):
-        oscillating_steps(signs, window=4)
+        steps_in_oscillating_histories(signs, window=4)
     with pytest.raises(InputError, match="unknown detector"):
-        oscillating_steps(signs, detector="wobble")
+        steps_in_oscillating_histories(signs, detector="wobble")
 
 
 @pytest.mark.parametrize(

@@ -7,15 +7,14 @@ import pytest
 
 from xain_verify import InputError, load_schema
 from xain_verify.exceptions import ParseError
-from xain_verify.verify import available_specs, load_spec
-from xain_verify.verify import lang as E
+from xain_verify.verify import available_specs, lang, load_spec
 
 PARAMS = {"m_A": 1, "C_F": [4, 5], "n": 2, "d": 0.2}
 
 
 def bind(text, params=PARAMS, schema="crowdnav"):
-    node, src = E.parse(text)
-    return E.bind(node, src, load_schema(schema), params)
+    node, src = lang.parse(text)
+    return lang.bind(node, src, load_schema(schema), params)
 
 
 def error(text, params=PARAMS) -> ParseError:
@@ -47,13 +46,13 @@ def test_cell_access_ranges_and_lists():
     idx = sorted(v.index for v in ir.left.terms)
     assert idx == sorted(s.grid.index(0, r, c) for r in (0, 1) for c in (4, 5))
     ir = bind("occ[t-2][6][9] == 1")
-    assert ir.left == E.Var(s.grid.index(2, 6, 9))
+    assert ir.left == lang.Var(s.grid.index(2, 6, 9))
     # The schema's own cell names work too (as printed by describe_path).
     assert bind("occ[t-1][r2][c5] == 1") == bind("occ[t-1][2][5] == 1")
     assert bind("count(occ[t][r0..r1][c4..c5]) >= 1") == bind("count(occ[t][0..1][C_F]) >= 1")
     assert "list" in str(error("C_F + 1 > 0"))
     # An empty range (n = 0 rows) is an empty set of cells; a backwards one is an error.
-    assert bind("none(occ[t][0..n - 1][C_F])", {**PARAMS, "n": 0}).left == E.Add(())
+    assert bind("none(occ[t][0..n - 1][C_F])", {**PARAMS, "n": 0}).left == lang.Add(())
     assert "backwards row range" in str(error("any(occ[t][3..1][0])"))
     ir = bind("count(occ[:][0][0]) == 3")
     assert sorted(v.index for v in ir.left.terms) == [s.grid.index(f, 0, 0) for f in range(3)]
@@ -61,22 +60,22 @@ def test_cell_access_ranges_and_lists():
 
 def test_evaluate_counts_moving_cells_per_frame_pair():
     ir = bind("moving_cells == 2")
-    assert not E.evaluate(ir, state(occ_0_0_0=1))  # differs t vs t-1 only: 1 change
-    assert E.evaluate(bind("moving_cells == 1"), state(occ_0_0_0=1))
-    assert not E.evaluate(ir, state(occ_0_0_0=1, occ_1_0_0=1, occ_2_0_0=1))  # still
-    assert E.evaluate(bind("moving_cells == 0"), state(occ_0_3_3=1, occ_1_3_3=1, occ_2_3_3=1))
+    assert not lang.evaluate(ir, state(occ_0_0_0=1))  # differs t vs t-1 only: 1 change
+    assert lang.evaluate(bind("moving_cells == 1"), state(occ_0_0_0=1))
+    assert not lang.evaluate(ir, state(occ_0_0_0=1, occ_1_0_0=1, occ_2_0_0=1))  # still
+    assert lang.evaluate(bind("moving_cells == 0"), state(occ_0_3_3=1, occ_1_3_3=1, occ_2_3_3=1))
     # A cell on at t-1 only changes twice.
-    assert E.evaluate(bind("moving_cells == 2"), state(occ_1_0_0=1))
-    assert E.evaluate(bind("moving(occ[t][0][0..1]) == 2"), state(occ_1_0_0=1, occ_0_5_5=1))
+    assert lang.evaluate(bind("moving_cells == 2"), state(occ_1_0_0=1))
+    assert lang.evaluate(bind("moving(occ[t][0][0..1]) == 2"), state(occ_1_0_0=1, occ_0_5_5=1))
 
 
 def test_arithmetic_is_exact():
     # 0.1 + 0.2 == 0.3 in the spec language (rationals), and float32 states are read exactly.
-    assert E.evaluate(bind("0.1 + 0.2 == 0.3"), state())
+    assert lang.evaluate(bind("0.1 + 0.2 == 0.3"), state())
     x = state(goal_dist=0.1)  # float32(0.1) != 1/10
-    assert not E.evaluate(bind("goal_dist == 0.1"), x)
-    assert E.evaluate(bind("goal_dist > 0.1"), x)  # float32(0.1) rounds up
-    assert E.evaluate(
+    assert not lang.evaluate(bind("goal_dist == 0.1"), x)
+    assert lang.evaluate(bind("goal_dist > 0.1"), x)  # float32(0.1) rounds up
+    assert lang.evaluate(
         bind("abs(goal_bearing) <= d and goal_dist * 2 - 0.2 > 0"),
         state(goal_dist=0.2, goal_bearing=-0.1),
     )
@@ -89,15 +88,15 @@ def test_action_sets_and_in():
         *s.actions_with_tag("rotate-left"),
         s.action_index("stop"),
     }
-    node, src = E.parse("actions - tagged(forward) & {stop, slow-rotate-left}")
-    got = E.bind(node, src, s, {}, kind="actions")
+    node, src = lang.parse("actions - tagged(forward) & {stop, slow-rotate-left}")
+    got = lang.bind(node, src, s, {}, kind="actions")
     assert got == {s.action_index("stop"), s.action_index("slow-rotate-left")}
-    assert E.evaluate(bind("prev_action not in {stop}"), state(prev_action=2))
+    assert lang.evaluate(bind("prev_action not in {stop}"), state(prev_action=2))
 
 
 def test_parameters_are_read_as_written_decimals():
     ir = bind("goal_dist <= d")
-    assert ir.right == E.Const(Fraction(1, 5))
+    assert ir.right == lang.Const(Fraction(1, 5))
 
 
 # ------------------------------------------------------------------ errors with positions

@@ -16,8 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from xain_verify import load_schema
-from xain_verify.verify import _engine
-from xain_verify.verify import lang as E
+from xain_verify.verify import _engine, lang
 
 SCHEMA = load_schema("crowdnav")
 REAL, INT = [0, 1], [2]
@@ -43,18 +42,18 @@ def numbers(draw, depth=0):
         st.sampled_from(["var", "const", "add", "mul", "div", "abs"][: 2 if depth > 2 else 6])
     )
     if kind == "var":
-        return E.Var(draw(st.sampled_from(REAL + INT + CELLS[:5])))
+        return lang.Var(draw(st.sampled_from(REAL + INT + CELLS[:5])))
     if kind == "const":
-        return E.Const(
+        return lang.Const(
             Fraction(draw(st.integers(-40, 40)), draw(st.sampled_from([1, 3, 10, 2**23])))
         )
     if kind == "add":
-        return E.Add(tuple(draw(st.lists(numbers(depth + 1), min_size=2, max_size=4))))
+        return lang.Add(tuple(draw(st.lists(numbers(depth + 1), min_size=2, max_size=4))))
     if kind == "mul":
-        return E.Mul(draw(numbers(depth + 1)), draw(numbers(depth + 1)))
+        return lang.Mul(draw(numbers(depth + 1)), draw(numbers(depth + 1)))
     if kind == "div":
-        return E.Div(draw(numbers(depth + 1)), Fraction(draw(st.sampled_from([3, 7, 10, -5]))))
-    return E.Abs(draw(numbers(depth + 1)))
+        return lang.Div(draw(numbers(depth + 1)), Fraction(draw(st.sampled_from([3, 7, 10, -5]))))
+    return lang.Abs(draw(numbers(depth + 1)))
 
 
 @st.composite
@@ -65,32 +64,36 @@ def conditions(draw, depth=0):
         )
     )
     if kind == "cmp":
-        return E.Cmp(draw(st.sampled_from(OPS)), draw(numbers()), draw(numbers()))
+        return lang.Cmp(draw(st.sampled_from(OPS)), draw(numbers()), draw(numbers()))
     if kind == "moving":
         chains = tuple(
             (3 + c, 73 + c, 143 + c)
             for c in draw(st.sets(st.integers(0, 69), min_size=1, max_size=6))
         )
-        return E.Cmp(
-            draw(st.sampled_from(OPS)), E.Moving(chains), E.Const(Fraction(draw(st.integers(0, 8))))
+        return lang.Cmp(
+            draw(st.sampled_from(OPS)),
+            lang.Moving(chains),
+            lang.Const(Fraction(draw(st.integers(0, 8)))),
         )
     if kind in ("and", "or"):
         values = tuple(draw(st.lists(conditions(depth + 1), min_size=2, max_size=3)))
-        return (E.And if kind == "and" else E.Or)(values)
+        return (lang.And if kind == "and" else lang.Or)(values)
     if kind == "not":
-        return E.Not(draw(conditions(depth + 1)))
-    return E.BoolConst(draw(st.booleans()))
+        return lang.Not(draw(conditions(depth + 1)))
+    return lang.BoolConst(draw(st.booleans()))
 
 
-def on_boundary(cond, X: np.ndarray, rng) -> E.Cmp:
+def on_boundary(cond, X: np.ndarray, rng) -> lang.Cmp:
     """A comparison of a linear form with a constant that is the form's exact value on
     one row of ``X``, give or take a float32 ulp: the hardest case for float64."""
     row = X[int(rng.integers(0, X.shape[0]))]
     coef = [Fraction(int(rng.integers(-9, 10)), int(rng.choice([1, 3, 7]))) for _ in REAL]
-    form = E.Add(tuple(E.Mul(E.Const(c), E.Var(i)) for c, i in zip(coef, REAL, strict=True)))
+    form = lang.Add(
+        tuple(lang.Mul(lang.Const(c), lang.Var(i)) for c, i in zip(coef, REAL, strict=True))
+    )
     exact = sum((c * Fraction(float(row[i])) for c, i in zip(coef, REAL, strict=True)), Fraction(0))
     shift = Fraction(int(rng.integers(-1, 2)), 2**24) * int(rng.integers(0, 2))
-    return E.And((cond, E.Cmp(str(rng.choice(OPS)), form, E.Const(exact + shift))))
+    return lang.And((cond, lang.Cmp(str(rng.choice(OPS)), form, lang.Const(exact + shift))))
 
 
 @settings(max_examples=300, deadline=None)
@@ -99,9 +102,9 @@ def test_vectorised_equals_reference_on_random_witnesses(cond, seed, boundary):
     rng = np.random.default_rng(seed)
     X = states(rng, 64)
     if boundary:
-        cond = on_boundary(E.BoolConst(True), X, rng)
+        cond = on_boundary(lang.BoolConst(True), X, rng)
     got = _engine._holds(cond, X)
-    want = np.array([bool(E.evaluate(cond, x)) for x in X])
+    want = np.array([bool(lang.evaluate(cond, x)) for x in X])
     assert got.dtype == bool and got.shape == (X.shape[0],)
     assert np.array_equal(got, want), np.flatnonzero(got != want)
 
@@ -114,6 +117,6 @@ def test_boundary_cases_that_float64_gets_wrong():
     exact = Fraction(float(np.float32(0.1))) + Fraction(float(np.float32(0.2)))
     for op in OPS:
         for c in (exact, exact + Fraction(1, 2**80), exact - Fraction(1, 2**80)):
-            cond = E.Cmp(op, E.Add((E.Var(0), E.Var(1))), E.Const(c))
-            want = [bool(E.evaluate(cond, x)) for x in X]
+            cond = lang.Cmp(op, lang.Add((lang.Var(0), lang.Var(1))), lang.Const(c))
+            want = [bool(lang.evaluate(cond, x)) for x in X]
             assert _engine._holds(cond, X).tolist() == want, (op, c)

@@ -164,9 +164,9 @@ def _check_outputs(*, inputs, files=(), dirs=(), option: str) -> None:
             check_output_path(f, inputs=sources, option=option)
 
 
-def _labels(specs) -> list[str]:
-    names = [spec if spec == "baseline" else Path(spec).name for spec in specs]
-    return names if len(set(names)) == len(names) else [str(s) for s in specs]
+def _labels(policy_args) -> list[str]:
+    names = [arg if arg == "baseline" else Path(arg).name for arg in policy_args]
+    return names if len(set(names)) == len(names) else [str(a) for a in policy_args]
 
 
 def _eval(args) -> ExitCode:
@@ -183,10 +183,10 @@ def _eval(args) -> ExitCode:
     # Every policy is loaded before any is run, so that a bad file fails fast.
     labels = _labels(args.policy)
     policies = {
-        label: _tree_over(spec, args.schema, env)
-        if args.schema and spec.endswith(".json")
-        else load_policy(spec, env=env)
-        for label, spec in zip(labels, args.policy, strict=True)
+        label: _tree_over(arg, args.schema, env)
+        if args.schema and arg.endswith(".json")
+        else load_policy(arg, env=env)
+        for label, arg in zip(labels, args.policy, strict=True)
     }
     seeds = f"seeds {args.seed}..{args.seed + args.episodes - 1}"
     rule = "" if args.collision == "footprint" else f", collision {args.collision}"
@@ -223,7 +223,7 @@ def _eval(args) -> ExitCode:
     if args.json is not None:
         entries = [
             {
-                "policy": spec,
+                "policy": arg,
                 "scenario": world,
                 "summary": r.summary,
                 "episodes": [
@@ -232,7 +232,7 @@ def _eval(args) -> ExitCode:
                 ],
             }
             for world, by in results.items()
-            for spec, r in zip(args.policy, by.values(), strict=True)
+            for arg, r in zip(args.policy, by.values(), strict=True)
         ]
         doc = {"backend": args.backend, "collision": args.collision, "seed": args.seed}
         if args.suite:
@@ -241,8 +241,8 @@ def _eval(args) -> ExitCode:
                 "scenarios": [s.name for s in scenarios],
                 "results": entries,
                 "pooled": [
-                    {"policy": spec, "summary": s}
-                    for spec, s in zip(args.policy, pooled(results, env).values(), strict=True)
+                    {"policy": arg, "summary": s}
+                    for arg, s in zip(args.policy, pooled(results, env).values(), strict=True)
                 ],
             }
         else:

@@ -205,7 +205,13 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> 
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, Rectangle
 
-    from .metrics import STUCK_RADIUS_M, dither_steps, oscillation_steps, stuck_start, turn_signs
+    from .metrics import (
+        STUCK_RADIUS_M,
+        dither_steps,
+        steps_in_flagged_windows,
+        stuck_start,
+        turn_signs,
+    )
 
     for bx, by, hx, hy, yaw in layout.boxes:
         corner = np.array([bx, by]) - _rot(yaw) @ np.array([hx, hy])
@@ -231,7 +237,7 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> 
         event = traj.event or "unfinished"
         ax.plot(*p.T, color=colours.get(event, "k"), lw=1.2, zorder=3, label=label(event))
         signs = turn_signs(traj.actions, schema)
-        mask = oscillation_steps(signs)
+        mask = steps_in_flagged_windows(signs)
         if mask.any():
             steps = np.flatnonzero(mask)
             segments = np.stack([p[steps], p[steps + 1]], axis=1)

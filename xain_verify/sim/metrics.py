@@ -85,9 +85,9 @@ __all__ = [
     "heading_changes",
     "oscillation_flags",
     "oscillation_length",
-    "oscillation_steps",
     "reversal_steps",
     "step_lengths",
+    "steps_in_flagged_windows",
     "stuck_start",
     "summarize",
     "turn_signs",
@@ -229,7 +229,7 @@ def oscillation_flags(signs: np.ndarray) -> np.ndarray:
     return window_oscillates(s[:n], s[1 : n + 1], s[3 : n + 3], s[4 : n + 4])
 
 
-def oscillation_steps(signs: np.ndarray) -> np.ndarray:
+def steps_in_flagged_windows(signs: np.ndarray) -> np.ndarray:
     """Boolean mask of the steps that lie inside some flagged window."""
     flags = oscillation_flags(signs)
     mask = np.zeros(len(signs), bool)
@@ -285,7 +285,7 @@ def heading_changes(poses: np.ndarray) -> np.ndarray:
 
 def oscillation_length(traj: Trajectory, schema) -> float:
     """Metres travelled during the steps inside flagged oscillation windows."""
-    mask = oscillation_steps(turn_signs(traj.actions, schema))
+    mask = steps_in_flagged_windows(turn_signs(traj.actions, schema))
     return float(step_lengths(traj.poses)[mask].sum())
 
 
@@ -340,7 +340,7 @@ def episode_metrics(traj: Trajectory, schema) -> dict:
     """
     steps = max(traj.length, 1)
     signs = turn_signs(traj.actions, schema)
-    osc = oscillation_steps(signs)
+    osc = steps_in_flagged_windows(signs)
     rev = reversal_steps(signs)
     minutes = traj.length * traj.dt / 60.0
     crash = traj.event == "collision"

@@ -40,7 +40,7 @@ from .metrics import (
     turn_signs,
 )
 
-__all__ = ["DETECTORS", "OscillationVisits", "detect_oscillation", "oscillating_steps"]
+__all__ = ["DETECTORS", "OscillationVisits", "detect_oscillation", "steps_in_oscillating_histories"]
 
 DETECTORS = ("window5", "dither", "both")
 
@@ -67,7 +67,9 @@ class OscillationVisits:
     trajectories: list[Trajectory] = field(repr=False)
 
 
-def oscillating_steps(signs, *, window: int = OSCILLATION_WINDOW, detector: str = "window5"):
+def steps_in_oscillating_histories(
+    signs, *, window: int = OSCILLATION_WINDOW, detector: str = "window5"
+):
     """Boolean mask of the steps inside some oscillating history of ``window`` steps.
 
     A flagged pattern spanning steps ``a..b`` makes every history ``H_t``
@@ -135,7 +137,9 @@ def detect_oscillation(
     from .crowdnav import CrowdNavEnv
     from .rollout import run_episodes
 
-    oscillating_steps([], window=window, detector=detector)  # validate before any episode
+    steps_in_oscillating_histories(
+        [], window=window, detector=detector
+    )  # validate before any episode
     if episodes < 1:
         raise InputError(f"episodes must be at least 1, got {episodes}")
     trajectories = []
@@ -152,7 +156,7 @@ def detect_oscillation(
     for t in trajectories:
         if not t.length:
             continue
-        mask = oscillating_steps(
+        mask = steps_in_oscillating_histories(
             turn_signs(t.actions, tree.schema), window=window, detector=detector
         )
         leaves = tree.apply(t.states)

@@ -31,7 +31,7 @@ import numpy as np
 import z3
 
 from .. import _float32
-from . import lang as E
+from . import lang
 
 __all__ = ["MAX_SEGMENTS", "Session", "Vars", "encode"]
 
@@ -129,47 +129,47 @@ class Vars:
         return v.as_fraction()
 
 
-def encode(ir: E.BoolExpr, xs: Vars):
+def encode(ir: lang.BoolExpr, xs: Vars):
     """The z3 expression of a bound condition."""
 
-    def num(n: E.NumExpr):
+    def num(n: lang.NumExpr):
         match n:
-            case E.Const(value):
+            case lang.Const(value):
                 return _val(value, value.denominator == 1)
-            case E.Var(i):
+            case lang.Var(i):
                 return xs.num(i)
-            case E.Add(terms):
+            case lang.Add(terms):
                 return z3.Sum([num(t) for t in terms])
-            case E.Mul(a, b):
+            case lang.Mul(a, b):
                 return num(a) * num(b)
-            case E.Div(a, divisor):
+            case lang.Div(a, divisor):
                 e = num(a)
                 return (z3.ToReal(e) if e.is_int() else e) / z3.RealVal(divisor)
-            case E.Abs(a):
+            case lang.Abs(a):
                 e = num(a)
                 return z3.If(e >= 0, e, -e)
-            case E.Moving(chains):
+            case lang.Moving(chains):
                 return z3.Sum(
                     [changed(a, b) for chain in chains for a, b in itertools.pairwise(chain)]
                 )
-        raise E.unknown_node(n)
+        raise lang.unknown_node(n)
 
     def changed(a: int, b: int):
         if xs.kind[a] == xs.kind[b] == "bool":
             return z3.If(z3.Xor(xs.consts[a], xs.consts[b]), 1, 0)
         return z3.If(xs.num(a) != xs.num(b), 1, 0)
 
-    def boolean(n: E.BoolExpr):
+    def boolean(n: lang.BoolExpr):
         match n:
-            case E.BoolConst(value):
+            case lang.BoolConst(value):
                 return z3.BoolVal(value)
-            case E.And(values):
+            case lang.And(values):
                 return z3.And([boolean(v) for v in values])
-            case E.Or(values):
+            case lang.Or(values):
                 return z3.Or([boolean(v) for v in values])
-            case E.Not(a):
+            case lang.Not(a):
                 return z3.Not(boolean(a))
-            case E.Cmp(op, left, right):
+            case lang.Cmp(op, left, right):
                 a, b = num(left), num(right)
                 match op:
                     case "<":
@@ -184,7 +184,7 @@ def encode(ir: E.BoolExpr, xs: Vars):
                         return a > b
                     case ">=":
                         return a >= b
-        raise E.unknown_node(n)
+        raise lang.unknown_node(n)
 
     return boolean(ir)
 
@@ -314,7 +314,9 @@ class Session:
     def _fits(self, x: np.ndarray) -> bool:
         """Is ``x`` a float32 state on which the condition holds exactly?"""
         x32 = x.astype(np.float32)
-        return bool((x32.astype(np.float64) == x).all()) and bool(E.evaluate(self.condition, x32))
+        return bool((x32.astype(np.float64) == x).all()) and bool(
+            lang.evaluate(self.condition, x32)
+        )
 
     def _simple_values(self, key, lo, hi, model, reals, deadline):
         values = self.xs.values(model)
