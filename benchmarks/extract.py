@@ -74,27 +74,34 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), file=sys.stderr, flush=True)
     print(f"stage {stage}, expert {expert.sha256[:19]}, seeds {seeds}")
+    # "nodes": the fitted trees' node counts (mean over seeds), not the leaf budget: CART
+    # may stop below its max_leaves.
     print(
-        f"{'leaves':>6} {'nodes':>5} "
-        + " ".join(f"{m + ' return':>16} {'success':>7}" for m in methods)
+        f"{'max_leaves':>10} "
+        + " ".join(f"{m + ' nodes':>12} {m + ' return':>16} {'success':>7}" for m in methods)
     )
-    means = {}
+    means, nodes = {}, {}
     for leaves in budgets:
-        line = f"{leaves:>6} {2 * leaves - 1:>5} "
+        line = f"{leaves:>10} "
         for method in methods:
             cell = [r for r in rows if r["method"] == method and r["max_leaves"] == leaves]
             ret = np.array([r["mean_return"] for r in cell])
             suc = np.mean([r["success_rate"] for r in cell])
             means[method, leaves] = ret.mean()
+            nodes[method, leaves] = np.mean([r["nodes"] for r in cell])
             sd = ret.std(ddof=1) if len(ret) > 1 else 0.0
-            line += f"{ret.mean():>8.2f} +- {sd:<5.2f} {suc:>7.2f} "
+            line += f"{nodes[method, leaves]:>12.0f} {ret.mean():>8.2f} +- {sd:<5.2f} {suc:>7.2f} "
         print(line)
-    print("smallest leaf budget whose mean return reaches a level:")
+    print("smallest leaf budget whose mean return reaches a level (fitted nodes, mean):")
     for level in (10.0, 12.5, 15.0):
-        found = {
-            m: next((2 * b - 1 for b in budgets if means[m, b] >= level), None) for m in methods
-        }
-        print(f"  return >= {level:5.1f}: " + ", ".join(f"{m} {n} nodes" for m, n in found.items()))
+        found = {m: next((b for b in budgets if means[m, b] >= level), None) for m in methods}
+        print(
+            f"  return >= {level:5.1f}: "
+            + ", ".join(
+                f"{m} none" if b is None else f"{m} max_leaves {b} ({nodes[m, b]:.0f} nodes)"
+                for m, b in found.items()
+            )
+        )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             doc = {"stage": stage, "expert": expert.sha256, "seeds": seeds, "rows": rows}

@@ -173,7 +173,9 @@ def run(sizes, *, repeats: int = 3) -> int:
             f"\ntree: {tree.node_count} nodes, {tree.n_leaves} leaves, depth {tree.max_depth} "
             f"(generated and fitted in {gen:.1f} s)"
         )
-        # Engine: best of `repeats` runs (a shared machine), memory on a separate run.
+        print(f"  engine and naive baseline: best of {repeats} runs each")
+        # Both sides get the best of `repeats` runs (a shared machine: the minimum is the
+        # least disturbed); memory on a separate run.
         best = None
         for _ in range(repeats):
             report = check([tree], specs)
@@ -204,9 +206,11 @@ def run(sizes, *, repeats: int = 3) -> int:
         for r in tr.results:
             spec = next(s for s in specs if s.name == r.name)
             naive = Naive(tree, spec)
-            t1 = time.perf_counter()
-            naive_viol = [int(leaf) for leaf in chosen if naive.leaf_sat(int(leaf))]
-            nt = (time.perf_counter() - t1) * leaf_ids.size / chosen.size
+            nt = math.inf
+            for _ in range(repeats):
+                t1 = time.perf_counter()
+                naive_viol = [int(leaf) for leaf in chosen if naive.leaf_sat(int(leaf))]
+                nt = min(nt, (time.perf_counter() - t1) * leaf_ids.size / chosen.size)
             naive_total += nt
             engine_viol = sorted(set(r.violating_leaves) & set(chosen.tolist()))
             same = engine_viol == naive_viol and (
