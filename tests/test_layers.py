@@ -241,3 +241,20 @@ def test_the_rules_catch_what_they_forbid(tmp_path, monkeypatch, source, problem
         except AssertionError as exc:
             failures.append(str(exc))
     assert any(problem in f for f in failures), failures
+
+
+def test_every_import_in_the_package_resolves():
+    # Function-level imports run only when their function does: a name moved or renamed
+    # elsewhere breaks them silently until then. Each must name a module or an attribute.
+    import importlib
+
+    bad = []
+    for module, target, name, line in EDGES:
+        try:
+            found = importlib.import_module(target)
+        except ImportError as exc:
+            bad.append(f"{module}:{line}: {target} ({exc})")
+            continue
+        if name is not None and name != "*" and not hasattr(found, name):
+            bad.append(f"{module}:{line}: {target}.{name}")
+    assert not bad, "imports that do not resolve:\n" + "\n".join(bad)

@@ -229,8 +229,9 @@ def _realise(w, schema, goal_tolerance, previous, want, allow=None, accept=None)
         for a2 in dict.fromkeys(order):
             act = schema.actions[a2]
             poses = [p0, p1, _before(p1, act.v, act.w)][: len(want)]
-            circles, reason, got = _place(poses, want, allow, schema)
-            if circles is not None:
+            placed = _place(poses, want, allow, schema)
+            if placed.circles is not None:
+                circles, got = placed.circles, placed.frames
                 layout = Layout(
                     start=p0,
                     goal=goal,
@@ -251,20 +252,42 @@ def _realise(w, schema, goal_tolerance, previous, want, allow=None, accept=None)
                 return Realisation(
                     True, "", layout, prev, [p.copy() for p in poses[1:]], state=state
                 )
-            first_reason = first_reason or reason
+            first_reason = first_reason or placed.reason
     return Realisation(False, first_reason + " (tried every action from t-2 to t-1)")
 
 
-def _place(poses, want, allow, schema):
-    """Pillars that, from ``poses``, light every cell of ``want`` and no cell outside
-    ``allow`` (per frame, rows x cols bool): ``(circles, "", frames lit)`` or
-    ``(None, reason, None)``."""
-    geo = _Geometry(schema.grid)
-    grid = schema.grid
+@dataclass(frozen=True)
+class _Placement:
+    """Pillars that light the wanted cells (``circles``, ``frames``: what each pose
+    senses), or the ``reason`` there are none (``circles`` None)."""
+
+    circles: np.ndarray | None
+    frames: list | None = None
+    reason: str = ""
+
+    @classmethod
+    def failed(cls, reason: str) -> _Placement:
+        return cls(None, None, reason)
+
+
+@dataclass
+class _Candidates:
+    """Pillar positions that light cells without spilling outside ``allow``.
+
+    ``covers[i]``: the cells (frame, row, col) candidate ``i`` lights alone;
+    ``trouble[cell]``: for each wanted cell, how many spots failed by hitting
+    the robot's footprint, and which free cells of other frames they spilled into.
+    """
+
+    centres: list = field(default_factory=list)
+    covers: list = field(default_factory=list)
+    trouble: dict = field(default_factory=dict)
+
+
+def _candidates(poses, wanted, allow, geo) -> _Candidates:
+    """Candidates centred on every other beam of each wanted cell, at a few ranges."""
     rho = PILLAR_RADIUS
-    wanted = {(k, r, c) for k, f in enumerate(want) for r, c in zip(*np.nonzero(f), strict=True)}
-    # Candidates: pillars centred on every other beam of each wanted cell, at a few ranges.
-    cands, covers, trouble = [], [], {}
+    out = _Candidates()
     for k, r, c in sorted(wanted):
         lo, hi = geo.edges[r] + rho + 1e-3, min(geo.edges[r + 1], MAX_RANGE) - 1e-3
         beams = np.flatnonzero(geo.beam_col == c)[1:-1:2]
@@ -277,28 +300,59 @@ def _place(poses, want, allow, schema):
                 if any(footprint_clearance(p, np.zeros((0, 5)), pillar)[0] <= 0 for p in poses):
                     why["footprint"] += 1
                     continue
-                cov, safe = set(), True
-                for j, p in enumerate(poses):
-                    cells, hit = geo.seen(p, cx, cy, rho)
-                    bad = [] if cells is None else [x for x in cells if not allow[j][x]]
-                    if cells is None or bad:
-                        safe = False
-                        if (
-                            bad and j != k
-                        ):  # spilling within its own frame is a bad spot, not a reason
-                            key = (j, bad[0])
-                            why["spill"][key] = why["spill"].get(key, 0) + 1
-                        break
-                    if hit and len(cells) == 1:
-                        cov.add((j, *next(iter(cells))))
-                if safe:
-                    cands.append((cx, cy))
-                    covers.append(cov)
-        trouble[(k, r, c)] = why
+                cov = _lit_alone(poses, k, cx, cy, allow, geo, why)
+                if cov is not None:
+                    out.centres.append((cx, cy))
+                    out.covers.append(cov)
+        out.trouble[(k, r, c)] = why
+    return out
 
-    def name(k, r, c):
-        return grid.cell_name(k, r, c)
 
+def _lit_alone(poses, k, cx, cy, allow, geo, why) -> set | None:
+    """The cells a pillar at ``(cx, cy)`` lights alone from each pose; None if it
+    lights a cell outside ``allow`` (a spill into another frame counts in ``why``)."""
+    cov = set()
+    for j, p in enumerate(poses):
+        cells, hit = geo.seen(p, cx, cy, PILLAR_RADIUS)
+        bad = [] if cells is None else [x for x in cells if not allow[j][x]]
+        if cells is None or bad:
+            if bad and j != k:  # spilling within its own frame is a bad spot, not a reason
+                key = (j, bad[0])
+                why["spill"][key] = why["spill"].get(key, 0) + 1
+            return None
+        if hit and len(cells) == 1:
+            cov.add((j, *next(iter(cells))))
+    return cov
+
+
+def _why_dark(cell, why: dict, grid) -> str:
+    """Why no candidate lights ``cell``: a spill, the footprint, or no spot at all."""
+    k, r, c = cell
+    if why["spill"]:
+        j, other = max(why["spill"], key=why["spill"].get)
+        return (
+            f"frames inconsistent with the motion: every obstacle in {grid.cell_name(k, r, c)} "
+            f"would also show in {grid.cell_name(j, *other)}, which is free"
+        )
+    if why["footprint"]:
+        return (
+            f"{grid.cell_name(k, r, c)} lies inside the robot's footprint: no "
+            f"{PILLAR_RADIUS * 100:g} cm pillar fits in its part outside (a collision)"
+        )
+    return f"no obstacle can light {grid.cell_name(k, r, c)} alone"
+
+
+def _place(poses, want, allow, schema) -> _Placement:
+    """Pillars that, from ``poses``, light every cell of ``want`` and no cell outside
+    ``allow`` (per frame, rows x cols bool).
+
+    A greedy cover of the wanted cells by :func:`_candidates`, then the frames the
+    chosen pillars really give (a pillar can shadow another's cell or light a free
+    one); up to ``_ROUNDS`` rounds add pillars for what is still dark.
+    """
+    grid = schema.grid
+    wanted = {(k, r, c) for k, f in enumerate(want) for r, c in zip(*np.nonzero(f), strict=True)}
+    cand = _candidates(poses, wanted, allow, _Geometry(grid))
     chosen: list[int] = []
     lit: set = set()
     for _ in range(_ROUNDS):
@@ -309,59 +363,39 @@ def _place(poses, want, allow, schema):
         todo = set(missing)
         while todo:
             best = max(
-                (i for i in range(len(cands)) if i not in chosen),
-                key=lambda i: len(covers[i] & todo),
+                (i for i in range(len(cand.centres)) if i not in chosen),
+                key=lambda i: len(cand.covers[i] & todo),
                 default=None,
             )
-            if best is None or not covers[best] & todo:
+            if best is None or not cand.covers[best] & todo:
                 break
             chosen.append(best)
-            todo -= covers[best]
+            todo -= cand.covers[best]
         if todo:
-            k, r, c = sorted(todo)[0]
-            why = trouble[(k, r, c)]
-            if why["spill"]:
-                j, cell = max(why["spill"], key=why["spill"].get)
-                return (
-                    None,
-                    (
-                        f"frames inconsistent with the motion: every obstacle in {name(k, r, c)} "
-                        f"would also show in {name(j, *cell)}, which is free"
-                    ),
-                    None,
-                )
-            if why["footprint"]:
-                return (
-                    None,
-                    (
-                        f"{name(k, r, c)} lies inside the robot's footprint: no "
-                        f"{PILLAR_RADIUS * 100:g} cm pillar fits in its part outside (a collision)"
-                    ),
-                    None,
-                )
-            return None, f"no obstacle can light {name(k, r, c)} alone", None
-        circles = np.array([[*cands[i], rho] for i in chosen])
+            cell = sorted(todo)[0]
+            return _Placement.failed(_why_dark(cell, cand.trouble[cell], grid))
+        circles = np.array([[*cand.centres[i], PILLAR_RADIUS] for i in chosen])
         lit, sensed = set(), []
         for j, p in enumerate(poses):
             got = _frame_at(schema, p, circles)
             extra = got & ~allow[j]
             if extra.any():
                 r, c = map(int, np.argwhere(extra)[0])
-                return (
-                    None,
-                    f"a free cell {name(j, r, c)} is lit by the obstacles of other cells",
-                    None,
+                return _Placement.failed(
+                    f"a free cell {grid.cell_name(j, r, c)} is lit by the obstacles of other cells"
                 )
             lit |= {(j, int(r), int(c)) for r, c in np.argwhere(got)}
             sensed.append(got)
     missing = wanted - lit
     if missing:
         k, r, c = sorted(missing)[0]
-        return None, f"{name(k, r, c)} is hidden behind nearer hits on every beam through it", None
-    circles = np.array([[*cands[i], rho] for i in chosen]).reshape(-1, 3)
+        return _Placement.failed(
+            f"{grid.cell_name(k, r, c)} is hidden behind nearer hits on every beam through it"
+        )
+    circles = np.array([[*cand.centres[i], PILLAR_RADIUS] for i in chosen]).reshape(-1, 3)
     if not chosen:  # no pillar: every frame is empty
         sensed = [np.zeros((grid.rows, grid.cols), dtype=bool) for _ in poses]
-    return circles, "", sensed
+    return _Placement(circles, sensed)
 
 
 def _frame_at(schema, pose, circles) -> np.ndarray:

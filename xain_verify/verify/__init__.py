@@ -30,6 +30,7 @@ tree and the spec files alone:
 
 from __future__ import annotations
 
+from ..exceptions import InternalCheckError, ParameterError, ParseError
 from ._certificate import CertificateCheck, certificate, load_certificate, verify_certificate
 
 # _choose, _key, _route_params: the old private names repair used (now engine.specs_for).
@@ -51,6 +52,9 @@ from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 __all__ = [
     "BoundSpec",
     "CertificateCheck",
+    "InternalCheckError",
+    "ParameterError",
+    "ParseError",
     "Report",
     "Spec",
     "SpecResult",
