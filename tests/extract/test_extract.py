@@ -118,6 +118,7 @@ def _mean_return(policy, scenario, *, n, seed, action_set=6):
     return summarize(run_episodes(policy, make, n_episodes=n, seed=seed))
 
 
+@pytest.mark.slow  # a real training run: its quick profile trains for 1 minute of wall time
 def test_quick_train_then_extract_learns_and_writes_a_faithful_tree(tmp_path):
     """The CI smoke test of the whole stage 1 + stage 2 path (quick profiles)."""
     expert_path = tmp_path / "expert.zip"

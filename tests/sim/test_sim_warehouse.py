@@ -331,6 +331,7 @@ def test_cli_eval_and_table_iii(tmp_path):
     assert (tmp_path / "t" / "figures" / "warehouse-follow.png").stat().st_size > 0
 
 
+@pytest.mark.slow  # a real training run: its quick profile trains for 1 minute of wall time
 def test_quick_training_profile_learns_to_leave_the_room(tmp_path):
     """``xain-verify train --env warehouse --quick``: the CI smoke profile (stage 1 only)."""
     from support import run_cli
