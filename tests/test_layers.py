@@ -42,8 +42,10 @@ DEPENDS: dict[str, tuple[str, ...]] = {
     "tables": ("extract", "repair", "simtest"),
     "deploy": ("verify",),
     "report": ("verify", "sim"),
+    # Spec generation from the schema's robot geometry (footprint specs).
+    "specgen": ("model",),
     "xain_verify": ("model",),
-    "cli": ("tables", "deploy", "report", "extract", "repair", "simtest"),
+    "cli": ("tables", "deploy", "report", "extract", "repair", "simtest", "specgen"),
     "__main__": ("cli",),
 }
 

@@ -26,7 +26,10 @@ def test_side_collision_is_a_crash_with_the_front_cone_clear():
 
 
 def test_measure_reports_its_seeds_and_shares():
-    r = measure("baseline", "stage1", episodes=2, seed=5)
+    from xain_verify.sim import CrowdNavEnv
+    from xain_verify.train import load_policy
+
+    r = measure(load_policy("baseline", env=CrowdNavEnv), "stage1", episodes=2, seed=5)
     assert r["seeds"] == [5, 6] and r["episodes"] == 2
     for key in ("success_pct", "crash_pct", "stuck_pct", "side_collision_pct", "dither_pct"):
         assert 0 <= r[key] <= 100

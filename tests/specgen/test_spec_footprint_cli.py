@@ -1,7 +1,7 @@
 """``xain-verify spec footprint``: files that bind and check, bad input writes nothing."""
 
 import pytest
-from conftest import REPO, run_cli
+from support import REPO, run_cli
 
 from xain_verify.model import TreePolicy, load_schema
 from xain_verify.specgen import footprint_cells

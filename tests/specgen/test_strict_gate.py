@@ -8,7 +8,7 @@ import json
 import tomllib
 
 import pytest
-from conftest import REPO, run_cli
+from support import REPO, run_cli
 
 from xain_verify.verify import available_specs, load_spec, specs_dir
 

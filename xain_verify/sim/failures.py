@@ -6,13 +6,15 @@ shipped `collision` spec reads (grid columns 4-5, rows 0-1: within 0.5 m,
 typically while turning. ``dither`` is :func:`~xain_verify.sim.metrics.dither_steps`'
 episode flag (three reversals of the turn in a row).
 
->>> from xain_verify.sim.failures import measure      # doctest: +SKIP
->>> measure("trees/crowdnav/xain.json", "stage5", episodes=20, seed=0)  # doctest: +SKIP
+>>> from xain_verify.sim.failures import measure
+>>> from xain_verify.train import load_policy
+>>> policy = load_policy("trees/crowdnav/xain.json")         # doctest: +SKIP
+>>> measure(policy, "stage5", episodes=20, seed=0)           # doctest: +SKIP
 """
 
 from __future__ import annotations
 
-from .evaluate import check_policy, load_policy
+from .evaluate import check_policy
 from .metrics import dither_steps, turn_signs
 from .rollout import run_episodes
 
@@ -33,20 +35,24 @@ def side_collision(traj, schema) -> bool:
 
 
 def measure(policy, scenario, *, episodes: int, seed: int, backend: str = "fast") -> dict:
-    """Success, crash, stuck, side-collision and dither shares (%) of ``episodes`` episodes."""
+    """Success, crash, stuck, side-collision and dither shares (%) of ``episodes`` episodes.
+
+    ``policy`` has ``predict(obs_batch) -> actions`` (a tree, an expert or the
+    baseline, as :func:`xain_verify.train.load_policy` loads them); episode
+    ``k`` uses seed ``seed + k``, as ``xain-verify eval`` does.
+    """
     from ..model import load_schema
     from . import load_world
     from .metrics import summarize
 
     env, world = load_world(scenario)
-    pol = load_policy(policy, env=env)
-    check_policy(pol, env)
+    check_policy(policy, env)
     schema = load_schema(env.schema_name)
 
     def make_env():
         return env(**{env.world_key: world}, backend=backend, action_set=10)
 
-    trajs = run_episodes(pol.predict, make_env, n_episodes=episodes, seed=seed, record=True)
+    trajs = run_episodes(policy.predict, make_env, n_episodes=episodes, seed=seed, record=True)
     summary = summarize(trajs, schema)
     side = [side_collision(t, schema) for t in trajs]
     dither = [bool(dither_steps(turn_signs(t.actions, schema)).any()) for t in trajs]
