@@ -130,13 +130,6 @@ def test_export_text_escapes_names_of_a_custom_schema(tmp_path):
     schema_path.write_text(text.replace('name = "stop"', 'name = "st\\u001b[2Jop"'))
     schema = load_schema(schema_path)
     tree = TreePolicy.load(TREE, schema=None)
-    crafted = TreePolicy(
-        schema=schema,
-        left=tree.left,
-        right=tree.right,
-        feature=tree.feature,
-        threshold=tree.threshold,
-        action=tree.action,
-    )
+    crafted = tree.replace(schema=schema, provenance={})
     for out in (export_text(crafted), export_dot(crafted)):
         assert "\x1b" not in out and "x1b[2Jop" in out

@@ -173,14 +173,7 @@ def test_trees_over_a_custom_schema_open_with_dash_s(tmp_path):
     schema = tmp_path / "copy.toml"
     schema.write_text(text.replace('name = "crowdnav"', 'name = "crowdnav-copy"', 1))
     tree = TreePolicy.load(EXAMPLE)
-    custom = TreePolicy(
-        schema=str(schema),
-        left=tree.left,
-        right=tree.right,
-        feature=tree.feature,
-        threshold=tree.threshold,
-        action=tree.action,
-    )
+    custom = tree.replace(schema=str(schema), provenance={})
     path = tmp_path / "t.json"
     custom.save(path)
     code, _, err = run_cli("show", path)
@@ -194,14 +187,7 @@ def test_trees_over_a_custom_schema_open_with_dash_s(tmp_path):
     # A schema the simulator cannot feed is refused before any episode.
     other = tmp_path / "other.toml"
     other.write_text(schema.read_text().replace('name = "stop"', 'name = "halt"'))
-    other_tree = TreePolicy(
-        schema=str(other),
-        left=tree.left,
-        right=tree.right,
-        feature=tree.feature,
-        threshold=tree.threshold,
-        action=tree.action,
-    )
+    other_tree = tree.replace(schema=str(other), provenance={})
     other_tree.save(tmp_path / "o.json")
     code, _, err = run_cli("eval", tmp_path / "o.json", "-s", other, "--scenario", "stage1")
     assert code == 2 and "speaks 'crowdnav'" in err and len(err.strip().splitlines()) == 1

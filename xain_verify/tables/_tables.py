@@ -145,10 +145,19 @@ def _file_hash(spec) -> str | None:
     return None if str(spec) == "baseline" else file_sha256(spec)
 
 
-def _load(files: dict, env) -> dict:
+def _measure(files: dict, env, worlds, *, header: str, log, **run) -> tuple[dict, dict]:
+    """Load every policy (a bad file fails before any episode), log ``header``, run them all."""
     from ..train import load_policy
 
-    return {title: load_policy(spec, env=env) for title, spec in files.items()}
+    policies = {title: load_policy(spec, env=env) for title, spec in files.items()}
+    if log is not None:
+        log(header)
+    return policies, evaluate_worlds(policies, worlds, **run)
+
+
+def _row(title: str, files: dict) -> dict:
+    """The start of a row of the JSON document: the policy and the file measured."""
+    return {"policy": title, "file": str(files[title]), "file_sha256": _file_hash(files[title])}
 
 
 def crowdnav_tables(
@@ -187,16 +196,19 @@ def crowdnav_tables(
     from ..sim import suite as suite_worlds
 
     env, scenarios = worlds_of(suite_worlds(suite))
-    policies = _load(files, env)
     schema = load_schema(env.schema_name)
     last = seed + episodes - 1
-    if log is not None:
-        log(
-            f"suite {suite}: {len(scenarios)} worlds x {episodes} episodes, seeds "
-            f"{seed}..{last}, backend {backend}, collision {collision}"
-        )
-    results = evaluate_worlds(
-        policies, scenarios, episodes=episodes, seed=seed, backend=backend, collision=collision
+    policies, results = _measure(
+        files,
+        env,
+        scenarios,
+        header=f"suite {suite}: {len(scenarios)} worlds x {episodes} episodes, seeds "
+        f"{seed}..{last}, backend {backend}, collision {collision}",
+        log=log,
+        episodes=episodes,
+        seed=seed,
+        backend=backend,
+        collision=collision,
     )
     pool = pooled(results, env)
     command = _API if command is None else command
@@ -242,9 +254,7 @@ def crowdnav_tables(
         "collision": collision,
         "rows": [
             {
-                "policy": title,
-                "file": str(files[title]),
-                "file_sha256": _file_hash(files[title]),
+                **_row(title, files),
                 "pooled": pool[title],
                 "worlds": {w: by[title].summary for w, by in results.items()},
             }
@@ -310,16 +320,19 @@ def warehouse_table(
     from ..sim.warehouse import STAGES, warehouse_stage
 
     env = WarehouseEnv
-    policies = _load(files, env)
     stages = [warehouse_stage(k) for k in STAGES]
     last = seed + episodes - 1
-    if log is not None:
-        log(
-            f"warehouse: {len(stages)} stages x {episodes} episodes, seeds {seed}..{last}, "
-            f"backend {backend}, collision {collision}"
-        )
-    results = evaluate_worlds(
-        policies, stages, episodes=episodes, seed=seed, backend=backend, collision=collision
+    policies, results = _measure(
+        files,
+        env,
+        stages,
+        header=f"warehouse: {len(stages)} stages x {episodes} episodes, seeds {seed}..{last}, "
+        f"backend {backend}, collision {collision}",
+        log=log,
+        episodes=episodes,
+        seed=seed,
+        backend=backend,
+        collision=collision,
     )
     follow = results["warehouse-follow"]
     counts = {title: blocking_counts(p) for title, p in policies.items()}
@@ -387,9 +400,7 @@ def warehouse_table(
         "collision": collision,
         "rows": [
             {
-                "policy": title,
-                "file": str(files[title]),
-                "file_sha256": _file_hash(files[title]),
+                **_row(title, files),
                 "tree": counts[title],
                 "follow": follow[title].summary,
                 "stages": {w: by[title].summary for w, by in results.items()},
