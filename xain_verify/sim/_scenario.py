@@ -517,6 +517,7 @@ class _Parser(TableReader):
         return r
 
     def parse(self) -> Scenario:
+        """The scenario, table by table in file order of checking (the first error wins)."""
         d = self.table(
             self.data,
             "",
@@ -535,6 +536,39 @@ class _Parser(TableReader):
                 "random_pedestrians",
             },
         )
+        header = self._header(d)
+        arena, boxes = self._arena(d)
+        boxes, cylinders = self._obstacles(d, boxes)
+        start = self._start(d, arena)
+        goal = self._goal(d, arena)
+        pedestrians = self._pedestrians(d)
+        budget = {
+            "obstacles": MAX_RANDOM_OBSTACLES,
+            "pedestrians": MAX_PEDESTRIANS - len(pedestrians),
+        }
+        random_obstacles = self._random_obstacles(d, budget, arena)
+        random_pedestrians = self._random_pedestrians(d, budget, arena)
+        scenario = Scenario(
+            **header,
+            path=self.path,
+            arena=arena,
+            boxes=tuple(boxes),
+            cylinders=tuple(cylinders),
+            start=start,
+            goal=goal,
+            pedestrians=tuple(pedestrians),
+            random_obstacles=tuple(random_obstacles),
+            random_pedestrians=tuple(random_pedestrians),
+        )
+        # A start or goal that can never be placed is an error in the file, not at reset.
+        rng = np.random.default_rng(0)
+        b, c = scenario._arrays
+        start_pose = scenario._sample_start(rng, b, c)
+        scenario._sample_goal(rng, start_pose, b, c)
+        return scenario
+
+    def _header(self, d) -> dict:
+        """``name``, ``description``, ``heldout``, ``stage`` and ``max_steps``."""
         default_name = self.path.stem
         if self.path.resolve().parent.parent == SCENARIO_DIR.resolve():  # shipped, in a sub-folder
             default_name = f"{self.path.parent.name}/{self.path.stem}"
@@ -563,7 +597,16 @@ class _Parser(TableReader):
                 f"{max_steps} steps is over the limit",
                 fix=f"use at most {MAX_MAX_STEPS}",
             )
+        return {
+            "name": name,
+            "description": description,
+            "stage": stage,
+            "heldout": heldout,
+            "max_steps": max_steps,
+        }
 
+    def _arena(self, d) -> tuple[tuple, list]:
+        """``[arena]``: its bounds and, unless ``walls = false``, its four walls."""
         if "arena" not in d:
             raise self.error("arena", "missing table [arena]")
         arena_t = self.table(d["arena"], "arena", {"size", "center", "walls"})
@@ -577,7 +620,6 @@ class _Parser(TableReader):
             raise self.error("arena.walls", "expected true or false")
 
         boxes: list[Box] = []
-        cylinders: list[Cylinder] = []
         if walls:
             x0, y0, x1, y1 = arena
             t = _WALL
@@ -587,6 +629,12 @@ class _Parser(TableReader):
                 Box(x0 - t / 2, cy, t / 2, h / 2 + t),
                 Box(x1 + t / 2, cy, t / 2, h / 2 + t),
             ]
+        return arena, boxes
+
+    def _obstacles(self, d, boxes) -> tuple[list, list]:
+        """``[[obstacles]]`` (boxes, cylinders, walls), after the arena's walls."""
+        boxes = list(boxes)
+        cylinders: list[Cylinder] = []
         for i, o in enumerate(self.array(d, "obstacles", cap=MAX_OBSTACLES)):
             where = f"obstacles[{i}]"
             kind = self.kind(o, where, ("box", "cylinder", "wall"))
@@ -609,7 +657,10 @@ class _Parser(TableReader):
                     raise self.error(f"{where}.to", "a wall needs two different end points")
                 thick = self.number(o, "thickness", where, 0.1, positive=True)
                 boxes.append(wall_box(a, b, thick))
+        return boxes, cylinders
 
+    def _start(self, d, arena) -> dict:
+        """``[start]``: a position (fixed or a range) in the arena and a heading."""
         if "start" not in d:
             raise self.error("start", "missing table [start]")
         start_t = self.table(d["start"], "start", {"x", "y", "heading"})
@@ -621,6 +672,10 @@ class _Parser(TableReader):
         start["heading"] = _radians(start["heading"])
         for key in ("x", "y"):
             self.inside(start[key], arena, key, f"start.{key}")
+        return start
+
+    def _goal(self, d, arena) -> dict:
+        """``[goal]``: a position in the arena, or a distance from the start."""
         if "goal" not in d:
             raise self.error("goal", "missing table [goal]")
         goal_t = self.table(d["goal"], "goal", {"x", "y", "distance"})
@@ -632,7 +687,10 @@ class _Parser(TableReader):
             goal = {"x": self.value(goal_t, "x", "goal"), "y": self.value(goal_t, "y", "goal")}
             for key in ("x", "y"):
                 self.inside(goal[key], arena, key, f"goal.{key}")
+        return goal
 
+    def _pedestrians(self, d) -> list:
+        """``[[pedestrians]]``: fixed routes walked at a speed."""
         pedestrians = []
         for i, p in enumerate(self.array(d, "pedestrians", cap=MAX_PEDESTRIANS)):
             where = f"pedestrians[{i}]"
@@ -651,12 +709,11 @@ class _Parser(TableReader):
             self.speed_ok(speed, f"{where}.speed")
             radius = self.number(p, "radius", where, 0.25, positive=True)
             pedestrians.append({"route": pts, "speed": speed, "radius": radius})
+        return pedestrians
 
+    def _random_obstacles(self, d, budget, arena) -> list:
+        """``[[random_obstacles]]``: groups drawn at each reset, within ``budget``."""
         random_obstacles = []
-        budget = {
-            "obstacles": MAX_RANDOM_OBSTACLES,
-            "pedestrians": MAX_PEDESTRIANS - len(pedestrians),
-        }
         for i, g in enumerate(self.array(d, "random_obstacles")):
             where = f"random_obstacles[{i}]"
             kind = self.kind(g, where, ("box", "cylinder"))
@@ -671,6 +728,10 @@ class _Parser(TableReader):
                     self.region(g, where, arena),
                 )
             )
+        return random_obstacles
+
+    def _random_pedestrians(self, d, budget, arena) -> list:
+        """``[[random_pedestrians]]``: walkers drawn at each reset, within ``budget``."""
         random_pedestrians = []
         for i, g in enumerate(self.array(d, "random_pedestrians")):
             where = f"random_pedestrians[{i}]"
@@ -698,29 +759,7 @@ class _Parser(TableReader):
                     waypoints=waypoints,
                 )
             )
-
-        scenario = Scenario(
-            name=name,
-            description=description,
-            path=self.path,
-            stage=stage,
-            heldout=heldout,
-            max_steps=max_steps,
-            arena=arena,
-            boxes=tuple(boxes),
-            cylinders=tuple(cylinders),
-            start=start,
-            goal=goal,
-            pedestrians=tuple(pedestrians),
-            random_obstacles=tuple(random_obstacles),
-            random_pedestrians=tuple(random_pedestrians),
-        )
-        # A start or goal that can never be placed is an error in the file, not at reset.
-        rng = np.random.default_rng(0)
-        b, c = scenario._arrays
-        start_pose = scenario._sample_start(rng, b, c)
-        scenario._sample_goal(rng, start_pose, b, c)
-        return scenario
+        return random_pedestrians
 
     def array(self, d, key, *, cap: int | None = None) -> list:
         v = d.get(key, [])
