@@ -16,7 +16,6 @@ from .._io import (
     check_output_dir,
     check_output_path,
     nan_to_null,
-    safe_filename,
 )
 from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode, InputError
@@ -173,10 +172,9 @@ def _labels(policy_args) -> list[str]:
 
 
 def _eval(args) -> ExitCode:
-    from ..model import load_schema
-    from ..sim import plot_trajectories, suite
-    from ..sim.metrics import COLUMNS, episode_metrics, format_table
-    from ..tables import evaluate_worlds, pooled, worlds_of
+    from ..sim import suite
+    from ..sim.metrics import COLUMNS, format_table
+    from ..tables import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
     from ..train import load_policy
 
     env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
@@ -206,7 +204,6 @@ def _eval(args) -> ExitCode:
             f"scenario {s.name}{heldout}, {args.episodes} episodes, {seeds}, "
             f"backend {args.backend}{rule}"
         )
-    schema = load_schema(env.schema_name)
     columns = COLUMNS + env.task_columns
     results = evaluate_worlds(
         policies,
@@ -224,56 +221,20 @@ def _eval(args) -> ExitCode:
         rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
         print(format_table(rows, columns=columns))
     if args.json is not None:
-        entries = [
-            {
-                "policy": arg,
-                "scenario": world,
-                "summary": r.summary,
-                "episodes": [
-                    {"seed": t.seed, **episode_metrics(t, schema), **env.task_metrics(t)}
-                    for t in r.trajectories
-                ],
-            }
-            for world, by in results.items()
-            for arg, r in zip(args.policy, by.values(), strict=True)
-        ]
-        doc = {"backend": args.backend, "collision": args.collision, "seed": args.seed}
-        if args.suite:
-            doc |= {
-                "suite": args.suite,
-                "scenarios": [s.name for s in scenarios],
-                "results": entries,
-                "pooled": [
-                    {"policy": arg, "summary": s}
-                    for arg, s in zip(args.policy, pooled(results, env).values(), strict=True)
-                ],
-            }
-        else:
-            doc |= {
-                "scenario": scenarios[0].name,
-                "heldout": scenarios[0].heldout,
-                "results": entries,
-            }
+        doc = evaluation_document(
+            results,
+            env,
+            args.policy,
+            worlds=scenarios,
+            suite=args.suite,
+            seed=args.seed,
+            backend=args.backend,
+            collision=args.collision,
+        )
         atomic_write_text(args.json, json.dumps(nan_to_null(doc), indent=1) + "\n")
     if args.plot is not None:
-        by_name = {s.name: s for s in scenarios}
-        for world, by in results.items():
-            for label, r in by.items():
-                out = args.plot / f"{safe_filename(world)}_{safe_filename(label)}.png"
-                s = r.summary
-                plot_trajectories(
-                    out,
-                    scenario=by_name[world],
-                    layouts=r.layouts,
-                    trajectories=r.trajectories,
-                    schema=schema,
-                    title=f"{label} on {world}: {s['success_pct']:.0f}% success, "
-                    f"{s['crash_pct']:.0f}% crash, {s['stuck_pct']:.0f}% stuck, "
-                    f"{s['oscillation_pct']:.0f}% oscillation"
-                    + (f", {s['blocking_pct']:.2f}% blocking" if "blocking_pct" in s else ""),
-                    marks=env.plot_marks,
-                )
-                print(f"plot: {out}")
+        for out in plot_evaluation(results, scenarios, env, args.plot):
+            print(f"plot: {out}")
     return ExitCode.OK
 
 

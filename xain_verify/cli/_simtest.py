@@ -207,53 +207,20 @@ def _register_replay(sub) -> None:
     p.set_defaults(func=_replay)
 
 
-def _witnesses(args, tree):
-    from ..verify import load_report
-
-    report = load_report(args.report)
-    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
-    if not mine:
-        raise InputError(
-            "the report holds no results for this tree (no matching content hash)",
-            path=args.report,
-            fix=f"run `xain-verify check {args.tree} --format json -o REPORT.json`",
-        )
-    found = [
-        (r.name, k, v)
-        for t in mine
-        for r in t.results
-        if args.spec is None or r.name == args.spec
-        for k, v in enumerate(r.violations)
-    ]
-    if not found:
-        what = f"of spec {args.spec!r} " if args.spec else ""
-        raise InputError(f"the report has no witness {what}for this tree", path=args.report)
-    return mine[0], found
-
-
-def _conditions(treport, schema) -> dict:
-    """Per spec of the report: its bound condition, re-read from the spec file the report
-    names (with the report's parameters), or None when that file is gone or changed."""
-    from ..verify import load_spec
-
-    out = {}
-    for r in treport.results:
-        try:
-            spec = load_spec(r.path, params=r.parameters)
-        except InputError:
-            out[r.name] = None
-            continue
-        out[r.name] = spec.bind(schema).condition if spec.file_hash == r.file_hash else None
-    return out
-
-
 def _replay(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..simtest import replay
+    from ..simtest import (
+        plot_replay,
+        replay,
+        replay_failure,
+        report_witnesses,
+        reproduced,
+        witness_conditions,
+    )
 
     tree = TreePolicy.load(args.tree)
-    treport, found = _witnesses(args, tree)
-    conditions = {} if args.exact else _conditions(treport, tree.schema)
+    treport, found = report_witnesses(args.report, tree, spec=args.spec, tree_path=args.tree)
+    conditions = {} if args.exact else witness_conditions(treport, tree.schema)
 
     def run(name, v):
         return replay(
@@ -273,16 +240,16 @@ def _replay(args) -> ExitCode:
         good = searched = 0
         for name, k, v in found:
             out = run(name, v)
-            ok = _reproduced(out)
+            ok = reproduced(out)
             good += ok
             searched += ok and out["searched"]
-            line = out["consequence"] if ok else _failure(out)
+            line = out["consequence"] if ok else replay_failure(out)
             if ok and out["searched"]:
                 kind = out["witness_reason"].split(":")[0]
                 line = f"[witness not realisable ({kind}); a state of its leaf replayed] {line}"
             print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
             if not ok:
-                kind = out["reason"].split(":")[0] if not out["realisable"] else _failure(out)
+                kind = out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
                 reasons[kind] = reasons.get(kind, 0) + 1
         print(
             f"realisable and reproduced: {good} of {len(found)} witnesses"
@@ -317,8 +284,8 @@ def _replay(args) -> ExitCode:
     print(
         f"scene ({args.backend}): {len(r.layout.circles)} pillars, goal at "
         f"({g[0]:.3f}, {g[1]:.3f}) m, previous action {tree.schema.actions[r.previous_action].name}"
-        f", robot at t-1 {_pose(r.history[0])}"
-        + (f", t-2 {_pose(r.history[1])}" if len(r.history) > 1 else "")
+        f", robot at t-1 {pose_text(r.history[0])}"
+        + (f", t-2 {pose_text(r.history[1])}" if len(r.history) > 1 else "")
     )
     what = "the searched state" if out["searched"] else "the witness"
     if out["observation_equal"]:
@@ -329,43 +296,10 @@ def _replay(args) -> ExitCode:
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
     if args.plot is not None:
-        _plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
+        plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
         print(f"plot: {args.plot}")
-    return ExitCode.OK if _reproduced(out) else ExitCode.VIOLATED
+    return ExitCode.OK if reproduced(out) else ExitCode.VIOLATED
 
 
-def _reproduced(out) -> bool:
-    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
-
-
-def _failure(out) -> str:
-    if not out["realisable"]:
-        return f"not realisable: {out['reason']}"
-    if not out["observation_equal"]:
-        return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
-    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
-
-
-def _pose(p) -> str:
+def pose_text(p) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
-
-
-def _plot_replay(path, tree, out, *, title) -> None:
-    from types import SimpleNamespace
-
-    import numpy as np
-
-    from ..sim import plot_trajectories
-
-    r, t = out["realisation"], out["trajectory"]
-    pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])
-    lo, hi = pts.min(0) - 0.6, pts.max(0) + 0.6
-    view = SimpleNamespace(arena=(lo[0], lo[1], hi[0], hi[1]), name="replay")
-    plot_trajectories(
-        path,
-        scenario=view,
-        layouts=[r.layout],
-        trajectories=[t],
-        schema=tree.schema,
-        title=title,
-    )

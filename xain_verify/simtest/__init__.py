@@ -10,12 +10,21 @@ Public surface:
   properties and how a policy is run in a world;
 - :func:`search`: the generate / run in parallel / shrink loop of
   ``xain-verify simtest``;
-- :func:`replay`: a check witness realised as a scene and rolled out.
+- :func:`replay`: a check witness realised as a scene and rolled out;
+  :func:`report_witnesses`, :func:`witness_conditions`, :func:`reproduced`,
+  :func:`replay_failure`, :func:`plot_replay`: the rest of ``xain-verify replay``.
 """
 
 from ._properties import PROPERTIES, Property, PropertyFailure, check_world, run_world
 from ._replay import replay
 from ._search import SearchResult, search
+from ._witnesses import (
+    plot_replay,
+    replay_failure,
+    report_witnesses,
+    reproduced,
+    witness_conditions,
+)
 from ._world import World
 
 __all__ = [
@@ -25,7 +34,12 @@ __all__ = [
     "SearchResult",
     "World",
     "check_world",
+    "plot_replay",
     "replay",
+    "replay_failure",
+    "report_witnesses",
+    "reproduced",
     "run_world",
     "search",
+    "witness_conditions",
 ]

@@ -12,7 +12,7 @@ figures (:meth:`Table.save`). Evaluating policies on worlds without a table:
 :func:`evaluate_worlds` and :func:`pooled`.
 """
 
-from ._run import evaluate_worlds, pooled, worlds_of
+from ._run import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
 from ._tables import (
     EVAL_SEED,
     WAREHOUSE_EVAL_SEED,
@@ -29,6 +29,8 @@ __all__ = [
     "blocking_counts",
     "crowdnav_tables",
     "evaluate_worlds",
+    "evaluation_document",
+    "plot_evaluation",
     "pooled",
     "warehouse_table",
     "worlds_of",

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
-__all__ = ["evaluate_worlds", "pooled", "worlds_of"]
+__all__ = ["evaluate_worlds", "evaluation_document", "plot_evaluation", "pooled", "worlds_of"]
 
 
 def worlds_of(names) -> tuple:
@@ -66,4 +67,74 @@ def pooled(results: dict, env) -> dict:
     for label in labels:
         trajs = [t for r in results.values() for t in r[label].trajectories]
         out[label] = summarize(trajs, schema) | env.task_summary(trajs)
+    return out
+
+
+def evaluation_document(
+    results: dict, env, files, *, worlds, suite=None, seed: int, backend: str, collision: str
+) -> dict:
+    """The JSON document of ``xain-verify eval``: per world and policy its summary and
+    every episode's metrics (and, for a suite, the pooled summaries).
+
+    ``files`` are the policy arguments (paths or ``"baseline"``), in the order of the
+    policies of ``results``; ``worlds`` the worlds evaluated.
+    """
+    from ..model import load_schema
+    from ..sim.metrics import episode_metrics
+
+    schema = load_schema(env.schema_name)
+    entries = [
+        {
+            "policy": arg,
+            "scenario": world,
+            "summary": r.summary,
+            "episodes": [
+                {"seed": t.seed, **episode_metrics(t, schema), **env.task_metrics(t)}
+                for t in r.trajectories
+            ],
+        }
+        for world, by in results.items()
+        for arg, r in zip(files, by.values(), strict=True)
+    ]
+    doc = {"backend": backend, "collision": collision, "seed": seed}
+    if suite:
+        return doc | {
+            "suite": suite,
+            "scenarios": [s.name for s in worlds],
+            "results": entries,
+            "pooled": [
+                {"policy": arg, "summary": s}
+                for arg, s in zip(files, pooled(results, env).values(), strict=True)
+            ],
+        }
+    return doc | {"scenario": worlds[0].name, "heldout": worlds[0].heldout, "results": entries}
+
+
+def plot_evaluation(results: dict, worlds, env, folder) -> list:
+    """One PNG per world and policy in ``folder`` (its trajectories, with the headline
+    rates in the title); returns their paths, in order."""
+    from .._io import safe_filename
+    from ..model import load_schema
+    from ..sim import plot_trajectories
+
+    schema = load_schema(env.schema_name)
+    by_name = {s.name: s for s in worlds}
+    out = []
+    for world, by in results.items():
+        for label, r in by.items():
+            path = Path(folder) / f"{safe_filename(world)}_{safe_filename(label)}.png"
+            s = r.summary
+            plot_trajectories(
+                path,
+                scenario=by_name[world],
+                layouts=r.layouts,
+                trajectories=r.trajectories,
+                schema=schema,
+                title=f"{label} on {world}: {s['success_pct']:.0f}% success, "
+                f"{s['crash_pct']:.0f}% crash, {s['stuck_pct']:.0f}% stuck, "
+                f"{s['oscillation_pct']:.0f}% oscillation"
+                + (f", {s['blocking_pct']:.2f}% blocking" if "blocking_pct" in s else ""),
+                marks=env.plot_marks,
+            )
+            out.append(path)
     return out

@@ -1,0 +1,101 @@
+"""Witnesses of a check report, replayed: which to replay, their conditions, the verdict.
+
+What ``xain-verify replay`` does around :func:`~xain_verify.simtest.replay`, as
+library functions: the CLI only parses its options and prints.
+"""
+
+from __future__ import annotations
+
+from ..exceptions import InputError
+
+__all__ = [
+    "plot_replay",
+    "replay_failure",
+    "report_witnesses",
+    "reproduced",
+    "witness_conditions",
+]
+
+
+def report_witnesses(report_path, tree, *, spec: str | None = None, tree_path=None):
+    """The check report at ``report_path`` for ``tree``, and its witnesses
+    ``(spec name, index, violation)`` (only ``spec``'s, when given).
+
+    Raises
+    ------
+    InputError
+        A report that is not one, holds no results for this tree, or no witness.
+    """
+    from ..verify import load_report
+
+    report = load_report(report_path)
+    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
+    if not mine:
+        raise InputError(
+            "the report holds no results for this tree (no matching content hash)",
+            path=report_path,
+            fix=f"run `xain-verify check {tree_path or 'TREE'} --format json -o REPORT.json`",
+        )
+    found = [
+        (r.name, k, v)
+        for t in mine
+        for r in t.results
+        if spec is None or r.name == spec
+        for k, v in enumerate(r.violations)
+    ]
+    if not found:
+        what = f"of spec {spec!r} " if spec else ""
+        raise InputError(f"the report has no witness {what}for this tree", path=report_path)
+    return mine[0], found
+
+
+def witness_conditions(treport, schema) -> dict:
+    """Per spec of the report: its bound condition, re-read from the spec file the report
+    names (with the report's parameters), or None when that file is gone or changed."""
+    from ..verify import load_spec
+
+    out = {}
+    for r in treport.results:
+        try:
+            spec = load_spec(r.path, params=r.parameters)
+        except InputError:
+            out[r.name] = None
+            continue
+        out[r.name] = spec.bind(schema).condition if spec.file_hash == r.file_hash else None
+    return out
+
+
+def reproduced(out) -> bool:
+    """Did a :func:`replay` reproduce its witness: realised, same observation, same action?"""
+    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
+
+
+def replay_failure(out) -> str:
+    """Why a :func:`replay` did not reproduce its witness, in one line."""
+    if not out["realisable"]:
+        return f"not realisable: {out['reason']}"
+    if not out["observation_equal"]:
+        return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
+    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+
+
+def plot_replay(path, tree, out, *, title) -> None:
+    """A PNG of a :func:`replay`: the scene, the robot's run and the goal."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from ..sim import plot_trajectories
+
+    r, t = out["realisation"], out["trajectory"]
+    pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])
+    lo, hi = pts.min(0) - 0.6, pts.max(0) + 0.6
+    view = SimpleNamespace(arena=(lo[0], lo[1], hi[0], hi[1]), name="replay")
+    plot_trajectories(
+        path,
+        scenario=view,
+        layouts=[r.layout],
+        trajectories=[t],
+        schema=tree.schema,
+        title=title,
+    )
