@@ -9,7 +9,7 @@ Three rules, with no exceptions listed anywhere:
 3. **No private name across components.** From another component, import its
    public names from its public modules: ``from ..verify.engine import Program``,
    never ``from ..verify._intervals import Program`` or ``from ..verify import _key``.
-   The shared foundations (``_io``, ``_float32``, ``_limits``) are private to the
+   The shared foundations (``_io``, ``_float32``, ``_limits``, ``_lazy``) are private to the
    package, not to a component: every component may import their public names.
 
 A new package is one line in :data:`DEPENDS` (and a box in ARCHITECTURE.md's graph).
@@ -24,12 +24,13 @@ PACKAGE = Path(__file__).resolve().parents[1] / "xain_verify"
 
 #: component -> the components it may import directly. A component is a top-level
 #: module or subpackage of xain_verify; "xain_verify" is the package's own __init__.
-FOUNDATIONS = ("exceptions", "_limits", "_version", "_float32", "_io")
+FOUNDATIONS = ("exceptions", "_limits", "_version", "_float32", "_io", "_lazy")
 DEPENDS: dict[str, tuple[str, ...]] = {
     "exceptions": (),
     "_limits": (),
     "_version": (),
     "_float32": (),
+    "_lazy": (),
     "_io": ("exceptions", "_limits"),
     "model": FOUNDATIONS,
     "verify": ("model",),

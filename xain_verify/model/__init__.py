@@ -1,6 +1,7 @@
 """The tree model: policy schemas, the tree-policy artifact and its conversions."""
 
 from .._float32 import floor_array as float32_floor
+from .._lazy import lazy_attributes
 from ._edit import Change, Split, edit, node_origins
 from ._schema import (
     Action,
@@ -23,12 +24,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = [

@@ -17,6 +17,7 @@ Algorithm 3: per-leaf states inside and outside oscillation).
 
 import gymnasium
 
+from .._lazy import lazy_attributes
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario, suite
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
@@ -26,12 +27,7 @@ from .warehouse import WarehouseEnv, WarehouseStage
 _LAZY = {"plot_comparison": "._render", "plot_trajectories": "._render"}
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = [
