@@ -7,6 +7,7 @@ import json
 import os
 import sys
 import time
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .._io import atomic_write_text
@@ -18,7 +19,7 @@ from ._config import TrainConfig
 from ._expert import load_expert, policy_kwargs, save_expert
 from ._registry import import_env_module
 
-__all__ = ["checkpoint_files", "make_env", "train"]
+__all__ = ["TrainerState", "checkpoint_files", "make_env", "train"]
 
 CHECKPOINT = "checkpoint.zip"
 BEST = "best.zip"
@@ -201,6 +202,83 @@ def _meta(config: TrainConfig, *, timesteps: int, wall: float, stage: int, histo
     }
 
 
+@dataclass
+class TrainerState:
+    """Where a training run is: a checkpoint's ``trainer.json``, read back on ``--resume``.
+
+    ``timesteps`` and ``wall`` are the counts when the state was written (the
+    model holds the live ones); ``stage`` indexes ``config.stages``, entered at
+    ``stage_start`` steps; ``history`` is every evaluation record, ``best`` the
+    best one on the final stage, ``pretrain`` the pretraining summary (once).
+    """
+
+    timesteps: int = 0
+    stage: int = 0
+    stage_start: int = 0
+    wall: float = 0.0
+    history: list = field(default_factory=list)
+    best: dict | None = None
+    pretrain: dict | None = None
+
+    @classmethod
+    def from_json(cls, doc: dict | None) -> TrainerState:
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in (doc or {}).items() if k in known})
+
+    def to_json(self, *, timesteps: int, wall: float) -> dict:
+        out = {
+            "timesteps": timesteps,
+            "stage": self.stage,
+            "stage_start": self.stage_start,
+            "wall": wall,
+            "history": self.history,
+            "best": self.best,
+        }
+        if self.pretrain is not None:
+            out["pretrain"] = self.pretrain
+        return out
+
+
+def _resume(ckdir: Path, config: TrainConfig):
+    """The checkpoint to resume from and its trainer state.
+
+    Raises
+    ------
+    InputError
+        No checkpoint, or one made with another configuration.
+    """
+    path = ckdir / CHECKPOINT
+    if not path.exists():
+        raise InputError("no checkpoint to resume from", path=path, fix="train without --resume")
+    ckpt = load_expert(path, with_optimizer=True)
+    state = TrainerState.from_json(ckpt.member("trainer.json"))
+    if ckpt.meta.get("provenance", {}).get("config_name") != config.name:
+        raise InputError(
+            "checkpoint was made with another configuration", path=path, where="config_name"
+        )
+    return ckpt, state
+
+
+def _pretrain_once(model, config: TrainConfig, state: TrainerState, *, log, progress) -> None:
+    """Imitate the teacher before PPO (``[pretrain]``), unless this run already did."""
+    from ._pretrain import pretrain
+
+    t0 = time.monotonic()
+    record = _env_record(config)
+    summary = pretrain(
+        model.policy,
+        factories=[stage_env_factory(record, s, training=True) for s in config.stages or [None]],
+        settings=config.pretrain,
+        gamma=float(config.ppo.get("gamma", 0.99)),
+        seed=config.seed,
+        log=log,
+        progress=progress,
+    )
+    summary["seconds"] = round(time.monotonic() - t0, 1)
+    state.pretrain = summary
+    state.wall += summary["seconds"]
+
+
 def train(
     config: TrainConfig,
     *,
@@ -267,24 +345,11 @@ def train(
             path=config.source,
         )
 
-    state = {"timesteps": 0, "stage": 0, "stage_start": 0, "wall": 0.0, "history": [], "best": None}
-    ckpt = None
-    if resume:
-        path = ckdir / CHECKPOINT
-        if not path.exists():
-            raise InputError(
-                "no checkpoint to resume from", path=path, fix="train without --resume"
-            )
-        ckpt = load_expert(path, with_optimizer=True)
-        state.update(ckpt.member("trainer.json") or {})
-        if ckpt.meta.get("provenance", {}).get("config_name") != config.name:
-            raise InputError(
-                "checkpoint was made with another configuration", path=path, where="config_name"
-            )
+    ckpt, state = _resume(ckdir, config) if resume else (None, TrainerState())
 
     import_env_module(config.env_id, config.env_import)
 
-    vec = _vec_env(config, state["stage"], config.seed + state["timesteps"])
+    vec = _vec_env(config, state.stage, config.seed + state.timesteps)
     model = PPO(
         "MlpPolicy",
         vec,
@@ -302,30 +367,13 @@ def train(
         model.policy.load_state_dict(ckpt.policy.state_dict())
         if ckpt.optimizer_state is not None:
             model.policy.optimizer.load_state_dict(ckpt.optimizer_state)
-        model.num_timesteps = int(state["timesteps"])
+        model.num_timesteps = int(state.timesteps)
 
-    if config.pretrain and not state.get("pretrain"):
-        from ._pretrain import pretrain
-
-        t0 = time.monotonic()
-        record = _env_record(config)
-        summary = pretrain(
-            model.policy,
-            factories=[
-                stage_env_factory(record, s, training=True) for s in config.stages or [None]
-            ],
-            settings=config.pretrain,
-            gamma=float(config.ppo.get("gamma", 0.99)),
-            seed=config.seed,
-            log=log,
-            progress=progress,
-        )
-        summary["seconds"] = round(time.monotonic() - t0, 1)
-        state["pretrain"] = summary
-        state["wall"] += summary["seconds"]
+    if config.pretrain and not state.pretrain:
+        _pretrain_once(model, config, state, log=log, progress=progress)
 
     eval_seed = 1_000_000 + 1000 * config.seed
-    started = time.monotonic() - state["wall"]
+    started = time.monotonic() - state.wall
     deadline = started + 60.0 * config.max_wall_minutes
     meter = _Meter()
     bar = tqdm(
@@ -352,10 +400,10 @@ def train(
                 config,
                 timesteps=model.num_timesteps,
                 wall=wall,
-                stage=state["stage"],
-                history=state["history"],
+                stage=state.stage,
+                history=state.history,
             ),
-            extra={"trainer.json": {**state, "timesteps": model.num_timesteps, "wall": wall}},
+            extra={"trainer.json": state.to_json(timesteps=model.num_timesteps, wall=wall)},
         )
 
     try:
@@ -365,7 +413,7 @@ def train(
                 break
             chunk = min(config.eval_every, config.total_timesteps - model.num_timesteps)
             model.learn(chunk, reset_num_timesteps=False, callback=callback, progress_bar=False)
-            stage = state["stage"]
+            stage = state.stage
             name = config.stages[stage] if config.stages else None
             model.policy.set_training_mode(False)
             ev = _evaluate(predict, config, name, seed=eval_seed)
@@ -377,9 +425,9 @@ def train(
                 **{f"eval_{k}": v for k, v in ev.items() if k != "events"},
                 "eval_events": ev["events"],
             }
-            state["history"].append(record)
+            state.history.append(record)
             # The whole log rewritten atomically: an interrupt never leaves half a line.
-            atomic_write_text(ckdir / LOG, "".join(json.dumps(r) + "\n" for r in state["history"]))
+            atomic_write_text(ckdir / LOG, "".join(json.dumps(r) + "\n" for r in state.history))
             bar.set_postfix(stage=name, success=f"{ev['success_rate']:.2f}")
             log(
                 f"[{record['wall_seconds']:7.0f}s] step {model.num_timesteps:>9,} stage {name}: "
@@ -388,23 +436,23 @@ def train(
                 f"train success {record['train_success_rate']:.2f} ({record['train_episodes']} ep)"
             )
             final = stage == n_stages - 1
-            if _is_new_best(state["best"], record, final):
-                state["best"] = record
+            if _is_new_best(state.best, record, final):
+                state.best = record
                 save(ckdir / BEST)
             save(ckdir / CHECKPOINT)
             if final and ev["success_rate"] >= config.stop_success:
                 stop_reason = "target reached"
                 break
-            on_stage = model.num_timesteps - state["stage_start"]
+            on_stage = model.num_timesteps - state.stage_start
             if (
                 not final
                 and ev["success_rate"] >= config.advance_success
                 and on_stage >= config.min_stage_timesteps
             ):
-                state["stage"] += 1
-                state["stage_start"] = model.num_timesteps
-                log(f"curriculum: advancing to stage {config.stages[state['stage']]}")
-                model.set_env(_vec_env(config, state["stage"], config.seed + model.num_timesteps))
+                state.stage += 1
+                state.stage_start = model.num_timesteps
+                log(f"curriculum: advancing to stage {config.stages[state.stage]}")
+                model.set_env(_vec_env(config, state.stage, config.seed + model.num_timesteps))
         else:
             stop_reason = "timesteps"
     finally:
@@ -415,8 +463,8 @@ def train(
     source = best if best.exists() and select == "best" else ckdir / CHECKPOINT
     if not source.exists():
         save(source)
-    last = state["history"][-1] if state["history"] else None
-    selected = (state["best"] if select == "best" else None) or last
+    last = state.history[-1] if state.history else None
+    selected = (state.best if select == "best" else None) or last
     # The output is the checkpoint without optimizer or trainer state.
     chosen = load_expert(source)
     meta = dict(chosen.meta)
@@ -426,10 +474,10 @@ def train(
         "stop_reason": stop_reason,
         "timesteps_total": int(model.num_timesteps),
         "wall_seconds_total": round(time.monotonic() - started, 1),
-        "evaluations": state["history"],
+        "evaluations": state.history,
         "selected": select,
         "selected_evaluation": selected,
-        "pretrain": state.get("pretrain"),
+        "pretrain": state.pretrain,
     }
     for key in ("format", "format_version", "observation", "n_actions"):
         meta.pop(key, None)
@@ -438,10 +486,10 @@ def train(
     return {
         "timesteps": int(model.num_timesteps),
         "wall_seconds": round(time.monotonic() - started, 1),
-        "stage": state["stage"],
+        "stage": state.stage,
         "stop_reason": stop_reason,
         "last_evaluation": last,
-        "best": state["best"],
+        "best": state.best,
         "selected_evaluation": selected,
         "output": str(output),
         "sha256": digest,
