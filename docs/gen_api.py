@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
+import os
 import sys
 from pathlib import Path
 
@@ -76,6 +77,8 @@ def _summary(module, name: str, comments: dict) -> str:
     for sub in (getattr(obj, "__module__", None),):
         if sub and sub in sys.modules and name in _comment_docs(sys.modules[sub]):
             return _comment_docs(sys.modules[sub])[name]
+    if isinstance(obj, os.PathLike):  # its repr is this checkout's absolute path
+        return "(a path)"
     # Sets print in hash order, which changes between runs: sorted instead.
     text = (
         "{" + ", ".join(map(repr, sorted(obj))) + "}"

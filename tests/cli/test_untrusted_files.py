@@ -134,8 +134,8 @@ def test_makefile_runs_the_tool_with_dash_P():
     lines = [
         line
         for line in (REPO / "Makefile").read_text().splitlines()
-        if "xain_verify" in line and not line.lstrip().startswith("#")
-    ]
+        if "-m xain_verify" in line and not line.lstrip().startswith("#")
+    ]  # every line that runs the tool (pytest's --doctest-modules xain_verify only names it)
     assert lines and all("-P -m xain_verify" in line for line in lines), lines
 
 
