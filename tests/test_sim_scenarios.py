@@ -188,21 +188,11 @@ FROZEN = {
 }
 
 
-def _free_path(layout, arena, inflate, res=0.05) -> bool:
-    """Start and goal in one connected free region of an occupancy grid inflated by ``inflate``."""
-    from scipy import ndimage
+def _free_path(layout, arena, inflate) -> bool:
+    """The library's conservative free-path check (xain_verify/sim/_grid.py) on a 5 cm grid."""
+    from xain_verify.sim._grid import free_path
 
-    xmin, ymin, xmax, ymax = arena
-    xs, ys = np.arange(xmin + res / 2, xmax, res), np.arange(ymin + res / 2, ymax, res)
-    X, Y = np.meshgrid(xs, ys)
-    points = np.column_stack([X.ravel(), Y.ravel()])
-    free = (point_clearance(points, layout.boxes, layout.circles) > inflate).reshape(X.shape)
-    regions, _ = ndimage.label(free)
-
-    def region(p):
-        return regions[int((p[1] - ymin) / res), int((p[0] - xmin) / res)]
-
-    return region(layout.start) != 0 and region(layout.start) == region(layout.goal)
+    return free_path(layout, arena, inflate=inflate, res=0.05)
 
 
 @pytest.mark.parametrize("name", sorted(FROZEN))

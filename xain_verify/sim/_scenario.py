@@ -70,6 +70,7 @@ __all__ = [
     "available_scenarios",
     "curriculum",
     "load_scenario",
+    "parse_scenario_data",
     "scene_from_options",
     "suite",
 ]
@@ -415,20 +416,37 @@ def suite(name: str) -> list[Scenario]:
 def load_scenario(name_or_path: str | os.PathLike[str] | Scenario) -> Scenario:
     """Load a scenario by shipped name (e.g. ``"stage1"``, ``"heldout/utrap"``) or from a TOML file.
 
+    A name starting ``gen/`` is a generated world (``gen/pillars/17``) or a
+    source of them (``gen/pillars``), see :mod:`._generate`; a file in a
+    folder named ``gen`` is loaded by a path such as ``./gen/x.toml``.
+
     Raises
     ------
     InputError
         If the name is unknown or the file is malformed; the message names the
         file and the key.
     """
-    if isinstance(name_or_path, Scenario):
-        return name_or_path
+    if isinstance(name_or_path, Scenario) or callable(getattr(name_or_path, "sample", None)):
+        return name_or_path  # a scenario, or a scenario source (_generate.WorldFamily)
     text = os.fspath(name_or_path)
+    if text.startswith("gen/"):  # a generated world or source (sim/_generate.py)
+        from ._generate import load_generated
+
+        return load_generated(text)
     if text in available_scenarios():
         path = SCENARIO_DIR / f"{text}.toml"
     else:
         path = resolve_data_file(text, folder=SCENARIO_DIR, kind="scenario")
     data, _ = read_toml(path, kind="scenario")
+    return _Parser(path, data).parse()
+
+
+def parse_scenario_data(data: dict, *, path: Path) -> Scenario:
+    """A :class:`Scenario` from the tables of a scenario file, already parsed.
+
+    For scenario data made by code (the world generator): every check of a
+    file applies, and errors name ``path``.
+    """
     return _Parser(path, data).parse()
 
 
@@ -521,10 +539,11 @@ class _Parser(TableReader):
                 "random_pedestrians",
             },
         )
-        default_name = self.path.stem
-        if self.path.resolve().parent.parent == SCENARIO_DIR.resolve():  # shipped, in a sub-folder
-            default_name = f"{self.path.parent.name}/{self.path.stem}"
-        name = d.get("name", default_name)
+        name = d.get("name")
+        if name is None:
+            name = self.path.stem
+            if self.path.resolve().parent.parent == SCENARIO_DIR.resolve():  # shipped, in a folder
+                name = f"{self.path.parent.name}/{self.path.stem}"
         if not isinstance(name, str) or not name:
             raise self.error("name", "expected a non-empty string")
         description = d.get("description", "")
