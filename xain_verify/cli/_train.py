@@ -123,6 +123,14 @@ def register(sub) -> None:
         metavar="N",
         help="episodes of the --report-on comparison (default: 30)",
     )
+    p.add_argument(
+        "--teacher",
+        choices=["expert", "planner"],
+        default="expert",
+        help="who labels the visited states: the expert (default) or the privileged "
+        "planner (xain_verify/sim/planner.py), which reads the world; round 1 rolls out "
+        "the expert either way",
+    )
     p.add_argument("--seed", type=_SEED, default=0, metavar="K")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quick", action="store_true", help="a tiny run for CI smoke tests")
@@ -226,10 +234,19 @@ def _extract(args) -> ExitCode:
         if log_path is not None:
             atomic_write_text(log_path, "\n".join(lines) + "\n")
 
-    log(f"extract {args.method} from {args.expert} ({expert.sha256}) on stages {chosen}")
+    log(
+        f"extract {args.method} from {args.expert} ({expert.sha256}) on stages {chosen}, "
+        f"labels by the {args.teacher}"
+    )
+    teacher = None
+    if args.teacher == "planner":
+        from ..train._registry import make_teacher
+
+        teacher = make_teacher("planner")
     result = extract(
         expert,
         factories,
+        teacher=teacher,
         method=args.method,
         max_leaves=args.max_leaves,
         max_depth=args.max_depth,
@@ -240,6 +257,7 @@ def _extract(args) -> ExitCode:
     )
     provenance = {
         "method": args.method,
+        "teacher": args.teacher,
         "expert": {"file": args.expert.name, "sha256": expert.sha256},
         "stages": chosen,
         "parameters": result.parameters,

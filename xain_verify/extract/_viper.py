@@ -93,7 +93,7 @@ def _fit(X, y, *, max_leaves, max_depth, seed):
     return clf.fit(X, y)
 
 
-def _rollouts(policy, factories, *, n_episodes, seed, n_parallel):
+def _rollouts(policy, factories, *, n_episodes, seed, n_parallel, labeller=None):
     """``n_episodes`` split as evenly as possible over the stage factories."""
     episodes = []
     k = len(factories)
@@ -107,6 +107,7 @@ def _rollouts(policy, factories, *, n_episodes, seed, n_parallel):
                 seed=seed + 10_000 * j,
                 n_parallel=n_parallel,
                 record=True,
+                labeller=labeller,
             )
     return episodes
 
@@ -126,6 +127,7 @@ def extract(
     n_parallel: int = 8,
     log: Callable[[str], None] | None = None,
     progress: bool = False,
+    teacher=None,
 ) -> ExtractionResult:
     """Extract a decision tree from ``expert`` with VIPER, M-VIPER or DAgger.
 
@@ -158,6 +160,12 @@ def extract(
         Receives one line per round (print it with ``tqdm.write`` when ``progress`` is on).
     progress : bool
         Show a progress bar on stderr: one step per rollout, fit and evaluation of a round.
+    teacher : object, optional
+        A privileged labeller (``log_probs(env)``, e.g.
+        :class:`~xain_verify.sim.planner.Planner`) in place of the expert's
+        labels: every visited state is labelled in its env as the rollouts
+        go, and VIPER's weights come from its log-probabilities. Round 1
+        still rolls out the expert; agreement is measured against the teacher.
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}", fix=f"use one of {', '.join(METHODS)}")
@@ -174,6 +182,7 @@ def extract(
     from tqdm import tqdm
 
     log = log or (lambda line: None)
+    labeller = None if teacher is None else teacher.log_probs
     started = time.monotonic()
     rng = np.random.default_rng(seed)
     states: list[np.ndarray] = []
@@ -194,9 +203,13 @@ def extract(
                 n_episodes=episodes,
                 seed=1_000 * it + 100_000 * seed,
                 n_parallel=n_parallel,
+                labeller=labeller,
             )
             S = np.concatenate([ep.states for ep in roll if ep.length])
-            logp = expert.log_probs(S)
+            if labeller is None:
+                logp = expert.log_probs(S)
+            else:
+                logp = np.concatenate([ep.labels for ep in roll if ep.length])
             states.append(S)
             labels.append(logp.argmax(axis=1))
             weights.append(viper_weights(logp))
@@ -217,10 +230,15 @@ def extract(
                 n_episodes=eval_episodes,
                 seed=eval_seed,
                 n_parallel=n_parallel,
+                labeller=labeller,
             )
             summary = summarize(ev)
             visited = np.concatenate([ep.states for ep in ev if ep.length])
-            agreement = float(np.mean(tree.predict(visited) == expert.predict(visited)))
+            if labeller is None:
+                wanted = expert.predict(visited)
+            else:
+                wanted = np.concatenate([ep.labels for ep in ev if ep.length]).argmax(axis=1)
+            agreement = float(np.mean(tree.predict(visited) == wanted))
             record = {
                 "iteration": it,
                 "rollout_policy": "expert" if it == 1 else "tree",
@@ -267,6 +285,7 @@ def extract(
             "seed": seed,
             "weights": "max_a log pi - min_a log pi" if method != "dagger" else "uniform",
             "selection": "highest mean evaluation return (ties: fewer nodes)",
+            "teacher": "expert" if teacher is None else type(teacher).__name__.lower(),
         },
         data={
             "states_total": int(sum(s.shape[0] for s in states)),

@@ -129,6 +129,8 @@ class Trajectory:
         The observations the actions were taken in.
     layout : Layout, optional
         The episode's world (for plots).
+    labels : ndarray of shape (T, n_actions), optional
+        A privileged teacher's log-probabilities at every step (``run_episodes(labeller=...)``).
     dt : float
         Control step (s).
     goal_tolerance : float
@@ -146,6 +148,7 @@ class Trajectory:
     pedestrians: np.ndarray | None = None
     states: np.ndarray | None = None
     layout: object = None
+    labels: np.ndarray | None = None
     dt: float = 0.1
     goal_tolerance: float = 0.3
     scenario: str = ""

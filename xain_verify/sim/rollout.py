@@ -42,19 +42,27 @@ def run_episodes(
     seed: int,
     n_parallel: int = 8,
     record: bool = False,
+    labeller: Callable[[object], np.ndarray] | None = None,
 ) -> list[Trajectory]:
     """Run ``n_episodes`` episodes of ``policy`` and return them in seed order.
 
     Parameters
     ----------
-    policy : callable
-        Maps a float32 batch ``(k, n_features)`` to ``k`` integer actions.
+    policy : callable or None
+        Maps a float32 batch ``(k, n_features)`` to ``k`` integer actions;
+        None: the ``labeller`` acts.
     make_env : callable
         Creates one gymnasium env.
     n_episodes, seed : int
         Episode ``i`` is reset with seed ``seed + i``.
     n_parallel : int
         Envs stepped in lockstep.
+    labeller : callable, optional
+        A privileged teacher's ``log_probs(env) -> (n_actions,)``, called on
+        every env before each step (it reads the world, not the observation,
+        e.g. :meth:`~xain_verify.sim.planner.Planner.log_probs`); the rows are
+        kept as ``Trajectory.labels``. With ``policy=None`` the teacher drives:
+        each action is the label's argmax.
     record : bool
         Keep every visited observation (``Trajectory.states``). Actions and
         rewards are always kept, and so are the robot's poses, the pedestrians
@@ -77,6 +85,8 @@ def run_episodes(
         ):
             bounds = f"at least {low}" if cap is None else f"in {low}..{cap}"
             raise InputError(f"{name} must be an integer {bounds}, got {value!r}")
+    if policy is None and labeller is None:
+        raise InputError("a rollout needs a policy or a labeller")
     n_parallel = max(1, min(n_parallel, n_episodes))
     envs = [make_env() for _ in range(n_parallel)]
     try:
@@ -90,7 +100,9 @@ def run_episodes(
                 slots[k] = None
                 return
             obs, info = envs[k].reset(seed=seed + next_ep)
-            slots[k] = {"i": next_ep, "obs": obs, "S": [], "A": [], "R": [], "P": [], "N": []}
+            slots[k] = {
+                "i": next_ep, "obs": obs, "S": [], "A": [], "R": [], "P": [], "N": [], "L": []
+            }  # fmt: skip
             _trace(slots[k], info)
             next_ep += 1
 
@@ -98,8 +110,14 @@ def run_episodes(
             start(k)
         while any(s is not None for s in slots):
             live = [k for k, s in enumerate(slots) if s is not None]
-            batch = np.stack([slots[k]["obs"] for k in live]).astype(np.float32)
-            actions = np.asarray(policy(batch)).astype(np.int64).reshape(-1)
+            if labeller is not None:
+                for k in live:
+                    slots[k]["L"].append(np.asarray(labeller(envs[k]), dtype=np.float64))
+            if policy is None:
+                actions = np.array([int(np.argmax(slots[k]["L"][-1])) for k in live])
+            else:
+                batch = np.stack([slots[k]["obs"] for k in live]).astype(np.float32)
+                actions = np.asarray(policy(batch)).astype(np.int64).reshape(-1)
             for k, a in zip(live, actions, strict=True):
                 s = slots[k]
                 if record:
@@ -143,4 +161,5 @@ def _finish(env, s, seed, info, terminated, truncated, record) -> Trajectory:
         goal_tolerance=float(getattr(base, "goal_tolerance", 0.3)),
         scenario=getattr(scenario, "name", ""),
         layout=getattr(base, "layout", None),
+        labels=np.asarray(s["L"]) if s["L"] else None,
     )

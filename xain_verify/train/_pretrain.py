@@ -3,7 +3,8 @@
 PPO from a random initialisation did not learn the crowdnav curriculum within
 this machine's budget: random driving hits the arena walls (-20) more often
 than it finds the goal (+20), and the policy settles on "stop" (return 0).
-The warm start imitates a teacher (the simulator's reactive controller) with
+The warm start imitates a teacher (the simulator's reactive controller, or
+the privileged planner, which labels in the env as the rollouts go) with
 DAgger rounds: round 1 rolls out the teacher; later rounds roll out the
 student and the teacher relabels. The value network is fitted at the same
 time to the discounted returns of those rollouts, so that PPO's first
@@ -57,6 +58,8 @@ def pretrain(
     from tqdm import tqdm
 
     teacher = make_teacher(settings["teacher"])
+    # A privileged teacher (the planner) labels in the env during the rollouts.
+    labeller = teacher.log_probs if getattr(teacher, "privileged", False) else None
     rounds = int(settings.get("rounds", 3))
     n_eps = int(settings.get("episodes", 48))
     epochs = int(settings.get("epochs", 8))
@@ -73,7 +76,10 @@ def pretrain(
     bar = tqdm(total=rounds * (1 + epochs), unit="step", desc="pretrain", disable=not progress)
     try:
         for r in range(1, rounds + 1):
-            actor = teacher.predict if r == 1 else student
+            if r == 1:
+                actor = None if labeller else teacher.predict
+            else:
+                actor = student
             episodes = []
             for j, make in enumerate(factories):
                 n = n_eps // len(factories) + (1 if j < n_eps % len(factories) else 0)
@@ -84,12 +90,17 @@ def pretrain(
                         n_episodes=n,
                         seed=seed * 7919 + 100_000 * r + 1000 * j,
                         record=True,
+                        labeller=labeller,
                     )
             bar.update()
             episodes = [ep for ep in episodes if ep.length]
             S = np.concatenate([ep.states for ep in episodes])
             S_all.append(S)
-            A_all.append(np.asarray(teacher.predict(S), dtype=np.int64))
+            if labeller:
+                labels = np.concatenate([ep.labels.argmax(axis=1) for ep in episodes])
+            else:
+                labels = teacher.predict(S)
+            A_all.append(np.asarray(labels, dtype=np.int64))
             G_all.append(np.concatenate([_discounted(ep.rewards, gamma) for ep in episodes]))
             X = th.as_tensor(np.concatenate(S_all))
             y = th.as_tensor(np.concatenate(A_all))

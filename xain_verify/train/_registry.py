@@ -43,12 +43,21 @@ def _follow():
     return WarehouseEnv.baseline()
 
 
-#: Teacher name -> factory. ``"xain_verify.sim.baseline:ReactiveController"`` is
+def _planner():
+    from ..sim.planner import Planner
+
+    return Planner()
+
+
+#: Teacher name -> factory. A teacher with ``privileged = True`` (the planner)
+#: reads the env, not the observation: it labels through ``log_probs(env)``
+#: during rollouts (``run_episodes(labeller=...)``) instead of ``predict(obs)``. ``"xain_verify.sim.baseline:ReactiveController"`` is
 #: the spelling of configs written before the registry, kept as an alias.
 TEACHERS = {
     "reactive": _reactive,
     "xain_verify.sim.baseline:ReactiveController": _reactive,
     "follow": _follow,
+    "planner": _planner,
 }
 
 
