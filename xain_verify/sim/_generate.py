@@ -410,6 +410,15 @@ def _clear_ends(data: dict) -> str:
         return "the start is next to an obstacle"
     if gaps[1] <= _GOAL_REACH:
         return "the goal is next to an obstacle"
+    for p in data["pedestrians"]:  # the parser keeps the start and the goal off walkers
+        first = p["route"][0]
+        if (
+            min(
+                math.dist(first, (start["x"], start["y"])), math.dist(first, (goal["x"], goal["y"]))
+            )
+            <= 1.0
+        ):
+            return "a walker starts next to the start or the goal"
     return ""
 
 
@@ -530,13 +539,14 @@ def _pillars(world: _World, v: dict) -> dict:
     row_pitch = pitch * (math.sqrt(3) / 2 if v["stagger"] else 1.0)
     x0, x1 = -w / 2 + 2.0, w / 2 - 2.0
     ys = np.arange(-h / 2 + gap / 2 + r, h / 2 - r, row_pitch)
-    for i, y in enumerate(ys):
-        shift = pitch / 2 if v["stagger"] and i % 2 else 0.0
-        for x in np.arange(x0 + shift, x1 + 1e-9, pitch):
-            if rng.random() > v["fill"]:
-                continue
-            dx, dy = rng.uniform(-1, 1, size=2) * v["jitter"] * gap / 2
-            world.cylinder(round(float(x + dx), 4), round(float(y + dy), 4), round(r, 4))
+    xs = np.arange(x0, x1 + 1e-9, pitch)
+    x = xs[None, :] + np.where(np.arange(len(ys)) % 2 == 1, pitch / 2 * v["stagger"], 0.0)[:, None]
+    y = np.broadcast_to(ys[:, None], x.shape)
+    keep = rng.random(x.shape) <= v["fill"]
+    dx, dy = rng.uniform(-1, 1, size=(2, *x.shape)) * v["jitter"] * gap / 2
+    px, py = np.round(x + dx, 4)[keep].tolist(), np.round(y + dy, 4)[keep].tolist()
+    for cx, cy in zip(px, py, strict=True):
+        world.cylinder(cx, cy, round(r, 4))
     return world.data(w, h, start, goal)
 
 
@@ -672,36 +682,31 @@ def _mix(world: _World, v: dict) -> dict:
     cyl = [o for o in data["obstacles"] if o["kind"] == "cylinder"]
     circles = np.array([[*o["center"], o["radius"]] for o in cyl], float).reshape(-1, 3)
     boxes = _boxes_of(data["obstacles"])
-    for _ in range(v["posts"]):
-        p = (
-            float(rng.uniform(-w / 2 + 0.5, w / 2 - 0.5)),
-            float(rng.uniform(-h / 2 + 0.5, h / 2 - 0.5)),
-        )
-        if (
-            min(math.dist(p, start), math.dist(p, goal)) > 1.0
-            and point_clearance([p], boxes, circles)[0] > 0.7
-        ):
-            r = round(float(rng.uniform(0.05, 0.15)), 4)
-            data["obstacles"].append(
-                {"kind": "cylinder", "center": [round(p[0], 4), round(p[1], 4)], "radius": r}
-            )
-            circles = np.vstack([circles, [[*p, r]]])
-    for _ in range(v["walkers"]):
-        a = np.array(
-            [rng.uniform(-w / 2 + 0.6, w / 2 - 0.6), rng.uniform(-h / 2 + 0.6, h / 2 - 0.6)]
-        )
-        b = np.array(
-            [rng.uniform(-w / 2 + 0.6, w / 2 - 0.6), rng.uniform(-h / 2 + 0.6, h / 2 - 0.6)]
-        )
-        line = np.linspace(a, b, 20)
-        if (
-            min(math.dist(a, start), math.dist(a, goal)) > 1.5
-            and (point_clearance(line, boxes, circles) > 0.4).all()
-        ):
-            route = [[round(float(q), 4) for q in a], [round(float(q), 4) for q in b]]
-            data["pedestrians"].append(
-                {"route": route, "speed": v["speed"], "radius": float(rng.uniform(*_WALKER_RADIUS))}
-            )
+    lo, hi = np.array([-w / 2 + 0.5, -h / 2 + 0.5]), np.array([w / 2 - 0.5, h / 2 - 0.5])
+    ends = np.array([start, goal], float)
+    if v["posts"]:
+        cand = rng.uniform(lo, hi, size=(v["posts"], 2))
+        radii = np.round(rng.uniform(0.05, 0.15, v["posts"]), 4)
+        ok = point_clearance(cand, boxes, circles) > 0.7
+        ok &= np.hypot(*(cand[:, None] - ends[None]).transpose(2, 0, 1)).min(axis=1) > 1.0
+        placed: list = []
+        for p, r in zip(np.round(cand[ok], 4).tolist(), radii[ok].tolist(), strict=True):
+            if all(math.dist(p, q) > 0.7 for q in placed):  # posts keep apart too
+                placed.append(p)
+                data["obstacles"].append({"kind": "cylinder", "center": p, "radius": r})
+        if placed:
+            circles = np.vstack([circles, [[*p, 0.15] for p in placed]])
+    if v["walkers"]:
+        a = rng.uniform(lo + 0.1, hi - 0.1, size=(v["walkers"], 2))
+        b = rng.uniform(lo + 0.1, hi - 0.1, size=(v["walkers"], 2))
+        t = np.linspace(0.0, 1.0, 20)[None, :, None]
+        lines = a[:, None] + t * (b - a)[:, None]
+        clear = point_clearance(lines.reshape(-1, 2), boxes, circles).reshape(len(a), -1)
+        ok = (clear > 0.4).all(axis=1)
+        ok &= np.hypot(*(a[:, None] - ends[None]).transpose(2, 0, 1)).min(axis=1) > 1.5
+        for p, q in zip(np.round(a[ok], 4).tolist(), np.round(b[ok], 4).tolist(), strict=True):
+            r = float(rng.uniform(*_WALKER_RADIUS))
+            data["pedestrians"].append({"route": [p, q], "speed": v["speed"], "radius": r})
     return data
 
 

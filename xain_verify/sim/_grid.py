@@ -16,8 +16,11 @@ space: a world passed as reachable is reachable, a world with gaps within
 about ``h`` of the robot's width may be judged blocked (it is then excluded,
 never produced).
 
-Rasterising touches only the cells near each shape, so a grid costs a small
-multiple of the number of cells (``benchmarks/generate.py``).
+The reachability check (:func:`free_path`) needs no distance transform: a
+cell is free when the exact clearance of its centre exceeds the inflation
+plus half a cell, computed only for the cells near each shape
+(:func:`blocked`), so a check costs a small multiple of the number of cells
+(``benchmarks/generate.py``).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import numpy as np
 
 from ._scene import ROBOT_WIDTH
 
-__all__ = ["ROBOT_INFLATE", "Grid", "connected", "free_path", "occupancy"]
+__all__ = ["ROBOT_INFLATE", "Grid", "blocked", "connected", "free_path", "occupancy"]
 
 #: The default inflation of a free-path check: the robot's half width plus 3 cm,
 #: the rule the held-out suites were checked with (sim/scenarios/README.md).
@@ -71,28 +74,21 @@ class Grid:
         return self.clearance[row, col]
 
 
-def occupancy(boxes, circles, arena, *, res: float = 0.05) -> Grid:
-    """The conservative clearance grid of the shapes over ``arena`` (xmin, ymin, xmax, ymax).
+def blocked(boxes, circles, arena, *, res: float, pad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cells whose centre lies within ``pad`` of a shape (exact distances, near each shape only).
 
-    Examples
-    --------
-    >>> import numpy as np
-    >>> g = occupancy(np.zeros((0, 5)), np.array([[0.0, 0.0, 0.5]]), (-2, -2, 2, 2), res=0.1)
-    >>> float(g.lookup([[1.5, 0.0]])[0]) <= 1.0  # 1 m from the pillar, a lower bound
-    True
+    Returns ``(mask, origin)``: the ``(ny, nx)`` boolean grid over the arena
+    plus one cell on every side, and the world position of cell ``(0, 0)``'s centre.
     """
-    from scipy import ndimage
-
     xmin, ymin, xmax, ymax = (float(v) for v in arena)
     nx = math.ceil((xmax - xmin) / res) + 2
     ny = math.ceil((ymax - ymin) / res) + 2
     origin = np.array([xmin - res / 2, ymin - res / 2])
-    h = res / math.sqrt(2)
-    touched = np.zeros((ny, nx), bool)
+    mask = np.zeros((ny, nx), bool)
     circles = np.asarray(circles, float).reshape(-1, 3)
     if len(circles):
         # Every circle over one common window of cells round its centre.
-        k = math.ceil((circles[:, 2].max() + h) / res) + 1
+        k = math.ceil((circles[:, 2].max() + pad) / res) + 1
         off = np.arange(-k, k + 1)
         c0 = np.rint((circles[:, 0] - origin[0]) / res).astype(int)
         r0 = np.rint((circles[:, 1] - origin[1]) / res).astype(int)
@@ -100,13 +96,13 @@ def occupancy(boxes, circles, arena, *, res: float = 0.05) -> Grid:
         rows = r0[:, None, None] + off[None, :, None]
         px, py = origin[0] + cols * res, origin[1] + rows * res
         d = np.hypot(px - circles[:, 0, None, None], py - circles[:, 1, None, None])
-        hit = (d - circles[:, 2, None, None] <= h) & (cols >= 0) & (cols < nx)
+        hit = (d - circles[:, 2, None, None] <= pad) & (cols >= 0) & (cols < nx)
         hit &= (rows >= 0) & (rows < ny)
         rows, cols = np.broadcast_arrays(rows, cols)
-        touched[rows[hit], cols[hit]] = True
+        mask[rows[hit], cols[hit]] = True
     for x, y, hx, hy, yaw in np.asarray(boxes, float).reshape(-1, 5):
         c, s = math.cos(yaw), math.sin(yaw)
-        ex, ey = abs(hx * c) + abs(hy * s) + h, abs(hx * s) + abs(hy * c) + h
+        ex, ey = abs(hx * c) + abs(hy * s) + pad, abs(hx * s) + abs(hy * c) + pad
         c_lo = max(math.floor((x - ex - origin[0]) / res), 0)
         c_hi = min(math.ceil((x + ex - origin[0]) / res), nx - 1)
         r_lo = max(math.floor((y - ey - origin[1]) / res), 0)
@@ -120,9 +116,26 @@ def occupancy(boxes, circles, arena, *, res: float = 0.05) -> Grid:
         gap = np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)) + np.minimum(
             np.maximum(lx, ly), 0.0
         )
-        touched[r_lo : r_hi + 1, c_lo : c_hi + 1] |= gap <= h
+        mask[r_lo : r_hi + 1, c_lo : c_hi + 1] |= gap <= pad
+    return mask, origin
+
+
+def occupancy(boxes, circles, arena, *, res: float = 0.05) -> Grid:
+    """The conservative clearance grid of the shapes over ``arena`` (xmin, ymin, xmax, ymax).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = occupancy(np.zeros((0, 5)), np.array([[0.0, 0.0, 0.5]]), (-2, -2, 2, 2), res=0.1)
+    >>> float(g.lookup([[1.5, 0.0]])[0]) <= 1.0  # 1 m from the pillar, a lower bound
+    True
+    """
+    from scipy import ndimage
+
+    h = res / math.sqrt(2)
+    touched, origin = blocked(boxes, circles, arena, res=res, pad=h)
     if not touched.any():
-        clearance = np.full((ny, nx), np.inf)
+        clearance = np.full(touched.shape, np.inf)
     else:
         clearance = ndimage.distance_transform_edt(~touched) * res - h
     return Grid(origin=origin, res=res, clearance=clearance)
@@ -133,8 +146,9 @@ def free_path(
 ) -> bool:
     """Whether the start and the goal of ``layout`` lie in one free region.
 
-    A cell is free when its clearance (a lower bound, see the module
-    docstring) exceeds ``inflate``; regions are 4-connected. The start counts
+    A cell is free when the exact clearance of its centre exceeds
+    ``inflate + res / 2`` (then a disc of radius ``inflate`` fits all along
+    the segment to a free neighbour); regions are 4-connected. The start counts
     from any free cell within one cell of it, the goal from any free cell
     within ``goal_reach`` of it (the env's goal tolerance, 0.3 m: the robot
     need not stand on the goal). ``True`` guarantees that a disc of radius
@@ -175,8 +189,11 @@ def connected(
     """Whether points ``a`` (start) and ``b`` (goal) lie in one free region (see :func:`free_path`)."""
     from scipy import ndimage
 
-    grid = occupancy(boxes, circles, arena, res=res)
-    regions, _ = ndimage.label(grid.clearance > inflate)
+    # Free: the exact clearance of the cell centre exceeds inflate + res / 2, so a
+    # disc of radius inflate fits all along the segment to a free neighbour.
+    mask, origin = blocked(boxes, circles, arena, res=res, pad=inflate + res / 2)
+    regions, _ = ndimage.label(~mask)
+    grid = Grid(origin=origin, res=res, clearance=np.zeros(mask.shape))
     starts = _labels_near(grid, regions, a, res * 1.01)
     goals = _labels_near(grid, regions, b, goal_reach)
     return bool(starts & goals)
