@@ -181,3 +181,12 @@ def test_cli_evaluates_a_generated_world(capsys):
     code = main(["eval", "baseline", "--scenario", "gen/deadend/2", "--episodes", "2"])
     out = capsys.readouterr().out
     assert code == 0 and "scenario gen/deadend/2, 2 episodes" in out
+
+
+def test_readme_documents_every_family_and_parameter():
+    from xain_verify.sim._scenario import SCENARIO_DIR
+
+    text = (SCENARIO_DIR / "README.md").read_text()
+    assert gen.parameter_table() in text
+    for family in gen.FAMILIES:
+        assert f"| `{family}` |" in text

@@ -170,6 +170,22 @@ FAMILIES: dict[str, dict[str, Param]] = {
 _MIX_BASES = ("pillars", "corridor", "doorway", "deadend")
 
 
+def parameter_table() -> str:
+    """The families' parameters as a Markdown table (``sim/scenarios/README.md`` holds it)."""
+    rows = [
+        "| family | parameter | drawn from | may be fixed in | meaning |",
+        "|---|---|---|---|---|",
+    ]
+    for family, table in FAMILIES.items():
+        for key, p in table.items():
+            kind = " (integer)" if p.integer else ""
+            rows.append(
+                f"| `{family}` | `{key}` | {p.draw[0]:g}..{p.draw[1]:g} | "
+                f"{p.allowed[0]:g}..{p.allowed[1]:g}{kind} | {p.doc} |"
+            )
+    return "\n".join(rows)
+
+
 def is_generated_name(text: str) -> bool:
     """Whether ``text`` names a generated world or source (``gen/...``)."""
     return isinstance(text, str) and text.startswith(GEN_PREFIX)
