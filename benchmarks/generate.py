@@ -34,7 +34,9 @@ def _percentiles(times: list[float]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", type=int, default=500, help="worlds per family")
-    parser.add_argument("--steps", type=int, default=4000, help="env steps per world source")
+    parser.add_argument(
+        "--steps", type=int, default=4000, help="env steps per world source (0: skip part 2)"
+    )
     parser.add_argument("--envs", type=int, default=8)
     parser.add_argument(
         "--cpu-time", action="store_true", help="process CPU time instead of wall clock"
@@ -59,12 +61,18 @@ def main() -> None:
             times.append(clock() - start)
         print(f"{name + ' (file)':<22}{_percentiles(times)}")
 
-    print(f"\nenv steps/s, {args.envs} vector envs, {args.steps} steps, resets included")
+    if args.steps:
+        env_steps(args.steps, args.envs, clock)
+
+
+def env_steps(steps: int, n_envs: int, clock) -> None:
+    """Steps/s of the vector env on every stage and every generated source."""
+    print(f"\nenv steps/s, {n_envs} vector envs, {steps} steps, resets included")
     actions = np.random.default_rng(0).choice(
-        6, size=(args.steps // args.envs, args.envs), p=[0.2, 0.1, 0.4, 0.05, 0.2, 0.05]
+        6, size=(steps // n_envs, n_envs), p=[0.2, 0.1, 0.4, 0.05, 0.2, 0.05]
     )
     for name in [*curriculum(), *(f"gen/{f}" for f in FAMILIES)]:
-        vec = CrowdNavVectorEnv(args.envs, scenario=name)
+        vec = CrowdNavVectorEnv(n_envs, scenario=name)
         vec.reset(seed=0)
         resets = 0
         start = clock()
