@@ -9,29 +9,41 @@ with gymnasium::
     envs = gymnasium.make_vec("xain/CrowdNav-v0", num_envs=8, scenario="stage5",
                               vectorization_mode="vector_entry_point")  # batched, fast backend
 
+Generated training worlds: any scenario name ``gen/FAMILY/SEED`` (one world)
+or ``gen/FAMILY`` (a new world at every reset), or :func:`generate_world`
+and :class:`WorldFamily` (see ``sim/scenarios/README.md``)::
+
+    env = gymnasium.make("xain/CrowdNav-v0", scenario="gen/deadend")
+
 Public modules: :mod:`.metrics` (Table-I metrics from trajectories, the one
 summary), :mod:`.rollout` (the one rollout path), :mod:`.evaluate` (policies
-in scenarios, the policy protocol) and :mod:`.oscillation` (the paper's
-Algorithm 3: per-leaf states inside and outside oscillation).
+in scenarios, the policy protocol), :mod:`.oscillation` (the paper's
+Algorithm 3: per-leaf states inside and outside oscillation) and
+:mod:`.planner` (the privileged planner, a teacher that reads the world).
 """
 
 import gymnasium
 
+from ._generate import FAMILIES as WORLD_FAMILIES
+from ._generate import WorldFamily, generate_world
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
 from .warehouse import WarehouseEnv, WarehouseStage
 
 __all__ = [
+    "WORLD_FAMILIES",
     "CrowdNavEnv",
     "Layout",
     "ReactiveController",
     "Scenario",
     "WarehouseEnv",
     "WarehouseStage",
+    "WorldFamily",
     "available_scenarios",
     "curriculum",
     "envs",
+    "generate_world",
     "load_scenario",
     "load_world",
 ]
