@@ -94,9 +94,10 @@ def blocked(boxes, circles, arena, *, res: float, pad: float) -> tuple[np.ndarra
         r0 = np.rint((circles[:, 1] - origin[1]) / res).astype(int)
         cols = c0[:, None, None] + off[None, None, :]
         rows = r0[:, None, None] + off[None, :, None]
-        px, py = origin[0] + cols * res, origin[1] + rows * res
-        d = np.hypot(px - circles[:, 0, None, None], py - circles[:, 1, None, None])
-        hit = (d - circles[:, 2, None, None] <= pad) & (cols >= 0) & (cols < nx)
+        dx = origin[0] + cols * res - circles[:, 0, None, None]
+        dy = origin[1] + rows * res - circles[:, 1, None, None]
+        reach = (circles[:, 2] + pad)[:, None, None]
+        hit = (dx * dx + dy * dy <= reach * reach) & (cols >= 0) & (cols < nx)
         hit &= (rows >= 0) & (rows < ny)
         rows, cols = np.broadcast_arrays(rows, cols)
         mask[rows[hit], cols[hit]] = True
