@@ -62,6 +62,7 @@ import numpy as np
 from .._limits import MAX_SEED
 from ..exceptions import InputError
 from ._grid import ROBOT_INFLATE, connected
+from ._scenario import SCENARIO_SOURCES, parse_scenario_data
 
 __all__ = [
     "FAMILIES",
@@ -380,8 +381,6 @@ class WorldFamily:
 
 
 def _generate(family: str, seed: int, params: dict):
-    from ._scenario import parse_scenario_data
-
     name = _canonical_name(family, seed, params)
     last = None
     for attempt in range(MAX_ATTEMPTS):
@@ -747,3 +746,5 @@ _BUILDERS = {
     "crowd": _crowd,
     "mix": _mix,
 }
+
+SCENARIO_SOURCES[GEN_PREFIX] = load_generated
