@@ -29,11 +29,11 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     out, cert, rep = tmp_path / "fixed.json", tmp_path / "c.json", tmp_path / "r.json"
     code, stdout, err = run_cli("fix", HANDBUILT, "-o", out, "--certificate", cert, "--report", rep)
     assert code == 0, err
-    # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the spec's assumption
-    # (goal_dist > 0.3) and on the previous action (rules 1-2 keep a turn on the spot
-    # going); its stillness is decided over the rest of the leaf, as the paper's
-    # whole-leaf fix does.
-    assert "1 of 19 nodes modified; 1 leaves split (+18 nodes)" in stdout
+    # Leaf 18 (stop, obstacle ahead at t and t-1) splits on the previous action (rules
+    # 1-2 keep a turn on the spot going), never on the specs' domain constraint
+    # (goal_dist > 0.3: no state outside it occurs); its stillness is decided over the
+    # rest of the leaf, as the paper's whole-leaf fix does.
+    assert "1 of 19 nodes modified; 1 leaves split, 0 sharing a patch (+16 nodes" in stdout
     assert "leaf 18 [freezing#1, freezing#2, freezing#3]: stop -> subtree" in stdout
     fixed = TreePolicy.load(out)
     parent = TreePolicy.load(HANDBUILT)
@@ -42,8 +42,7 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     assert prov["parent"]["content_hash"] == parent.content_hash
     (change,) = prov["changes"]
     assert change["leaf"] == 18 and change["old_action"] == "stop"
-    assert change["new"]["feature"] == "goal_dist" and change["new"]["left"] == "stop"
-    assert change["new"]["threshold"] == float(np.nextafter(np.float32(0.3), np.float32(0)))
+    assert "goal_dist" not in json.dumps(change["new"]) and change["nodes_added"] == 16
     assert change["specs"] == ["freezing"]
     assert change["rules"] == ["freezing#1", "freezing#2", "freezing#3"]
     assert any("decided at the part's known obstacles" in a for a in change["decided_over_box"])
@@ -80,8 +79,7 @@ def test_split_moving_keeps_stop_where_a_known_obstacle_moved(tmp_path):
     fixed = TreePolicy.load(out)
     (change,) = fixed.provenance["changes"]
     assert fixed.provenance["split_moving"] is True
-    assert change["new"]["right"]["feature"] == "occ[t-2][r0][c4]"
-    assert change["new"]["right"]["left"] == "stop"
+    assert "occ[t-2][r0][c4]" in json.dumps(change["new"])
     # The moving part keeps stop: the obstacle ahead was not there at t-2.
     schema = fixed.schema
     x = np.zeros(schema.n_features, np.float32)
@@ -97,7 +95,7 @@ def test_fix_json_summary(tmp_path):
     code, stdout, _ = run_cli("fix", HANDBUILT, "-o", tmp_path / "f.json", "--format", "json")
     doc = json.loads(stdout)
     assert code == 0 and doc["verdict"] == "certified"
-    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 37
+    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 35
     assert doc["summary"]["line"].startswith("1 of 19 nodes modified")
 
 
@@ -171,7 +169,31 @@ def test_schema_lacking_a_tag_a_rule_needs(tmp_path):
 
 
 def test_contradictory_specs_exit_1_with_a_witness_and_write_nothing(tmp_path):
-    # Still scene: `a` demands a rotation, `b` forbids every rotation there.
+    # Still scene: `s` forbids stop, `b` every action but stop: no action fits.
+    a = _spec(
+        tmp_path,
+        'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n\n[repair]\n\n'
+        '[[repair.rules]]\naction = "rotate-left"\n',
+        "a.toml",
+    )
+    b = tmp_path / "b.toml"
+    b.write_text(
+        'name = "b"\ndescription = "d"\nschemas = ["crowdnav"]\n'
+        'condition = "moving_cells < 1"\nforbidden = "actions - tagged(stop)"\n\n[repair]\n\n'
+        '[[repair.rules]]\naction = "stop"\n'
+    )
+    out = tmp_path / "out.json"
+    code, stdout, err = run_cli("fix", HANDBUILT, "--spec", a, "--spec", b, "-o", out)
+    assert code == 1, (stdout, err)
+    assert "conflict at leaf" in stdout and "witness" in stdout
+    # Which spec forbids which action at the witness.
+    assert "stop: s;" in stdout and "rotate-left: b;" in stdout
+    assert not out.exists()
+
+
+def test_clashing_rules_use_an_action_every_spec_allows(tmp_path):
+    # `s` proposes rotate-left, `b` forbids it: not a conflict, since rotate-right (and
+    # more) satisfies both; the change record says the rules were overridden.
     a = _spec(
         tmp_path,
         'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n\n[repair]\n\n'
@@ -184,11 +206,10 @@ def test_contradictory_specs_exit_1_with_a_witness_and_write_nothing(tmp_path):
         'condition = "moving_cells < 1"\nforbidden = "tagged(left)"\n\n[repair]\n\n'
         '[[repair.rules]]\naction = "stop"\n'
     )
-    out = tmp_path / "out.json"
-    code, stdout, err = run_cli("fix", HANDBUILT, "--spec", a, "--spec", b, "-o", out)
-    assert code == 1, (stdout, err)
-    assert "conflict at leaf" in stdout and "witness" in stdout
-    assert not out.exists()
+    result = fix(TreePolicy.load(HANDBUILT), [a, b])
+    assert result.exit_code == 0 and result.conflict is None
+    notes = [n for c in result.changes for n in c["decided_over_box"]]
+    assert any("s rule 1 proposes rotate-left" in n and "allowed by every spec" in n for n in notes)
 
 
 def test_fix_shipped_tree_keeps_unflagged_leaves_and_certifies():
@@ -199,10 +220,8 @@ def test_fix_shipped_tree_keeps_unflagged_leaves_and_certifies():
     assert check(result.tree).exit_code == 0
     new = result.tree
     assert new.node_count == result.summary["nodes_after"]
-    # Node ids are stable: every unflagged leaf is still a leaf with its action.
-    keep = [leaf for leaf in tree.leaves if leaf not in flagged]
-    assert new.is_leaf[keep].all() and np.array_equal(new.action[keep], tree.action[keep])
-    assert {c["leaf"] for c in result.changes} == flagged
+    # Round 1 rewrote exactly the flagged leaves (ids of the input tree).
+    assert {c["leaf"] for c in result.changes if c["round"] == 1} == flagged
     # States routed to unflagged leaves keep their action (sampled states).
     X = tree.schema.sample(20_000, random_state=0)
     old_leaf = tree.apply(X)

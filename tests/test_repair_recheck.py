@@ -52,7 +52,7 @@ def test_only_pairs_the_last_check_proved_are_inherited():
     assert tree.action[flagged] == stop
     # The freezing leaf keeps `stop` on one side and rotates on the other.
     new = edit(tree, [Change(flagged, Split(0, 1.0, stop, left))], method="test")
-    proven = _proven(tree, new, tr)
+    proven = _proven(tree, new, origins(new, tree.node_count), tr)
     kept, rotated = tree.node_count, tree.node_count + 1
     assert new.action[kept] == stop and new.action[rotated] == left
     for name, mask in zip(names, proven, strict=True):
@@ -93,8 +93,8 @@ def test_a_conflict_report_lists_what_a_fresh_check_finds(tmp_path):
     b = tmp_path / "b.toml"
     b.write_text(
         'name = "b"\ndescription = "d"\nschemas = ["crowdnav"]\n'
-        'condition = "moving_cells < 1"\nforbidden = "tagged(left)"\n\n[repair]\n\n'
-        '[[repair.rules]]\naction = "stop"\n'
+        'condition = "moving_cells < 1"\nforbidden = "actions - tagged(stop)"\n\n'
+        '[repair]\n\n[[repair.rules]]\naction = "stop"\n'
     )
     result = fix(TreePolicy.load(HANDBUILT), [a, b])
     assert result.exit_code == 1 and result.conflict is not None

@@ -7,7 +7,9 @@ import sys
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
+from .._limits import MAX_EPISODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
+from . import float_option, int_option
 from ._check import _parse_params, _spec_files, add_spec_options
 
 
@@ -37,10 +39,19 @@ def register(sub) -> None:
     p.add_argument("--format", choices=["text", "json"], default="text")
     p.add_argument(
         "--timeout",
-        type=float,
+        type=float_option(low=0, low_open=True),
         default=10.0,
         metavar="S",
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
+    )
+    p.add_argument(
+        "--max-growth",
+        type=float_option(low=1),
+        default=None,
+        metavar="F",
+        help="at most F times the input's nodes: leaves whose exact patch does not fit are "
+        "relabelled whole where one action suits every spec on them (z3 Optimize, fewest "
+        "such leaves); still too large exits 1",
     )
     p.add_argument(
         "--split-moving",
@@ -59,16 +70,23 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--episodes",
-        type=int,
+        type=int_option(low=1, high=MAX_EPISODES),
         default=100,
         help="--eval episodes, and --oscillation episodes per --scenario (default 100)",
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="--eval, --oscillation: episode k uses seed SEED + k"
+        "--seed",
+        type=int_option(low=0, high=MAX_SEED),
+        default=0,
+        help="--eval, --oscillation: episode k uses seed SEED + k",
     )
     _oscillation_options(p)
     p.add_argument(
-        "--show", type=int, default=10, metavar="N", help="text: changed leaves listed (10)"
+        "--show",
+        type=int_option(low=0, high=1_000_000),
+        default=10,
+        metavar="N",
+        help="text: changed leaves listed (10)",
     )
     p.set_defaults(func=_fix)
 
@@ -87,7 +105,9 @@ def _oscillation_options(p) -> None:
         metavar="S",
         help="a training world to observe the tree in (repeatable; held-out worlds refused)",
     )
-    g.add_argument("--window", type=int, default=5, metavar="L", help="history length (5)")
+    g.add_argument(
+        "--window", type=int_option(low=1, high=1000), default=5, metavar="L", help="history length (5)"
+    )
     g.add_argument("--z", action="store_true", help="slow every flagged leaf whole, never split")
     g.add_argument(
         "--detector",
@@ -135,10 +155,6 @@ def _fix(args) -> ExitCode:
     from ..repair import fix, fix_oscillation
     from ..verify import ParameterError, certificate, write_json
 
-    if not args.timeout > 0:
-        raise InputError(f"--timeout must be positive, got {args.timeout}")
-    if args.episodes < 1:
-        raise InputError(f"--episodes must be at least 1, got {args.episodes}")
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input (the tree, a spec file), never
     # each other.
@@ -179,6 +195,7 @@ def _fix(args) -> ExitCode:
                 params=params,
                 timeout=args.timeout,
                 split_moving=args.split_moving,
+                max_growth=args.max_growth,
             )
     except ParameterError as exc:
         raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
@@ -191,8 +208,12 @@ def _fix(args) -> ExitCode:
             atomic_write_text(
                 args.certificate, json.dumps(certificate(result.report), indent=1) + "\n"
             )
-        for scenario in scenarios:
-            evals.append(_evaluate(result.original, result.tree, scenario, args))
+        if scenarios:
+            from ..repair import compare
+
+            evals = compare(
+                result.original, result.tree, scenarios, episodes=args.episodes, seed=args.seed
+            )
         doc["eval"] = evals
     if args.report is not None:
         write_json(result.report, args.report)
@@ -224,11 +245,14 @@ def _result_dict(result, args) -> dict:
     if result.conflict is not None:
         c = result.conflict
         doc["conflict"] = {
+            "kind": c.kind,
             "reason": c.reason,
             "leaf": c.leaf,
             "specs": list(c.specs),
-            "witness": c.witness.tolist(),
-            "nonzero": _nonzero(result.tree.schema, c.witness),
+            "forbidders": c.forbidders,
+            "leaves": list(c.leaves),
+            "witness": None if c.witness is None else c.witness.tolist(),
+            "nonzero": None if c.witness is None else _nonzero(result.tree.schema, c.witness),
         }
     return doc
 
@@ -238,30 +262,6 @@ def _nonzero(schema, x) -> dict:
     names = schema.feature_names
     return {
         names[i]: float(v) for i, v in enumerate(x.tolist()) if i < grid or (v != 0 and i >= grid)
-    }
-
-
-def _evaluate(original, fixed, scenario, args) -> dict:
-    from ..sim.evaluate import evaluate
-
-    rows = {}
-    for label, policy in (("original", original), ("fixed", fixed)):
-        r = evaluate(policy, scenario=scenario, episodes=args.episodes, seed=args.seed)
-        rows[label] = r.summary
-    a, b = rows["original"], rows["fixed"]
-    worse = []
-    if b["crash_pct"] > a["crash_pct"]:
-        worse.append(f"crash rate rose from {a['crash_pct']:.0f}% to {b['crash_pct']:.0f}%")
-    if b["success_pct"] < a["success_pct"]:
-        worse.append(f"success fell from {a['success_pct']:.0f}% to {b['success_pct']:.0f}%")
-    return {
-        "scenario": scenario.name,
-        "heldout": scenario.heldout,
-        "episodes": args.episodes,
-        "seed": args.seed,
-        "original": a,
-        "fixed": b,
-        "worse": worse,
     }
 
 
@@ -309,9 +309,13 @@ def _text(result, args, doc) -> str:
         lines.append(f"    ... {len(result.changes) - args.show} more (--format json lists all)")
     if result.conflict is not None:
         c = doc["conflict"]
-        shown = ", ".join(f"{k}={v:g}" for k, v in c["nonzero"].items())
-        lines.append(f"conflict at leaf {c['leaf']}: {c['reason']}")
-        lines.append(f"  witness (non-grid features and occupied cells): {shown}")
+        label = "conflict" if c["kind"] == "conflict" else c["kind"]
+        lines.append(f"{label} at leaf {c['leaf']}: {c['reason']}")
+        if c["leaves"]:
+            lines.append(f"  leaves still violating: {', '.join(map(str, c['leaves'][:20]))}")
+        if c["nonzero"] is not None:
+            shown = ", ".join(f"{k}={v:g}" for k, v in c["nonzero"].items())
+            lines.append(f"  witness (non-grid features and occupied cells): {shown}")
     elif result.exit_code != ExitCode.OK:
         for r in tr.results:
             if r.violations or r.undecided:

@@ -1,19 +1,19 @@
 """Repair tree policies against their specs without retraining, and prove the repair.
 
->>> from xain_verify import TreePolicy
->>> from xain_verify.repair import fix
->>> result = fix(TreePolicy.load("trees/crowdnav/mviper.json"))   # doctest: +SKIP
->>> result.exit_code, result.summary_line                          # doctest: +SKIP
-
 Each spec's ``[repair]`` table (specs/README.md, "Repair") says what to do
 where the spec is violated; :func:`fix` rewrites only the flagged leaves,
-re-verifies every spec, iterates to a fixed point and records every change in
-the output tree's provenance. See :mod:`xain_verify.repair._fix`.
-:func:`fix_oscillation` is the paper's oscillation fix (Algorithms 3 and 4),
-re-verified the same way; see :mod:`xain_verify.repair._oscillation`.
+choosing each part's action over every spec at once (the output depends on
+the set of specs, not their order), re-verifies every spec, iterates to a
+fixed point and records every change in the output tree's provenance. See
+:mod:`xain_verify.repair._fix`, :mod:`._realize` (the choice and its
+tie-break) and :mod:`._build` (small trees). :func:`compare` runs the tree
+before and after on the same seeds. :func:`fix_oscillation` is the paper's
+oscillation fix (Algorithms 3 and 4), re-verified the same way; see
+:mod:`xain_verify.repair._oscillation`.
 """
 
-from ._fix import MAX_ATOM_CELLS, MAX_ROUNDS, MAX_SPLITS, Conflict, FixResult, fix, split_points
+from ._compare import compare
+from ._fix import MAX_ROUNDS, Conflict, FixResult, fix
 from ._oscillation import (
     OscillationFixResult,
     OscillationPlan,
@@ -22,6 +22,8 @@ from ._oscillation import (
     fix_oscillation,
     slow_variant,
 )
+from ._points import MAX_ATOM_CELLS, split_points
+from ._realize import MAX_SPLITS
 
 __all__ = [
     "MAX_ATOM_CELLS",
@@ -33,6 +35,7 @@ __all__ = [
     "OscillationPlan",
     "alleviate_oscillation",
     "best_split",
+    "compare",
     "fix",
     "fix_oscillation",
     "slow_variant",
