@@ -294,11 +294,12 @@ def _text(result, args, doc) -> str:
         for spec in c["specs"]:
             by_spec.setdefault(spec, []).append(c)
     for spec, cs in sorted(by_spec.items()):
-        split = sum(c["how"] == "split" for c in cs)
+        how = {k: sum(c["how"] == k for c in cs) for k in ("split", "shared", "whole leaf")}
         approx = sum(any(a.startswith(f"{spec}:") for a in c["decided_over_box"]) for c in cs)
         lines.append(
-            f"  {spec}: {len(cs)} leaves rewritten ({split} split, {len(cs) - split} whole leaf; "
-            f"{approx} partly decided over the box)"
+            f"  {spec}: {len(cs)} leaves rewritten ({how['split']} split, {how['shared']} "
+            f"sharing a patch, {how['whole leaf']} whole leaf; {approx} partly decided over "
+            "the box)"
         )
     for c in result.changes[: args.show]:
         new = c["new"] if isinstance(c["new"], str) else f"subtree ({_actions(c['new'])})"

@@ -66,7 +66,7 @@ KEEP = -1
 #: Rule combinations compared per part before the guards are cut on regardless.
 MAX_COMBOS = 64
 
-NO, YES, OPEN = 0, 1, 2
+NO, YES, OPEN, MAY = 0, 1, 2, 3  # MAY: not NO; YES or OPEN not yet asked
 
 
 @dataclass
@@ -106,15 +106,27 @@ class Rules:
         return self.bound.forbidden
 
     def program(self, ir, schema) -> Program:
-        # Keyed by the IR itself (frozen, structural equality): compiling costs milliseconds.
-        if ir not in self.programs:
-            self.programs[ir] = Program(ir, schema)
-        return self.programs[ir]
+        return _program(ir, schema)
 
     def split_points(self, ir, schema) -> list:
         if ir not in self.points:
             self.points[ir] = split_points(ir, schema)
         return self.points[ir]
+
+
+_PROGRAMS: dict = {}
+
+
+def _program(ir, schema) -> Program:
+    """The compiled program of ``ir``, kept across calls (compiling a negated chain costs
+    tens of milliseconds, more than a small repair). Keyed by the IR itself (frozen,
+    structural equality) and the schema's hash; a Program is never mutated."""
+    key = (ir, schema.hash)
+    if key not in _PROGRAMS:
+        if len(_PROGRAMS) >= 512:
+            _PROGRAMS.clear()
+        _PROGRAMS[key] = Program(ir, schema)
+    return _PROGRAMS[key]
 
 
 @dataclass(slots=True, eq=False)  # tens of thousands per round on a large tree
@@ -138,6 +150,7 @@ class _Node:
     action: int | None = None
     notes: tuple = ()
     rules: tuple = ()  # (spec name, rule number) whose proposal the label follows
+    yes: list | None = None  # while deciding: the flagging specs that hold on it
 
 
 @dataclass(frozen=True)
@@ -189,14 +202,16 @@ class Realizer:
             self.cond.append(
                 (s.program(s.condition, sc), s.program(_and(assume, E.Not(core)), sc))
             )
-        # A guard matters only where its spec holds: decided under the condition.
+        # Guards on their own (under the condition they would be more precise, but the
+        # conjunction's expansion costs several times more per part); the uncovered-state
+        # check is exact under the condition all the same.
         self.guards = {}
         for i, s in enumerate(specs):
             for r, rule in enumerate(s.rules):
                 if rule.guard != E.TRUE:
                     self.guards[(i, r)] = (
-                        s.program(_and(s.condition, rule.guard), sc),
-                        s.program(_and(s.condition, E.Not(rule.guard)), sc),
+                        s.program(rule.guard, sc),
+                        s.program(E.Not(rule.guard), sc),
                         s.split_points(rule.guard, sc),
                         _moving_chains(rule.guard),
                     )
@@ -215,12 +230,19 @@ class Realizer:
             self.cond_points.append(list(dict.fromkeys(shared + own)))
         self.cond_chains = [_moving_chains(s.parts[1]) for s in specs]
         self.failures: list[Failure] = []
+        self._memo: dict = {}  # choices and labels by what they depend on: few distinct keys
 
     # ------------------------------------------------------------------ driver
 
     def run(self, leaves, flagged, lo, hi) -> list[_Node]:
         """One root :class:`_Node` per flagged leaf ``leaves[k]`` (box ``lo[k]..hi[k]``,
-        flagged by the spec indices ``flagged[k]``), every node decided."""
+        flagged by the spec indices ``flagged[k]``), every node decided.
+
+        Each pass over the open nodes asks the engine only what the steps of the
+        module docstring read, in their order and batched over the nodes: the
+        flagging specs' conditions, then (for parts that change) whether each
+        other spec may hold, then the guards.
+        """
         self.leaves, self.flagged = leaves, flagged
         self.old = [int(self.tree.action[leaf]) for leaf in leaves]
         n_specs = len(self.specs)
@@ -228,91 +250,138 @@ class Realizer:
         self.splits = [0] * len(leaves)
         pending = list(roots)
         while pending:
-            self._statuses(pending)
-            cuts = self._cuts(pending)
-            nxt: list[_Node] = []
-            split_rows: list[tuple] = []
-            conflicts, uncovered, at_point = [], [], []
-            for j, n in enumerate(pending):
-                out = self._decide(n, cuts[j])
-                if out is None:
+            LO = np.array([n.lo for n in pending])
+            HI = np.array([n.hi for n in pending])
+            splits: list[tuple] = []  # (row, feature, threshold, left, right)
+
+            def cut(j, n, key, cuts):
+                if key not in cuts or self.splits[n.owner] >= MAX_SPLITS:
+                    return False
+                f, t = cuts[key]
+                self.splits[n.owner] += 1
+                n.split = (int(f), float(t))
+                # NO/YES/OPEN hold on a sub-box (OPEN is asked again); MAY must be asked again.
+                cond = [None if v == MAY else v for v in n.cond]
+                n.left = _Node(n.owner, None, None, cond, dict(n.guard), notes=n.notes)
+                n.right = _Node(n.owner, None, None, list(cond), dict(n.guard), notes=n.notes)
+                splits.append((j, f, t, n.left, n.right))
+                return True
+
+            # 1. Behaviour: the flagging specs' conditions.
+            rows = list(range(len(pending)))
+            keys = {j: [("c", s) for s in self.flagged[pending[j].owner]] for j in rows}
+            self._ask(pending, LO, HI, keys, exact=True)
+            cuts = self._cuts(pending, LO, HI, keys)
+            changing = []
+            for j in rows:
+                n = pending[j]
+                step = self._behaviour(n, cuts[j])
+                if step == "split":
+                    if not cut(j, n, ("c", self._to_cut), cuts[j]):
+                        raise AssertionError("a cut was promised")
+                elif step == "change":
+                    changing.append(j)
+            # 2. Allowed actions: may each other spec hold?
+            keys = {j: [("c", s) for s in range(n_specs)] for j in changing}
+            self._ask(pending, LO, HI, keys, exact=False)
+            empty = [j for j in changing if not self._allowed(pending[j])]
+            if empty:
+                keys = {j: [("c", s) for s in range(n_specs)] for j in empty}
+                self._ask(pending, LO, HI, keys, exact=True)
+                cuts = self._cuts(pending, LO, HI, keys)
+                for j in empty:
+                    n = pending[j]
+                    active = [s for s in range(n_specs) if n.cond[s] != NO]
+                    if not any(n.cond[s] == OPEN and cut(j, n, ("c", s), cuts[j]) for s in active):
+                        n.action = KEEP
+                        self._prove_conflict(n, active)
+            # 3. Rules: the guards of the specs that hold, where the choice depends on them.
+            ruled = [j for j in changing if pending[j].split is None and pending[j].action is None]
+            keys = {
+                j: [("g", s, r) for s in pending[j].yes for r in range(len(self.specs[s].rules))]
+                for j in ruled
+            }
+            self._ask_guards(pending, LO, HI, keys)
+            cuts = self._cuts(pending, LO, HI, keys)
+            at_point = []
+            for j in ruled:
+                n = pending[j]
+                step = self._rules(n)
+                if step is None:
                     continue
-                kind, arg = out
+                kind, arg = step
                 if kind == "split":
-                    f, t = arg
-                    self.splits[n.owner] += 1
-                    n.split = (int(f), float(t))
-                    n.left = _Node(n.owner, None, None, list(n.cond), dict(n.guard), notes=n.notes)
-                    n.right = _Node(n.owner, None, None, list(n.cond), dict(n.guard), notes=n.notes)
-                    split_rows.append((j, f, t, n.left, n.right))
-                    nxt += (n.left, n.right)
-                elif kind == "conflict":
-                    conflicts.append((n, arg))
-                elif kind == "point":
-                    at_point.append((n, arg))
+                    if not any(cut(j, n, key, cuts[j]) for key in arg):
+                        at_point.append(j)
                 elif kind == "uncovered":
-                    uncovered.append((n, arg))
-            if split_rows:
-                LO = np.array([n.lo for n in pending])
-                HI = np.array([n.hi for n in pending])
-                _split_boxes(self.schema, LO, HI, split_rows)
-            for n, (yes, possible) in at_point:
-                self._label_at_point(n, yes, possible)
-            for n, active in conflicts:
-                self._prove_conflict(n, active)
-            for n, checks in uncovered:
-                self._uncovered(n, checks)
-            pending = nxt
+                    self._uncovered(n, arg)
+            if at_point:
+                self._label_at_points([pending[j] for j in at_point], LO[at_point], HI[at_point])
+            if splits:
+                _split_boxes(self.schema, LO, HI, splits)
+            pending = [c for _, _, _, left, right in splits for c in (left, right)]
         return roots
 
     # ------------------------------------------------------------------ statuses
 
-    def _statuses(self, nodes) -> None:
-        """Fill ``cond`` for every spec and ``guard`` for the flagging specs' rules."""
-        LO = np.array([n.lo for n in nodes])
-        HI = np.array([n.hi for n in nodes])
+    def _ask(self, nodes, LO, HI, keys: dict, *, exact: bool) -> None:
+        """Fill ``cond[s]`` for every ``("c", s)`` of ``keys[j]`` still unknown on node ``j``:
+        ``NO``/``YES``/``OPEN`` when ``exact``, else ``NO`` or ``MAY`` (may hold)."""
         for s, (yes, no) in enumerate(self.cond):
-            rows = [j for j, n in enumerate(nodes) if n.cond[s] is None or n.cond[s] == OPEN]
-            self._decide_rows(nodes, rows, LO, HI, yes, no, lambda n, v, s=s: n.cond.__setitem__(s, v))
+            want = (None, OPEN, MAY) if exact else (None, OPEN)
+            rows = [j for j, ks in keys.items() if ("c", s) in ks and nodes[j].cond[s] in want]
+            if not rows:
+                continue
+            rows = np.array(rows, dtype=np.int64)
+            # MAY rows already passed the first program.
+            first = [j for j in rows.tolist() if nodes[j].cond[s] != MAY]
+            st = {}
+            if first:
+                f = np.array(first, dtype=np.int64)
+                for j, a in zip(first, _status(yes, LO[f], HI[f])[0].tolist(), strict=True):
+                    st[j] = NO if a == UNSAT else MAY
+            for j in rows.tolist():
+                st.setdefault(j, MAY)
+            live = [j for j in rows.tolist() if st[j] == MAY]
+            if exact and live:
+                f = np.array(live, dtype=np.int64)
+                for j, b in zip(live, _status(no, LO[f], HI[f])[0].tolist(), strict=True):
+                    st[j] = YES if b == UNSAT else OPEN
+            for j, v in st.items():
+                nodes[j].cond[s] = v
+
+    def _ask_guards(self, nodes, LO, HI, keys: dict) -> None:
+        """Fill each wanted guard, rule by rule, until one surely holds on the node."""
         for (s, r), (yes, no, _, _) in self.guards.items():
             rows = [
                 j
-                for j, n in enumerate(nodes)
-                if s in self.flagged[n.owner]
-                and n.cond[s] != NO
-                and n.guard.get((s, r), OPEN) == OPEN
-                and all(n.guard.get((s, q), YES if (s, q) not in self.guards else OPEN) != YES for q in range(r))
+                for j, ks in keys.items()
+                if ("g", s, r) in ks
+                and nodes[j].guard.get((s, r), OPEN) == OPEN
+                and all(nodes[j].guard.get((s, q), YES) != YES for q in range(r))
             ]
-            self._decide_rows(
-                nodes, rows, LO, HI, yes, no, lambda n, v, key=(s, r): n.guard.__setitem__(key, v)
-            )
+            if not rows:
+                continue
+            rows = np.array(rows, dtype=np.int64)
+            s_yes = _status(yes, LO[rows], HI[rows])[0]
+            live = np.flatnonzero(s_yes != UNSAT)
+            s_no = np.full(rows.size, UNKNOWN, dtype=s_yes.dtype)
+            if live.size:
+                s_no[live] = _status(no, LO[rows[live]], HI[rows[live]])[0]
+            for j, a, b in zip(rows.tolist(), s_yes.tolist(), s_no.tolist(), strict=True):
+                nodes[j].guard[(s, r)] = NO if a == UNSAT else YES if b == UNSAT else OPEN
 
-    @staticmethod
-    def _decide_rows(nodes, rows, LO, HI, yes, no, put) -> None:
-        if not rows:
-            return
-        rows = np.array(rows, dtype=np.int64)
-        s_yes, _ = _status(yes, LO[rows], HI[rows])
-        live = np.flatnonzero(s_yes != UNSAT)
-        s_no = np.full(rows.size, UNKNOWN, dtype=s_yes.dtype)
-        if live.size:
-            s_no[live] = _status(no, LO[rows[live]], HI[rows[live]])[0]
-        for j, a, b in zip(rows.tolist(), s_yes.tolist(), s_no.tolist(), strict=True):
-            put(nodes[j], NO if a == UNSAT else YES if b == UNSAT else OPEN)
-
-    def _cuts(self, nodes) -> list[dict]:
-        """Per node: the first cutting test of each open condition and guard, by key
-        (``("c", s)`` or ``("g", s, r)``); only keys with a cut are present."""
-        out: list[dict] = [{} for _ in nodes]
-        LO = np.array([n.lo for n in nodes])
-        HI = np.array([n.hi for n in nodes])
+    def _cuts(self, nodes, LO, HI, keys: dict) -> dict:
+        """Per node ``j`` of ``keys``: the first cutting test of each of its open conditions
+        and guards (``("c", s)`` or ``("g", s, r)``); only keys with a cut are present."""
+        out: dict = {j: {} for j in keys}
         work = [(("c", s), self.cond_points[s], self.cond_chains[s]) for s in range(len(self.specs))]
         work += [(("g", *k), v[2], v[3]) for k, v in self.guards.items()]
         for key, points, chains in work:
             if key[0] == "c":
-                rows = [j for j, n in enumerate(nodes) if n.cond[key[1]] == OPEN]
+                rows = [j for j, ks in keys.items() if key in ks and nodes[j].cond[key[1]] == OPEN]
             else:
-                rows = [j for j, n in enumerate(nodes) if n.guard.get(key[1:]) == OPEN]
+                rows = [j for j, ks in keys.items() if key in ks and nodes[j].guard.get(key[1:]) == OPEN]
             if not rows:
                 continue
             rows = np.array(rows, dtype=np.int64)
@@ -331,67 +400,80 @@ class Realizer:
 
     # ------------------------------------------------------------------ decision
 
-    def _decide(self, n: _Node, cuts: dict):
-        """Label ``n`` or say what to do with it: ``("split", (f, t))``, ``("point", ...)``,
-        ``("conflict", active)`` or ``("uncovered", checks)``; None when labelled."""
-        specs = self.specs
-        can_cut = self.splits[n.owner] < MAX_SPLITS
+    def _behaviour(self, n: _Node, cuts: dict) -> str:
+        """Step 1: ``"keep"`` (labelled), ``"split"`` (on spec :attr:`_to_cut`) or
+        ``"change"`` (``n.yes``: the flagging specs that hold, or are taken to)."""
         flagged = self.flagged[n.owner]
         yes = [s for s in flagged if n.cond[s] == YES]
         if not yes:
             open_f = [s for s in flagged if n.cond[s] == OPEN]
             if not open_f:
                 n.action = KEEP
-                return None
+                return "keep"
             # A spec no test can decide here is taken to hold on the whole part (the part
             # changes anyway), so the others need no cuts for behaviour's sake: they then
             # restrict and propose like any spec that may hold.
+            can_cut = self.splits[n.owner] < MAX_SPLITS
             undecidable = [s for s in open_f if not can_cut or ("c", s) not in cuts]
             if not undecidable:
-                return "split", cuts[("c", open_f[0])]
-            open_f = undecidable
-            for s in open_f:
-                what = " ".join(specs[s].spec._condition[1].text.split())
-                n.notes += (f"{specs[s].name}: condition {what!r} taken to hold on the whole part",)
+                self._to_cut = open_f[0]
+                return "split"
+            for s in undecidable:
+                what = " ".join(self.specs[s].spec._condition[1].text.split())
+                n.notes += (
+                    f"{self.specs[s].name}: condition {what!r} taken to hold on the whole part",
+                )
                 n.cond[s] = YES  # decided over the part
-            yes = open_f
-        active = [s for s in range(len(specs)) if n.cond[s] != NO]
-        barred = set().union(*(specs[s].forbidden for s in active))
-        allowed = [a for a in range(self.n_actions) if a not in barred]
-        if not allowed:
-            if can_cut:
-                for s in active:
-                    if n.cond[s] == OPEN and ("c", s) in cuts:
-                        return "split", cuts[("c", s)]
-            n.action = KEEP
-            return "conflict", active
-        possible = {}
-        checks = []  # (spec, rules possible) where a state may be covered by no rule
-        for s in yes:
+            yes = undecidable
+        n.yes = yes
+        return "change"
+
+    def _allowed(self, n: _Node) -> tuple:
+        key = tuple(v != NO for v in n.cond)
+        out = self._memo.get(key)
+        if out is None:
+            specs = self.specs
+            barred = set().union(*(specs[s].forbidden for s, may in enumerate(key) if may))
+            out = self._memo[key] = tuple(a for a in range(self.n_actions) if a not in barred)
+        return out
+
+    def _possible(self, n: _Node) -> dict:
+        """Per spec that holds: its rules still possible on the node, up to one that surely applies."""
+        out = {}
+        for s in n.yes:
             rules = []
-            for r in range(len(specs[s].rules)):
+            for r in range(len(self.specs[s].rules)):
                 st = n.guard.get((s, r), YES)
                 if st == NO:
                     continue
                 rules.append(r)
                 if st == YES:
                     break
-            else:
-                checks.append((s, tuple(rules)))
-            possible[s] = rules
+            out[s] = rules
+        return out
+
+    def _rules(self, n: _Node):
+        """Step 3: label ``n`` or return ``("split", guard keys to cut on, in order)`` or
+        ``("uncovered", checks)`` (labelled too); None when labelled and covered."""
+        possible = self._possible(n)
+        checks = [
+            (s, tuple(rules))
+            for s, rules in possible.items()
+            if not rules or n.guard.get((s, rules[-1]), YES) != YES
+        ]
         if any(not rules for rules in possible.values()):
             n.action = KEEP
             return "uncovered", checks
+        allowed = self._allowed(n)
         old = self.old[n.owner]
-        combos = list(itertools.islice(itertools.product(*possible.values()), MAX_COMBOS + 1))
-        choices = {self._choose(allowed, dict(zip(possible, c, strict=True)), old) for c in combos}
-        if len(choices) > 1 or len(combos) > MAX_COMBOS:
-            if can_cut:
-                for s in yes:
-                    for r in possible[s]:
-                        if ("g", s, r) in cuts:
-                            return "split", cuts[("g", s, r)]
-            return "point", (yes, possible)
+        key = (allowed, old, tuple((s, tuple(r)) for s, r in possible.items()))
+        single = self._memo.get(key)
+        if single is None:
+            combos = list(itertools.islice(itertools.product(*possible.values()), MAX_COMBOS + 1))
+            choices = {self._choose(allowed, dict(zip(possible, c, strict=True)), old) for c in combos}
+            single = self._memo[key] = len(choices) == 1 and len(combos) <= MAX_COMBOS
+        if not single:
+            return "split", [("g", s, r) for s in n.yes for r in possible[s]]
         self._label(n, allowed, {s: rules[0] for s, rules in possible.items()}, exact=possible)
         return ("uncovered", checks) if checks else None
 
@@ -401,50 +483,65 @@ class Realizer:
         return min(allowed, key=lambda a: (-sum(a in p for p in props), dist[a], a))
 
     def _label(self, n: _Node, allowed, rule_of: dict, *, exact=None) -> None:
-        a = self._choose(allowed, rule_of, self.old[n.owner])
-        n.action = a
-        names = self.schema.action_names
-        used, notes = [], []
-        for s, r in rule_of.items():
-            rules = exact[s] if exact is not None else [r]
-            for q in rules:
-                rule = self.specs[s].rules[q]
-                if a in rule.actions:
-                    used.append((self.specs[s].name, rule.index))
-                else:
-                    proposed = ", ".join(names[x] for x in rule.actions)
-                    notes.append(
-                        f"{self.specs[s].name} rule {rule.index} proposes {proposed}; "
-                        f"{names[a]} is used, allowed by every spec here"
-                    )
-        n.rules = tuple(dict.fromkeys(used))
-        n.notes += tuple(notes)
+        old = self.old[n.owner]
+        key = (
+            "label",
+            allowed,
+            old,
+            tuple(rule_of.items()),
+            None if exact is None else tuple((s, tuple(r)) for s, r in exact.items()),
+        )
+        if key not in self._memo:
+            a = self._choose(allowed, rule_of, old)
+            names = self.schema.action_names
+            used, notes = [], []
+            for s, r in rule_of.items():
+                rules = exact[s] if exact is not None else [r]
+                for q in rules:
+                    rule = self.specs[s].rules[q]
+                    if a in rule.actions:
+                        used.append((self.specs[s].name, rule.index))
+                    else:
+                        proposed = ", ".join(names[x] for x in rule.actions)
+                        notes.append(
+                            f"{self.specs[s].name} rule {rule.index} proposes {proposed}; "
+                            f"{names[a]} is used, allowed by every spec here"
+                        )
+            self._memo[key] = (a, tuple(dict.fromkeys(used)), tuple(notes))
+        n.action, n.rules, notes = self._memo[key]
+        n.notes += notes
 
-    def _label_at_point(self, n: _Node, yes, possible) -> None:
-        """Fix each open guard at the part's representative state, then label."""
-        x = _representative(self.schema, n.lo, n.hi)
-        x32 = x.astype(np.float32)
-        rule_of = {}
-        for s, rules in possible.items():
-            pick = rules[-1]
-            for r in rules:
-                if n.guard.get((s, r), YES) == YES or E.evaluate(self.specs[s].rules[r].guard, x32):
-                    pick = r
-                    break
-            rule_of[s] = pick
-            if len(rules) > 1:
-                rule = self.specs[s].rules[pick]
-                n.notes += (
-                    f"{self.specs[s].name}: guards decided at the part's known obstacles: "
-                    f"rule {rule.index} ({rule.when or 'always'})",
+    def _label_at_points(self, nodes, LO, HI) -> None:
+        """Fix each open guard at its part's representative state (one exact batch
+        evaluation per guard), then label."""
+        X32 = _representative(self.schema, LO, HI).astype(np.float32)
+        possible = [self._possible(n) for n in nodes]
+        holds: dict = {}
+        for key, (_, _, _, _) in self.guards.items():
+            rows = [k for k, p in enumerate(possible) if key[1] in p.get(key[0], ())]
+            if rows:
+                value = E.evaluate_batch(self.specs[key[0]].rules[key[1]].guard, X32[rows])
+                holds.update({(k, key): bool(v) for k, v in zip(rows, value.tolist(), strict=True)})
+        for k, n in enumerate(nodes):
+            rule_of = {}
+            for s, rules in possible[k].items():
+                pick = next(
+                    (r for r in rules if n.guard.get((s, r), YES) == YES or holds.get((k, (s, r)))),
+                    rules[-1],
                 )
-        active = [s for s in range(len(self.specs)) if n.cond[s] != NO]
-        barred = set().union(*(self.specs[s].forbidden for s in active))
-        allowed = [a for a in range(self.n_actions) if a not in barred]
-        self._label(n, allowed, rule_of)
-        checks = [(s, tuple(r)) for s, r in possible.items() if n.guard.get((s, r[-1]), YES) != YES]
-        if checks:
-            self._uncovered(n, checks)
+                rule_of[s] = pick
+                if len(rules) > 1:
+                    rule = self.specs[s].rules[pick]
+                    n.notes += (
+                        f"{self.specs[s].name}: guards decided at the part's known obstacles: "
+                        f"rule {rule.index} ({rule.when or 'always'})",
+                    )
+            self._label(n, self._allowed(n), rule_of)
+            checks = [
+                (s, tuple(r)) for s, r in possible[k].items() if n.guard.get((s, r[-1]), YES) != YES
+            ]
+            if checks:
+                self._uncovered(n, checks)
 
     # ------------------------------------------------------------------ failures
 
