@@ -685,6 +685,27 @@ for opt, value, expect, *marks in [
         expect,
         *marks,
     )
+# fix options: helper "repair"'s; the same parsers as check's.
+for opt, value, expect in [
+    ("--timeout", "inf", "--timeout: .*finite"),
+    ("--timeout", "nan", "--timeout: .*finite"),
+    ("--timeout", "0", "--timeout: must be more than 0"),
+    ("--seed", "-1", "--seed: must be at least 0"),
+    ("--seed", "1e3", "--seed: expected an integer"),
+    ("--seed", str(2**32), "--seed: must be at most"),
+    ("--show", "-5", "--show: must be at least 0"),
+    ("--episodes", "0", "--episodes: must be at least 1"),
+    ("--episodes", "1000000000", "--episodes: must be at most"),
+    ("--max-growth", "0.5", "--max-growth: must be at least 1"),
+    ("--max-growth", "inf", "--max-growth: .*finite"),
+    ("--window", "0", "--window: must be at least 1"),
+]:
+    case(
+        f"fix{opt}={value}",
+        None,
+        lambda tmp, p, o=opt, v=value: ["fix", TREE, o, v, "-o", tmp / "out.json"],
+        expect,
+    )
 case(
     "check-output-is-tree",
     _copy(TREE, "t.json"),

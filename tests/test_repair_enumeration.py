@@ -13,12 +13,21 @@ over every state of the domain:
   actions.
 
 With two specs a repair may instead stop with exit 1 on a conflict: then the
-witness must reach the named leaf and satisfy both specs' conditions.
+witness must reach the named leaf and satisfy both specs' conditions. A
+violating state that no rule's guard covers must end in exit 1 ("uncovered",
+with such a state as witness).
+
+The conflict test draws up to three specs whose forbidden sets can cover every
+action and compares :func:`fix` with a brute-force search for *conflict
+states* (every action forbidden by some spec that holds there): a reported
+conflict is always one (at the witness, with the listed forbidders), a
+certified output means there is none anywhere, and a conflict state inside a
+violating region is never certified.
 """
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from test_verify_differential import CONDITIONS, SCHEMA, STATES, np_eval, trees
 
@@ -79,10 +88,25 @@ def _check_fixed(tree, drawn, tmp_path, *, split_moving=False):
     assume(all(r.non_vacuous is not False for r in before.results))
     flagged = {leaf for r in before.results for leaf in r.violating_leaves}
     result = fix(tree, spec_objs, split_moving=split_moving)
+    if len(drawn) == 1 and result.rounds == 1:
+        # A violating state no guard covers is exit 1 with such a state (never a rule used
+        # where its guard is false).
+        (s0,), (b0,) = spec_objs, bound
+        rules0 = bind_repair(s0, SCHEMA)
+        old_action0 = tree.predict(STATES)
+        violating0 = np_eval(b0.condition, STATES) & np.isin(old_action0, sorted(b0.forbidden))
+        covered = np.logical_or.reduce([np_eval(r.guard, STATES) for r in rules0])
+        if (violating0 & ~covered).any():
+            assert result.exit_code == ExitCode.VIOLATED
+            assert result.conflict is not None and result.conflict.kind == "uncovered"
+            x = result.conflict.witness.astype(np.float32)[None]
+            assert np_eval(b0.condition, x)[0]
+            assert not any(np_eval(r.guard, x)[0] for r in rules0)
+            return result
     if result.exit_code == ExitCode.VIOLATED:
         c = result.conflict
-        assert (c is not None and len(drawn) == 2) or result.rounds > 1
-        if c is not None:
+        assert c is not None
+        if c.kind in ("conflict", "uncovered"):
             x = c.witness.astype(np.float32)[None]
             assert result.tree.apply(x)[0] == c.leaf
             for name in c.specs:
@@ -117,7 +141,7 @@ def _check_fixed(tree, drawn, tmp_path, *, split_moving=False):
         first = np.where(guards.any(0), guards.argmax(0), -1)
         for i in np.flatnonzero(violating):
             rec = changes[int(old_leaf[i])]
-            loose = any(not a.startswith("condition") for a in rec["decided_over_box"])
+            loose = any("guards decided" in a for a in rec["decided_over_box"])
             if loose or first[i] < 0:
                 ok = set().union(*(r.actions for r in rules))
             else:
@@ -151,3 +175,61 @@ def test_fix_split_moving_against_enumeration(tmp_path, tree, drawn):
 @given(tree=trees(), drawn=specs(n_max=2), split_moving=st.booleans())
 def test_fix_against_enumeration_long(tmp_path, tree, drawn, split_moving):
     _check_fixed(tree, drawn, tmp_path, split_moving=split_moving)
+
+
+@st.composite
+def covering_specs(draw):
+    """Two or three specs, one forbidding stop and one every other action, so that
+    their conditions overlapping is a conflict; a third at random."""
+    out = []
+    for forbidden in ("{stop}", "actions - {stop}"):
+        condition = draw(CONDITIONS)
+        rules = [(draw(CONDITIONS), draw(st.sets(st.integers(0, 3), min_size=1)))]
+        out.append((condition, forbidden, rules, True))
+    if draw(st.booleans()):
+        out.append(draw(specs(n_max=1))[0])
+    return out
+
+
+def _conflict_states(bound) -> np.ndarray:
+    every = set(range(len(ACTIONS)))
+    holds = np.array([np_eval(b.condition, STATES) for b in bound])
+    # Per state: the union of the forbidden sets of the specs that hold there.
+    mask = np.zeros((STATES.shape[0], len(ACTIONS)), dtype=bool)
+    for b, h in zip(bound, holds, strict=True):
+        mask[np.ix_(h, sorted(b.forbidden))] = True
+    assert len(every) == mask.shape[1]
+    return mask.all(1)
+
+
+@settings(max_examples=30, **_SETTINGS)
+@given(tree=trees(), drawn=covering_specs())
+def test_conflicts_are_proven_against_brute_force(tmp_path, tree, drawn):
+    spec_objs = [_write(tmp_path, k, *s) for k, s in enumerate(drawn)]
+    bound = [s.bind(SCHEMA) for s in spec_objs]
+    before = check([tree], spec_objs).trees[0]
+    assume(all(r.non_vacuous is not False for r in before.results))
+    result = fix(tree, spec_objs)
+    event(f"exit {int(result.exit_code)}, {getattr(result.conflict, 'kind', 'no conflict')}")
+    conflict_states = _conflict_states(bound)
+    old_action = tree.predict(STATES)
+    violating = np.zeros(STATES.shape[0], dtype=bool)
+    for b in bound:
+        violating |= np_eval(b.condition, STATES) & np.isin(old_action, sorted(b.forbidden))
+    if result.exit_code == ExitCode.OK:
+        assert not conflict_states.any()
+        return
+    if conflict_states[violating].any():
+        assert result.exit_code == ExitCode.VIOLATED
+    c = result.conflict
+    if c is not None and c.kind == "conflict":
+        x = c.witness.astype(np.float32)[None]
+        row = np.flatnonzero((STATES == x).all(1))
+        assert row.size == 1 and conflict_states[row[0]]
+        names = [s.name for s in spec_objs]
+        for action, forbidders in c.forbidders.items():
+            a = ACTIONS.index(action)
+            assert forbidders, action
+            for name in forbidders:
+                b = bound[names.index(name)]
+                assert a in b.forbidden and np_eval(b.condition, x)[0]
