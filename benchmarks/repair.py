@@ -3,18 +3,20 @@
 Trees:
 
 * the shipped M-VIPER tree ``trees/crowdnav/mviper.json`` (999 nodes), repaired
-  for all four shipped specs; target: at most 1 s, re-verification included;
+  for all four shipped specs; targets: at most 1 s, re-verification included,
+  and at most 2x its nodes;
 * a seeded CART tree of about 20,000 nodes fitted on the synthetic crowdnav
   states of ``benchmarks/verify.py`` (a rule-based driver with label noise),
-  with thousands of violating leaves; target: at most 5x one ``check``.
+  with thousands of violating leaves; targets: at most 5x one ``check``, at
+  most 1.5x its nodes;
+* the same driver with 80% of its still states relabelled ``stop`` (about 40%
+  of the leaves violating); target: at most 5x one ``check``.
 
 Each figure is the best of ``--repeats`` runs in this process; ``check`` is
 timed in the same run (``xain_verify.verify.check`` on the input tree, all
-shipped specs). The repair's time includes every round's re-verification.
-Node growth (nodes before and after, leaves rewritten) is printed too, and
-the same repair with ``split_moving=True`` (stillness split exactly on the
-known obstacles' frames: the default before it became an option) as the
-baseline, with its ratio to the default.
+shipped specs), with the same repeats. The repair's time includes every
+round's re-verification. Every target prints MET or MISSED; the exit code is
+0 only when all are met.
 
 Run: ``python benchmarks/repair.py`` (``--quick``: the shipped tree only).
 """
@@ -46,35 +48,32 @@ def _best(fn, repeats: int):
     return best, out
 
 
-def bench(name: str, tree: TreePolicy, *, repeats: int, limit_s=None, limit_ratio=None) -> bool:
+def bench(name, tree, *, repeats, limit_s=None, limit_ratio=None, limit_growth=None) -> bool:
     t_check, report = _best(lambda: check(tree), repeats)
     flagged = {v.leaf for r in report.trees[0].results for v in r.violations}
     t_fix, result = _best(lambda: fix(tree), repeats)
-    t_split, split = _best(lambda: fix(tree, split_moving=True), repeats)
     s = result.summary
     ratio = t_fix / t_check
+    growth = s["nodes_after"] / s["nodes_before"]
     ok = result.exit_code == 0
     verdict = []
-    if limit_s is not None:
-        ok &= t_fix <= limit_s
-        verdict.append(f"target <= {limit_s:g} s: {'met' if t_fix <= limit_s else 'MISSED'}")
-    if limit_ratio is not None:
-        ok &= ratio <= limit_ratio
-        verdict.append(
-            f"target <= {limit_ratio:g}x check: {'met' if ratio <= limit_ratio else 'MISSED'}"
-        )
+    for target, value, shown in (
+        (limit_s, t_fix, f"fix <= {limit_s} s"),
+        (limit_ratio, ratio, f"fix <= {limit_ratio}x check"),
+        (limit_growth, growth, f"nodes <= {limit_growth}x"),
+    ):
+        if target is not None:
+            met = value <= target
+            ok &= met
+            verdict.append(f"{shown}: {'MET' if met else 'MISSED'}")
     print(
-        f"{name}: {tree.node_count} nodes, {len(flagged)} violating leaves; "
-        f"check {t_check:.3f} s, fix {t_fix:.3f} s ({result.rounds} rounds, exit "
-        f"{int(result.exit_code)}), ratio {ratio:.2f}x; {', '.join(verdict)}"
+        f"{name}: {tree.node_count} nodes, {len(flagged)} violating leaves "
+        f"({len(flagged) / tree.n_leaves:.0%}); check {t_check:.3f} s, fix {t_fix:.3f} s "
+        f"({result.rounds} rounds, exit {int(result.exit_code)}), ratio {ratio:.2f}x, "
+        f"growth {growth:.2f}x"
     )
-    print(f"  {result.summary_line}; growth {s['nodes_after'] / s['nodes_before']:.2f}x")
-    print(
-        f"  baseline split_moving=True: fix {t_split:.3f} s ({t_split / t_check:.2f}x check; "
-        f"the default takes {t_fix / t_split:.2f}x its time), exit {int(split.exit_code)}, "
-        f"{split.summary['nodes_after']} nodes after repair "
-        f"(growth {split.summary['nodes_after'] / split.summary['nodes_before']:.2f}x)"
-    )
+    print(f"  {result.summary_line}")
+    print(f"  targets: {'; '.join(verdict)}")
     return ok
 
 
@@ -88,10 +87,22 @@ def main(argv=None) -> int:
         TreePolicy.load(REPO / "trees/crowdnav/mviper.json"),
         repeats=args.repeats,
         limit_s=1.0,
+        limit_growth=2.0,
     )
     if not args.quick:
-        tree = make_tree(10_000)
-        ok &= bench("synthetic CART (10,000 leaves)", tree, repeats=args.repeats, limit_ratio=5)
+        ok &= bench(
+            "synthetic CART (10,000 leaves)",
+            make_tree(10_000),
+            repeats=args.repeats,
+            limit_ratio=5,
+            limit_growth=1.5,
+        )
+        ok &= bench(
+            "synthetic CART (10,000 leaves, freeze-prone: 80% of still states stop)",
+            make_tree(10_000, stop_share=0.8),
+            repeats=args.repeats,
+            limit_ratio=5,
+        )
     return 0 if ok else 1
 
 

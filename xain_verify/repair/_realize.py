@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..verify import lang as E
+from ..verify._engine import domain_bounds
 from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._points import (
     _chain_splits,
@@ -115,6 +116,41 @@ class Rules:
 
 
 _PROGRAMS: dict = {}
+#: A condition on one integral feature with at most this many values is decided by table.
+MAX_TABLE = 256
+
+
+class _Table:
+    """A condition that reads one integral feature, as its truth table over the domain.
+
+    Exact and vectorised: on a box the condition is ``NO`` where no integer of the
+    box's range satisfies it, ``YES`` where all do. (Set membership such as
+    ``prev_action in tagged(left)`` expands, negated, into 2^k interval
+    conjunctions; the table costs two prefix-sum lookups per box.)
+    """
+
+    def __init__(self, feature: int, low: int, truth: np.ndarray) -> None:
+        self.feature, self.low = feature, low
+        self.true = np.concatenate([[0], np.cumsum(truth)])
+
+    @classmethod
+    def of(cls, ir, schema, dlo, dhi):
+        used = sorted(E.variables(ir))
+        if len(used) != 1 or schema.features[used[0]].kind == "real":
+            return None
+        f = used[0]
+        low, high = int(dlo[f]), int(dhi[f])
+        if high - low + 1 > MAX_TABLE:
+            return None
+        X = np.repeat(dlo[None].astype(np.float32), high - low + 1, axis=0)
+        X[:, f] = np.arange(low, high + 1, dtype=np.float32)
+        return cls(f, low, E.evaluate_batch(ir, X).astype(np.int64))
+
+    def status(self, LO, HI) -> np.ndarray:
+        a = LO[:, self.feature].astype(np.int64) - self.low
+        b = HI[:, self.feature].astype(np.int64) - self.low + 1
+        n_true = self.true[b] - self.true[a]
+        return np.where(n_true == 0, NO, np.where(n_true == b - a, YES, OPEN))
 
 
 def _program(ir, schema) -> Program:
@@ -229,6 +265,12 @@ class Realizer:
             ]
             self.cond_points.append(list(dict.fromkeys(shared + own)))
         self.cond_chains = [_moving_chains(s.parts[1]) for s in specs]
+        dlo, dhi = domain_bounds(sc)
+        self.tables = {}
+        for key, (_, _, _, _) in self.guards.items():
+            table = _Table.of(specs[key[0]].rules[key[1]].guard, sc, dlo, dhi)
+            if table is not None:
+                self.tables[key] = table
         self.failures: list[Failure] = []
         self._memo: dict = {}  # choices and labels by what they depend on: few distinct keys
 
@@ -363,6 +405,11 @@ class Realizer:
             if not rows:
                 continue
             rows = np.array(rows, dtype=np.int64)
+            table = self.tables.get((s, r))
+            if table is not None:
+                for j, v in zip(rows.tolist(), table.status(LO[rows], HI[rows]).tolist(), strict=True):
+                    nodes[j].guard[(s, r)] = v
+                continue
             s_yes = _status(yes, LO[rows], HI[rows])[0]
             live = np.flatnonzero(s_yes != UNSAT)
             s_no = np.full(rows.size, UNKNOWN, dtype=s_yes.dtype)
