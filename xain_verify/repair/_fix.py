@@ -494,8 +494,7 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
         at, p, shared = by_leaf[leaf]
         old = int(tree.action[leaf])
         shown = _as_json(p, old, schema)
-        used, notes = set(), set()
-        _collect(roots[k], used, notes)
+        used, notes = realizer.used[k], realizer.notes[k]
         if shared > 1:
             how = "shared"
         else:
@@ -516,17 +515,6 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
             }
         )
     return new, origin, records
-
-
-def _collect(node, used: set, notes: set) -> None:
-    stack = [node]
-    while stack:
-        n = stack.pop()
-        notes.update(n.notes)
-        if n.split is None:
-            used.update(n.rules)
-        else:
-            stack += [n.left, n.right]
 
 
 def _as_json(p, old: int, schema):
@@ -582,8 +570,8 @@ def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
     for k in range(len(order)):
         if z3.is_true(model.eval(pick[k], model_completion=True)):
             out[k] = whole[k]
-            roots[k].notes += (
-                "max_growth: the whole leaf relabelled with an action every spec allows on it",
+            realizer.notes[k].add(
+                "max_growth: the whole leaf relabelled with an action every spec allows on it"
             )
     return out
 

@@ -55,7 +55,6 @@ from ._points import (
     _first_splits,
     _moving_chains,
     _representative,
-    _split_boxes,
     _status,
     split_points,
 )
@@ -67,7 +66,7 @@ KEEP = -1
 #: Rule combinations compared per part before the guards are cut on regardless.
 MAX_COMBOS = 64
 
-NO, YES, OPEN, MAY = 0, 1, 2, 3  # MAY: not NO; YES or OPEN not yet asked
+NO, YES, OPEN, MAY, UNK = 0, 1, 2, 3, -1  # MAY: not NO (YES or OPEN not asked); UNK: not asked
 
 
 @dataclass
@@ -165,28 +164,24 @@ def _program(ir, schema) -> Program:
     return _PROGRAMS[key]
 
 
-@dataclass(slots=True, eq=False)  # tens of thousands per round on a large tree
+@dataclass(slots=True, eq=False)
 class _Node:
-    """A part of a flagged leaf: a box, what is known on it, and (once decided) a test or label.
+    """A decided part of a flagged leaf: a test (``split``, ``(feature, threshold)``,
+    with ``left``/``right``) or a label (``action``: an action index or :data:`KEEP`)."""
 
-    ``cond[s]`` is ``NO``/``YES``/``OPEN`` for spec ``s`` (``None`` until
-    computed); ``guard[(s, r)]`` the same for rule ``r`` of spec ``s``. A
-    decided node has either ``split`` (``(feature, threshold)``, with
-    ``left``/``right``) or ``action`` (an action index or :data:`KEEP`).
-    """
-
-    owner: int  # index of the flagged leaf in the round
-    lo: np.ndarray | None
-    hi: np.ndarray | None
-    cond: list
-    guard: dict
     split: tuple | None = None
     left: _Node | None = None
     right: _Node | None = None
     action: int | None = None
-    notes: tuple = ()
-    rules: tuple = ()  # (spec name, rule number) whose proposal the label follows
-    yes: list | None = None  # while deciding: the flagging specs that hold on it
+
+
+@dataclass(frozen=True)
+class _Part:
+    """A part's owner (flagged leaf index) and box, for the exact searches."""
+
+    owner: int
+    lo: np.ndarray
+    hi: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -201,6 +196,21 @@ class Failure:
     specs: tuple
     witness: np.ndarray | None
     forbidders: dict = field(default_factory=dict)
+
+
+def _unique_rows(key: np.ndarray):
+    """``np.unique(key, axis=0, return_inverse=True)`` for a non-negative-or-minus-one int
+    matrix, packed into one int64 per row when the columns' bit widths fit (much faster)."""
+    shifted = key.astype(np.int64) + 1
+    widths = [max(1, int(c.max()).bit_length()) for c in shifted.T] if key.size else []
+    if key.size and sum(widths) <= 62:
+        packed = np.zeros(key.shape[0], dtype=np.int64)
+        for c, w in zip(shifted.T, widths, strict=True):
+            packed = (packed << w) | c
+        _, first, inv = np.unique(packed, return_index=True, return_inverse=True)
+        return key[first], inv.ravel()
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    return uniq, inv.ravel()
 
 
 def _and(*values):
@@ -280,270 +290,329 @@ class Realizer:
         """One root :class:`_Node` per flagged leaf ``leaves[k]`` (box ``lo[k]..hi[k]``,
         flagged by the spec indices ``flagged[k]``), every node decided.
 
-        Each pass over the open nodes asks the engine only what the steps of the
-        module docstring read, in their order and batched over the nodes: the
-        flagging specs' conditions, then (for parts that change) whether each
-        other spec may hold, then the guards.
+        The open parts of all leaves are one batch: per pass, the steps of the
+        module docstring run as array operations over the batch (statuses per
+        spec and guard, cuts per test list, allowed actions as bit masks), and
+        the choice itself is made once per distinct combination of what it
+        depends on (allowed actions, the leaf's action, the rules possible),
+        however many parts share it. A part's notes and rules are gathered per
+        flagged leaf (its change record reports them per leaf).
         """
+        S = len(self.specs)
+        L = len(leaves)
         self.leaves, self.flagged = leaves, flagged
-        self.old = [int(self.tree.action[leaf]) for leaf in leaves]
-        n_specs = len(self.specs)
-        roots = [_Node(k, lo[k], hi[k], [None] * n_specs, {}) for k in range(len(leaves))]
-        self.splits = [0] * len(leaves)
-        pending = list(roots)
-        while pending:
-            LO = np.array([n.lo for n in pending])
-            HI = np.array([n.hi for n in pending])
-            splits: list[tuple] = []  # (row, feature, threshold, left, right)
+        self.old = np.array([int(self.tree.action[leaf]) for leaf in leaves], dtype=np.int64)
+        self.notes = [set() for _ in range(L)]
+        self.used = [set() for _ in range(L)]
+        self.splits = np.zeros(L, dtype=np.int64)
+        F = np.zeros((L, S), dtype=bool)
+        for k, fl in enumerate(flagged):
+            F[k, list(fl)] = True
+        gkeys = [(s, r) for s in range(S) for r in range(len(self.specs[s].rules))]
+        self.gkeys = gkeys
+        G = len(gkeys)
+        fmask = np.array([sum(1 << a for a in sp.forbidden) for sp in self.specs], dtype=np.int64)
+        every = (1 << self.n_actions) - 1
+        # The part trees: node k < L is leaf k's root.
+        self.node_split: list = [None] * L
+        self.node_kids: list = [None] * L
+        self.node_action: list = [None] * L
+        ids = np.arange(L)
+        owner = np.arange(L)
+        LO, HI = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        cond = np.full((L, S), UNK, dtype=np.int8)
+        guard = np.full((L, G), UNK, dtype=np.int8)
+        for g, (sp, r) in enumerate(gkeys):
+            if (sp, r) not in self.guards:
+                guard[:, g] = YES
+        while ids.size:
+            n = ids.size
+            Fo = F[owner]
+            split_f = np.full(n, -1, dtype=np.int64)
+            split_t = np.zeros(n, dtype=np.float64)
+            done = np.zeros(n, dtype=bool)
+            can_cut = self.splits[owner] < MAX_SPLITS
 
-            def cut(j, n, key, cuts):
-                if key not in cuts or self.splits[n.owner] >= MAX_SPLITS:
-                    return False
-                f, t = cuts[key]
-                self.splits[n.owner] += 1
-                n.split = (int(f), float(t))
-                # NO/YES/OPEN hold on a sub-box (OPEN is asked again); MAY must be asked again.
-                cond = [None if v == MAY else v for v in n.cond]
-                n.left = _Node(n.owner, None, None, cond, dict(n.guard), notes=n.notes)
-                n.right = _Node(n.owner, None, None, list(cond), dict(n.guard), notes=n.notes)
-                splits.append((j, f, t, n.left, n.right))
-                return True
+            def take_cut(rows, feats, thrs):
+                # Rows (open, not done) that get a cut: one test each, budget counted.
+                split_f[rows], split_t[rows] = feats, thrs
+                done[rows] = True
+                np.add.at(self.splits, owner[rows], 1)
 
-            # 1. Behaviour: the flagging specs' conditions.
-            rows = list(range(len(pending)))
-            keys = {j: [("c", s) for s in self.flagged[pending[j].owner]] for j in rows}
-            self._ask(pending, LO, HI, keys, exact=True)
-            cuts = self._cuts(pending, LO, HI, keys)
-            changing = []
-            for j in rows:
-                n = pending[j]
-                step = self._behaviour(n, cuts[j])
-                if step == "split":
-                    if not cut(j, n, ("c", self._to_cut), cuts[j]):
-                        raise AssertionError("a cut was promised")
-                elif step == "change":
-                    changing.append(j)
-            # 2. Allowed actions: may each other spec hold?
-            keys = {j: [("c", s) for s in range(n_specs)] for j in changing}
-            self._ask(pending, LO, HI, keys, exact=False)
-            empty = [j for j in changing if not self._allowed(pending[j])]
-            if empty:
-                keys = {j: [("c", s) for s in range(n_specs)] for j in empty}
-                self._ask(pending, LO, HI, keys, exact=True)
-                cuts = self._cuts(pending, LO, HI, keys)
-                for j in empty:
-                    n = pending[j]
-                    active = [s for s in range(n_specs) if n.cond[s] != NO]
-                    if not any(n.cond[s] == OPEN and cut(j, n, ("c", s), cuts[j]) for s in active):
-                        n.action = KEEP
-                        self._prove_conflict(n, active)
-            # 3. Rules: the guards of the specs that hold, where the choice depends on them.
-            ruled = [j for j in changing if pending[j].split is None and pending[j].action is None]
-            keys = {
-                j: [("g", s, r) for s in pending[j].yes for r in range(len(self.specs[s].rules))]
-                for j in ruled
-            }
-            self._ask_guards(pending, LO, HI, keys)
-            cuts = self._cuts(pending, LO, HI, keys)
-            at_point = []
-            for j in ruled:
-                n = pending[j]
-                step = self._rules(n)
-                if step is None:
-                    continue
-                kind, arg = step
-                if kind == "split":
-                    if not any(cut(j, n, key, cuts[j]) for key in arg):
-                        at_point.append(j)
-                elif kind == "uncovered":
-                    self._uncovered(n, arg)
-            if at_point:
-                self._label_at_points([pending[j] for j in at_point], LO[at_point], HI[at_point])
-            if splits:
-                _split_boxes(self.schema, LO, HI, splits)
-            pending = [c for _, _, _, left, right in splits for c in (left, right)]
-        return roots
+            # 1. Behaviour: the flagging specs' conditions, exactly.
+            self._ask(cond, LO, HI, Fo, exact=True)
+            yesF = Fo & (cond == YES)
+            openF = Fo & (cond == OPEN)
+            keep = ~yesF.any(1) & ~openF.any(1)
+            for i in np.flatnonzero(keep).tolist():
+                self.node_action[ids[i]] = KEEP
+            done |= keep
+            need = ~done & ~yesF.any(1)
+            cut_c = self._cut_conditions(LO, HI, openF & need[:, None])
+            has_cut = cut_c[0] >= 0  # (n, S)
+            undecidable = openF & need[:, None] & (~has_cut | ~can_cut[:, None])
+            split_b = need & ~undecidable.any(1)
+            if split_b.any():
+                rows = np.flatnonzero(split_b)
+                first = np.argmax(openF[rows], axis=1)
+                take_cut(rows, cut_c[0][rows, first], cut_c[1][rows, first])
+            take = need & undecidable.any(1)
+            Y = yesF.copy()
+            if take.any():
+                Y[take] = undecidable[take]
+                cond[take] = np.where(undecidable[take], YES, cond[take])
+                take_rows = np.flatnonzero(take)
+                for i, sp in zip(*np.nonzero(undecidable[take])):
+                    k = int(owner[take_rows[i]])
+                    what = " ".join(self.specs[sp].spec._condition[1].text.split())
+                    self.notes[k].add(
+                        f"{self.specs[sp].name}: condition {what!r} taken to hold on the whole part"
+                    )
+            changing = ~done & Y.any(1)
+            # 2. Allowed actions: may each spec hold?
+            self._ask(cond, LO, HI, np.repeat(changing[:, None], S, axis=1), exact=False)
+            may = cond != NO
+            barred = np.bitwise_or.reduce(np.where(may, fmask[None, :], 0), axis=1)
+            allowed = every & ~barred
+            empty = changing & (allowed == 0)
+            if empty.any():
+                self._ask(cond, LO, HI, np.repeat(empty[:, None], S, axis=1) & may, exact=True)
+                cut_e = self._cut_conditions(LO, HI, empty[:, None] & (cond == OPEN))
+                ok = (cut_e[0] >= 0) & can_cut[:, None]
+                rows = np.flatnonzero(empty & ok.any(1))
+                if rows.size:
+                    first = np.argmax(ok[rows], axis=1)
+                    take_cut(rows, cut_e[0][rows, first], cut_e[1][rows, first])
+                for i in np.flatnonzero(empty & ~ok.any(1)).tolist():
+                    self.node_action[ids[i]] = KEEP
+                    done[i] = True
+                    active = [sp for sp in range(S) if cond[i, sp] != NO]
+                    self._prove_conflict(_Part(int(owner[i]), LO[i], HI[i]), active)
+            # 3. Rules.
+            ruled = changing & ~done
+            possible, covered = self._ask_guards(guard, LO, HI, Y & ruled[:, None])
+            none = ruled & (Y & (possible == 0)).any(1)
+            for i in np.flatnonzero(none).tolist():
+                self.node_action[ids[i]] = KEEP
+                done[i] = True
+                self._uncovered_row(i, owner, LO, HI, Y, possible, covered)
+            ruled &= ~none
+            if ruled.any():
+                rows = np.flatnonzero(ruled)
+                key = np.column_stack([allowed[rows], self.old[owner[rows]], possible[rows]])
+                uniq, inv = _unique_rows(key)
+                single = np.array([self._single(u) for u in uniq.tolist()], dtype=bool)[inv]
+                lab = rows[single]
+                if lab.size:
+                    self._label_rows(lab, ids, owner, allowed, possible, exact=True)
+                    self._check_covered(lab, owner, LO, HI, Y, possible, covered)
+                multi = rows[~single]
+                if multi.size:
+                    cut_g = self._cut_guards(LO[multi], HI[multi], guard[multi], possible[multi])
+                    ok = (cut_g[0] >= 0) & can_cut[multi, None]
+                    cutting = ok.any(1)
+                    if cutting.any():
+                        first = np.argmax(ok[cutting], axis=1)
+                        r_ = multi[cutting]
+                        take_cut(r_, cut_g[0][cutting, first], cut_g[1][cutting, first])
+                    point = multi[~cutting]
+                    if point.size:
+                        rule_of = self._at_points(point, LO, HI, guard, possible, owner)
+                        self._label_rows(point, ids, owner, allowed, rule_of, exact=False)
+                        self._check_covered(point, owner, LO, HI, Y, possible, covered)
+            # 4. Cut: children inherit NO/YES/OPEN (OPEN is asked again), never MAY.
+            rows = np.flatnonzero(split_f >= 0)
+            if not rows.size:
+                break
+            f, t = split_f[rows], split_t[rows]
+            integral = np.asarray(self.schema.integral, dtype=bool)[f]
+            k = np.arange(rows.size)
+            lo_l, hi_l, lo_r, hi_r = LO[rows], HI[rows], LO[rows].copy(), HI[rows].copy()
+            hi_l = hi_l.copy()
+            hi_l[k, f] = np.where(integral, np.floor(t), t)
+            up = np.nextafter(t.astype(np.float32), np.float32(np.inf)).astype(np.float64)
+            lo_r[k, f] = np.where(integral, np.floor(t) + 1, up)
+            base = len(self.node_action)
+            m = rows.size
+            self.node_split += [None] * (2 * m)
+            self.node_kids += [None] * (2 * m)
+            self.node_action += [None] * (2 * m)
+            for j, (i, ff, tt) in enumerate(zip(rows.tolist(), f.tolist(), t.tolist(), strict=True)):
+                self.node_split[ids[i]] = (int(ff), float(tt))
+                self.node_kids[ids[i]] = (base + j, base + m + j)
+            ids = np.concatenate([base + np.arange(m), base + m + np.arange(m)])
+            owner = np.concatenate([owner[rows], owner[rows]])
+            LO = np.concatenate([lo_l, lo_r])
+            HI = np.concatenate([hi_l, hi_r])
+            c = np.where(cond[rows] == MAY, UNK, cond[rows]).astype(np.int8)
+            cond = np.concatenate([c, c])
+            guard = np.concatenate([guard[rows], guard[rows]])
+        return [self._node(k) for k in range(L)]
+
+    def _node(self, i: int) -> _Node:
+        """The part tree below node ``i`` as :class:`_Node` objects (boxes dropped)."""
+        root = _Node()
+        stack = [(i, root)]
+        while stack:
+            j, node = stack.pop()
+            if self.node_split[j] is None:
+                node.action = self.node_action[j]
+                continue
+            node.split = self.node_split[j]
+            a, b = self.node_kids[j]
+            node.left, node.right = _Node(), _Node()
+            stack += [(a, node.left), (b, node.right)]
+        return root
 
     # ------------------------------------------------------------------ statuses
 
-    def _ask(self, nodes, LO, HI, keys: dict, *, exact: bool) -> None:
-        """Fill ``cond[s]`` for every ``("c", s)`` of ``keys[j]`` still unknown on node ``j``:
-        ``NO``/``YES``/``OPEN`` when ``exact``, else ``NO`` or ``MAY`` (may hold)."""
+    def _ask(self, cond, LO, HI, want, *, exact: bool) -> None:
+        """Fill ``cond[i, s]`` where ``want[i, s]`` and it is not known: ``NO``/``YES``/``OPEN``
+        when ``exact``, else ``NO`` or ``MAY`` (may hold)."""
         for s, (yes, no) in enumerate(self.cond):
-            want = (None, OPEN, MAY) if exact else (None, OPEN)
-            rows = [j for j, ks in keys.items() if ("c", s) in ks and nodes[j].cond[s] in want]
-            if not rows:
-                continue
-            rows = np.array(rows, dtype=np.int64)
-            # MAY rows already passed the first program.
-            first = [j for j in rows.tolist() if nodes[j].cond[s] != MAY]
-            st = {}
-            if first:
-                f = np.array(first, dtype=np.int64)
-                for j, a in zip(first, _status(yes, LO[f], HI[f])[0].tolist(), strict=True):
-                    st[j] = NO if a == UNSAT else MAY
-            for j in rows.tolist():
-                st.setdefault(j, MAY)
-            live = [j for j in rows.tolist() if st[j] == MAY]
-            if exact and live:
-                f = np.array(live, dtype=np.int64)
-                for j, b in zip(live, _status(no, LO[f], HI[f])[0].tolist(), strict=True):
-                    st[j] = YES if b == UNSAT else OPEN
-            for j, v in st.items():
-                nodes[j].cond[s] = v
+            c = cond[:, s]
+            todo = want[:, s] & ((c == UNK) | (c == OPEN) | ((c == MAY) if exact else False))
+            rows = np.flatnonzero(todo & (c != MAY))
+            if rows.size:
+                st = _status(yes, LO[rows], HI[rows])[0]
+                cond[rows, s] = np.where(st == UNSAT, NO, MAY)
+            if exact:
+                rows = np.flatnonzero(todo & (cond[:, s] == MAY))
+                if rows.size:
+                    st = _status(no, LO[rows], HI[rows])[0]
+                    cond[rows, s] = np.where(st == UNSAT, YES, OPEN)
 
-    def _ask_guards(self, nodes, LO, HI, keys: dict) -> None:
-        """Fill each wanted guard, rule by rule, until one surely holds on the node."""
-        for (s, r), (yes, no, _, _) in self.guards.items():
-            rows = [
-                j
-                for j, ks in keys.items()
-                if ("g", s, r) in ks
-                and nodes[j].guard.get((s, r), OPEN) == OPEN
-                and all(nodes[j].guard.get((s, q), YES) != YES for q in range(r))
-            ]
-            if not rows:
-                continue
-            rows = np.array(rows, dtype=np.int64)
-            table = self.tables.get((s, r))
-            if table is not None:
-                for j, v in zip(rows.tolist(), table.status(LO[rows], HI[rows]).tolist(), strict=True):
-                    nodes[j].guard[(s, r)] = v
-                continue
-            s_yes = _status(yes, LO[rows], HI[rows])[0]
-            live = np.flatnonzero(s_yes != UNSAT)
-            s_no = np.full(rows.size, UNKNOWN, dtype=s_yes.dtype)
-            if live.size:
-                s_no[live] = _status(no, LO[rows[live]], HI[rows[live]])[0]
-            for j, a, b in zip(rows.tolist(), s_yes.tolist(), s_no.tolist(), strict=True):
-                nodes[j].guard[(s, r)] = NO if a == UNSAT else YES if b == UNSAT else OPEN
+    def _ask_guards(self, guard, LO, HI, want):
+        """Fill the guards of each spec in ``want[i, s]``, rule by rule until one surely
+        holds; return ``possible`` (per row and spec: a bit mask of the rules that may
+        apply) and ``covered`` (whether the last of them surely applies)."""
+        n, S = want.shape
+        possible = np.zeros((n, S), dtype=np.int64)
+        covered = np.zeros((n, S), dtype=bool)
+        stopped = np.zeros((n, S), dtype=bool)
+        for g, (s, r) in enumerate(self.gkeys):
+            live = want[:, s] & ~stopped[:, s]
+            rows = np.flatnonzero(live & ((guard[:, g] == UNK) | (guard[:, g] == OPEN)))
+            if rows.size:
+                table = self.tables.get((s, r))
+                if table is not None:
+                    guard[rows, g] = table.status(LO[rows], HI[rows])
+                else:
+                    yes, no, _, _ = self.guards[(s, r)]
+                    st = _status(yes, LO[rows], HI[rows])[0]
+                    v = np.where(st == UNSAT, NO, OPEN).astype(np.int8)
+                    live_rows = rows[v == OPEN]
+                    if live_rows.size:
+                        st2 = _status(no, LO[live_rows], HI[live_rows])[0]
+                        v[v == OPEN] = np.where(st2 == UNSAT, YES, OPEN)
+                    guard[rows, g] = v
+            on = live & (guard[:, g] != NO)
+            possible[on, s] |= 1 << r
+            hit = live & (guard[:, g] == YES)
+            covered[hit, s] = True
+            stopped[hit, s] = True
+        return possible, covered
 
-    def _cuts(self, nodes, LO, HI, keys: dict) -> dict:
-        """Per node ``j`` of ``keys``: the first cutting test of each of its open conditions
-        and guards (``("c", s)`` or ``("g", s, r)``); only keys with a cut are present."""
-        out: dict = {j: {} for j in keys}
-        work = [(("c", s), self.cond_points[s], self.cond_chains[s]) for s in range(len(self.specs))]
-        work += [(("g", *k), v[2], v[3]) for k, v in self.guards.items()]
-        for key, points, chains in work:
-            if key[0] == "c":
-                rows = [j for j, ks in keys.items() if key in ks and nodes[j].cond[key[1]] == OPEN]
-            else:
-                rows = [j for j, ks in keys.items() if key in ks and nodes[j].guard.get(key[1:]) == OPEN]
-            if not rows:
+    def _cut_conditions(self, LO, HI, want):
+        """Per row and spec where ``want``: the first cutting test of the spec's condition,
+        as ``(features, thresholds)`` arrays of shape (n, S) (feature -1: none)."""
+        n, S = want.shape
+        feats = np.full((n, S), -1, dtype=np.int64)
+        thrs = np.zeros((n, S), dtype=np.float64)
+        for s in range(S):
+            rows = np.flatnonzero(want[:, s])
+            if rows.size:
+                f, t = self._first_cut(self.cond_points[s], self.cond_chains[s], LO[rows], HI[rows])
+                feats[rows, s], thrs[rows, s] = f, t
+        return feats, thrs
+
+    def _cut_guards(self, LO, HI, guard, possible):
+        """Per row and guard key (in order): the first cutting test of an open, possible guard."""
+        n = LO.shape[0]
+        G = len(self.gkeys)
+        feats = np.full((n, G), -1, dtype=np.int64)
+        thrs = np.zeros((n, G), dtype=np.float64)
+        for g, (s, r) in enumerate(self.gkeys):
+            if (s, r) not in self.guards:
                 continue
-            rows = np.array(rows, dtype=np.int64)
-            first = _first_splits(points, LO[rows], HI[rows], self.schema)
-            chain = (
-                _chain_splits(chains, LO[rows], HI[rows])
-                if self.split_moving
-                else np.full(rows.size, -1, dtype=np.int64)
-            )
-            for j, p, c in zip(rows.tolist(), first.tolist(), chain.tolist(), strict=True):
-                if p >= 0:
-                    out[j][key] = points[p]
-                elif c >= 0:
-                    out[j][key] = (c, 0.5)
-        return out
+            rows = np.flatnonzero((guard[:, g] == OPEN) & ((possible[:, s] >> r) & 1 == 1))
+            if rows.size:
+                _, _, points, chains = self.guards[(s, r)]
+                f, t = self._first_cut(points, chains, LO[rows], HI[rows])
+                feats[rows, g], thrs[rows, g] = f, t
+        return feats, thrs
+
+    def _first_cut(self, points, chains, lo, hi):
+        first = _first_splits(points, lo, hi, self.schema)
+        f = np.full(lo.shape[0], -1, dtype=np.int64)
+        t = np.zeros(lo.shape[0], dtype=np.float64)
+        if points:
+            pf = np.array([p[0] for p in points], dtype=np.int64)
+            pt = np.array([p[1] for p in points], dtype=np.float64)
+            hit = first >= 0
+            f[hit], t[hit] = pf[first[hit]], pt[first[hit]]
+        if self.split_moving:
+            chain = _chain_splits(chains, lo, hi)
+            use = (f < 0) & (chain >= 0)
+            f[use], t[use] = chain[use], 0.5
+        return f, t
 
     # ------------------------------------------------------------------ decision
 
-    def _behaviour(self, n: _Node, cuts: dict) -> str:
-        """Step 1: ``"keep"`` (labelled), ``"split"`` (on spec :attr:`_to_cut`) or
-        ``"change"`` (``n.yes``: the flagging specs that hold, or are taken to)."""
-        flagged = self.flagged[n.owner]
-        yes = [s for s in flagged if n.cond[s] == YES]
-        if not yes:
-            open_f = [s for s in flagged if n.cond[s] == OPEN]
-            if not open_f:
-                n.action = KEEP
-                return "keep"
-            # A spec no test can decide here is taken to hold on the whole part (the part
-            # changes anyway), so the others need no cuts for behaviour's sake: they then
-            # restrict and propose like any spec that may hold.
-            can_cut = self.splits[n.owner] < MAX_SPLITS
-            undecidable = [s for s in open_f if not can_cut or ("c", s) not in cuts]
-            if not undecidable:
-                self._to_cut = open_f[0]
-                return "split"
-            for s in undecidable:
-                what = " ".join(self.specs[s].spec._condition[1].text.split())
-                n.notes += (
-                    f"{self.specs[s].name}: condition {what!r} taken to hold on the whole part",
-                )
-                n.cond[s] = YES  # decided over the part
-            yes = undecidable
-        n.yes = yes
-        return "change"
-
-    def _allowed(self, n: _Node) -> tuple:
-        key = tuple(v != NO for v in n.cond)
-        out = self._memo.get(key)
-        if out is None:
-            specs = self.specs
-            barred = set().union(*(specs[s].forbidden for s, may in enumerate(key) if may))
-            out = self._memo[key] = tuple(a for a in range(self.n_actions) if a not in barred)
-        return out
-
-    def _possible(self, n: _Node) -> dict:
-        """Per spec that holds: its rules still possible on the node, up to one that surely applies."""
+    def _rules_of(self, masks) -> dict:
+        """``{spec: [rules]}`` from per-spec bit masks (specs with an empty mask left out)."""
         out = {}
-        for s in n.yes:
-            rules = []
-            for r in range(len(self.specs[s].rules)):
-                st = n.guard.get((s, r), YES)
-                if st == NO:
-                    continue
-                rules.append(r)
-                if st == YES:
-                    break
-            out[s] = rules
+        for s, m in enumerate(masks):
+            if m:
+                out[s] = [r for r in range(len(self.specs[s].rules)) if (m >> r) & 1]
         return out
 
-    def _rules(self, n: _Node):
-        """Step 3: label ``n`` or return ``("split", guard keys to cut on, in order)`` or
-        ``("uncovered", checks)`` (labelled too); None when labelled and covered."""
-        possible = self._possible(n)
-        checks = [
-            (s, tuple(rules))
-            for s, rules in possible.items()
-            if not rules or n.guard.get((s, rules[-1]), YES) != YES
-        ]
-        if any(not rules for rules in possible.values()):
-            n.action = KEEP
-            return "uncovered", checks
-        allowed = self._allowed(n)
-        old = self.old[n.owner]
-        key = (allowed, old, tuple((s, tuple(r)) for s, r in possible.items()))
-        single = self._memo.get(key)
-        if single is None:
+    def _single(self, key) -> bool:
+        """Whether the choice is the same for every combination of possible rules."""
+        key = tuple(key)
+        if key not in self._memo:
+            allowed_mask, old, *masks = key
+            allowed = [a for a in range(self.n_actions) if (allowed_mask >> a) & 1]
+            possible = self._rules_of(masks)
             combos = list(itertools.islice(itertools.product(*possible.values()), MAX_COMBOS + 1))
-            choices = {self._choose(allowed, dict(zip(possible, c, strict=True)), old) for c in combos}
-            single = self._memo[key] = len(choices) == 1 and len(combos) <= MAX_COMBOS
-        if not single:
-            return "split", [("g", s, r) for s in n.yes for r in possible[s]]
-        self._label(n, allowed, {s: rules[0] for s, rules in possible.items()}, exact=possible)
-        return ("uncovered", checks) if checks else None
+            choices = {
+                self._choose(allowed, dict(zip(possible, c, strict=True)), old) for c in combos
+            }
+            self._memo[key] = len(choices) == 1 and len(combos) <= MAX_COMBOS
+        return self._memo[key]
 
-    def _choose(self, allowed, rule_of: dict, old: int) -> int:
-        props = [self.specs[s].rules[r].actions for s, r in rule_of.items()]
-        dist = self.dist[old]
-        return min(allowed, key=lambda a: (-sum(a in p for p in props), dist[a], a))
+    def _label_rows(self, rows, ids, owner, allowed, rules, *, exact: bool) -> None:
+        """Label ``rows``: ``rules`` is the possible-rule mask matrix (``exact``: the choice
+        is the same for all of them) or, after a point decision, the chosen rule per spec
+        (-1: none) as a matrix. One choice per distinct key; notes and rules per leaf."""
+        key = np.column_stack([allowed[rows], self.old[owner[rows]], rules[rows]])
+        uniq, inv = _unique_rows(key)
+        out = []
+        for u in uniq.tolist():
+            allowed_mask, old, *masks = u
+            if exact:
+                possible = self._rules_of(masks)
+                rule_of = {s: rs[0] for s, rs in possible.items()}
+            else:
+                possible = {s: [r] for s, r in enumerate(masks) if r >= 0}
+                rule_of = {s: r for s, r in enumerate(masks) if r >= 0}
+            allowed_list = tuple(a for a in range(self.n_actions) if (allowed_mask >> a) & 1)
+            out.append(self._label(allowed_list, old, rule_of, possible))
+        pairs, _ = _unique_rows(np.column_stack([inv, owner[rows]]))
+        for j, k in pairs.tolist():
+            _, used, notes = out[j]
+            self.used[k].update(used)
+            self.notes[k].update(notes)
+        for i, j in zip(ids[rows].tolist(), inv.tolist(), strict=True):
+            self.node_action[i] = out[j][0]
 
-    def _label(self, n: _Node, allowed, rule_of: dict, *, exact=None) -> None:
-        old = self.old[n.owner]
-        key = (
-            "label",
-            allowed,
-            old,
-            tuple(rule_of.items()),
-            None if exact is None else tuple((s, tuple(r)) for s, r in exact.items()),
-        )
+    def _label(self, allowed, old, rule_of: dict, possible: dict):
+        key = ("label", allowed, old, tuple(rule_of.items()), tuple((s, tuple(r)) for s, r in possible.items()))
         if key not in self._memo:
             a = self._choose(allowed, rule_of, old)
             names = self.schema.action_names
             used, notes = [], []
-            for s, r in rule_of.items():
-                rules = exact[s] if exact is not None else [r]
+            for s, rules in possible.items():
                 for q in rules:
                     rule = self.specs[s].rules[q]
                     if a in rule.actions:
@@ -555,40 +624,59 @@ class Realizer:
                             f"{names[a]} is used, allowed by every spec here"
                         )
             self._memo[key] = (a, tuple(dict.fromkeys(used)), tuple(notes))
-        n.action, n.rules, notes = self._memo[key]
-        n.notes += notes
+        return self._memo[key]
 
-    def _label_at_points(self, nodes, LO, HI) -> None:
-        """Fix each open guard at its part's representative state (one exact batch
-        evaluation per guard), then label."""
-        X32 = _representative(self.schema, LO, HI).astype(np.float32)
-        possible = [self._possible(n) for n in nodes]
-        holds: dict = {}
-        for key, (_, _, _, _) in self.guards.items():
-            rows = [k for k, p in enumerate(possible) if key[1] in p.get(key[0], ())]
-            if rows:
-                value = E.evaluate_batch(self.specs[key[0]].rules[key[1]].guard, X32[rows])
-                holds.update({(k, key): bool(v) for k, v in zip(rows, value.tolist(), strict=True)})
-        for k, n in enumerate(nodes):
-            rule_of = {}
-            for s, rules in possible[k].items():
-                pick = next(
-                    (r for r in rules if n.guard.get((s, r), YES) == YES or holds.get((k, (s, r)))),
-                    rules[-1],
-                )
-                rule_of[s] = pick
-                if len(rules) > 1:
-                    rule = self.specs[s].rules[pick]
-                    n.notes += (
-                        f"{self.specs[s].name}: guards decided at the part's known obstacles: "
-                        f"rule {rule.index} ({rule.when or 'always'})",
-                    )
-            self._label(n, self._allowed(n), rule_of)
-            checks = [
-                (s, tuple(r)) for s, r in possible[k].items() if n.guard.get((s, r[-1]), YES) != YES
-            ]
-            if checks:
-                self._uncovered(n, checks)
+    def _choose(self, allowed, rule_of: dict, old: int) -> int:
+        props = [self.specs[s].rules[r].actions for s, r in rule_of.items()]
+        dist = self.dist[old]
+        return min(allowed, key=lambda a: (-sum(a in p for p in props), dist[a], a))
+
+    def _at_points(self, rows, LO, HI, guard, possible, owner):
+        """Per row: the rule of each spec fixed at the part's representative state (one
+        exact batch evaluation per guard): a matrix of rule indices (-1: spec not held)."""
+        S = possible.shape[1]
+        X32 = _representative(self.schema, LO[rows], HI[rows]).astype(np.float32)
+        pick = np.full((rows.size, S), -1, dtype=np.int64)
+        last = np.full((rows.size, S), -1, dtype=np.int64)
+        for g, (s, r) in enumerate(self.gkeys):
+            on = ((possible[rows, s] >> r) & 1 == 1) & (pick[:, s] < 0)
+            if not on.any():
+                continue
+            last[on, s] = r
+            holds = guard[rows, g] == YES
+            test = on & ~holds
+            if test.any():
+                value = E.evaluate_batch(self.specs[s].rules[r].guard, X32[test])
+                holds[np.flatnonzero(test)] = value
+            pick[on & holds, s] = r
+        pick = np.where((pick < 0) & (last >= 0), last, pick)
+        multi = np.array(
+            [[bin(int(m)).count("1") > 1 for m in row] for row in possible[rows].tolist()]
+        ).reshape(rows.size, S)
+        for i, sp in zip(*np.nonzero(multi)):
+            rule = self.specs[sp].rules[pick[i, sp]]
+            self.notes[int(owner[rows[i]])].add(
+                f"{self.specs[sp].name}: guards decided at the part's known obstacles: "
+                f"rule {rule.index} ({rule.when or 'always'})"
+            )
+        out = np.full((LO.shape[0], S), -1, dtype=np.int64)
+        out[rows] = pick
+        return out
+
+    def _check_covered(self, rows, owner, LO, HI, Y, possible, covered) -> None:
+        """Rows where a spec holds but its last possible rule may not apply: look for a
+        state no rule covers (exact)."""
+        open_ = Y[rows] & ~covered[rows]
+        for i in rows[open_.any(1)].tolist():
+            self._uncovered_row(i, owner, LO, HI, Y, possible, covered)
+
+    def _uncovered_row(self, i, owner, LO, HI, Y, possible, covered) -> None:
+        checks = [
+            (s, tuple(r for r in range(len(self.specs[s].rules)) if (possible[i, s] >> r) & 1))
+            for s in range(Y.shape[1])
+            if Y[i, s] and not covered[i, s]
+        ]
+        self._uncovered(_Part(int(owner[i]), LO[i], HI[i]), checks)
 
     # ------------------------------------------------------------------ failures
 
