@@ -106,7 +106,11 @@ def _oscillation_options(p) -> None:
         help="a training world to observe the tree in (repeatable; held-out worlds refused)",
     )
     g.add_argument(
-        "--window", type=int_option(low=1, high=1000), default=5, metavar="L", help="history length (5)"
+        "--window",
+        type=int_option(low=1, high=1000),
+        default=5,
+        metavar="L",
+        help="history length (5)",
     )
     g.add_argument("--z", action="store_true", help="slow every flagged leaf whole, never split")
     g.add_argument(

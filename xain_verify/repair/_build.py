@@ -118,13 +118,10 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
         ok[pos[np.array(members, dtype=np.int64)]] = True
         prefix = np.concatenate([[0], np.cumsum(ok)])
 
-        def covered(i):
-            return prefix[last[i] + 1] - prefix[first[i]] == last[i] + 1 - first[i]
-
         tops: dict[int, list] = {}
         for leaf in members:
             top = leaf
-            while parent[top] >= 0 and covered(parent[top]):
+            while parent[top] >= 0 and _covered(prefix, first, last, parent[top]):
                 top = int(parent[top])
             tops.setdefault(top, []).append(leaf)
         for top, under in tops.items():
@@ -133,6 +130,11 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
             else:
                 out[under[0]] = (p, under)
     return out
+
+
+def _covered(prefix, first, last, i) -> bool:
+    """Every leaf under node ``i`` is compatible (``prefix``: cumulative counts in leaf order)."""
+    return prefix[last[i] + 1] - prefix[first[i]] == last[i] + 1 - first[i]
 
 
 def build(tree: TreePolicy, placed: dict, *, provenance) -> tuple[TreePolicy, np.ndarray]:

@@ -57,7 +57,7 @@ from ..verify import lang as E
 from ..verify._engine import _Boxes, _solve, check_tree, domain_bounds
 from ..verify._intervals import SAT, UNKNOWN, UNSAT
 from ..verify._spec import bind_repair
-from ._build import build, keep_count, patch_of, patch_size, place
+from ._build import build, patch_of, patch_size, place
 from ._points import _status
 from ._realize import KEEP, MAX_SPLITS, Realizer, Rules
 
@@ -449,16 +449,20 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
     if realizer.failures:
         f = min(realizer.failures, key=lambda f: (f.kind != "conflict", order[f.owner]))
         raise _Stop(
-            Conflict(f.reason, order[f.owner], f.specs, f.witness, kind=f.kind, forbidders=f.forbidders)
+            Conflict(
+                f.reason, order[f.owner], f.specs, f.witness, kind=f.kind, forbidders=f.forbidders
+            )
         )
     patches = [patch_of(r) for r in roots]
     if max_growth is not None:
         patches = _fit_growth(tree, order, patches, roots, boxes, realizer, limit)
     needs_boxes = len(set(patches)) < len(patches)
     all_boxes = tree.leaf_boxes(domain=True) if needs_boxes else None
-    placed = place(tree, order, patches, all_boxes) if needs_boxes else {
-        leaf: (p, [leaf]) for leaf, p in zip(order, patches, strict=True)
-    }
+    placed = (
+        place(tree, order, patches, all_boxes)
+        if needs_boxes
+        else {leaf: (p, [leaf]) for leaf, p in zip(order, patches, strict=True)}
+    )
     predicted = tree.node_count + sum(patch_size(p) - 1 for p, _ in placed.values())
     if predicted > limit:
         what = f"{MAX_NODES} nodes" if limit == MAX_NODES else f"{limit} nodes (max_growth)"
@@ -552,7 +556,9 @@ def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
                 barred |= s.forbidden
         allowed = [a for a in range(schema.n_actions) if a not in barred]
         whole.append(
-            None if not allowed else min(allowed, key=lambda a: (realizer.dist[int(tree.action[leaf])][a], a))
+            None
+            if not allowed
+            else min(allowed, key=lambda a: (realizer.dist[int(tree.action[leaf])][a], a))
         )
     import z3
 

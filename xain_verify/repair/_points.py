@@ -22,6 +22,7 @@ MAX_ATOM_CELLS = 8
 #: An any/none/all term (a chain of one test per cell) is split on up to this many cells.
 MAX_CHAIN_CELLS = 32
 
+
 def _linear(ir):
     """``(coefficients by feature, constant)`` of a linear IR term, or None."""
     match ir:
@@ -252,4 +253,3 @@ def _chain_splits(chains: np.ndarray, lo, hi):
     k = np.argmax(occupied, axis=1)  # first occupied position per box
     frame = np.argmax(free[np.arange(n), k], axis=1)  # its first free frame
     return np.where(has, chains[k, frame], -1)
-

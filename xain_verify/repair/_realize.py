@@ -49,7 +49,7 @@ import numpy as np
 
 from ..verify import lang as E
 from ..verify._engine import domain_bounds
-from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
+from ..verify._intervals import SAT, UNSAT, Program
 from ._points import (
     _chain_splits,
     _first_splits,
@@ -245,9 +245,7 @@ class Realizer:
         self.cond = []
         for s in specs:
             assume, core = s.parts
-            self.cond.append(
-                (s.program(s.condition, sc), s.program(_and(assume, E.Not(core)), sc))
-            )
+            self.cond.append((s.program(s.condition, sc), s.program(_and(assume, E.Not(core)), sc)))
         # Guards on their own (under the condition they would be more precise, but the
         # conjunction's expansion costs several times more per part); the uncovered-state
         # check is exact under the condition all the same.
@@ -333,12 +331,7 @@ class Realizer:
             done = np.zeros(n, dtype=bool)
             can_cut = self.splits[owner] < MAX_SPLITS
 
-            def take_cut(rows, feats, thrs):
-                # Rows (open, not done) that get a cut: one test each, budget counted.
-                split_f[rows], split_t[rows] = feats, thrs
-                done[rows] = True
-                np.add.at(self.splits, owner[rows], 1)
-
+            cutting = (split_f, split_t, done, owner)
             # 1. Behaviour: the flagging specs' conditions, exactly.
             self._ask(cond, LO, HI, Fo, exact=True)
             yesF = Fo & (cond == YES)
@@ -355,14 +348,14 @@ class Realizer:
             if split_b.any():
                 rows = np.flatnonzero(split_b)
                 first = np.argmax(openF[rows], axis=1)
-                take_cut(rows, cut_c[0][rows, first], cut_c[1][rows, first])
+                self._take_cut(cutting, rows, cut_c[0][rows, first], cut_c[1][rows, first])
             take = need & undecidable.any(1)
             Y = yesF.copy()
             if take.any():
                 Y[take] = undecidable[take]
                 cond[take] = np.where(undecidable[take], YES, cond[take])
                 take_rows = np.flatnonzero(take)
-                for i, sp in zip(*np.nonzero(undecidable[take])):
+                for i, sp in zip(*np.nonzero(undecidable[take]), strict=True):
                     k = int(owner[take_rows[i]])
                     what = " ".join(self.specs[sp].spec._condition[1].text.split())
                     self.notes[k].add(
@@ -382,7 +375,7 @@ class Realizer:
                 rows = np.flatnonzero(empty & ok.any(1))
                 if rows.size:
                     first = np.argmax(ok[rows], axis=1)
-                    take_cut(rows, cut_e[0][rows, first], cut_e[1][rows, first])
+                    self._take_cut(cutting, rows, cut_e[0][rows, first], cut_e[1][rows, first])
                 for i in np.flatnonzero(empty & ~ok.any(1)).tolist():
                     self.node_action[ids[i]] = KEEP
                     done[i] = True
@@ -410,12 +403,16 @@ class Realizer:
                 if multi.size:
                     cut_g = self._cut_guards(LO[multi], HI[multi], guard[multi], possible[multi])
                     ok = (cut_g[0] >= 0) & can_cut[multi, None]
-                    cutting = ok.any(1)
-                    if cutting.any():
-                        first = np.argmax(ok[cutting], axis=1)
-                        r_ = multi[cutting]
-                        take_cut(r_, cut_g[0][cutting, first], cut_g[1][cutting, first])
-                    point = multi[~cutting]
+                    by_guard = ok.any(1)
+                    if by_guard.any():
+                        first = np.argmax(ok[by_guard], axis=1)
+                        self._take_cut(
+                            cutting,
+                            multi[by_guard],
+                            cut_g[0][by_guard, first],
+                            cut_g[1][by_guard, first],
+                        )
+                    point = multi[~by_guard]
                     if point.size:
                         rule_of = self._at_points(point, LO, HI, guard, possible, owner)
                         self._label_rows(point, ids, owner, allowed, rule_of, exact=False)
@@ -437,7 +434,9 @@ class Realizer:
             self.node_split += [None] * (2 * m)
             self.node_kids += [None] * (2 * m)
             self.node_action += [None] * (2 * m)
-            for j, (i, ff, tt) in enumerate(zip(rows.tolist(), f.tolist(), t.tolist(), strict=True)):
+            for j, (i, ff, tt) in enumerate(
+                zip(rows.tolist(), f.tolist(), t.tolist(), strict=True)
+            ):
                 self.node_split[ids[i]] = (int(ff), float(tt))
                 self.node_kids[ids[i]] = (base + j, base + m + j)
             ids = np.concatenate([base + np.arange(m), base + m + np.arange(m)])
@@ -448,6 +447,13 @@ class Realizer:
             cond = np.concatenate([c, c])
             guard = np.concatenate([guard[rows], guard[rows]])
         return [self._node(k) for k in range(L)]
+
+    def _take_cut(self, cutting, rows, feats, thrs) -> None:
+        """Rows (open, not yet decided this pass) that get a test; the budget is counted."""
+        split_f, split_t, done, owner = cutting
+        split_f[rows], split_t[rows] = feats, thrs
+        done[rows] = True
+        np.add.at(self.splits, owner[rows], 1)
 
     def _node(self, i: int) -> _Node:
         """The part tree below node ``i`` as :class:`_Node` objects (boxes dropped)."""
@@ -607,7 +613,13 @@ class Realizer:
             self.node_action[i] = out[j][0]
 
     def _label(self, allowed, old, rule_of: dict, possible: dict):
-        key = ("label", allowed, old, tuple(rule_of.items()), tuple((s, tuple(r)) for s, r in possible.items()))
+        key = (
+            "label",
+            allowed,
+            old,
+            tuple(rule_of.items()),
+            tuple((s, tuple(r)) for s, r in possible.items()),
+        )
         if key not in self._memo:
             a = self._choose(allowed, rule_of, old)
             names = self.schema.action_names
@@ -653,7 +665,7 @@ class Realizer:
         multi = np.array(
             [[bin(int(m)).count("1") > 1 for m in row] for row in possible[rows].tolist()]
         ).reshape(rows.size, S)
-        for i, sp in zip(*np.nonzero(multi)):
+        for i, sp in zip(*np.nonzero(multi), strict=True):
             rule = self.specs[sp].rules[pick[i, sp]]
             self.notes[int(owner[rows[i]])].add(
                 f"{self.specs[sp].name}: guards decided at the part's known obstacles: "
