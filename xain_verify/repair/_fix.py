@@ -50,7 +50,6 @@ import numpy as np
 
 from ..exceptions import ExitCode, InputError
 from ..model import TreePolicy
-from ..model._edit import subtree_to_json
 from ..model._tree import MAX_NODES
 from ..verify import Report, check
 from ..verify import lang as E
@@ -522,15 +521,17 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
 
 
 def _as_json(p, old: int, schema):
-    def sub(q):
+    """A patch as the change log's JSON (``KEEP`` shown as the leaf's own action), in the
+    form :func:`~xain_verify.model.subtree_to_json` writes (patch thresholds are float32)."""
+    features, actions = schema.feature_names, schema.action_names
+
+    def walk(q):
         if isinstance(q, tuple):
             f, t, left, right = q
-            from ..model import Split
+            return {"feature": features[f], "threshold": t, "left": walk(left), "right": walk(right)}
+        return actions[old if q == KEEP else q]
 
-            return Split(int(f), float(t), sub(left), sub(right))
-        return old if q == KEEP else int(q)
-
-    return subtree_to_json(sub(p), schema)
+    return walk(p)
 
 
 def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
