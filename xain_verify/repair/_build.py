@@ -113,15 +113,24 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
             for leaf in members:
                 out[leaf] = (p, [leaf])
             continue
-        ok = _compatible(p, lo, hi, own) | unreachable
-        ok[flagged_pos] = False
-        ok[pos[np.array(members, dtype=np.int64)]] = True
-        prefix = np.concatenate([[0], np.cumsum(ok)])
+        # Compatibility per leaf (in leaf order), computed only for the ranges a climb
+        # reaches: 1 compatible, 0 not, -1 not yet known.
+        ok = np.full(len(order), -1, dtype=np.int8)
+        ok[flagged_pos] = 0
+        ok[pos[np.array(members, dtype=np.int64)]] = 1
+
+        def covered(i, p=p, ok=ok):
+            a, b = first[i], last[i] + 1
+            todo = a + np.flatnonzero(ok[a:b] < 0)
+            if todo.size:
+                fit = _compatible(p, lo[todo], hi[todo], own[todo]) | unreachable[todo]
+                ok[todo] = fit
+            return bool((ok[a:b] == 1).all())
 
         tops: dict[int, list] = {}
         for leaf in members:
             top = leaf
-            while parent[top] >= 0 and _covered(prefix, first, last, parent[top]):
+            while parent[top] >= 0 and covered(parent[top]):
                 top = int(parent[top])
             tops.setdefault(top, []).append(leaf)
         for top, under in tops.items():
@@ -130,11 +139,6 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
             else:
                 out[under[0]] = (p, under)
     return out
-
-
-def _covered(prefix, first, last, i) -> bool:
-    """Every leaf under node ``i`` is compatible (``prefix``: cumulative counts in leaf order)."""
-    return prefix[last[i] + 1] - prefix[first[i]] == last[i] + 1 - first[i]
 
 
 def build(tree: TreePolicy, placed: dict, *, provenance) -> tuple[TreePolicy, np.ndarray]:

@@ -49,7 +49,7 @@ import numpy as np
 
 from ..verify import lang as E
 from ..verify._engine import domain_bounds
-from ..verify._intervals import SAT, UNSAT, Program
+from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._points import (
     _chain_splits,
     _first_splits,
@@ -656,10 +656,18 @@ class Realizer:
                 continue
             last[on, s] = r
             holds = guard[rows, g] == YES
-            test = on & ~holds
-            if test.any():
-                value = E.evaluate_batch(self.specs[s].rules[r].guard, X32[test])
-                holds[np.flatnonzero(test)] = value
+            test = np.flatnonzero(on & ~holds)
+            if test.size:
+                # A point box is decided exactly by the interval program; evaluation
+                # (exact rationals, slower) only where it answers UNKNOWN.
+                X = X32[test].astype(np.float64)
+                st = self.guards[(s, r)][0].decide(X, X)
+                value = st == SAT
+                unknown = np.flatnonzero(st == UNKNOWN)
+                if unknown.size:
+                    guard_ir = self.specs[s].rules[r].guard
+                    value[unknown] = E.evaluate_batch(guard_ir, X32[test[unknown]])
+                holds[test] = value
             pick[on & holds, s] = r
         pick = np.where((pick < 0) & (last >= 0), last, pick)
         multi = np.array(
