@@ -33,7 +33,7 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     # 1-2 keep a turn on the spot going), never on the specs' domain constraint
     # (goal_dist > 0.3: no state outside it occurs); its stillness is decided over the
     # rest of the leaf, as the paper's whole-leaf fix does.
-    assert "1 of 19 nodes modified; 1 leaves split, 0 sharing a patch (+16 nodes" in stdout
+    assert "1 of 19 nodes modified; 1 leaves split, 0 sharing a patch (+6 nodes" in stdout
     assert "leaf 18 [freezing#1, freezing#2, freezing#3]: stop -> subtree" in stdout
     fixed = TreePolicy.load(out)
     parent = TreePolicy.load(HANDBUILT)
@@ -42,7 +42,7 @@ def test_fix_handbuilt_is_certified_with_provenance_and_certificate(tmp_path):
     assert prov["parent"]["content_hash"] == parent.content_hash
     (change,) = prov["changes"]
     assert change["leaf"] == 18 and change["old_action"] == "stop"
-    assert "goal_dist" not in json.dumps(change["new"]) and change["nodes_added"] == 16
+    assert "goal_dist" not in json.dumps(change["new"]) and change["nodes_added"] == 6
     assert change["specs"] == ["freezing"]
     assert change["rules"] == ["freezing#1", "freezing#2", "freezing#3"]
     assert any("decided at the part's known obstacles" in a for a in change["decided_over_box"])
@@ -95,7 +95,7 @@ def test_fix_json_summary(tmp_path):
     code, stdout, _ = run_cli("fix", HANDBUILT, "-o", tmp_path / "f.json", "--format", "json")
     doc = json.loads(stdout)
     assert code == 0 and doc["verdict"] == "certified"
-    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 35
+    assert doc["summary"]["nodes_modified"] == 1 and doc["summary"]["nodes_after"] == 25
     assert doc["summary"]["line"].startswith("1 of 19 nodes modified")
 
 

@@ -33,13 +33,51 @@ from ._realize import KEEP
 
 
 def patch_of(node):
-    """A :class:`~._realize._Node` tree as a patch: an int label or ``(f, t, left, right)``."""
+    """A :class:`~._realize._Node` tree as a patch: an int label or ``(f, t, left, right)``,
+    with equal children collapsed and runs of tests on one feature rebuilt minimal."""
     if node.split is None:
         return int(node.action)
     left, right = patch_of(node.left), patch_of(node.right)
     if left == right:
         return left
-    return (node.split[0], node.split[1], left, right)
+    return _one_feature((node.split[0], node.split[1], left, right))
+
+
+def _one_feature(p):
+    """A subtree whose tests all read one feature is a step function of it: rebuilt with
+    one test per change of label (the realiser cuts guard by guard, e.g. on each value
+    of ``prev_action`` a set-membership guard names, where the label changes less often)."""
+    f = p[0]
+    cuts: list = []  # (threshold, label of the interval ending there), in order
+
+    def walk(q) -> bool:
+        if isinstance(q, int):
+            cuts.append(q)
+            return True
+        if q[0] != f:
+            return False
+        if not walk(q[2]):
+            return False
+        cuts.append(q[1])
+        return walk(q[3])
+
+    if not walk(p):
+        return p
+    # cuts alternates label, threshold, label, ...: merge runs of one label.
+    labels, thresholds = [cuts[0]], []
+    for k in range(1, len(cuts), 2):
+        if cuts[k + 1] != labels[-1]:
+            thresholds.append(cuts[k])
+            labels.append(cuts[k + 1])
+
+    def rebuild(lo: int, hi: int):
+        # Labels lo..hi (inclusive) with the thresholds between them: balanced.
+        if lo == hi:
+            return labels[lo]
+        mid = (lo + hi) // 2
+        return (f, thresholds[mid], rebuild(lo, mid), rebuild(mid + 1, hi))
+
+    return rebuild(0, len(labels) - 1)
 
 
 def patch_size(p) -> int:
