@@ -164,6 +164,56 @@ def _program(ir, schema) -> Program:
     return _PROGRAMS[key]
 
 
+class _LinearCmp:
+    """A comparison of two integer-linear terms over integral features (``count(...) >
+    count(...)``), decided on boxes by its exact range: a linear function takes its
+    extremes over a box at corners, and with integer coefficients and values the
+    float64 sums are exact."""
+
+    def __init__(self, features, coef, const, op) -> None:
+        self.features, self.op = features, op
+        self.pos, self.neg = np.maximum(coef, 0), np.minimum(coef, 0)
+        self.const = const
+
+    @classmethod
+    def of(cls, ir, schema):
+        from ._points import _linear
+
+        if not isinstance(ir, E.Cmp) or ir.op not in ("<", "<=", ">", ">="):
+            return None
+        a, b = _linear(ir.left), _linear(ir.right)
+        if a is None or b is None:
+            return None
+        coef = dict(a[0])
+        for k, v in b[0].items():
+            coef[k] = coef.get(k, 0) - v
+        const = a[1] - b[1]
+        feats = sorted(k for k, v in coef.items() if v != 0)
+        if not feats or any(schema.features[f].kind == "real" for f in feats):
+            return None
+        values = [coef[f] for f in feats] + [const]
+        if any(v.denominator != 1 or abs(v) > 2**20 for v in values) or len(feats) > 4096:
+            return None
+        return cls(
+            np.array(feats, dtype=np.int64),
+            np.array([int(coef[f]) for f in feats], dtype=np.float64),
+            float(const),
+            ir.op,
+        )
+
+    def status(self, LO, HI) -> np.ndarray:
+        lo, hi = LO[:, self.features], HI[:, self.features]
+        low = lo @ self.pos + hi @ self.neg + self.const  # min of sum(coef * x) + const
+        high = hi @ self.pos + lo @ self.neg + self.const
+        holds_all, holds_none = {
+            ">": (low > 0, high <= 0),
+            ">=": (low >= 0, high < 0),
+            "<": (high < 0, low >= 0),
+            "<=": (high <= 0, low > 0),
+        }[self.op]
+        return np.where(holds_none, NO, np.where(holds_all, YES, OPEN))
+
+
 @dataclass(slots=True, eq=False)
 class _Node:
     """A decided part of a flagged leaf: a test (``split``, ``(feature, threshold)``,
@@ -276,7 +326,8 @@ class Realizer:
         dlo, dhi = domain_bounds(sc)
         self.tables = {}
         for key, (_, _, _, _) in self.guards.items():
-            table = _Table.of(specs[key[0]].rules[key[1]].guard, sc, dlo, dhi)
+            guard_ir = specs[key[0]].rules[key[1]].guard
+            table = _Table.of(guard_ir, sc, dlo, dhi) or _LinearCmp.of(guard_ir, sc)
             if table is not None:
                 self.tables[key] = table
         self.failures: list[Failure] = []
@@ -661,7 +712,11 @@ class Realizer:
                 # A point box is decided exactly by the interval program; evaluation
                 # (exact rationals, slower) only where it answers UNKNOWN.
                 X = X32[test].astype(np.float64)
-                st = self.guards[(s, r)][0].decide(X, X)
+                table = self.tables.get((s, r))
+                if table is not None:
+                    st = np.where(table.status(X, X) == YES, SAT, UNSAT)
+                else:
+                    st = self.guards[(s, r)][0].decide(X, X)
                 value = st == SAT
                 unknown = np.flatnonzero(st == UNKNOWN)
                 if unknown.size:
