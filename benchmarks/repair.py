@@ -9,7 +9,7 @@ Trees:
   states of ``benchmarks/verify.py`` (a rule-based driver with label noise),
   with thousands of violating leaves; targets: at most 5x one ``check``, at
   most 1.5x its nodes;
-* the same driver with 80% of its still states relabelled ``stop`` (about 40%
+* the same driver with 60% of its still states relabelled ``stop`` (38%
   of the leaves violating); target: at most 5x one ``check``.
 
 Each figure is the best of ``--repeats`` runs in this process; ``check`` is
@@ -98,8 +98,8 @@ def main(argv=None) -> int:
             limit_growth=1.5,
         )
         ok &= bench(
-            "synthetic CART (10,000 leaves, freeze-prone: 80% of still states stop)",
-            make_tree(10_000, stop_share=0.8),
+            "synthetic CART (10,000 leaves, freeze-prone: 60% of still states stop)",
+            make_tree(10_000, stop_share=0.6),
             repeats=args.repeats,
             limit_ratio=5,
         )

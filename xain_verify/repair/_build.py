@@ -116,32 +116,17 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
 
     ``boxes``: the tree's leaf boxes (``tree.leaf_boxes(domain=True)``), used
     to test compatibility; ``leaves``/``patches``: the flagged leaves and theirs.
+    A flagged leaf climbs while its sibling's whole subtree is compatible with its
+    patch; only the subtrees a climb reaches are walked.
     """
-    left, right = tree.left, tree.right
-    n = tree.node_count
-    # Depth-first leaf order: every node's subtree is a contiguous range of it.
-    order, first, last = [], np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    parent = np.full(n, -1, dtype=np.int64)
-    stack = [(0, False)]
-    while stack:
-        i, done = stack.pop()
-        if done:
-            first[i], last[i] = first[left[i]], last[right[i]]
-            continue
-        if left[i] < 0:
-            first[i] = last[i] = len(order)
-            order.append(i)
-            continue
-        parent[left[i]] = parent[right[i]] = i
-        stack += [(i, True), (int(right[i]), False), (int(left[i]), False)]
-    pos = np.full(n, -1, dtype=np.int64)
-    pos[np.array(order, dtype=np.int64)] = np.arange(len(order))
+    left, right = tree.left.tolist(), tree.right.tolist()
+    parent = [-1] * tree.node_count
+    for i, (a, b) in enumerate(zip(left, right, strict=True)):
+        if a >= 0:
+            parent[a] = parent[b] = i
     box_row = {int(leaf): k for k, leaf in enumerate(boxes.leaves.tolist())}
-    rows = np.array([box_row[leaf] for leaf in order], dtype=np.int64)
-    lo, hi = boxes.low[rows], boxes.high[rows]
-    unreachable = boxes.empty[rows]
-    own = tree.action[np.array(order, dtype=np.int64)]
-    flagged_pos = pos[np.array(leaves, dtype=np.int64)] if leaves else np.empty(0, np.int64)
+    action = tree.action
+    patch_of_leaf = dict(zip(leaves, patches, strict=True))
     out: dict = {}
     groups: dict = {}
     for leaf, p in zip(leaves, patches, strict=True):
@@ -151,25 +136,43 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
             for leaf in members:
                 out[leaf] = (p, [leaf])
             continue
-        # Compatibility per leaf (in leaf order), computed only for the ranges a climb
-        # reaches: 1 compatible, 0 not, -1 not yet known.
-        ok = np.full(len(order), -1, dtype=np.int8)
-        ok[flagged_pos] = 0
-        ok[pos[np.array(members, dtype=np.int64)]] = 1
+        good: dict[int, bool] = {}
 
-        def covered(i, p=p, ok=ok):
-            a, b = first[i], last[i] + 1
-            todo = a + np.flatnonzero(ok[a:b] < 0)
-            if todo.size:
-                fit = _compatible(p, lo[todo], hi[todo], own[todo]) | unreachable[todo]
-                ok[todo] = fit
-            return bool((ok[a:b] == 1).all())
+        def subtree_ok(node, p=p, good=good) -> bool:
+            if node not in good:
+                under, stack = [], [node]
+                while stack:
+                    i = stack.pop()
+                    if left[i] < 0:
+                        under.append(i)
+                    else:
+                        stack += [left[i], right[i]]
+                ok = True
+                plain = []
+                for leaf in under:
+                    q = patch_of_leaf.get(leaf)
+                    if q is None:
+                        plain.append(box_row[leaf])
+                    elif q != p:
+                        ok = False
+                        break
+                if ok and plain:
+                    rows = np.array(plain, dtype=np.int64)
+                    fit = _compatible(
+                        p, boxes.low[rows], boxes.high[rows], action[boxes.leaves[rows]]
+                    )
+                    ok = bool((fit | boxes.empty[rows]).all())
+                good[node] = ok
+            return good[node]
 
         tops: dict[int, list] = {}
         for leaf in members:
             top = leaf
-            while parent[top] >= 0 and covered(parent[top]):
-                top = int(parent[top])
+            while parent[top] >= 0:
+                up = parent[top]
+                if not subtree_ok(right[up] if left[up] == top else left[up]):
+                    break
+                top = up
             tops.setdefault(top, []).append(leaf)
         for top, under in tops.items():
             if len(under) >= 2:
