@@ -74,3 +74,15 @@ def test_no_fixed_point_names_the_leaves_and_a_witness():
     assert len(c.leaves) == 357 and c.leaf in c.leaves
     assert result.tree.apply(c.witness[None])[0] == c.leaf
     assert np.isfinite(c.witness).all()
+
+
+def test_max_growth_relabels_whole_leaves_chosen_by_optimize():
+    # Exact, leaf 18's patch adds 6 nodes; with at most 1.1 x 19 nodes, z3's Optimize
+    # relabels it whole with an action every spec allows on its box: still certified.
+    tree = TreePolicy.load(HANDBUILT)
+    result = fix(tree, max_growth=1.1)
+    assert int(result.exit_code) == 0 and result.tree.node_count <= 20
+    (change,) = result.changes
+    assert change["how"] == "whole leaf" and change["nodes_added"] == 0
+    assert any("max_growth" in n for n in change["decided_over_box"])
+    assert fix(tree).tree.node_count > 20  # the exact repair would not fit
