@@ -3,7 +3,7 @@
 import json
 
 import numpy as np
-from conftest import REPO, run_cli
+from support import REPO, run_cli
 
 from xain_verify import TreePolicy
 from xain_verify.repair import _fix, fix

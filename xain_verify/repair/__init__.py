@@ -1,5 +1,15 @@
 """Repair tree policies against their specs without retraining, and prove the repair.
 
+>>> from xain_verify import TreePolicy
+>>> from xain_verify.repair import fix
+>>> from xain_verify.verify import check
+>>> tree = TreePolicy.load("trees/examples/handbuilt.json")  # leaf 18 freezes
+>>> result = fix(tree, ["freezing"])
+>>> int(result.exit_code), result.summary_line
+(0, '1 of 19 nodes modified; 1 leaves split, 0 sharing a patch (+6 nodes, 6.00 per rewritten leaf); 0 leaves relabelled; 25 nodes after repair')
+>>> check([result.tree], ["freezing"]).verdict
+'certified'
+
 Each spec's ``[repair]`` table (specs/README.md, "Repair") says what to do
 where the spec is violated; :func:`fix` rewrites only the flagged leaves,
 choosing each part's action over every spec at once (the output depends on

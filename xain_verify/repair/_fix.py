@@ -48,14 +48,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._limits import MAX_NODES
 from ..exceptions import ExitCode, InputError
 from ..model import TreePolicy
-from ..model._tree import MAX_NODES
 from ..verify import Report, check
-from ..verify import lang as E
-from ..verify._engine import _Boxes, _solve, check_tree, domain_bounds
-from ..verify._intervals import SAT, UNKNOWN, UNSAT
-from ..verify._spec import bind_repair
+from ..verify.engine import (
+    SAT,
+    UNKNOWN,
+    UNSAT,
+    LeafBoxes,
+    bind_repair,
+    check_tree,
+    find_state,
+    specs_for,
+)
 from ._build import build, patch_of, patch_size, place
 from ._points import _status
 from ._realize import KEEP, MAX_SPLITS, Realizer, Rules
@@ -142,9 +148,7 @@ class FixResult:
 def _prepare(tree, specs, params) -> list[Rules]:
     """The specs chosen and given parameters exactly as :func:`~xain_verify.verify.check`
     does, in canonical order (name, file hash, parameters): the repair's order."""
-    from ..verify import _choose, _key, _route_params
-
-    chosen = _route_params(_choose([tree], specs), params or {})[_key(tree, specs)]
+    chosen = specs_for(tree, specs, params)
     out = []
     for spec in chosen:
         spec = spec.spec if hasattr(spec, "spec") else spec
@@ -247,7 +251,6 @@ def _fix(tree, bound, *, timeout, max_rounds, split_moving, max_growth, started)
     """:func:`fix` after its specs are prepared (``started``: its start time)."""
     checked = [b.spec for b in bound]
     vacuity = None
-    dlo, dhi = domain_bounds(tree.schema)
 
     def verify(t, proven=None):
         nonlocal vacuity
@@ -268,7 +271,8 @@ def _fix(tree, bound, *, timeout, max_rounds, split_moving, max_growth, started)
         return Report(trees=[tr], time_s=time.perf_counter() - t0)
 
     def find(ir, lo, hi):
-        return _find(tree.schema, ir, lo, hi, dlo, dhi, timeout)
+        result, x = find_state(ir, tree.schema, lo, hi, timeout=timeout)
+        return {"sat": SAT, "unsat": UNSAT}.get(result, UNKNOWN), x if result == "sat" else None
 
     limit = MAX_NODES if max_growth is None else min(MAX_NODES, int(max_growth * tree.node_count))
     current = tree
@@ -388,35 +392,6 @@ def _no_fixed_point(tr, max_rounds) -> Conflict:
     )
 
 
-def _find(schema, ir, lo, hi, dlo, dhi, timeout):
-    """``(status, float32 state)``: a state of box ``lo..hi`` where ``ir`` holds, exactly
-    (intervals with case splits, then z3 over float32 values)."""
-    from ..verify._engine import Program
-
-    prog = Program(ir, schema)
-    st, W, _ = prog.decide_split(lo[None], hi[None])
-    if st[0] == SAT:
-        x = W[0].astype(np.float32)
-        if E.evaluate(ir, x):
-            return SAT, x
-    if st[0] == UNSAT:
-        return UNSAT, None
-    from ..verify._smt import Session
-
-    session = Session(
-        schema=schema,
-        condition=ir,
-        features=E.variables(ir),
-        domain_lo=dlo,
-        domain_hi=dhi,
-        timeout_ms=None if timeout is None else max(1, round(timeout * 1000)),
-    )
-    res, x = _solve(session, ir, -1, lo, hi, True, timeout)
-    if res == "sat":
-        return SAT, np.asarray(x, dtype=np.float32)
-    return (UNSAT, None) if res == "unsat" else (UNKNOWN, None)
-
-
 def _proven(before: TreePolicy, after: TreePolicy, origin: np.ndarray, tr) -> list[np.ndarray]:
     """Per spec of ``tr`` (the check of ``before``): the leaves of ``after`` whose query
     that check already answered UNSAT, so the re-check need not ask again.
@@ -442,7 +417,7 @@ def _proven(before: TreePolicy, after: TreePolicy, origin: np.ndarray, tr) -> li
 def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_growth, base):
     """One realise step: the new tree, its origin map and the change records."""
     order = sorted(flagged)
-    boxes = _Boxes(tree, order)
+    boxes = LeafBoxes(tree, order)
     realizer = Realizer(tree, bound, split_moving=split_moving, find=find)
     roots = realizer.run(order, [tuple(flagged[leaf]) for leaf in order], boxes.lo, boxes.hi)
     if realizer.failures:
@@ -528,7 +503,12 @@ def _as_json(p, old: int, schema):
     def walk(q):
         if isinstance(q, tuple):
             f, t, left, right = q
-            return {"feature": features[f], "threshold": t, "left": walk(left), "right": walk(right)}
+            return {
+                "feature": features[f],
+                "threshold": t,
+                "left": walk(left),
+                "right": walk(right),
+            }
         return actions[old if q == KEEP else q]
 
     return walk(p)

@@ -14,8 +14,9 @@ from fractions import Fraction
 import numpy as np
 
 from .. import _float32
-from ..verify import lang as E
-from ..verify._intervals import UNKNOWN, Program
+from ..verify import lang
+from ..verify.engine import UNKNOWN, Program
+from ..verify.lang import MIRROR as _FLIP
 
 #: A count or moving term over more cells than this is not split on.
 MAX_ATOM_CELLS = 8
@@ -24,40 +25,9 @@ MAX_CHAIN_CELLS = 32
 
 
 def _linear(ir):
-    """``(coefficients by feature, constant)`` of a linear IR term, or None."""
-    match ir:
-        case E.Const(value=v):
-            return {}, v
-        case E.Var(index=i):
-            return {i: Fraction(1)}, Fraction(0)
-        case E.Add(terms=terms):
-            coef, const = {}, Fraction(0)
-            for t in terms:
-                sub = _linear(t)
-                if sub is None:
-                    return None
-                for k, v in sub[0].items():
-                    coef[k] = coef.get(k, 0) + v
-                const += sub[1]
-            return coef, const
-        case E.Mul(left=left, right=right):
-            a, b = _linear(left), _linear(right)
-            if a is None or b is None:
-                return None
-            if not a[0]:
-                a, b = b, a
-            if b[0]:
-                return None
-            return {k: v * b[1] for k, v in a[0].items()}, a[1] * b[1]
-        case E.Div(left=left, divisor=d):
-            a = _linear(left)
-            if a is None:
-                return None
-            return {k: v / d for k, v in a[0].items()}, a[1] / d
-    return None
-
-
-_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+    """``(coefficients by feature, constant)`` of a linear IR term without moving(), or None."""
+    form = lang.linear_form(ir)
+    return None if form is None or form.moving else (form.coeffs, form.const)
 
 
 def _thresholds(schema, f: int, b: Fraction, op: str) -> list[float]:
@@ -105,7 +75,7 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
 
     def cmp(c):
         for side, other, op in ((c.left, c.right, c.op), (c.right, c.left, _FLIP[c.op])):
-            if isinstance(side, E.Abs):
+            if isinstance(side, lang.Abs):
                 lin, k = _linear(side.operand), _linear(other)
                 if lin is not None and k is not None and len(lin[0]) == 1 and not k[0]:
                     # |y| op c: y op c, and y (flipped op) -c.
@@ -113,8 +83,8 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
                     bound(f, a, lin[1], op, k[1])
                     bound(f, a, lin[1], _FLIP[op], -k[1])
                 return
-        if isinstance(c.left, E.Moving) or isinstance(c.right, E.Moving):
-            mov = c.left if isinstance(c.left, E.Moving) else c.right
+        if isinstance(c.left, lang.Moving) or isinstance(c.right, lang.Moving):
+            mov = c.left if isinstance(c.left, lang.Moving) else c.right
             cells = [v for chain in mov.chains for v in chain]
             if len(cells) <= MAX_ATOM_CELLS:
                 out.extend((v, 0.5) for v in cells)
@@ -137,12 +107,12 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
 
     def walk(n):
         match n:
-            case E.Cmp():
+            case lang.Cmp():
                 cmp(n)
-            case E.And(values=vs) | E.Or(values=vs):
+            case lang.And(values=vs) | lang.Or(values=vs):
                 for v in vs:
                     walk(v)
-            case E.Not(operand=o):
+            case lang.Not(operand=o):
                 walk(o)
 
     walk(ir)
@@ -210,18 +180,18 @@ def _moving_chains(ir) -> np.ndarray:
 
     def walk(n):
         match n:
-            case E.Moving(chains=chains):
+            case lang.Moving(chains=chains):
                 out.extend(chains)
-            case E.Cmp(left=left, right=right):
+            case lang.Cmp(left=left, right=right):
                 walk(left)
                 walk(right)
-            case E.And(values=vs) | E.Or(values=vs):
+            case lang.And(values=vs) | lang.Or(values=vs):
                 for v in vs:
                     walk(v)
-            case E.Add(terms=terms):
+            case lang.Add(terms=terms):
                 for v in terms:
                     walk(v)
-            case E.Not(operand=o) | E.Abs(operand=o):
+            case lang.Not(operand=o) | lang.Abs(operand=o):
                 walk(o)
 
     walk(ir)

@@ -47,9 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..verify import lang as E
-from ..verify._engine import domain_bounds
-from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
+from ..verify import lang
+from ..verify.engine import SAT, UNKNOWN, UNSAT, Program, domain_bounds
 from ._points import (
     _chain_splits,
     _first_splits,
@@ -97,9 +96,9 @@ class Rules:
         grow the tree.
         """
         c = self.bound.condition
-        if self.spec._assume is not None and isinstance(c, E.And) and len(c.values) == 2:
+        if self.spec._assume is not None and isinstance(c, lang.And) and len(c.values) == 2:
             return c.values[0], c.values[1]
-        return E.TRUE, c
+        return lang.TRUE, c
 
     @property
     def forbidden(self) -> frozenset:
@@ -134,7 +133,7 @@ class _Table:
 
     @classmethod
     def of(cls, ir, schema, dlo, dhi):
-        used = sorted(E.variables(ir))
+        used = sorted(lang.variables(ir))
         if len(used) != 1 or schema.features[used[0]].kind == "real":
             return None
         f = used[0]
@@ -143,7 +142,7 @@ class _Table:
             return None
         X = np.repeat(dlo[None].astype(np.float32), high - low + 1, axis=0)
         X[:, f] = np.arange(low, high + 1, dtype=np.float32)
-        return cls(f, low, E.evaluate_batch(ir, X).astype(np.int64))
+        return cls(f, low, lang.evaluate_batch(ir, X).astype(np.int64))
 
     def status(self, LO, HI) -> np.ndarray:
         a = LO[:, self.feature].astype(np.int64) - self.low
@@ -179,7 +178,7 @@ class _LinearCmp:
     def of(cls, ir, schema):
         from ._points import _linear
 
-        if not isinstance(ir, E.Cmp) or ir.op not in ("<", "<=", ">", ">="):
+        if not isinstance(ir, lang.Cmp) or ir.op not in ("<", "<=", ">", ">="):
             return None
         a, b = _linear(ir.left), _linear(ir.right)
         if a is None or b is None:
@@ -264,7 +263,7 @@ def _unique_rows(key: np.ndarray):
 
 
 def _and(*values):
-    return E.And(tuple(v for v in values if v != E.TRUE)) if len(values) > 1 else values[0]
+    return lang.And(tuple(v for v in values if v != lang.TRUE)) if len(values) > 1 else values[0]
 
 
 class Realizer:
@@ -295,17 +294,19 @@ class Realizer:
         self.cond = []
         for s in specs:
             assume, core = s.parts
-            self.cond.append((s.program(s.condition, sc), s.program(_and(assume, E.Not(core)), sc)))
+            self.cond.append(
+                (s.program(s.condition, sc), s.program(_and(assume, lang.Not(core)), sc))
+            )
         # Guards on their own (under the condition they would be more precise, but the
         # conjunction's expansion costs several times more per part); the uncovered-state
         # check is exact under the condition all the same.
         self.guards = {}
         for i, s in enumerate(specs):
             for r, rule in enumerate(s.rules):
-                if rule.guard != E.TRUE:
+                if rule.guard != lang.TRUE:
                     self.guards[(i, r)] = (
                         s.program(rule.guard, sc),
-                        s.program(E.Not(rule.guard), sc),
+                        s.program(lang.Not(rule.guard), sc),
                         s.split_points(rule.guard, sc),
                         _moving_chains(rule.guard),
                     )
@@ -721,7 +722,7 @@ class Realizer:
                 unknown = np.flatnonzero(st == UNKNOWN)
                 if unknown.size:
                     guard_ir = self.specs[s].rules[r].guard
-                    value[unknown] = E.evaluate_batch(guard_ir, X32[test[unknown]])
+                    value[unknown] = lang.evaluate_batch(guard_ir, X32[test[unknown]])
                 holds[test] = value
             pick[on & holds, s] = r
         pick = np.where((pick < 0) & (last >= 0), last, pick)
@@ -759,7 +760,7 @@ class Realizer:
         """A state of ``n`` where spec ``s`` holds and none of its possible rules' guards do."""
         for s, rules in checks:
             spec = self.specs[s]
-            ir = E.And((spec.condition, *(E.Not(spec.rules[r].guard) for r in rules)))
+            ir = lang.And((spec.condition, *(lang.Not(spec.rules[r].guard) for r in rules)))
             st, x = self.find(ir, n.lo, n.hi)
             if st == SAT:
                 self.failures.append(
@@ -786,12 +787,12 @@ class Realizer:
                     covers.append(combo)
         names = self.schema.action_names
         for combo in covers:
-            ir = E.And(tuple(specs[s].condition for s in combo))
+            ir = lang.And(tuple(specs[s].condition for s in combo))
             st, x = self.find(ir, n.lo, n.hi)
             if st != SAT:
                 continue
             x32 = x.astype(np.float32)
-            holding = [s for s in active if E.evaluate(specs[s].condition, x32)]
+            holding = [s for s in active if lang.evaluate(specs[s].condition, x32)]
             forbidders = {
                 names[a]: [specs[s].name for s in holding if a in specs[s].forbidden]
                 for a in range(self.n_actions)
