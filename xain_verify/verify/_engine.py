@@ -413,3 +413,34 @@ def _undecided(tree, leaf, reason: str) -> Undecided:
     return Undecided(
         leaf=leaf, action=tree.schema.action_names[int(tree.action[leaf])], reason=reason
     )
+
+
+def find_state(condition, schema, lo, hi, *, timeout: float | None = None):
+    """A float32 state of the box ``lo..hi`` (within the domain) where ``condition`` holds.
+
+    Decided like a leaf query: intervals with case splits first, then z3 over
+    float32 values. Returns ``("sat", state)``, ``("unsat", None)`` or
+    ``("unknown", reason)``; a state is checked exactly before it is returned.
+    """
+    status, W, _ = Program(condition, schema).decide_split(lo[None], hi[None])
+    if status[0] == SAT:
+        x = W[0].astype(np.float32)
+        if _holds(condition, x[None])[0]:
+            return "sat", x
+    elif status[0] == UNSAT:
+        return "unsat", None
+    from ._smt import Session  # z3 loads only when a query needs it (start-up time)
+
+    dlo, dhi = domain_bounds(schema)
+    session = Session(
+        schema=schema,
+        condition=condition,
+        features=lang.variables(condition),
+        domain_lo=dlo,
+        domain_hi=dhi,
+        timeout_ms=_timeout_ms(timeout),
+    )
+    result, info = _solve(session, condition, -1, lo, hi, True, timeout)
+    if result == "sat":
+        return "sat", np.asarray(info, dtype=np.float32)
+    return result, info
