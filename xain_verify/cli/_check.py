@@ -82,6 +82,14 @@ def register(sub) -> None:
         action="store_true",
         help="send every leaf query to z3 (no interval reasoning); for cross-checking",
     )
+    add_cross_check_option(p)
+    p.add_argument(
+        "--emit-smt2",
+        type=Path,
+        metavar="DIR",
+        help="write a standalone SMT-LIB2 file per (tree, spec, leaf) not trivially decided "
+        "into DIR (new or empty), for any SMT solver to re-decide",
+    )
     p.set_defaults(func=_check)
 
     v = sub.add_parser(
@@ -119,7 +127,20 @@ def register(sub) -> None:
         metavar="S",
         help="z3 timeout per leaf query in seconds (default 10)",
     )
+    add_cross_check_option(v)
     v.set_defaults(func=_verify_certificate)
+
+
+def add_cross_check_option(p) -> None:
+    from ..verify._crosscheck import SOLVERS
+
+    p.add_argument(
+        "--cross-check",
+        choices=SOLVERS,
+        metavar="SOLVER",
+        help="re-decide every leaf with a second solver (cvc5, from `xain-verify[cvc5]`); "
+        "a disagreement or an undecided query exits 3 and certifies nothing",
+    )
 
 
 def _shown(text: str) -> int | None:
@@ -175,6 +196,14 @@ def _check(args) -> ExitCode:
         args.certificate = check_output_path(
             args.certificate, inputs=others, option="--certificate"
         )
+    if args.cross_check is not None:
+        from ..verify._crosscheck import solver_version
+
+        solver_version(args.cross_check)  # not installed: exit 2 before any work
+    if args.emit_smt2 is not None:
+        from ..verify._smtlib import prepare_folder
+
+        args.emit_smt2 = prepare_folder(args.emit_smt2)
     trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
     try:
         report = check(
@@ -190,7 +219,21 @@ def _check(args) -> ExitCode:
     except ParameterError as exc:
         raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
 
+    crossed = None
+    if args.cross_check is not None:
+        from ..verify._crosscheck import cross_check
+
+        crossed = cross_check(report, solver=args.cross_check, timeout=args.timeout)
+    if args.emit_smt2 is not None:
+        from ..verify._smtlib import emit
+
+        files = emit(report, args.emit_smt2)
+        print(
+            f"xain-verify check: {len(files)} SMT-LIB2 file(s) in {args.emit_smt2}", file=sys.stderr
+        )
     summary = to_text(report, max_shown=args.show, grids=args.grid)
+    if crossed is not None:
+        summary += crossed.summary() + "\n"
     if args.output is None:
         sys.stdout.write(summary if args.format == "text" else _formats()[args.format](report))
     else:
@@ -201,12 +244,17 @@ def _check(args) -> ExitCode:
             atomic_write_text(args.output, text)
         if args.format != "text":
             print(summary, end="", file=sys.stderr)
+    if crossed is not None and not crossed.agreed and args.format != "text":
+        print(crossed.summary(), file=sys.stderr)
+    agreed = crossed is None or crossed.agreed
     if args.certificate is not None:
-        if report.verdict == "certified":
-            atomic_write_text(args.certificate, json.dumps(certificate(report), indent=1) + "\n")
+        if report.verdict == "certified" and agreed:
+            doc = certificate(report, cross_check=crossed)
+            atomic_write_text(args.certificate, json.dumps(doc, indent=1) + "\n")
         else:
-            print(f"xain-verify check: no certificate written ({report.verdict})", file=sys.stderr)
-    return report.exit_code
+            why = report.verdict if agreed else "the cross-check failed"
+            print(f"xain-verify check: no certificate written ({why})", file=sys.stderr)
+    return report.exit_code if agreed else ExitCode.UNDECIDED
 
 
 def _verify_certificate(args) -> ExitCode:
@@ -220,6 +268,7 @@ def _verify_certificate(args) -> ExitCode:
         strict=args.strict,
         timeout=args.timeout,
         schema=args.schema,
+        cross_check=args.cross_check,
     )
     for w in result.warnings:
         print(printable(f"xain-verify verify-certificate: warning: {w}"), file=sys.stderr)
@@ -227,10 +276,14 @@ def _verify_certificate(args) -> ExitCode:
         print(printable(f"changed: {c}"))
     if result.report is not None:
         sys.stdout.write(to_text(result.report, max_shown=5))
+    if result.cross_check is not None:
+        print(result.cross_check.summary())
     if result.verified:
         what = "verified: the tree, spec files and parameters match and every spec still holds"
     elif result.changes:
         what = f"NOT verified: {len(result.changes)} change(s) since certification"
+    elif result.cross_check is not None and not result.cross_check.agreed:
+        what = f"NOT verified: the {result.cross_check.solver} cross-check failed"
     else:
         what = f"NOT verified: the check is now {result.report.verdict}"
     print(printable(f"certificate {args.cert}: {what} (exit {int(result.exit_code)})"))

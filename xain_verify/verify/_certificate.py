@@ -34,15 +34,25 @@ CERTIFICATE_VERSION = 2
 MAX_CERTIFICATE_BYTES = 16 * 2**20
 
 
-def certificate(report: Report) -> dict:
+def certificate(report: Report, *, cross_check=None) -> dict:
     """The certificate document; only for a report whose every spec is certified.
 
     Each spec records ``non_vacuous``: true when its condition was shown
     satisfiable over the schema's domain with a non-empty forbidden set (so the
     certificate says something), null when that check was undecided.
+    ``solvers`` lists the solvers that decided or re-decided the leaves, with
+    their versions: z3 (with the interval engine), and the second solver of a
+    passed :func:`~xain_verify.verify._crosscheck.cross_check`, which must agree.
     """
     if report.verdict != "certified":
         raise ValueError("a certificate needs every spec certified")
+    if cross_check is not None and not cross_check.agreed:
+        raise ValueError("a certificate needs the cross-check to agree on every leaf")
+    solvers = [{"name": "z3", "version": versions()["z3"], "role": "decided"}]
+    if cross_check is not None:
+        solvers.append(
+            {**cross_check.to_dict(), "name": cross_check.solver, "role": "re-decided every leaf"}
+        )
     return {
         "format": CERTIFICATE_FORMAT,
         "format_version": CERTIFICATE_VERSION,
@@ -51,6 +61,7 @@ def certificate(report: Report) -> dict:
         "forbidden action in a state satisfying the condition",
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "versions": versions(),
+        "solvers": solvers,
         "time_s": report.time_s,
         "trees": [
             {
@@ -165,16 +176,26 @@ class CertificateCheck:
     changes: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     report: Report | None = None
+    cross_check: object = None
 
     @property
     def verified(self) -> bool:
-        return not self.changes and self.report is not None and self.report.verdict == "certified"
+        agreed = self.cross_check is None or self.cross_check.agreed
+        return (
+            agreed
+            and not self.changes
+            and self.report is not None
+            and self.report.verdict == "certified"
+        )
 
     @property
     def exit_code(self) -> ExitCode:
-        """0 when everything matches and still holds, 1 otherwise (3 if the re-check is undecided)."""
+        """0 when everything matches and still holds, 1 otherwise (3 if the re-check is
+        undecided or a cross-check disagrees)."""
         if self.verified:
             return ExitCode.OK
+        if self.cross_check is not None and not self.cross_check.agreed and not self.changes:
+            return ExitCode.UNDECIDED
         if not self.changes and self.report is not None and self.report.verdict == "undecided":
             return ExitCode.UNDECIDED
         return ExitCode.VIOLATED
@@ -188,6 +209,7 @@ def verify_certificate(
     strict: bool = False,
     timeout: float | None = 10.0,
     schema=None,
+    cross_check: str | None = None,
 ) -> CertificateCheck:
     """Re-verify a certificate: same tree, same spec files and parameters, still certified.
 
@@ -210,6 +232,11 @@ def verify_certificate(
         z3 timeout per query for the re-check.
     schema : str or path, optional
         Schema for trees over a schema file that is not shipped.
+    cross_check : {"cvc5"}, optional
+        Re-decide every leaf of the re-check with this second solver
+        (:attr:`CertificateCheck.cross_check`); a disagreement fails (exit 3).
+        A different version than the certificate records is a warning (a
+        change with ``strict``).
 
     Raises
     ------
@@ -223,6 +250,10 @@ def verify_certificate(
     from ._spec import available_specs, load_spec
     from ._spec import specs_dir as shipped_dir
 
+    if cross_check is not None:
+        from ._crosscheck import solver_version
+
+        solver_version(cross_check)  # not installed: InputError before any work
     doc = load_certificate(cert)
     out = CertificateCheck()
     entries = doc["trees"]
@@ -257,6 +288,13 @@ def verify_certificate(
         was = doc["versions"].get(key)
         if was != now[key]:
             note = f"{key} version {now[key]}, certified with {was}"
+            (out.changes if strict else out.warnings).append(note)
+    if cross_check is not None:
+        recorded = {s.get("name"): s.get("version") for s in doc.get("solvers") or []
+                    if isinstance(s, dict)}  # fmt: skip
+        now_v = solver_version(cross_check)
+        if cross_check in recorded and recorded[cross_check] != now_v:
+            note = f"{cross_check} version {now_v}, cross-checked with {recorded[cross_check]}"
             (out.changes if strict else out.warnings).append(note)
     shipped = set(available_specs())
     for i, entry, loaded, tree_path in pairs:
@@ -304,6 +342,10 @@ def verify_certificate(
             out.report = report if out.report is None else _merge(out.report, report)
     if out.changes:
         out.report = None
+    elif cross_check is not None and out.report is not None:
+        from ._crosscheck import cross_check as run_cross_check
+
+        out.cross_check = run_cross_check(out.report, solver=cross_check, timeout=timeout)
     return out
 
 

@@ -1,0 +1,382 @@
+"""A second solver re-decides every leaf of a check: ``check --cross-check cvc5``.
+
+A report's verdicts rest on z3 for some leaves and on the interval engine for
+most. :func:`cross_check` re-decides all of them with cvc5, from the SMT-LIB2
+encoding of :mod:`._smtlib` (written from the node arrays and the spec's IR,
+with float32 states as IEEE floating-point constants: nothing of the engine's
+boxes, intervals or float32 rounding is reused):
+
+* **UNSAT claims** (every leaf the report does not list as violating or
+  undecided: certified by intervals or z3, an allowed action, an unreachable
+  box): one query per (tree, spec), the disjunction of those leaves' queries.
+  A disjunction is UNSAT iff each of its leaves is, so cvc5 answering UNSAT
+  re-decides every one of them; a SAT answer names a leaf (the one cvc5's
+  model reaches), which is a disagreement, and that leaf is left out and the
+  query asked again to find the others (up to :data:`MAX_DISAGREEMENTS`).
+* **SAT claims** (violating leaves): per leaf, cvc5 searches a model of its
+  own (``check-sat-assuming``); and the engine's witness is evaluated on the
+  leaf's SMT-LIB2 text by :func:`._smtlib.evaluate`, a rational evaluator that
+  shares no code with ``lang``.
+
+Any disagreement, or a cvc5 ``unknown`` (timeout), makes the cross-check fail:
+:attr:`CrossCheck.exit_code` is 3 and nothing is certified.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import InputError
+from . import _smtlib
+
+__all__ = ["SOLVERS", "CrossCheck", "Disagreement", "cross_check", "solver_version"]
+
+#: Second solvers ``--cross-check`` accepts.
+SOLVERS = ("cvc5",)
+#: Disagreements listed per (tree, spec) before the search for more stops.
+MAX_DISAGREEMENTS = 20
+
+
+@dataclass
+class Disagreement:
+    """A leaf on which xain-verify and the second solver answer differently."""
+
+    tree: str
+    spec: str
+    leaf: int
+    engine: str  # what the report says, e.g. "unsat (certified)" or "sat (witness ...)"
+    solver: str  # what the second solver says
+
+    def __str__(self) -> str:
+        return (
+            f"{self.tree}: spec {self.spec!r}, leaf {self.leaf}: "
+            f"xain-verify says {self.engine}, cvc5 says {self.solver}"
+        )
+
+
+@dataclass
+class CrossCheck:
+    """The outcome of :func:`cross_check`.
+
+    Attributes
+    ----------
+    solver, version : str
+        The second solver and its version.
+    leaves : int
+        Leaf verdicts re-decided (every leaf of every (tree, spec)).
+    witnesses : int
+        Witnesses evaluated by the independent rational evaluator.
+    disagreements : list of Disagreement
+    unknown : list of str
+        Queries the second solver did not decide (a timeout): nothing certified.
+    time_s : float
+    """
+
+    solver: str
+    version: str
+    leaves: int = 0
+    witnesses: int = 0
+    disagreements: list = field(default_factory=list)
+    unknown: list = field(default_factory=list)
+    time_s: float = 0.0
+
+    @property
+    def agreed(self) -> bool:
+        return not self.disagreements and not self.unknown
+
+    @property
+    def exit_code(self) -> int:
+        """0 when the second solver agrees on every leaf, else 3 (nothing certified)."""
+        return 0 if self.agreed else 3
+
+    def summary(self) -> str:
+        if self.agreed:
+            return (
+                f"cross-check: {self.solver} {self.version} agrees on all {self.leaves:,} leaf "
+                f"verdicts ({self.witnesses:,} witnesses evaluated independently) "
+                f"in {self.time_s:.2f} s"
+            )
+        lines = [str(d) for d in self.disagreements]
+        lines += [f"{self.solver} undecided: {u}" for u in self.unknown]
+        lines.append(
+            f"cross-check FAILED: {len(self.disagreements)} disagreement(s), "
+            f"{len(self.unknown)} undecided query(ies); nothing certified"
+        )
+        return "\n".join(f"cross-check: {line}" for line in lines[:-1]) + "\n" + lines[-1]
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.solver,
+            "version": self.version,
+            "agreed": self.agreed,
+            "leaves": self.leaves,
+            "witnesses": self.witnesses,
+        }
+
+
+def _cvc5():
+    try:
+        import cvc5
+    except ImportError:
+        raise InputError(
+            "the cvc5 solver is not installed",
+            where="--cross-check cvc5",
+            fix="install `xain-verify[cvc5]` (pip install 'xain-verify[cvc5]')",
+        ) from None
+    return cvc5
+
+
+def solver_version(solver: str = "cvc5") -> str:
+    """The installed version of a second solver (InputError if it is not installed)."""
+    _check_solver(solver)
+    return _cvc5().__version__
+
+
+def _check_solver(solver: str) -> None:
+    if solver not in SOLVERS:
+        raise InputError(
+            f"unknown solver {solver!r}",
+            where=f"--cross-check {solver}",
+            fix=f"choose one of: {', '.join(SOLVERS)}",
+        )
+
+
+class _Script:
+    """One cvc5 solver fed SMT-LIB2 text, command by command (as a file would be)."""
+
+    def __init__(self, timeout: float | None) -> None:
+        cvc5 = _cvc5()
+        self._cvc5 = cvc5
+        self._tm = cvc5.TermManager()
+        self.solver = cvc5.Solver(self._tm)
+        self.symbols = cvc5.SymbolManager(self._tm)
+        opts = [
+            "(set-option :incremental true)",
+            "(set-option :produce-models true)",
+            "(set-logic ALL)",
+        ]
+        if timeout is not None:
+            opts.append(f"(set-option :tlimit-per {max(1, round(timeout * 1000))})")
+        self.run("\n".join(opts))
+
+    def run(self, text: str) -> str:
+        parser = self._cvc5.InputParser(self.solver, self.symbols)
+        parser.setStringInput(self._cvc5.InputLanguage.SMT_LIB_2_6, text, "cross-check")
+        out = []
+        while True:
+            cmd = parser.nextCommand()
+            if cmd.isNull():
+                break
+            out.append(cmd.invoke(self.solver, self.symbols))
+        return "".join(out)
+
+    def check(self, text: str) -> str:
+        """Run ``text`` ending in a check; ``"sat"``, ``"unsat"`` or ``"unknown"``."""
+        answer = self.run(text).strip().split("\n")[-1].strip()
+        if answer.startswith("unknown"):
+            return "unknown"
+        if answer not in ("sat", "unsat"):
+            raise RuntimeError(f"cvc5 answered {answer!r}")
+        return answer
+
+    def values(self, names: list[str]) -> dict:
+        """``get-value`` of constants/definitions, as parsed s-expressions."""
+        if not names:
+            return {}
+        (pairs,) = _smtlib.parse(self.run(f"(get-value ({' '.join(names)}))"))
+        return {name: value for name, value in pairs}
+
+
+def _state(script: _Script, features, dlo: np.ndarray) -> np.ndarray:
+    """A model as a state, float64 (features not declared: the domain's low end)."""
+    x = dlo.astype(np.float64).copy()
+    for name, v in script.values([f"x{i}" for i in features]).items():
+        x[int(name[1:])] = float(_smtlib._eval(v, {}, {}))
+    return x
+
+
+def cross_check(report, *, solver: str = "cvc5", timeout: float | None = 10.0) -> CrossCheck:
+    """Re-decide every leaf verdict of ``report`` with a second solver.
+
+    Parameters
+    ----------
+    report : Report
+        A report of :func:`xain_verify.verify.check` (its trees attached).
+    solver : {"cvc5"}
+    timeout : float or None, default=10.0
+        Per-query time limit in seconds; a query not decided in time is
+        recorded in :attr:`CrossCheck.unknown` (the cross-check fails).
+
+    Returns
+    -------
+    CrossCheck
+
+    Raises
+    ------
+    InputError
+        An unknown solver, or cvc5 not installed (``xain-verify[cvc5]``).
+    """
+    from ._engine import domain_bounds
+
+    _check_solver(solver)
+    out = CrossCheck(solver=solver, version=solver_version(solver))
+    t0 = time.perf_counter()
+    for t in report.trees:
+        tree = t.tree
+        if tree is None:
+            raise ValueError("the report has no trees attached (a report read back from JSON)")
+        name = t.path or "tree"
+        dlo, _ = domain_bounds(tree.schema)
+        for r in t.results:
+            _Spec(out, tree, name, bound_spec(tree, r), r, dlo, timeout).run()
+    out.time_s = time.perf_counter() - t0
+    return out
+
+
+#: Leaves the relaxed (real-valued) query finds SAT that are re-asked over float32
+#: values before the cross-check gives up (undecided) on a (tree, spec).
+MAX_EXACT = 200
+
+
+class _Spec:
+    """The cross-check of one (tree, spec) result."""
+
+    def __init__(self, out, tree, name, bound, result, dlo, timeout) -> None:
+        self.out, self.tree, self.name, self.bound, self.r = out, tree, name, bound, result
+        self.dlo, self.timeout = dlo, timeout
+        self.where = f"spec {result.name!r} on {name}"
+        self.exact = _smtlib.TreeEncoding(tree, bound)
+        self.relaxed = _smtlib.TreeEncoding(tree, bound, relaxed=True)
+        self._scripts: dict = {}
+
+    def script(self, enc) -> _Script:
+        """A solver holding ``enc``'s declarations, domain, condition and leaf queries."""
+        if enc.relaxed not in self._scripts:
+            s = _Script(self.timeout)
+            tree = self.tree
+            lines = [*enc.declarations(), *(f"(assert {d})" for d in enc.domain())]
+            lines.append(f"(assert {enc.condition()})")
+            lines += enc.reach_definitions()
+            for leaf in tree.leaves.tolist():
+                action = enc.forbidden(int(tree.action[leaf]))
+                lines.append(f"(define-fun q{leaf} () Bool (and r{leaf} {action}))")
+            s.run("\n".join(lines))
+            self._scripts[enc.relaxed] = s
+        return self._scripts[enc.relaxed]
+
+    def disagree(self, leaf: int, engine: str, solver: str) -> None:
+        self.out.disagreements.append(Disagreement(self.name, self.r.name, leaf, engine, solver))
+
+    def run(self) -> None:
+        r, tree = self.r, self.tree
+        violating = {v.leaf: v for v in r.violations}
+        undecided = {u.leaf for u in r.undecided}
+        self.sat_claims(r.violations)
+        if r.stopped_at_first:
+            return  # the other leaves were not decided: nothing is claimed UNSAT
+        claimed = [k for k in tree.leaves.tolist() if k not in violating and k not in undecided]
+        self.out.leaves += len(claimed)
+        self.unsat_claims(claimed)
+
+    def sat_claims(self, violations) -> None:
+        """Violating leaves: cvc5 evaluates each engine witness on the leaf's exact
+        (float32) query, all at once (a model is a proof of SAT); the rational
+        evaluator does the same on each leaf's SMT-LIB2 text."""
+        if not violations:
+            return
+        self.out.leaves += len(violations)
+        self.out.witnesses += len(violations)
+        ground = []
+        for v in violations:
+            assertions = self.exact.leaf_assertions(v.leaf)
+            ground.append(self.exact.ground(v.leaf, v.witness, assertions))
+            if not _smtlib.holds([t for _, t in assertions], v.witness):
+                self.disagree(
+                    v.leaf,
+                    f"sat (witness found by {v.found_by})",
+                    "the witness does not satisfy the leaf's query (rational evaluation)",
+                )
+        s = _Script(self.timeout)
+        if s.check("(push 1)\n(assert (and " + " ".join(ground) + "))\n(check-sat)") == "sat":
+            return
+        s.run("(pop 1)")
+        for v, g in zip(violations, ground, strict=True):  # which witnesses fail
+            answer = s.check(f"(push 1)\n(assert {g})\n(check-sat)")
+            s.run("(pop 1)")
+            if answer == "unknown":
+                self.out.unknown.append(f"{self.where}, leaf {v.leaf} (witness evaluation)")
+            elif answer == "unsat":
+                self.disagree(
+                    v.leaf,
+                    f"sat (witness found by {v.found_by})",
+                    "false on the witness (model evaluation)",
+                )
+
+    def unsat_claims(self, claimed: list[int]) -> None:
+        """Leaves certified: one disjunction over the reals (a superset of the float32
+        states, so UNSAT is exact); a leaf it finds SAT is re-asked over float32 values."""
+        remaining = list(claimed)
+        s = self.script(self.relaxed)
+        exact_asked = 0
+        found = 0
+        while remaining:
+            answer = s.check(
+                "(push 1)\n(assert (or " + " ".join(f"q{k}" for k in remaining) + "))\n(check-sat)"
+            )
+            if answer != "sat":
+                s.run("(pop 1)")
+                if answer == "unknown":
+                    self.out.unknown.append(
+                        f"{self.where}: the {len(remaining):,} leaves it certifies"
+                    )
+                return
+            values = s.values([f"q{k}" for k in remaining])
+            s.run("(pop 1)")
+            hits = [int(n[1:]) for n, v in values.items() if v == "true"]
+            leaf = hits[0]
+            exact_asked += 1
+            if exact_asked > MAX_EXACT:
+                self.out.unknown.append(f"{self.where}: more than {MAX_EXACT} leaves to re-ask")
+                return
+            answer, x = self.exact_leaf(leaf)
+            if answer == "unknown":
+                self.out.unknown.append(f"{self.where}, leaf {leaf} (float32 query)")
+            elif answer == "sat":
+                self.disagree(
+                    leaf,
+                    f"unsat ({_how(self.tree, self.bound, leaf)})",
+                    f"sat, state {_brief(self.tree, x)}",
+                )
+                found += 1
+                if found >= MAX_DISAGREEMENTS:
+                    return
+            remaining.remove(leaf)
+
+    def exact_leaf(self, leaf: int):
+        """One leaf over float32 values (the exact encoding): answer and cvc5's state."""
+        s = self.script(self.exact)
+        answer = s.check(f"(check-sat-assuming (q{leaf}))")
+        x = _state(s, self.exact.features, self.dlo) if answer == "sat" else None
+        return answer, x
+
+
+def bound_spec(tree, result):
+    """The bound spec a report's spec result was checked with (reloaded from its file)."""
+    from ._spec import load_spec
+
+    return load_spec(result.path, params=result.parameters).bind(tree.schema)
+
+
+def _how(tree, bound, leaf: int) -> str:
+    if int(tree.action[leaf]) not in bound.forbidden:
+        return "its action is allowed"
+    return "certified"
+
+
+def _brief(tree, x: np.ndarray) -> str:
+    names = tree.schema.feature_names
+    nz = [f"{names[i]}={float(np.float32(x[i]))!r}" for i in np.flatnonzero(x)[:12].tolist()]
+    return "{" + ", ".join(nz) + ("" if np.count_nonzero(x) <= 12 else ", ...") + "}"

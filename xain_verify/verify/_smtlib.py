@@ -1,0 +1,643 @@
+"""SMT-LIB2 text of leaf queries, and a rational evaluator for it that shares no code with ``lang``.
+
+The encoding (documented for users in ``specs/README.md``, "SMT-LIB2 export")
+is written from the tree's node arrays and the bound spec's IR, not from the
+engine's leaf boxes, so a solver deciding it re-decides the whole query:
+
+* a **real** feature is a ``(_ FloatingPoint 8 24)`` constant: a state is
+  float32, exactly (no real-valued model to snap);
+* an **int** or **binary** feature is an ``Int``;
+* the **domain**: a real feature lies between ``((_ to_fp 8 24) RNE low)`` and
+  ``((_ to_fp 8 24) RNE high)`` (the solver rounds the schema's ends itself, as
+  an env's cast does); an integral one between its integer ends;
+* a **path step** is scikit-learn's test literally: the float32 value widened
+  to float64, compared with the float64 threshold,
+  ``(fp.leq ((_ to_fp 11 53) RNE x) T)`` on the left, ``fp.gt`` on the right
+  (``T`` a bit-exact float64 literal); on integral features ``(<= (to_real x) t)``
+  with ``t`` the threshold's exact rational (an integer is exact in float32);
+* the **condition** (the spec's ``assume`` conjoined) is exact arithmetic over
+  the reals: a float32 feature reads as ``(fp.to_real x)``, an integral one as
+  ``(to_real x)``; ``moving`` is a sum of ``(ite (= a b) 0.0 1.0)``;
+* the **forbidden action**: ``action`` is the leaf's action index, asserted to
+  be one of the forbidden indices.
+
+The engine decides the same question with float32 boxes over the reals
+(``x <= floor32(t)``, ``x >= next float32``); the two encodings agree on every
+float32 state, which is what the cross-check (:mod:`._crosscheck`) and the
+differential tests confirm.
+
+:func:`evaluate` reads such a text back (a small s-expression reader) and
+evaluates its assertions on a state with Python's :class:`~fractions.Fraction`
+(IEEE rounding written out here, independently of :mod:`xain_verify._float32`):
+every reported witness is checked against its leaf's text this way.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+import re
+import struct
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InputError
+from . import lang as E
+
+__all__ = ["TreeEncoding", "emit", "evaluate", "holds", "leaf_query", "parse", "prepare_folder"]
+
+FLOAT32 = "(_ FloatingPoint 8 24)"
+
+
+# ----------------------------------------------------------------------------- writing
+
+
+def real(q) -> str:
+    """An exact SMT-LIB2 real literal of a rational (or of a finite float)."""
+    q = Fraction(q)
+    body = f"{abs(q.numerator)}.0" if q.denominator == 1 else (
+        f"(/ {abs(q.numerator)}.0 {q.denominator}.0)"
+    )  # fmt: skip
+    return f"(- {body})" if q < 0 else body
+
+
+def fp64(t: float) -> str:
+    """The bit-exact float64 literal of ``t`` (``(fp sign exponent significand)``)."""
+    (bits,) = struct.unpack(">Q", struct.pack(">d", float(t)))
+    s = f"{bits:064b}"
+    return f"(fp #b{s[0]} #b{s[1:12]} #b{s[12:]})"
+
+
+def fp32(v: float) -> str:
+    """The bit-exact float32 literal of a float32 value ``v``."""
+    (bits,) = struct.unpack(">I", struct.pack(">f", float(v)))
+    if float(np.float32(v)) != float(v):
+        raise ValueError(f"{v!r} is not a float32 value")
+    b = f"{bits:032b}"
+    return f"(fp #b{b[0]} #b{b[1:9]} #b{b[9:]})"
+
+
+def _name(i: int) -> str:
+    return f"x{i}"
+
+
+def _safe(text: str) -> str:
+    """A feature or spec name for a comment: printable ASCII, one line."""
+    return re.sub(r"[^ -~]", "?", str(text))
+
+
+class TreeEncoding:
+    """The SMT-LIB2 pieces of every query on one (tree, bound spec) pair.
+
+    ``features`` are the features declared: those the tree tests and those the
+    condition reads (the others cannot matter to any query).
+    """
+
+    def __init__(self, tree, bound, *, relaxed: bool = False) -> None:
+        self.relaxed = relaxed
+        self.tree = tree
+        self.bound = bound
+        schema = tree.schema
+        self.schema = schema
+        used = set(E.variables(bound.condition))
+        used |= set(int(f) for f in np.unique(tree.feature[~tree.is_leaf]).tolist())
+        self.features = sorted(used)
+        self.kind = {i: schema.features[i].kind for i in self.features}
+        self._condition = None
+        self._hash = None
+        self._domains: dict[int, str] = {}
+
+    # -- pieces
+    def declarations(self, features=None) -> list[str]:
+        names = self.schema.feature_names
+        out = []
+        for i in self.features if features is None else features:
+            sort = "Int" if self.kind[i] != "real" else "Real" if self.relaxed else FLOAT32
+            out.append(f"(declare-const {_name(i)} {sort}) ; {_safe(names[i])}")
+        return out
+
+    def domain(self, features=None) -> list[str]:
+        """The domain constraint of each feature, one term per feature."""
+        return [self._domain_term(i) for i in (self.features if features is None else features)]
+
+    def _domain_term(self, i: int) -> str:
+        if i in self._domains:
+            return self._domains[i]
+        f = self.schema.features[i]
+        x = _name(i)
+        if self.kind[i] == "real":
+            lo = f"((_ to_fp 8 24) RNE {real(float(f.low))})"
+            hi = f"((_ to_fp 8 24) RNE {real(float(f.high))})"
+            if self.relaxed:
+                lo, hi = f"(fp.to_real {lo})", f"(fp.to_real {hi})"
+                term = f"(and (<= {lo} {x}) (<= {x} {hi}))"
+            else:
+                term = f"(and (fp.leq {lo} {x}) (fp.leq {x} {hi}))"
+        else:
+            lo, hi = math.ceil(float(f.low)), math.floor(float(f.high))
+            if self.kind[i] == "binary":
+                lo, hi = max(lo, 0), min(hi, 1)
+            term = f"(and (<= {_int(lo)} {x}) (<= {x} {_int(hi)}))"
+        self._domains[i] = term
+        return term
+
+    def test(self, node: int, left: bool) -> str:
+        """The literal of one path step: the state goes ``left`` (or right) at ``node``."""
+        f = int(self.tree.feature[node])
+        t = float(self.tree.threshold[node])
+        x = _name(f)
+        if self.kind[f] == "real" and not self.relaxed:
+            return f"({'fp.leq' if left else 'fp.gt'} ((_ to_fp 11 53) RNE {x}) {fp64(t)})"
+        if not math.isfinite(t):
+            return "true" if (t > 0) == left else "false"
+        if self.kind[f] == "real":  # a float32 widened to float64 is exact: a rational test
+            return f"({'<=' if left else '>'} {x} {real(t)})"
+        return f"({'<=' if left else '>'} (to_real {x}) {real(t)})"
+
+    def condition(self) -> str:
+        if self._condition is None:
+            self._condition = condition_text(self.bound.condition, self.kind, relaxed=self.relaxed)
+        return self._condition
+
+    def forbidden(self, action: int) -> str:
+        allowed = sorted(int(a) for a in self.bound.forbidden)
+        if not allowed:
+            return "false"
+        return "(or " + " ".join(f"(= {action} {a})" for a in allowed) + ")"
+
+    def _content_hash(self) -> str:
+        if self._hash is None:
+            self._hash = self.tree.content_hash
+        return self._hash
+
+    def header(self, what: str) -> list[str]:
+        spec = self.bound.spec
+        params = ", ".join(f"{k}={v}" for k, v in sorted(spec.parameters.items()))
+        return [
+            f"; xain-verify {what}",
+            f"; tree {self._content_hash()}, schema {_safe(self.schema.name)}",
+            f"; spec {_safe(spec.name)} ({_safe(params) or 'no parameters'})",
+            "; sat iff a float32 state of the domain reaches the leaf, satisfies the",
+            "; condition (with assume) and the leaf's action is forbidden;",
+            "; encoding: xain-verify specs/README.md, 'SMT-LIB2 export'",
+            "(set-logic ALL)",
+        ]
+
+    def leaf_features(self, leaf: int) -> list[int]:
+        """The features one leaf's query reads: its path's and the condition's."""
+        path = {int(self.tree.feature[n]) for n, _ in self.tree.path(leaf)}
+        return sorted(path | set(E.variables(self.bound.condition)))
+
+    def leaf_assertions(self, leaf: int) -> list[tuple[str, str]]:
+        """``(comment, term)`` for each assertion of one leaf's query."""
+        tree = self.tree
+        feats = self.leaf_features(leaf)
+        action = int(tree.action[leaf])
+        out = [("domain", t) for t in self.domain(feats)]
+        out += [(f"path: node {n}", self.test(n, left)) for n, left in tree.path(leaf)]
+        out.append(("condition (with assume)", self.condition()))
+        name = _safe(self.schema.action_names[action])
+        out.append((f"the leaf's action, {action} ({name}), is forbidden", self.forbidden(action)))
+        return out
+
+    def leaf(self, leaf: int, *, status: str | None = None) -> str:
+        """The standalone query of one leaf (a complete SMT-LIB2 script)."""
+        lines = self.header(f"leaf query: leaf {leaf} (action {int(self.tree.action[leaf])})")
+        if status is not None:
+            lines.append(f"(set-info :status {status})")
+        lines += ["(set-option :produce-models true)"]
+        lines += self.declarations(self.leaf_features(leaf))
+        last = None
+        for comment, term in self.leaf_assertions(leaf):
+            if comment != last and not comment.startswith("path"):
+                lines.append(f"; {comment}")
+            elif comment.startswith("path") and not (last or "").startswith("path"):
+                lines.append(f"; path of leaf {leaf}, root first")
+            last = comment
+            lines.append(f"(assert {term})")
+        lines += ["(check-sat)", "(get-model)", "(exit)", ""]
+        return "\n".join(lines)
+
+    def ground(self, leaf: int, state, assertions=None) -> str:
+        """The leaf's query with ``state`` substituted: a ground term a solver evaluates."""
+        lit = {}
+        for i in self.leaf_features(leaf):
+            v = float(state[i])
+            if self.kind[i] != "real":
+                lit[f"x{i}"] = _int(int(v))
+            elif self.relaxed:
+                lit[f"x{i}"] = real(v)
+            else:
+                lit[f"x{i}"] = fp32(v)
+        assertions = self.leaf_assertions(leaf) if assertions is None else assertions
+        body = " ".join(t for _, t in assertions)
+        return re.sub(r"\bx\d+\b", lambda m: lit[m.group(0)], f"(and {body})")
+
+    def reach_definitions(self) -> list[str]:
+        """``r<n>``: the state reaches node ``n`` (parents before children)."""
+        tree = self.tree
+        out = ["(define-fun r0 () Bool true)"]
+        for n in np.flatnonzero(~tree.is_leaf).tolist():
+            for child, left in ((int(tree.left[n]), True), (int(tree.right[n]), False)):
+                out.append(f"(define-fun r{child} () Bool (and r{n} {self.test(n, left)}))")
+        return out
+
+
+def _int(v: int) -> str:
+    return str(v) if v >= 0 else f"(- {-v})"
+
+
+def condition_text(ir, kind: dict, *, relaxed: bool = False) -> str:
+    """The SMT-LIB2 term of a bound condition (``kind``: feature index -> schema kind)."""
+
+    def num(n) -> str:
+        match n:
+            case E.Const(value):
+                return real(value)
+            case E.Var(i):
+                if kind[i] != "real":
+                    return f"(to_real {_name(i)})"
+                return _name(i) if relaxed else f"(fp.to_real {_name(i)})"
+            case E.Add(terms):
+                return "0.0" if not terms else num(terms[0]) if len(terms) == 1 else (
+                    "(+ " + " ".join(num(t) for t in terms) + ")"
+                )  # fmt: skip
+            case E.Mul(a, b):
+                return f"(* {num(a)} {num(b)})"
+            case E.Div(a, divisor):
+                return f"(/ {num(a)} {real(divisor)})"
+            case E.Abs(a):
+                e = num(a)
+                return f"(ite (>= {e} 0.0) {e} (- {e}))"
+            case E.Moving(chains):
+                steps = [
+                    f"(ite (= {_name(a)} {_name(b)}) 0.0 1.0)"
+                    for chain in chains
+                    for a, b in itertools.pairwise(chain)
+                ]
+                return "0.0" if not steps else steps[0] if len(steps) == 1 else (
+                    "(+ " + " ".join(steps) + ")"
+                )  # fmt: skip
+        raise E.unknown_node(n)
+
+    ops = {"<": "<", "<=": "<=", "==": "=", "!=": "distinct", ">": ">", ">=": ">="}
+
+    def boolean(n) -> str:
+        match n:
+            case E.BoolConst(value):
+                return "true" if value else "false"
+            case E.And(values):
+                return "true" if not values else "(and " + " ".join(map(boolean, values)) + ")"
+            case E.Or(values):
+                return "false" if not values else "(or " + " ".join(map(boolean, values)) + ")"
+            case E.Not(a):
+                return f"(not {boolean(a)})"
+            case E.Cmp(op, left, right):
+                return f"({ops[op]} {num(left)} {num(right)})"
+        raise E.unknown_node(n)
+
+    return boolean(ir)
+
+
+def leaf_query(tree, bound, leaf: int, *, status: str | None = None) -> str:
+    """The standalone SMT-LIB2 query of one leaf; ``status`` ("sat"/"unsat") is the
+    engine's answer, recorded as ``(set-info :status ...)``."""
+    return TreeEncoding(tree, bound).leaf(int(leaf), status=status)
+
+
+# ----------------------------------------------------------------------------- reading
+
+_TOKEN = re.compile(r"\s*(?:;[^\n]*\n?\s*)*(\(|\)|\|[^|]*\||[^\s()]+)")
+
+
+def parse(text: str) -> list:
+    """The s-expressions of an SMT-LIB2 script: nested lists of atom strings."""
+    out: list = []
+    stack = [out]
+    pos = 0
+    text = text + "\n"
+    while True:
+        m = _TOKEN.match(text, pos)
+        if m is None:
+            break
+        pos = m.end()
+        tok = m.group(1)
+        if tok == "(":
+            stack.append([])
+        elif tok == ")":
+            if len(stack) == 1:
+                raise ValueError("unbalanced ')'")
+            done = stack.pop()
+            stack[-1].append(done)
+        else:
+            stack[-1].append(tok)
+    if len(stack) != 1:
+        raise ValueError("unbalanced '('")
+    return out
+
+
+def _round(q: Fraction, eb: int, sb: int) -> Fraction | float:
+    """``q`` rounded to the nearest IEEE value with ``eb`` exponent and ``sb`` significand
+    bits (ties to even); infinities as float."""
+    if q == 0:
+        return Fraction(0)
+    emax = 2 ** (eb - 1) - 1
+    emin = 1 - emax
+    a = abs(q)
+    e = a.numerator.bit_length() - a.denominator.bit_length()
+    if Fraction(2) ** e > a:
+        e -= 1
+    e = max(e, emin)
+    ulp = Fraction(2) ** (e - (sb - 1))
+    m = a / ulp
+    k = math.floor(m)
+    if m - k > Fraction(1, 2) or (m - k == Fraction(1, 2) and k % 2):
+        k += 1
+    r = k * ulp
+    if r >= Fraction(2) ** (emax + 1):
+        return math.copysign(math.inf, q)
+    return r if q > 0 else -r
+
+
+def _fp_literal(sign: str, exp: str, sig: str) -> Fraction | float:
+    s, e, m = int(sign[2:], 2), int(exp[2:], 2), int(sig[2:], 2)
+    eb, p = len(exp) - 2, len(sig) - 2
+    bias = 2 ** (eb - 1) - 1
+    if e == 2**eb - 1:
+        return math.nan if m else (-math.inf if s else math.inf)
+    v = Fraction(m, 2**p) * Fraction(2) ** (1 - bias) if e == 0 else (
+        (1 + Fraction(m, 2**p)) * Fraction(2) ** (e - bias)
+    )  # fmt: skip
+    return -v if s else v
+
+
+def _lt(a, b) -> bool:
+    return a < b  # Fractions and float infinities compare exactly
+
+
+def holds(terms, state) -> bool:
+    """Whether every term (an SMT-LIB2 Bool term over ``x<i>``) holds on ``state``.
+
+    The same evaluation as :func:`evaluate` on a script asserting ``terms``;
+    each distinct term text is parsed and compiled once.
+    """
+    values = _Values(np.asarray(state))
+    return all(_compiled(t)(values) is True for t in terms)
+
+
+class _Values(dict):
+    """Feature values of a state, read on first use as exact rationals."""
+
+    def __init__(self, state) -> None:
+        super().__init__()
+        self.state = state
+
+    def __missing__(self, i: int):
+        v = _exact(float(self.state[i]))
+        self[i] = v
+        return v
+
+
+def _exact(v: float):
+    return int(v) if v.is_integer() else Fraction(v)
+
+
+@functools.lru_cache(maxsize=4096)
+def _compiled(term: str):
+    """A term as a closure over a state's values (symbols resolved once, here)."""
+    (e,) = parse(term)
+    return _compile(e)
+
+
+def _compile(e):
+    if isinstance(e, str):
+        if re.fullmatch(r"x\d+", e):
+            i = int(e[1:])
+            return lambda values: values[i]
+        return _Constant(_eval(e, {}, {}))
+    head = e[0]
+    if isinstance(head, list) or head == "fp":
+        if head == "fp":
+            return _Constant(_eval(e, {}, {}))
+        if head[:2] != ["_", "to_fp"] or e[1] != "RNE" or len(e) != 3:
+            raise ValueError(f"unsupported term {e!r}")
+        inner = _compile(e[2])
+        eb, sb = int(head[2]), int(head[3])
+        if isinstance(inner, _Constant):
+            return _Constant(_to_fp(inner.value, eb, sb))
+        return lambda values: _to_fp(inner(values), eb, sb)
+    args = [_compile(a) for a in e[1:]]
+    if head not in _OPS:
+        raise ValueError(f"unsupported function {head!r}")
+    op = _OPS[head]
+    if head != "ite" and all(isinstance(f, _Constant) for f in args):
+        return _Constant(op([f.value for f in args]))
+    if head == "ite":
+        c, x, y = args
+        return lambda values: x(values) if c(values) is True else y(values)
+    return lambda values: op([f(values) for f in args])
+
+
+class _Constant:
+    """A compiled term without variables (folded at compile time)."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value) -> None:
+        self.value = value
+
+    def __call__(self, _values):
+        return self.value
+
+
+def _to_fp(v, eb, sb):
+    return v if isinstance(v, float) else _round(Fraction(v), eb, sb)
+
+
+_OPS = {
+    "and": lambda a: all(v is True for v in a),
+    "or": lambda a: any(v is True for v in a),
+    "not": lambda a: a[0] is False,
+    "ite": None,
+    "=": lambda a: all(x == a[0] for x in a[1:]),
+    "distinct": lambda a: len(set(a)) == len(a),
+    "<": lambda a: a[0] < a[1],
+    "fp.lt": lambda a: a[0] < a[1],
+    "<=": lambda a: a[0] <= a[1],
+    "fp.leq": lambda a: a[0] <= a[1],
+    ">": lambda a: a[0] > a[1],
+    "fp.gt": lambda a: a[0] > a[1],
+    ">=": lambda a: a[0] >= a[1],
+    "fp.geq": lambda a: a[0] >= a[1],
+    "+": sum,
+    "-": lambda a: -a[0] if len(a) == 1 else a[0] - sum(a[1:]),
+    "*": math.prod,
+    "/": lambda a: Fraction(a[0]) / a[1],
+    "to_real": lambda a: a[0],
+    "fp.to_real": lambda a: a[0],
+}
+
+
+def evaluate(text: str, state) -> bool:
+    """Whether every ``assert`` of the SMT-LIB2 script holds on ``state``.
+
+    ``state`` maps each declared ``x<i>`` to a value: feature ``i`` of a float32
+    state (Fractions taken exactly). Supports the subset :class:`TreeEncoding`
+    writes; anything else raises ValueError (never a silent ``True``).
+    """
+    values = {}
+    defs: dict = {}
+    state = np.asarray(state)
+    ok = True
+    for cmd in parse(text):
+        if not isinstance(cmd, list) or not cmd:
+            raise ValueError(f"unexpected top-level {cmd!r}")
+        head = cmd[0]
+        if head == "declare-const":
+            name = cmd[1]
+            if not re.fullmatch(r"x\d+", name):
+                raise ValueError(f"unknown constant {name!r}")
+            values[name] = _exact(float(state[int(name[1:])]))
+        elif head == "define-fun":
+            defs[cmd[1]] = cmd[4]
+        elif head == "assert":
+            ok = ok and _eval(cmd[1], values, defs) is True
+        elif head in ("set-logic", "set-info", "set-option", "check-sat", "get-model", "exit"):
+            continue
+        else:
+            raise ValueError(f"unsupported command {head!r}")
+    return ok
+
+
+def _eval(e, values: dict, defs: dict):
+    if isinstance(e, str):
+        if e == "true":
+            return True
+        if e == "false":
+            return False
+        if e in values:
+            return values[e]
+        if e in defs:
+            v = _eval(defs[e], values, defs)
+            defs[e] = "true" if v is True else "false" if v is False else defs[e]
+            return v
+        if re.fullmatch(r"\d+(\.0)?", e):
+            return int(e.partition(".")[0])
+        if re.fullmatch(r"\d+\.\d+", e):
+            return Fraction(e)
+        raise ValueError(f"unknown symbol {e!r}")
+    head, *args = e
+    if isinstance(head, list):  # ((_ to_fp eb sb) RNE x)
+        if len(head) == 4 and head[:2] == ["_", "to_fp"] and args[0] == "RNE":
+            v = _eval(args[1], values, defs)
+            return v if isinstance(v, float) else _round(Fraction(v), int(head[2]), int(head[3]))
+        raise ValueError(f"unsupported term {e!r}")
+    if head == "fp":
+        return _fp_literal(*args)
+    a = [_eval(x, values, defs) for x in args]
+    match head:
+        case "and":
+            return all(v is True for v in a)
+        case "or":
+            return any(v is True for v in a)
+        case "not":
+            return a[0] is False
+        case "ite":
+            return a[1] if a[0] is True else a[2]
+        case "=":
+            return all(x == a[0] for x in a[1:])
+        case "distinct":
+            return len(set(a)) == len(a)
+        case "<" | "fp.lt":
+            return _lt(a[0], a[1])
+        case "<=" | "fp.leq":
+            return _lt(a[0], a[1]) or a[0] == a[1]
+        case ">" | "fp.gt":
+            return _lt(a[1], a[0])
+        case ">=" | "fp.geq":
+            return _lt(a[1], a[0]) or a[0] == a[1]
+        case "+":
+            return sum(a)
+        case "-":
+            return -a[0] if len(a) == 1 else a[0] - sum(a[1:])
+        case "*":
+            return math.prod(a)
+        case "/":
+            return Fraction(a[0]) / a[1]
+        case "to_real" | "fp.to_real":
+            return a[0]
+    raise ValueError(f"unsupported function {head!r}")
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def prepare_folder(folder) -> Path:
+    """``folder`` made ready for :func:`emit`: created if missing, writable and empty.
+
+    Checked before any work, so a bad folder fails fast (InputError, exit 2) and
+    nothing already there is overwritten.
+    """
+    folder = Path(folder)
+    where = f"--emit-smt2 {folder}"
+    if folder.exists() and not folder.is_dir():
+        raise InputError("exists and is not a folder", path=folder, where=where,
+                         fix="give a new or empty folder")  # fmt: skip
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if any(folder.iterdir()):
+            raise InputError("the folder is not empty", path=folder, where=where,
+                             fix="give a new or empty folder (nothing is overwritten)")  # fmt: skip
+        probe = folder / ".xain-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"cannot write there ({exc.strerror})", path=folder, where=where,
+                         fix="give a folder you can write to") from None  # fmt: skip
+    return folder
+
+
+def emit(report, folder) -> list[Path]:
+    """Write one SMT-LIB2 file per (tree, spec, leaf) not trivially decided.
+
+    A leaf is trivially decided when its action is allowed or its box misses the
+    domain (UNSAT without reasoning); every other leaf gets
+    ``FOLDER/<tree>/<spec>/leaf-<id>.smt2``, its ``:status`` the report's answer
+    (``sat``, ``unsat`` or ``unknown``). ``FOLDER/index.tsv`` lists them. Returns
+    the files written. ``folder`` should come from :func:`prepare_folder`.
+    """
+    from ._crosscheck import bound_spec
+
+    folder = Path(folder)
+    written = []
+    index = ["file\ttree\tspec\tleaf\tstatus"]
+    stems: dict[str, int] = {}
+    for t in report.trees:
+        tree = t.tree
+        stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(t.path or "tree").stem) or "tree"
+        stems[stem] = stems.get(stem, 0) + 1
+        if stems[stem] > 1:
+            stem = f"{stem}-{stems[stem]}"
+        reachable = ~tree.leaf_boxes(domain=True).empty
+        for r in t.results:
+            bound = bound_spec(tree, r)
+            enc = TreeEncoding(tree, bound)
+            sat = {v.leaf for v in r.violations}
+            open_ = {u.leaf for u in r.undecided}
+            forbidden = np.isin(tree.action[tree.leaves], sorted(bound.forbidden))
+            sub = folder / stem / re.sub(r"[^A-Za-z0-9_.-]", "_", r.name)
+            sub.mkdir(parents=True, exist_ok=True)
+            for leaf in tree.leaves[forbidden & reachable].tolist():
+                status = "sat" if leaf in sat else "unknown" if leaf in open_ else "unsat"
+                if r.stopped_at_first and leaf not in sat:
+                    status = "unknown"
+                path = sub / f"leaf-{leaf}.smt2"
+                path.write_text(enc.leaf(leaf, status=status))
+                written.append(path)
+                rel = path.relative_to(folder).as_posix()
+                index.append(f"{rel}\t{_safe(t.path or 'tree')}\t{_safe(r.name)}\t{leaf}\t{status}")
+    (folder / "index.tsv").write_text("\n".join(index) + "\n")
+    return written
