@@ -194,7 +194,7 @@ def _state(script: _Script, features, dlo: np.ndarray) -> np.ndarray:
     """A model as a state, float64 (features not declared: the domain's low end)."""
     x = dlo.astype(np.float64).copy()
     for name, v in script.values([f"x{i}" for i in features]).items():
-        x[int(name[1:])] = float(_smtlib._eval(v, {}, {}))
+        x[int(name[1:])] = float(_smtlib.constant(v))
     return x
 
 

@@ -374,10 +374,6 @@ def _fp_literal(sign: str, exp: str, sig: str) -> Fraction | float:
     return -v if s else v
 
 
-def _lt(a, b) -> bool:
-    return a < b  # Fractions and float infinities compare exactly
-
-
 def holds(terms, state) -> bool:
     """Whether every term (an SMT-LIB2 Bool term over ``x<i>``) holds on ``state``.
 
@@ -409,27 +405,31 @@ def _exact(v: float):
 def _compiled(term: str):
     """A term as a closure over a state's values (symbols resolved once, here)."""
     (e,) = parse(term)
-    return _compile(e)
+    return _compile(e, None)
 
 
-def _compile(e):
+def _compile(e, declared):
+    """A term as a closure over a state's values; ``declared``: the constants allowed
+    (None: any ``x<i>``)."""
     if isinstance(e, str):
-        if re.fullmatch(r"x\d+", e):
+        if re.fullmatch(r"x\d+", e) and (declared is None or e in declared):
             i = int(e[1:])
             return lambda values: values[i]
-        return _Constant(_eval(e, {}, {}))
+        return _Constant(constant(e))
     head = e[0]
     if isinstance(head, list) or head == "fp":
         if head == "fp":
-            return _Constant(_eval(e, {}, {}))
+            if len(e) != 4 or not all(isinstance(b, str) and b.startswith("#b") for b in e[1:]):
+                raise ValueError(f"unsupported term {e!r}")
+            return _Constant(_fp_literal(*e[1:]))
         if head[:2] != ["_", "to_fp"] or e[1] != "RNE" or len(e) != 3:
             raise ValueError(f"unsupported term {e!r}")
-        inner = _compile(e[2])
+        inner = _compile(e[2], declared)
         eb, sb = int(head[2]), int(head[3])
         if isinstance(inner, _Constant):
             return _Constant(_to_fp(inner.value, eb, sb))
         return lambda values: _to_fp(inner(values), eb, sb)
-    args = [_compile(a) for a in e[1:]]
+    args = [_compile(a, declared) for a in e[1:]]
     if head not in _OPS:
         raise ValueError(f"unsupported function {head!r}")
     op = _OPS[head]
@@ -484,92 +484,42 @@ _OPS = {
 def evaluate(text: str, state) -> bool:
     """Whether every ``assert`` of the SMT-LIB2 script holds on ``state``.
 
-    ``state`` maps each declared ``x<i>`` to a value: feature ``i`` of a float32
-    state (Fractions taken exactly). Supports the subset :class:`TreeEncoding`
-    writes; anything else raises ValueError (never a silent ``True``).
+    ``state`` gives each declared ``x<i>`` its value: feature ``i`` of a float32
+    state, taken exactly. Supports the subset :class:`TreeEncoding` writes;
+    anything else raises ValueError (never a silent ``True``).
     """
-    values = {}
-    defs: dict = {}
-    state = np.asarray(state)
-    ok = True
+    declared = set()
+    terms = []
     for cmd in parse(text):
         if not isinstance(cmd, list) or not cmd:
             raise ValueError(f"unexpected top-level {cmd!r}")
         head = cmd[0]
         if head == "declare-const":
-            name = cmd[1]
-            if not re.fullmatch(r"x\d+", name):
-                raise ValueError(f"unknown constant {name!r}")
-            values[name] = _exact(float(state[int(name[1:])]))
-        elif head == "define-fun":
-            defs[cmd[1]] = cmd[4]
+            if not re.fullmatch(r"x\d+", cmd[1]):
+                raise ValueError(f"unknown constant {cmd[1]!r}")
+            declared.add(cmd[1])
         elif head == "assert":
-            ok = ok and _eval(cmd[1], values, defs) is True
-        elif head in ("set-logic", "set-info", "set-option", "check-sat", "get-model", "exit"):
-            continue
-        else:
+            terms.append(cmd[1])
+        elif head not in ("set-logic", "set-info", "set-option", "check-sat", "get-model", "exit"):
             raise ValueError(f"unsupported command {head!r}")
-    return ok
+    values = _Values(np.asarray(state))
+    return all(_compile(t, declared)(values) is True for t in terms)
 
 
-def _eval(e, values: dict, defs: dict):
+def constant(e):
+    """The value of a constant term: a numeral, ``(- c)``, ``(/ a b)``, an ``fp`` literal."""
     if isinstance(e, str):
-        if e == "true":
-            return True
-        if e == "false":
-            return False
-        if e in values:
-            return values[e]
-        if e in defs:
-            v = _eval(defs[e], values, defs)
-            defs[e] = "true" if v is True else "false" if v is False else defs[e]
-            return v
         if re.fullmatch(r"\d+(\.0)?", e):
             return int(e.partition(".")[0])
         if re.fullmatch(r"\d+\.\d+", e):
             return Fraction(e)
+        if e in ("true", "false"):
+            return e == "true"
         raise ValueError(f"unknown symbol {e!r}")
-    head, *args = e
-    if isinstance(head, list):  # ((_ to_fp eb sb) RNE x)
-        if len(head) == 4 and head[:2] == ["_", "to_fp"] and args[0] == "RNE":
-            v = _eval(args[1], values, defs)
-            return v if isinstance(v, float) else _round(Fraction(v), int(head[2]), int(head[3]))
-        raise ValueError(f"unsupported term {e!r}")
-    if head == "fp":
-        return _fp_literal(*args)
-    a = [_eval(x, values, defs) for x in args]
-    match head:
-        case "and":
-            return all(v is True for v in a)
-        case "or":
-            return any(v is True for v in a)
-        case "not":
-            return a[0] is False
-        case "ite":
-            return a[1] if a[0] is True else a[2]
-        case "=":
-            return all(x == a[0] for x in a[1:])
-        case "distinct":
-            return len(set(a)) == len(a)
-        case "<" | "fp.lt":
-            return _lt(a[0], a[1])
-        case "<=" | "fp.leq":
-            return _lt(a[0], a[1]) or a[0] == a[1]
-        case ">" | "fp.gt":
-            return _lt(a[1], a[0])
-        case ">=" | "fp.geq":
-            return _lt(a[1], a[0]) or a[0] == a[1]
-        case "+":
-            return sum(a)
-        case "-":
-            return -a[0] if len(a) == 1 else a[0] - sum(a[1:])
-        case "*":
-            return math.prod(a)
-        case "/":
-            return Fraction(a[0]) / a[1]
-        case "to_real" | "fp.to_real":
-            return a[0]
-    raise ValueError(f"unsupported function {head!r}")
+    f = _compile(e, set())
+    if not isinstance(f, _Constant):
+        raise ValueError(f"not a constant: {e!r}")
+    return f.value
 
 
 # ----------------------------------------------------------------------------- files
