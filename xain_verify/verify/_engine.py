@@ -33,12 +33,14 @@ undecided.
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
 
 from ..exceptions import InternalCheckError
 from . import lang
+from . import _prune
 from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._spec import BoundSpec, Spec, load_spec
@@ -57,10 +59,32 @@ def domain_bounds(schema) -> tuple[np.ndarray, np.ndarray]:
 
     It is :meth:`Schema.observation_bounds`, the bounds of every env's
     ``observation_space``: a real feature spans the float32 casts of its real
-    interval, an integral one its integers.
+    interval, an integral one its integers. Fresh arrays (computed once per
+    schema content: a check asks for them several times).
     """
+    lo, hi = _domain(schema.hash, schema)
+    return lo.copy(), hi.copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _domain(_hash: str, schema):
     lo, hi = schema.observation_bounds()
     return lo.astype(np.float64), hi.astype(np.float64)
+
+
+def _program(condition, schema) -> Program:
+    """The interval program of a condition, built once per check (vacuity, pruning and
+    the leaf pass all read it; a Program is not modified by deciding)."""
+    key = (condition, schema.hash)
+    program = _PROGRAMS.get(key)
+    if program is None:
+        if len(_PROGRAMS) >= 64:
+            _PROGRAMS.clear()
+        program = _PROGRAMS[key] = Program(condition, schema)
+    return program
+
+
+_PROGRAMS: dict = {}
 
 
 class _Boxes:
@@ -97,7 +121,7 @@ def non_vacuous(bound: BoundSpec, *, timeout: float | None = None) -> bool | Non
         return False
     schema = bound.schema
     lo, hi = domain_bounds(schema)
-    status, W, _ = Program(bound.condition, schema).decide_split(lo[None], hi[None])
+    status, W, _ = _program(bound.condition, schema).decide_split(lo[None], hi[None])
     if status[0] == SAT:
         return bool(_holds(bound.condition, W[:1].astype(np.float32))[0])
     if status[0] == UNSAT:
@@ -167,6 +191,20 @@ def check_tree(
     need = None  # the leaves some spec still asks about: only their boxes are needed
     if masks and all(m is not None for m in masks):
         need = tree.leaves[~np.logical_and.reduce([m[tree.leaves] for m in masks])]
+    # Condition-box pruning (_prune): per spec, the leaves the condition's boxes reach
+    # within the domain; only those with a forbidden action are asked (and boxed).
+    dlo, dhi = domain_bounds(tree.schema)
+    domain = _prune.reached(tree, dlo[None], dhi[None])
+    reach = [None] * len(bound)
+    if not solver_only:
+        asked = np.zeros(tree.node_count, dtype=bool)
+        for i, b in enumerate(bound):
+            cboxes = _prune.condition_boxes(_program(b.condition, tree.schema), dlo, dhi)
+            reach[i] = domain if cboxes is None else _prune.reached(tree, *cboxes)
+            ask = reach[i] & np.isin(tree.action, sorted(b.forbidden))
+            asked |= ask if masks[i] is None else ask & ~masks[i]
+        asked &= tree.is_leaf
+        need = np.flatnonzero(asked) if need is None else need[asked[need]]
     boxes = _Boxes(tree, need)
     prep = time.perf_counter() - t0
     results = [
@@ -179,6 +217,8 @@ def check_tree(
             first=first,
             non_vacuous=None if vacuity is None else vacuity[i],
             proven=masks[i],
+            domain=domain,
+            reach=reach[i],
         )
         for i, b in enumerate(bound)
     ]
@@ -207,16 +247,30 @@ def _check_spec(
     first,
     non_vacuous=None,
     proven=None,
+    domain=None,
+    reach=None,
 ):
     t0 = time.perf_counter()
     schema = tree.schema
     leaves = boxes.leaves
-    forbidden = np.isin(tree.action[leaves], np.array(sorted(bound.forbidden), dtype=np.int64))
+    forbidden_ids = np.array(sorted(bound.forbidden), dtype=np.int64)
+    forbidden = np.isin(tree.action[leaves], forbidden_ids)
     # Known UNSAT from an earlier check (a sub-box of a proven leaf, same action): not
-    # asked again. Leaves without a box here are proven for every spec.
+    # asked again. Leaves without a box here are proven, allowed, unreachable, or pruned.
     inherited = np.zeros(leaves.size, dtype=bool) if proven is None else proven[leaves]
     n_inherited = 0 if proven is None else int(proven[tree.leaves].sum())
-    candidates = np.flatnonzero(forbidden & boxes.reachable & ~inherited)
+    # Counts over every leaf: the domain walk decides reachability (boxes.reachable on
+    # the boxed leaves), and the condition's boxes prune (counted as by intervals).
+    every = tree.leaves
+    if domain is None:  # the boxes of every leaf are at hand
+        reach_all, forb_all, inh_all = boxes.reachable, forbidden, inherited
+    else:
+        inh_all = np.zeros(every.size, dtype=bool) if proven is None else proven[every]
+        reach_all = domain[every]
+        forb_all = np.isin(tree.action[every], forbidden_ids)
+    in_cond = np.ones(leaves.size, dtype=bool) if reach is None else reach[leaves]
+    n_pruned = 0 if reach is None else int((forb_all & reach_all & ~inh_all & ~reach[every]).sum())
+    candidates = np.flatnonzero(forbidden & boxes.reachable & ~inherited & in_cond)
     timeout_ms = _timeout_ms(timeout)
     undecided: list[Undecided] = []
     # Witnesses found, replayed together at the end: (leaf positions, states, found by).
@@ -249,7 +303,7 @@ def _check_spec(
         session = new_session(bound.condition, range(schema.n_features))
         to_solver = np.flatnonzero(~inherited)
     else:
-        program = Program(bound.condition, schema)
+        program = _program(bound.condition, schema)
         parts = program.decomposition()
         if parts is not None:
             # Independent parts: intervals for one, small z3 queries for the other.
@@ -257,7 +311,7 @@ def _check_spec(
         status, W, _ = program.decide_split(boxes.lo, boxes.hi, rows=candidates)
         sat = candidates[status == SAT]
         to_solver = candidates[status == UNKNOWN]
-        by_intervals = int(candidates.size - to_solver.size)
+        by_intervals = int(candidates.size - to_solver.size) + n_pruned
         if parts is None:
             if first:
                 sat, W = sat[:1], W[:1]
@@ -292,8 +346,8 @@ def _check_spec(
         source=spec.source,
         parameters=dict(spec.parameters),
         leaves=tree.n_leaves,
-        unreachable=int((~boxes.reachable & ~inherited).sum()),
-        allowed=int((~forbidden & boxes.reachable & ~inherited).sum()),
+        unreachable=int((~reach_all & ~inh_all).sum()),
+        allowed=int((~forb_all & reach_all & ~inh_all).sum()),
         inherited=n_inherited,
         by_intervals=by_intervals,
         z3_queries=sum(s.queries for s in (session, sub) if s is not None),
