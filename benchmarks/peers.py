@@ -53,14 +53,12 @@ from pathlib import Path
 
 import numpy as np
 
+from xain_verify import TreePolicy, _float32
+from xain_verify.verify import check, domain_bounds, load_spec
+from xain_verify.verify._intervals import Program
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import verify as bench  # noqa: E402  (benchmarks/verify.py: trees and the naive loop)
-
-from xain_verify import TreePolicy  # noqa: E402
-from xain_verify import _float32  # noqa: E402
-from xain_verify.verify import check, domain_bounds, load_spec  # noqa: E402
-from xain_verify.verify._intervals import Program  # noqa: E402
+bench = __import__("verify")  # benchmarks/verify.py: its trees and its naive z3 loop
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = [
@@ -101,7 +99,7 @@ def condition_boxes(bound):
             if not (np.all(coef == 1) and (dlo[feats] == 0).all() and (dhi[feats] == 1).all()):
                 return None
             if b <= 0 and a <= 0:
-                for plo, phi in parts:
+                for _, phi in parts:
                     phi[feats] = 0.0
             elif a == 1 and b >= len(feats):
                 split = []

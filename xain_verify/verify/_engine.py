@@ -39,8 +39,7 @@ import time
 import numpy as np
 
 from ..exceptions import InternalCheckError
-from . import lang
-from . import _prune
+from . import _prune, lang
 from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._spec import BoundSpec, Spec, load_spec
