@@ -31,7 +31,7 @@ def planted(monkeypatch):
     def buggy(self, LO, HI, **kw):
         status, W, n = original(self, LO, HI, **kw)
         sat = np.flatnonzero(status == _engine.SAT)
-        if sat.size and LO.shape[0] > 1:
+        if sat.size and kw.get("rows") is not None:
             status = status.copy()
             status[sat[0]] = _engine.UNSAT
             W = W[1:]
@@ -64,7 +64,7 @@ def test_planted_bug_fails_verify_certificate(monkeypatch, tmp_path, capsys):
 
     def buggy(self, LO, HI, **kw):
         status, W, n = original(self, LO, HI, **kw)
-        if LO.shape[0] == 1:  # the vacuity test
+        if kw.get("rows") is None:  # the vacuity test
             return status, W, n
         return np.where(status == _engine.SAT, _engine.UNSAT, status), W[:0], n
 

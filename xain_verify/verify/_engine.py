@@ -193,13 +193,14 @@ def check_tree(
     # Condition-box pruning (_prune): per spec, the leaves the condition's boxes reach
     # within the domain; only those with a forbidden action are asked (and boxed).
     dlo, dhi = domain_bounds(tree.schema)
-    domain = _prune.reached(tree, dlo[None], dhi[None])
+    paths = _prune.path_intervals(tree)
+    domain = _prune.reached(tree, dlo[None], dhi[None], paths=paths)
     reach = [None] * len(bound)
     if not solver_only:
         asked = np.zeros(tree.node_count, dtype=bool)
         for i, b in enumerate(bound):
             cboxes = _prune.condition_boxes(_program(b.condition, tree.schema), dlo, dhi)
-            reach[i] = domain if cboxes is None else _prune.reached(tree, *cboxes)
+            reach[i] = domain if cboxes is None else _prune.reached(tree, *cboxes, paths=paths)
             ask = reach[i] & np.isin(tree.action, sorted(b.forbidden))
             asked |= ask if masks[i] is None else ask & ~masks[i]
         asked &= tree.is_leaf

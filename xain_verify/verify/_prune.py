@@ -61,23 +61,19 @@ def condition_boxes(program, lo: np.ndarray, hi: np.ndarray):
     return LO, HI
 
 
-def reached(tree, LO: np.ndarray, HI: np.ndarray) -> np.ndarray:
-    """Boolean mask over node ids: the nodes some box ``LO[k]..HI[k]`` meets.
+def reached(tree, LO: np.ndarray, HI: np.ndarray, *, paths=None) -> np.ndarray:
+    """Boolean mask over node ids: the nodes whose box meets some box ``LO[k]..HI[k]``.
 
-    The same float32 routing as :meth:`TreePolicy.leaf_boxes`: a box goes left
-    at a node when its low end is ``<= floor32(threshold)`` and right when its
-    high end is ``>=`` the next float32 (on integral features, the integers
-    around them).
+    Exact: at each node the box's interval on the tested feature is intersected
+    with the node's own path interval on it (:func:`path_intervals`), so a
+    branch that contradicts an ancestor is not followed. The float32 routing is
+    :meth:`TreePolicy.leaf_boxes`' (left: ``x <= floor32(t)``; right: ``x >=``
+    the next float32; on integral features, the integers around them).
+    ``paths``: :func:`path_intervals` of the tree, when already computed.
     """
-    integral = np.asarray(tree.schema.integral, dtype=bool)
-    t32 = tree._threshold32.astype(np.float64)
-    above = _float32.next_up(tree._threshold32).astype(np.float64)
-    on_int = integral[tree.feature]
-    t_left = np.where(on_int, np.floor(t32), t32)
-    t_right = np.where(on_int, np.ceil(above), above)
+    t_left, t_right, L, H = path_intervals(tree) if paths is None else paths
     out = np.zeros(tree.node_count, dtype=bool)
-    keep = (LO <= HI).all(1)
-    box = np.flatnonzero(keep)
+    box = np.flatnonzero((LO <= HI).all(1))
     node = np.zeros(box.size, dtype=np.int64)
     is_leaf = tree.is_leaf
     while node.size:
@@ -85,8 +81,38 @@ def reached(tree, LO: np.ndarray, HI: np.ndarray) -> np.ndarray:
         inner = ~is_leaf[node]
         node, box = node[inner], box[inner]
         f = tree.feature[node]
-        go_l = LO[box, f] <= t_left[node]
-        go_r = HI[box, f] >= t_right[node]
+        lo = np.maximum(LO[box, f], L[node])
+        hi = np.minimum(HI[box, f], H[node])
+        go_l = lo <= np.minimum(hi, t_left[node])
+        go_r = np.maximum(lo, t_right[node]) <= hi
         node = np.concatenate([tree.left[node][go_l], tree.right[node][go_r]])
         box = np.concatenate([box[go_l], box[go_r]])
     return out
+
+
+def path_intervals(tree):
+    """Per node: the split points ``(t_left, t_right)`` of its test and the interval
+    ``[L, H]`` its ancestors allow for its tested feature (arrays over node ids)."""
+    integral = np.asarray(tree.schema.integral, dtype=bool)
+    t32 = tree._threshold32.astype(np.float64)
+    above = _float32.next_up(tree._threshold32).astype(np.float64)
+    on_int = integral[tree.feature]
+    t_left = np.where(on_int, np.floor(t32), t32)
+    t_right = np.where(on_int, np.ceil(above), above)
+    L = np.full(tree.node_count, -np.inf)
+    H = np.full(tree.node_count, np.inf)
+    nodes = np.flatnonzero(~tree.is_leaf)
+    f = tree.feature[nodes]
+    child, anc = nodes, tree.parents[nodes]
+    keep = anc >= 0
+    nodes, f, child, anc = nodes[keep], f[keep], child[keep], anc[keep]
+    while nodes.size:
+        same = tree.feature[anc] == f
+        left = tree.left[anc] == child
+        up, down = same & left, same & ~left
+        H[nodes[up]] = np.minimum(H[nodes[up]], t_left[anc[up]])
+        L[nodes[down]] = np.maximum(L[nodes[down]], t_right[anc[down]])
+        child, anc = anc, tree.parents[anc]
+        keep = anc >= 0
+        nodes, f, child, anc = nodes[keep], f[keep], child[keep], anc[keep]
+    return t_left, t_right, L, H
