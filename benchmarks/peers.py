@@ -39,6 +39,10 @@ Trees: the shipped crowdnav and warehouse trees, the 20,143-node scale tree
 of ``benchmarks/verify.py`` and random scikit-learn trees (the same generator,
 780 and 5000 leaves, seeded).
 
+``--cross-cost`` measures instead what ``check --cross-check cvc5`` costs next
+to a plain check (library calls, every shipped spec) on the shipped 999-node
+tree and the scale tree, and the command's wall time on the 999-node tree.
+
 Run: ``python benchmarks/peers.py`` (``--quick``: the shipped 999-node tree
 and one random tree; ``--no-naive`` skips the z3 loop).
 """
@@ -271,6 +275,45 @@ def table(rows) -> str:
     return "\n".join(out)
 
 
+def cross_check_cost(trees, repeats: int) -> None:
+    """Cost of ``--cross-check cvc5`` next to a plain check, every shipped spec."""
+    import subprocess
+    import tempfile
+
+    from xain_verify.verify import default_specs
+    from xain_verify.verify._crosscheck import cross_check
+
+    print("\nCross-check cost (every spec of the schema; library calls, best of runs)")
+    print("| tree | nodes | check (s) | cross-check (s) | ratio | leaf verdicts | agreed |")
+    print("|---|---:|---:|---:|---:|---:|---|")
+    for name, tree in trees:
+        specs = default_specs(tree.schema.name)
+        report, t_check = best(lambda: check(tree, specs), repeats)  # noqa: B023
+        crossed, t_cross = best(lambda: cross_check(report), max(1, repeats // 2))  # noqa: B023
+        print(
+            f"| {name} | {tree.node_count:,} | {t_check:.3f} | {t_cross:.3f} | "
+            f"{t_cross / t_check:.0f}x | {crossed.leaves:,} | {crossed.agreed} |"
+        )
+    # As a user runs it: the command's wall time (start-up included).
+    name, tree = trees[0]
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "tree.json"
+        tree.save(path)
+        cmd = [sys.executable, "-m", "xain_verify", "check", str(path)]
+        walls = []
+        for extra in ([], ["--cross-check", "cvc5"]):
+            t = []
+            for _ in range(max(1, repeats // 2)):
+                t0 = time.perf_counter()
+                subprocess.run(cmd + extra, capture_output=True, check=False)
+                t.append(time.perf_counter() - t0)
+            walls.append(min(t))
+    print(
+        f"\n`xain-verify check {name}` wall time: {walls[0]:.2f} s; with `--cross-check cvc5`: "
+        f"{walls[1]:.2f} s ({walls[1] / walls[0]:.1f}x)"
+    )
+
+
 def main(argv=None) -> int:
     import veritas  # noqa: F401  (fail early: `pip install dtai-veritas`)
 
@@ -278,7 +321,13 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true")
     p.add_argument("--no-naive", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--cross-cost", action="store_true", help="only the cross-check cost")
     args = p.parse_args(argv)
+    if args.cross_cost:
+        scale = bench.make_tree(bench.SCALE_LEAVES, stop_share=bench.SCALE_STOP_SHARE)
+        mviper = TreePolicy.load(REPO / SHIPPED[0])
+        cross_check_cost([(SHIPPED[0], mviper), ("scale tree", scale)], args.repeats)
+        return 0
     trees = [(path, TreePolicy.load(REPO / path)) for path in SHIPPED[: 1 if args.quick else None]]
     sizes = [780] if args.quick else [780, 5000]
     trees += [(f"random sklearn ({n} leaves)", bench.make_tree(n)) for n in sizes]

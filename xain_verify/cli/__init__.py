@@ -54,6 +54,7 @@ _EXTRAS = {
     "stable_baselines3": "train",
     "tqdm": "train",
     "rich": "train",
+    "cvc5": "cvc5",
 }
 
 

@@ -132,11 +132,9 @@ def register(sub) -> None:
 
 
 def add_cross_check_option(p) -> None:
-    from ..verify._crosscheck import SOLVERS
-
     p.add_argument(
         "--cross-check",
-        choices=SOLVERS,
+        choices=("cvc5",),  # verify._crosscheck.SOLVERS (not imported at start-up)
         metavar="SOLVER",
         help="re-decide every leaf with a second solver (cvc5, from `xain-verify[cvc5]`); "
         "a disagreement or an undecided query exits 3 and certifies nothing",
