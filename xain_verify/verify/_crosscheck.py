@@ -231,7 +231,7 @@ def cross_check(report, *, solver: str = "cvc5", timeout: float | None = 10.0) -
         name = t.path or "tree"
         dlo, _ = domain_bounds(tree.schema)
         for r in t.results:
-            _Spec(out, tree, name, bound_spec(tree, r), r, dlo, timeout).run()
+            _Spec(out, tree, name, _smtlib.bound_spec(tree, r), r, dlo, timeout).run()
     out.time_s = time.perf_counter() - t0
     return out
 
@@ -361,13 +361,6 @@ class _Spec:
         answer = s.check(f"(check-sat-assuming (q{leaf}))")
         x = _state(s, self.exact.features, self.dlo) if answer == "sat" else None
         return answer, x
-
-
-def bound_spec(tree, result):
-    """The bound spec a report's spec result was checked with (reloaded from its file)."""
-    from ._spec import load_spec
-
-    return load_spec(result.path, params=result.parameters).bind(tree.schema)
 
 
 def _how(tree, bound, leaf: int) -> str:

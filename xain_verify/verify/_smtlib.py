@@ -550,6 +550,21 @@ def prepare_folder(folder) -> Path:
     return folder
 
 
+def bound_spec(tree, result):
+    """The bound spec a report's spec result was checked with (reloaded from its file,
+    which must still be the one checked)."""
+    from ._spec import load_spec
+
+    spec = load_spec(result.path, params=result.parameters)
+    if spec.file_hash != result.file_hash:
+        raise InputError(
+            f"spec file changed since spec {result.name!r} was checked",
+            path=result.path,
+            fix="run the check again",
+        )
+    return spec.bind(tree.schema)
+
+
 def emit(report, folder) -> list[Path]:
     """Write one SMT-LIB2 file per (tree, spec, leaf) not trivially decided.
 
@@ -559,8 +574,6 @@ def emit(report, folder) -> list[Path]:
     (``sat``, ``unsat`` or ``unknown``). ``FOLDER/index.tsv`` lists them. Returns
     the files written. ``folder`` should come from :func:`prepare_folder`.
     """
-    from ._crosscheck import bound_spec
-
     folder = Path(folder)
     written = []
     index = ["file\ttree\tspec\tleaf\tstatus"]
