@@ -236,6 +236,8 @@ def cross_check(report, *, solver: str = "cvc5", timeout: float | None = 10.0) -
     return out
 
 
+#: Certified leaves per disjunctive query (smaller queries, each under the timeout).
+CHUNK = 1000
 #: Leaves the relaxed (real-valued) query finds SAT that are re-asked over float32
 #: values before the cross-check gives up (undecided) on a (tree, spec).
 MAX_EXACT = 200
@@ -316,12 +318,17 @@ class _Spec:
                 )
 
     def unsat_claims(self, claimed: list[int]) -> None:
-        """Leaves certified: one disjunction over the reals (a superset of the float32
-        states, so UNSAT is exact); a leaf it finds SAT is re-asked over float32 values."""
-        remaining = list(claimed)
+        """Leaves certified: disjunctions of :data:`CHUNK` leaves over the reals (a
+        superset of the float32 states, so UNSAT is exact); a leaf they find SAT is
+        re-asked over float32 values."""
         s = self.script(self.relaxed)
-        exact_asked = 0
-        found = 0
+        budget = {"exact": MAX_EXACT, "disagree": MAX_DISAGREEMENTS}
+        for start in range(0, len(claimed), CHUNK):
+            if not self._chunk(s, list(claimed[start : start + CHUNK]), budget):
+                return
+
+    def _chunk(self, s: _Script, remaining: list[int], budget: dict) -> bool:
+        """One chunk of certified leaves; False when the search for more stops."""
         while remaining:
             answer = s.check(
                 "(push 1)\n(assert (or " + " ".join(f"q{k}" for k in remaining) + "))\n(check-sat)"
@@ -330,30 +337,28 @@ class _Spec:
                 s.run("(pop 1)")
                 if answer == "unknown":
                     self.out.unknown.append(
-                        f"{self.where}: the {len(remaining):,} leaves it certifies"
+                        f"{self.where}: {len(remaining):,} of the leaves it certifies "
+                        f"(leaves {remaining[0]}..{remaining[-1]})"
                     )
-                return
+                return True
             values = s.values([f"q{k}" for k in remaining])
             s.run("(pop 1)")
-            hits = [int(n[1:]) for n, v in values.items() if v == "true"]
-            leaf = hits[0]
-            exact_asked += 1
-            if exact_asked > MAX_EXACT:
+            leaf = next(int(n[1:]) for n, v in values.items() if v == "true")
+            budget["exact"] -= 1
+            if budget["exact"] < 0:
                 self.out.unknown.append(f"{self.where}: more than {MAX_EXACT} leaves to re-ask")
-                return
+                return False
             answer, x = self.exact_leaf(leaf)
             if answer == "unknown":
                 self.out.unknown.append(f"{self.where}, leaf {leaf} (float32 query)")
             elif answer == "sat":
-                self.disagree(
-                    leaf,
-                    f"unsat ({_how(self.tree, self.bound, leaf)})",
-                    f"sat, state {_brief(self.tree, x)}",
-                )
-                found += 1
-                if found >= MAX_DISAGREEMENTS:
-                    return
+                how = _how(self.tree, self.bound, leaf)
+                self.disagree(leaf, f"unsat ({how})", f"sat, state {_brief(self.tree, x)}")
+                budget["disagree"] -= 1
+                if budget["disagree"] <= 0:
+                    return False
             remaining.remove(leaf)
+        return True
 
     def exact_leaf(self, leaf: int):
         """One leaf over float32 values (the exact encoding): answer and cvc5's state."""

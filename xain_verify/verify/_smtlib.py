@@ -115,7 +115,9 @@ class TreeEncoding:
         names = self.schema.feature_names
         out = []
         for i in self.features if features is None else features:
-            sort = "Int" if self.kind[i] != "real" else "Real" if self.relaxed else FLOAT32
+            sort = {"binary": "Bool", "int": "Int"}.get(self.kind[i]) or (
+                "Real" if self.relaxed else FLOAT32
+            )
             out.append(f"(declare-const {_name(i)} {sort}) ; {_safe(names[i])}")
         return out
 
@@ -136,10 +138,11 @@ class TreeEncoding:
                 term = f"(and (<= {lo} {x}) (<= {x} {hi}))"
             else:
                 term = f"(and (fp.leq {lo} {x}) (fp.leq {x} {hi}))"
+        elif self.kind[i] == "binary":
+            lo, hi = max(math.ceil(float(f.low)), 0), min(math.floor(float(f.high)), 1)
+            term = {(0, 1): "true", (0, 0): f"(not {x})", (1, 1): x}.get((lo, hi), "false")
         else:
             lo, hi = math.ceil(float(f.low)), math.floor(float(f.high))
-            if self.kind[i] == "binary":
-                lo, hi = max(lo, 0), min(hi, 1)
             term = f"(and (<= {_int(lo)} {x}) (<= {x} {_int(hi)}))"
         self._domains[i] = term
         return term
@@ -153,6 +156,9 @@ class TreeEncoding:
             return f"({'fp.leq' if left else 'fp.gt'} ((_ to_fp 11 53) RNE {x}) {fp64(t)})"
         if not math.isfinite(t):
             return "true" if (t > 0) == left else "false"
+        if self.kind[f] == "binary":  # x <= t: never below 0, x = 0 below 1, always from 1
+            go = "false" if t < 0 else f"(not {x})" if t < 1 else "true"
+            return go if left else {"false": "true", "true": "false"}.get(go, x)
         if self.kind[f] == "real":  # a float32 widened to float64 is exact: a rational test
             return f"({'<=' if left else '>'} {x} {real(t)})"
         return f"({'<=' if left else '>'} (to_real {x}) {real(t)})"
@@ -226,7 +232,9 @@ class TreeEncoding:
         lit = {}
         for i in self.leaf_features(leaf):
             v = float(state[i])
-            if self.kind[i] != "real":
+            if self.kind[i] == "binary":
+                lit[f"x{i}"] = "true" if v else "false"
+            elif self.kind[i] != "real":
                 lit[f"x{i}"] = _int(int(v))
             elif self.relaxed:
                 lit[f"x{i}"] = real(v)
@@ -258,6 +266,8 @@ def condition_text(ir, kind: dict, *, relaxed: bool = False) -> str:
             case E.Const(value):
                 return real(value)
             case E.Var(i):
+                if kind[i] == "binary":
+                    return f"(ite {_name(i)} 1.0 0.0)"
                 if kind[i] != "real":
                     return f"(to_real {_name(i)})"
                 return _name(i) if relaxed else f"(fp.to_real {_name(i)})"
@@ -381,7 +391,7 @@ def holds(terms, state) -> bool:
     each distinct term text is parsed and compiled once.
     """
     values = _Values(np.asarray(state))
-    return all(_compiled(t)(values) is True for t in terms)
+    return all(_compiled(t)(values) for t in terms)
 
 
 class _Values(dict):
@@ -437,7 +447,7 @@ def _compile(e, declared):
         return _Constant(op([f.value for f in args]))
     if head == "ite":
         c, x, y = args
-        return lambda values: x(values) if c(values) is True else y(values)
+        return lambda values: x(values) if c(values) else y(values)
     return lambda values: op([f(values) for f in args])
 
 
@@ -458,9 +468,10 @@ def _to_fp(v, eb, sb):
 
 
 _OPS = {
-    "and": lambda a: all(v is True for v in a),
-    "or": lambda a: any(v is True for v in a),
-    "not": lambda a: a[0] is False,
+    # Bool features read as 0/1 (the terms are well-sorted: truthiness is exact).
+    "and": all,
+    "or": any,
+    "not": lambda a: not a[0],
     "ite": None,
     "=": lambda a: all(x == a[0] for x in a[1:]),
     "distinct": lambda a: len(set(a)) == len(a),
@@ -503,7 +514,7 @@ def evaluate(text: str, state) -> bool:
         elif head not in ("set-logic", "set-info", "set-option", "check-sat", "get-model", "exit"):
             raise ValueError(f"unsupported command {head!r}")
     values = _Values(np.asarray(state))
-    return all(_compile(t, declared)(values) is True for t in terms)
+    return all(bool(_compile(t, declared)(values)) for t in terms)
 
 
 def constant(e):
