@@ -173,6 +173,14 @@ class _Script:
             out.append(cmd.invoke(self.solver, self.symbols))
         return "".join(out)
 
+    def ask(self, term: str) -> str:
+        """Is ``term`` satisfiable (asserted in its own push level)?"""
+        self.run(f"(push 1)\n(assert {term})")
+        try:
+            return self.check("(check-sat)")
+        finally:
+            self.run("(pop 1)")
+
     def check(self, text: str) -> str:
         """Run ``text`` ending in a check; ``"sat"``, ``"unsat"`` or ``"unknown"``."""
         answer = self.run(text).strip().split("\n")[-1].strip()
@@ -230,8 +238,10 @@ def cross_check(report, *, solver: str = "cvc5", timeout: float | None = 10.0) -
             raise ValueError("the report has no trees attached (a report read back from JSON)")
         name = t.path or "tree"
         dlo, _ = domain_bounds(tree.schema)
-        for r in t.results:
-            _Spec(out, tree, name, _smtlib.bound_spec(tree, r), r, dlo, timeout).run()
+        bounds = [_smtlib.bound_spec(tree, r) for r in t.results]
+        scripts = _TreeScripts(tree, bounds, timeout)
+        for r, bound in zip(t.results, bounds, strict=True):
+            _Spec(out, tree, name, bound, r, dlo, timeout, scripts).run()
     out.time_s = time.perf_counter() - t0
     return out
 
@@ -243,31 +253,46 @@ CHUNK = 1000
 MAX_EXACT = 200
 
 
-class _Spec:
-    """The cross-check of one (tree, spec) result."""
+class _TreeScripts:
+    """Per tree, one relaxed (real-valued) and one exact (float32) cvc5 script holding
+    the declarations, the domain and the reach definitions ``r<n>``, shared by every
+    spec; a spec asserts its condition inside a ``push``."""
 
-    def __init__(self, out, tree, name, bound, result, dlo, timeout) -> None:
-        self.out, self.tree, self.name, self.bound, self.r = out, tree, name, bound, result
-        self.dlo, self.timeout = dlo, timeout
-        self.where = f"spec {result.name!r} on {name}"
-        self.exact = _smtlib.TreeEncoding(tree, bound)
-        self.relaxed = _smtlib.TreeEncoding(tree, bound, relaxed=True)
+    def __init__(self, tree, bounds, timeout) -> None:
+        used = set()
+        for b in bounds:
+            used |= set(_smtlib.TreeEncoding(tree, b).features)
+        self.tree, self.features, self.timeout = tree, sorted(used), timeout
         self._scripts: dict = {}
 
-    def script(self, enc) -> _Script:
-        """A solver holding ``enc``'s declarations, domain, condition and leaf queries."""
+    def get(self, enc) -> _Script:
         if enc.relaxed not in self._scripts:
             s = _Script(self.timeout)
-            tree = self.tree
-            lines = [*enc.declarations(), *(f"(assert {d})" for d in enc.domain())]
-            lines.append(f"(assert {enc.condition()})")
+            lines = [*enc.declarations(self.features)]
+            lines += [f"(assert {d})" for d in enc.domain(self.features)]
             lines += enc.reach_definitions()
-            for leaf in tree.leaves.tolist():
-                action = enc.forbidden(int(tree.action[leaf]))
-                lines.append(f"(define-fun q{leaf} () Bool (and r{leaf} {action}))")
             s.run("\n".join(lines))
             self._scripts[enc.relaxed] = s
         return self._scripts[enc.relaxed]
+
+
+class _Spec:
+    """The cross-check of one (tree, spec) result."""
+
+    def __init__(self, out, tree, name, bound, result, dlo, timeout, scripts) -> None:
+        self.out, self.tree, self.name, self.bound, self.r = out, tree, name, bound, result
+        self.dlo, self.timeout, self.scripts = dlo, timeout, scripts
+        self.where = f"spec {result.name!r} on {name}"
+        feats = scripts.features
+        self.exact = _smtlib.TreeEncoding(tree, bound, features=feats)
+        self.relaxed = _smtlib.TreeEncoding(tree, bound, relaxed=True, features=feats)
+        self.forb = {
+            leaf: self.exact.forbidden(int(tree.action[leaf])) for leaf in tree.leaves.tolist()
+        }
+
+    def query(self, leaf: int) -> str:
+        """Leaf ``leaf``'s query given the condition: it is reached, its action forbidden."""
+        return f"(and r{leaf} {self.forb[leaf]})"
 
     def disagree(self, leaf: int, engine: str, solver: str) -> None:
         self.out.disagreements.append(Disagreement(self.name, self.r.name, leaf, engine, solver))
@@ -292,22 +317,26 @@ class _Spec:
         self.out.leaves += len(violations)
         self.out.witnesses += len(violations)
         ground = []
-        for v in violations:
+        # The rational evaluator: the condition on every witness at once, the rest
+        # of each leaf's query (domain, path, action) per witness.
+        cond = self.exact.condition()
+        W = np.array([v.witness for v in violations], dtype=np.float64)
+        ok = _smtlib.holds_batch(cond, W)
+        for v, good in zip(violations, ok.tolist(), strict=True):
             assertions = self.exact.leaf_assertions(v.leaf)
             ground.append(self.exact.ground(v.leaf, v.witness, assertions))
-            if not _smtlib.holds([t for _, t in assertions], v.witness):
+            rest = [t for _, t in assertions if t != cond]
+            if not (good and _smtlib.holds(rest, v.witness)):
                 self.disagree(
                     v.leaf,
                     f"sat (witness found by {v.found_by})",
                     "the witness does not satisfy the leaf's query (rational evaluation)",
                 )
         s = _Script(self.timeout)
-        if s.check("(push 1)\n(assert (and " + " ".join(ground) + "))\n(check-sat)") == "sat":
+        if s.ask("(and " + " ".join(ground) + ")") == "sat":
             return
-        s.run("(pop 1)")
         for v, g in zip(violations, ground, strict=True):  # which witnesses fail
-            answer = s.check(f"(push 1)\n(assert {g})\n(check-sat)")
-            s.run("(pop 1)")
+            answer = s.ask(g)
             if answer == "unknown":
                 self.out.unknown.append(f"{self.where}, leaf {v.leaf} (witness evaluation)")
             elif answer == "unsat":
@@ -321,18 +350,21 @@ class _Spec:
         """Leaves certified: disjunctions of :data:`CHUNK` leaves over the reals (a
         superset of the float32 states, so UNSAT is exact); a leaf they find SAT is
         re-asked over float32 values."""
-        s = self.script(self.relaxed)
+        s = self.scripts.get(self.relaxed)
         budget = {"exact": MAX_EXACT, "disagree": MAX_DISAGREEMENTS}
-        for start in range(0, len(claimed), CHUNK):
-            if not self._chunk(s, list(claimed[start : start + CHUNK]), budget):
-                return
+        s.run(f"(push 1)\n(assert {self.relaxed.condition()})")
+        try:
+            for start in range(0, len(claimed), CHUNK):
+                if not self._chunk(s, list(claimed[start : start + CHUNK]), budget):
+                    return
+        finally:
+            s.run("(pop 1)")
 
     def _chunk(self, s: _Script, remaining: list[int], budget: dict) -> bool:
         """One chunk of certified leaves; False when the search for more stops."""
         while remaining:
-            answer = s.check(
-                "(push 1)\n(assert (or " + " ".join(f"q{k}" for k in remaining) + "))\n(check-sat)"
-            )
+            s.run("(push 1)\n(assert (or " + " ".join(self.query(k) for k in remaining) + "))")
+            answer = s.check("(check-sat)")
             if answer != "sat":
                 s.run("(pop 1)")
                 if answer == "unknown":
@@ -341,7 +373,9 @@ class _Spec:
                         f"(leaves {remaining[0]}..{remaining[-1]})"
                     )
                 return True
-            values = s.values([f"q{k}" for k in remaining])
+            # The leaf whose query the model satisfies: it reaches it, the action is forbidden.
+            forbidden = [k for k in remaining if int(self.tree.action[k]) in self.bound.forbidden]
+            values = s.values([f"r{k}" for k in forbidden])
             s.run("(pop 1)")
             leaf = next(int(n[1:]) for n, v in values.items() if v == "true")
             budget["exact"] -= 1
@@ -362,9 +396,13 @@ class _Spec:
 
     def exact_leaf(self, leaf: int):
         """One leaf over float32 values (the exact encoding): answer and cvc5's state."""
-        s = self.script(self.exact)
-        answer = s.check(f"(check-sat-assuming (q{leaf}))")
-        x = _state(s, self.exact.features, self.dlo) if answer == "sat" else None
+        s = self.scripts.get(self.exact)
+        s.run(f"(push 1)\n(assert {self.exact.condition()})")
+        try:
+            answer = s.check(f"(check-sat-assuming ({self.query(leaf)}))")
+            x = _state(s, self.exact.features, self.dlo) if answer == "sat" else None
+        finally:
+            s.run("(pop 1)")
         return answer, x
 
 

@@ -47,7 +47,16 @@ import numpy as np
 from ..exceptions import InputError
 from . import lang as E
 
-__all__ = ["TreeEncoding", "emit", "evaluate", "holds", "leaf_query", "parse", "prepare_folder"]
+__all__ = [
+    "TreeEncoding",
+    "emit",
+    "evaluate",
+    "holds",
+    "holds_batch",
+    "leaf_query",
+    "parse",
+    "prepare_folder",
+]
 
 FLOAT32 = "(_ FloatingPoint 8 24)"
 
@@ -96,7 +105,7 @@ class TreeEncoding:
     condition reads (the others cannot matter to any query).
     """
 
-    def __init__(self, tree, bound, *, relaxed: bool = False) -> None:
+    def __init__(self, tree, bound, *, relaxed: bool = False, features=None) -> None:
         self.relaxed = relaxed
         self.tree = tree
         self.bound = bound
@@ -104,7 +113,7 @@ class TreeEncoding:
         self.schema = schema
         used = set(E.variables(bound.condition))
         used |= set(int(f) for f in np.unique(tree.feature[~tree.is_leaf]).tolist())
-        self.features = sorted(used)
+        self.features = sorted(used | set(features or ()))
         self.kind = {i: schema.features[i].kind for i in self.features}
         self._condition = None
         self._hash = None
@@ -394,6 +403,91 @@ def holds(terms, state) -> bool:
     return all(_compiled(t)(values) for t in terms)
 
 
+def holds_batch(term: str, states: np.ndarray) -> np.ndarray:
+    """:func:`holds` of one term on every row of ``states`` at once: a bool array.
+
+    The same rational semantics, on columns of exact values (numpy object arrays
+    of ints and Fractions), so a long condition is walked once, not per state.
+    """
+    states = np.asarray(states)
+    n = states.shape[0]
+    columns: dict = {}
+
+    def column(i: int):
+        if i not in columns:
+            columns[i] = np.array([_exact(float(v)) for v in states[:, i].tolist()], dtype=object)
+        return columns[i]
+
+    out = _batched(term)(column)
+    if isinstance(out, np.ndarray):
+        return out.astype(bool)
+    return np.full(n, bool(out))
+
+
+@functools.lru_cache(maxsize=256)
+def _batched(term: str):
+    (e,) = parse(term)
+    return _compile_batch(e)
+
+
+def _compile_batch(e):
+    if isinstance(e, str):
+        if re.fullmatch(r"x\d+", e):
+            i = int(e[1:])
+            return lambda column: column(i)
+        v = constant(e)
+        return lambda _: v
+    f = _compile(e, None)
+    if isinstance(f, _Constant):  # literals and rounded constants
+        v = f.value
+        return lambda _: v
+    head = e[0]
+    if isinstance(head, list) or head not in _BATCH:
+        raise ValueError(f"unsupported term {e!r}")
+    args = [_compile_batch(a) for a in e[1:]]
+    op = _BATCH[head]
+    return lambda column: op([g(column) for g in args])
+
+
+def _bools(a):
+    return [
+        np.asarray(x, dtype=object).astype(bool) if isinstance(x, np.ndarray) else bool(x)
+        for x in a
+    ]
+
+
+_BATCH = {
+    "and": lambda a: np.logical_and.reduce(_bools(a)),
+    "or": lambda a: np.logical_or.reduce(_bools(a)),
+    "not": lambda a: np.logical_not(_bools(a)[0]),
+    "ite": lambda a: np.where(_bools(a[:1])[0], a[1], a[2]),
+    "=": lambda a: np.logical_and.reduce([np.equal(a[0], x) for x in a[1:]]),
+    "distinct": lambda a: np.not_equal(a[0], a[1]) if len(a) == 2 else _distinct(a),
+    "<": lambda a: np.less(a[0], a[1]),
+    "fp.lt": lambda a: np.less(a[0], a[1]),
+    "<=": lambda a: np.less_equal(a[0], a[1]),
+    "fp.leq": lambda a: np.less_equal(a[0], a[1]),
+    ">": lambda a: np.greater(a[0], a[1]),
+    "fp.gt": lambda a: np.greater(a[0], a[1]),
+    ">=": lambda a: np.greater_equal(a[0], a[1]),
+    "fp.geq": lambda a: np.greater_equal(a[0], a[1]),
+    "+": lambda a: functools.reduce(np.add, a),
+    "-": lambda a: np.negative(a[0]) if len(a) == 1 else a[0] - functools.reduce(np.add, a[1:]),
+    "*": lambda a: functools.reduce(np.multiply, a),
+    "/": lambda a: np.true_divide(np.asarray(a[0], dtype=object) * Fraction(1), a[1]),
+    "to_real": lambda a: a[0],
+    "fp.to_real": lambda a: a[0],
+}
+
+
+def _distinct(a):
+    out = True
+    for i, x in enumerate(a):
+        for y in a[i + 1 :]:
+            out = np.logical_and(out, np.not_equal(x, y))
+    return out
+
+
 class _Values(dict):
     """Feature values of a state, read on first use as exact rationals."""
 
@@ -464,7 +558,22 @@ class _Constant:
 
 
 def _to_fp(v, eb, sb):
-    return v if isinstance(v, float) else _round(Fraction(v), eb, sb)
+    if isinstance(v, float):  # an infinity
+        return v
+    if (eb, sb) in ((11, 53), (8, 24)) and _representable(v, sb):
+        return v  # already a value of the format: rounding leaves it alone
+    return _round(Fraction(v), eb, sb)
+
+
+def _representable(v, sb: int) -> bool:
+    """Is the int or Fraction ``v`` a finite float64 (``sb`` 53) or float32 (24) value?"""
+    try:
+        f = float(v)
+    except OverflowError:
+        return False
+    if f != v:  # float == Fraction compares exactly
+        return False
+    return sb == 53 or float(np.float32(f)) == f
 
 
 _OPS = {
