@@ -10,6 +10,31 @@ worst accepted input runs in bounded memory on a laptop.
 
 from __future__ import annotations
 
+#: Nodes of a tree policy (shipped trees: a few thousand).
+MAX_NODES = 500_000
+#: Depth of a tree policy: the verifier's and the exports' work grows with depth times
+#: nodes (a 500k-node chain is valid CART but unusable). Shipped trees are 20 deep;
+#: `extract` caps CART at this depth.
+MAX_DEPTH = 128
+#: Tree files larger than this are rejected before they are read.
+MAX_TREE_BYTES = 128 * 2**20
+
+#: Episodes of one evaluation, per world and policy (`eval`, `table`; Table I uses 50).
+MAX_EVAL_EPISODES = 10_000
+#: Evaluation seeds: episode k of a run uses seed SEED + k (any integer this far).
+MAX_EVAL_SEED = 2**62
+
+#: Steps of one episode: a scenario's max_steps, `replay --steps` (shipped: 300-600).
+MAX_EPISODE_STEPS = 100_000
+#: What one scenario file may ask for (shipped: a few of each).
+MAX_RANDOM_OBSTACLES = 200  # all random groups together
+MAX_PEDESTRIANS = 100  # fixed routes and random groups together
+MAX_OBSTACLES = 1_000  # fixed [[obstacles]]
+MAX_WAYPOINTS = 50
+MAX_EXTENT = 1_000.0  # m, the largest arena side and coordinate magnitude
+#: Drawn worlds of one `simtest` search (each is at least one episode per property).
+MAX_EXAMPLES = 100_000
+
 #: Nesting of JSON arrays/objects in any file read (tree files, expert members).
 #: Shipped files nest at most 6 deep.
 MAX_JSON_DEPTH = 64

@@ -195,13 +195,13 @@ def _check(args) -> ExitCode:
             args.certificate, inputs=others, option="--certificate"
         )
     if args.cross_check is not None:
-        from ..verify._crosscheck import solver_version
+        from ..verify import require_solver
 
-        solver_version(args.cross_check)  # not installed: exit 2 before any work
+        require_solver(args.cross_check)  # not installed: exit 2 before any work
     if args.emit_smt2 is not None:
-        from ..verify._smtlib import prepare_folder
+        from ..verify import prepare_smt2_folder
 
-        args.emit_smt2 = prepare_folder(args.emit_smt2)
+        args.emit_smt2 = prepare_smt2_folder(args.emit_smt2)
     trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
     try:
         report = check(
@@ -219,13 +219,13 @@ def _check(args) -> ExitCode:
 
     crossed = None
     if args.cross_check is not None:
-        from ..verify._crosscheck import cross_check
+        from ..verify import cross_check
 
         crossed = cross_check(report, solver=args.cross_check, timeout=args.timeout)
     if args.emit_smt2 is not None:
-        from ..verify._smtlib import emit
+        from ..verify import write_smt2
 
-        files = emit(report, args.emit_smt2)
+        files = write_smt2(report, args.emit_smt2)
         print(
             f"xain-verify check: {len(files)} SMT-LIB2 file(s) in {args.emit_smt2}", file=sys.stderr
         )

@@ -246,14 +246,14 @@ def verify_certificate(
         none matching; a spec file that cannot be found or does not load.
     """
     from ..model import TreePolicy
-    from . import check
+    from ._check import check
     from ._spec import available_specs, load_spec
     from ._spec import specs_dir as shipped_dir
 
     if cross_check is not None:
-        from ._crosscheck import solver_version
+        from ._crosscheck import require_solver
 
-        solver_version(cross_check)  # not installed: InputError before any work
+        require_solver(cross_check)  # not installed: InputError before any work
     doc = load_certificate(cert)
     out = CertificateCheck()
     entries = doc["trees"]
@@ -292,7 +292,7 @@ def verify_certificate(
     if cross_check is not None:
         recorded = {s.get("name"): s.get("version") for s in doc.get("solvers") or []
                     if isinstance(s, dict)}  # fmt: skip
-        now_v = solver_version(cross_check)
+        now_v = require_solver(cross_check)
         if cross_check in recorded and recorded[cross_check] != now_v:
             note = f"{cross_check} version {now_v}, cross-checked with {recorded[cross_check]}"
             (out.changes if strict else out.warnings).append(note)

@@ -32,7 +32,7 @@ import numpy as np
 from ..exceptions import InputError
 from . import _smtlib
 
-__all__ = ["SOLVERS", "CrossCheck", "Disagreement", "cross_check", "solver_version"]
+__all__ = ["SOLVERS", "CrossCheck", "Disagreement", "cross_check", "require_solver"]
 
 #: Second solvers ``--cross-check`` accepts.
 SOLVERS = ("cvc5",)
@@ -129,8 +129,9 @@ def _cvc5():
     return cvc5
 
 
-def solver_version(solver: str = "cvc5") -> str:
-    """The installed version of a second solver (InputError if it is not installed)."""
+def require_solver(solver: str = "cvc5") -> str:
+    """The installed version of a second solver; InputError (exit 2, "install
+    `xain-verify[cvc5]`") if it is unknown or not installed."""
     _check_solver(solver)
     return _cvc5().__version__
 
@@ -230,7 +231,7 @@ def cross_check(report, *, solver: str = "cvc5", timeout: float | None = 10.0) -
     from ._engine import domain_bounds
 
     _check_solver(solver)
-    out = CrossCheck(solver=solver, version=solver_version(solver))
+    out = CrossCheck(solver=solver, version=require_solver(solver))
     t0 = time.perf_counter()
     for t in report.trees:
         tree = t.tree

@@ -44,7 +44,7 @@ from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._report import SpecResult, TreeReport, Undecided, Violation, _grid_tuple
 from ._spec import BoundSpec, Spec, load_spec
 
-__all__ = ["InternalCheckError", "check_tree", "domain_bounds", "non_vacuous"]
+__all__ = ["InternalCheckError", "LeafBoxes", "check_tree", "domain_bounds", "non_vacuous"]
 
 #: z3's reasons for a query stopped by SIGINT (z3 catches the signal while it solves and
 #: Python never sees it). "canceled" is also what some z3 versions say on a timeout, so
@@ -86,7 +86,7 @@ def _program(condition, schema) -> Program:
 _PROGRAMS: dict = {}
 
 
-class _Boxes:
+class LeafBoxes:
     """Leaf boxes intersected with the domain, shared by every spec checked on one tree
     (of ``leaves`` only, when given: node ids in increasing order)."""
 
@@ -97,6 +97,9 @@ class _Boxes:
         b = tree.leaf_boxes(domain=True, leaves=leaves)
         self.leaves, self.lo, self.hi = b.leaves, b.low, b.high
         self.reachable = ~b.empty
+
+
+_Boxes = LeafBoxes  # the old private name (repair/_fix.py until it imports .engine)
 
 
 def bind(spec, schema) -> BoundSpec:
@@ -205,7 +208,7 @@ def check_tree(
             asked |= ask if masks[i] is None else ask & ~masks[i]
         asked &= tree.is_leaf
         need = np.flatnonzero(asked) if need is None else need[asked[need]]
-    boxes = _Boxes(tree, need)
+    boxes = LeafBoxes(tree, need)
     prep = time.perf_counter() - t0
     results = [
         _check_spec(
@@ -240,7 +243,7 @@ def check_tree(
 def _check_spec(
     tree,
     bound: BoundSpec,
-    boxes: _Boxes,
+    boxes: LeafBoxes,
     *,
     timeout,
     solver_only,
@@ -410,7 +413,7 @@ def _holds(condition, X32: np.ndarray) -> np.ndarray:
     return lang.evaluate_batch(condition, X32)
 
 
-def _replay(tree, bound: BoundSpec, boxes: _Boxes, found) -> list[Violation]:
+def _replay(tree, bound: BoundSpec, boxes: LeafBoxes, found) -> list[Violation]:
     """Check every witness of a spec at once against the tree and the spec.
 
     ``found`` lists ``(leaf positions, states, found by)``. One batched

@@ -49,13 +49,13 @@ from . import lang as E
 
 __all__ = [
     "TreeEncoding",
-    "emit",
     "evaluate",
     "holds",
     "holds_batch",
     "leaf_query",
     "parse",
-    "prepare_folder",
+    "prepare_smt2_folder",
+    "write_smt2",
 ]
 
 FLOAT32 = "(_ FloatingPoint 8 24)"
@@ -645,8 +645,8 @@ def constant(e):
 # ----------------------------------------------------------------------------- files
 
 
-def prepare_folder(folder) -> Path:
-    """``folder`` made ready for :func:`emit`: created if missing, writable and empty.
+def prepare_smt2_folder(folder) -> Path:
+    """``folder`` made ready for :func:`write_smt2`: created if missing, writable and empty.
 
     Checked before any work, so a bad folder fails fast (InputError, exit 2) and
     nothing already there is overwritten.
@@ -685,14 +685,14 @@ def bound_spec(tree, result):
     return spec.bind(tree.schema)
 
 
-def emit(report, folder) -> list[Path]:
+def write_smt2(report, folder) -> list[Path]:
     """Write one SMT-LIB2 file per (tree, spec, leaf) not trivially decided.
 
     A leaf is trivially decided when its action is allowed or its box misses the
     domain (UNSAT without reasoning); every other leaf gets
     ``FOLDER/<tree>/<spec>/leaf-<id>.smt2``, its ``:status`` the report's answer
     (``sat``, ``unsat`` or ``unknown``). ``FOLDER/index.tsv`` lists them. Returns
-    the files written. ``folder`` should come from :func:`prepare_folder`.
+    the files written. ``folder`` should come from :func:`prepare_smt2_folder`.
     """
     folder = Path(folder)
     written = []
