@@ -9,7 +9,7 @@ from pathlib import Path
 from .._io import atomic_write_bytes, atomic_write_text, check_output_path, file_sha256, printable
 from ..exceptions import ExitCode, InputError
 from ..model import TreePolicy, load_schema
-from . import int_option
+from . import _deploy, int_option
 
 
 def register(sub) -> None:
@@ -41,14 +41,16 @@ def register(sub) -> None:
 
     p = sub.add_parser(
         "export",
-        help="export a tree as text, Graphviz DOT or a scikit-learn model",
+        help="export a tree as text, Graphviz DOT, a scikit-learn model, C or ONNX",
         description="Export a tree file. text: indented rules with feature and action "
         "names; dot: Graphviz (render with `dot -Tpng`); sklearn: a .skops "
-        "DecisionTreeClassifier that predicts identically (needs --output).",
+        "DecisionTreeClassifier that predicts identically (needs --output); c: a C99 "
+        "header defining int xain_policy(const float obs[N]); onnx: an ONNX model "
+        "(needs --output). c and onnx route exactly like the tree: check with verify-export.",
     )
     p.add_argument("tree", type=Path)
     _schema_option(p)
-    p.add_argument("--to", choices=["text", "dot", "sklearn"], default="text")
+    p.add_argument("--to", choices=["text", "dot", "sklearn", *_deploy.FORMATS], default="text")
     p.add_argument(
         "-o", "--output", metavar="FILE", help="file to write (default: standard output)"
     )
@@ -58,6 +60,7 @@ def register(sub) -> None:
         metavar="N",
         help="round thresholds in text output to N (0-17) decimals (default: exact values)",
     )
+    _deploy.add_export_options(p)
     p.set_defaults(func=_export)
 
 
@@ -147,12 +150,16 @@ def _show(args) -> ExitCode:
 def _export(args) -> ExitCode:
     from ..model import export_dot, export_text, to_sklearn
 
+    _deploy.check_export_options(args)
     output = None
     if args.output is not None:
-        output = check_output_path(args.output, inputs=[args.tree, *_schema_inputs(args)])
+        inputs = [args.tree, *_schema_inputs(args), *_deploy.export_inputs(args)]
+        output = check_output_path(args.output, inputs=inputs)
     elif args.to == "sklearn":
         raise InputError("--to sklearn writes a binary .skops file", fix="give -o FILE.skops")
     policy = _load_tree(args)
+    if args.to in _deploy.FORMATS:
+        return _deploy.export(args, policy, output)
     if args.to == "sklearn":
         import skops.io as sio
 

@@ -124,6 +124,7 @@ class TreePolicy:
         self.threshold = np.where(leaf, 0.0, self.threshold)
         self.action = np.where(leaf, self.action, _LEAF)
         self._threshold32 = _float32.floor_array(self.threshold)
+        self._threshold32.flags.writeable = False
         # Immutable: derived facts (parents, depths) are cached.
         for arr in (self.left, self.right, self.feature, self.threshold, self.action):
             arr.flags.writeable = False
@@ -213,6 +214,16 @@ class TreePolicy:
     @property
     def is_leaf(self) -> np.ndarray:
         return self.left == _LEAF
+
+    @property
+    def threshold32(self) -> np.ndarray:
+        """The float32 value each internal node compares against (``0.0`` at leaves).
+
+        A state goes left at node ``n`` iff ``float32(x[feature[n]]) <= threshold32[n]``:
+        the largest float32 ``<=`` the float64 threshold, so the comparison can be
+        made in float32 (what the C and ONNX exports do) with the same outcome.
+        """
+        return self._threshold32
 
     @property
     def n_leaves(self) -> int:

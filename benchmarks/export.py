@@ -1,0 +1,253 @@
+"""Benchmark of the deployed tree: the C header against the Python-side ways to run it.
+
+All in one run, on the same states:
+
+* the C header (``export --to c``), compiled with the system compiler at
+  ``-O2`` (the flags ``verify-export`` uses), timed inside C with
+  ``clock_gettime`` over 1,000,000 states: *throughput* (independent
+  decisions, one after another, as a control loop over a batch would make
+  them) and *latency* (each state's address depends on the previous
+  decision, so no two decisions overlap in the CPU: the cost of one call),
+  for both header styles (``walk``, branch-free, and ``nested`` if-else);
+* ``TreePolicy.predict`` (numpy, batched), scikit-learn's ``predict`` (the
+  ``export --to sklearn`` model) and onnxruntime (``export --to onnx``, one
+  thread), each on the whole batch and on one state per call;
+* export time of a 20,000-node tree (``export_c`` both styles, ``export_onnx``;
+  the one-off ``import onnx`` is timed separately).
+
+Two state sets: random states of the schema's domain, and one state inside
+every leaf, repeated and shuffled to 1,000,000 (every path equally often: the
+hard case for the branch predictor and the cache). Targets: at most 200 ns a
+decision for the header on ``trees/crowdnav/xain.json``; a 20k-node export
+in at most 1 s. Exits 1 when a target is missed.
+
+Run: ``python benchmarks/export.py`` (``--quick``: 100,000 states, no 20k tree
+styles table). Needs a C compiler and the ``deploy`` extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from verify import make_tree
+
+from xain_verify import TreePolicy
+from xain_verify.deploy import equivalence_states, export_c, export_onnx
+from xain_verify.deploy._c import DEFAULT_STYLE
+from xain_verify.deploy._compile import WARNING_FLAGS, require_compiler
+
+REPO = Path(__file__).resolve().parents[1]
+SEED = 2024
+
+_BENCH = """#define _POSIX_C_SOURCE 199309L
+#include <time.h>
+#include "policy.h"
+
+double xain_bench(const float *obs, long n, int dependent, long *checksum);
+
+double xain_bench(const float *obs, long n, int dependent, long *checksum)
+{
+    struct timespec t0, t1;
+    volatile int zero_v = 0;
+    int zero = zero_v;
+    long i, j = 0, acc = 0;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    if (dependent) {
+        for (i = 0; i < n; ++i) {
+            int a = xain_policy(obs + j * XAIN_POLICY_N_FEATURES);
+            acc += a;
+            j = i + 1 + (a & zero); /* the next state waits for this decision */
+        }
+    } else {
+        for (i = 0; i < n; ++i) {
+            acc += xain_policy(obs + i * XAIN_POLICY_N_FEATURES);
+        }
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    *checksum = acc;
+    return ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) / (double)n;
+}
+"""
+
+
+def compile_bench(header: str):
+    cc = require_compiler()
+    with tempfile.TemporaryDirectory(prefix="xain-bench-") as tmp:
+        d = Path(tmp)
+        (d / "policy.h").write_text(header)
+        (d / "bench.c").write_text(_BENCH)
+        lib = d / "bench.so"
+        cmd = [*cc, *WARNING_FLAGS, "-O2", "-shared", "-fPIC", "-o", str(lib), str(d / "bench.c")]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        handle = ctypes.CDLL(str(lib))
+    fn = handle.xain_bench
+    fn.restype = ctypes.c_double
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.POINTER(ctypes.c_long)]
+
+    def run(X: np.ndarray, dependent: bool, repeats: int) -> tuple[float, int]:
+        X = np.ascontiguousarray(X, dtype=np.float32)
+        acc = ctypes.c_long()
+        best = min(
+            fn(X.ctypes.data_as(ctypes.c_void_p), X.shape[0], int(dependent), ctypes.byref(acc))
+            for _ in range(repeats)
+        )
+        return best, acc.value
+
+    run.handle = handle
+    return run
+
+
+def best_time(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def state_sets(tree: TreePolicy, n: int, rng) -> dict[str, np.ndarray]:
+    inner = equivalence_states(tree, n_random=0)["leaf interiors"]
+    every = inner[rng.integers(0, inner.shape[0], n)]
+    return {"random domain": tree.schema.sample(n, random_state=rng), "every leaf": every}
+
+
+def c_rows(tree: TreePolicy, sets: dict, repeats: int) -> dict[tuple[str, str, str], float]:
+    out = {}
+    for style in ("walk", "nested"):
+        run = compile_bench(export_c(tree, style=style))
+        for name, X in sets.items():
+            want = int(tree.predict(X).sum())
+            for mode in ("throughput", "latency"):
+                ns, checksum = run(X, mode == "latency", repeats)
+                assert checksum == want, "the header disagrees with the tree"
+                out[(style, name, mode)] = ns
+    return out
+
+
+def python_rows(tree: TreePolicy, X: np.ndarray, repeats: int) -> dict[str, tuple[float, float]]:
+    """ns per decision: (batched, one state per call)."""
+    import onnxruntime as ort
+
+    from xain_verify.model import to_sklearn
+
+    clf = to_sklearn(tree)
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = options.inter_op_num_threads = 1
+    sess = ort.InferenceSession(export_onnx(tree), options, providers=["CPUExecutionProvider"])
+    one = X[:1]
+    singles = 2000
+    runners = {
+        "TreePolicy.predict": tree.predict,
+        "scikit-learn predict": clf.predict,
+        "onnxruntime": lambda Z: sess.run(["action"], {"obs": Z})[0],
+    }
+    want = tree.predict(X)
+    out = {}
+    for name, f in runners.items():
+        assert (np.asarray(f(X)) == want).all(), name
+        batch = best_time(lambda f=f: f(X), repeats) / X.shape[0] * 1e9
+        single = best_time(lambda f=f: [f(one) for _ in range(singles)], repeats) / singles * 1e9
+        out[name] = (batch, single)
+    return out
+
+
+def export_times(tree: TreePolicy, repeats: int) -> dict[str, float]:
+    t0 = time.perf_counter()
+    import onnx  # noqa: F401  (the one-off import, timed on its own)
+
+    out = {"import onnx (once per process)": time.perf_counter() - t0}
+    out["export_c walk"] = best_time(lambda: export_c(tree, style="walk"), repeats)
+    out["export_c nested"] = best_time(lambda: export_c(tree, style="nested"), repeats)
+    out["export_onnx"] = best_time(lambda: export_onnx(tree), repeats)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--states", type=int, default=1_000_000)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    require_compiler()
+    n = 100_000 if args.quick else args.states
+    rng = np.random.default_rng(SEED)
+    ok = True
+    shipped = TreePolicy.load(REPO / "trees/crowdnav/xain.json")
+    print(
+        f"trees/crowdnav/xain.json: {shipped.node_count} nodes, depth {shipped.max_depth}; {n:,} states"
+    )
+    sets = state_sets(shipped, n, rng)
+    c = c_rows(shipped, sets, args.repeats)
+    print("\nC header, ns per decision (cc -O2, timed in C):")
+    print(f"  {'style':<8} {'states':<14} {'throughput':>11} {'latency':>9}")
+    for style in ("walk", "nested"):
+        for name in sets:
+            print(
+                f"  {style:<8} {name:<14} {c[(style, name, 'throughput')]:>11.1f} "
+                f"{c[(style, name, 'latency')]:>9.1f}"
+            )
+    faster = min(("walk", "nested"), key=lambda s: c[(s, "every leaf", "latency")])
+    print(f"  faster style on this tree (every-leaf latency): {faster}")
+    worst = max(c[(DEFAULT_STYLE, name, "latency")] for name in sets)
+    target = worst <= 200
+    ok &= target
+    print(f"  target <= 200 ns a decision ({DEFAULT_STYLE}, the default; worst set, latency): {worst:.1f} ns, "
+          f"{'met' if target else 'MISSED'}")  # fmt: skip
+
+    py = python_rows(shipped, sets["random domain"], args.repeats)
+    base = c[(DEFAULT_STYLE, "random domain", "throughput")]
+    base1 = c[(DEFAULT_STYLE, "random domain", "latency")]
+    print(
+        f"\nns per decision on the random domain states, and ratio to the C header ({DEFAULT_STYLE}):"
+    )
+    print(f"  {'runner':<22} {'batched':>11} {'x C':>8} {'one state':>12} {'x C':>8}")
+    print(
+        f"  {'C header (' + DEFAULT_STYLE + ')':<22} {base:>11.1f} {1:>8.1f} {base1:>12.1f} {1:>8.1f}"
+    )
+    for name, (batch, single) in py.items():
+        print(
+            f"  {name:<22} {batch:>11.1f} {batch / base:>8.1f} {single:>12.0f} {single / base1:>8.0f}"
+        )
+
+    big = make_tree(10_000, seed=SEED)
+    print(f"\nexport of a {big.node_count:,}-node tree (depth {big.max_depth}), seconds:")
+    times = export_times(big, args.repeats)
+    for name, s in times.items():
+        print(f"  {name:<32} {s:.3f}")
+    slowest = max(v for k, v in times.items() if k.startswith("export"))
+    ok &= slowest <= 1.0
+    print(f"  target <= 1 s: {slowest:.3f} s, {'met' if slowest <= 1.0 else 'MISSED'}")
+
+    if not args.quick:
+        print("\nstyles by tree size, ns per decision (every leaf, latency / throughput):")
+        for path in ("trees/crowdnav/mviper.json", "trees/crowdnav/oscillation.json",
+                     "trees/warehouse/xain_all.json"):  # fmt: skip
+            tree = TreePolicy.load(REPO / path)
+            cs = c_rows(tree, {"every leaf": state_sets(tree, n, rng)["every leaf"]}, args.repeats)
+            cells = "  ".join(
+                f"{s} {cs[(s, 'every leaf', 'latency')]:.1f} / {cs[(s, 'every leaf', 'throughput')]:.1f}"
+                for s in ("walk", "nested")
+            )
+            print(f"  {path:<32} {tree.node_count:>6} nodes  {cells}")
+        cs = c_rows(big, {"every leaf": state_sets(big, n, rng)["every leaf"]}, args.repeats)
+        cells = "  ".join(
+            f"{s} {cs[(s, 'every leaf', 'latency')]:.1f} / {cs[(s, 'every leaf', 'throughput')]:.1f}"
+            for s in ("walk", "nested")
+        )
+        print(f"  {'benchmark 20k tree':<32} {big.node_count:>6} nodes  {cells}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
