@@ -30,7 +30,9 @@ def _interiors(tree, leaves: np.ndarray) -> np.ndarray:
         # A side of the box outside the domain: its finite end nearest the domain.
         a = np.where(inside, a, np.where(low > dhi, low, high))
         b = np.where(inside, b, a)
-        x = _float32.floor_array(a + (b - a) / 2).astype(np.float64)
+        with np.errstate(invalid="ignore"):  # a == b == -inf: a box at a -inf threshold
+            mid = np.where(a == b, a, a + (b - a) / 2)
+        x = _float32.floor_array(mid).astype(np.float64)
         ia, ib = np.ceil(a), np.floor(b)
         whole = integral & (ia <= ib)
         x = np.where(whole, np.floor((ia + ib) / 2), x)
