@@ -228,7 +228,7 @@ def test_export_bad_input(tmp_path):
         ["--to", "onnx", "-o", tmp_path / "m.onnx", "--c-style", "walk"],
     ):
         code, out, err = run_cli("export", tree, *args)
-        assert code == 2 and len(err.splitlines()) == 1, (args, err)
+        assert code == 2 and out == "" and len(err.splitlines()) == 1, (args, err)
     assert tree.read_bytes() == before and cert.read_bytes() == cert_bytes
     # A certificate of another tree: exit 2, nothing written.
     other = tmp_path / "other.json"

@@ -1,12 +1,16 @@
 """The ONNX export (``ai.onnx.ml`` TreeEnsembleClassifier) and its reader.
 
-Built with the ``onnx`` package's helper API rather than skl2onnx: skl2onnx
-converts a scikit-learn tree by casting each float64 threshold to the
-*nearest* float32, which is above the threshold about half the time, so a
-state equal to that float32 goes left in ONNX and right in the tree. Here the
-graph is written from the same node arrays as the C header, with the float32
+Built with the ``onnx`` package's helper API rather than skl2onnx. The
+model is written straight from the node arrays the C header is written
+from (:func:`~xain_verify.deploy._routing.routing`), with the float32
 threshold the tree compares against (the largest float32 ``<=`` the float64
-threshold), so ``BRANCH_LEQ`` decides every float32 input as the tree does.
+threshold), not from a scikit-learn model two conversions away; the
+attributes are laid out by this module, deterministically, so that
+:func:`read_onnx` can require a model to be byte for byte what
+:func:`to_onnx` writes; and ``onnx`` alone is a lighter dependency than
+skl2onnx and its converters. skl2onnx 1.20 rounds the thresholds the same
+way (floor, not nearest); a test runs its model on the same states as a
+cross-check.
 
 Why TreeEnsembleClassifier is exact under onnxruntime: for a float input,
 onnxruntime keeps ``nodes_values`` as float32 and tests ``x <= value`` in
