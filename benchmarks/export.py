@@ -53,24 +53,24 @@ _BENCH = """#define _POSIX_C_SOURCE 199309L
 #include <time.h>
 #include "policy.h"
 
-double xain_bench(const float *obs, long n, int dependent, long *checksum);
+double xain_bench(const float *obs, long n_states, long n, int dependent, long *checksum);
 
-double xain_bench(const float *obs, long n, int dependent, long *checksum)
+/* n decisions cycling over n_states states; ns per decision. */
+double xain_bench(const float *obs, long n_states, long n, int dependent, long *checksum)
 {
     struct timespec t0, t1;
     volatile int zero_v = 0;
     int zero = zero_v;
-    long i, j = 0, acc = 0;
+    long i, k = 0, acc = 0;
     clock_gettime(CLOCK_MONOTONIC, &t0);
-    if (dependent) {
-        for (i = 0; i < n; ++i) {
-            int a = xain_policy(obs + j * XAIN_POLICY_N_FEATURES);
-            acc += a;
-            j = i + 1 + (a & zero); /* the next state waits for this decision */
+    for (i = 0; i < n; ++i) {
+        int a = xain_policy(obs + k * XAIN_POLICY_N_FEATURES);
+        acc += a;
+        if (++k == n_states) {
+            k = 0;
         }
-    } else {
-        for (i = 0; i < n; ++i) {
-            acc += xain_policy(obs + i * XAIN_POLICY_N_FEATURES);
+        if (dependent) {
+            k += a & zero; /* the next state's address waits for this decision */
         }
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
@@ -92,14 +92,15 @@ def compile_bench(header: str):
         handle = ctypes.CDLL(str(lib))
     fn = handle.xain_bench
     fn.restype = ctypes.c_double
-    fn.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.POINTER(ctypes.c_long)]
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_int,
+                   ctypes.POINTER(ctypes.c_long)]  # fmt: skip
 
-    def run(X: np.ndarray, dependent: bool, repeats: int) -> tuple[float, int]:
+    def run(X: np.ndarray, n: int, dependent: bool, repeats: int) -> tuple[float, int]:
         X = np.ascontiguousarray(X, dtype=np.float32)
         acc = ctypes.c_long()
+        ptr = X.ctypes.data_as(ctypes.c_void_p)
         best = min(
-            fn(X.ctypes.data_as(ctypes.c_void_p), X.shape[0], int(dependent), ctypes.byref(acc))
-            for _ in range(repeats)
+            fn(ptr, X.shape[0], n, int(dependent), ctypes.byref(acc)) for _ in range(repeats)
         )
         return best, acc.value
 
@@ -122,16 +123,29 @@ def state_sets(tree: TreePolicy, n: int, rng) -> dict[str, np.ndarray]:
     return {"random domain": tree.schema.sample(n, random_state=rng), "every leaf": every}
 
 
+#: States of a cache-resident pool: a control loop decides on an observation it just wrote.
+POOL = 4096
+
+
 def c_rows(tree: TreePolicy, sets: dict, repeats: int) -> dict[tuple[str, str, str], float]:
+    """ns per decision by (style, state set, mode); n decisions over the set's states.
+
+    Sets named ``... (cached)`` cycle over their first POOL states, the others
+    stream every state from memory once.
+    """
     out = {}
     for style in ("walk", "nested"):
         run = compile_bench(export_c(tree, style=style))
         for name, X in sets.items():
-            want = int(tree.predict(X).sum())
-            for mode in ("throughput", "latency"):
-                ns, checksum = run(X, mode == "latency", repeats)
-                assert checksum == want, "the header disagrees with the tree"
-                out[(style, name, mode)] = ns
+            n = X.shape[0]
+            for pool in (False, True):
+                Z = X[:POOL] if pool else X
+                want = int(np.resize(tree.predict(Z), n).sum())
+                label = f"{name} (cached)" if pool else name
+                for mode in ("throughput", "latency"):
+                    ns, checksum = run(Z, n, mode == "latency", repeats)
+                    assert checksum == want, "the header disagrees with the tree"
+                    out[(style, label, mode)] = ns
     return out
 
 
@@ -189,20 +203,22 @@ def main(argv=None) -> int:
     )
     sets = state_sets(shipped, n, rng)
     c = c_rows(shipped, sets, args.repeats)
-    print("\nC header, ns per decision (cc -O2, timed in C):")
-    print(f"  {'style':<8} {'states':<14} {'throughput':>11} {'latency':>9}")
+    print(f"\nC header, ns per decision over {n:,} decisions (cc -O2, timed in C); (cached): "
+          f"cycling over {POOL} states, else every state once from memory:")  # fmt: skip
+    print(f"  {'style':<8} {'states':<24} {'throughput':>11} {'latency':>9}")
+    labels = [x for name in sets for x in (name, f"{name} (cached)")]
     for style in ("walk", "nested"):
-        for name in sets:
+        for name in labels:
             print(
-                f"  {style:<8} {name:<14} {c[(style, name, 'throughput')]:>11.1f} "
+                f"  {style:<8} {name:<24} {c[(style, name, 'throughput')]:>11.1f} "
                 f"{c[(style, name, 'latency')]:>9.1f}"
             )
     faster = min(("walk", "nested"), key=lambda s: c[(s, "every leaf", "latency")])
     print(f"  faster style on this tree (every-leaf latency): {faster}")
-    worst = max(c[(DEFAULT_STYLE, name, "latency")] for name in sets)
+    worst = max(c[(DEFAULT_STYLE, name, "latency")] for name in labels)
     target = worst <= 200
     ok &= target
-    print(f"  target <= 200 ns a decision ({DEFAULT_STYLE}, the default; worst set, latency): {worst:.1f} ns, "
+    print(f"  target <= 200 ns a decision ({DEFAULT_STYLE}, the default; worst set and mode): {worst:.1f} ns, "
           f"{'met' if target else 'MISSED'}")  # fmt: skip
 
     py = python_rows(shipped, sets["random domain"], args.repeats)

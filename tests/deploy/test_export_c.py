@@ -266,3 +266,18 @@ def test_stdout_and_cli_roundtrip(tmp_path):
     code, out, _ = run_cli("export", "trees/examples/handbuilt.json", "--to", "c")
     assert code == 0 and out == export_c(TreePolicy.load("trees/examples/handbuilt.json"))
     assert load_schema("crowdnav").n_features == 213
+
+
+def test_missing_compiler_or_extra(tmp_path, monkeypatch, capsys):
+    from xain_verify.cli import main
+
+    header = tmp_path / "policy.h"
+    header.write_text(export_c(TreePolicy.load("trees/examples/handbuilt.json")))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    assert main(["verify-export", str(header), "trees/examples/handbuilt.json"]) == 2
+    err = capsys.readouterr().err
+    assert "no-such-cc" in err and "is not found" in err and len(err.splitlines()) == 1
+    monkeypatch.setitem(__import__("sys").modules, "onnx", None)
+    out = tmp_path / "m.onnx"
+    assert main(["export", "trees/examples/handbuilt.json", "--to", "onnx", "-o", str(out)]) == 2
+    assert "install `xain-verify[deploy]`" in capsys.readouterr().err and not out.exists()

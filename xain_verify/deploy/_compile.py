@@ -59,12 +59,15 @@ def find_compiler() -> list[str] | None:
 
 
 def require_compiler() -> list[str]:
+    """:func:`find_compiler`, or an :class:`InputError` (exit 2) saying how to get one."""
     cc = find_compiler()
     if cc is None:
         raise InputError(
             "no C compiler found (tried $CC, cc, gcc, clang)",
             fix="install one (apt-get install gcc) or set CC",
         )
+    if shutil.which(cc[0]) is None:
+        raise InputError(f"the compiler CC={cc[0]!r} is not found", fix="set CC to a C compiler")
     return cc
 
 
