@@ -42,6 +42,7 @@ import re
 import numpy as np
 
 from ..exceptions import InputError
+from ..model._tree import MAX_NODES
 from ._identity import Identity
 from ._routing import Routing, checked, hex32
 
@@ -268,6 +269,8 @@ def read_c(text: str, *, n_features: int, n_actions: int) -> tuple[Routing, Iden
         tool_version=string("TOOL_VERSION"),
     )
     n = integer("N_NODES")
+    if not 1 <= n <= MAX_NODES:
+        raise InputError(f"{n} nodes is outside 1..{MAX_NODES}", where="XAIN_POLICY_N_NODES")
     if integer("N_FEATURES") != n_features or integer("N_ACTIONS") != n_actions:
         raise InputError(
             f"the header is for {integer('N_FEATURES')} features and {integer('N_ACTIONS')} "
@@ -279,7 +282,7 @@ def read_c(text: str, *, n_features: int, n_actions: int) -> tuple[Routing, Iden
     return checked(*arrays, n_features=n_features, n_actions=n_actions), ident, style
 
 
-def _numbers(body: str, where: str) -> list[str]:
+def _numbers(body: str) -> list[str]:
     items = [v.strip() for v in body.replace("\n", " ").split(",")]
     if items and items[-1] == "":
         items.pop()
@@ -309,7 +312,7 @@ def _read_walk(text: str, n: int):
         raise InputError("the node tables are missing or malformed", where="xain_policy")
     values = {}
     for name, (size, body) in arrays.items():
-        items = _numbers(body, name)
+        items = _numbers(body)
         want = 2 * n if name == "child" else n
         if size != want or len(items) != want:
             raise InputError(f"{len(items)} entries, expected {want}", where=f"{name}[]")

@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import InputError
+from ..model._tree import MAX_NODES
 from ._identity import Identity
 from ._routing import Routing, checked
 
@@ -161,6 +162,8 @@ def read_onnx(data: bytes, *, n_features: int, n_actions: int) -> tuple[Routing,
     attrs = {a.name: helper.get_attribute_value(a) for a in graph.node[0].attribute}
     try:
         n = len(attrs["nodes_nodeids"])
+        if not 1 <= n <= MAX_NODES:
+            raise InputError(f"{n} nodes is outside 1..{MAX_NODES}", where="nodes_nodeids")
         if list(attrs["nodes_nodeids"]) != list(range(n)) or set(attrs["nodes_treeids"]) != {0}:
             raise InputError("nodes are not one tree in node order", where="nodes_nodeids")
         if attrs["classlabels_int64s"] != list(range(n_actions)):
