@@ -172,7 +172,7 @@ def _walk(r: Routing, nf: int, na: int) -> list[str]:
         "     * XAIN_POLICY_DEPTH steps end at the leaf. Node ids are the tree file's. */",
     ]
     out += _array(_int_type(nf - 1), "feature", [str(v) for v in feature.tolist()])
-    out += _array("float", "threshold", [_float_literal(v) for v in r.threshold])
+    out += _array("float", "threshold", [_float_literal(v) for v in r.threshold.tolist()])
     out += _array(_int_type(n - 1, signed=True), "child", [str(v) for v in child.tolist()])
     out += _array(_int_type(na - 1), "action", [str(v) for v in action.tolist()])
     out += [
@@ -190,6 +190,10 @@ def _walk(r: Routing, nf: int, na: int) -> list[str]:
 def _nested(r: Routing, schema) -> list[str]:
     features = [_comment_text(f) for f in schema.feature_names]
     actions = [_comment_text(a) for a in schema.action_names]
+    # Plain lists: indexing numpy arrays one node at a time is ten times slower.
+    leaf, left, right = r.is_leaf.tolist(), r.left.tolist(), r.right.tolist()
+    feature, action = r.feature.tolist(), r.action.tolist()
+    threshold = r.threshold.tolist()
     out = ["    (void)obs;"]
     # Iterative pre-order walk: a stack item is a node with its depth, or a ready line.
     stack: list = [(0, 1)]
@@ -200,15 +204,15 @@ def _nested(r: Routing, schema) -> list[str]:
             continue
         node, depth = item
         ind = "    " * depth
-        if r.is_leaf[node]:
-            a = int(r.action[node])
+        if leaf[node]:
+            a = action[node]
             out.append(f"{ind}return {a}; /* node {node}: {actions[a]} */")
             continue
-        f = int(r.feature[node])
-        t = _float_literal(r.threshold[node])
+        f = feature[node]
+        t = _float_literal(threshold[node])
         out.append(f"{ind}if (obs[{f}] <= {t}) {{ /* node {node}: {features[f]} */")
-        stack += [f"{ind}}}", (int(r.right[node]), depth + 1), f"{ind}}} else {{"]
-        stack.append((int(r.left[node]), depth + 1))
+        stack += [f"{ind}}}", (right[node], depth + 1), f"{ind}}} else {{"]
+        stack.append((left[node], depth + 1))
     return out
 
 

@@ -126,7 +126,7 @@ def checked(left, right, feature, threshold, action, *, n_features: int, n_actio
 def hex32(value) -> str:
     """A float32 value as an exact C99 hex-float literal without suffix (``0x1.99999ap-3``)."""
     v = float(np.float32(value))
-    if np.isinf(v):
+    if v in (np.inf, -np.inf):
         return "-INFINITY" if v < 0 else "INFINITY"
     mantissa, _, exponent = v.hex().partition("p")
     if "." in mantissa:
