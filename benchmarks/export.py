@@ -177,12 +177,10 @@ def python_rows(tree: TreePolicy, X: np.ndarray, repeats: int) -> dict[str, tupl
 
 
 def export_times(tree: TreePolicy, repeats: int) -> dict[str, float]:
-    t0 = time.perf_counter()
-    import onnx  # noqa: F401  (the one-off import, timed on its own)
-
-    out = {"import onnx (once per process)": time.perf_counter() - t0}
-    out["export_c walk"] = best_time(lambda: export_c(tree, style="walk"), repeats)
+    """Library export times (``import onnx``, once per process, is not included)."""
+    out = {}
     out["export_c nested"] = best_time(lambda: export_c(tree, style="nested"), repeats)
+    out["export_c walk"] = best_time(lambda: export_c(tree, style="walk"), repeats)
     out["export_onnx"] = best_time(lambda: export_onnx(tree), repeats)
     return out
 
@@ -241,27 +239,23 @@ def main(argv=None) -> int:
     times = export_times(big, args.repeats)
     for name, s in times.items():
         print(f"  {name:<32} {s:.3f}")
-    slowest = max(v for k, v in times.items() if k.startswith("export"))
+    slowest = max(times.values())
     ok &= slowest <= 1.0
     print(f"  target <= 1 s: {slowest:.3f} s, {'met' if slowest <= 1.0 else 'MISSED'}")
 
     if not args.quick:
-        print("\nstyles by tree size, ns per decision (every leaf, latency / throughput):")
-        for path in ("trees/crowdnav/mviper.json", "trees/crowdnav/oscillation.json",
-                     "trees/warehouse/xain_all.json"):  # fmt: skip
-            tree = TreePolicy.load(REPO / path)
+        print("\nstyles by tree size, latency in ns per decision, every leaf (cached / streamed):")
+        trees = [(p, TreePolicy.load(REPO / p)) for p in (
+            "trees/crowdnav/mviper.json", "trees/crowdnav/xain.json",
+            "trees/crowdnav/oscillation.json", "trees/warehouse/xain_all.json")]  # fmt: skip
+        for path, tree in [*trees, ("benchmark 20k tree", big)]:
             cs = c_rows(tree, {"every leaf": state_sets(tree, n, rng)["every leaf"]}, args.repeats)
             cells = "  ".join(
-                f"{s} {cs[(s, 'every leaf', 'latency')]:.1f} / {cs[(s, 'every leaf', 'throughput')]:.1f}"
+                f"{s} {cs[(s, 'every leaf (cached)', 'latency')]:.1f} / "
+                f"{cs[(s, 'every leaf', 'latency')]:.1f}"
                 for s in ("walk", "nested")
             )
             print(f"  {path:<32} {tree.node_count:>6} nodes  {cells}")
-        cs = c_rows(big, {"every leaf": state_sets(big, n, rng)["every leaf"]}, args.repeats)
-        cells = "  ".join(
-            f"{s} {cs[(s, 'every leaf', 'latency')]:.1f} / {cs[(s, 'every leaf', 'throughput')]:.1f}"
-            for s in ("walk", "nested")
-        )
-        print(f"  {'benchmark 20k tree':<32} {big.node_count:>6} nodes  {cells}")
     return 0 if ok else 1
 
 
