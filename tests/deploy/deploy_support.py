@@ -76,6 +76,16 @@ def random_tree(schema, n_internal: int, *, seed: int, max_depth: int = 60) -> T
     )  # fmt: skip
 
 
+def cli(capsys, *args) -> tuple[int, str, str]:
+    """Run the CLI's entry point in this process (cheaper than a subprocess): (code, out, err)."""
+    from xain_verify.cli import main
+
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
 def two_action_schema():
     """A two-action schema whose names hold a comment end and a trigraph."""
     from xain_verify import load_schema

@@ -6,7 +6,7 @@ import subprocess
 import numpy as np
 import pytest
 from conftest import run_cli
-from deploy_support import needs_cc, random_tree, shipped_trees, two_action_schema
+from deploy_support import cli, needs_cc, random_tree, shipped_trees, two_action_schema
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.deploy import equivalence_states, export_c, verify_export
@@ -168,7 +168,7 @@ def test_tamper_one_ulp_names_the_node(tmp_path):
     assert code == 1 and f"differs: node {node}: threshold {new}" in out
 
 
-def test_edits_outside_the_numbers_are_refused(tmp_path):
+def test_edits_outside_the_numbers_are_refused(tmp_path, capsys):
     path = "trees/examples/handbuilt.json"
     tree = TreePolicy.load(path)
     text = export_c(tree)
@@ -180,45 +180,51 @@ def test_edits_outside_the_numbers_are_refused(tmp_path):
         text[: len(text) // 2],  # truncated
     ):
         header.write_text(edited)
-        code, out, err = run_cli("verify-export", header, path)
+        code, out, err = cli(capsys, "verify-export", header, path)
         assert code == 2 and out == "" and len(err.splitlines()) == 1, (code, out, err)
         assert str(header) in err and "export" in err
 
 
-def test_hash_and_certificate_mismatches(tmp_path):
+def test_hash_and_certificate_mismatches(tmp_path, capsys):
     repaired = "trees/examples/handbuilt_repaired.json"
     other = "trees/examples/handbuilt.json"
     cert = tmp_path / "cert.json"
-    assert run_cli("check", repaired, "--certificate", cert)[0] == 0
+    assert cli(capsys, "check", repaired, "--certificate", cert)[0] == 0
     header = tmp_path / "policy.h"
-    assert run_cli("export", repaired, "--to", "c", "-o", header, "--certificate", cert)[0] == 0
-    code, out, _ = run_cli("verify-export", header, repaired, "--certificate", cert)
-    assert code == 0 and "verified:" in out
+    assert cli(capsys, "export", repaired, "--to", "c", "-o", header, "--certificate", cert)[0] == 0
+    code, out, _ = cli(capsys, "verify-export", header, repaired, "--certificate", cert)
+    assert code == 0 and "verified:" in out and "100,000 random" in out
     # Another tree over the same schema: hash and nodes differ.
-    code, out, _ = run_cli("verify-export", header, other)
+    code, out, _ = cli(capsys, "verify-export", header, other)
     assert code == 1 and "differs: tree hash" in out
     # The right tree, a certificate of another tree: bad input.
+    # (the same nodes with another provenance: another content hash, certified)
+    twin = tmp_path / "twin.json"
+    t = TreePolicy.load(repaired)
+    TreePolicy(schema=t.schema, left=t.left, right=t.right, feature=t.feature,
+               threshold=t.threshold, action=t.action, provenance={"twin": True}).save(twin)  # fmt: skip
     cert2 = tmp_path / "cert2.json"
-    run_cli("check", other, "--spec", "tests/data/freezing-at-rest.toml", "--certificate", cert2)
-    if cert2.exists():
-        code, _, err = run_cli("verify-export", header, repaired, "--certificate", cert2)
-        assert code == 2 and "not for this tree" in err
+    assert cli(capsys, "check", twin, "--certificate", cert2)[0] == 0
+    code, out, err = cli(capsys, "verify-export", header, repaired, "--certificate", cert2)
+    assert code == 2 and out == "" and "not for this tree" in err
+    code, out, _ = cli(capsys, "verify-export", header, twin, "--random", "1000")
+    assert code == 1 and "differs: tree hash" in out and "node" not in out.split("differs:")[1]
     # A header bound to no certificate, checked against one.
     plain = tmp_path / "plain.h"
-    assert run_cli("export", repaired, "--to", "c", "-o", plain)[0] == 0
-    code, out, _ = run_cli("verify-export", plain, repaired, "--certificate", cert)
+    assert cli(capsys, "export", repaired, "--to", "c", "-o", plain)[0] == 0
+    code, out, _ = cli(capsys, "verify-export", plain, repaired, "--certificate", cert)
     assert code == 1 and "bound to no certificate" in out
     # Bound to one, not given: verified, with a warning.
-    code, out, _ = run_cli("verify-export", header, repaired)
+    code, out, _ = cli(capsys, "verify-export", header, repaired)
     assert code == 0 and "warning: the artifact is bound to certificate" in out
 
 
-def test_export_bad_input(tmp_path):
+def test_export_bad_input(tmp_path, capsys):
     tree = tmp_path / "tree.json"
     tree.write_bytes(open("trees/examples/handbuilt_repaired.json", "rb").read())
     before = tree.read_bytes()
     cert = tmp_path / "cert.json"
-    assert run_cli("check", tree, "--certificate", cert)[0] == 0
+    assert cli(capsys, "check", tree, "--certificate", cert)[0] == 0
     cert_bytes = cert.read_bytes()
     for args in (
         ["--to", "c", "-o", tree],  # over the input tree
@@ -227,20 +233,20 @@ def test_export_bad_input(tmp_path):
         ["--to", "text", "--certificate", cert],  # --certificate is for c/onnx
         ["--to", "onnx", "-o", tmp_path / "m.onnx", "--c-style", "walk"],
     ):
-        code, out, err = run_cli("export", tree, *args)
+        code, out, err = cli(capsys, "export", tree, *args)
         assert code == 2 and out == "" and len(err.splitlines()) == 1, (args, err)
     assert tree.read_bytes() == before and cert.read_bytes() == cert_bytes
     # A certificate of another tree: exit 2, nothing written.
     other = tmp_path / "other.json"
-    assert run_cli("check", "trees/examples/handbuilt_repaired.json", "--spec", "freezing",
+    assert cli(capsys, "check", "trees/examples/handbuilt_repaired.json", "--spec", "freezing",
                    "--certificate", other)[0] == 0  # fmt: skip
     out_h = tmp_path / "x.h"
-    code, _, err = run_cli("export", "trees/crowdnav/mviper.json", "--to", "c", "-o", out_h,
+    code, _, err = cli(capsys, "export", "trees/crowdnav/mviper.json", "--to", "c", "-o", out_h,
                            "--certificate", other)  # fmt: skip
     assert code == 2 and "not for this tree" in err and not out_h.exists()
 
 
-def test_not_an_export(tmp_path):
+def test_not_an_export(tmp_path, capsys):
     for name, data in (
         ("tree.json", open("trees/examples/handbuilt.json", "rb").read()),
         ("empty.h", b""),
@@ -249,21 +255,21 @@ def test_not_an_export(tmp_path):
     ):
         path = tmp_path / name
         path.write_bytes(data)
-        code, out, err = run_cli("verify-export", path, "trees/examples/handbuilt.json")
+        code, out, err = cli(capsys, "verify-export", path, "trees/examples/handbuilt.json")
         assert code == 2 and out == "" and "not an xain-verify export" in err, (name, err)
-    code, _, err = run_cli("verify-export", tmp_path, "trees/examples/handbuilt.json")
+    code, _, err = cli(capsys, "verify-export", tmp_path, "trees/examples/handbuilt.json")
     assert code == 2 and "not a regular file" in err
 
 
-def test_header_for_another_schema(tmp_path):
+def test_header_for_another_schema(tmp_path, capsys):
     header = tmp_path / "two.h"
     header.write_text(export_c(random_tree(two_action_schema(), 5, seed=1)))
-    code, _, err = run_cli("verify-export", header, "trees/examples/handbuilt.json")
+    code, _, err = cli(capsys, "verify-export", header, "trees/examples/handbuilt.json")
     assert code == 2 and "features" in err
 
 
-def test_stdout_and_cli_roundtrip(tmp_path):
-    code, out, _ = run_cli("export", "trees/examples/handbuilt.json", "--to", "c")
+def test_stdout_and_cli_roundtrip(tmp_path, capsys):
+    code, out, _ = cli(capsys, "export", "trees/examples/handbuilt.json", "--to", "c")
     assert code == 0 and out == export_c(TreePolicy.load("trees/examples/handbuilt.json"))
     assert load_schema("crowdnav").n_features == 213
 
