@@ -129,11 +129,10 @@ def verify_export(
     Examples
     --------
     >>> from xain_verify import TreePolicy
-    >>> from xain_verify.deploy import export_c, verify_export
-    >>> tree = TreePolicy.load("trees/examples/handbuilt.json")
-    >>> _ = open("/tmp/handbuilt.h", "w").write(export_c(tree))
-    >>> verify_export("/tmp/handbuilt.h", tree, n_random=1000).verified  # doctest: +SKIP
-    True
+    >>> tree = TreePolicy.load("trees/crowdnav/xain.json")       # doctest: +SKIP
+    >>> result = verify_export("xain_policy.h", tree)             # doctest: +SKIP
+    >>> result.verified, result.changes, result.states["random"]  # doctest: +SKIP
+    (True, [], 100000)
     """
     path = Path(artifact)
     try:
@@ -155,10 +154,10 @@ def _verify(path: Path, tree, certificate, n_random: int, seed: int) -> ExportCh
                 "not an ASCII header", fix="regenerate it with export --to c"
             ) from None
         got, ident, style = _c.read_c(text, **dims)
-        kind = "c"
+        kind, artifact = "c", text
     elif _onnx.is_onnx_export(data):
         got, ident = _onnx.read_onnx(data, **dims)
-        kind, style = "onnx", None
+        kind, style, artifact = "onnx", None, data
     else:
         raise InputError(
             "not an xain-verify export (neither a header of export --to c nor a model of "
@@ -181,9 +180,9 @@ def _verify(path: Path, tree, certificate, n_random: int, seed: int) -> ExportCh
         if kind == "c"
         else _onnx.to_onnx(got, ident, schema)
     )
-    if again != (text if kind == "c" else data):
+    if again != artifact:
         raise InputError(
-            f"not as export --to {kind} writes it: {_first_difference(again, text if kind == 'c' else data)}",
+            f"not as export --to {kind} writes it: {_first_difference(again, artifact)}",
             fix=f"regenerate it with `xain-verify export TREE --to {kind}`; never edit an export",
         )
     if ident.tree_hash != tree.content_hash:
@@ -200,7 +199,7 @@ def _verify(path: Path, tree, certificate, n_random: int, seed: int) -> ExportCh
         )
     out.changes += differences(routing(tree), got)
     states = equivalence_states(tree, n_random=n_random, seed=seed)
-    run, out.runner = _runner(kind, text if kind == "c" else data, schema.n_features, out)
+    run, out.runner = _runner(kind, artifact, schema.n_features, out)
     if run is None:
         return out
     for name, X in states.items():
