@@ -287,3 +287,25 @@ def test_missing_compiler_or_extra(tmp_path, monkeypatch, capsys):
     out = tmp_path / "m.onnx"
     assert main(["export", "trees/examples/handbuilt.json", "--to", "onnx", "-o", str(out)]) == 2
     assert "install `xain-verify[deploy]`" in capsys.readouterr().err and not out.exists()
+
+
+def test_large_tables_and_the_deepest_tree(tmp_path, crowdnav):
+    # Over 32,767 nodes the walk's child table needs `long`; a chain as deep as a tree may
+    # be (MAX_DEPTH) nests 128 blocks, within what gcc and clang accept.
+    from xain_verify.model._tree import MAX_DEPTH
+
+    wide = random_tree(crowdnav, 17_000, seed=9)
+    assert "static const long child" in export_c(wide, style="walk")
+    assert _verify(tmp_path, wide, export_c(wide, style="walk"), n_random=1000).verified
+    n = 2 * MAX_DEPTH + 1
+    inner = [i % 2 == 0 and i < n - 1 for i in range(n)]  # 0, 2, ...: a leaf to the left
+    left = [i + 1 if inner[i] else -1 for i in range(n)]
+    right = [i + 2 if inner[i] else -1 for i in range(n)]
+    chain = TreePolicy(
+        schema=crowdnav, left=left, right=right,
+        feature=[0 if x >= 0 else -1 for x in left],
+        threshold=[20.0 - i / 16 if left[i] >= 0 else 0.0 for i in range(n)],
+        action=[-1 if x >= 0 else i % 10 for i, x in enumerate(left)],
+    )  # fmt: skip
+    assert chain.max_depth == MAX_DEPTH
+    assert _verify(tmp_path, chain, export_c(chain), n_random=1000).verified
