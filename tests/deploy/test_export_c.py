@@ -309,3 +309,11 @@ def test_large_tables_and_the_deepest_tree(tmp_path, crowdnav):
     )  # fmt: skip
     assert chain.max_depth == MAX_DEPTH
     assert _verify(tmp_path, chain, export_c(chain), n_random=1000).verified
+
+
+def test_cflags_of_the_robot_build(tmp_path, crowdnav, monkeypatch):
+    monkeypatch.setenv("CFLAGS", "-O3 -ffast-math")
+    tree = random_tree(crowdnav, 2000, seed=21)
+    result = _verify(tmp_path, tree, export_c(tree), n_random=5000)
+    assert result.verified, result.changes
+    assert result.runner.endswith("-O2 -O3 -ffast-math")
