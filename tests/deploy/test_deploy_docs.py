@@ -7,8 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import REPO, run_cli
-from deploy_support import needs_cc
+from support import REPO, needs_cc, run_cli
 
 from xain_verify import TreePolicy
 from xain_verify.deploy import equivalence_states, export_c

@@ -5,8 +5,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import run_cli
-from deploy_support import cli, needs_cc, random_tree, shipped_trees, two_action_schema
+from support import cli, needs_cc, random_tree, run_cli, shipped_trees, two_action_schema
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.deploy import equivalence_states, export_c, verify_export

@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import run_cli
-from deploy_support import random_tree, shipped_trees, two_action_schema
+from support import random_tree, run_cli, shipped_trees, two_action_schema
 
 from xain_verify import TreePolicy
 from xain_verify._io import file_sha256

@@ -41,14 +41,15 @@ import re
 
 import numpy as np
 
+from .._limits import MAX_NODES
 from ..exceptions import InputError
-from ..model._tree import MAX_NODES
 from ._identity import Identity
 from ._routing import Routing, checked, hex32
 
 FORMAT = "xain-c"
 FORMAT_VERSION = 1
-STYLES = ("walk", "nested")
+#: The header styles, the default first.
+STYLES = ("nested", "walk")
 DEFAULT_STYLE = "nested"
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_\[\].+-]")

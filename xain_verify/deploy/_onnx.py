@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._limits import MAX_NODES
 from ..exceptions import InputError
-from ..model._tree import MAX_NODES
 from ._identity import Identity
 from ._routing import Routing, checked
 
