@@ -4,25 +4,36 @@ All in one run, on the same states:
 
 * the C header (``export --to c``), compiled with the system compiler at
   ``-O2`` (the flags ``verify-export`` uses), timed inside C with
-  ``clock_gettime`` over 1,000,000 states: *throughput* (independent
-  decisions, one after another, as a control loop over a batch would make
-  them) and *latency* (each state's address depends on the previous
-  decision, so no two decisions overlap in the CPU: the cost of one call),
-  for both header styles (``walk``, branch-free, and ``nested`` if-else);
-* ``TreePolicy.predict`` (numpy, batched), scikit-learn's ``predict`` (the
+  ``clock_gettime(CLOCK_THREAD_CPUTIME_ID)`` (the thread's CPU time: on a
+  shared machine, time spent descheduled is not the header's) over
+  1,000,000 decisions, for both header styles
+  (``nested`` if-else, the default, and the branch-free ``walk``), in three
+  modes: *throughput* (independent decisions: the CPU may overlap them),
+  *latency* (each state's address waits for the previous decision: no two
+  overlap) and *control loop* (as latency, and each state is first copied
+  into an observation buffer, as a sensor driver writes it; the copy is in
+  the time);
+* ``TreePolicy.predict`` (numpy), scikit-learn's ``predict`` (the
   ``export --to sklearn`` model) and onnxruntime (``export --to onnx``, one
   thread), each on the whole batch and on one state per call;
-* export time of a 20,000-node tree (``export_c`` both styles, ``export_onnx``;
-  the one-off ``import onnx`` is timed separately).
+* export time of a 20,000-node tree (``export_c`` both styles,
+  ``export_onnx``; the one-off ``import onnx`` is not included).
 
-Two state sets: random states of the schema's domain, and one state inside
-every leaf, repeated and shuffled to 1,000,000 (every path equally often: the
-hard case for the branch predictor and the cache). Targets: at most 200 ns a
-decision for the header on ``trees/crowdnav/xain.json``; a 20k-node export
-in at most 1 s. Exits 1 when a target is missed.
+Every figure is the best of ``--repeats`` in the thread's CPU time (Python:
+``time.thread_time``; onnxruntime runs with one thread, on the caller's).
 
-Run: ``python benchmarks/export.py`` (``--quick``: 100,000 states, no 20k tree
-styles table). Needs a C compiler and the ``deploy`` extra.
+State sets: random states of the schema's domain, and a state inside every
+leaf, repeated and shuffled to 1,000,000 (every path equally often: the hard
+case for the branch predictor). Each set is run as 1,000,000 distinct states
+(852 MB for 213 features: every state comes from memory) and, marked
+"(cached)", as its first 4,096 states cycled (in cache, as a fresh
+observation is). Targets: at most 200 ns a decision for the default header on
+``trees/crowdnav/xain.json`` in the control-loop mode over the 1,000,000
+distinct states; a 20k-node export in at most 1 s. Exits 1 when a target is
+missed.
+
+Run: ``python benchmarks/export.py`` (``--quick``: 100,000 states, no table of
+styles by tree size). Needs a C compiler and the ``deploy`` extra.
 """
 
 from __future__ import annotations
@@ -50,21 +61,31 @@ REPO = Path(__file__).resolve().parents[1]
 SEED = 2024
 
 _BENCH = """#define _POSIX_C_SOURCE 199309L
+#include <string.h>
 #include <time.h>
 #include "policy.h"
 
-double xain_bench(const float *obs, long n_states, long n, int dependent, long *checksum);
+double xain_bench(const float *obs, long n_states, long n, int mode, long *checksum);
 
-/* n decisions cycling over n_states states; ns per decision. */
-double xain_bench(const float *obs, long n_states, long n, int dependent, long *checksum)
+/* n decisions cycling over n_states states; ns per decision. mode 0: independent
+ * decisions; 1: each state's address waits for the previous decision; 2: as 1, and
+ * each state is first copied into the observation buffer, as a sensor driver would. */
+double xain_bench(const float *obs, long n_states, long n, int mode, long *checksum)
 {
     struct timespec t0, t1;
     volatile int zero_v = 0;
-    int zero = zero_v;
+    int zero = zero_v, dependent = mode > 0;
     long i, k = 0, acc = 0;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
+    float buffer[XAIN_POLICY_N_FEATURES];
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0);
     for (i = 0; i < n; ++i) {
-        int a = xain_policy(obs + k * XAIN_POLICY_N_FEATURES);
+        const float *x = obs + k * XAIN_POLICY_N_FEATURES;
+        int a;
+        if (mode == 2) {
+            memcpy(buffer, x, sizeof buffer);
+            x = buffer;
+        }
+        a = xain_policy(x);
         acc += a;
         if (++k == n_states) {
             k = 0;
@@ -73,7 +94,7 @@ double xain_bench(const float *obs, long n_states, long n, int dependent, long *
             k += a & zero; /* the next state's address waits for this decision */
         }
     }
-    clock_gettime(CLOCK_MONOTONIC, &t1);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t1);
     *checksum = acc;
     return ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) / (double)n;
 }
@@ -95,13 +116,11 @@ def compile_bench(header: str):
     fn.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_int,
                    ctypes.POINTER(ctypes.c_long)]  # fmt: skip
 
-    def run(X: np.ndarray, n: int, dependent: bool, repeats: int) -> tuple[float, int]:
+    def run(X: np.ndarray, n: int, mode: int, repeats: int) -> tuple[float, int]:
         X = np.ascontiguousarray(X, dtype=np.float32)
         acc = ctypes.c_long()
         ptr = X.ctypes.data_as(ctypes.c_void_p)
-        best = min(
-            fn(ptr, X.shape[0], n, int(dependent), ctypes.byref(acc)) for _ in range(repeats)
-        )
+        best = min(fn(ptr, X.shape[0], n, mode, ctypes.byref(acc)) for _ in range(repeats))
         return best, acc.value
 
     run.handle = handle
@@ -109,11 +128,12 @@ def compile_bench(header: str):
 
 
 def best_time(fn, repeats: int) -> float:
+    """Best of ``repeats`` in this thread's CPU time, like the C timings (all single-threaded)."""
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.thread_time() - t0)
     return best
 
 
@@ -123,6 +143,8 @@ def state_sets(tree: TreePolicy, n: int, rng) -> dict[str, np.ndarray]:
     return {"random domain": tree.schema.sample(n, random_state=rng), "every leaf": every}
 
 
+#: Timing modes of the C loop (see _BENCH).
+MODES = ("throughput", "latency", "control loop")
 #: States of a cache-resident pool: a control loop decides on an observation it just wrote.
 POOL = 4096
 
@@ -142,8 +164,8 @@ def c_rows(tree: TreePolicy, sets: dict, repeats: int) -> dict[tuple[str, str, s
                 Z = X[:POOL] if pool else X
                 want = int(np.resize(tree.predict(Z), n).sum())
                 label = f"{name} (cached)" if pool else name
-                for mode in ("throughput", "latency"):
-                    ns, checksum = run(Z, n, mode == "latency", repeats)
+                for code, mode in enumerate(MODES):
+                    ns, checksum = run(Z, n, code, repeats)
                     assert checksum == want, "the header disagrees with the tree"
                     out[(style, label, mode)] = ns
     return out
@@ -201,22 +223,24 @@ def main(argv=None) -> int:
     )
     sets = state_sets(shipped, n, rng)
     c = c_rows(shipped, sets, args.repeats)
-    print(f"\nC header, ns per decision over {n:,} decisions (cc -O2, timed in C); (cached): "
+    print(f"\nC header, ns per decision over {n:,} decisions (cc -O2, thread CPU time); (cached): "
           f"cycling over {POOL} states, else every state once from memory:")  # fmt: skip
-    print(f"  {'style':<8} {'states':<24} {'throughput':>11} {'latency':>9}")
+    print(f"  {'style':<8} {'states':<24} {'throughput':>11} {'latency':>9} {'control loop':>13}")
     labels = [x for name in sets for x in (name, f"{name} (cached)")]
     for style in ("walk", "nested"):
         for name in labels:
             print(
                 f"  {style:<8} {name:<24} {c[(style, name, 'throughput')]:>11.1f} "
-                f"{c[(style, name, 'latency')]:>9.1f}"
+                f"{c[(style, name, 'latency')]:>9.1f} {c[(style, name, 'control loop')]:>13.1f}"
             )
     faster = min(("walk", "nested"), key=lambda s: c[(s, "every leaf", "latency")])
     print(f"  faster style on this tree (every-leaf latency): {faster}")
-    worst = max(c[(DEFAULT_STYLE, name, "latency")] for name in labels)
+    # The target: one decision in a control loop, each of the 1,000,000 states fresh.
+    worst = max(c[(DEFAULT_STYLE, name, "control loop")] for name in sets)
     target = worst <= 200
     ok &= target
-    print(f"  target <= 200 ns a decision ({DEFAULT_STYLE}, the default; worst set and mode): {worst:.1f} ns, "
+    print(f"  target <= 200 ns a decision ({DEFAULT_STYLE}, the default; control loop over "
+          f"{n:,} distinct states, worse set): {worst:.1f} ns, "
           f"{'met' if target else 'MISSED'}")  # fmt: skip
 
     py = python_rows(shipped, sets["random domain"], args.repeats)
