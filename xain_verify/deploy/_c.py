@@ -14,7 +14,7 @@ float32 input as the tree does. Two styles, the same routing:
   ``n = child[2 * n + !(obs[feature[n]] <= threshold[n])]``.
 
 Nested if-else is the default because it is the faster at the shipped trees'
-sizes, by about ten times on ``trees/crowdnav/xain.json`` (``benchmarks/export.py``;
+sizes, 4 to 10 times on ``trees/crowdnav/xain.json`` (``benchmarks/export.py``;
 figures in ``docs/deploy.md``): the walk's steps are a chain of dependent
 table loads, all ``XAIN_POLICY_DEPTH`` of them on every call, while the
 branches of the nested code are predicted and speculated through. The walk's
