@@ -36,6 +36,7 @@ MODULES = [
     "xain_verify.train",
     "xain_verify.extract",
     "xain_verify.tables",
+    "xain_verify.deploy",
 ]
 
 PAGE = Path(__file__).with_name("api.md")
