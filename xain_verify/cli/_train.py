@@ -126,6 +126,14 @@ def register(sub) -> None:
         metavar="N",
         help="episodes of the --report-on comparison (default: 30)",
     )
+    p.add_argument(
+        "--teacher",
+        choices=["expert", "planner"],
+        default="expert",
+        help="who labels the visited states: the expert (default) or the privileged "
+        "planner (xain_verify/sim/planner.py), which reads the world; round 1 rolls out "
+        "the expert either way",
+    )
     p.add_argument("--seed", type=_SEED, default=0, metavar="K")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quick", action="store_true", help="a tiny run for CI smoke tests")
@@ -204,6 +212,7 @@ def _extract(args) -> ExitCode:
         report_episodes=args.report_episodes,
         log=log,
         progress=not args.no_progress,
+        teacher=args.teacher,
     )
     policy.save(output)
     prov = policy.provenance

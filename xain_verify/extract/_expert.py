@@ -42,6 +42,7 @@ def extract_expert(
     report_episodes: int = 30,
     log: Callable[[str], None] | None = None,
     progress: bool = False,
+    teacher: str = "expert",
 ):
     """Extract a tree policy from a PPO expert, with its provenance.
 
@@ -66,6 +67,10 @@ def extract_expert(
         Called with each line of the run's log.
     progress : bool, default=False
         Show progress bars.
+    teacher : {"expert", "planner"}, default="expert"
+        Who labels the visited states: the expert, or the privileged planner
+        (:class:`~xain_verify.sim.planner.Planner`, from the teacher registry),
+        which labels each state in its env; round 1 rolls out the expert either way.
 
     Returns
     -------
@@ -127,10 +132,20 @@ def extract_expert(
         params = {k: min(v, QUICK[k]) for k, v in params.items()}
     log = log or (lambda line: None)
     name = os.fspath(path) if path is not None else "the expert"
-    log(f"extract {method} from {name} ({expert.sha256}) on stages {chosen}")
+    if teacher not in ("expert", "planner"):
+        raise InputError(f"unknown teacher {teacher!r}", fix="use 'expert' or 'planner'")
+    labeller = None
+    if teacher == "planner":
+        from ..sim.planner import Planner
+
+        labeller = Planner(schema=schema)
+    log(
+        f"extract {method} from {name} ({expert.sha256}) on stages {chosen}, labels by the {teacher}"
+    )
     result = extract(
         expert,
         factories,
+        teacher=labeller,
         method=method,
         max_leaves=max_leaves,
         max_depth=max_depth,
@@ -141,6 +156,7 @@ def extract_expert(
     )
     provenance = {
         "method": method,
+        "teacher": teacher,
         "expert": {"file": path.name if path is not None else None, "sha256": expert.sha256},
         "stages": chosen,
         "parameters": result.parameters,
