@@ -3,7 +3,11 @@
 The compiler is ``$CC`` if set, else the first of ``cc``, ``gcc`` and
 ``clang`` on ``PATH``; ``$CFLAGS`` (split like a shell would, never run
 through one) is added after the fixed flags, so a robot build's own flags
-(``-O3 -march=native -ffast-math``) can be verified too. The fixed flags are
+(``-O3 -march=native -ffast-math``) can be verified too: they shape the code
+compiled, while the shared library is linked without them, so a fast-math
+link's process-wide flush-to-zero never reaches this verifier's own float
+arithmetic (a robot binary linked with ``-ffast-math`` does run with it: a
+subnormal observation then reads as zero there). The fixed flags are
 those the header promises to be clean under:
 ``-std=c99 -Wall -Wextra -Werror -pedantic``.
 
@@ -112,10 +116,15 @@ def compile_header(
         d = Path(tmp)
         (d / "policy.h").write_text(header)
         (d / "driver.c").write_text(_DRIVER)
-        lib = d / "policy.so"
-        cmd = [*cc, *WARNING_FLAGS, "-O2", *flags, "-shared", "-fPIC", "-o", str(lib),
-               str(d / "driver.c")]  # fmt: skip
-        subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=_TIMEOUT_S)
+        lib, obj = d / "policy.so", d / "driver.o"
+        # Compile with the build's flags, link without them: a `-ffast-math` link adds
+        # start-up code (crtfastmath) that turns on flush-to-zero for the whole process,
+        # which would change this verifier's own float arithmetic (numpy's subnormals).
+        compile_cmd = [*cc, *WARNING_FLAGS, "-O2", *flags, "-fPIC", "-c", "-o", str(obj),
+                       str(d / "driver.c")]  # fmt: skip
+        link_cmd = [*cc, "-shared", "-o", str(lib), str(obj)]
+        for cmd in (compile_cmd, link_cmd):
+            subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=_TIMEOUT_S)
         handle = ctypes.CDLL(str(lib))  # mapped: the file may go with the folder
     fn = handle.xain_batch
     fn.restype = None
