@@ -48,7 +48,7 @@ def register(sub) -> None:
     )
     p.add_argument("tree", type=Path)
     _schema_option(p)
-    p.add_argument("--to", choices=["text", "dot", "sklearn"], default="text")
+    p.add_argument("--to", choices=["text", "dot", "svg", "sklearn"], default="text")
     p.add_argument(
         "-o", "--output", metavar="FILE", help="file to write (default: standard output)"
     )
@@ -58,7 +58,35 @@ def register(sub) -> None:
         metavar="N",
         help="round thresholds in text output to N (0-17) decimals (default: exact values)",
     )
+    _view_options(p)
     p.set_defaults(func=_export)
+
+
+def _view_options(p) -> None:
+    """``--leaf``, ``--max-depth``, ``--around``, ``--radius``: which part dot/svg draw."""
+    g = p.add_argument_group("views (dot and svg)")
+    g.add_argument(
+        "--leaf", type=int_option(low=0), metavar="N", help="the path to node N, siblings collapsed"
+    )
+    g.add_argument(
+        "--max-depth",
+        type=int_option(low=0),
+        metavar="D",
+        help="nodes down to depth D; deeper subtrees collapsed",
+    )
+    g.add_argument("--around", type=int_option(low=0), metavar="N", help="the nodes near node N")
+    g.add_argument(
+        "--radius",
+        type=int_option(low=0, high=64),
+        default=2,
+        metavar="R",
+        help="with --around: nodes within R edges (default 2)",
+    )
+
+
+#: ``--to svg`` of a larger tree with no view option draws the top levels only.
+SVG_DEFAULT_DEPTH = 5
+SVG_FULL_LEAVES = 64
 
 
 def _schema_option(p) -> None:
@@ -144,8 +172,24 @@ def _show(args) -> ExitCode:
     return ExitCode.OK
 
 
+def _draw(args, policy) -> str:
+    from ..model import export_dot, export_svg, tree_view
+
+    views = {"leaf": args.leaf, "max_depth": args.max_depth, "around": args.around}
+    if args.to == "svg" and all(v is None for v in views.values()):
+        if policy.n_leaves > SVG_FULL_LEAVES:
+            views["max_depth"] = SVG_DEFAULT_DEPTH
+            print(
+                f"xain-verify export: {policy.node_count} nodes: drawing depth <= "
+                f"{SVG_DEFAULT_DEPTH} (--max-depth D, --leaf N or --around N for another view)",
+                file=sys.stderr,
+            )
+    view = tree_view(policy, **views, radius=args.radius)
+    return (export_svg if args.to == "svg" else export_dot)(policy, view=view)
+
+
 def _export(args) -> ExitCode:
-    from ..model import export_dot, export_text, to_sklearn
+    from ..model import export_text, to_sklearn
 
     output = None
     if args.output is not None:
@@ -159,7 +203,12 @@ def _export(args) -> ExitCode:
         atomic_write_bytes(output, sio.dumps(to_sklearn(policy)))
         print(f"wrote {printable(output)}")
         return ExitCode.OK
-    text = export_dot(policy) if args.to == "dot" else export_text(policy, decimals=args.decimals)
+    if args.to in ("dot", "svg"):
+        text = _draw(args, policy)
+    else:
+        if args.leaf is not None or args.max_depth is not None or args.around is not None:
+            raise InputError("--leaf, --max-depth and --around are views of --to dot or svg")
+        text = export_text(policy, decimals=args.decimals)
     if output is None:
         sys.stdout.write(text)
     else:

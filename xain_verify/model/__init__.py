@@ -15,8 +15,11 @@ from ._tree import LeafBoxes, TreePolicy
 
 # Conversions and exports load on first use: `xain-verify check` never needs them.
 _LAZY = {
+    "TreeView": "._export",
     "export_dot": "._export",
+    "export_svg": "._export",
     "export_text": "._export",
+    "tree_view": "._export",
     "from_sklearn": "._sklearn",
     "load_sklearn_model": "._sklearn",
     "to_sklearn": "._sklearn",
@@ -40,9 +43,11 @@ __all__ = [
     "Schema",
     "Split",
     "TreePolicy",
+    "TreeView",
     "available_schemas",
     "edit",
     "export_dot",
+    "export_svg",
     "export_text",
     "float32_floor",
     "from_sklearn",
@@ -50,4 +55,5 @@ __all__ = [
     "load_sklearn_model",
     "registered_schema",
     "to_sklearn",
+    "tree_view",
 ]
