@@ -39,7 +39,7 @@ from ..exceptions import ExitCode, XainError
 __all__ = ["EXIT_INTERRUPTED", "build_parser", "float_option", "int_option", "main"]
 
 #: Modules that add subcommands, in the order they are listed in ``--help``.
-_COMMAND_MODULES = ["_model", "_train", "_check", "_repair", "_sim", "_simtest"]
+_COMMAND_MODULES = ["_model", "_train", "_check", "_repair", "_sim", "_simtest", "_report"]
 
 #: Exit code after Ctrl-C (128 + SIGINT, the shell convention).
 EXIT_INTERRUPTED = 130

@@ -78,6 +78,9 @@ def register(sub) -> None:
         help="text format: violating leaves listed per spec (default 20; json/junit list all)",
     )
     p.add_argument(
+        "--html", metavar="FILE", help="also write the HTML report (as `xain-verify report`)"
+    )
+    p.add_argument(
         "--solver-only",
         action="store_true",
         help="send every leaf query to z3 (no interval reasoning); for cross-checking",
@@ -175,6 +178,8 @@ def _check(args) -> ExitCode:
         args.certificate = check_output_path(
             args.certificate, inputs=others, option="--certificate"
         )
+    if args.html is not None:
+        args.html = check_output_path(args.html, inputs=inputs, option="--html")
     trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
     try:
         report = check(
@@ -201,6 +206,11 @@ def _check(args) -> ExitCode:
             atomic_write_text(args.output, text)
         if args.format != "text":
             print(summary, end="", file=sys.stderr)
+    if args.html is not None:
+        from ..report import render_report
+        from ._report import write_html
+
+        write_html(args.html, render_report(report), file=sys.stderr)
     if args.certificate is not None:
         if report.verdict == "certified":
             atomic_write_text(args.certificate, json.dumps(certificate(report), indent=1) + "\n")

@@ -271,20 +271,35 @@ def _eval(args) -> ExitCode:
         rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
         print(format_table(rows, columns=columns))
     if args.json is not None:
+        from ..report import EVAL_FORMAT, EVAL_VERSION, scene_record
+
+        arenas = {s.name: s.arena for s in scenarios}
         entries = [
             {
                 "policy": spec,
+                "content_hash": getattr(policies[label], "content_hash", None),
                 "scenario": world,
                 "summary": r.summary,
                 "episodes": [
-                    {"seed": t.seed, **episode_metrics(t, schema), **env.task_metrics(t)}
-                    for t in r.trajectories
+                    {
+                        "seed": t.seed,
+                        **episode_metrics(t, schema),
+                        **env.task_metrics(t),
+                        "scene": scene_record(t, layout=lay, view=arenas[world]),
+                    }
+                    for t, lay in zip(r.trajectories, r.layouts, strict=True)
                 ],
             }
             for world, by in results.items()
-            for spec, r in zip(args.policy, by.values(), strict=True)
+            for spec, (label, r) in zip(args.policy, by.items(), strict=True)
         ]
-        doc = {"backend": args.backend, "collision": args.collision, "seed": args.seed}
+        doc = {
+            "format": EVAL_FORMAT,
+            "format_version": EVAL_VERSION,
+            "backend": args.backend,
+            "collision": args.collision,
+            "seed": args.seed,
+        }
         if args.suite:
             doc |= {
                 "suite": args.suite,

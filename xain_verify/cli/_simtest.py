@@ -190,6 +190,12 @@ def _register_replay(sub) -> None:
     p.add_argument("--steps", type=int, default=50, help="steps to run on (default 50)")
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
+    p.add_argument(
+        "--save",
+        type=Path,
+        metavar="DIR",
+        help="write each replay as DIR/SPEC-INDEX.json, for `xain-verify report --replay DIR`",
+    )
     p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
     p.add_argument(
         "--exact",
@@ -223,9 +229,9 @@ def _witnesses(args, tree):
     return mine[0], found
 
 
-def _conditions(treport, schema) -> dict:
-    """Per spec of the report: its bound condition, re-read from the spec file the report
-    names (with the report's parameters), or None when that file is gone or changed."""
+def _bound_specs(treport, schema) -> dict:
+    """Per spec of the report: the spec bound to the schema, re-read from the spec file the
+    report names (with the report's parameters), or None when that file is gone or changed."""
     from ..verify import load_spec
 
     out = {}
@@ -235,7 +241,7 @@ def _conditions(treport, schema) -> dict:
         except InputError:
             out[r.name] = None
             continue
-        out[r.name] = spec.bind(schema).condition if spec.file_hash == r.file_hash else None
+        out[r.name] = spec.bind(schema) if spec.file_hash == r.file_hash else None
     return out
 
 
@@ -246,11 +252,14 @@ def _replay(args) -> ExitCode:
     if args.steps < 1:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
     tree = TreePolicy.load(args.tree)
+    if args.save is not None:
+        check_output_dir(args.save, option="--save", create=True, fix="choose another folder")
     treport, found = _witnesses(args, tree)
-    conditions = {} if args.exact else _conditions(treport, tree.schema)
+    bound = _bound_specs(treport, tree.schema)
+    conditions = {} if args.exact else {k: b and b.condition for k, b in bound.items()}
 
-    def run(name, v):
-        return replay(
+    def run(name, v, k=None):
+        out = replay(
             tree,
             v.witness,
             v.action,
@@ -259,6 +268,9 @@ def _replay(args) -> ExitCode:
             leaf=v.leaf,
             condition=conditions.get(name),
         )
+        if args.save is not None:
+            _save_replay(args.save, out, tree=tree, name=name, k=k, v=v, bound=bound.get(name))
+        return out
 
     if args.all:
         if args.plot is not None:
@@ -266,7 +278,7 @@ def _replay(args) -> ExitCode:
         reasons: dict[str, int] = {}
         good = searched = 0
         for name, k, v in found:
-            out = run(name, v)
+            out = run(name, v, k)
             ok = _reproduced(out)
             good += ok
             searched += ok and out["searched"]
@@ -291,7 +303,7 @@ def _replay(args) -> ExitCode:
         )
     name, k, v = found[args.index]
     print(f"witness {k} of {name} (leaf {v.leaf}, action {v.action}): {treport.nonzero(v.witness)}")
-    out = run(name, v)
+    out = run(name, v, k)
     if not out["realisable"]:
         print(f"not realisable: {out['reason']}")
         if not args.exact and conditions.get(name) is None:
@@ -326,6 +338,27 @@ def _replay(args) -> ExitCode:
         _plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
         print(f"plot: {args.plot}")
     return ExitCode.OK if _reproduced(out) else ExitCode.VIOLATED
+
+
+def _save_replay(folder, out, *, tree, name, k, v, bound) -> None:
+    """``folder/SPEC-INDEX.json``: the replay as a file of :mod:`xain_verify.report`."""
+    import re
+
+    from ..report import replay_record
+    from ..sim._scene import ROBOT_LENGTH, ROBOT_WIDTH
+
+    doc = replay_record(
+        out,
+        tree=tree,
+        spec=name,
+        index=k,
+        leaf=v.leaf,
+        action=v.action,
+        bound=bound,
+        footprint=(ROBOT_LENGTH, ROBOT_WIDTH),
+    )
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+    atomic_write_text(folder / f"{safe}-{k}.json", json.dumps(doc) + "\n")
 
 
 def _reproduced(out) -> bool:

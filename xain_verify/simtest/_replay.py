@@ -449,9 +449,10 @@ def replay(
         first = int(np.asarray(tree.predict(obs[None]))[0])
         out["action"] = schema.actions[first].name
         out["reported"] = action
-        poses, actions, rewards = [info["pose"]], [], []
+        poses, actions, rewards, states = [info["pose"]], [], [], []
         a, event = first, None
         for _ in range(steps):
+            states.append(obs)
             obs, reward, term, trunc, info = env.step(a)
             poses.append(info["pose"])
             actions.append(a)
@@ -463,7 +464,12 @@ def replay(
     finally:
         env.close()
     traj = Trajectory(
-        actions=actions, rewards=rewards, event=event, poses=poses, goal=r.layout.goal
+        actions=actions,
+        rewards=rewards,
+        event=event,
+        poses=poses,
+        goal=r.layout.goal,
+        states=np.asarray(states, np.float32).reshape(len(states), -1),
     )
     out["trajectory"] = traj
     moved = float(step_lengths(traj.poses).sum())

@@ -100,6 +100,15 @@ class Spec:
     #: conjoined with the condition at bind time; None when the file has none.
     _assume: tuple | None = field(repr=False, default=None)
 
+    @property
+    def text(self) -> dict[str, str]:
+        """The spec as written: ``condition``, ``forbidden`` and (when the file has one)
+        ``assume``, the expressions' source text (what reports show a reader)."""
+        parts = {"condition": self._condition, "forbidden": self._forbidden}
+        if self._assume is not None:
+            parts["assume"] = self._assume
+        return {k: v[1].text for k, v in parts.items()}
+
     def bind(self, schema) -> BoundSpec:
         """Resolve names against ``schema`` and type-check; see :class:`BoundSpec`.
 
