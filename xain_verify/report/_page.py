@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import secrets
 
 import numpy as np
 
@@ -75,16 +76,23 @@ class _Page:
             self.leaf_index(),
         ]
         defs = "".join(g.defs() for g in self.geoms.values())
+        # No network: the page may load nothing. Only the script carrying this page's nonce
+        # runs, so a file string that got past escaping still could not run.
+        nonce = secrets.token_urlsafe(18)
+        csp = (
+            f"default-src 'none'; style-src 'unsafe-inline'; script-src 'nonce-{nonce}'; "
+            "img-src data:"
+        )
         return (
             '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
-            # No network: the page may load nothing; inline style and this page's script only.
-            '<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; '
-            "style-src 'unsafe-inline'; script-src 'unsafe-inline'; img-src data:\">"
+            f'<meta http-equiv="Content-Security-Policy" content="{csp}">'
             f"<title>{esc(title)}</title><style>{_CSS}{self.filter_css()}"
             f"{''.join(g.background_css() for g in self.geoms.values())}</style></head><body>"
             f'<svg width="0" height="0" style="position:absolute" aria-hidden="true"><defs>{defs}'
-            "</defs></svg>" + "".join(body) + f"<script>{_JS}</script></body></html>\n"
+            "</defs></svg>"
+            + "".join(body)
+            + f'<script nonce="{nonce}">{_JS}</script></body></html>\n'
         )
 
     def header(self, title: str) -> str:
@@ -140,7 +148,7 @@ class _Page:
                     ai = self.action_names.index(v.action) if v.action in self.action_names else -1
                     action_counts[ai] = action_counts.get(ai, 0) + 1
         return (
-            '<nav id="filters"><form onsubmit="return false">'
+            '<nav id="filters"><form>'
             f"<fieldset><legend>spec</legend>{group('spec', 'fs', self.spec_names, spec_counts)}"
             "</fieldset>"
             f"<fieldset><legend>tree action</legend>"
@@ -626,6 +634,7 @@ _JS = """
     shown.textContent = n + ' of ' + cards.length + ' violations shown';
   }
   search.addEventListener('input', update);
+  search.form.addEventListener('submit', function(e){ e.preventDefault(); });
   document.getElementById('filters').addEventListener('change', update);
   update();
 })();
