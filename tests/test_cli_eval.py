@@ -31,6 +31,7 @@ def test_eval_baseline_on_heldout_plus(tmp_path, capsys):
             str(plots),
             "--json",
             str(out),
+            "--wide",
         ]
     )
     text = capsys.readouterr().out
@@ -230,10 +231,13 @@ def test_eval_suite_heldout_gives_a_row_per_world_and_policy_and_a_pooled_row(tm
     argv = ["eval", "baseline", str(tree), "--suite", "heldout", "--episodes", "1"]
     assert main([*argv, "--seed", "10000", "--json", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    for world in worlds:
-        for label in ("baseline", "tree.json"):
-            assert sum(line.startswith(f"{world}: {label} ") for line in lines) == 1
-    pooled = [line for line in lines if line.startswith("pooled: ")]
+    # The terminal table fits 100 columns: a line per world, its policies indented below.
+    assert max(len(line) for line in lines) <= 100
+    for world in [*worlds, "pooled"]:
+        k = lines.index(f"{world}:")
+        assert lines[k + 1].startswith("  baseline ") and lines[k + 2].startswith("  tree.json ")
+    k = lines.index("pooled:")
+    pooled = lines[k + 1 : k + 3]
     assert len(pooled) == 2 and all(" 5 " in line for line in pooled)
     # Every rate is printed with its interval.
     assert all("% [" in line for line in pooled)

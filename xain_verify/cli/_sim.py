@@ -106,6 +106,11 @@ def register(sub) -> None:
     )
     _common(p, episodes=20, seed=0)
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
+    p.add_argument(
+        "--wide",
+        action="store_true",
+        help="print every metric (about 300 columns; default: a table that fits 100)",
+    )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
     p.set_defaults(func=_eval)
 
@@ -231,7 +236,13 @@ def _eval(args) -> ExitCode:
     from ..sim._render import plot_trajectories
     from ..sim._scenario import suite
     from ..sim.evaluate import load_policy
-    from ..sim.metrics import COLUMNS, episode_metrics, format_table
+    from ..sim.metrics import (
+        COLUMNS,
+        COLUMNS_NARROW,
+        NARROW_FOOTNOTE,
+        episode_metrics,
+        format_table,
+    )
 
     env, scenarios = _worlds(suite(args.suite) if args.suite else [args.scenario])
     inputs = [*args.policy, *(s.path for s in scenarios)]
@@ -250,8 +261,8 @@ def _eval(args) -> ExitCode:
     if args.suite:
         names = ", ".join(s.name for s in scenarios)
         print(
-            f"suite {args.suite} ({names}), {args.episodes} episodes per world, {seeds}, "
-            f"backend {args.backend}{rule}"
+            f"suite {args.suite}: {args.episodes} episodes per world, {seeds}, "
+            f"backend {args.backend}{rule}\nworlds: {names}"
         )
     else:
         (s,) = scenarios
@@ -261,15 +272,17 @@ def _eval(args) -> ExitCode:
             f"backend {args.backend}{rule}"
         )
     schema = load_schema(env.schema_name)
-    columns = COLUMNS + env.task_columns
+    columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
     results = _run(policies, scenarios, args)
     if args.suite:
-        rows = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-        rows.update({f"pooled: {label}": s for label, s in _pooled(results, env).items()})
-        print(format_table(rows, columns=columns, first="world: policy"))
+        rows = {(w, label): r.summary for w, by in results.items() for label, r in by.items()}
+        rows.update({("pooled", label): s for label, s in _pooled(results, env).items()})
+        print(format_table(rows, columns=columns, first="world / policy"))
     else:
         rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
         print(format_table(rows, columns=columns))
+    if not args.wide:
+        print(NARROW_FOOTNOTE)
     if args.json is not None:
         from ..report import EVAL_FORMAT, EVAL_VERSION, scene_record
 

@@ -335,7 +335,13 @@ def _replay(args) -> ExitCode:
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
     if args.plot is not None:
-        _plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
+        from ..report import replay_record
+
+        steps = replay_record(
+            out, tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action, bound=bound.get(name)
+        )["forbidden_steps"]
+        title = f"{name} witness {k}: {out['consequence']}"
+        _plot_replay(args.plot, tree, out, title=title, highlight=steps)
         print(f"plot: {args.plot}")
     return ExitCode.OK if _reproduced(out) else ExitCode.VIOLATED
 
@@ -377,7 +383,7 @@ def _pose(p) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
 
 
-def _plot_replay(path, tree, out, *, title) -> None:
+def _plot_replay(path, tree, out, *, title, highlight=()) -> None:
     from types import SimpleNamespace
 
     import numpy as np
@@ -395,4 +401,6 @@ def _plot_replay(path, tree, out, *, title) -> None:
         trajectories=[t],
         schema=tree.schema,
         title=title,
+        footprints=True,
+        highlight=highlight,
     )

@@ -77,7 +77,16 @@ MAX_PANELS = 9
 
 
 def plot_trajectories(
-    path: str | os.PathLike[str], *, scenario, layouts, trajectories, schema, title="", marks=()
+    path: str | os.PathLike[str],
+    *,
+    scenario,
+    layouts,
+    trajectories,
+    schema,
+    title="",
+    marks=(),
+    footprints: bool = False,
+    highlight=(),
 ) -> None:
     """Save a PNG of episodes in one scenario.
 
@@ -104,6 +113,15 @@ def plot_trajectories(
         A task's own step flags, ``function(trajectory) -> bool (T,)``: the
         robot's position after each flagged step is drawn as a red dot (the
         warehouse's blocking spots, see ``NavEnv.plot_marks``).
+    footprints : bool
+        Draw the robot's footprint and heading at every pose (replays: a
+        short run where the path alone may be a dot).
+    highlight : sequence of int
+        With ``footprints``: steps whose footprint is drawn in red (the
+        steps with the forbidden action).
+
+    The title says how many of the episodes are drawn; the legend has an
+    entry for every marker.
     """
     same = all(
         np.array_equal(lay.boxes, layouts[0].boxes)
@@ -119,8 +137,17 @@ def plot_trajectories(
         ]
         cols = min(len(cells), 3)
         panels = [cells[i : i + cols] for i in range(0, len(cells), cols)]
+    shown = len(trajectories) if same else min(len(trajectories), MAX_PANELS)
+    title = f"{title or scenario.name}\n{_shown(shown, len(trajectories))}"
     size = 6.4 if same else 3.2
-    _save_grid(path, scenario, panels, schema, title or scenario.name, size=size, marks=marks)
+    style = {"footprints": footprints, "highlight": set(highlight)}
+    _save_grid(path, scenario, panels, schema, title, size=size, marks=marks, style=style)
+
+
+def _shown(n: int, m: int) -> str:
+    if n == m:
+        return f"all {m} episode{'s' if m != 1 else ''} shown"
+    return f"{n} of {m} episodes shown (the first {n} seeds)"
 
 
 def plot_comparison(
@@ -162,10 +189,12 @@ def plot_comparison(
         ]
         for i in range(n)
     ]
-    _save_grid(path, scenario, panels, schema, title or scenario.name, size=3.6, marks=marks)
+    total = min(len(t) for t in runs.values())
+    title = f"{title or scenario.name}\n{_shown(n, total)} per policy"
+    _save_grid(path, scenario, panels, schema, title, size=3.6, marks=marks)
 
 
-def _save_grid(path, scenario, panels, schema, title, *, size, marks=()) -> None:
+def _save_grid(path, scenario, panels, schema, title, *, size, marks=(), style=None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,7 +220,7 @@ def _save_grid(path, scenario, panels, schema, title, *, size, marks=()) -> None
                 ax.set_axis_off()
                 continue
             layout, trajs, panel_title = panels[r][c]
-            _draw_panel(ax, scenario, layout, trajs, schema, label, marks)
+            _draw_panel(ax, scenario, layout, trajs, schema, label, marks, **(style or {}))
             if panel_title:
                 ax.set_title(panel_title, fontsize=8)
     fig.suptitle(title)
@@ -201,7 +230,9 @@ def _save_grid(path, scenario, panels, schema, title, *, size, marks=()) -> None
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> None:
+def _draw_panel(
+    ax, scenario, layout, trajectories, schema, label, marks=(), footprints=False, highlight=()
+) -> None:
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Circle, Rectangle
 
@@ -210,10 +241,18 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> 
     for bx, by, hx, hy, yaw in layout.boxes:
         corner = np.array([bx, by]) - _rot(yaw) @ np.array([hx, hy])
         ax.add_patch(
-            Rectangle(corner, 2 * hx, 2 * hy, angle=np.degrees(yaw), color="0.35", zorder=1)
+            Rectangle(
+                corner,
+                2 * hx,
+                2 * hy,
+                angle=np.degrees(yaw),
+                color="0.35",
+                zorder=1,
+                label=label("obstacle"),
+            )
         )
     for cx, cy, r in layout.circles:
-        ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=1))
+        ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=1, label=label("obstacle")))
     colours = {"goal": "tab:blue", "collision": "tab:red", "timeout": "tab:gray"}
     for traj in trajectories:
         if traj.pedestrians is not None and traj.pedestrians.size:
@@ -229,7 +268,11 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> 
                 )
         p = traj.poses[:, :2]
         event = traj.event or "unfinished"
-        ax.plot(*p.T, color=colours.get(event, "k"), lw=1.2, zorder=3, label=label(event))
+        ax.plot(
+            *p.T, color=colours.get(event, "k"), lw=1.2, zorder=3, label=label(f"path: {event}")
+        )
+        if footprints:
+            _draw_footprints(ax, traj.poses, highlight, label)
         signs = turn_signs(traj.actions, schema)
         mask = oscillation_steps(signs)
         if mask.any():
@@ -270,14 +313,48 @@ def _draw_panel(ax, scenario, layout, trajectories, schema, label, marks=()) -> 
                 ax.plot(*p[steps + 1].T, "o", color="red", ms=4, zorder=6, label=label(name))
         if traj.event == "collision":
             _draw_collision(ax, traj, layout, label)
-        ax.plot(*p[0], "o", color="k", ms=4, zorder=5)
-        ax.plot(*traj.goal, "*", color="tab:green", ms=12, zorder=5)
+        ax.plot(*p[0], "o", color="k", ms=4, zorder=5, label=label("start"))
+        ax.plot(*traj.goal, "*", color="tab:green", ms=12, zorder=5, label=label("goal"))
     xmin, ymin, xmax, ymax = scenario.arena
     ax.set_xlim(xmin - 0.3, xmax + 0.3)
     ax.set_ylim(ymin - 0.3, ymax + 0.3)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+
+
+def _draw_footprints(ax, poses, highlight, label) -> None:
+    """The robot's footprint and a heading arrow at every pose; ``highlight`` steps in red."""
+    from matplotlib.patches import Rectangle
+
+    for i, (x, y, th) in enumerate(poses):
+        bad = i in highlight
+        colour = "red" if bad else "tab:blue"
+        corner = np.array([x, y]) - _rot(th) @ np.array([ROBOT_LENGTH / 2, ROBOT_WIDTH / 2])
+        name = "step with the forbidden action" if bad else "footprint and heading, every step"
+        ax.add_patch(
+            Rectangle(
+                corner,
+                ROBOT_LENGTH,
+                ROBOT_WIDTH,
+                angle=np.degrees(th),
+                fill=bad,
+                alpha=0.35 if bad else 0.6,
+                fc=colour,
+                ec=colour,
+                lw=0.8,
+                zorder=4,
+                label=label(name),
+            )
+        )
+        d = 0.6 * ROBOT_LENGTH
+        ax.annotate(
+            "",
+            (x + d * np.cos(th), y + d * np.sin(th)),
+            (x, y),
+            arrowprops={"arrowstyle": "->", "color": colour, "lw": 0.8},
+            zorder=4,
+        )
 
 
 def _draw_collision(ax, traj, layout, label) -> None:

@@ -69,10 +69,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
+    "COLUMNS_NARROW",
     "DITHER_MIN_REVERSALS",
     "FREEZE_EPS_M",
     "FREEZE_EPS_RAD",
     "FREEZE_STEPS",
+    "NARROW_FOOTNOTE",
     "OSCILLATION_WINDOW",
     "STUCK_RADIUS_M",
     "STUCK_WINDOW_S",
@@ -481,20 +483,46 @@ def format_cell(summary: dict, key: str, fmt: str) -> str:
     return fmt.format(v)
 
 
-def format_table(rows: dict[str, dict], *, columns=None, first: str = "policy") -> str:
-    """Plain-text table: one row per name, one column per metric (default :data:`COLUMNS`)."""
+#: The columns of a terminal table that fits 100 columns (``eval`` without ``--wide``);
+#: the footnote says what the starred title means and where the other metrics are.
+COLUMNS_NARROW = [
+    ("reward_per_step", "reward/step", "{:.3f}"),
+    ("crash_pct", "crash", "rate"),
+    ("freezing_public_pct", "freezing*", "rate"),
+    ("stuck_pct", "stuck", "rate"),
+    ("success_pct", "success", "rate"),
+]
+NARROW_FOOTNOTE = (
+    "* freezing (public env): neither goal nor collision within the step limit.\n"
+    "--wide: every metric; --json FILE: per episode."
+)
+
+
+def format_table(rows: dict, *, columns=None, first: str = "policy") -> str:
+    """Plain-text table: one row per name, one column per metric (default :data:`COLUMNS`).
+
+    A key may be a ``(group, name)`` pair: the rows of a group follow a line
+    with the group's name and are indented, so that ``world: policy`` names
+    do not widen the table.
+    """
     columns = COLUMNS if columns is None else columns
-    header = [first, "episodes", *(title for _, title, _ in columns)]
-    body = [
-        [name, str(s["episodes"]), *(format_cell(s, key, fmt) for key, _, fmt in columns)]
-        for name, s in rows.items()
-    ]
+    header = [first, "n" if len(columns) < len(COLUMNS) else "episodes"]
+    header += [title for _, title, _ in columns]
+    groups, body = [], []
+    for key, s in rows.items():
+        group, name = key if isinstance(key, tuple) else (None, key)
+        groups.append(group)
+        name = name if group is None else f"  {name}"
+        body.append([name, str(s["episodes"]), *(format_cell(s, k, fmt) for k, _, fmt in columns)])
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
-    lines = [
-        "  ".join(
-            c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        )
-        for r in [header, *body]
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+
+    def line(r):
+        cells = zip(r, widths, strict=True)
+        return "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(cells))
+
+    lines = [line(header), "  ".join("-" * w for w in widths)]
+    for k, r in enumerate(body):
+        if groups[k] is not None and (k == 0 or groups[k] != groups[k - 1]):
+            lines.append(f"{groups[k]}:")
+        lines.append(line(r))
     return "\n".join(lines)
