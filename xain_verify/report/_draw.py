@@ -72,7 +72,7 @@ class GridGeometry:
 
     def defs(self) -> str:
         """The cell shapes, defined once per page; each frame uses (``<use>``) the cells it marks."""
-        out = []
+        out = [f'<polygon id="g{self.key}star" points="{_star(0, 0, -7)}"/>']
         for r in range(self.rows):
             for c in range(self.cols):
                 d = _sector(_ring(r), _ring(r + 1), self.col_edges[c], self.col_edges[c + 1])
@@ -117,15 +117,9 @@ class GridGeometry:
             frac = (dist - edges[r]) / (edges[r + 1] - edges[r])
             radius = _ring(r + frac)
         x, y = _xy(radius, math.degrees(bearing_rad))
-        pts = []
-        for k in range(10):
-            rr = 7.0 if k % 2 == 0 else 3.0
-            a = math.pi / 2 + k * math.pi / 5
-            pts.append(f"{x + rr * math.cos(a):.1f},{y - rr * math.sin(a):.1f}")
-        lx, ly = _xy(radius, math.degrees(bearing_rad))
         return (
-            f'<line x1="{_CX}" y1="{_CY}" x2="{lx:.1f}" y2="{ly:.1f}" class="goal-ray"/>'
-            f'<polygon points="{" ".join(pts)}" class="goal"/>'
+            f'<line x1="{_CX}" y1="{_CY}" x2="{x:.1f}" y2="{y:.1f}" class="goal-ray"/>'
+            f'<use href="#g{self.key}star" x="{x:.1f}" y="{y:.1f}" class="goal"/>'
         )
 
     def frame(

@@ -116,7 +116,7 @@ class _Page:
             f'<p>Verdict: <span class="badge {_verdict_class(r.verdict)}" id="verdict">'
             f"{esc(r.verdict)}</span> (exit {int(r.exit_code)}): "
             f'<span id="n-violations">{self.n_violations:,}</span> violations in '
-            f"{len(r.trees)} tree(s). {v}.</p>"
+            f"{len(r.trees)} tree(s).{f' {v}.' if v else ''}</p>"
             '<table class="summary"><thead><tr><th>tree</th><th>spec</th><th>verdict</th>'
             "<th>violating leaves</th><th>undecided</th><th>leaves</th><th>time</th></tr></thead>"
             f"<tbody>{''.join(rows)}</tbody></table>"
@@ -377,7 +377,7 @@ class _Page:
             "observation "
             f"{'equals' if rep.observation_equal else 'differs from'} the state cell for cell. "
             f"Steps with the forbidden action while the condition holds: <b>{steps}</b> "
-            f"(red).</p>{_SCENE_LEGEND}</div></div></div>"
+            f"(red).</p>{_scene_legend(s, rep.forbidden_steps)}</div></div></div>"
         )
 
     def replay_section(self) -> str:
@@ -440,7 +440,7 @@ class _Page:
             failed = sum(x.failed for x in eps)
             figs = "".join(
                 f'<figure class="thumb">'
-                f"{scene_svg(x.scene, width=150, label=f'seed {x.seed}: {x.event}')}"
+                f"{scene_svg(x.scene, width=138, label=f'seed {x.seed}: {x.event}')}"
                 f'<figcaption class="{"fail" if x.failed else ""}">seed {x.seed}: '
                 f"{esc(x.event or 'unfinished')}</figcaption></figure>"
                 for x in shown
@@ -538,13 +538,24 @@ _GRID_LEGEND = (
     '<span class="sw goal"></span>goal</p>'
 )
 
-_SCENE_LEGEND = (
-    '<p class="legend"><span class="sw obst"></span>obstacle '
-    '<span class="sw fp"></span>robot footprint and heading, every step '
-    '<span class="sw fp-bad"></span>step with the forbidden action '
-    '<span class="sw start"></span>start <span class="sw goal"></span>goal '
-    '<span class="sw ped"></span>pedestrian (track) <span class="sw hit"></span>collision</p>'
-)
+
+def _scene_legend(scene, forbidden_steps) -> str:
+    """A legend entry for every kind of marker the scene draws (and none it does not)."""
+    items = []
+    if len(scene.boxes) or len(scene.circles):
+        items.append(("obst", "obstacle"))
+    if scene.footprint is not None:
+        items.append(("fp", "robot footprint and heading, every step"))
+        if forbidden_steps:
+            items.append(("fp-bad", "step with the forbidden action"))
+    items += [("start", "start"), ("goal", "goal")]
+    if scene.pedestrians.size:
+        items.append(("ped", "pedestrian (track)"))
+    if scene.event == "collision":
+        items.append(("hit", "collision"))
+    spans = " ".join(f'<span class="sw {c}"></span>{t}' for c, t in items)
+    return f'<p class="legend">{spans}</p>'
+
 
 _THUMB_LEGEND = (
     '<p class="legend"><span class="sw ev-goal"></span>reached the goal '
@@ -610,7 +621,7 @@ ul.tv .c{color:#777;font-style:italic}ul.tv .focus{background:#fde2e2}
 .replay{margin-top:8px;border-top:1px dashed #ccd;padding-top:6px}
 .thumbs{display:flex;flex-wrap:wrap;gap:6px}.thumb{margin:0;font-size:11px}
 figcaption.fail{color:#a11;font-weight:600}.note{color:#555;margin:2px 0}
-table.tab1 td{white-space:nowrap}tr.ours{background:#eef4ff}tr.pooled{font-weight:600}.scroll{overflow-x:auto}
+table.tab1{font-size:12px}table.tab1 td{white-space:nowrap}tr.ours{background:#eef4ff}tr.pooled{font-weight:600}.scroll{overflow-x:auto}
 #leaf-index dd{margin:0 0 8px 12px}#leaf-index a{margin-right:6px}
 .prov table{font-size:12px}.prov td{max-width:900px;overflow-wrap:anywhere}
 """
