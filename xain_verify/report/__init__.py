@@ -162,7 +162,12 @@ def _bound_spec(r, schema):
     spec of that name) still has the hash the report records; else None."""
     from ..verify import load_spec
 
-    for where in (r.path, r.name):
+    # The name is tried only as a shipped name: a report is untrusted, and a "name"
+    # with a folder in it would be read as a path.
+    shipped = r.name if r.name.replace("-", "_").isidentifier() else None
+    for where in (r.path, shipped):
+        if not where:
+            continue
         try:
             spec = load_spec(where, params=r.parameters)
         except (InputError, OSError, ValueError):
