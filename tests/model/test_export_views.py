@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from conftest import REPO, run_cli
+from support import REPO, run_cli
 
 from xain_verify import TreePolicy
 from xain_verify.model import export_dot, export_svg, tree_view
@@ -79,7 +79,7 @@ def test_view_options_are_checked(tmp_path):
 
 
 def test_svg_escapes_names():
-    from conftest import small_tree
+    from support import small_tree
 
     from xain_verify import load_schema
 

@@ -4,16 +4,29 @@ from the network, and no string from a file runs as code."""
 
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_cli
 from PIL import Image
+from support import REPO, run_cli
 
-pytest.register_assert_rewrite("report_support")
-from report_support import MVIPER, open_page  # noqa: E402
+MVIPER = REPO / "trees" / "crowdnav" / "mviper.json"
 
-pytest_plugins = ["report_support"]  # the fixtures
+
+def open_page(browser, path: Path, *, javascript=True):
+    """A page showing ``path`` in a fresh context; every request is recorded in
+    ``page.requests`` and every console message in ``page.messages``."""
+    context = browser.new_context(
+        java_script_enabled=javascript, viewport={"width": 1280, "height": 900}
+    )
+    page = context.new_page()
+    page.requests, page.messages = [], []
+    page.on("request", lambda r: page.requests.append(r.url))
+    page.on("console", lambda m: page.messages.append(m.text))
+    page.on("pageerror", lambda e: page.messages.append(str(e)))
+    page.goto(path.resolve().as_uri())
+    return page
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import json
 import re
 
 import pytest
-from conftest import REPO, run_cli
+from support import REPO, run_cli
 
 MVIPER = REPO / "trees" / "crowdnav" / "mviper.json"
 HANDBUILT = REPO / "trees" / "examples" / "handbuilt.json"

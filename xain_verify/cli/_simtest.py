@@ -7,15 +7,13 @@ import os
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_dir, file_sha256
-from .._limits import MAX_ENVS, MAX_SEED
+from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import int_option
 
 # Listed here, not imported: registering a command must not import the sim extra.
-# tests/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
+# tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
-#: Drawn worlds per search (each is at least one episode per property).
-MAX_EXAMPLES = 100_000
 #: Episode processes, as many as a training run's envs at most.
 MAX_JOBS = MAX_ENVS
 
@@ -80,10 +78,10 @@ def _register_simtest(sub) -> None:
 
 def _simtest(args) -> ExitCode:
     from ..model import load_schema
-    from ..sim._render import plot_trajectories
-    from ..sim.evaluate import load_policy
+    from ..sim import plot_trajectories
     from ..simtest import search
     from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
+    from ..train import load_policy
 
     check_output_dir(args.out, option="--out")
     from ..sim import CrowdNavEnv
@@ -186,8 +184,18 @@ def _register_replay(sub) -> None:
     p.add_argument("tree", type=Path, help="the tree .json the report was made for")
     p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
     p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
-    p.add_argument("--index", type=int, default=0, help="which witness (default 0, the first)")
-    p.add_argument("--steps", type=int, default=50, help="steps to run on (default 50)")
+    p.add_argument(
+        "--index",
+        type=int_option(low=0, high=MAX_NODES),
+        default=0,
+        help="which witness (default 0, the first)",
+    )
+    p.add_argument(
+        "--steps",
+        type=int_option(low=1, high=MAX_EPISODE_STEPS),
+        default=50,
+        help=f"steps to run on (default 50, at most {MAX_EPISODE_STEPS})",
+    )
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
     p.add_argument(
@@ -247,10 +255,8 @@ def _bound_specs(treport, schema) -> dict:
 
 def _replay(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..simtest._replay import replay
+    from ..simtest import replay
 
-    if args.steps < 1:
-        raise InputError(f"--steps must be at least 1, got {args.steps}")
     tree = TreePolicy.load(args.tree)
     if args.save is not None:
         check_output_dir(args.save, option="--save", create=True, fix="choose another folder")
@@ -351,7 +357,7 @@ def _save_replay(folder, out, *, tree, name, k, v, bound) -> None:
     import re
 
     from ..report import replay_record
-    from ..sim._scene import ROBOT_LENGTH, ROBOT_WIDTH
+    from ..sim.scene import ROBOT_LENGTH, ROBOT_WIDTH
 
     doc = replay_record(
         out,
@@ -388,7 +394,7 @@ def _plot_replay(path, tree, out, *, title, highlight=()) -> None:
 
     import numpy as np
 
-    from ..sim._render import plot_trajectories
+    from ..sim import plot_trajectories
 
     r, t = out["realisation"], out["trajectory"]
     pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])

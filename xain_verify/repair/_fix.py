@@ -56,11 +56,13 @@ import numpy as np
 from .. import _float32
 from ..exceptions import ExitCode
 from ..model import Change, Split, TreePolicy
+from ..model import edit as _edit
+from ..model import node_origins as origins
 from ..verify import Report, check
 from ..verify import lang as E
-from ..verify._engine import _Boxes, check_tree
-from ..verify._intervals import SAT, UNKNOWN, UNSAT, Program
-from ..verify._spec import Spec, bind_repair
+from ..verify.engine import SAT, UNKNOWN, UNSAT, Program, Spec, bind_repair, check_tree, specs_for
+from ..verify.engine import LeafBoxes as _Boxes
+from ..verify.lang import MIRROR as _FLIP
 
 __all__ = ["MAX_ATOM_CELLS", "MAX_ROUNDS", "MAX_SPLITS", "Conflict", "FixResult", "fix"]
 
@@ -169,9 +171,7 @@ class _Bound:
 
 def _prepare(tree, specs, params) -> list[_Bound]:
     """The specs chosen and given parameters exactly as :func:`~xain_verify.verify.check` does."""
-    from ..verify import _choose, _key, _route_params
-
-    chosen = _route_params(_choose([tree], specs), params or {})[_key(tree, specs)]
+    chosen = specs_for(tree, specs, params)
     out = []
     for spec in chosen:
         spec = spec.spec if hasattr(spec, "spec") else spec
@@ -184,40 +184,9 @@ def _prepare(tree, specs, params) -> list[_Bound]:
 
 
 def _linear(ir):
-    """``(coefficients by feature, constant)`` of a linear IR term, or None."""
-    match ir:
-        case E.Const(value=v):
-            return {}, v
-        case E.Var(index=i):
-            return {i: Fraction(1)}, Fraction(0)
-        case E.Add(terms=terms):
-            coef, const = {}, Fraction(0)
-            for t in terms:
-                sub = _linear(t)
-                if sub is None:
-                    return None
-                for k, v in sub[0].items():
-                    coef[k] = coef.get(k, 0) + v
-                const += sub[1]
-            return coef, const
-        case E.Mul(left=left, right=right):
-            a, b = _linear(left), _linear(right)
-            if a is None or b is None:
-                return None
-            if not a[0]:
-                a, b = b, a
-            if b[0]:
-                return None
-            return {k: v * b[1] for k, v in a[0].items()}, a[1] * b[1]
-        case E.Div(left=left, divisor=d):
-            a = _linear(left)
-            if a is None:
-                return None
-            return {k: v / d for k, v in a[0].items()}, a[1] / d
-    return None
-
-
-_FLIP = {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "==": "==", "!=": "!="}
+    """``(coefficients by feature, constant)`` of a linear IR term without moving(), or None."""
+    form = E.linear_form(ir)
+    return None if form is None or form.moving else (form.coeffs, form.const)
 
 
 def _thresholds(schema, f: int, b: Fraction, op: str) -> list[float]:
@@ -758,15 +727,13 @@ def _proven(before: TreePolicy, after: TreePolicy, tr) -> list[np.ndarray]:
     that check already answered UNSAT, so the re-check need not ask again.
 
     A leaf of ``after`` lies inside the box of its origin leaf in ``before``
-    (:func:`~xain_verify.model._edit.origins`: kept leaves are their own
+    (:func:`~xain_verify.model.node_origins`: kept leaves are their own
     origin, new ones the replaced leaf). Where the spec found the origin
     neither violating nor undecided and the leaf has the origin's action, the
     leaf's query is a restriction of an UNSAT query, so it is UNSAT. Every
     other leaf (a new action, or a replaced leaf's part for the spec that
     flagged it) is checked again in full.
     """
-    from ..model._edit import origins
-
     origin = origins(after, before.node_count)
     same = after.is_leaf & (after.action == before.action[origin])
     out = []
@@ -783,8 +750,6 @@ def _source_text(spec: Spec) -> str:
 
 def _round(tree, tree_hash, bound, flagged, round_no, *, split_moving: bool):
     """One realize step: a new tree, its change records, and a conflict if one was proven."""
-    from ..model._edit import _edit
-
     order = sorted(flagged)
     boxes = _Boxes(tree, order)  # the flagged leaves' boxes only
     pos = {leaf: k for k, leaf in enumerate(order)}

@@ -406,7 +406,7 @@ class _Page:
     # ------------------------------------------------------------------ eval results
 
     def eval_section(self, k: int, e) -> str:
-        from ..sim.metrics import format_cell
+        from ..sim.metrics import TABLE_I, format_cell
 
         mine = {t.content_hash for t in self.report.trees}
         head = "".join(f"<th>{esc(title)}</th>" for _, title, _ in TABLE_I)
@@ -481,18 +481,6 @@ class _Page:
 
 
 # ----------------------------------------------------------------------------- helpers
-
-#: Table I of the paper (the same columns as ``xain-verify table``).
-TABLE_I = [
-    ("reward_per_step", "reward/step", "{:.3f}"),
-    ("crash_pct", "% crash", "rate"),
-    ("freezing_public_pct", "% freeze (public env)", "rate"),
-    ("oscillation_pct", "oscillation %", "rate"),
-    ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
-    ("path_length_m", "path length (m)", "{:.2f}"),
-    ("stuck_pct", "% stuck", "rate"),
-    ("success_pct", "% success", "rate"),
-]
 
 _OUTCOME_ORDER = {"collision": 0, "goal": 2}
 

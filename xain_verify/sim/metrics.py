@@ -78,6 +78,7 @@ __all__ = [
     "OSCILLATION_WINDOW",
     "STUCK_RADIUS_M",
     "STUCK_WINDOW_S",
+    "TABLE_I",
     "Trajectory",
     "dither_steps",
     "episode_metrics",
@@ -87,9 +88,9 @@ __all__ = [
     "heading_changes",
     "oscillation_flags",
     "oscillation_length",
-    "oscillation_steps",
     "reversal_steps",
     "step_lengths",
+    "steps_in_flagged_windows",
     "stuck_start",
     "summarize",
     "turn_signs",
@@ -231,7 +232,7 @@ def oscillation_flags(signs: np.ndarray) -> np.ndarray:
     return window_oscillates(s[:n], s[1 : n + 1], s[3 : n + 3], s[4 : n + 4])
 
 
-def oscillation_steps(signs: np.ndarray) -> np.ndarray:
+def steps_in_flagged_windows(signs: np.ndarray) -> np.ndarray:
     """Boolean mask of the steps that lie inside some flagged window."""
     flags = oscillation_flags(signs)
     mask = np.zeros(len(signs), bool)
@@ -287,7 +288,7 @@ def heading_changes(poses: np.ndarray) -> np.ndarray:
 
 def oscillation_length(traj: Trajectory, schema) -> float:
     """Metres travelled during the steps inside flagged oscillation windows."""
-    mask = oscillation_steps(turn_signs(traj.actions, schema))
+    mask = steps_in_flagged_windows(turn_signs(traj.actions, schema))
     return float(step_lengths(traj.poses)[mask].sum())
 
 
@@ -342,7 +343,7 @@ def episode_metrics(traj: Trajectory, schema) -> dict:
     """
     steps = max(traj.length, 1)
     signs = turn_signs(traj.actions, schema)
-    osc = oscillation_steps(signs)
+    osc = steps_in_flagged_windows(signs)
     rev = reversal_steps(signs)
     minutes = traj.length * traj.dt / 60.0
     crash = traj.event == "collision"
@@ -482,6 +483,20 @@ def format_cell(summary: dict, key: str, fmt: str) -> str:
         return format_rate(v, summary[f"{key}_ci"])
     return fmt.format(v)
 
+
+#: Table I: the paper's columns, then stuck and success. Its "% freeze" is the
+#: public env's count (every episode ending at neither goal nor collision), as in
+#: the paper's evaluation; Table II adds the stricter measures next to it.
+TABLE_I = [
+    ("reward_per_step", "reward/step", "{:.3f}"),
+    ("crash_pct", "% crash", "rate"),
+    ("freezing_public_pct", "% freeze (public env)", "rate"),
+    ("oscillation_pct", "oscillation %", "rate"),
+    ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
+    ("path_length_m", "path length (m)", "{:.2f}"),
+    ("stuck_pct", "% stuck", "rate"),
+    ("success_pct", "% success", "rate"),
+]
 
 #: The columns of a terminal table that fits 100 columns (``eval`` without ``--wide``);
 #: the footnote says what the starred title means and where the other metrics are.
