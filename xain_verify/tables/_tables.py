@@ -22,12 +22,10 @@ from pathlib import Path
 
 from .._io import atomic_write_text, file_sha256, nan_to_null, safe_filename
 from ..exceptions import InputError
-from ..sim.metrics import TABLE_I
 from ._run import evaluate_worlds, pooled, worlds_of
 
 __all__ = [
     "EVAL_SEED",
-    "TABLE_I",
     "TABLE_II",
     "TABLE_III",
     "WAREHOUSE_EVAL_SEED",
@@ -187,6 +185,10 @@ def crowdnav_tables(
         policies, scenarios, episodes=episodes, seed=seed, backend=backend, collision=collision
     )
     pool = pooled(results, env)
+    # Table I's columns live with the metrics (the HTML report shows them too); imported
+    # here, not at the top: `check` imports this package and must not load the simulator.
+    from ..sim.metrics import TABLE_I
+
     command = _API if command is None else command
     worlds = ", ".join(f"`{s.name}`" for s in scenarios)
     per_world = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
