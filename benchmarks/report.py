@@ -18,8 +18,10 @@ it). Printed:
 
 Tree views: ``export --to dot|svg`` of the 5,873-node ``trees/crowdnav/xain.json``
 with ``--leaf`` (its deepest leaf), ``--max-depth 4`` and ``--around N --radius 3``,
-timed as a user runs them (subprocess, start-up included): target at most 2 s
-each; and, when Graphviz is installed, ``dot -Tsvg`` of the ``--leaf`` view.
+timed as a user runs them (subprocess, start-up included; the start-up alone,
+``xain-verify --version``, is printed next to them): target at most 2 s each; the
+same in process (load, view, DOT and SVG); and, when Graphviz is installed,
+``dot -Tsvg`` of the ``--leaf`` view.
 
 Run: ``python benchmarks/report.py`` (``--skip-browser`` without Chromium).
 """
@@ -159,6 +161,18 @@ def bench_views(tmp: Path) -> None:
             dt = time.perf_counter() - t0
             print(f"  export --to {to} {name}: {dt:.2f} s, {out.stat().st_size / 1e3:.0f} kB: "
                   f"{'OK' if dt <= 2 else 'OVER'} (target <= 2 s)")  # fmt: skip
+    from xain_verify.model import export_dot, export_svg, tree_view
+
+    for name, kw in (
+        (f"--leaf {deepest}", {"leaf": deepest}),
+        ("--max-depth 4", {"max_depth": 4}),
+        (f"--around {deepest} --radius 3", {"around": deepest, "radius": 3}),
+    ):
+        t0 = time.perf_counter()
+        t = TreePolicy.load(XAIN)
+        view = tree_view(t, **kw)
+        export_dot(t, view=view), export_svg(t, view=view)
+        print(f"  in process (load, view, dot and svg): {name}: {time.perf_counter() - t0:.3f} s")
     if shutil.which("dot"):
         out = tmp / "leaf.dot"
         subprocess.run([*base, "--to", "dot", "--leaf", str(deepest), "-o", str(out)], check=True,
@@ -173,10 +187,12 @@ def main() -> None:
     ap.add_argument("--leaves", type=int, default=3000)
     ap.add_argument("--violations", type=int, default=1000)
     ap.add_argument("--skip-browser", action="store_true")
+    ap.add_argument("--views-only", action="store_true", help="the tree views only")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         bench_views(Path(d))
-        bench_report(args, Path(d))
+        if not args.views_only:
+            bench_report(args, Path(d))
 
 
 if __name__ == "__main__":
