@@ -310,10 +310,10 @@ def test_cli_eval_and_table_iii(tmp_path):
     out = tmp_path / "plots"
     code, stdout, err = run_cli(
         "eval", "baseline", tree, "--scenario", "warehouse-follow", "--episodes", "2",
-        "--json", tmp_path / "e.json", "--plot", out,
+        "--json", tmp_path / "e.json", "--plot", out, "--wide",
     )  # fmt: skip
     assert code == 0, err
-    assert "% time blocking" in stdout and "follow dist. (m)" in stdout
+    assert "% time blocking" in stdout and "follow dist. (m)" in stdout  # --wide: every column
     doc = json.loads((tmp_path / "e.json").read_text())
     episode = doc["results"][0]["episodes"][0]
     assert {"blocking_pct", "follow_distance_m", "in_band_pct"} <= set(episode)
