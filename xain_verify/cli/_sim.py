@@ -16,7 +16,6 @@ from .._io import (
     check_output_dir,
     check_output_path,
     nan_to_null,
-    safe_filename,
 )
 from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode, InputError
@@ -178,16 +177,9 @@ def _labels(policy_args) -> list[str]:
 
 
 def _eval(args) -> ExitCode:
-    from ..model import load_schema
-    from ..sim import plot_trajectories, suite
-    from ..sim.metrics import (
-        COLUMNS,
-        COLUMNS_NARROW,
-        NARROW_FOOTNOTE,
-        episode_metrics,
-        format_table,
-    )
-    from ..tables import evaluate_worlds, pooled, worlds_of
+    from ..sim import suite
+    from ..sim.metrics import COLUMNS, COLUMNS_NARROW, NARROW_FOOTNOTE, format_table
+    from ..tables import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
     from ..train import load_policy
 
     env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
@@ -217,7 +209,6 @@ def _eval(args) -> ExitCode:
             f"scenario {s.name}{heldout}, {args.episodes} episodes, {seeds}, "
             f"backend {args.backend}{rule}"
         )
-    schema = load_schema(env.schema_name)
     columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
     results = evaluate_worlds(
         policies,
@@ -237,71 +228,21 @@ def _eval(args) -> ExitCode:
     if not args.wide:
         print(NARROW_FOOTNOTE)
     if args.json is not None:
-        from ..report import EVAL_FORMAT, EVAL_VERSION, scene_record
-
-        arenas = {s.name: s.arena for s in scenarios}
-        entries = [
-            {
-                "policy": arg,
-                "content_hash": getattr(policies[label], "content_hash", None),
-                "scenario": world,
-                "summary": r.summary,
-                "episodes": [
-                    {
-                        "seed": t.seed,
-                        **episode_metrics(t, schema),
-                        **env.task_metrics(t),
-                        "scene": scene_record(t, layout=lay, view=arenas[world]),
-                    }
-                    for t, lay in zip(r.trajectories, r.layouts, strict=True)
-                ],
-            }
-            for world, by in results.items()
-            for arg, (label, r) in zip(args.policy, by.items(), strict=True)
-        ]
-        doc = {
-            "format": EVAL_FORMAT,
-            "format_version": EVAL_VERSION,
-            "backend": args.backend,
-            "collision": args.collision,
-            "seed": args.seed,
-        }
-        if args.suite:
-            doc |= {
-                "suite": args.suite,
-                "scenarios": [s.name for s in scenarios],
-                "results": entries,
-                "pooled": [
-                    {"policy": arg, "summary": s}
-                    for arg, s in zip(args.policy, pooled(results, env).values(), strict=True)
-                ],
-            }
-        else:
-            doc |= {
-                "scenario": scenarios[0].name,
-                "heldout": scenarios[0].heldout,
-                "results": entries,
-            }
+        doc = evaluation_document(
+            results,
+            env,
+            args.policy,
+            policies=policies,
+            worlds=scenarios,
+            suite=args.suite,
+            seed=args.seed,
+            backend=args.backend,
+            collision=args.collision,
+        )
         atomic_write_text(args.json, json.dumps(nan_to_null(doc), indent=1) + "\n")
     if args.plot is not None:
-        by_name = {s.name: s for s in scenarios}
-        for world, by in results.items():
-            for label, r in by.items():
-                out = args.plot / f"{safe_filename(world)}_{safe_filename(label)}.png"
-                s = r.summary
-                plot_trajectories(
-                    out,
-                    scenario=by_name[world],
-                    layouts=r.layouts,
-                    trajectories=r.trajectories,
-                    schema=schema,
-                    title=f"{label} on {world}: {s['success_pct']:.0f}% success, "
-                    f"{s['crash_pct']:.0f}% crash, {s['stuck_pct']:.0f}% stuck, "
-                    f"{s['oscillation_pct']:.0f}% oscillation"
-                    + (f", {s['blocking_pct']:.2f}% blocking" if "blocking_pct" in s else ""),
-                    marks=env.plot_marks,
-                )
-                print(f"plot: {out}")
+        for out in plot_evaluation(results, scenarios, env, args.plot):
+            print(f"plot: {out}")
     return ExitCode.OK
 
 

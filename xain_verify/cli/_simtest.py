@@ -213,55 +213,22 @@ def _register_replay(sub) -> None:
     p.set_defaults(func=_replay)
 
 
-def _witnesses(args, tree):
-    from ..verify import load_report
-
-    report = load_report(args.report)
-    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
-    if not mine:
-        raise InputError(
-            "the report holds no results for this tree (no matching content hash)",
-            path=args.report,
-            fix=f"run `xain-verify check {args.tree} --format json -o REPORT.json`",
-        )
-    found = [
-        (r.name, k, v)
-        for t in mine
-        for r in t.results
-        if args.spec is None or r.name == args.spec
-        for k, v in enumerate(r.violations)
-    ]
-    if not found:
-        what = f"of spec {args.spec!r} " if args.spec else ""
-        raise InputError(f"the report has no witness {what}for this tree", path=args.report)
-    return mine[0], found
-
-
-def _bound_specs(treport, schema) -> dict:
-    """Per spec of the report: the spec bound to the schema, re-read from the spec file the
-    report names (with the report's parameters), or None when that file is gone or changed."""
-    from ..verify import load_spec
-
-    out = {}
-    for r in treport.results:
-        try:
-            spec = load_spec(r.path, params=r.parameters)
-        except InputError:
-            out[r.name] = None
-            continue
-        out[r.name] = spec.bind(schema) if spec.file_hash == r.file_hash else None
-    return out
-
-
 def _replay(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..simtest import replay
+    from ..simtest import (
+        bound_specs,
+        plot_replay,
+        replay,
+        replay_failure,
+        report_witnesses,
+        reproduced,
+    )
 
     tree = TreePolicy.load(args.tree)
     if args.save is not None:
         check_output_dir(args.save, option="--save", create=True, fix="choose another folder")
-    treport, found = _witnesses(args, tree)
-    bound = _bound_specs(treport, tree.schema)
+    treport, found = report_witnesses(args.report, tree, spec=args.spec, tree_path=args.tree)
+    bound = bound_specs(treport, tree.schema)
     conditions = {} if args.exact else {k: b and b.condition for k, b in bound.items()}
 
     def run(name, v, k=None):
@@ -285,16 +252,16 @@ def _replay(args) -> ExitCode:
         good = searched = 0
         for name, k, v in found:
             out = run(name, v, k)
-            ok = _reproduced(out)
+            ok = reproduced(out)
             good += ok
             searched += ok and out["searched"]
-            line = out["consequence"] if ok else _failure(out)
+            line = out["consequence"] if ok else replay_failure(out)
             if ok and out["searched"]:
                 kind = out["witness_reason"].split(":")[0]
                 line = f"[witness not realisable ({kind}); a state of its leaf replayed] {line}"
             print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
             if not ok:
-                kind = out["reason"].split(":")[0] if not out["realisable"] else _failure(out)
+                kind = out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
                 reasons[kind] = reasons.get(kind, 0) + 1
         print(
             f"realisable and reproduced: {good} of {len(found)} witnesses"
@@ -329,8 +296,8 @@ def _replay(args) -> ExitCode:
     print(
         f"scene ({args.backend}): {len(r.layout.circles)} pillars, goal at "
         f"({g[0]:.3f}, {g[1]:.3f}) m, previous action {tree.schema.actions[r.previous_action].name}"
-        f", robot at t-1 {_pose(r.history[0])}"
-        + (f", t-2 {_pose(r.history[1])}" if len(r.history) > 1 else "")
+        f", robot at t-1 {pose_text(r.history[0])}"
+        + (f", t-2 {pose_text(r.history[1])}" if len(r.history) > 1 else "")
     )
     what = "the searched state" if out["searched"] else "the witness"
     if out["observation_equal"]:
@@ -347,9 +314,9 @@ def _replay(args) -> ExitCode:
             out, tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action, bound=bound.get(name)
         )["forbidden_steps"]
         title = f"{name} witness {k}: {out['consequence']}"
-        _plot_replay(args.plot, tree, out, title=title, highlight=steps)
+        plot_replay(args.plot, tree, out, title=title, highlight=steps)
         print(f"plot: {args.plot}")
-    return ExitCode.OK if _reproduced(out) else ExitCode.VIOLATED
+    return ExitCode.OK if reproduced(out) else ExitCode.VIOLATED
 
 
 def _save_replay(folder, out, *, tree, name, k, v, bound) -> None:
@@ -373,40 +340,5 @@ def _save_replay(folder, out, *, tree, name, k, v, bound) -> None:
     atomic_write_text(folder / f"{safe}-{k}.json", json.dumps(doc) + "\n")
 
 
-def _reproduced(out) -> bool:
-    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
-
-
-def _failure(out) -> str:
-    if not out["realisable"]:
-        return f"not realisable: {out['reason']}"
-    if not out["observation_equal"]:
-        return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
-    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
-
-
-def _pose(p) -> str:
+def pose_text(p) -> str:
     return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
-
-
-def _plot_replay(path, tree, out, *, title, highlight=()) -> None:
-    from types import SimpleNamespace
-
-    import numpy as np
-
-    from ..sim import plot_trajectories
-
-    r, t = out["realisation"], out["trajectory"]
-    pts = np.vstack([t.poses[:, :2], r.layout.goal[None], r.layout.circles[:, :2].reshape(-1, 2)])
-    lo, hi = pts.min(0) - 0.6, pts.max(0) + 0.6
-    view = SimpleNamespace(arena=(lo[0], lo[1], hi[0], hi[1]), name="replay")
-    plot_trajectories(
-        path,
-        scenario=view,
-        layouts=[r.layout],
-        trajectories=[t],
-        schema=tree.schema,
-        title=title,
-        footprints=True,
-        highlight=highlight,
-    )

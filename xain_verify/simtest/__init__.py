@@ -10,12 +10,22 @@ Public surface:
   properties and how a policy is run in a world;
 - :func:`search`: the generate / run in parallel / shrink loop of
   ``xain-verify simtest``;
-- :func:`replay`: a check witness realised as a scene and rolled out.
+- :func:`replay`: a check witness realised as a scene and rolled out;
+  :func:`report_witnesses`, :func:`bound_specs`, :func:`witness_conditions`, :func:`reproduced`,
+  :func:`replay_failure`, :func:`plot_replay`: the rest of ``xain-verify replay``.
 """
 
 from ._properties import PROPERTIES, Property, PropertyFailure, check_world, run_world
 from ._replay import replay
 from ._search import SearchResult, search
+from ._witnesses import (
+    bound_specs,
+    plot_replay,
+    replay_failure,
+    report_witnesses,
+    reproduced,
+    witness_conditions,
+)
 from ._world import World
 
 __all__ = [
@@ -24,8 +34,14 @@ __all__ = [
     "PropertyFailure",
     "SearchResult",
     "World",
+    "bound_specs",
     "check_world",
+    "plot_replay",
     "replay",
+    "replay_failure",
+    "report_witnesses",
+    "reproduced",
     "run_world",
     "search",
+    "witness_conditions",
 ]

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
-__all__ = ["evaluate_worlds", "pooled", "worlds_of"]
+__all__ = ["evaluate_worlds", "evaluation_document", "plot_evaluation", "pooled", "worlds_of"]
 
 
 def worlds_of(names) -> tuple:
@@ -66,4 +67,101 @@ def pooled(results: dict, env) -> dict:
     for label in labels:
         trajs = [t for r in results.values() for t in r[label].trajectories]
         out[label] = summarize(trajs, schema) | env.task_summary(trajs)
+    return out
+
+
+def evaluation_document(
+    results: dict,
+    env,
+    files,
+    *,
+    worlds,
+    suite=None,
+    seed: int,
+    backend: str,
+    collision: str,
+    policies: dict | None = None,
+) -> dict:
+    """The JSON document of ``xain-verify eval`` (format ``xain-eval``, read back by
+    :func:`xain_verify.report.load_eval`): per world and policy its summary, the
+    policy's content hash (a tree's, else null) and every episode's metrics and scene
+    record (and, for a suite, the pooled summaries).
+
+    ``files`` are the policy arguments (paths or ``"baseline"``), in the order of the
+    policies of ``results``; ``worlds`` the worlds evaluated; ``policies`` the
+    policies by label, as given to :func:`evaluate_worlds` (for the content hashes).
+    """
+    from ..model import load_schema
+    from ..sim.metrics import episode_metrics
+    from ..sim.scene import EVAL_FORMAT, EVAL_VERSION, scene_record
+
+    schema = load_schema(env.schema_name)
+    arenas = {s.name: s.arena for s in worlds}
+    policies = policies or {}
+    entries = [
+        {
+            "policy": arg,
+            "content_hash": getattr(policies.get(label), "content_hash", None),
+            "scenario": world,
+            "summary": r.summary,
+            "episodes": [
+                {
+                    "seed": t.seed,
+                    **episode_metrics(t, schema),
+                    **env.task_metrics(t),
+                    "scene": scene_record(t, layout=lay, view=arenas[world]),
+                }
+                for t, lay in zip(r.trajectories, r.layouts, strict=True)
+            ],
+        }
+        for world, by in results.items()
+        for arg, (label, r) in zip(files, by.items(), strict=True)
+    ]
+    doc = {
+        "format": EVAL_FORMAT,
+        "format_version": EVAL_VERSION,
+        "backend": backend,
+        "collision": collision,
+        "seed": seed,
+    }
+    if suite:
+        return doc | {
+            "suite": suite,
+            "scenarios": [s.name for s in worlds],
+            "results": entries,
+            "pooled": [
+                {"policy": arg, "summary": s}
+                for arg, s in zip(files, pooled(results, env).values(), strict=True)
+            ],
+        }
+    return doc | {"scenario": worlds[0].name, "heldout": worlds[0].heldout, "results": entries}
+
+
+def plot_evaluation(results: dict, worlds, env, folder) -> list:
+    """One PNG per world and policy in ``folder`` (its trajectories, with the headline
+    rates in the title); returns their paths, in order."""
+    from .._io import safe_filename
+    from ..model import load_schema
+    from ..sim import plot_trajectories
+
+    schema = load_schema(env.schema_name)
+    by_name = {s.name: s for s in worlds}
+    out = []
+    for world, by in results.items():
+        for label, r in by.items():
+            path = Path(folder) / f"{safe_filename(world)}_{safe_filename(label)}.png"
+            s = r.summary
+            plot_trajectories(
+                path,
+                scenario=by_name[world],
+                layouts=r.layouts,
+                trajectories=r.trajectories,
+                schema=schema,
+                title=f"{label} on {world}: {s['success_pct']:.0f}% success, "
+                f"{s['crash_pct']:.0f}% crash, {s['stuck_pct']:.0f}% stuck, "
+                f"{s['oscillation_pct']:.0f}% oscillation"
+                + (f", {s['blocking_pct']:.2f}% blocking" if "blocking_pct" in s else ""),
+                marks=env.plot_marks,
+            )
+            out.append(path)
     return out

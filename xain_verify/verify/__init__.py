@@ -35,6 +35,7 @@ from ._certificate import CertificateCheck, certificate, load_certificate, verif
 
 # _choose, _key, _route_params: the old private names repair used (now engine.specs_for).
 from ._check import _choose, _key, _route_params, check, default_specs  # noqa: F401
+from ._crosscheck import CrossCheck, Disagreement, cross_check, require_solver
 from ._engine import domain_bounds
 from ._report import (
     Report,
@@ -47,11 +48,14 @@ from ._report import (
     write_json,
 )
 from ._report_formats import to_junit, to_sarif, to_text
+from ._smtlib import leaf_query, prepare_smt2_folder, write_smt2
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
     "BoundSpec",
     "CertificateCheck",
+    "CrossCheck",
+    "Disagreement",
     "InternalCheckError",
     "ParameterError",
     "ParseError",
@@ -64,11 +68,15 @@ __all__ = [
     "available_specs",
     "certificate",
     "check",
+    "cross_check",
     "default_specs",
     "domain_bounds",
+    "leaf_query",
     "load_certificate",
     "load_report",
     "load_spec",
+    "prepare_smt2_folder",
+    "require_solver",
     "specs_dir",
     "to_json",
     "to_junit",
@@ -76,4 +84,5 @@ __all__ = [
     "to_text",
     "verify_certificate",
     "write_json",
+    "write_smt2",
 ]

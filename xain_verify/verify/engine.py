@@ -17,13 +17,17 @@ verify's private modules. Everything it may use is here, and only here:
     The specs (with parameters) ``check`` would check a tree against.
 :class:`Spec`, :func:`bind_repair`
     A loaded spec and its bound, type-checked ``[repair]`` rules.
+:func:`domain_bounds`, :func:`find_state`
+    The domain every query ranges over; an exact search (intervals, then z3)
+    for a state of a box where a condition holds: a repair's witnesses of a
+    conflict or of a state no rule covers.
 
 A change to any of these is a change to repair's contract: keep their
 signatures, or change both sides in one commit.
 """
 
 from ._check import specs_for
-from ._engine import LeafBoxes, check_tree
+from ._engine import LeafBoxes, check_tree, domain_bounds, find_state
 from ._intervals import SAT, UNKNOWN, UNSAT, Program
 from ._spec import Spec, bind_repair
 
@@ -36,5 +40,7 @@ __all__ = [
     "Spec",
     "bind_repair",
     "check_tree",
+    "domain_bounds",
+    "find_state",
     "specs_for",
 ]
