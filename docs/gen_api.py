@@ -37,6 +37,7 @@ MODULES = [
     "xain_verify.extract",
     "xain_verify.tables",
     "xain_verify.deploy",
+    "xain_verify.report",
 ]
 
 PAGE = Path(__file__).with_name("api.md")

@@ -48,6 +48,7 @@ _COMMAND_MODULES = [
     "_simtest",
     "_deploy",
     "_specgen",
+    "_report",
 ]
 
 #: Exit code after Ctrl-C (128 + SIGINT, the shell convention).

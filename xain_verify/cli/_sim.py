@@ -109,6 +109,11 @@ def register(sub) -> None:
     )
     _common(p, episodes=20, seed=0)
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
+    p.add_argument(
+        "--wide",
+        action="store_true",
+        help="print every metric (about 300 columns; default: a table that fits 100)",
+    )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
     p.set_defaults(func=_eval)
 
@@ -173,7 +178,7 @@ def _labels(policy_args) -> list[str]:
 
 def _eval(args) -> ExitCode:
     from ..sim import suite
-    from ..sim.metrics import COLUMNS, format_table
+    from ..sim.metrics import COLUMNS, COLUMNS_NARROW, NARROW_FOOTNOTE, format_table
     from ..tables import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
     from ..train import load_policy
 
@@ -194,8 +199,8 @@ def _eval(args) -> ExitCode:
     if args.suite:
         names = ", ".join(s.name for s in scenarios)
         print(
-            f"suite {args.suite} ({names}), {args.episodes} episodes per world, {seeds}, "
-            f"backend {args.backend}{rule}"
+            f"suite {args.suite}: {args.episodes} episodes per world, {seeds}, "
+            f"backend {args.backend}{rule}\nworlds: {names}"
         )
     else:
         (s,) = scenarios
@@ -204,7 +209,7 @@ def _eval(args) -> ExitCode:
             f"scenario {s.name}{heldout}, {args.episodes} episodes, {seeds}, "
             f"backend {args.backend}{rule}"
         )
-    columns = COLUMNS + env.task_columns
+    columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
     results = evaluate_worlds(
         policies,
         scenarios,
@@ -214,17 +219,20 @@ def _eval(args) -> ExitCode:
         collision=args.collision,
     )
     if args.suite:
-        rows = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
-        rows.update({f"pooled: {label}": s for label, s in pooled(results, env).items()})
-        print(format_table(rows, columns=columns, first="world: policy"))
+        rows = {(w, label): r.summary for w, by in results.items() for label, r in by.items()}
+        rows.update({("pooled", label): s for label, s in pooled(results, env).items()})
+        print(format_table(rows, columns=columns, first="world / policy"))
     else:
         rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
         print(format_table(rows, columns=columns))
+    if not args.wide:
+        print(NARROW_FOOTNOTE)
     if args.json is not None:
         doc = evaluation_document(
             results,
             env,
             args.policy,
+            policies=policies,
             worlds=scenarios,
             suite=args.suite,
             seed=args.seed,

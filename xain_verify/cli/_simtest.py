@@ -198,6 +198,12 @@ def _register_replay(sub) -> None:
     )
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
+    p.add_argument(
+        "--save",
+        type=Path,
+        metavar="DIR",
+        help="write each replay as DIR/SPEC-INDEX.json, for `xain-verify report --replay DIR`",
+    )
     p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
     p.add_argument(
         "--exact",
@@ -210,20 +216,23 @@ def _register_replay(sub) -> None:
 def _replay(args) -> ExitCode:
     from ..model import TreePolicy
     from ..simtest import (
+        bound_specs,
         plot_replay,
         replay,
         replay_failure,
         report_witnesses,
         reproduced,
-        witness_conditions,
     )
 
     tree = TreePolicy.load(args.tree)
+    if args.save is not None:
+        check_output_dir(args.save, option="--save", create=True, fix="choose another folder")
     treport, found = report_witnesses(args.report, tree, spec=args.spec, tree_path=args.tree)
-    conditions = {} if args.exact else witness_conditions(treport, tree.schema)
+    bound = bound_specs(treport, tree.schema)
+    conditions = {} if args.exact else {k: b and b.condition for k, b in bound.items()}
 
-    def run(name, v):
-        return replay(
+    def run(name, v, k=None):
+        out = replay(
             tree,
             v.witness,
             v.action,
@@ -232,6 +241,9 @@ def _replay(args) -> ExitCode:
             leaf=v.leaf,
             condition=conditions.get(name),
         )
+        if args.save is not None:
+            _save_replay(args.save, out, tree=tree, name=name, k=k, v=v, bound=bound.get(name))
+        return out
 
     if args.all:
         if args.plot is not None:
@@ -239,7 +251,7 @@ def _replay(args) -> ExitCode:
         reasons: dict[str, int] = {}
         good = searched = 0
         for name, k, v in found:
-            out = run(name, v)
+            out = run(name, v, k)
             ok = reproduced(out)
             good += ok
             searched += ok and out["searched"]
@@ -264,7 +276,7 @@ def _replay(args) -> ExitCode:
         )
     name, k, v = found[args.index]
     print(f"witness {k} of {name} (leaf {v.leaf}, action {v.action}): {treport.nonzero(v.witness)}")
-    out = run(name, v)
+    out = run(name, v, k)
     if not out["realisable"]:
         print(f"not realisable: {out['reason']}")
         if not args.exact and conditions.get(name) is None:
@@ -296,9 +308,36 @@ def _replay(args) -> ExitCode:
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
     if args.plot is not None:
-        plot_replay(args.plot, tree, out, title=f"{name} witness {k}: {out['consequence']}")
+        from ..report import replay_record
+
+        steps = replay_record(
+            out, tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action, bound=bound.get(name)
+        )["forbidden_steps"]
+        title = f"{name} witness {k}: {out['consequence']}"
+        plot_replay(args.plot, tree, out, title=title, highlight=steps)
         print(f"plot: {args.plot}")
     return ExitCode.OK if reproduced(out) else ExitCode.VIOLATED
+
+
+def _save_replay(folder, out, *, tree, name, k, v, bound) -> None:
+    """``folder/SPEC-INDEX.json``: the replay as a file of :mod:`xain_verify.report`."""
+    import re
+
+    from ..report import replay_record
+    from ..sim.scene import ROBOT_LENGTH, ROBOT_WIDTH
+
+    doc = replay_record(
+        out,
+        tree=tree,
+        spec=name,
+        index=k,
+        leaf=v.leaf,
+        action=v.action,
+        bound=bound,
+        footprint=(ROBOT_LENGTH, ROBOT_WIDTH),
+    )
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+    atomic_write_text(folder / f"{safe}-{k}.json", json.dumps(doc) + "\n")
 
 
 def pose_text(p) -> str:

@@ -16,8 +16,11 @@ from ._tree import LeafBoxes, TreePolicy
 
 # Conversions and exports load on first use: `xain-verify check` never needs them.
 _LAZY = {
+    "TreeView": "._export",
     "export_dot": "._export",
+    "export_svg": "._export",
     "export_text": "._export",
+    "tree_view": "._export",
     "from_sklearn": "._sklearn",
     "load_sklearn_model": "._sklearn",
     "to_sklearn": "._sklearn",
@@ -36,9 +39,11 @@ __all__ = [
     "Schema",
     "Split",
     "TreePolicy",
+    "TreeView",
     "available_schemas",
     "edit",
     "export_dot",
+    "export_svg",
     "export_text",
     "float32_floor",
     "from_sklearn",
@@ -47,4 +52,5 @@ __all__ = [
     "node_origins",
     "registered_schema",
     "to_sklearn",
+    "tree_view",
 ]

@@ -5,9 +5,12 @@ for tables built in memory), the robot's footprint and top speed, clearances
 to obstacles, and the lidar model (beam angles, range, the ray caster and the
 grid folding of a scan into occupancy cells). Everything here is what the envs
 themselves use, so a world built or a state realised with it is the env's own.
+And a run in its world as JSON (:func:`scene_record`, with the eval file's
+:data:`EVAL_FORMAT` and :data:`EVAL_VERSION`), for the HTML report.
 """
 
 from ._lidar import BEAM_ANGLES, MAX_RANGE, GridFolder, cast_rays
+from ._record import EVAL_FORMAT, EVAL_VERSION, scene_record
 from ._scenario import (
     ROBOT_MAX_SPEED,
     SCENARIO_DIR,
@@ -20,6 +23,8 @@ from ._scene import ROBOT_LENGTH, ROBOT_WIDTH, footprint_clearance, point_cleara
 
 __all__ = [
     "BEAM_ANGLES",
+    "EVAL_FORMAT",
+    "EVAL_VERSION",
     "MAX_RANGE",
     "ROBOT_LENGTH",
     "ROBOT_MAX_SPEED",
@@ -33,4 +38,5 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "point_clearance",
+    "scene_record",
 ]

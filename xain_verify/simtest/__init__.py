@@ -11,7 +11,7 @@ Public surface:
 - :func:`search`: the generate / run in parallel / shrink loop of
   ``xain-verify simtest``;
 - :func:`replay`: a check witness realised as a scene and rolled out;
-  :func:`report_witnesses`, :func:`witness_conditions`, :func:`reproduced`,
+  :func:`report_witnesses`, :func:`bound_specs`, :func:`witness_conditions`, :func:`reproduced`,
   :func:`replay_failure`, :func:`plot_replay`: the rest of ``xain-verify replay``.
 """
 
@@ -19,6 +19,7 @@ from ._properties import PROPERTIES, Property, PropertyFailure, check_world, run
 from ._replay import replay
 from ._search import SearchResult, search
 from ._witnesses import (
+    bound_specs,
     plot_replay,
     replay_failure,
     report_witnesses,
@@ -33,6 +34,7 @@ __all__ = [
     "PropertyFailure",
     "SearchResult",
     "World",
+    "bound_specs",
     "check_world",
     "plot_replay",
     "replay",

@@ -9,6 +9,7 @@ from __future__ import annotations
 from ..exceptions import InputError
 
 __all__ = [
+    "bound_specs",
     "plot_replay",
     "replay_failure",
     "report_witnesses",
@@ -49,9 +50,9 @@ def report_witnesses(report_path, tree, *, spec: str | None = None, tree_path=No
     return mine[0], found
 
 
-def witness_conditions(treport, schema) -> dict:
-    """Per spec of the report: its bound condition, re-read from the spec file the report
-    names (with the report's parameters), or None when that file is gone or changed."""
+def bound_specs(treport, schema) -> dict:
+    """Per spec of the report: the spec bound to the schema, re-read from the spec file the
+    report names (with the report's parameters), or None when that file is gone or changed."""
     from ..verify import load_spec
 
     out = {}
@@ -61,8 +62,13 @@ def witness_conditions(treport, schema) -> dict:
         except InputError:
             out[r.name] = None
             continue
-        out[r.name] = spec.bind(schema).condition if spec.file_hash == r.file_hash else None
+        out[r.name] = spec.bind(schema) if spec.file_hash == r.file_hash else None
     return out
+
+
+def witness_conditions(treport, schema) -> dict:
+    """Per spec of the report: its bound condition (see :func:`bound_specs`), or None."""
+    return {k: b and b.condition for k, b in bound_specs(treport, schema).items()}
 
 
 def reproduced(out) -> bool:
@@ -79,8 +85,9 @@ def replay_failure(out) -> str:
     return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
 
 
-def plot_replay(path, tree, out, *, title) -> None:
-    """A PNG of a :func:`replay`: the scene, the robot's run and the goal."""
+def plot_replay(path, tree, out, *, title, highlight=()) -> None:
+    """A PNG of a :func:`replay`: the scene, the robot's run (its footprint at every pose)
+    and the goal; the steps in ``highlight`` marked."""
     from types import SimpleNamespace
 
     import numpy as np
@@ -98,4 +105,6 @@ def plot_replay(path, tree, out, *, title) -> None:
         trajectories=[t],
         schema=tree.schema,
         title=title,
+        footprints=True,
+        highlight=highlight,
     )

@@ -71,32 +71,59 @@ def pooled(results: dict, env) -> dict:
 
 
 def evaluation_document(
-    results: dict, env, files, *, worlds, suite=None, seed: int, backend: str, collision: str
+    results: dict,
+    env,
+    files,
+    *,
+    worlds,
+    suite=None,
+    seed: int,
+    backend: str,
+    collision: str,
+    policies: dict | None = None,
 ) -> dict:
-    """The JSON document of ``xain-verify eval``: per world and policy its summary and
-    every episode's metrics (and, for a suite, the pooled summaries).
+    """The JSON document of ``xain-verify eval`` (format ``xain-eval``, read back by
+    :func:`xain_verify.report.load_eval`): per world and policy its summary, the
+    policy's content hash (a tree's, else null) and every episode's metrics and scene
+    record (and, for a suite, the pooled summaries).
 
     ``files`` are the policy arguments (paths or ``"baseline"``), in the order of the
-    policies of ``results``; ``worlds`` the worlds evaluated.
+    policies of ``results``; ``worlds`` the worlds evaluated; ``policies`` the
+    policies by label, as given to :func:`evaluate_worlds` (for the content hashes).
     """
     from ..model import load_schema
     from ..sim.metrics import episode_metrics
+    from ..sim.scene import EVAL_FORMAT, EVAL_VERSION, scene_record
 
     schema = load_schema(env.schema_name)
+    arenas = {s.name: s.arena for s in worlds}
+    policies = policies or {}
     entries = [
         {
             "policy": arg,
+            "content_hash": getattr(policies.get(label), "content_hash", None),
             "scenario": world,
             "summary": r.summary,
             "episodes": [
-                {"seed": t.seed, **episode_metrics(t, schema), **env.task_metrics(t)}
-                for t in r.trajectories
+                {
+                    "seed": t.seed,
+                    **episode_metrics(t, schema),
+                    **env.task_metrics(t),
+                    "scene": scene_record(t, layout=lay, view=arenas[world]),
+                }
+                for t, lay in zip(r.trajectories, r.layouts, strict=True)
             ],
         }
         for world, by in results.items()
-        for arg, r in zip(files, by.values(), strict=True)
+        for arg, (label, r) in zip(files, by.items(), strict=True)
     ]
-    doc = {"backend": backend, "collision": collision, "seed": seed}
+    doc = {
+        "format": EVAL_FORMAT,
+        "format_version": EVAL_VERSION,
+        "backend": backend,
+        "collision": collision,
+        "seed": seed,
+    }
     if suite:
         return doc | {
             "suite": suite,

@@ -26,7 +26,6 @@ from ._run import evaluate_worlds, pooled, worlds_of
 
 __all__ = [
     "EVAL_SEED",
-    "TABLE_I",
     "TABLE_II",
     "TABLE_III",
     "WAREHOUSE_EVAL_SEED",
@@ -46,19 +45,6 @@ EVAL_SEED = 10_000
 #: parameter (trees/warehouse/README.md), so the reported table starts past them.
 WAREHOUSE_EVAL_SEED = 9_500_000
 
-#: Table I: the paper's columns, then stuck and success. Its "% freeze" is the
-#: public env's count (every episode ending at neither goal nor collision), as in
-#: the paper's evaluation; Table II adds the stricter measures next to it.
-TABLE_I = [
-    ("reward_per_step", "reward/step", "{:.3f}"),
-    ("crash_pct", "% crash", "rate"),
-    ("freezing_public_pct", "% freeze (public env)", "rate"),
-    ("oscillation_pct", "oscillation %", "rate"),
-    ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
-    ("path_length_m", "path length (m)", "{:.2f}"),
-    ("stuck_pct", "% stuck", "rate"),
-    ("success_pct", "% success", "rate"),
-]
 TABLE_II = [
     ("freezing_public_pct", "% freezing (public env)", "rate"),
     ("freeze_pct", "% freeze (still for 2 s)", "rate"),
@@ -211,6 +197,10 @@ def crowdnav_tables(
         collision=collision,
     )
     pool = pooled(results, env)
+    # Table I's columns live with the metrics (the HTML report shows them too); imported
+    # here, not at the top: `check` imports this package and must not load the simulator.
+    from ..sim.metrics import TABLE_I
+
     command = _API if command is None else command
     worlds = ", ".join(f"`{s.name}`" for s in scenarios)
     per_world = {f"{w}: {label}": r.summary for w, by in results.items() for label, r in by.items()}
