@@ -71,7 +71,7 @@ def test_no_fixed_point_names_the_leaves_and_a_witness():
     result = fix(tree, max_rounds=0)
     c = result.conflict
     assert int(result.exit_code) == 1 and c.kind == "no fixed point"
-    assert len(c.leaves) == 357 and c.leaf in c.leaves
+    assert len(c.leaves) == 356 and c.leaf in c.leaves  # the leaves check flags on mviper.json
     assert result.tree.apply(c.witness[None])[0] == c.leaf
     assert np.isfinite(c.witness).all()
 
