@@ -417,6 +417,29 @@ def _threshold(rng, schema, f: int) -> float:
     return x  # the common case: between two float32 values
 
 
+def grow_splits(rng, n_features: int, n_leaves: int, pick_threshold):
+    """Node arrays of a random tree grown leaf by leaf to ``n_leaves`` leaves.
+
+    Each step splits a random open leaf on a random feature ``f`` at
+    ``pick_threshold(rng, f)``. Returns ``(left, right, feature, threshold)``
+    lists; the caller draws the leaves' actions.
+    """
+    left, right, feature, threshold = [-1], [-1], [-1], [0.0]
+    open_ = [0]
+    while len(open_) < n_leaves:
+        n = open_.pop(int(rng.integers(len(open_))))
+        f = int(rng.integers(n_features))
+        feature[n], threshold[n] = f, pick_threshold(rng, f)
+        for side in (left, right):
+            side[n] = len(left)
+            open_.append(len(left))
+            left.append(-1)
+            right.append(-1)
+            feature.append(-1)
+            threshold.append(0.0)
+    return left, right, feature, threshold
+
+
 def random_tree(schema, n_internal: int, *, seed: int, max_depth: int = 60) -> TreePolicy:
     """A random tree of ``2 * n_internal + 1`` nodes (leaves split at random, depth capped)."""
     rng = np.random.default_rng(seed)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import grow_splits
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.verify import check, load_spec
@@ -53,21 +54,12 @@ R_CONSTANTS = [_dec(1 + j * 2**-24) for j in range(-3, 19)] + [_dec(TOP + ULP), 
 
 def random_tree(rng, leaves: int) -> TreePolicy:
     """A random tree with about ``leaves`` leaves (best-first growth)."""
-    left, right, feature, threshold, action = [-1], [-1], [-1], [0.0], [0]
-    open_ = [0]
-    while len(open_) < leaves:
-        n = open_.pop(int(rng.integers(len(open_))))
-        f = int(rng.integers(SCHEMA.n_features))
+
+    def pick(rng, f):
         pool = MODE_THRESHOLDS if f == 0 else R_THRESHOLDS if f == 1 else CELL_THRESHOLDS
-        feature[n], threshold[n] = f, float(pool[int(rng.integers(len(pool)))])
-        for side in (left, right):
-            side[n] = len(left)
-            open_.append(len(left))
-            left.append(-1)
-            right.append(-1)
-            feature.append(-1)
-            threshold.append(0.0)
-            action.append(0)
+        return float(pool[int(rng.integers(len(pool)))])
+
+    left, right, feature, threshold = grow_splits(rng, SCHEMA.n_features, leaves, pick)
     acts = rng.integers(0, SCHEMA.n_actions, len(left))
     action = [int(a) if left[i] == -1 else -1 for i, a in enumerate(acts)]
     return TreePolicy(

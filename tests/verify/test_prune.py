@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import grow_splits
 
 from xain_verify import TreePolicy, load_schema
 from xain_verify.verify import _prune, check, domain_bounds, load_spec
@@ -14,22 +15,13 @@ ULP = 2.0**-23
 
 
 def _tree(rng, schema, n_leaves: int) -> TreePolicy:
-    left, right, feature, threshold = [-1], [-1], [-1], [0.0]
-    open_ = [0]
-    while len(open_) < n_leaves:
-        n = open_.pop(int(rng.integers(len(open_))))
-        f = int(rng.integers(schema.n_features))
+    def pick(rng, f):
         lo, hi = float(schema.low[f]), float(schema.high[f])
         # Inside the domain, on its ends, one ulp beyond them, and far outside.
         pool = [lo, hi, lo - ULP, hi + ULP, (lo + hi) / 2, lo - 5, hi + 5, lo + ULP / 2]
-        feature[n], threshold[n] = f, pool[int(rng.integers(len(pool)))]
-        for side in (left, right):
-            side[n] = len(left)
-            open_.append(len(left))
-            left.append(-1)
-            right.append(-1)
-            feature.append(-1)
-            threshold.append(0.0)
+        return pool[int(rng.integers(len(pool)))]
+
+    left, right, feature, threshold = grow_splits(rng, schema.n_features, n_leaves, pick)
     action = [int(rng.integers(schema.n_actions)) if lf == -1 else -1 for lf in left]
     return TreePolicy(schema=schema, left=left, right=right, feature=feature,
                       threshold=threshold, action=action)  # fmt: skip
