@@ -33,10 +33,12 @@ DEPENDS: dict[str, tuple[str, ...]] = {
     "_lazy": (),
     "_io": ("exceptions", "_limits"),
     "model": FOUNDATIONS,
+    # Where rollouts run (local pool, Ray): registered tasks over batches of plain data.
+    "execute": FOUNDATIONS,
     "verify": ("model",),
     # Oscillation repair (Algorithm 3-4) finds the oscillating leaves in rollouts.
     "repair": ("verify", "sim"),
-    "sim": ("model",),
+    "sim": ("model", "execute"),
     "train": ("sim",),
     "extract": ("train",),
     "simtest": ("sim", "verify"),

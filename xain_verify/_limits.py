@@ -65,3 +65,10 @@ MAX_ACTIONS = 1_000
 #: Decompressed size of one member of an expert zip, and members per zip.
 MAX_ZIP_MEMBER_BYTES = 512 * 2**20
 MAX_ZIP_MEMBERS = 16
+
+#: A batch journal (`--resume`): one line per finished batch of a run.
+MAX_JOURNAL_BYTES = 4 * 2**30
+#: Episodes of one batch, the unit of work of `xain_verify.execute`.
+MAX_BATCH_EPISODES = 10_000
+#: Worker processes of the local executor (`--jobs`).
+MAX_JOBS = 256

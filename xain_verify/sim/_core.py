@@ -295,7 +295,9 @@ class NavEnv(gym.Env):
         """
         from .baseline import ReactiveController
 
-        return ReactiveController(schema=cls.schema_name, **cls.baseline_kwargs)
+        controller = ReactiveController(schema=cls.schema_name, **cls.baseline_kwargs)
+        controller.baseline_of = cls.schema_name  # sent to executor workers by this name
+        return controller
 
     @property
     def layout(self):

@@ -26,8 +26,10 @@ __all__ = [
     "EvalResult",
     "Policy",
     "check_policy",
+    "eval_result",
     "evaluate",
     "policy_schema",
+    "rollouts",
 ]
 
 #: The most episodes one evaluation runs (per scenario and policy).
@@ -116,7 +118,34 @@ def evaluate(
     >>> sorted(k for k in result.summary if k.endswith("_pct"))[:3]
     ['crash_pct', 'dither_pct', 'freeze_pct']
     """
-    from ..model import load_schema
+    trajectories = rollouts(
+        policy,
+        scenario=scenario,
+        episodes=episodes,
+        seed=seed,
+        backend=backend,
+        n_parallel=n_parallel,
+        **env_kwargs,
+    )
+    return eval_result(trajectories, scenario)
+
+
+def rollouts(
+    policy: Policy,
+    *,
+    scenario,
+    episodes: int,
+    seed: int = 0,
+    backend: str = "fast",
+    n_parallel: int = 8,
+    **env_kwargs,
+) -> list[Trajectory]:
+    """The trajectories of :func:`evaluate` (episode ``k`` reset with seed ``seed + k``).
+
+    One batch of the executor's ``sim.episodes`` task: the episodes of seeds
+    ``seed..seed + episodes - 1`` are the same whether they run in one call or
+    in batches of consecutive seeds.
+    """
     from . import load_world
 
     if (
@@ -129,14 +158,22 @@ def evaluate(
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     env, world = load_world(scenario)
     check_policy(policy, env)
-    schema = load_schema(env.schema_name)
 
     def make_env():
         return env(**{env.world_key: world}, backend=backend, action_set=10, **env_kwargs)
 
-    trajectories = run_episodes(
+    return run_episodes(
         policy.predict, make_env, n_episodes=episodes, seed=seed, n_parallel=n_parallel
     )
+
+
+def eval_result(trajectories: list[Trajectory], scenario) -> EvalResult:
+    """The :class:`EvalResult` of trajectories in a world: their layouts and summary."""
+    from ..model import load_schema
+    from . import load_world
+
+    env, _ = load_world(scenario)
+    schema = load_schema(env.schema_name)
     layouts = [t.layout for t in trajectories]
     summary = summarize(trajectories, schema) | env.task_summary(trajectories)
     return EvalResult(trajectories, layouts, summary)

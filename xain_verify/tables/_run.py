@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 __all__ = ["evaluate_worlds", "evaluation_document", "plot_evaluation", "pooled", "worlds_of"]
@@ -26,34 +25,73 @@ def worlds_of(names) -> tuple:
     return env, [w for _, w in pairs]
 
 
+#: Episodes of one batch of an evaluation (consecutive seeds): small enough that a
+#: 20-episode run spreads over two workers, large enough that the executor's cost
+#: per batch (benchmarks/execute.py) is noise beside the episodes.
+BATCH_EPISODES = 10
+
+
 def evaluate_worlds(
-    policies: dict, worlds, *, episodes: int, seed: int, backend: str, collision: str
+    policies: dict,
+    worlds,
+    *,
+    episodes: int,
+    seed: int,
+    backend: str,
+    collision: str,
+    executor=None,
+    journal=None,
+    resume: bool = False,
 ) -> dict:
     """world name -> policy label -> :class:`~xain_verify.sim.evaluate.EvalResult`.
 
     Episode ``k`` of every run uses seed ``seed + k``: every policy meets the
-    same episodes. A progress bar goes to stderr when it is a terminal.
+    same episodes. The runs are cut into batches of :data:`BATCH_EPISODES`
+    consecutive seeds and mapped over ``executor`` (default: this process),
+    so the results do not depend on where or in what order the batches run.
+    ``journal`` and ``resume`` are :meth:`~xain_verify.execute.Executor.map`'s.
+    A progress bar over episodes goes to stderr when it is a terminal.
     """
-    from tqdm import tqdm
+    from ..execute import Batch, Executor
+    from ..sim import world_data
+    from ..sim.evaluate import eval_result
+    from ..train import policy_data
 
-    from ..sim.evaluate import evaluate
-
-    out: dict = {}
-    with tqdm(total=len(worlds) * len(policies), unit="run", file=sys.stderr, disable=None) as bar:
-        for s in worlds:
-            out[s.name] = {}
-            for label, policy in policies.items():
-                bar.set_description(f"{s.name}: {label}")
-                out[s.name][label] = evaluate(
-                    policy,
-                    scenario=s,
-                    episodes=episodes,
-                    seed=seed,
-                    backend=backend,
-                    collision=collision,
-                )
-                bar.update()
-    return out
+    shared = {f"policy:{label}": policy_data(p) for label, p in policies.items()}
+    shared |= {f"world:{w.name}": world_data(w) for w in worlds}
+    plan = [
+        (w.name, label, Batch(
+            {
+                "policy": f"policy:{label}",
+                "world": f"world:{w.name}",
+                "seed": seed + k,
+                "episodes": min(BATCH_EPISODES, episodes - k),
+                "backend": backend,
+                "collision": collision,
+            },
+            episodes=min(BATCH_EPISODES, episodes - k),
+        ))
+        for w in worlds
+        for label in policies
+        for k in range(0, episodes, BATCH_EPISODES)
+    ]  # fmt: skip
+    own = executor is None
+    executor = Executor() if own else executor
+    try:
+        done = executor.map(
+            "sim.episodes", [b for *_, b in plan], shared=shared, journal=journal, resume=resume
+        )
+    finally:
+        if own:
+            executor.close()
+    runs: dict = {}
+    for (world, label, _), trajectories in zip(plan, done, strict=True):
+        runs.setdefault(world, {}).setdefault(label, []).extend(trajectories)
+    by_name = {w.name: w for w in worlds}
+    return {
+        world: {label: eval_result(t, by_name[world]) for label, t in by.items()}
+        for world, by in runs.items()
+    }
 
 
 def pooled(results: dict, env) -> dict:

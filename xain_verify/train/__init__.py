@@ -32,7 +32,7 @@ with an :class:`~xain_verify.exceptions.InputError` naming it.
 
 from ._config import TrainConfig, available_configs, load_config
 from ._expert import Expert, load_expert, save_expert
-from ._policies import load_policy
+from ._policies import load_policy, policy_data
 from ._ppo import checkpoint_files, make_env, stage_env_factory, train
 
 __all__ = [
@@ -44,6 +44,7 @@ __all__ = [
     "load_expert",
     "load_policy",
     "make_env",
+    "policy_data",
     "save_expert",
     "stage_env_factory",
     "train",

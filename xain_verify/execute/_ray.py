@@ -1,0 +1,144 @@
+"""The Ray backend: batches as Ray tasks on an existing cluster or a local one.
+
+Where it connects: ``address`` (``--ray-address``), else ``RAY_ADDRESS``, else a
+Ray instance started on this machine for the run (``num_cpus`` = ``jobs``).
+An address is probed with a plain TCP connection first (5 s), so an
+unreachable cluster is one line naming it within seconds, not Ray's long retry.
+
+The run's shared values go into the object store once (``ray.put``); each
+task gets that reference and one batch's arguments, all plain data. Only
+:func:`~xain_verify.execute._worker.run_batch` runs remotely (Ray ships it by
+reference: the workers import it from their own xain-verify). A task whose
+worker or node dies is retried by Ray (``max_retries``); a task that raised is
+not (``retry_exceptions=False``): a refused input is final.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from collections.abc import Iterator
+
+from ..exceptions import InputError, UndecidedError
+from ._worker import run_batch
+
+__all__ = ["MAX_RETRIES", "RayBackend", "import_ray"]
+
+#: Retries of a task whose worker or node died.
+MAX_RETRIES = 4
+#: Seconds to wait for an address to accept a TCP connection.
+PROBE_TIMEOUT = 5.0
+
+
+def import_ray():
+    """``ray``, or the one line saying which extra provides it."""
+    try:
+        import ray
+    except ImportError:
+        raise InputError(
+            "--executor ray needs Ray, which is not installed",
+            fix="install `xain-verify[ray]` (pip install 'xain-verify[ray]')",
+        ) from None
+    return ray
+
+
+def _probe(address: str) -> None:
+    """Refuse an address nothing listens on, within :data:`PROBE_TIMEOUT` seconds."""
+    if address in ("auto", "local"):
+        return
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        raise InputError(
+            f"--ray-address {address!r} is not HOST:PORT (or ray://HOST:PORT)",
+            fix="give the head node's address, e.g. 10.0.0.5:6379",
+        )
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=PROBE_TIMEOUT).close()
+    except OSError as exc:
+        raise InputError(
+            f"cannot reach the Ray cluster at {address} ({exc.strerror or exc})",
+            fix="start it with `ray start --head`, or check --ray-address / RAY_ADDRESS",
+        ) from None
+
+
+class RayBackend:
+    """Batches as Ray tasks; ``address`` None: ``RAY_ADDRESS``, else a local Ray."""
+
+    name = "ray"
+
+    def __init__(self, *, address: str | None = None, jobs: int | None = None) -> None:
+        self.ray = import_ray()
+        self.address = address or os.environ.get("RAY_ADDRESS") or None
+        self.started = False
+        if self.ray.is_initialized():
+            return
+        if self.address is not None:
+            _probe(self.address)
+        kwargs = dict(
+            address=self.address,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=True,
+            logging_level="ERROR",
+        )
+        if self.address is None and jobs is not None:
+            kwargs["num_cpus"] = jobs
+        try:
+            self.ray.init(**kwargs)
+        except (ConnectionError, TimeoutError, RuntimeError) as exc:
+            where = self.address or "a local Ray instance"
+            raise InputError(
+                f"cannot connect to the Ray cluster at {where} ({str(exc)[:200]})",
+                fix="start it with `ray start --head`, or check --ray-address / RAY_ADDRESS",
+            ) from None
+        self.started = True
+
+    @property
+    def workers(self) -> int:
+        return max(1, int(self.ray.cluster_resources().get("CPU", 1)))
+
+    def close(self) -> None:
+        if self.started and self.ray.is_initialized():
+            self.ray.shutdown()
+        self.started = False
+
+    def run(self, envelope, specs, loaded, items) -> Iterator[tuple[int, dict]]:
+        """Yield ``(index, outcome)`` for each ``(index, args)`` of ``items`` as it finishes."""
+        ray = self.ray
+        remote = ray.remote(run_batch).options(
+            num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False
+        )
+        shared = ray.put({"specs": specs})
+        refs = {remote.remote(envelope, shared, args): i for i, args in items}
+        try:
+            while refs:
+                done, _ = ray.wait(list(refs), num_returns=1, timeout=0.2)
+                for ref in done:
+                    i = refs.pop(ref)
+                    yield i, self._outcome(ref)
+        finally:
+            for ref in refs:  # Ctrl-C or a final error: stop the rest now
+                ray.cancel(ref, force=True, recursive=True)
+
+    def _outcome(self, ref) -> dict:
+        ray = self.ray
+        try:
+            return ray.get(ref)
+        except ray.exceptions.RayTaskError as exc:
+            raise exc.as_instanceof_cause() from None
+        except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as exc:
+            raise UndecidedError(
+                f"a batch's worker died {MAX_RETRIES + 1} times ({type(exc).__name__}); "
+                "nothing was written"
+            ) from None
+
+
+def wait_for_cpus(ray, n: int, timeout: float = 60.0) -> None:
+    """Block until the cluster has ``n`` CPUs (a test's or a benchmark's nodes joining)."""
+    end = time.monotonic() + timeout
+    while ray.cluster_resources().get("CPU", 0) < n:
+        if time.monotonic() > end:
+            raise TimeoutError(f"the cluster has not reached {n} CPUs in {timeout:.0f} s")
+        time.sleep(0.1)
