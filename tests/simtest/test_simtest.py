@@ -136,10 +136,12 @@ def mviper():
 
 
 def test_search_does_not_depend_on_jobs(mviper, tmp_path):
+    from xain_verify.train import policy_data
+
     strategy = scenario_worlds("utrap", max_steps=80)
-    runs = [
-        search(mviper, strategy, properties=["no-oscillation"], examples=8, seed=3, jobs=j)
-        for j in (1, 2)
+    runs = [  # in this process from the object, in two workers from the tree's data
+        search(policy, strategy, properties=["no-oscillation"], examples=8, seed=3, jobs=j)
+        for policy, j in ((mviper, 1), (policy_data(mviper), 2))
     ]
     assert runs[0].failing == runs[1].failing
     assert runs[0].world == runs[1].world and runs[0].reason == runs[1].reason

@@ -150,8 +150,11 @@ class Executor:
         for key, value in (shared or {}).items():
             if isinstance(value, Load):
                 check_plain(value.data, f"shared {key!r}")
-                entry = lookup_loader(value.loader)
-                specs[key] = {"loader": value.loader, "module": entry.module, "data": value.data}
+                if value.data is None and not (self.in_process and journal is None):
+                    raise ValueError(f"shared {key!r} has no data to send or journal")
+                entry = lookup_loader(value.loader) if value.data is not None else None
+                module = entry and entry.module
+                specs[key] = {"loader": value.loader, "module": module, "data": value.data}
                 loaders[key] = (entry, value)
             else:
                 check_plain(value, f"shared {key!r}")

@@ -2,7 +2,9 @@
 
 A worker never receives a callable. It receives a task's *name* and the name of
 the xain_verify module that registers it; it imports that module (only a module
-of this package) and looks the name up here. Loaders, which rebuild the
+of this package) and looks the name up here. By convention the tasks of a
+package ``PKG`` are registered by its public module ``xain_verify.PKG.tasks``
+(``sim.episodes``: :mod:`xain_verify.sim.tasks`), which a lookup imports. Loaders, which rebuild the
 objects a task shares (a policy from its file's bytes, a world from its TOML),
 are registered and looked up the same way.
 """
@@ -86,8 +88,16 @@ def loader(name: str):
 
 def _lookup(table: dict, kind: str, name: str, module: str | None):
     entry = table.get(name)
-    if entry is None and module is not None and module.startswith(_PACKAGE):
-        importlib.import_module(module)  # registers it
+    if entry is None:
+        # Registered on import of its module; by default the one of its package's
+        # name: task "sim.episodes" is xain_verify.sim.tasks's.
+        where = module or f"{_PACKAGE}{name.partition('.')[0]}.tasks"
+        if where.startswith(_PACKAGE):
+            try:
+                importlib.import_module(where)
+            except ModuleNotFoundError as exc:
+                if not where.startswith(exc.name or "\0"):
+                    raise
         entry = table.get(name)
     if entry is None or (module is not None and entry.module != module):
         raise InputError(

@@ -28,7 +28,6 @@ from .._lazy import lazy_attributes
 from ._generate import FAMILIES as WORLD_FAMILIES
 from ._generate import WorldFamily, generate_world
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario, suite
-from ._tasks import world_data  # registers the executor's sim.episodes task
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
 from .warehouse import WarehouseEnv, WarehouseStage
@@ -58,7 +57,6 @@ __all__ = [
     "plot_comparison",
     "plot_trajectories",
     "suite",
-    "world_data",
 ]
 
 #: The tasks, by the schema they speak: a policy runs in the env of its schema.

@@ -27,9 +27,11 @@ from ._witnesses import (
     witness_conditions,
 )
 from ._world import World
+from .tasks import WORLDS_PER_BATCH
 
 __all__ = [
     "PROPERTIES",
+    "WORLDS_PER_BATCH",
     "Property",
     "PropertyFailure",
     "SearchResult",

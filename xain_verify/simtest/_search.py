@@ -7,8 +7,10 @@ test function (one database key):
 1. **Collect**: hypothesis generates ``examples`` worlds (saved failures
    from the example database first) and the test body only records them;
    the database is read, never written, in this pass.
-2. **Run**: the recorded worlds run as episodes in ``jobs`` processes; the
-   results come back in generation order.
+2. **Run**: the recorded worlds run as episodes, in batches of
+   ``WORLDS_PER_BATCH`` mapped over an executor (:mod:`xain_verify.execute`:
+   this process, a process pool or Ray); the results come back in generation
+   order.
 3. **Shrink** (only if a world fails): hypothesis runs again with the same
    seed. It draws the same worlds, in the same order, up to the first
    failing one (their results are looked up, not re-run), then shrinks that
@@ -18,13 +20,12 @@ test function (one database key):
 The target of shrinking is the first property (in ``PROPERTIES`` order) broken
 by the first failing world; a world counts as failing while it breaks that
 property. Every step but (2) is sequential and (2) returns results in order,
-so the outcome does not depend on ``jobs``.
+so the outcome does not depend on the executor or its workers.
 """
 
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 from hypothesis import HealthCheck, Phase, Verbosity, given, settings
@@ -33,6 +34,7 @@ from hypothesis.database import DirectoryBasedExampleDatabase, ReadOnlyDatabase
 
 from ._properties import PropertyFailure, failures, resolve_properties, run_world
 from ._world import World
+from .tasks import WORLDS_PER_BATCH
 
 __all__ = ["SearchResult", "search"]
 
@@ -75,19 +77,6 @@ class SearchResult:
     time_s: dict = field(default_factory=dict)
 
 
-# Worker processes load the policy once, then run worlds sent as their tables.
-_WORKER: dict = {}
-
-
-def _init_worker(policy, names, backend) -> None:
-    _WORKER.update(policy=policy, properties=resolve_properties(names), backend=backend)
-
-
-def _run_one(data: dict) -> dict:
-    trajectory, _ = run_world(_WORKER["policy"], World(data), backend=_WORKER["backend"])
-    return failures(trajectory, _WORKER["properties"])
-
-
 def search(
     policy,
     strategy,
@@ -97,16 +86,20 @@ def search(
     seed: int = 0,
     database=None,
     jobs: int = 1,
+    executor=None,
     backend: str = "fast",
     key: bytes = b"",
     progress: bool = False,
+    journal=None,
+    resume: bool = False,
 ) -> SearchResult:
     """Search ``strategy``'s worlds for one where ``policy`` breaks a property; shrink it.
 
     Parameters
     ----------
-    policy : Policy
-        Picklable when ``jobs > 1`` (trees and the baseline are).
+    policy : Policy or Load
+        The policy, or (to run its episodes in worker processes or on Ray) its
+        data, :func:`xain_verify.train.policy_data` of it.
     strategy : SearchStrategy of World
     properties : list of str, optional
         Property names (default: all of ``PROPERTIES``).
@@ -117,13 +110,23 @@ def search(
     database : path, optional
         Folder of the hypothesis example database (None: no database).
     jobs : int
-        Processes for the episodes of the generation pass.
+        Local processes for the episodes of the generation pass, when no
+        ``executor`` is given.
+    executor : Executor, optional
+        Where the generation pass's episodes run (:mod:`xain_verify.execute`).
     key : bytes
         Extra database key (e.g. the policy's hash), so that different
         policies and strategies keep separate failures.
     progress : bool
         Show tqdm progress bars on stderr.
+    journal, resume
+        :meth:`~xain_verify.execute.Executor.map`'s: the generation pass's
+        batches appended as they finish, and a resumed search skips them.
     """
+    from ..execute import Load
+
+    data = policy if isinstance(policy, Load) else None
+    policy = data.local if data is not None else policy
     props = resolve_properties(properties)
     names = [p.name for p in props]
     db = None if database is None else DirectoryBasedExampleDatabase(str(database))
@@ -167,7 +170,9 @@ def search(
     )()
     worlds = list(dict.fromkeys(state["seen"]))  # a replayed world may come twice
     t1 = time.perf_counter()
-    results = _run_all(policy, worlds, names, backend, jobs, progress)
+    results = _run_all(
+        policy, data, worlds, names, backend, executor, jobs, progress, journal, resume
+    )
     t2 = time.perf_counter()
     failing = {n: sum(n in r for r in results) for n in names}
     out = SearchResult(
@@ -201,22 +206,33 @@ def search(
     return out
 
 
-def _run_all(policy, worlds, names, backend, jobs, progress) -> list[dict]:
-    tables = [w.data for w in worlds]
-    if progress:
-        from tqdm import tqdm
+def _run_all(policy, data, worlds, names, backend, executor, jobs, progress, journal, resume):
+    from ..execute import Batch, Executor, Load
 
-        def bar(it):
-            return tqdm(it, total=len(tables), desc="episodes", unit=" episodes")
-    else:
-
-        def bar(it):
-            return it
-
-    if jobs <= 1:
-        _init_worker(policy, names, backend)
-        return list(bar(map(_run_one, tables)))
-    with ProcessPoolExecutor(
-        max_workers=jobs, initializer=_init_worker, initargs=(policy, names, backend)
-    ) as pool:
-        return list(bar(pool.map(_run_one, tables)))
+    texts = [w.to_toml() for w in worlds]
+    batches = [
+        Batch(
+            {"worlds": texts[i : i + WORLDS_PER_BATCH], "properties": names, "backend": backend},
+            episodes=len(texts[i : i + WORLDS_PER_BATCH]),
+        )
+        for i in range(0, len(texts), WORLDS_PER_BATCH)
+    ]
+    own = executor is None
+    executor = Executor(jobs=jobs, progress=progress or False) if own else executor
+    if data is None:
+        if not executor.in_process:
+            raise TypeError("send the policy as data to workers: search(policy_data(policy), ...)")
+        data = Load("train.policy", None, local=policy)
+    try:
+        done = executor.map(
+            "simtest.worlds",
+            batches,
+            shared={"policy": data},
+            journal=journal,
+            resume=resume,
+            desc="worlds",
+        )
+    finally:
+        if own:
+            executor.close()
+    return [r for batch in done for r in batch]

@@ -53,8 +53,8 @@ def evaluate_worlds(
     A progress bar over episodes goes to stderr when it is a terminal.
     """
     from ..execute import Batch, Executor
-    from ..sim import world_data
     from ..sim.evaluate import eval_result
+    from ..sim.tasks import world_data
     from ..train import policy_data
 
     shared = {f"policy:{label}": policy_data(p) for label, p in policies.items()}

@@ -1,4 +1,4 @@
-"""The simulator's executor tasks: evaluation episodes of a policy in a world.
+"""The simulator's executor tasks (``sim.*``): evaluation episodes of a policy in a world.
 
 ``sim.episodes`` runs one batch (a policy, a world, a seed range) through the
 one rollout path and returns its trajectories; ``sim.world`` rebuilds a world
