@@ -59,19 +59,20 @@ def check_plain(value, where: str = "value", depth: int = 0) -> None:
     """Refuse anything but plain data (no object crosses to a worker)."""
     if depth > 32:
         raise TypeError(f"{where}: nested too deeply to send to a worker")
-    if value is None or isinstance(value, bool | int | str | bytes):
+    kind = type(value)  # exact types: a numpy scalar is not plain
+    if value is None or kind in (bool, int, str, bytes):
         return
-    if isinstance(value, float):
+    if kind is float:
         if not math.isfinite(value):
             raise TypeError(f"{where}: non-finite number {value!r}")
         return
-    if isinstance(value, list | tuple):
+    if kind in (list, tuple):
         for i, v in enumerate(value):
             check_plain(v, f"{where}[{i}]", depth + 1)
         return
-    if isinstance(value, dict):
+    if kind is dict:
         for k, v in value.items():
-            if not isinstance(k, str):
+            if type(k) is not str:
                 raise TypeError(f"{where}: a key that is not a string ({k!r})")
             check_plain(v, f"{where}.{k}", depth + 1)
         return
