@@ -54,7 +54,7 @@ def test_fingerprints_tell_plain_values_apart():
 
 
 def test_only_registered_project_functions_run():
-    with pytest.raises(InputError, match="no task 'os.system'"):
+    with pytest.raises(InputError, match=r"no task 'os\.system'"):
         lookup_task("os.system")
     with pytest.raises(InputError, match="no task"):
         lookup_task("execute.echo", "os")  # not the module that registered it
