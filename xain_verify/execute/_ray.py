@@ -72,7 +72,13 @@ class RayBackend:
         self.ray = import_ray()
         self.address = address or os.environ.get("RAY_ADDRESS") or None
         self.started = False
-        if self.ray.is_initialized():
+        if self.ray.is_initialized():  # this process is connected already: that cluster
+            here = self.ray.get_runtime_context().gcs_address
+            if self.address not in (None, "auto", here):
+                raise InputError(
+                    f"this process is connected to the Ray cluster at {here}, not {self.address}",
+                    fix="use one cluster per process",
+                )
             return
         if self.address is not None:
             _probe(self.address)
