@@ -32,7 +32,7 @@ import time
 from xain_verify.simtest import search
 from xain_verify.simtest._search import _run_all
 from xain_verify.simtest.strategies import scenario_worlds, worlds
-from xain_verify.train import load_policy
+from xain_verify.train import load_policy, policy_data
 
 TREE = "trees/crowdnav/mviper.json"
 
@@ -70,7 +70,10 @@ def parallel(policy, examples: int, repeats: int) -> None:
     for _ in range(repeats):
         for jobs in (1, 2):
             t, c = time.perf_counter(), os.times()
-            results[jobs] = _run_all(policy, world_list, names, "fast", jobs, False)
+            data = policy_data(policy)
+            results[jobs] = _run_all(
+                policy, data, world_list, names, "fast", None, jobs, False, None, False
+            )
             rate = len(world_list) / (time.perf_counter() - t)
             if rate > best[jobs]:
                 d = os.times()

@@ -47,6 +47,17 @@ def _bits(results) -> str:
     )
 
 
+def test_workers_of_another_version_refuse(cluster, monkeypatch):
+    theirs = {"xain-verify": "9.9.9", "protocol": 1, "schemas": "x"}
+    monkeypatch.setattr("xain_verify.execute._executor.versions", lambda: theirs)
+    with (
+        Executor("ray", address=cluster.address, progress=False) as ex,
+        pytest.raises(InputError, match=r"refused: the worker on .* runs protocol"),
+    ):
+        ex.map("execute.echo", [Batch({"value": k}) for k in range(4)])
+
+
+# Last: it leaves the cluster one node short.
 def test_a_node_killed_mid_eval_loses_no_episode_and_counts_none_twice(cluster):
     with Executor(progress=False) as here:
         expected = _eval(here)
@@ -65,15 +76,3 @@ def test_a_node_killed_mid_eval_loses_no_episode_and_counts_none_twice(cluster):
     assert _bits(got) == _bits(expected)
     assert sorted(r["batch"] for r in lines) == list(range(8))  # each batch taken once
     assert got["stage5"]["tree"].summary["episodes"] == 40
-    cluster.add_node(num_cpus=1)
-    cluster.wait_for_nodes()
-
-
-def test_workers_of_another_version_refuse(cluster, monkeypatch):
-    theirs = {"xain-verify": "9.9.9", "protocol": 1, "schemas": "x"}
-    monkeypatch.setattr("xain_verify.execute._executor.versions", lambda: theirs)
-    with (
-        Executor("ray", address=cluster.address, progress=False) as ex,
-        pytest.raises(InputError, match=r"refused: the worker on .* runs protocol"),
-    ):
-        ex.map("execute.echo", [Batch({"value": k}) for k in range(4)])

@@ -17,7 +17,7 @@ from support import REPO
 from xain_verify.simtest import run_world, search
 from xain_verify.simtest._properties import failures, resolve_properties
 from xain_verify.simtest.strategies import scenario_worlds, worlds
-from xain_verify.train import load_policy
+from xain_verify.train import load_policy, policy_data
 
 MVIPER = REPO / "trees/crowdnav/mviper.json"
 HANDBUILT = REPO / "trees/examples/handbuilt.json"
@@ -57,7 +57,14 @@ def test_long_property_runs(tree, where, tmp_path):
     policy = load_policy(tree)
     strategy = scenario_worlds("utrap") if where == "utrap" else worlds(max_steps=300)
     runs = [
-        search(policy, strategy, examples=40, seed=7, jobs=j, database=tmp_path / str(j))
+        search(
+            policy if j == 1 else policy_data(policy),  # workers get the policy as data
+            strategy,
+            examples=40,
+            seed=7,
+            jobs=j,
+            database=tmp_path / str(j),
+        )
         for j in (1, 2)
     ]
     assert runs[0].failing == runs[1].failing and runs[0].world == runs[1].world
