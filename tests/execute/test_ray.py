@@ -37,7 +37,10 @@ def _bits(results) -> str:
 
     return json.dumps(
         {
-            w: {label: [encode_trajectories(r.trajectories), repr(r.summary)] for label, r in by.items()}
+            w: {
+                label: [encode_trajectories(r.trajectories), repr(r.summary)]
+                for label, r in by.items()
+            }
             for w, by in results.items()
         }
     )

@@ -15,9 +15,17 @@ pytestmark = pytest.mark.slow  # a Ray cluster takes tens of seconds to start on
 def cluster():
     from ray.cluster_utils import Cluster
 
-    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
-    c.add_node(num_cpus=1)
-    c.wait_for_nodes()
+    for attempt in range(3):  # Ray gives a node 30 s to start: a loaded machine may miss it
+        c = Cluster(initialize_head=False)
+        try:
+            c.add_node(num_cpus=1)
+            c.add_node(num_cpus=1)
+            c.wait_for_nodes()
+            break
+        except Exception:
+            c.shutdown()
+            if attempt == 2:
+                raise
     yield c
     if ray.is_initialized():
         ray.shutdown()
@@ -43,7 +51,10 @@ def _bits(results) -> str:
     from xain_verify.sim.tasks import encode_trajectories
 
     return json.dumps(
-        {w: {k: encode_trajectories(r.trajectories) for k, r in by.items()} for w, by in results.items()}
+        {
+            w: {k: encode_trajectories(r.trajectories) for k, r in by.items()}
+            for w, by in results.items()
+        }
     )
 
 
