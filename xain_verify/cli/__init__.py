@@ -67,6 +67,7 @@ _EXTRAS = {
     "cvc5": "cvc5",
     "onnx": "deploy",
     "onnxruntime": "deploy",
+    "ray": "ray",
 }
 
 
