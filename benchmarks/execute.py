@@ -120,8 +120,8 @@ def _cluster(attempts: int = 3):
     for attempt in range(attempts):
         c = Cluster(initialize_head=False)
         try:
-            c.add_node(num_cpus=1)
-            c.add_node(num_cpus=1)
+            c.add_node(num_cpus=1, include_dashboard=False)
+            c.add_node(num_cpus=1, include_dashboard=False)
             c.wait_for_nodes()
             return c
         except Exception:

@@ -182,7 +182,7 @@ def test_shared_values_load_once_per_worker_from_data():
         "sim.episodes",
         [Batch({"policy": "p", "world": "w", "seed": 0, "episodes": 1})],
         shared={
-            "p": Load("train.policy", {"kind": "baseline", "schema": "crowdnav"}),
+            "p": Load("sim.policy", {"kind": "baseline", "schema": "crowdnav"}),
             "w": Load("sim.world", {"name": "stage1"}),
         },
     )

@@ -18,8 +18,8 @@ def cluster():
     for attempt in range(3):  # Ray gives a node 30 s to start: a loaded machine may miss it
         c = Cluster(initialize_head=False)
         try:
-            c.add_node(num_cpus=1)
-            c.add_node(num_cpus=1)
+            c.add_node(num_cpus=1, include_dashboard=False)
+            c.add_node(num_cpus=1, include_dashboard=False)
             c.wait_for_nodes()
             break
         except Exception:

@@ -78,7 +78,7 @@ def executor_from(args, *, progress: bool | None = None):
             print(line, file=sys.stderr, flush=True)
 
     elif args.log is not None:
-        stream = Path(args.log).open("a", encoding="utf-8")  # noqa: SIM115 (lives as long as the run)
+        stream = Path(args.log).open("a", encoding="utf-8")
 
         def log(line):
             stream.write(line + "\n")
@@ -103,7 +103,9 @@ def journal_path(args, output: Path | None, *, option: str) -> Path | None:
     """
     if output is None:
         if getattr(args, "resume", False):
-            raise InputError(f"--resume needs {option}", fix=f"give {option}: the journal lives there")
+            raise InputError(
+                f"--resume needs {option}", fix=f"give {option}: the journal lives there"
+            )
         return None
     output = Path(output)
     if output.is_dir() or not output.suffix:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 
-def compare(original, fixed, worlds, *, episodes: int = 100, seed: int = 0) -> list[dict]:
+def compare(
+    original, fixed, worlds, *, episodes: int = 100, seed: int = 0, executor=None
+) -> list[dict]:
     """Run ``original`` and ``fixed`` on the same seeds in each world; one dict per world.
 
     Parameters
@@ -14,6 +16,9 @@ def compare(original, fixed, worlds, *, episodes: int = 100, seed: int = 0) -> l
     episodes : int, default=100
     seed : int, default=0
         Episode ``k`` uses seed ``seed + k``, for both trees.
+    executor : Executor, optional
+        Where the episodes run (:mod:`xain_verify.execute`; default this
+        process); the results do not depend on it.
 
     Returns
     -------
@@ -22,14 +27,18 @@ def compare(original, fixed, worlds, *, episodes: int = 100, seed: int = 0) -> l
         summaries ``original`` and ``fixed``, and ``worse``: sentences naming
         a crash rate that rose or a success rate that fell.
     """
-    from ..sim.evaluate import evaluate
+    from ..sim.tasks import evaluate_all
 
+    results = evaluate_all(
+        {"original": original, "fixed": fixed},
+        worlds,
+        episodes=episodes,
+        seed=seed,
+        executor=executor,
+    )
     out = []
     for scenario in worlds:
-        a, b = (
-            evaluate(policy, scenario=scenario, episodes=episodes, seed=seed).summary
-            for policy in (original, fixed)
-        )
+        a, b = (results[scenario.name][k].summary for k in ("original", "fixed"))
         worse = []
         if b["crash_pct"] > a["crash_pct"]:
             worse.append(f"crash rate rose from {a['crash_pct']:.0f}% to {b['crash_pct']:.0f}%")

@@ -17,11 +17,77 @@ import numpy as np
 
 from .._io import MAX_TOML_BYTES
 from ..exceptions import InputError
-from ..execute import Load, file_data, loader, materialize, relocated, task
+from ..execute import Batch, Executor, Load, file_data, loader, materialize, relocated, task
 from ._scenario import Layout
 from .metrics import Trajectory
 
-__all__ = ["decode_trajectories", "encode_trajectories", "world_data"]
+__all__ = [
+    "BATCH_EPISODES",
+    "decode_trajectories",
+    "encode_trajectories",
+    "evaluate_all",
+    "policy_data",
+    "world_data",
+]
+
+#: Episodes of one executor batch (consecutive seeds): small enough that a
+#: 20-episode run spreads over two workers, large enough that a batch's cost
+#: in the executor (benchmarks/execute.py) is noise beside its episodes.
+BATCH_EPISODES = 10
+
+
+def policy_data(policy) -> Load:
+    """A tree or a world's baseline as data for the executor (an expert: ``train``'s).
+
+    A tree travels as its JSON (and its schema file, when the schema is not a
+    shipped one), read back on the worker by :meth:`TreePolicy.load`, its caps
+    and its content-hash check included; a baseline by its task's schema name.
+
+    Raises
+    ------
+    TypeError
+        For a policy of another kind (:func:`xain_verify.train.policy_data`
+        sends experts).
+    """
+    import json
+
+    from ..model import TreePolicy, available_schemas, registered_schema
+
+    if isinstance(getattr(policy, "baseline_of", None), str):
+        return Load("sim.policy", {"kind": "baseline", "schema": policy.baseline_of}, local=policy)
+    if isinstance(policy, TreePolicy):
+        text = json.dumps(policy.to_dict(), indent=1) + "\n"
+        data = {"kind": "tree", "tree": {"file": "tree.json", "bytes": text.encode()}}
+        schema = policy.schema
+        if not (
+            schema.name in available_schemas()
+            and registered_schema(schema.name).hash == schema.hash
+        ):
+            data["schema"] = file_data(schema.source, kind="schema", max_bytes=MAX_TOML_BYTES)
+        return Load("sim.policy", data, local=policy)
+    raise TypeError(f"a {type(policy).__name__} cannot be sent to executor workers")
+
+
+@loader("sim.policy")
+def _policy_from_data(data):
+    from ..model import TreePolicy
+    from . import envs
+
+    kind = data.get("kind") if isinstance(data, dict) else None
+    if kind == "baseline":
+        env = envs().get(data.get("schema"))
+        if env is None:
+            raise InputError(f"no task speaks schema {data.get('schema')!r}")
+        return env.baseline()
+    if kind == "tree":
+        schema = data.get("schema")
+        try:
+            return TreePolicy.load(
+                materialize(data["tree"]), schema=None if schema is None else materialize(schema)
+            )
+        except InputError as exc:
+            raise relocated(exc, data["tree"]) from None
+    raise InputError("a policy sent to a worker is malformed")
 
 
 def world_data(world) -> Load:
@@ -122,3 +188,78 @@ def episodes(shared, *, policy, world, seed, episodes, backend="fast", collision
         backend=backend,
         collision=collision,
     )
+
+
+def evaluate_all(
+    policies: dict,
+    worlds,
+    *,
+    episodes: int,
+    seed: int = 0,
+    backend: str = "fast",
+    collision: str = "footprint",
+    executor=None,
+    journal=None,
+    resume: bool = False,
+) -> dict:
+    """Every policy in every world on the same seeds, as batches over an executor.
+
+    Parameters
+    ----------
+    policies : dict
+        Label -> policy (a tree or a baseline), or its data
+        (:class:`~xain_verify.execute.Load`, e.g. an expert's from
+        :func:`xain_verify.train.policy_data`).
+    worlds : list
+        Loaded worlds (scenarios or warehouse stages).
+    episodes, seed, backend, collision
+        As for :func:`~xain_verify.sim.evaluate.evaluate`: episode ``k`` uses seed ``seed + k``.
+    executor : Executor, optional
+        Where the batches of :data:`BATCH_EPISODES` consecutive seeds run
+        (default: this process). The results do not depend on it.
+    journal, resume
+        :meth:`~xain_verify.execute.Executor.map`'s.
+
+    Returns
+    -------
+    dict
+        World name -> policy label -> :class:`~xain_verify.sim.evaluate.EvalResult`.
+    """
+    from .evaluate import eval_result
+
+    shared = {
+        f"policy:{label}": p if isinstance(p, Load) else policy_data(p)
+        for label, p in policies.items()
+    }
+    shared |= {f"world:{w.name}": world_data(w) for w in worlds}
+    plan = []
+    for w in worlds:
+        for label in policies:
+            for k in range(0, episodes, BATCH_EPISODES):
+                n = min(BATCH_EPISODES, episodes - k)
+                args = {
+                    "policy": f"policy:{label}",
+                    "world": f"world:{w.name}",
+                    "seed": seed + k,
+                    "episodes": n,
+                    "backend": backend,
+                    "collision": collision,
+                }
+                plan.append((w.name, label, Batch(args, episodes=n)))
+    own = executor is None
+    executor = Executor() if own else executor
+    try:
+        done = executor.map(
+            "sim.episodes", [b for *_, b in plan], shared=shared, journal=journal, resume=resume
+        )
+    finally:
+        if own:
+            executor.close()
+    runs: dict = {}
+    for (world, label, _), trajectories in zip(plan, done, strict=True):
+        runs.setdefault(world, {}).setdefault(label, []).extend(trajectories)
+    by_name = {w.name: w for w in worlds}
+    return {
+        world: {label: eval_result(t, by_name[world]) for label, t in by.items()}
+        for world, by in runs.items()
+    }

@@ -98,8 +98,9 @@ def search(
     Parameters
     ----------
     policy : Policy or Load
-        The policy, or (to run its episodes in worker processes or on Ray) its
-        data, :func:`xain_verify.train.policy_data` of it.
+        The policy (a tree or a baseline travels to workers as data by
+        itself), or its data: :func:`xain_verify.train.policy_data` of an
+        expert, to run its episodes in worker processes or on Ray.
     strategy : SearchStrategy of World
     properties : list of str, optional
         Property names (default: all of ``PROPERTIES``).
@@ -208,6 +209,7 @@ def search(
 
 def _run_all(policy, data, worlds, names, backend, executor, jobs, progress, journal, resume):
     from ..execute import Batch, Executor, Load
+    from ..sim.tasks import policy_data
 
     texts = [w.to_toml() for w in worlds]
     batches = [
@@ -220,9 +222,14 @@ def _run_all(policy, data, worlds, names, backend, executor, jobs, progress, jou
     own = executor is None
     executor = Executor(jobs=jobs, progress=progress or False) if own else executor
     if data is None:
-        if not executor.in_process:
-            raise TypeError("send the policy as data to workers: search(policy_data(policy), ...)")
-        data = Load("train.policy", None, local=policy)
+        try:
+            data = policy_data(policy)  # a tree or a baseline
+        except TypeError:
+            if not executor.in_process:
+                raise TypeError(
+                    "send an expert to workers as data: search(train.policy_data(expert), ...)"
+                ) from None
+            data = Load("sim.policy", None, local=policy)
     try:
         done = executor.map(
             "simtest.worlds",

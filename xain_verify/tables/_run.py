@@ -25,12 +25,6 @@ def worlds_of(names) -> tuple:
     return env, [w for _, w in pairs]
 
 
-#: Episodes of one batch of an evaluation (consecutive seeds): small enough that a
-#: 20-episode run spreads over two workers, large enough that the executor's cost
-#: per batch (benchmarks/execute.py) is noise beside the episodes.
-BATCH_EPISODES = 10
-
-
 def evaluate_worlds(
     policies: dict,
     worlds,
@@ -45,53 +39,27 @@ def evaluate_worlds(
 ) -> dict:
     """world name -> policy label -> :class:`~xain_verify.sim.evaluate.EvalResult`.
 
-    Episode ``k`` of every run uses seed ``seed + k``: every policy meets the
-    same episodes. The runs are cut into batches of :data:`BATCH_EPISODES`
-    consecutive seeds and mapped over ``executor`` (default: this process),
-    so the results do not depend on where or in what order the batches run.
-    ``journal`` and ``resume`` are :meth:`~xain_verify.execute.Executor.map`'s.
-    A progress bar over episodes goes to stderr when it is a terminal.
+    :func:`~xain_verify.sim.tasks.evaluate_all` of the policies (an
+    expert among them travels to workers as its file's bytes,
+    :func:`~xain_verify.train.policy_data`): episode ``k`` of every run uses
+    seed ``seed + k``, every policy meets the same episodes, and the results do
+    not depend on ``executor`` (default: this process). A progress bar over
+    episodes goes to stderr when it is a terminal.
     """
-    from ..execute import Batch, Executor
-    from ..sim.evaluate import eval_result
-    from ..sim.tasks import world_data
+    from ..sim.tasks import evaluate_all
     from ..train import policy_data
 
-    shared = {f"policy:{label}": policy_data(p) for label, p in policies.items()}
-    shared |= {f"world:{w.name}": world_data(w) for w in worlds}
-    plan = [
-        (w.name, label, Batch(
-            {
-                "policy": f"policy:{label}",
-                "world": f"world:{w.name}",
-                "seed": seed + k,
-                "episodes": min(BATCH_EPISODES, episodes - k),
-                "backend": backend,
-                "collision": collision,
-            },
-            episodes=min(BATCH_EPISODES, episodes - k),
-        ))
-        for w in worlds
-        for label in policies
-        for k in range(0, episodes, BATCH_EPISODES)
-    ]  # fmt: skip
-    own = executor is None
-    executor = Executor() if own else executor
-    try:
-        done = executor.map(
-            "sim.episodes", [b for *_, b in plan], shared=shared, journal=journal, resume=resume
-        )
-    finally:
-        if own:
-            executor.close()
-    runs: dict = {}
-    for (world, label, _), trajectories in zip(plan, done, strict=True):
-        runs.setdefault(world, {}).setdefault(label, []).extend(trajectories)
-    by_name = {w.name: w for w in worlds}
-    return {
-        world: {label: eval_result(t, by_name[world]) for label, t in by.items()}
-        for world, by in runs.items()
-    }
+    return evaluate_all(
+        {label: policy_data(p) for label, p in policies.items()},
+        worlds,
+        episodes=episodes,
+        seed=seed,
+        backend=backend,
+        collision=collision,
+        executor=executor,
+        journal=journal,
+        resume=resume,
+    )
 
 
 def pooled(results: dict, env) -> dict:

@@ -83,10 +83,9 @@ def load_policy(spec: str | os.PathLike[str], *, env=None) -> Policy:
 def policy_data(policy) -> Load:
     """A loaded policy as data for the executor: what a worker rebuilds it from.
 
-    A tree travels as its JSON (and its schema file, when the schema is not a
-    shipped one), an expert as its file's bytes, a world's baseline by its
-    task's name. The worker reads them with the same readers as
-    :func:`load_policy`, caps included.
+    An expert travels as its file's bytes, read on the worker by
+    :func:`load_policy` (its caps included); a tree or a world's baseline as
+    :func:`xain_verify.sim.tasks.policy_data` sends them.
 
     Raises
     ------
@@ -95,58 +94,21 @@ def policy_data(policy) -> Load:
     TypeError
         A policy of another kind (it cannot travel as data).
     """
-    import json
+    from .._io import sha256_hex
+    from ..sim.tasks import policy_data as sim_policy_data
 
-    from ..model import TreePolicy, available_schemas, registered_schema
-
-    if isinstance(getattr(policy, "baseline_of", None), str):
-        return Load(
-            "train.policy", {"kind": "baseline", "schema": policy.baseline_of}, local=policy
-        )
-    if isinstance(policy, TreePolicy):
-        text = json.dumps(policy.to_dict(), indent=1) + "\n"
-        data = {"kind": "tree", "tree": {"file": "tree.json", "bytes": text.encode()}}
-        schema = policy.schema
-        shipped = (
-            schema.name in available_schemas()
-            and registered_schema(schema.name).hash == schema.hash
-        )
-        if not shipped:
-            data["schema"] = file_data(schema.source, kind="schema", max_bytes=MAX_EXPERT_BYTES)
-        return Load("train.policy", data, local=policy)
     path = getattr(policy, "path", None)
-    if path is not None and hasattr(policy, "sha256"):
-        from .._io import sha256_hex
-
-        data = file_data(path, kind="expert", max_bytes=MAX_EXPERT_BYTES)
-        if sha256_hex(data["bytes"]) != policy.sha256:
-            raise InputError("the expert file changed since it was loaded", path=path)
-        return Load("train.policy", {"kind": "expert", "expert": data}, local=policy)
-    raise TypeError(f"a {type(policy).__name__} cannot be sent to executor workers")
+    if path is None or not hasattr(policy, "sha256"):
+        return sim_policy_data(policy)
+    data = file_data(path, kind="expert", max_bytes=MAX_EXPERT_BYTES)
+    if sha256_hex(data["bytes"]) != policy.sha256:
+        raise InputError("the expert file changed since it was loaded", path=path)
+    return Load("train.expert", data, local=policy)
 
 
-@loader("train.policy")
-def _policy_from_data(data) -> Policy:
-    from ..model import TreePolicy
-    from ..sim import envs
-
-    kind = data.get("kind") if isinstance(data, dict) else None
-    if kind == "baseline":
-        env = envs().get(data.get("schema"))
-        if env is None:
-            raise InputError(f"no task speaks schema {data.get('schema')!r}")
-        return env.baseline()
-    if kind == "tree":
-        schema = data.get("schema")
-        try:
-            return TreePolicy.load(
-                materialize(data["tree"]), schema=None if schema is None else materialize(schema)
-            )
-        except InputError as exc:
-            raise relocated(exc, data["tree"]) from None
-    if kind == "expert":
-        try:
-            return load_policy(materialize(data["expert"]))
-        except InputError as exc:
-            raise relocated(exc, data["expert"]) from None
-    raise InputError("a policy sent to a worker is malformed")
+@loader("train.expert")
+def _expert_from_data(data) -> Policy:
+    try:
+        return load_policy(materialize(data))
+    except InputError as exc:
+        raise relocated(exc, data) from None
