@@ -156,6 +156,9 @@ def crowdnav_tables(
     collision: str = "footprint",
     command: str | None = None,
     log: Callable[[str], None] | None = None,
+    executor=None,
+    journal=None,
+    resume: bool = False,
 ) -> Table:
     """Tables I and II: every policy on every world of a held-out suite, same seeds.
 
@@ -170,6 +173,10 @@ def crowdnav_tables(
         The command line that regenerates the table, recorded in it.
     log : callable, optional
         Called with a one-line description of the run before it starts.
+    executor, journal, resume
+        Where the episodes run and where their batches are journaled
+        (:func:`~xain_verify.tables.evaluate_worlds`); the table does not
+        depend on them.
 
     Returns
     -------
@@ -195,6 +202,9 @@ def crowdnav_tables(
         seed=seed,
         backend=backend,
         collision=collision,
+        executor=executor,
+        journal=journal,
+        resume=resume,
     )
     pool = pooled(results, env)
     # Table I's columns live with the metrics (the HTML report shows them too); imported
@@ -297,13 +307,17 @@ def warehouse_table(
     collision: str = "footprint",
     command: str | None = None,
     log: Callable[[str], None] | None = None,
+    executor=None,
+    journal=None,
+    resume: bool = False,
 ) -> Table:
     """Table III: blocking before and after the blocking fix, in the warehouse.
 
     Every policy of ``files`` (as for :func:`crowdnav_tables`) on every
     warehouse stage; the table is on ``warehouse-follow``, with each tree's
     node count, the leaves the ``blocking`` spec flags and the leaves its
-    repair changed (:func:`blocking_counts`), and success per stage.
+    repair changed (:func:`blocking_counts`), and success per stage;
+    ``executor``, ``journal`` and ``resume`` as for :func:`crowdnav_tables`.
     """
     from ..model import load_schema
     from ..sim import WarehouseEnv, plot_comparison
@@ -323,6 +337,9 @@ def warehouse_table(
         seed=seed,
         backend=backend,
         collision=collision,
+        executor=executor,
+        journal=journal,
+        resume=resume,
     )
     follow = results["warehouse-follow"]
     counts = {title: blocking_counts(p) for title, p in policies.items()}
