@@ -187,3 +187,25 @@ def test_shared_values_load_once_per_worker_from_data():
         },
     )
     assert len(out) == 1 and len(out[0]) == 1 and out[0][0].seed == 0
+
+
+def test_trajectories_read_back_from_the_journal_are_the_same_bits(tmp_path):
+    from xain_verify.sim import load_world
+    from xain_verify.sim.tasks import encode_trajectories, evaluate_all
+
+    env, world = load_world("stage2")
+    policies = {"baseline": env.baseline()}
+    run = dict(episodes=12, seed=31_000, journal=tmp_path / "j.jsonl")
+    fresh = evaluate_all(policies, [world], **run)
+    ran = []
+    with Executor(progress=False, log=ran.append) as ex:
+        again = evaluate_all(policies, [world], executor=ex, resume=True, **run)
+    assert not ran  # every batch came from the journal
+    a, b = (r[world.name]["baseline"] for r in (fresh, again))
+    assert json.dumps(encode_trajectories(a.trajectories)) == json.dumps(
+        encode_trajectories(b.trajectories)
+    )
+    assert repr(a.summary) == repr(b.summary)
+    for x, y in zip(a.trajectories, b.trajectories, strict=True):
+        assert x.poses.dtype == y.poses.dtype and np.array_equal(x.poses, y.poses)
+        assert np.array_equal(x.layout.boxes, y.layout.boxes)
