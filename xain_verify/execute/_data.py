@@ -9,6 +9,7 @@ that rebuilds it on the worker with the project's own reader and its caps.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -108,12 +109,17 @@ def fingerprint(value) -> str:
     return "sha256:" + h.hexdigest()
 
 
-def versions() -> dict:
-    """What a worker must share with the driver: the package, the protocol and the schemas."""
+@functools.cache
+def _versions() -> tuple:
     h = hashlib.sha256()
     for path in sorted(_SCHEMAS.glob("*.toml")):
         h.update(path.name.encode() + b"\0" + path.read_bytes())
-    return {"xain-verify": __version__, "protocol": PROTOCOL, "schemas": h.hexdigest()[:16]}
+    return (("xain-verify", __version__), ("protocol", PROTOCOL), ("schemas", h.hexdigest()[:16]))
+
+
+def versions() -> dict:
+    """What a worker must share with the driver: the package, the protocol and the schemas."""
+    return dict(_versions())
 
 
 def version_mismatch(driver: dict) -> str | None:

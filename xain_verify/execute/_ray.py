@@ -120,7 +120,10 @@ class RayBackend:
         refs = {remote.remote(envelope, shared, args): i for i, args in items}
         try:
             while refs:
-                done, _ = ray.wait(list(refs), num_returns=1, timeout=0.2)
+                pending = list(refs)
+                done, rest = ray.wait(pending, num_returns=1, timeout=0.2)
+                if done and rest:  # and every other batch finished meanwhile, in one call
+                    done += ray.wait(rest, num_returns=len(rest), timeout=0)[0]
                 for ref in done:
                     i = refs.pop(ref)
                     yield i, self._outcome(ref)
