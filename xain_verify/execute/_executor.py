@@ -101,8 +101,11 @@ class Executor:
     def __enter__(self) -> Executor:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, kind, exc, tb) -> None:
+        # After Ctrl-C the process is about to end: a Ray started here ends with it (its
+        # processes die with their parent), and a graceful shutdown would take seconds.
+        if kind is not KeyboardInterrupt:
+            self.close()
 
     def close(self) -> None:
         """Disconnect (a Ray started for this executor is shut down)."""
