@@ -13,7 +13,7 @@ from support import REPO, run_cli
 pytest.importorskip("gymnasium")
 
 TREE = REPO / "trees" / "crowdnav" / "xain.json"
-EVAL = ["eval", TREE, "--scenario", "stage1", "--seed", "30000"]
+EVAL = ["eval", TREE, "--scenario", "stage1", "--seed", "64100"]
 
 
 def test_an_unreachable_ray_address_is_exit_2_naming_it():

@@ -195,7 +195,7 @@ def test_trajectories_read_back_from_the_journal_are_the_same_bits(tmp_path):
 
     env, world = load_world("stage2")
     policies = {"baseline": env.baseline()}
-    run = dict(episodes=12, seed=31_000, journal=tmp_path / "j.jsonl")
+    run = dict(episodes=12, seed=64_200, journal=tmp_path / "j.jsonl")
     fresh = evaluate_all(policies, [world], **run)
     ran = []
     with Executor(progress=False, log=ran.append) as ex:

@@ -24,7 +24,7 @@ def _eval(executor, episodes=12):
         policies,
         worlds,
         episodes=episodes,
-        seed=20_000,
+        seed=64_000,
         backend="fast",
         collision="footprint",
         executor=executor,

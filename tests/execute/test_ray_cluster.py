@@ -42,7 +42,7 @@ def _eval(executor):
         "baseline": load_policy("baseline", env=env),
     }
     return evaluate_worlds(
-        policies, worlds, episodes=40, seed=20_000, backend="fast", collision="footprint",
+        policies, worlds, episodes=40, seed=64_000, backend="fast", collision="footprint",
         executor=executor,
     )  # fmt: skip
 
