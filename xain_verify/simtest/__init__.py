@@ -27,7 +27,7 @@ from ._witnesses import (
     witness_conditions,
 )
 from ._world import World
-from .tasks import WORLDS_PER_BATCH
+from .tasks import WORLDS_PER_BATCH, replay_witnesses
 
 __all__ = [
     "PROPERTIES",
@@ -41,6 +41,7 @@ __all__ = [
     "plot_replay",
     "replay",
     "replay_failure",
+    "replay_witnesses",
     "report_witnesses",
     "reproduced",
     "run_world",
