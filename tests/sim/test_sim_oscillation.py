@@ -74,3 +74,17 @@ def test_detect_records_every_visited_state_once_in_its_leaf(tree, detector, osc
         # Only leaves that turn can oscillate.
         assert set(visits.flagged) <= {i for i in range(len(tree.left)) if tree.is_leaf[i]}
         assert all(tree.action[leaf] in (1, 5) for leaf in visits.flagged)
+
+
+def test_detect_gives_the_same_visits_on_a_process_pool():
+    from xain_verify.execute import Executor
+
+    tree = _hysteresis_tree()
+    run = dict(scenarios=["stage1", "stage2"], episodes=3, seed=3, max_steps=60)
+    here = detect_oscillation(tree, **run)
+    with Executor(jobs=2, progress=False) as pool:
+        there = detect_oscillation(tree, executor=pool, **run)
+    assert here.flagged == there.flagged
+    for a, b in ((here.inside, there.inside), (here.outside, there.outside)):
+        assert a.keys() == b.keys()
+        assert all(np.array_equal(a[k], b[k]) for k in a)

@@ -138,6 +138,7 @@ def rollouts(
     seed: int = 0,
     backend: str = "fast",
     n_parallel: int = 8,
+    record: bool = False,
     **env_kwargs,
 ) -> list[Trajectory]:
     """The trajectories of :func:`evaluate` (episode ``k`` reset with seed ``seed + k``).
@@ -163,7 +164,12 @@ def rollouts(
         return env(**{env.world_key: world}, backend=backend, action_set=10, **env_kwargs)
 
     return run_episodes(
-        policy.predict, make_env, n_episodes=episodes, seed=seed, n_parallel=n_parallel
+        policy.predict,
+        make_env,
+        n_episodes=episodes,
+        seed=seed,
+        n_parallel=n_parallel,
+        record=record,
     )
 
 

@@ -113,6 +113,7 @@ def detect_oscillation(
     window: int = OSCILLATION_WINDOW,
     detector: str = "window5",
     backend: str = "fast",
+    executor=None,
     **env_kwargs,
 ) -> OscillationVisits:
     """Algorithm 3: run ``tree`` and record, per leaf, the states inside and outside oscillation.
@@ -129,28 +130,37 @@ def detect_oscillation(
         History length ``L`` (the paper's 5).
     detector : {"window5", "dither", "both"}
         See the module docstring.
+    executor : Executor, optional
+        Where the episodes run (:mod:`xain_verify.execute`; default this
+        process); the visits do not depend on it.
 
     Returns
     -------
     OscillationVisits
     """
-    from .crowdnav import CrowdNavEnv
-    from .rollout import run_episodes
+    from . import load_world
+    from .tasks import evaluate_all
 
     steps_in_oscillating_histories(
         [], window=window, detector=detector
     )  # validate before any episode
     if episodes < 1:
         raise InputError(f"episodes must be at least 1, got {episodes}")
-    trajectories = []
-    for scenario in scenarios:
-
-        def make_env(scenario=scenario):
-            return CrowdNavEnv(scenario=scenario, backend=backend, action_set=10, **env_kwargs)
-
-        trajectories += run_episodes(
-            tree.predict, make_env, n_episodes=episodes, seed=seed, record=True
-        )
+    worlds = {}
+    for s in scenarios:  # a world named twice runs once: its episodes are the same
+        world = load_world(s)[1]
+        worlds.setdefault(world.name, world)
+    runs = evaluate_all(
+        {"tree": tree},
+        list(worlds.values()),
+        episodes=episodes,
+        seed=seed,
+        backend=backend,
+        executor=executor,
+        record=True,
+        **env_kwargs,
+    )
+    trajectories = [t for s in scenarios for t in runs[load_world(s)[1].name]["tree"].trajectories]
     inside: dict[int, list] = {}
     outside: dict[int, list] = {}
     for t in trajectories:

@@ -176,8 +176,9 @@ def decode_trajectories(data) -> list:
 
 
 @task("sim.episodes", encode=encode_trajectories, decode=decode_trajectories)
-def episodes(shared, *, policy, world, seed, episodes, backend="fast", collision="footprint"):
-    """``episodes`` episodes of ``shared[policy]`` in ``shared[world]``, seeds ``seed`` up."""
+def episodes(shared, *, policy, world, seed, episodes, backend="fast", record=False, env=None):
+    """``episodes`` episodes of ``shared[policy]`` in ``shared[world]``, seeds ``seed`` up
+    (``record``: with their states; ``env``: the env's keyword arguments)."""
     from .evaluate import rollouts
 
     return rollouts(
@@ -186,7 +187,8 @@ def episodes(shared, *, policy, world, seed, episodes, backend="fast", collision
         episodes=episodes,
         seed=seed,
         backend=backend,
-        collision=collision,
+        record=bool(record),
+        **(env or {}),
     )
 
 
@@ -201,6 +203,8 @@ def evaluate_all(
     executor=None,
     journal=None,
     resume: bool = False,
+    record: bool = False,
+    **env_kwargs,
 ) -> dict:
     """Every policy in every world on the same seeds, as batches over an executor.
 
@@ -219,6 +223,10 @@ def evaluate_all(
         (default: this process). The results do not depend on it.
     journal, resume
         :meth:`~xain_verify.execute.Executor.map`'s.
+    record : bool
+        Keep every episode's states (``Trajectory.states``).
+    **env_kwargs
+        The env's other keyword arguments (plain values).
 
     Returns
     -------
@@ -243,7 +251,8 @@ def evaluate_all(
                     "seed": seed + k,
                     "episodes": n,
                     "backend": backend,
-                    "collision": collision,
+                    "record": record,
+                    "env": {"collision": collision, **env_kwargs},
                 }
                 plan.append((w.name, label, Batch(args, episodes=n)))
     own = executor is None
