@@ -13,6 +13,9 @@ Trajectories travel back as they are; in a journal they are JSON
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 
 from .._io import MAX_TOML_BYTES
@@ -91,12 +94,16 @@ def _policy_from_data(data):
 
 
 def world_data(world) -> Load:
-    """A loaded world (scenario or warehouse stage) as data for the executor."""
+    """A loaded world as data for the executor: a scenario file's bytes (with the name the
+    driver knows it by), or the name of a world made by code (a warehouse stage, a
+    generated ``gen/...`` world), which the worker's own xain-verify makes again."""
+    from ._scenario import SCENARIO_SOURCES
+
     path = getattr(world, "path", None)
-    if path is not None:
-        data = file_data(path, kind="scenario", max_bytes=MAX_TOML_BYTES)
-    else:
-        data = {"name": str(world.name)}
+    made = str(world.name).startswith(tuple(SCENARIO_SOURCES))  # "gen/...": made by code
+    data = {"name": str(world.name)}
+    if path is not None and not made:
+        data |= file_data(path, kind="scenario", max_bytes=MAX_TOML_BYTES)
     return Load("sim.world", data, local=world)
 
 
@@ -104,14 +111,16 @@ def world_data(world) -> Load:
 def _load_world(data):
     from . import load_world
 
-    if not isinstance(data, dict):
+    if not isinstance(data, dict) or not isinstance(data.get("name"), str):
         raise InputError("a world sent to a worker is malformed")
-    if "name" in data:
-        return load_world(str(data["name"]))[1]
+    if "bytes" not in data:
+        return load_world(data["name"])[1]
     try:
-        return load_world(materialize(data))[1]
+        world = load_world(materialize(data))[1]
     except InputError as exc:
         raise relocated(exc, data) from None
+    # Its name and path as the driver knew them ("heldout/utrap"), not the private copy's.
+    return dataclasses.replace(world, name=data["name"], path=Path(str(data.get("file"))))
 
 
 def _array(a):
