@@ -98,3 +98,23 @@ def test_ctrl_c_stops_the_run_leaves_no_output_and_resume_finishes_it(tmp_path):
 def test_resume_needs_an_output():
     code, _, err = run_cli(*EVAL, "--episodes", "2", "--resume")
     assert code == 2 and "--resume needs --json" in err
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_ray_cancels_the_rest_and_exits_130(tmp_path):
+    pytest.importorskip("ray")
+    out, log = tmp_path / "eval.json", tmp_path / "batches.log"
+    proc = _start(
+        [*EVAL, "--episodes", "200", "--executor", "ray", "--jobs", "2", "--json", out], log
+    )
+    deadline = time.monotonic() + 600
+    while not (log.exists() and log.read_text().count("\n") >= 1):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    stopped = time.monotonic() - t0
+    assert proc.returncode == 130, err
+    assert not out.exists() and "Traceback" not in err
+    assert stopped < 10  # the requirement is 2 s; a loaded 2-core machine gets slack
