@@ -112,25 +112,6 @@ def _sweep(executor, examples: int) -> tuple[float, float, int]:
     return t_collect, t_run, len(drawn)
 
 
-def _cluster(attempts: int = 3):
-    """A local 2-node cluster; a node that misses Ray's fixed 30-second start-up
-    window (a loaded machine) is tried again."""
-    from ray.cluster_utils import Cluster
-
-    for attempt in range(attempts):
-        c = Cluster(initialize_head=False)
-        try:
-            c.add_node(num_cpus=1, include_dashboard=False)
-            c.add_node(num_cpus=1, include_dashboard=False)
-            c.wait_for_nodes()
-            return c
-        except Exception:
-            c.shutdown()
-            if attempt == attempts - 1:
-                raise
-    raise AssertionError("unreachable")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=200)
@@ -145,8 +126,10 @@ def main() -> None:
     with Executor(jobs=2, progress=False) as pool:
         times["local pool, 2 jobs"], two = _eval(pool, args.episodes)
         pool_overhead = _overhead(pool, args.tasks, 2)
+    from xain_verify.execute._ray import local_cluster
+
     t = time.perf_counter()
-    cluster = _cluster()
+    cluster = local_cluster(nodes=2)
     start = time.perf_counter() - t
     try:
         with Executor("ray", address=cluster.address, progress=False) as ray_ex:

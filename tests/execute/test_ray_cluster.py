@@ -13,19 +13,9 @@ pytestmark = pytest.mark.slow  # a Ray cluster takes tens of seconds to start on
 
 @pytest.fixture(scope="module")
 def cluster():
-    from ray.cluster_utils import Cluster
+    from xain_verify.execute._ray import local_cluster
 
-    for attempt in range(3):  # Ray gives a node 30 s to start: a loaded machine may miss it
-        c = Cluster(initialize_head=False)
-        try:
-            c.add_node(num_cpus=1, include_dashboard=False)
-            c.add_node(num_cpus=1, include_dashboard=False)
-            c.wait_for_nodes()
-            break
-        except Exception:
-            c.shutdown()
-            if attempt == 2:
-                raise
+    c = local_cluster(nodes=2)
     yield c
     if ray.is_initialized():
         ray.shutdown()

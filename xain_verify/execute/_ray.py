@@ -144,10 +144,42 @@ class RayBackend:
             ) from None
 
 
-def wait_for_cpus(ray, n: int, timeout: float = 60.0) -> None:
-    """Block until the cluster has ``n`` CPUs (a test's or a benchmark's nodes joining)."""
-    end = time.monotonic() + timeout
-    while ray.cluster_resources().get("CPU", 0) < n:
-        if time.monotonic() > end:
-            raise TimeoutError(f"the cluster has not reached {n} CPUs in {timeout:.0f} s")
-        time.sleep(0.1)
+def local_cluster(*, nodes: int = 2, cpus: int = 1, patience: float = 240.0):
+    """A local multi-node Ray cluster (``ray.cluster_utils.Cluster``) for tests and benchmarks.
+
+    On a loaded machine a starting node's raylet can take longer than Ray's
+    hard-coded 30 s to register with the GCS, and the node fails to start.
+    Ray's start-up loop looks the node up through one function; it is wrapped
+    here so that the lookup keeps asking for ``patience`` seconds (a quiet
+    machine never waits), and a start that still fails is tried again, twice.
+    """
+    import ray._private.services as services
+    from ray.cluster_utils import Cluster
+
+    if not getattr(services.get_node, "_patient", False):
+        get_node = services.get_node
+
+        def patient(gcs_address, node_id):
+            end = time.monotonic() + patience
+            while True:
+                try:
+                    return get_node(gcs_address, node_id)
+                except RuntimeError:
+                    if time.monotonic() > end:
+                        raise
+                    time.sleep(0.5)
+
+        patient._patient = True
+        services.get_node = patient
+    for attempt in range(3):
+        cluster = Cluster(initialize_head=False)
+        try:
+            for _ in range(nodes):
+                cluster.add_node(num_cpus=cpus, include_dashboard=False)
+            cluster.wait_for_nodes()
+            return cluster
+        except Exception:
+            cluster.shutdown()
+            if attempt == 2:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
