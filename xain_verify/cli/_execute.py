@@ -41,6 +41,7 @@ def executor_options(p, *, resume: bool = True) -> None:
     )
     g.add_argument(
         "--jobs",
+        metavar="J",
         type=int_option(low=1, high=MAX_JOBS),
         default=None,
         help="local worker processes (default 1); with --executor ray and no cluster, "

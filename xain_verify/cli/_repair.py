@@ -11,6 +11,7 @@ from .._limits import MAX_EPISODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
 from ._check import _parse_params, _spec_files, add_spec_options
+from ._execute import executor_from, executor_options
 
 
 def register(sub) -> None:
@@ -81,6 +82,7 @@ def register(sub) -> None:
         help="--eval, --oscillation: episode k uses seed SEED + k",
     )
     _oscillation_options(p)
+    executor_options(p, resume=False)  # where --eval's and --oscillation's episodes run
     p.add_argument(
         "--show",
         type=int_option(low=0, high=1_000_000),
@@ -177,6 +179,8 @@ def _fix(args) -> ExitCode:
         from ..sim import load_scenario
 
         scenarios = [load_scenario(s) for s in args.eval]
+    # Made before any work, so that a bad --ray-address fails first.
+    executor = executor_from(args) if scenarios or args.oscillation else None
     try:
         if args.oscillation:
             result = fix_oscillation(
@@ -191,6 +195,7 @@ def _fix(args) -> ExitCode:
                 params=params,
                 timeout=args.timeout,
                 split_moving=args.split_moving,
+                executor=executor,
             )
         else:
             result = fix(
@@ -216,7 +221,12 @@ def _fix(args) -> ExitCode:
             from ..repair import compare
 
             evals = compare(
-                result.original, result.tree, scenarios, episodes=args.episodes, seed=args.seed
+                result.original,
+                result.tree,
+                scenarios,
+                episodes=args.episodes,
+                seed=args.seed,
+                executor=executor,
             )
         doc["eval"] = evals
     if args.report is not None:

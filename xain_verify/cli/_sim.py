@@ -21,6 +21,7 @@ from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode, InputError
 from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
+from ._execute import executor_from, executor_options, journal_path
 
 #: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
 SUITE_NAMES = ("heldout", "heldout2")
@@ -115,6 +116,7 @@ def register(sub) -> None:
         help="print every metric (about 300 columns; default: a table that fits 100)",
     )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
+    executor_options(p)
     p.set_defaults(func=_eval)
 
     t = sub.add_parser(
@@ -152,6 +154,7 @@ def register(sub) -> None:
     t.add_argument("--suite", choices=SUITE_NAMES, default="heldout")
     _common(t, episodes=50, seed=None)
     t.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
+    executor_options(t)
     t.set_defaults(func=_table)
 
 
@@ -210,14 +213,19 @@ def _eval(args) -> ExitCode:
             f"backend {args.backend}{rule}"
         )
     columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
-    results = evaluate_worlds(
-        policies,
-        scenarios,
-        episodes=args.episodes,
-        seed=args.seed,
-        backend=args.backend,
-        collision=args.collision,
-    )
+    journal = journal_path(args, args.json, option="--json")
+    with executor_from(args) as executor:
+        results = evaluate_worlds(
+            policies,
+            scenarios,
+            episodes=args.episodes,
+            seed=args.seed,
+            backend=args.backend,
+            collision=args.collision,
+            executor=executor,
+            journal=journal,
+            resume=args.resume,
+        )
     if args.suite:
         rows = {(w, label): r.summary for w, by in results.items() for label, r in by.items()}
         rows.update({("pooled", label): s for label, s in pooled(results, env).items()})
@@ -291,12 +299,18 @@ def _table(args) -> ExitCode:
         collision=args.collision,
         log=print,
     )
-    if args.task == "crowdnav":
-        command = _command(args, f"--suite {args.suite}", rows)
-        table = tables.crowdnav_tables(files, suite=args.suite, command=command, **common)
-    else:
-        command = _command(args, "--task warehouse", rows)
-        table = tables.warehouse_table(files, command=command, **common)
+    with executor_from(args) as executor:
+        common.update(
+            executor=executor,
+            journal=journal_path(args, args.out, option="-o"),
+            resume=args.resume,
+        )
+        if args.task == "crowdnav":
+            command = _command(args, f"--suite {args.suite}", rows)
+            table = tables.crowdnav_tables(files, suite=args.suite, command=command, **common)
+        else:
+            command = _command(args, "--task warehouse", rows)
+            table = tables.warehouse_table(files, command=command, **common)
     table.save(args.out)
     print(table.to_markdown())
     return ExitCode.OK

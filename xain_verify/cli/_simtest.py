@@ -7,15 +7,14 @@ import os
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_dir, file_sha256
-from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
+from .._limits import MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import int_option
+from ._execute import executor_from, executor_options
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
-#: Episode processes, as many as a training run's envs at most.
-MAX_JOBS = MAX_ENVS
 
 
 def register(sub) -> None:
@@ -65,13 +64,8 @@ def _register_simtest(sub) -> None:
     p.add_argument(
         "--out", type=Path, default=Path("simtest-out"), help="output folder (default simtest-out)"
     )
-    p.add_argument(
-        "--jobs",
-        type=int_option(low=1, high=MAX_JOBS),
-        default=1,
-        help=f"episode processes (default 1, at most {MAX_JOBS})",
-    )
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
+    executor_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_simtest)
 
@@ -81,7 +75,7 @@ def _simtest(args) -> ExitCode:
     from ..sim import plot_trajectories
     from ..simtest import search
     from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
-    from ..train import load_policy
+    from ..train import load_policy, policy_data
 
     check_output_dir(args.out, option="--out")
     from ..sim import CrowdNavEnv
@@ -97,18 +91,21 @@ def _simtest(args) -> ExitCode:
     key = f"{ident}|{where}|{','.join(names)}".encode()
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
-    result = search(
-        policy,
-        strategy,
-        properties=names,
-        examples=args.examples,
-        seed=args.seed,
-        database=args.out / "hypothesis",
-        jobs=args.jobs,
-        backend=args.backend,
-        key=key,
-        progress=not args.no_progress,
-    )
+    with executor_from(args, progress=False if args.no_progress else None) as executor:
+        result = search(
+            policy_data(policy),
+            strategy,
+            properties=names,
+            examples=args.examples,
+            seed=args.seed,
+            database=args.out / "hypothesis",
+            executor=executor,
+            backend=args.backend,
+            key=key,
+            progress=not args.no_progress,
+            journal=args.out / "batches.jsonl",
+            resume=args.resume,
+        )
     for name, n in result.failing.items():
         print(f"  {name:15s} {n} of {result.examples} worlds fail")
     doc = {
@@ -210,6 +207,7 @@ def _register_replay(sub) -> None:
         action="store_true",
         help="replay the witness itself only: no search of its leaf when it is not realisable",
     )
+    executor_options(p, resume=False)  # --all's witnesses (with --save: in this process)
     p.set_defaults(func=_replay)
 
 
@@ -219,10 +217,11 @@ def _replay(args) -> ExitCode:
         bound_specs,
         plot_replay,
         replay,
-        replay_failure,
+        replay_witnesses,
         report_witnesses,
         reproduced,
     )
+    from ..simtest.tasks import replay_summary
 
     tree = TreePolicy.load(args.tree)
     if args.save is not None:
@@ -248,20 +247,32 @@ def _replay(args) -> ExitCode:
     if args.all:
         if args.plot is not None:
             raise InputError("--plot needs a single witness", fix="drop --all or --plot")
+        if args.save is None:
+            with executor_from(args) as executor:
+                summaries = replay_witnesses(
+                    tree,
+                    treport,
+                    found,
+                    steps=args.steps,
+                    backend=args.backend,
+                    exact=args.exact,
+                    executor=executor,
+                )
+        else:  # the records need the whole replay: in this process
+            summaries = [replay_summary(run(name, v, k)) for name, k, v in found]
         reasons: dict[str, int] = {}
         good = searched = 0
-        for name, k, v in found:
-            out = run(name, v, k)
-            ok = reproduced(out)
+        for (name, k, v), s in zip(found, summaries, strict=True):
+            ok = s["reproduced"]
             good += ok
-            searched += ok and out["searched"]
-            line = out["consequence"] if ok else replay_failure(out)
-            if ok and out["searched"]:
-                kind = out["witness_reason"].split(":")[0]
+            searched += ok and s["searched"]
+            line = s["consequence"] if ok else s["failure"]
+            if ok and s["searched"]:
+                kind = s["witness_reason"].split(":")[0]
                 line = f"[witness not realisable ({kind}); a state of its leaf replayed] {line}"
             print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
             if not ok:
-                kind = out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
+                kind = s["reason"].split(":")[0] if not s["realisable"] else s["failure"]
                 reasons[kind] = reasons.get(kind, 0) + 1
         print(
             f"realisable and reproduced: {good} of {len(found)} witnesses"
