@@ -83,8 +83,12 @@ class LocalBackend:
 
 def _stop(pool: ProcessPoolExecutor) -> None:
     """Cancel what has not started and end the workers now (Ctrl-C must not wait for them)."""
-    pool.shutdown(wait=False, cancel_futures=True)
     # ProcessPoolExecutor has no public way to end running workers before Python 3.14
-    # (terminate_workers); its process table is the documented-in-source way until then.
-    for p in list((getattr(pool, "_processes", None) or {}).values()):
+    # (terminate_workers); its process table is the way until then. Taken before
+    # shutdown, which drops it.
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in workers:
         p.terminate()
+    for p in workers:
+        p.join(timeout=1.0)
