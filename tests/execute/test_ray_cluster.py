@@ -53,7 +53,10 @@ def test_workers_of_another_version_refuse(cluster, monkeypatch):
     monkeypatch.setattr("xain_verify.execute._executor.versions", lambda: theirs)
     with (
         Executor("ray", address=cluster.address, progress=False) as ex,
-        pytest.raises(InputError, match=r"refused: the worker on .* xain-verify '0\.1\.0' \(driver: '9\.9\.9'\)"),
+        pytest.raises(
+            InputError,
+            match=r"refused: the worker on .* xain-verify '0\.1\.0' \(driver: '9\.9\.9'\)",
+        ),
     ):
         ex.map("execute.echo", [Batch({"value": k}) for k in range(4)])
 
