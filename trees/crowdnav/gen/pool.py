@@ -1,4 +1,4 @@
-"""Pool `xain-verify eval --json` files over worlds: success / crash / stuck with 95% Wilson intervals.
+"""Pool `xain-verify eval --json` files over worlds: success / crash / stuck / dither, 95% Wilson intervals.
 
 ``heldout_plus`` guided earlier tuning, so it is left out of the pool and
 printed apart. Usage::
@@ -36,16 +36,17 @@ def main(paths: list[str]) -> None:
             (apart[label, r["scenario"]] if r["scenario"] in APART else pool[label]).extend(
                 r["episodes"]
             )
-    print("| policy | n | success | crash | stuck |\n|---|---|---|---|---|")
-    for label in order:
-        eps = pool[label]
+    print(
+        "| policy | n | success | crash | stuck | dither | reversals/min |\n"
+        "|---|---|---|---|---|---|---|"
+    )
+    rows = [(label, pool[label]) for label in order]
+    rows += [(f"{label} ({world}, apart)", eps) for (label, world), eps in apart.items()]
+    for label, eps in rows:
         n = len(eps)
-        row = [_rate(sum(e[k] for e in eps), n) for k in ("success", "crash", "stuck")]
-        print(f"| {label} | {n} | {' | '.join(row)} |")
-    for (label, world), eps in apart.items():
-        n = len(eps)
-        row = [_rate(sum(e[k] for e in eps), n) for k in ("success", "crash", "stuck")]
-        print(f"| {label} ({world}, apart) | {n} | {' | '.join(row)} |")
+        cells = [_rate(sum(e[k] for e in eps), n) for k in ("success", "crash", "stuck", "dither")]
+        rev = sum(e["reversals_per_min"] for e in eps) / n
+        print(f"| {label} | {n} | {' | '.join(cells)} | {rev:.0f} |")
 
 
 if __name__ == "__main__":
