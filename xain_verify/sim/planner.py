@@ -51,6 +51,7 @@ __all__ = ["Planner"]
 
 _HALF = np.array([ROBOT_LENGTH / 2, ROBOT_WIDTH / 2])
 _RING = np.linspace(-np.pi, np.pi, 16, endpoint=False)
+_CACHED = 32  # layouts whose field is kept (more than the envs stepped in lockstep)
 
 
 class Planner:
@@ -123,14 +124,18 @@ class Planner:
         self._stop = self.schema.action_index("stop")
         signs = np.sign(self._w)
         self._turn = {i: signs[i] for i in range(self.n_basic)}
-        self._cache: tuple | None = None  # (layout, field)
+        # (layout, field) of the last _CACHED layouts, by identity: rollouts step
+        # n envs in lockstep and label each in turn, so a one-layout cache missed
+        # on every call and rebuilt the field (17-94 ms) at every step.
+        self._cache: list[tuple] = []
 
     # -- the field --------------------------------------------------------------------------------
 
     def field(self, layout, arena) -> tuple:
-        """``(grid, cost_to_go)`` of a layout (cached for the last layout)."""
-        if self._cache is not None and self._cache[0] is layout:
-            return self._cache[1]
+        """``(grid, cost_to_go)`` of a layout (cached for the last 32 layouts)."""
+        for cached, value in self._cache:
+            if cached is layout:
+                return value
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
@@ -169,7 +174,7 @@ class Planner:
 
             dist, (ri, ci) = ndimage.distance_transform_edt(~reached, return_indices=True)
             cost = np.where(reached, cost, cost[ri, ci] + 5.0 * self.res * dist)
-        self._cache = (layout, (grid, cost))
+        self._cache = [(layout, (grid, cost)), *self._cache[: _CACHED - 1]]
         return grid, cost
 
     @staticmethod
