@@ -68,3 +68,25 @@ def test_many_pose_footprint_gaps_match_the_collision_rule():
 def test_a_rollout_needs_a_policy_or_a_labeller():
     with pytest.raises(InputError, match="a policy or a labeller"):
         run_episodes(None, lambda: CrowdNavEnv(), n_episodes=1, seed=0)
+
+
+def test_the_field_is_kept_for_every_env_labelled_in_turn(monkeypatch):
+    """Rollouts label n lockstep envs in turn: each layout's field is built once, not every step."""
+    import xain_verify.sim.planner as planner_module
+
+    envs = [CrowdNavEnv(scenario="stage2") for _ in range(4)]
+    for k, env in enumerate(envs):
+        env.reset(seed=k)
+    planner = Planner()
+    built = []
+    occupancy = planner_module.occupancy
+    monkeypatch.setattr(
+        planner_module, "occupancy", lambda *a, **kw: built.append(1) or occupancy(*a, **kw)
+    )
+    first = [planner.log_probs(env) for env in envs]
+    again = [planner.log_probs(env) for env in envs]
+    assert len(built) == 4
+    for a, b in zip(first, again, strict=True):
+        assert np.array_equal(a, b)
+    for env in envs:
+        env.close()
