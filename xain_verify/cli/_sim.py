@@ -18,7 +18,7 @@ from .._io import (
     nan_to_null,
 )
 from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
-from ..exceptions import ExitCode, InputError
+from ..exceptions import ExitCode
 from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
 
@@ -156,12 +156,7 @@ def register(sub) -> None:
 
 
 def _check_outputs(*, inputs, files=(), dirs=(), option: str) -> None:
-    """Refuse unusable outputs before any work; create the output folders.
-
-    Files go through :func:`~xain_verify._io.check_output_path` (a missing
-    folder, a directory, an output that is an input); a folder that exists
-    as something else, or cannot be created, is refused here.
-    """
+    """Refuse unusable outputs (an input, a folder as a file) before any work; make the folders."""
     for d in dirs:
         if d is not None:
             check_output_dir(d, option=option, create=True, fix="choose another folder")
@@ -171,73 +166,36 @@ def _check_outputs(*, inputs, files=(), dirs=(), option: str) -> None:
             check_output_path(f, inputs=sources, option=option)
 
 
-def _labels(policy_args) -> list[str]:
-    names = [arg if arg == "baseline" else Path(arg).name for arg in policy_args]
-    return names if len(set(names)) == len(names) else [str(a) for a in policy_args]
-
-
 def _eval(args) -> ExitCode:
     from ..sim import suite
     from ..sim.metrics import COLUMNS, COLUMNS_NARROW, NARROW_FOOTNOTE, format_table
-    from ..tables import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
-    from ..train import load_policy
+    from ..tables import (
+        evaluate_worlds,
+        evaluation_document,
+        evaluation_header,
+        load_policies,
+        plot_evaluation,
+        summary_rows,
+        worlds_of,
+    )
 
     env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
     _check_outputs(inputs=inputs, files=[args.json], option="--json")
-    # Every policy is loaded before any is run, so that a bad file fails fast.
-    labels = _labels(args.policy)
-    policies = {
-        label: _tree_over(arg, args.schema, env)
-        if args.schema and arg.endswith(".json")
-        else load_policy(arg, env=env)
-        for label, arg in zip(labels, args.policy, strict=True)
-    }
-    seeds = f"seeds {args.seed}..{args.seed + args.episodes - 1}"
-    rule = "" if args.collision == "footprint" else f", collision {args.collision}"
-    if args.suite:
-        names = ", ".join(s.name for s in scenarios)
-        print(
-            f"suite {args.suite}: {args.episodes} episodes per world, {seeds}, "
-            f"backend {args.backend}{rule}\nworlds: {names}"
-        )
-    else:
-        (s,) = scenarios
-        heldout = " (held out)" if s.heldout else ""
-        print(
-            f"scenario {s.name}{heldout}, {args.episodes} episodes, {seeds}, "
-            f"backend {args.backend}{rule}"
-        )
+    policies = load_policies(args.policy, env=env, schema=args.schema)
+    # How every episode runs: the same for every policy and world.
+    run = dict(seed=args.seed, backend=args.backend, collision=args.collision)
+    print(evaluation_header(scenarios, suite=args.suite, episodes=args.episodes, **run))
     columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
-    results = evaluate_worlds(
-        policies,
-        scenarios,
-        episodes=args.episodes,
-        seed=args.seed,
-        backend=args.backend,
-        collision=args.collision,
-    )
-    if args.suite:
-        rows = {(w, label): r.summary for w, by in results.items() for label, r in by.items()}
-        rows.update({("pooled", label): s for label, s in pooled(results, env).items()})
-        print(format_table(rows, columns=columns, first="world / policy"))
-    else:
-        rows = {label: r.summary for label, r in results[scenarios[0].name].items()}
-        print(format_table(rows, columns=columns))
+    results = evaluate_worlds(policies, scenarios, episodes=args.episodes, **run)
+    rows = summary_rows(results, env, pool=bool(args.suite))
+    print(format_table(rows, columns=columns, first="world / policy" if args.suite else "policy"))
     if not args.wide:
         print(NARROW_FOOTNOTE)
     if args.json is not None:
         doc = evaluation_document(
-            results,
-            env,
-            args.policy,
-            policies=policies,
-            worlds=scenarios,
-            suite=args.suite,
-            seed=args.seed,
-            backend=args.backend,
-            collision=args.collision,
+            results, env, args.policy, policies=policies, worlds=scenarios, suite=args.suite, **run
         )
         atomic_write_text(args.json, json.dumps(nan_to_null(doc), indent=1) + "\n")
     if args.plot is not None:
@@ -246,83 +204,38 @@ def _eval(args) -> ExitCode:
     return ExitCode.OK
 
 
-_ROWS = {
-    "crowdnav": [
-        ("expert", "Expert (PPO)"),
-        ("mviper", "M-VIPER"),
-        ("oscillation_fix", "M-VIPER + oscillation fix"),
-        ("xain", "XAI-N (every fix)"),
-    ],
-    "warehouse": [
-        ("expert", "Expert (PPO)"),
-        ("mviper", "M-VIPER"),
-        ("xain", "M-VIPER + blocking fix"),
-    ],
-}
-
-
 def _table(args) -> ExitCode:
     from .. import tables
     from ..sim import suite
 
-    for key, name in (("expert", "expert.zip"), ("mviper", "mviper.json")):
-        if getattr(args, key) is None:
-            setattr(args, key, Path("trees") / args.task / name)
-    rows = _ROWS[args.task]
-    files = {title: getattr(args, key) for key, title in rows if getattr(args, key) is not None}
-    if args.baseline:
-        files["baseline (reactive)"] = "baseline"
+    crowdnav = args.task == "crowdnav"
+    files = tables.table_files(
+        args.task,
+        expert=args.expert,
+        mviper=args.mviper,
+        oscillation_fix=args.oscillation_fix,
+        xain=args.xain,
+        baseline=args.baseline,
+    )
     inputs = [str(p) for p in files.values()]
-    if args.task == "crowdnav":
-        args.seed = EVAL_SEED if args.seed is None else args.seed
+    if crowdnav:
         inputs += [s.path for s in suite(args.suite)]
-    else:
-        args.seed = WAREHOUSE_EVAL_SEED if args.seed is None else args.seed
+    if args.seed is None:
+        args.seed = EVAL_SEED if crowdnav else WAREHOUSE_EVAL_SEED
     _check_outputs(
         inputs=inputs,
         files=[args.out / "table.md", args.out / "table.json"],
         dirs=[args.out, args.out / "figures"],
         option="-o",
     )
-    common = dict(
-        episodes=args.episodes,
-        seed=args.seed,
-        backend=args.backend,
-        collision=args.collision,
-        log=print,
+    run = dict(
+        episodes=args.episodes, seed=args.seed, backend=args.backend, collision=args.collision
     )
-    if args.task == "crowdnav":
-        command = _command(args, f"--suite {args.suite}", rows)
-        table = tables.crowdnav_tables(files, suite=args.suite, command=command, **common)
+    command = tables.table_command(args.task, files, suite=args.suite, out=args.out, **run)
+    if crowdnav:
+        table = tables.crowdnav_tables(files, suite=args.suite, command=command, log=print, **run)
     else:
-        command = _command(args, "--task warehouse", rows)
-        table = tables.warehouse_table(files, command=command, **common)
+        table = tables.warehouse_table(files, command=command, log=print, **run)
     table.save(args.out)
     print(table.to_markdown())
     return ExitCode.OK
-
-
-def _command(args, what: str, rows) -> str:
-    """The ``table`` command line that regenerates a table (recorded in its files)."""
-    return (
-        f"xain-verify table {what} --episodes {args.episodes} --seed {args.seed} "
-        f"--backend {args.backend} --collision {args.collision}"
-        + "".join(
-            f" --{k.replace('_', '-')} {getattr(args, k)}" for k, _ in rows if getattr(args, k)
-        )
-        + (" --baseline" if args.baseline else "")
-        + f" -o {args.out}"
-    )
-
-
-def _tree_over(path: str, schema: str, env):
-    """A tree over a custom schema, if it is laid out like the env's (features and actions)."""
-    from ..model import TreePolicy
-    from ..sim.evaluate import check_policy
-
-    tree = TreePolicy.load(path, schema=schema)
-    try:
-        check_policy(tree, env)
-    except InputError as exc:
-        raise exc.located(path=path) from None
-    return tree

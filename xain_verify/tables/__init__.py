@@ -12,7 +12,16 @@ figures (:meth:`Table.save`). Evaluating policies on worlds without a table:
 :func:`evaluate_worlds` and :func:`pooled`.
 """
 
-from ._run import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
+from ._policies import load_policies, table_command, table_files
+from ._run import (
+    evaluate_worlds,
+    evaluation_document,
+    evaluation_header,
+    plot_evaluation,
+    pooled,
+    summary_rows,
+    worlds_of,
+)
 from ._tables import (
     EVAL_SEED,
     WAREHOUSE_EVAL_SEED,
@@ -30,8 +39,13 @@ __all__ = [
     "crowdnav_tables",
     "evaluate_worlds",
     "evaluation_document",
+    "evaluation_header",
+    "load_policies",
     "plot_evaluation",
     "pooled",
+    "summary_rows",
+    "table_command",
+    "table_files",
     "warehouse_table",
     "worlds_of",
 ]

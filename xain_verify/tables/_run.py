@@ -5,7 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["evaluate_worlds", "evaluation_document", "plot_evaluation", "pooled", "worlds_of"]
+__all__ = [
+    "evaluate_worlds",
+    "evaluation_document",
+    "evaluation_header",
+    "plot_evaluation",
+    "pooled",
+    "summary_rows",
+    "worlds_of",
+]
 
 
 def worlds_of(names) -> tuple:
@@ -54,6 +62,35 @@ def evaluate_worlds(
                 )
                 bar.update()
     return out
+
+
+def evaluation_header(
+    worlds, *, suite=None, episodes: int, seed: int, backend: str, collision: str
+) -> str:
+    """What ``xain-verify eval`` says before it runs: the world(s), episodes, seeds, backend
+    and (when not the footprint) the collision rule."""
+    seeds = f"seeds {seed}..{seed + episodes - 1}"
+    rule = "" if collision == "footprint" else f", collision {collision}"
+    if suite:
+        names = ", ".join(s.name for s in worlds)
+        return (
+            f"suite {suite}: {episodes} episodes per world, {seeds}, "
+            f"backend {backend}{rule}\nworlds: {names}"
+        )
+    (s,) = worlds
+    heldout = " (held out)" if s.heldout else ""
+    return f"scenario {s.name}{heldout}, {episodes} episodes, {seeds}, backend {backend}{rule}"
+
+
+def summary_rows(results: dict, env, *, pool: bool) -> dict:
+    """The rows of an evaluation's table: with ``pool``, ``(world, label)`` -> summary and
+    ``("pooled", label)`` -> the pooled summary; else (one world) label -> summary."""
+    if not pool:
+        (by,) = results.values()
+        return {label: r.summary for label, r in by.items()}
+    rows = {(w, label): r.summary for w, by in results.items() for label, r in by.items()}
+    rows.update({("pooled", label): s for label, s in pooled(results, env).items()})
+    return rows
 
 
 def pooled(results: dict, env) -> dict:
