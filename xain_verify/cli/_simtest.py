@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_dir, file_sha256
+from .._io import check_output_dir
 from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import int_option
@@ -77,9 +75,7 @@ def _register_simtest(sub) -> None:
 
 
 def _simtest(args) -> ExitCode:
-    from ..model import load_schema
-    from ..sim import plot_trajectories
-    from ..simtest import search
+    from ..simtest import save_search, search, search_key
     from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
     from ..train import load_policy
 
@@ -93,8 +89,6 @@ def _simtest(args) -> ExitCode:
         raise InputError(str(exc)) from None
     names = args.property or []
     where = "random arenas" if args.scenario is None else f"scenario {args.scenario}"
-    ident = args.policy if args.policy == "baseline" else file_sha256(args.policy)
-    key = f"{ident}|{where}|{','.join(names)}".encode()
     args.out.mkdir(parents=True, exist_ok=True)
     print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
     result = search(
@@ -106,61 +100,25 @@ def _simtest(args) -> ExitCode:
         database=args.out / "hypothesis",
         jobs=args.jobs,
         backend=args.backend,
-        key=key,
+        key=search_key(args.policy, where, names),
         progress=not args.no_progress,
     )
     for name, n in result.failing.items():
         print(f"  {name:15s} {n} of {result.examples} worlds fail")
-    doc = {
-        "policy": args.policy,
-        "worlds": where,
-        "seed": args.seed,
-        "examples": result.examples,
-        "failing": result.failing,
-        "time_s": result.time_s,
-    }
+    doc = save_search(result, args.out, policy=args.policy, worlds=where, seed=args.seed)
     if result.property is None:
         print("PASS: no world breaks a property")
-        atomic_write_text(args.out / "report.json", json.dumps(doc, indent=1) + "\n")
         return ExitCode.OK
     w, first = result.world, result.first_world
-    stem = result.property
-    toml_path, png_path = args.out / f"{stem}.toml", args.out / f"{stem}.png"
-    header = (
-        f"# xain-verify simtest: {os.path.basename(args.policy)} breaks {stem}: "
-        f"{result.reason}\n# re-run: xain-verify eval {args.policy} --scenario {toml_path} "
-        "--episodes 1\n"
-    )
-    atomic_write_text(toml_path, header + w.to_toml())
-    plot_trajectories(
-        png_path,
-        scenario=w.to_scenario(),
-        layouts=[result.layout],
-        trajectories=[result.trajectory],
-        schema=load_schema("crowdnav"),
-        title=f"{os.path.basename(args.policy)}: {stem}: {result.reason}",
-    )
-    doc.update(
-        property=stem,
-        reason=result.reason,
-        scenario=str(toml_path),
-        plot=str(png_path),
-        shrunk={"obstacles": w.n_obstacles, "pedestrians": w.n_pedestrians},
-        first={"obstacles": first.n_obstacles, "pedestrians": first.n_pedestrians},
-        shrink_episodes=result.shrink_episodes,
-        event=result.trajectory.event,
-        steps=result.trajectory.length,
-    )
-    atomic_write_text(args.out / "report.json", json.dumps(doc, indent=1) + "\n")
-    print(f"FAIL {stem}: {result.reason}")
+    print(f"FAIL {result.property}: {result.reason}")
     print(
         f"  shrunk world: {w.n_obstacles} obstacles, {w.n_pedestrians} pedestrians "
         f"(first failure: {first.n_obstacles} obstacles, {first.n_pedestrians} pedestrians; "
         f"{result.shrink_episodes} episodes of shrinking)"
     )
-    print(f"  scenario: {toml_path}")
-    print(f"  plot: {png_path}")
-    print(f"  re-run: xain-verify eval {args.policy} --scenario {toml_path} --episodes 1")
+    print(f"  scenario: {doc['scenario']}")
+    print(f"  plot: {doc['plot']}")
+    print(f"  re-run: xain-verify eval {args.policy} --scenario {doc['scenario']} --episodes 1")
     return ExitCode.VIOLATED
 
 
@@ -214,69 +172,45 @@ def _register_replay(sub) -> None:
 
 
 def _replay(args) -> ExitCode:
+    from .. import simtest
     from ..model import TreePolicy
-    from ..simtest import (
-        bound_specs,
-        plot_replay,
-        replay,
-        replay_failure,
-        report_witnesses,
-        reproduced,
-    )
+    from ..report import save_replay
 
     tree = TreePolicy.load(args.tree)
     if args.save is not None:
         check_output_dir(args.save, option="--save", create=True, fix="choose another folder")
-    treport, found = report_witnesses(args.report, tree, spec=args.spec, tree_path=args.tree)
-    bound = bound_specs(treport, tree.schema)
-    conditions = {} if args.exact else {k: b and b.condition for k, b in bound.items()}
+    treport, found = simtest.report_witnesses(
+        args.report, tree, spec=args.spec, tree_path=args.tree
+    )
+    spec_of = simtest.bound_specs(treport, tree.schema)  # None: its file is gone or changed
+    conditions = {} if args.exact else {k: b and b.condition for k, b in spec_of.items()}
+    how = dict(steps=args.steps, backend=args.backend)
 
-    def run(name, v, k=None):
-        out = replay(
-            tree,
-            v.witness,
-            v.action,
-            steps=args.steps,
-            backend=args.backend,
-            leaf=v.leaf,
-            condition=conditions.get(name),
-        )
+    def run(name, k, v):
+        condition = conditions.get(name)
+        out = simtest.replay(tree, v.witness, v.action, leaf=v.leaf, condition=condition, **how)
+        which = dict(tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action)
         if args.save is not None:
-            _save_replay(args.save, out, tree=tree, name=name, k=k, v=v, bound=bound.get(name))
-        return out
+            save_replay(args.save, out, **which, bound=spec_of.get(name))
+        return out, which
 
     if args.all:
         if args.plot is not None:
             raise InputError("--plot needs a single witness", fix="drop --all or --plot")
-        reasons: dict[str, int] = {}
-        good = searched = 0
+        count = simtest.ReplayCount()
         for name, k, v in found:
-            out = run(name, v, k)
-            ok = reproduced(out)
-            good += ok
-            searched += ok and out["searched"]
-            line = out["consequence"] if ok else replay_failure(out)
-            if ok and out["searched"]:
-                kind = out["witness_reason"].split(":")[0]
-                line = f"[witness not realisable ({kind}); a state of its leaf replayed] {line}"
-            print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {line}")
-            if not ok:
-                kind = out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
-                reasons[kind] = reasons.get(kind, 0) + 1
-        print(
-            f"realisable and reproduced: {good} of {len(found)} witnesses"
-            + (f" ({searched} by a state of the witness's leaf)" if searched else "")
-        )
-        for kind, n in sorted(reasons.items(), key=lambda kv: -kv[1]):
-            print(f"  {n:4d}  {kind}")
-        return ExitCode.OK if good == len(found) else ExitCode.VIOLATED
+            out, _ = run(name, k, v)
+            count.add(out)
+            print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {simtest.replay_outcome(out)}")
+        print(count.summary())
+        return ExitCode.OK if count.reproduced == count.total else ExitCode.VIOLATED
     if not 0 <= args.index < len(found):
         raise InputError(
             f"--index {args.index} is out of range: the report has {len(found)} witness(es)"
         )
     name, k, v = found[args.index]
     print(f"witness {k} of {name} (leaf {v.leaf}, action {v.action}): {treport.nonzero(v.witness)}")
-    out = run(name, v, k)
+    out, which = run(name, k, v)
     if not out["realisable"]:
         print(f"not realisable: {out['reason']}")
         if not args.exact and conditions.get(name) is None:
@@ -291,14 +225,7 @@ def _replay(args) -> ExitCode:
             f"replaying instead a state of leaf {v.leaf} on which {name}'s condition holds: "
             f"{treport.nonzero(out['state'])}"
         )
-    r = out["realisation"]
-    g = r.layout.goal
-    print(
-        f"scene ({args.backend}): {len(r.layout.circles)} pillars, goal at "
-        f"({g[0]:.3f}, {g[1]:.3f}) m, previous action {tree.schema.actions[r.previous_action].name}"
-        f", robot at t-1 {pose_text(r.history[0])}"
-        + (f", t-2 {pose_text(r.history[1])}" if len(r.history) > 1 else "")
-    )
+    print(f"scene ({args.backend}): {out['realisation'].describe(tree.schema)}")
     what = "the searched state" if out["searched"] else "the witness"
     if out["observation_equal"]:
         print(f"observation equals {what} cell for cell")
@@ -310,35 +237,8 @@ def _replay(args) -> ExitCode:
     if args.plot is not None:
         from ..report import replay_record
 
-        steps = replay_record(
-            out, tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action, bound=bound.get(name)
-        )["forbidden_steps"]
+        steps = replay_record(out, **which, bound=spec_of.get(name))["forbidden_steps"]
         title = f"{name} witness {k}: {out['consequence']}"
-        plot_replay(args.plot, tree, out, title=title, highlight=steps)
+        simtest.plot_replay(args.plot, tree, out, title=title, highlight=steps)
         print(f"plot: {args.plot}")
-    return ExitCode.OK if reproduced(out) else ExitCode.VIOLATED
-
-
-def _save_replay(folder, out, *, tree, name, k, v, bound) -> None:
-    """``folder/SPEC-INDEX.json``: the replay as a file of :mod:`xain_verify.report`."""
-    import re
-
-    from ..report import replay_record
-    from ..sim.scene import ROBOT_LENGTH, ROBOT_WIDTH
-
-    doc = replay_record(
-        out,
-        tree=tree,
-        spec=name,
-        index=k,
-        leaf=v.leaf,
-        action=v.action,
-        bound=bound,
-        footprint=(ROBOT_LENGTH, ROBOT_WIDTH),
-    )
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
-    atomic_write_text(folder / f"{safe}-{k}.json", json.dumps(doc) + "\n")
-
-
-def pose_text(p) -> str:
-    return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
+    return ExitCode.OK if simtest.reproduced(out) else ExitCode.VIOLATED

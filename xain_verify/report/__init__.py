@@ -32,6 +32,7 @@ from ._records import (
     load_replay,
     load_replays,
     replay_record,
+    save_replay,
     scene_record,
 )
 
@@ -46,6 +47,7 @@ __all__ = [
     "load_replays",
     "render_report",
     "replay_record",
+    "save_replay",
     "scene_record",
 ]
 

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write_text
 from ..exceptions import InputError
 from ..sim.scene import EVAL_FORMAT, EVAL_VERSION, scene_record
 
@@ -90,6 +91,30 @@ def replay_record(
     elif len(actions) and doc["tree_action"] == action:
         doc["forbidden_steps"] = [0]
     return doc
+
+
+def save_replay(
+    folder, out: dict, *, tree, spec: str, index: int, leaf: int, action: str, bound=None
+):
+    """Write ``folder/SPEC-INDEX.json``: :func:`replay_record` of one witness's replay, the
+    footprint the simulator's, the spec's name made safe for a file name; returns its path."""
+    import re
+
+    from ..sim.scene import ROBOT_LENGTH, ROBOT_WIDTH
+
+    doc = replay_record(
+        out,
+        tree=tree,
+        spec=spec,
+        index=index,
+        leaf=leaf,
+        action=action,
+        bound=bound,
+        footprint=(ROBOT_LENGTH, ROBOT_WIDTH),
+    )
+    path = Path(folder) / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', spec)}-{index}.json"
+    atomic_write_text(path, json.dumps(doc) + "\n")
+    return path
 
 
 # ----------------------------------------------------------------------------- reading

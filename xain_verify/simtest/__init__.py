@@ -15,13 +15,17 @@ Public surface:
   :func:`replay_failure`, :func:`plot_replay`: the rest of ``xain-verify replay``.
 """
 
+from ._files import save_search, search_key
 from ._properties import PROPERTIES, Property, PropertyFailure, check_world, run_world
 from ._replay import replay
 from ._search import SearchResult, search
 from ._witnesses import (
+    ReplayCount,
     bound_specs,
+    failure_kind,
     plot_replay,
     replay_failure,
+    replay_outcome,
     report_witnesses,
     reproduced,
     witness_conditions,
@@ -32,16 +36,21 @@ __all__ = [
     "PROPERTIES",
     "Property",
     "PropertyFailure",
+    "ReplayCount",
     "SearchResult",
     "World",
     "bound_specs",
     "check_world",
+    "failure_kind",
     "plot_replay",
     "replay",
     "replay_failure",
+    "replay_outcome",
     "report_witnesses",
     "reproduced",
     "run_world",
+    "save_search",
     "search",
+    "search_key",
     "witness_conditions",
 ]

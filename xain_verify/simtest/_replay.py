@@ -88,6 +88,19 @@ class Realisation:
             "history": self.history,
         }
 
+    def describe(self, schema) -> str:
+        """The scene in one line: pillars, goal, the previous action, the robot's poses."""
+        g = self.layout.goal
+        poses = [f"t-{k + 1} {_pose_text(p)}" for k, p in enumerate(self.history[:2])]
+        return (
+            f"{len(self.layout.circles)} pillars, goal at ({g[0]:.3f}, {g[1]:.3f}) m, previous "
+            f"action {schema.actions[self.previous_action].name}, robot at " + ", ".join(poses)
+        )
+
+
+def _pose_text(p) -> str:
+    return f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} rad)"
+
 
 def _unwrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi

@@ -6,12 +6,17 @@ library functions: the CLI only parses its options and prints.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 from ..exceptions import InputError
 
 __all__ = [
+    "ReplayCount",
     "bound_specs",
+    "failure_kind",
     "plot_replay",
     "replay_failure",
+    "replay_outcome",
     "report_witnesses",
     "reproduced",
     "witness_conditions",
@@ -83,6 +88,64 @@ def replay_failure(out) -> str:
     if not out["observation_equal"]:
         return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
     return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+
+
+def replay_outcome(out) -> str:
+    """One line on a :func:`replay`: what the robot did (saying so when a state of the
+    witness's leaf was replayed instead), or why the witness was not reproduced."""
+    if not reproduced(out):
+        return replay_failure(out)
+    if out["searched"]:
+        kind = out["witness_reason"].split(":")[0]
+        return (
+            f"[witness not realisable ({kind}); a state of its leaf replayed] {out['consequence']}"
+        )
+    return out["consequence"]
+
+
+def failure_kind(out) -> str:
+    """What kind of failure a :func:`replay` that did not reproduce its witness is: the
+    reason's first clause when not realisable, else :func:`replay_failure`."""
+    return out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
+
+
+@dataclass
+class ReplayCount:
+    """Replays of many witnesses (``replay --all``), counted as they come (:meth:`add`).
+
+    Attributes
+    ----------
+    total, reproduced : int
+        Replays, and those that reproduced their witness.
+    searched : int
+        Of those reproduced, how many by a state of the witness's leaf.
+    failures : dict
+        Kind of failure (:func:`failure_kind`) -> replays that failed so.
+    """
+
+    total: int = 0
+    reproduced: int = 0
+    searched: int = 0
+    failures: dict = field(default_factory=dict)
+
+    def add(self, out) -> None:
+        self.total += 1
+        if reproduced(out):
+            self.reproduced += 1
+            self.searched += bool(out["searched"])
+        else:
+            kind = failure_kind(out)
+            self.failures[kind] = self.failures.get(kind, 0) + 1
+
+    def summary(self) -> str:
+        """The count, then one line per kind of failure, the most frequent first."""
+        lines = [
+            f"realisable and reproduced: {self.reproduced} of {self.total} witnesses"
+            + (f" ({self.searched} by a state of the witness's leaf)" if self.searched else "")
+        ]
+        for kind, n in sorted(self.failures.items(), key=lambda kv: -kv[1]):
+            lines.append(f"  {n:4d}  {kind}")
+        return "\n".join(lines)
 
 
 def plot_replay(path, tree, out, *, title, highlight=()) -> None:
