@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from support import REPO, run_cli
 
-from xain_verify.extract import extract, resample, viper_weights
+from xain_verify.extract import extract, resample
+from xain_verify.extract._viper import viper_weights
 from xain_verify.model import TreePolicy
 from xain_verify.sim.metrics import summarize
 from xain_verify.sim.rollout import run_episodes

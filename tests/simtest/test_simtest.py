@@ -10,8 +10,8 @@ from hypothesis.errors import InvalidArgument as HypothesisInvalidArgument
 from xain_verify.exceptions import InputError
 from xain_verify.sim import load_scenario
 from xain_verify.sim.metrics import Trajectory
-from xain_verify.simtest import PROPERTIES, check_world, run_world, search
-from xain_verify.simtest._properties import failures, resolve_properties
+from xain_verify.simtest import PROPERTIES, check_world, search
+from xain_verify.simtest._properties import failures, resolve_properties, run_world
 from xain_verify.simtest._world import has_free_path
 from xain_verify.simtest.strategies import InvalidArgument, scenario_worlds, worlds
 

@@ -14,8 +14,8 @@ What the runs show (and these tests keep true):
 import pytest
 from support import REPO
 
-from xain_verify.simtest import run_world, search
-from xain_verify.simtest._properties import failures, resolve_properties
+from xain_verify.simtest import search
+from xain_verify.simtest._properties import failures, resolve_properties, run_world
 from xain_verify.simtest.strategies import scenario_worlds, worlds
 from xain_verify.train import load_policy
 

@@ -22,14 +22,13 @@ from __future__ import annotations
 
 import os
 
-from ._c import DEFAULT_STYLE, STYLES
+from ._c import DEFAULT_STYLE
 from ._identity import identity as _identity
 from ._routing import routing as _routing
 from ._states import equivalence_states
 from ._verify import ExportCheck, verify_export
 
 __all__ = [
-    "STYLES",
     "ExportCheck",
     "equivalence_states",
     "export_c",

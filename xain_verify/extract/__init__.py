@@ -5,13 +5,10 @@ expert-file-to-tree-file path behind ``xain-verify extract``.
 """
 
 from ._expert import extract_expert
-from ._viper import METHODS, ExtractionResult, extract, resample, viper_weights
+from ._viper import extract, resample
 
 __all__ = [
-    "METHODS",
-    "ExtractionResult",
     "extract",
     "extract_expert",
     "resample",
-    "viper_weights",
 ]

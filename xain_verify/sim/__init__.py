@@ -25,12 +25,11 @@ Algorithm 3: per-leaf states inside and outside oscillation) and
 import gymnasium
 
 from .._lazy import lazy_attributes
-from ._generate import FAMILIES as WORLD_FAMILIES
-from ._generate import WorldFamily, generate_world
+from ._generate import generate_world
 from ._scenario import Layout, Scenario, available_scenarios, curriculum, load_scenario, suite
 from .baseline import ReactiveController
 from .crowdnav import CrowdNavEnv
-from .warehouse import WarehouseEnv, WarehouseStage
+from .warehouse import WarehouseEnv
 
 # Plots load on first use: matplotlib is slow to import and most users never plot.
 _LAZY = {"plot_comparison": "._render", "plot_trajectories": "._render"}
@@ -40,14 +39,11 @@ __getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = [
-    "WORLD_FAMILIES",
     "CrowdNavEnv",
     "Layout",
     "ReactiveController",
     "Scenario",
     "WarehouseEnv",
-    "WarehouseStage",
-    "WorldFamily",
     "available_scenarios",
     "curriculum",
     "envs",

@@ -27,7 +27,6 @@ __all__ = [
     "Policy",
     "check_policy",
     "evaluate",
-    "policy_schema",
 ]
 
 #: The most episodes one evaluation runs (per scenario and policy).

@@ -40,7 +40,7 @@ from .metrics import (
     turn_signs,
 )
 
-__all__ = ["DETECTORS", "OscillationVisits", "detect_oscillation", "steps_in_oscillating_histories"]
+__all__ = ["OscillationVisits", "detect_oscillation", "steps_in_oscillating_histories"]
 
 DETECTORS = ("window5", "dither", "both")
 

@@ -19,7 +19,7 @@ import numpy as np
 from ..exceptions import InputError
 from .metrics import Trajectory
 
-__all__ = ["MAX_PARALLEL", "Trajectory", "episode_success", "run_episodes"]
+__all__ = ["Trajectory", "episode_success", "run_episodes"]
 
 #: The most envs :func:`run_episodes` steps side by side (each holds a world).
 MAX_PARALLEL = 256

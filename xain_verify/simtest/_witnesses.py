@@ -13,13 +13,11 @@ from ..exceptions import InputError
 __all__ = [
     "ReplayCount",
     "bound_specs",
-    "failure_kind",
     "plot_replay",
     "replay_failure",
     "replay_outcome",
     "report_witnesses",
     "reproduced",
-    "witness_conditions",
 ]
 
 
@@ -71,11 +69,6 @@ def bound_specs(treport, schema) -> dict:
     return out
 
 
-def witness_conditions(treport, schema) -> dict:
-    """Per spec of the report: its bound condition (see :func:`bound_specs`), or None."""
-    return {k: b and b.condition for k, b in bound_specs(treport, schema).items()}
-
-
 def reproduced(out) -> bool:
     """Did a :func:`replay` reproduce its witness: realised, same observation, same action?"""
     return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
@@ -103,7 +96,7 @@ def replay_outcome(out) -> str:
     return out["consequence"]
 
 
-def failure_kind(out) -> str:
+def _failure_kind(out) -> str:
     """What kind of failure a :func:`replay` that did not reproduce its witness is: the
     reason's first clause when not realisable, else :func:`replay_failure`."""
     return out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
@@ -120,7 +113,7 @@ class ReplayCount:
     searched : int
         Of those reproduced, how many by a state of the witness's leaf.
     failures : dict
-        Kind of failure (:func:`failure_kind`) -> replays that failed so.
+        Kind of failure (:func:`_failure_kind`) -> replays that failed so.
     """
 
     total: int = 0
@@ -134,7 +127,7 @@ class ReplayCount:
             self.reproduced += 1
             self.searched += bool(out["searched"])
         else:
-            kind = failure_kind(out)
+            kind = _failure_kind(out)
             self.failures[kind] = self.failures.get(kind, 0) + 1
 
     def summary(self) -> str:

@@ -22,20 +22,12 @@ from ._run import (
     summary_rows,
     worlds_of,
 )
-from ._tables import (
-    EVAL_SEED,
-    WAREHOUSE_EVAL_SEED,
-    Table,
-    blocking_counts,
-    crowdnav_tables,
-    warehouse_table,
-)
+from ._tables import EVAL_SEED, WAREHOUSE_EVAL_SEED, Table, crowdnav_tables, warehouse_table
 
 __all__ = [
     "EVAL_SEED",
     "WAREHOUSE_EVAL_SEED",
     "Table",
-    "blocking_counts",
     "crowdnav_tables",
     "evaluate_worlds",
     "evaluation_document",

@@ -31,47 +31,29 @@ tree and the spec files alone:
 from __future__ import annotations
 
 from ..exceptions import InternalCheckError, ParameterError, ParseError
-from ._certificate import CertificateCheck, certificate, load_certificate, verify_certificate
-
-# _choose, _key, _route_params: the old private names repair used (now engine.specs_for).
-from ._check import _choose, _key, _route_params, check, default_specs  # noqa: F401
-from ._crosscheck import CrossCheck, Disagreement, cross_check, require_solver
+from ._certificate import certificate, load_certificate, verify_certificate
+from ._check import check, default_specs
+from ._crosscheck import cross_check, require_solver
 from ._engine import domain_bounds
-from ._report import (
-    Report,
-    SpecResult,
-    TreeReport,
-    Undecided,
-    Violation,
-    load_report,
-    to_json,
-    write_json,
-)
+from ._report import Report, TreeReport, load_report, to_json, write_json
 from ._report_formats import to_junit, to_sarif, to_text
-from ._smtlib import leaf_query, prepare_smt2_folder, write_smt2
+from ._smtlib import prepare_smt2_folder, write_smt2
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
     "BoundSpec",
-    "CertificateCheck",
-    "CrossCheck",
-    "Disagreement",
     "InternalCheckError",
     "ParameterError",
     "ParseError",
     "Report",
     "Spec",
-    "SpecResult",
     "TreeReport",
-    "Undecided",
-    "Violation",
     "available_specs",
     "certificate",
     "check",
     "cross_check",
     "default_specs",
     "domain_bounds",
-    "leaf_query",
     "load_certificate",
     "load_report",
     "load_spec",
