@@ -205,7 +205,8 @@ def test_cli_oscillation_certified(tmp_path):
     ("args", "message"),
     [
         (["--scenario", "stage1"], "--scenario needs --oscillation"),
-        (["--z"], "--z needs --oscillation"),
+        (["--whole-leaves"], "--whole-leaves needs --oscillation"),
+        (["--z"], "--whole-leaves needs --oscillation"),  # the hidden old name of the option
         (["--oscillation"], "--oscillation needs a --scenario"),
         (["--oscillation", "--scenario", "heldout/utrap"], "a held-out world"),
         (["--oscillation", "--scenario", "heldout_plus"], "a held-out world"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -112,7 +113,13 @@ def _oscillation_options(p) -> None:
         metavar="L",
         help="history length (5)",
     )
-    g.add_argument("--z", action="store_true", help="slow every flagged leaf whole, never split")
+    g.add_argument(
+        "--whole-leaves",
+        action="store_true",
+        help="slow every flagged leaf whole, never split (the paper's z)",
+    )
+    # The option's first name; kept, hidden, so that scripts using it still run.
+    g.add_argument("--z", dest="whole_leaves", action="store_true", help=argparse.SUPPRESS)
     g.add_argument(
         "--detector",
         choices=["window5", "dither", "both"],
@@ -124,7 +131,7 @@ def _oscillation_options(p) -> None:
 def _oscillation_scenarios(args) -> list:
     """The --oscillation arguments checked before any work; the scenarios loaded."""
     if not args.oscillation:
-        for option, given in (("--scenario", args.scenario), ("--z", args.z)):
+        for option, given in (("--scenario", args.scenario), ("--whole-leaves", args.whole_leaves)):
             if given:
                 raise InputError(f"{option} needs --oscillation", fix="add --oscillation")
         return []
@@ -184,7 +191,7 @@ def _fix(args) -> ExitCode:
                 scenarios=observe,
                 episodes=args.episodes,
                 window=args.window,
-                z=args.z,
+                z=args.whole_leaves,
                 seed=args.seed,
                 detector=args.detector,
                 specs=args.spec,

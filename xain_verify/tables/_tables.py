@@ -126,16 +126,16 @@ def markdown_table(rows: dict, columns, first: str) -> str:
     return "\n".join(lines)
 
 
-def _file_hash(spec) -> str | None:
+def _file_hash(source) -> str | None:
     """The measured file's identity (``file_sha256``), None for the built-in baseline."""
-    return None if str(spec) == "baseline" else file_sha256(spec)
+    return None if str(source) == "baseline" else file_sha256(source)
 
 
 def _measure(files: dict, env, worlds, *, header: str, log, **run) -> tuple[dict, dict]:
     """Load every policy (a bad file fails before any episode), log ``header``, run them all."""
     from ..train import load_policy
 
-    policies = {title: load_policy(spec, env=env) for title, spec in files.items()}
+    policies = {title: load_policy(source, env=env) for title, source in files.items()}
     if log is not None:
         log(header)
     return policies, evaluate_worlds(policies, worlds, **run)

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InputError
-from . import lang as E
+from . import lang
 
 __all__ = [
     "TreeEncoding",
@@ -111,7 +111,7 @@ class TreeEncoding:
         self.bound = bound
         schema = tree.schema
         self.schema = schema
-        used = set(E.variables(bound.condition))
+        used = set(lang.variables(bound.condition))
         used |= set(int(f) for f in np.unique(tree.feature[~tree.is_leaf]).tolist())
         self.features = sorted(used | set(features or ()))
         self.kind = {i: schema.features[i].kind for i in self.features}
@@ -204,7 +204,7 @@ class TreeEncoding:
     def leaf_features(self, leaf: int) -> list[int]:
         """The features one leaf's query reads: its path's and the condition's."""
         path = {int(self.tree.feature[n]) for n, _ in self.tree.path(leaf)}
-        return sorted(path | set(E.variables(self.bound.condition)))
+        return sorted(path | set(lang.variables(self.bound.condition)))
 
     def leaf_assertions(self, leaf: int) -> list[tuple[str, str]]:
         """``(comment, term)`` for each assertion of one leaf's query."""
@@ -272,26 +272,26 @@ def condition_text(ir, kind: dict, *, relaxed: bool = False) -> str:
 
     def num(n) -> str:
         match n:
-            case E.Const(value):
+            case lang.Const(value):
                 return real(value)
-            case E.Var(i):
+            case lang.Var(i):
                 if kind[i] == "binary":
                     return f"(ite {_name(i)} 1.0 0.0)"
                 if kind[i] != "real":
                     return f"(to_real {_name(i)})"
                 return _name(i) if relaxed else f"(fp.to_real {_name(i)})"
-            case E.Add(terms):
+            case lang.Add(terms):
                 return "0.0" if not terms else num(terms[0]) if len(terms) == 1 else (
                     "(+ " + " ".join(num(t) for t in terms) + ")"
                 )  # fmt: skip
-            case E.Mul(a, b):
+            case lang.Mul(a, b):
                 return f"(* {num(a)} {num(b)})"
-            case E.Div(a, divisor):
+            case lang.Div(a, divisor):
                 return f"(/ {num(a)} {real(divisor)})"
-            case E.Abs(a):
+            case lang.Abs(a):
                 e = num(a)
                 return f"(ite (>= {e} 0.0) {e} (- {e}))"
-            case E.Moving(chains):
+            case lang.Moving(chains):
                 steps = [
                     f"(ite (= {_name(a)} {_name(b)}) 0.0 1.0)"
                     for chain in chains
@@ -300,23 +300,23 @@ def condition_text(ir, kind: dict, *, relaxed: bool = False) -> str:
                 return "0.0" if not steps else steps[0] if len(steps) == 1 else (
                     "(+ " + " ".join(steps) + ")"
                 )  # fmt: skip
-        raise E.unknown_node(n)
+        raise lang.unknown_node(n)
 
     ops = {"<": "<", "<=": "<=", "==": "=", "!=": "distinct", ">": ">", ">=": ">="}
 
     def boolean(n) -> str:
         match n:
-            case E.BoolConst(value):
+            case lang.BoolConst(value):
                 return "true" if value else "false"
-            case E.And(values):
+            case lang.And(values):
                 return "true" if not values else "(and " + " ".join(map(boolean, values)) + ")"
-            case E.Or(values):
+            case lang.Or(values):
                 return "false" if not values else "(or " + " ".join(map(boolean, values)) + ")"
-            case E.Not(a):
+            case lang.Not(a):
                 return f"(not {boolean(a)})"
-            case E.Cmp(op, left, right):
+            case lang.Cmp(op, left, right):
                 return f"({ops[op]} {num(left)} {num(right)})"
-        raise E.unknown_node(n)
+        raise lang.unknown_node(n)
 
     return boolean(ir)
 

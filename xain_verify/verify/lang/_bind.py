@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass
 from fractions import Fraction
 
-from . import _ast as A
+from . import _ast as syntax
 from ._ir import (
     FALSE,
     TRUE,
@@ -81,49 +81,49 @@ class _Binder:
         return self.src.error(pos, problem, fix)
 
     # -- entry points
-    def condition(self, node: A.Node):
+    def condition(self, node: syntax.Node):
         v = self.value(node)
         if v.type != _BOOL:
             raise self.err(node, f"a condition must be true or false, not {_type_name(v)}")
         return v.ir
 
-    def action_set(self, node: A.Node) -> frozenset:
+    def action_set(self, node: syntax.Node) -> frozenset:
         v = self.value(node)
         if v.type != _ACTIONS:
             raise self.err(node, f"expected an action set, not {_type_name(v)}")
         return v.ir
 
     # -- values
-    def value(self, node: A.Node) -> _Val:
+    def value(self, node: syntax.Node) -> _Val:
         match node:
-            case A.Num():
+            case syntax.Num():
                 return self.v_Num(node)
-            case A.BoolLit(value=b):
+            case syntax.BoolLit(value=b):
                 return _Val(_BOOL, TRUE if b else FALSE)
-            case A.Name():
+            case syntax.Name():
                 return self.v_Name(node)
-            case A.SetLit():
+            case syntax.SetLit():
                 return self.v_SetLit(node)
-            case A.Unary():
+            case syntax.Unary():
                 return self.v_Unary(node)
-            case A.Binary():
+            case syntax.Binary():
                 return self.v_Binary(node)
-            case A.Logic():
+            case syntax.Logic():
                 return self.v_Logic(node)
-            case A.Not():
+            case syntax.Not():
                 return self.v_Not(node)
-            case A.In():
+            case syntax.In():
                 return self.v_In(node)
-            case A.Cell():
+            case syntax.Cell():
                 return self.v_Cell(node)
-            case A.Call():
+            case syntax.Call():
                 return self.v_Call(node)
         raise TypeError(f"unknown syntax node {node!r}")  # pragma: no cover
 
-    def v_Num(self, node: A.Num) -> _Val:
+    def v_Num(self, node: syntax.Num) -> _Val:
         return self.const(node, node.value, node.integral)
 
-    def const(self, node: A.Node, c: Fraction, integral: bool | None = None) -> _Val:
+    def const(self, node: syntax.Node, c: Fraction, integral: bool | None = None) -> _Val:
         """A constant number, refused when folding made it too large."""
         bits = constant_bits(c)
         if bits > MAX_BITS:
@@ -134,7 +134,7 @@ class _Binder:
             )
         return _Val(_NUM, Const(c), c.denominator == 1 if integral is None else integral, c, bits)
 
-    def number(self, node: A.Node, ir, integral: bool, bits: int) -> _Val:
+    def number(self, node: syntax.Node, ir, integral: bool, bits: int) -> _Val:
         """A non-constant number whose constants together have at most ``bits`` bits."""
         if bits > MAX_BITS:
             raise self.err(
@@ -144,7 +144,7 @@ class _Binder:
             )
         return _Val(_NUM, ir, integral, None, bits)
 
-    def v_Name(self, node: A.Name) -> _Val:
+    def v_Name(self, node: syntax.Name) -> _Val:
         name = node.id
         if name in self.params:
             return self.param(node, self.params[name])
@@ -184,7 +184,7 @@ class _Binder:
             return f"did you mean {close[0]!r}?"
         return "names are features, parameters, moving_cells and actions"
 
-    def param(self, node: A.Node, value) -> _Val:
+    def param(self, node: syntax.Node, value) -> _Val:
         if isinstance(value, bool):
             return _Val(_BOOL, TRUE if value else FALSE)
         if isinstance(value, int):
@@ -197,7 +197,7 @@ class _Binder:
             return _Val("list", tuple(value))
         raise self.err(node, "parameter has an unsupported type")  # pragma: no cover
 
-    def v_SetLit(self, node: A.SetLit) -> _Val:
+    def v_SetLit(self, node: syntax.SetLit) -> _Val:
         out = set()
         for name, pos in node.names:
             try:
@@ -210,13 +210,13 @@ class _Binder:
                 ) from None
         return _Val(_ACTIONS, frozenset(out))
 
-    def v_Unary(self, node: A.Unary) -> _Val:
+    def v_Unary(self, node: syntax.Unary) -> _Val:
         v = self.num(node.operand, "'-'")
         if v.const is not None:
             return self.const(node, -v.const, v.integral)
         return self.number(node, Mul(Const(Fraction(-1)), v.ir), v.integral, v.bits + 2)
 
-    def v_Binary(self, node: A.Binary) -> _Val:
+    def v_Binary(self, node: syntax.Binary) -> _Val:
         op = node.op
         if op in ("<", "<=", ">", ">=", "==", "!="):
             left, right = self.value(node.left), self.value(node.right)
@@ -230,7 +230,7 @@ class _Binder:
         group = ("*", "/") if op in ("*", "/") else ("+", "-", "|", "&")
         spine = []
         n = node
-        while isinstance(n, A.Binary) and n.op in group:
+        while isinstance(n, syntax.Binary) and n.op in group:
             spine.append(n)
             n = n.left
         acc = self.value(n)
@@ -238,7 +238,7 @@ class _Binder:
             acc = self._binary(b, acc, self.value(b.right))
         return acc
 
-    def _binary(self, node: A.Binary, left: _Val, right: _Val) -> _Val:
+    def _binary(self, node: syntax.Binary, left: _Val, right: _Val) -> _Val:
         op = node.op
         if op in ("|", "&") or (op == "-" and left.type == _ACTIONS):
             for side, v in ((node.left, left), (node.right, right)):
@@ -274,13 +274,13 @@ class _Binder:
             return self.const(node, left.const / right.const)
         return self.number(node, Div(left.ir, right.const), False, bits)
 
-    def num(self, node: A.Node, what: str) -> _Val:
+    def num(self, node: syntax.Node, what: str) -> _Val:
         v = self.value(node)
         if v.type != _NUM:
             raise self.err(node, f"{what} needs a number, not {_type_name(v)}")
         return v
 
-    def v_Logic(self, node: A.Logic) -> _Val:
+    def v_Logic(self, node: syntax.Logic) -> _Val:
         vals = []
         for sub in node.values:
             v = self.value(sub)
@@ -289,13 +289,13 @@ class _Binder:
             vals.append(v.ir)
         return _Val(_BOOL, (And if node.op == "and" else Or)(tuple(vals)))
 
-    def v_Not(self, node: A.Not) -> _Val:
+    def v_Not(self, node: syntax.Not) -> _Val:
         v = self.value(node.operand)
         if v.type != _BOOL:
             raise self.err(node.operand, f"'not' needs a condition, not {_type_name(v)}")
         return _Val(_BOOL, Not(v.ir))
 
-    def v_In(self, node: A.In) -> _Val:
+    def v_In(self, node: syntax.In) -> _Val:
         left, right = self.value(node.left), self.value(node.right)
         if right.type != _ACTIONS:
             raise self.err(
@@ -309,7 +309,7 @@ class _Binder:
         ir = Or(tuple(Cmp("==", left.ir, Const(Fraction(a))) for a in sorted(right.ir)))
         return _Val(_BOOL, Not(ir) if node.negated else ir)
 
-    def v_Cell(self, node: A.Cell) -> _Val:
+    def v_Cell(self, node: syntax.Cell) -> _Val:
         if node.grid != self.grid_name:
             if self.grid_name is None:
                 raise self.err(node, f"schema {self.schema.name!r} has no grid")
@@ -334,7 +334,7 @@ class _Binder:
             return _Val(_NUM, Var(grid.index(*cells[0])), True)
         return _Val(_CELLS, cells)
 
-    def indices(self, s: A.Slice, n: int, what: str) -> tuple[list[int], bool]:
+    def indices(self, s: syntax.Slice, n: int, what: str) -> tuple[list[int], bool]:
         """The indices a subscript selects, and whether it is a single plain index."""
         if s.lo is None:
             return list(range(n)), False
@@ -357,16 +357,16 @@ class _Binder:
             raise self.err(s, f"backwards {what} range {a}..{b}", fix="ranges are lo..hi")
         return list(range(a, b + 1)), False
 
-    def _index_value(self, node: A.Node, what: str) -> _Val:
+    def _index_value(self, node: syntax.Node, what: str) -> _Val:
         # `r2` / `c4` as in the schema's cell names (occ[t][r2][c4]), unless a parameter.
-        if isinstance(node, A.Name) and node.id not in self.params:
+        if isinstance(node, syntax.Name) and node.id not in self.params:
             m = re.fullmatch(r"([rc])(\d+)", node.id)
             if m and m.group(1) == what[0]:
                 k = Fraction(int(m.group(2)))
                 return _Val(_NUM, Const(k), True, k)
         return self.value(node)
 
-    def const_int(self, node: A.Node, v: _Val, what: str, n: int) -> int:
+    def const_int(self, node: syntax.Node, v: _Val, what: str, n: int) -> int:
         if v.const is None or v.const.denominator != 1:
             raise self.err(node, f"a {what} index must be a constant integer")
         i = int(v.const)
@@ -382,7 +382,7 @@ class _Binder:
         g = self.grid
         return tuple(tuple(g.index(f, r, c) for f in range(len(g.frames))) for r, c in positions)
 
-    def v_Call(self, node: A.Call) -> _Val:
+    def v_Call(self, node: syntax.Call) -> _Val:
         fn = node.fn
         if fn not in _FUNCTIONS:
             raise self.err(
@@ -449,7 +449,7 @@ class _Binder:
 _FUNCTIONS = {"abs": 1, "count": 1, "any": 1, "all": 1, "none": 1, "moving": 1, "tagged": -1}
 
 
-def bind(node: A.Node, src: Source, schema, params: dict, *, kind: str = "condition"):
+def bind(node: syntax.Node, src: Source, schema, params: dict, *, kind: str = "condition"):
     """Resolve and type-check an AST: a condition (bool IR) or an action set (frozenset)."""
     b = _Binder(src, schema, params)
     return b.condition(node) if kind == "condition" else b.action_set(node)
