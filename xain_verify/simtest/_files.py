@@ -25,7 +25,7 @@ def search_key(policy: str, worlds: str, properties=()) -> bytes:
 
 
 def save_search(result, out, *, policy: str, worlds: str, seed: int) -> dict:
-    """Write ``result`` (a :class:`~xain_verify.simtest.SearchResult`) under ``out``.
+    """Write ``result`` (what :func:`~xain_verify.simtest.search` returns) under ``out``.
 
     Always ``out/report.json``; when a property failed, also ``out/PROPERTY.toml``
     (the shrunk world as a scenario file, re-run with ``xain-verify eval POLICY

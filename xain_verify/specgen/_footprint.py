@@ -2,7 +2,8 @@
 
 Frame: the robot's pose at ``t``, ``x`` along the heading, ``y`` to the left;
 the lidar and the grid are centred on the pose. The footprint is the schema's
-``length_m x width_m`` rectangle centred on the pose (:class:`~xain_verify.model.Robot`).
+``length_m x width_m`` rectangle centred on the pose (the schema's ``[robot]``
+table, :class:`~xain_verify.model._schema.Robot`).
 Action ``(v, w)`` held for ``s`` seconds moves it along the unicycle arc
 ``theta = w s``, ``x = v/w sin(w s)``, ``y = v/w (1 - cos(w s))`` (a line
 when ``w = 0``), exactly as the envs integrate it.
@@ -79,7 +80,7 @@ _FOV_DEG = 120.0
 def beam_angles() -> np.ndarray:
     """The lidar's beam directions (rad, + is to the left), as the envs' lidar casts them.
 
-    Kept equal to :data:`xain_verify.sim.BEAM_ANGLES` by a test: the core
+    Kept equal to :data:`xain_verify.sim.scene.BEAM_ANGLES` by a test: the core
     (spec generation) does not import the simulator.
     """
     return np.deg2rad(-_FOV_DEG + np.arange(_N_BEAMS) * 2 * _FOV_DEG / (_N_BEAMS - 1))
