@@ -12,26 +12,32 @@ figures (:meth:`Table.save`). Evaluating policies on worlds without a table:
 :func:`evaluate_worlds` and :func:`pooled`.
 """
 
-from ._run import evaluate_worlds, evaluation_document, plot_evaluation, pooled, worlds_of
-from ._tables import (
-    EVAL_SEED,
-    WAREHOUSE_EVAL_SEED,
-    Table,
-    blocking_counts,
-    crowdnav_tables,
-    warehouse_table,
+from ._policies import load_policies, table_command, table_files
+from ._run import (
+    evaluate_worlds,
+    evaluation_document,
+    evaluation_header,
+    plot_evaluation,
+    pooled,
+    summary_rows,
+    worlds_of,
 )
+from ._tables import EVAL_SEED, WAREHOUSE_EVAL_SEED, Table, crowdnav_tables, warehouse_table
 
 __all__ = [
     "EVAL_SEED",
     "WAREHOUSE_EVAL_SEED",
     "Table",
-    "blocking_counts",
     "crowdnav_tables",
     "evaluate_worlds",
     "evaluation_document",
+    "evaluation_header",
+    "load_policies",
     "plot_evaluation",
     "pooled",
+    "summary_rows",
+    "table_command",
+    "table_files",
     "warehouse_table",
     "worlds_of",
 ]
