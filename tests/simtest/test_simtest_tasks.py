@@ -5,8 +5,13 @@ from support import REPO, run_cli
 
 from xain_verify import TreePolicy
 from xain_verify.execute import Executor
-from xain_verify.simtest import bound_specs, replay, replay_witnesses, report_witnesses
-from xain_verify.simtest.tasks import replay_summary
+from xain_verify.simtest import (
+    bound_specs,
+    replay,
+    replay_summary,
+    replay_witnesses,
+    report_witnesses,
+)
 
 HANDBUILT = REPO / "trees/examples/handbuilt.json"
 AT_REST = REPO / "tests/data/freezing-at-rest.toml"

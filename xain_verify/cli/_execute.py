@@ -16,7 +16,7 @@ from pathlib import Path
 from .._limits import MAX_JOBS
 from ..exceptions import InputError
 
-__all__ = ["executor_from", "executor_options", "journal_path"]
+__all__ = ["execution", "executor_from", "executor_options", "journal_path"]
 
 
 def executor_options(p, *, resume: bool = True) -> None:
@@ -112,3 +112,11 @@ def journal_path(args, output: Path | None, *, option: str) -> Path | None:
     if output.is_dir() or not output.suffix:
         return output / "batches.jsonl"
     return output.with_name(output.name + ".batches.jsonl")
+
+
+def execution(args, executor, output: Path | None, *, option: str) -> dict:
+    """The keyword arguments a library run takes from the executor options: the executor,
+    the journal next to ``output`` (:func:`journal_path`) and ``--resume``."""
+    return dict(
+        executor=executor, journal=journal_path(args, output, option=option), resume=args.resume
+    )

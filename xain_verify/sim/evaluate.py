@@ -28,7 +28,6 @@ __all__ = [
     "check_policy",
     "eval_result",
     "evaluate",
-    "policy_schema",
     "rollouts",
 ]
 

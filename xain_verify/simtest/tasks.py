@@ -25,7 +25,6 @@ from ._world import World
 __all__ = [
     "REPLAYS_PER_BATCH",
     "WORLDS_PER_BATCH",
-    "replay_summary",
     "replay_witnesses",
     "spec_files",
 ]
@@ -107,28 +106,13 @@ def _conditions(specs: dict, schema) -> dict:
     return _CONDITIONS["value"]
 
 
-def replay_summary(out) -> dict:
-    """What ``replay --all`` prints of a :func:`~xain_verify.simtest.replay`: plain data."""
-    from ._witnesses import replay_failure, reproduced
-
-    ok = bool(reproduced(out))
-    return {
-        "reproduced": ok,
-        "realisable": bool(out["realisable"]),
-        "searched": bool(out["searched"]),
-        "reason": out["reason"],
-        "witness_reason": out.get("witness_reason", ""),
-        "consequence": out.get("consequence", ""),
-        "failure": "" if ok else replay_failure(out),
-    }
-
-
 @task("simtest.replays")
 def replays(shared, *, witnesses, steps, backend, exact) -> list[dict]:
     """:func:`replay_summary` of each ``[spec, leaf, action, witness]`` of the batch."""
     import numpy as np
 
     from ._replay import replay
+    from ._witnesses import replay_summary
 
     tree = shared["tree"]
     conditions = {} if exact else _conditions(shared["specs"], tree.schema)
