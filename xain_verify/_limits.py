@@ -71,4 +71,4 @@ MAX_JOURNAL_BYTES = 4 * 2**30
 #: Episodes of one batch, the unit of work of `xain_verify.execute`.
 MAX_BATCH_EPISODES = 10_000
 #: Worker processes of the local executor (`--jobs`).
-MAX_JOBS = 256
+MAX_JOBS = 64
