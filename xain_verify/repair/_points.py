@@ -119,15 +119,20 @@ def split_points(ir, schema) -> list[tuple[int, float]]:
     return list(dict.fromkeys(out))
 
 
-def _status(prog: Program, lo, hi, *, witnesses: bool = False):
-    """UNSAT/SAT/UNKNOWN per box; case splits (and witnesses) only where needed."""
+def _status(prog: Program, lo, hi, *, witnesses: bool = False, rows=None):
+    """UNSAT/SAT/UNKNOWN per box; case splits (and witnesses) only where needed.
+
+    With ``rows``, the boxes ``lo[rows]``, ``hi[rows]``, read column by column
+    (the program reads only its own features: no copy of whole rows).
+    """
     if witnesses:
-        st, W, _ = prog.decide_split(lo, hi)
+        st, W, _ = prog.decide_split(lo, hi, rows=rows)
         return st, W
-    st = prog.decide(lo, hi)
+    st = prog.decide(lo, hi, rows=rows)
     open_ = np.flatnonzero(st == UNKNOWN)
     if open_.size:
-        st[open_] = prog.decide_split(lo[open_], hi[open_])[0]
+        at = open_ if rows is None else np.asarray(rows)[open_]
+        st[open_] = prog.decide_split(lo, hi, rows=at)[0]
     return st, None
 
 
@@ -159,15 +164,20 @@ def _split_boxes(schema, lo, hi, cuts) -> None:
         left.lo, left.hi, right.lo, right.hi = lo_l[i], hi_l[i], lo_r[i], hi_r[i]
 
 
-def _first_splits(points, lo, hi, schema) -> np.ndarray:
-    """Per box (rows of ``lo``/``hi``): the index of the first of ``points`` that cuts it
-    into two non-empty parts (an integral feature between two integers), or -1."""
-    if not points or lo.shape[0] == 0:
-        return np.full(lo.shape[0], -1, dtype=np.int64)
+def _first_splits(points, lo, hi, schema, rows=None) -> np.ndarray:
+    """Per box (rows of ``lo``/``hi``, or those of ``rows``): the index of the first of
+    ``points`` that cuts it into two non-empty parts (an integral feature between two
+    integers), or -1."""
+    n = lo.shape[0] if rows is None else len(rows)
+    if not points or n == 0:
+        return np.full(n, -1, dtype=np.int64)
     f = np.array([f for f, _ in points], dtype=np.int64)
     t = np.array([t for _, t in points], dtype=np.float64)
     ft = np.floor(t)
-    A, B = lo[:, f], hi[:, f]
+    if rows is None:
+        A, B = lo[:, f], hi[:, f]
+    else:
+        A, B = lo[np.ix_(rows, f)], hi[np.ix_(rows, f)]
     cuts = np.where(
         np.asarray(schema.integral, dtype=bool)[f], (A <= ft) & (ft + 1 <= B), (A <= t) & (t < B)
     )
@@ -200,7 +210,7 @@ def _moving_chains(ir) -> np.ndarray:
     return np.array(list(dict.fromkeys(out)), dtype=np.int64)
 
 
-def _chain_splits(chains: np.ndarray, lo, hi):
+def _chain_splits(chains: np.ndarray, lo, hi, rows=None):
     """Per box (rows of ``lo``/``hi``): a moving term's free cell (its feature, to cut at
     0.5) at a grid position where the box fixes an obstacle, or -1 for none.
 
@@ -212,10 +222,11 @@ def _chain_splits(chains: np.ndarray, lo, hi):
     not split on (there are many, and an empty cell says little). Vectorised
     over the boxes of one batch: per-part Python here dominated large repairs.
     """
-    n = lo.shape[0]
+    n = lo.shape[0] if rows is None else len(rows)
     if chains.size == 0 or n == 0:
         return np.full(n, -1, dtype=np.int64)
-    L, H = lo[:, chains], hi[:, chains]  # (boxes, positions, frames)
+    at = slice(None) if rows is None else np.asarray(rows)[:, None, None]
+    L, H = lo[at, chains], hi[at, chains]  # (boxes, positions, frames)
     free = L < H
     mixed = free.any(2) & ~free.all(2)
     occupied = mixed & ((L == 1) & ~free).any(2)

@@ -144,9 +144,11 @@ class _Table:
         X[:, f] = np.arange(low, high + 1, dtype=np.float32)
         return cls(f, low, lang.evaluate_batch(ir, X).astype(np.int64))
 
-    def status(self, LO, HI) -> np.ndarray:
-        a = LO[:, self.feature].astype(np.int64) - self.low
-        b = HI[:, self.feature].astype(np.int64) - self.low + 1
+    def status(self, LO, HI, rows=None) -> np.ndarray:
+        """Per box (rows of ``LO``/``HI``, or those of ``rows``)."""
+        at = slice(None) if rows is None else rows
+        a = LO[at, self.feature].astype(np.int64) - self.low
+        b = HI[at, self.feature].astype(np.int64) - self.low + 1
         n_true = self.true[b] - self.true[a]
         return np.where(n_true == 0, NO, np.where(n_true == b - a, YES, OPEN))
 
@@ -200,8 +202,12 @@ class _LinearCmp:
             ir.op,
         )
 
-    def status(self, LO, HI) -> np.ndarray:
-        lo, hi = LO[:, self.features], HI[:, self.features]
+    def status(self, LO, HI, rows=None) -> np.ndarray:
+        """Per box (rows of ``LO``/``HI``, or those of ``rows``)."""
+        if rows is None:
+            lo, hi = LO[:, self.features], HI[:, self.features]
+        else:
+            lo, hi = LO[np.ix_(rows, self.features)], HI[np.ix_(rows, self.features)]
         low = lo @ self.pos + hi @ self.neg + self.const  # min of sum(coef * x) + const
         high = hi @ self.pos + lo @ self.neg + self.const
         holds_all, holds_none = {
@@ -453,7 +459,7 @@ class Realizer:
                     self._check_covered(lab, owner, LO, HI, Y, possible, covered)
                 multi = rows[~single]
                 if multi.size:
-                    cut_g = self._cut_guards(LO[multi], HI[multi], guard[multi], possible[multi])
+                    cut_g = self._cut_guards(LO, HI, guard, possible, multi)
                     ok = (cut_g[0] >= 0) & can_cut[multi, None]
                     by_guard = ok.any(1)
                     if by_guard.any():
@@ -532,12 +538,12 @@ class Realizer:
             todo = want[:, s] & ((c == UNK) | (c == OPEN) | ((c == MAY) if exact else False))
             rows = np.flatnonzero(todo & (c != MAY))
             if rows.size:
-                st = _status(yes, LO[rows], HI[rows])[0]
+                st = _status(yes, LO, HI, rows=rows)[0]
                 cond[rows, s] = np.where(st == UNSAT, NO, MAY)
             if exact:
                 rows = np.flatnonzero(todo & (cond[:, s] == MAY))
                 if rows.size:
-                    st = _status(no, LO[rows], HI[rows])[0]
+                    st = _status(no, LO, HI, rows=rows)[0]
                     cond[rows, s] = np.where(st == UNSAT, YES, OPEN)
 
     def _ask_guards(self, guard, LO, HI, want):
@@ -554,14 +560,14 @@ class Realizer:
             if rows.size:
                 table = self.tables.get((s, r))
                 if table is not None:
-                    guard[rows, g] = table.status(LO[rows], HI[rows])
+                    guard[rows, g] = table.status(LO, HI, rows)
                 else:
                     yes, no, _, _ = self.guards[(s, r)]
-                    st = _status(yes, LO[rows], HI[rows])[0]
+                    st = _status(yes, LO, HI, rows=rows)[0]
                     v = np.where(st == UNSAT, NO, OPEN).astype(np.int8)
                     live_rows = rows[v == OPEN]
                     if live_rows.size:
-                        st2 = _status(no, LO[live_rows], HI[live_rows])[0]
+                        st2 = _status(no, LO, HI, rows=live_rows)[0]
                         v[v == OPEN] = np.where(st2 == UNSAT, YES, OPEN)
                     guard[rows, g] = v
             on = live & (guard[:, g] != NO)
@@ -580,37 +586,41 @@ class Realizer:
         for s in range(S):
             rows = np.flatnonzero(want[:, s])
             if rows.size:
-                f, t = self._first_cut(self.cond_points[s], self.cond_chains[s], LO[rows], HI[rows])
+                f, t = self._first_cut(self.cond_points[s], self.cond_chains[s], LO, HI, rows)
                 feats[rows, s], thrs[rows, s] = f, t
         return feats, thrs
 
-    def _cut_guards(self, LO, HI, guard, possible):
-        """Per row and guard key (in order): the first cutting test of an open, possible guard."""
-        n = LO.shape[0]
+    def _cut_guards(self, LO, HI, guard, possible, at):
+        """Per row of ``at`` and guard key (in order): the first cutting test of an open,
+        possible guard."""
+        n = at.size
         G = len(self.gkeys)
         feats = np.full((n, G), -1, dtype=np.int64)
         thrs = np.zeros((n, G), dtype=np.float64)
         for g, (s, r) in enumerate(self.gkeys):
-            if (s, r) not in self.guards:
+            if (s, r) not in self.guards or not self.guards[(s, r)][2] and not (
+                self.split_moving and self.guards[(s, r)][3].size
+            ):
                 continue
-            rows = np.flatnonzero((guard[:, g] == OPEN) & ((possible[:, s] >> r) & 1 == 1))
+            rows = np.flatnonzero((guard[at, g] == OPEN) & ((possible[at, s] >> r) & 1 == 1))
             if rows.size:
                 _, _, points, chains = self.guards[(s, r)]
-                f, t = self._first_cut(points, chains, LO[rows], HI[rows])
+                f, t = self._first_cut(points, chains, LO, HI, at[rows])
                 feats[rows, g], thrs[rows, g] = f, t
         return feats, thrs
 
-    def _first_cut(self, points, chains, lo, hi):
-        first = _first_splits(points, lo, hi, self.schema)
-        f = np.full(lo.shape[0], -1, dtype=np.int64)
-        t = np.zeros(lo.shape[0], dtype=np.float64)
+    def _first_cut(self, points, chains, lo, hi, rows):
+        """The first cutting test of ``points`` (then ``chains``) per box ``rows``."""
+        first = _first_splits(points, lo, hi, self.schema, rows)
+        f = np.full(rows.size, -1, dtype=np.int64)
+        t = np.zeros(rows.size, dtype=np.float64)
         if points:
             pf = np.array([p[0] for p in points], dtype=np.int64)
             pt = np.array([p[1] for p in points], dtype=np.float64)
             hit = first >= 0
             f[hit], t[hit] = pf[first[hit]], pt[first[hit]]
         if self.split_moving:
-            chain = _chain_splits(chains, lo, hi)
+            chain = _chain_splits(chains, lo, hi, rows)
             use = (f < 0) & (chain >= 0)
             f[use], t[use] = chain[use], 0.5
         return f, t
@@ -700,6 +710,7 @@ class Realizer:
         exact batch evaluation per guard): a matrix of rule indices (-1: spec not held)."""
         S = possible.shape[1]
         X32 = _representative(self.schema, LO[rows], HI[rows]).astype(np.float32)
+        X64 = X32.astype(np.float64)
         pick = np.full((rows.size, S), -1, dtype=np.int64)
         last = np.full((rows.size, S), -1, dtype=np.int64)
         for g, (s, r) in enumerate(self.gkeys):
@@ -712,12 +723,11 @@ class Realizer:
             if test.size:
                 # A point box is decided exactly by the interval program; evaluation
                 # (exact rationals, slower) only where it answers UNKNOWN.
-                X = X32[test].astype(np.float64)
                 table = self.tables.get((s, r))
                 if table is not None:
-                    st = np.where(table.status(X, X) == YES, SAT, UNSAT)
+                    st = np.where(table.status(X64, X64, test) == YES, SAT, UNSAT)
                 else:
-                    st = self.guards[(s, r)][0].decide(X, X)
+                    st = self.guards[(s, r)][0].decide(X64, X64, rows=test)
                 value = st == SAT
                 unknown = np.flatnonzero(st == UNKNOWN)
                 if unknown.size:
@@ -726,15 +736,17 @@ class Realizer:
                 holds[test] = value
             pick[on & holds, s] = r
         pick = np.where((pick < 0) & (last >= 0), last, pick)
-        multi = np.array(
-            [[bin(int(m)).count("1") > 1 for m in row] for row in possible[rows].tolist()]
-        ).reshape(rows.size, S)
-        for i, sp in zip(*np.nonzero(multi), strict=True):
-            rule = self.specs[sp].rules[pick[i, sp]]
-            self.notes[int(owner[rows[i]])].add(
-                f"{self.specs[sp].name}: guards decided at the part's known obstacles: "
-                f"rule {rule.index} ({rule.when or 'always'})"
-            )
+        masks = possible[rows]
+        multi = (masks & (masks - 1)) != 0  # more than one rule possible
+        i, sp = np.nonzero(multi)
+        if i.size:
+            seen, _ = _unique_rows(np.column_stack([owner[rows[i]], sp, pick[i, sp]]))
+            for k, sp_, q in seen.tolist():
+                rule = self.specs[sp_].rules[q]
+                self.notes[k].add(
+                    f"{self.specs[sp_].name}: guards decided at the part's known obstacles: "
+                    f"rule {rule.index} ({rule.when or 'always'})"
+                )
         out = np.full((LO.shape[0], S), -1, dtype=np.int64)
         out[rows] = pick
         return out
