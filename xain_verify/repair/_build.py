@@ -111,13 +111,44 @@ def _compatible(p, lo, hi, action) -> np.ndarray:
     return ok
 
 
+def _same_on_box(p, q, lo, hi, own, integral) -> bool:
+    """Whether patches ``p`` and ``q`` give every state of the box ``lo..hi`` (float32
+    bounds, inclusive) the same action, ``KEEP`` read as ``own``."""
+    stack = [(p, q, lo, hi)]
+    while stack:
+        a, b, lo, hi = stack.pop()
+        if isinstance(a, tuple) or isinstance(b, tuple):
+            first = a if isinstance(a, tuple) else b
+            f, t = first[0], first[1]
+            if lo[f] <= t:  # some state goes left (x <= t)
+                h = hi.copy()
+                h[f] = np.floor(t) if integral[f] else t
+                stack.append((a[2] if a is first else a, b[2] if b is first else b, lo, h))
+            if hi[f] > t:  # some state goes right
+                lw = lo.copy()
+                lw[f] = (
+                    np.floor(t) + 1
+                    if integral[f]
+                    else float(np.nextafter(np.float32(t), np.float32(np.inf)))
+                )
+                stack.append((a[3] if a is first else a, b[3] if b is first else b, lw, hi))
+        elif (own if a == KEEP else a) != (own if b == KEEP else b):
+            return False
+    return True
+
+
 def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
     """Where each patch goes: ``{node: (patch, covered flagged leaves)}``.
 
     ``boxes``: the tree's leaf boxes (``tree.leaf_boxes(domain=True)``), used
     to test compatibility; ``leaves``/``patches``: the flagged leaves and theirs.
-    A flagged leaf climbs while its sibling's whole subtree is compatible with its
-    patch; only the subtrees a climb reaches are walked.
+    A flagged leaf climbs while its sibling's whole subtree agrees with its patch
+    (with at most one ``KEEP`` leaf): every leaf there is unflagged and compatible
+    with it, or flagged, not yet covered, and given the same action state by state
+    by this patch as by its own on its box (a leaf whose box decides some of the
+    patch's tests has a shorter patch of the same function). Patches are taken in
+    the order of their first leaf; a leaf covered once is not covered again.
+    Only the subtrees a climb reaches are walked.
     """
     left, right = tree.left.tolist(), tree.right.tolist()
     parent = [-1] * tree.node_count
@@ -126,15 +157,15 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
             parent[a] = parent[b] = i
     box_row = {int(leaf): k for k, leaf in enumerate(boxes.leaves.tolist())}
     action = tree.action
+    integral = np.asarray(tree.schema.integral, dtype=bool)
     patch_of_leaf = dict(zip(leaves, patches, strict=True))
+    covered: set = set()
     out: dict = {}
     groups: dict = {}
     for leaf, p in zip(leaves, patches, strict=True):
         groups.setdefault(p, []).append(leaf)
     for p, members in groups.items():
-        if len(members) < 2 or keep_count(p) > 1:
-            for leaf in members:
-                out[leaf] = (p, [leaf])
+        if keep_count(p) > 1:
             continue
         good: dict[int, bool] = {}
 
@@ -153,8 +184,19 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
                     q = patch_of_leaf.get(leaf)
                     if q is None:
                         plain.append(box_row[leaf])
-                    elif q != p:
+                    elif leaf in covered:
                         ok = False
+                    elif q != p:
+                        r = box_row[leaf]
+                        ok = not boxes.empty[r] and _same_on_box(
+                            p,
+                            q,
+                            boxes.low[r].astype(np.float64),
+                            boxes.high[r].astype(np.float64),
+                            int(action[leaf]),
+                            integral,
+                        )
+                    if not ok:
                         break
                 if ok and plain:
                     rows = np.array(plain, dtype=np.int64)
@@ -165,80 +207,109 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
                 good[node] = ok
             return good[node]
 
-        tops: dict[int, list] = {}
+        tops: dict[int, None] = {}
         for leaf in members:
+            if leaf in covered:
+                continue
             top = leaf
             while parent[top] >= 0:
                 up = parent[top]
                 if not subtree_ok(right[up] if left[up] == top else left[up]):
                     break
                 top = up
-            tops.setdefault(top, []).append(leaf)
-        for top, under in tops.items():
+            tops[top] = None
+        for top in tops:
+            under, stack = [], [top]
+            while stack:
+                i = stack.pop()
+                if left[i] < 0:
+                    if i in patch_of_leaf:
+                        under.append(i)
+                else:
+                    stack += [right[i], left[i]]
             if len(under) >= 2:
-                out[top] = (p, under)
-            else:
-                out[under[0]] = (p, under)
+                out[top] = (p, sorted(under))
+                covered.update(under)
+    for leaf, p in zip(leaves, patches, strict=True):
+        if leaf not in covered:
+            out[leaf] = (p, [leaf])
     return out
 
 
 def build(tree: TreePolicy, placed: dict, *, provenance) -> tuple[TreePolicy, np.ndarray]:
-    """The tree with every placed patch, merged and renumbered; and ``origin`` per node."""
+    """The tree with every placed patch, simplified and renumbered; and ``origin`` per node.
+
+    Two simplifications keep the function (every state's action) unchanged:
+
+    * a test decided by the tests above it (the path already bounds its feature on
+      one side of the threshold: a patch placed above a subtree that tests the same
+      cell) is dropped, its reachable child taking its place;
+    * a test whose two children are leaves with one action becomes that leaf,
+      bottom-up, so a whole subtree of one action is one leaf (the input's own
+      redundant splits included).
+    """
     L, R = tree.left.tolist(), tree.right.tolist()
     F, T, A = tree.feature.tolist(), tree.threshold.tolist(), tree.action.tolist()
     left, right, feature, threshold, action, origin = [], [], [], [], [], []
-
-    def new_node(f, t, a, o) -> int:
-        left.append(-1)
-        right.append(-1)
-        feature.append(f)
-        threshold.append(t)
-        action.append(a)
-        origin.append(o)
-        return len(left) - 1
-
-    # Items: ("old", node, patched?) or ("patch", patch, node the KEEP leaves lead to).
+    # Items: ("old", node, patched?) or ("patch", patch, node the KEEP leaves lead to),
+    # with the path's bounds {feature: (low, high)} (the state has low < x <= high).
     root_slot = [None]
-    stack = [(("old", 0, False), None, 0)]
+    stack = [(("old", 0, False), None, 0, {})]
+    inf = float("inf")
     while stack:
-        item, at, side = stack.pop()
+        item, at, side, bounds = stack.pop()
         if item[0] == "old":
             _, i, patched = item
             if not patched and i in placed:
-                p = placed[i][0]
-                stack.append((("patch", p, i), at, side))
+                stack.append((("patch", placed[i][0], i), at, side, bounds))
                 continue
             if L[i] < 0:
-                k = new_node(-1, 0.0, A[i], i)
+                k = len(left)
+                left.append(-1), right.append(-1), feature.append(-1), threshold.append(0.0)
+                action.append(A[i]), origin.append(i)
             else:
-                k = new_node(F[i], T[i], -1, -1)
-                stack.append((("old", R[i], False), k, 1))
-                stack.append((("old", L[i], False), k, 0))
+                f, t = F[i], T[i]
+                low, high = bounds.get(f, (-inf, inf))
+                if high <= t or low >= t:  # decided by the path
+                    stack.append((("old", L[i] if high <= t else R[i], False), at, side, bounds))
+                    continue
+                k = len(left)
+                left.append(-1), right.append(-1), feature.append(f), threshold.append(t)
+                action.append(-1), origin.append(-1)
+                stack.append((("old", R[i], False), k, 1, {**bounds, f: (t, high)}))
+                stack.append((("old", L[i], False), k, 0, {**bounds, f: (low, t)}))
         else:
             _, p, i = item
             if isinstance(p, tuple):
                 f, t, pl, pr = p
-                k = new_node(int(f), float(t), -1, -1)
-                stack.append((("patch", pr, i), k, 1))
-                stack.append((("patch", pl, i), k, 0))
+                f, t = int(f), float(t)
+                low, high = bounds.get(f, (-inf, inf))
+                if high <= t or low >= t:
+                    stack.append((("patch", pl if high <= t else pr, i), at, side, bounds))
+                    continue
+                k = len(left)
+                left.append(-1), right.append(-1), feature.append(f), threshold.append(t)
+                action.append(-1), origin.append(-1)
+                stack.append((("patch", pr, i), k, 1, {**bounds, f: (t, high)}))
+                stack.append((("patch", pl, i), k, 0, {**bounds, f: (low, t)}))
             elif p == KEEP:
-                stack.append((("old", i, True), at, side))
+                stack.append((("old", i, True), at, side, bounds))
                 continue
             else:
-                k = new_node(-1, 0.0, int(p), -1)
+                k = len(left)
+                left.append(-1), right.append(-1), feature.append(-1), threshold.append(0.0)
+                action.append(int(p)), origin.append(-1)
         if at is None:
             root_slot[0] = k
         elif side == 0:
             left[at] = k
         else:
             right[at] = k
-    # Sibling leaves with one action merge when one of them is new (children come after
-    # their parent in preorder, so one backward pass merges whole chains).
+    # Sibling leaves with one action merge (children come after their parent in
+    # preorder, so one backward pass merges whole subtrees of one action).
     for i in range(len(left) - 1, -1, -1):
         a, b = left[i], right[i]
         if a < 0 or left[a] >= 0 or left[b] >= 0 or action[a] != action[b]:
-            continue
-        if origin[a] >= 0 and origin[b] >= 0:
             continue
         left[i] = right[i] = feature[i] = -1
         threshold[i], action[i], origin[i] = 0.0, action[a], -1
@@ -250,10 +321,11 @@ def build(tree: TreePolicy, placed: dict, *, provenance) -> tuple[TreePolicy, np
         if left[i] >= 0:
             stack += [right[i], left[i]]
     new_id = {old: k for k, old in enumerate(keep)}
+    new_id[-1] = -1
     out = TreePolicy(
         schema=tree.schema,
-        left=[new_id[left[i]] if left[i] >= 0 else -1 for i in keep],
-        right=[new_id[right[i]] if right[i] >= 0 else -1 for i in keep],
+        left=[new_id[left[i]] for i in keep],
+        right=[new_id[right[i]] for i in keep],
         feature=[feature[i] for i in keep],
         threshold=[threshold[i] for i in keep],
         action=[action[i] for i in keep],

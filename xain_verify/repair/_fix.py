@@ -43,6 +43,7 @@ from __future__ import annotations
 import dataclasses
 import gc
 import json
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -428,16 +429,36 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
             )
         )
     patches = [patch_of(r) for r in roots]
-    if max_growth is not None:
-        patches = _fit_growth(tree, order, patches, roots, boxes, realizer, limit)
-    needs_boxes = len(set(patches)) < len(patches)
-    all_boxes = tree.leaf_boxes(domain=True) if needs_boxes else None
-    placed = (
-        place(tree, order, patches, all_boxes)
-        if needs_boxes
-        else {leaf: (p, [leaf]) for leaf, p in zip(order, patches, strict=True)}
-    )
-    predicted = tree.node_count + sum(patch_size(p) - 1 for p, _ in placed.values())
+    all_boxes = tree.leaf_boxes(domain=True) if len(patches) > 1 else None
+
+    def placement(patches):
+        if all_boxes is None:
+            return {leaf: (p, [leaf]) for leaf, p in zip(order, patches, strict=True)}
+        return place(tree, order, patches, all_boxes)
+
+    placed = placement(patches)
+    if max_growth is not None and _predicted(tree, placed) > limit:
+        # Per-leaf costs as placed (a shared patch's nodes over its leaves); a coarse
+        # patch may share less than it did, so the budget tightens by any overshoot.
+        budget = limit - tree.node_count
+        shares = {leaf: len(under) for _, under in placed.values() for leaf in under}
+        costs = [(patch_size(p) - 1) / shares[leaf] for leaf, p in zip(order, patches)]
+        coarse = _Candidates(
+            lambda: Realizer(tree, bound, split_moving=split_moving, find=find, coarse=True)
+        )
+        for _ in range(3):
+            chosen, picks = _fit_growth(
+                tree, order, patches, costs, boxes, realizer, budget, coarse
+            )
+            placed = placement(chosen)
+            over = _predicted(tree, placed) - limit
+            if over <= 0 or not picks:  # fits, or no choice fits the budget
+                break
+            budget -= over
+        if picks:
+            _note_growth(realizer, coarse.realizer, picks)
+        patches = chosen
+    predicted = _predicted(tree, placed)
     if predicted > limit:
         what = f"{MAX_NODES} nodes" if limit == MAX_NODES else f"{limit} nodes (max_growth)"
         raise _Stop(
@@ -495,6 +516,26 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
     return new, origin, records
 
 
+def _predicted(tree, placed) -> int:
+    """The node count of the tree with ``placed`` (before merges: an upper bound)."""
+    return tree.node_count + sum(patch_size(p) - 1 for p, _ in placed.values())
+
+
+class _Candidates:
+    """The coarse realisation of a round's flagged leaves, made once when first asked."""
+
+    def __init__(self, make) -> None:
+        self.make, self.realizer, self.patches = make, None, None
+
+    def get(self, order, flagged, boxes):
+        if self.realizer is None:
+            self.realizer = self.make()
+            roots = self.realizer.run(order, flagged, boxes.lo, boxes.hi)
+            failed = {f.owner for f in self.realizer.failures}
+            self.patches = [None if k in failed else patch_of(r) for k, r in enumerate(roots)]
+        return self.realizer, self.patches
+
+
 def _as_json(p, old: int, schema):
     """A patch as the change log's JSON (``KEEP`` shown as the leaf's own action), in the
     form :func:`~xain_verify.model.subtree_to_json` writes (patch thresholds are float32)."""
@@ -514,20 +555,21 @@ def _as_json(p, old: int, schema):
     return walk(p)
 
 
-def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
-    """With ``max_growth``: relabel whole the fewest leaves so the round fits ``limit``.
+def _fit_growth(tree, order, patches, costs, boxes, realizer, budget, candidates):
+    """With ``max_growth``: coarsen the fewest leaves so the round's patches fit ``budget``.
 
-    Each flagged leaf may keep its exact patch (cost: its added nodes) or,
-    where one action is allowed by every spec that may hold anywhere on the
-    leaf's box, be relabelled with it (cost 0; behaviour outside the violating
-    region changes, so it is recorded as decided over the box). z3's Optimize
-    minimises the number of relabelled leaves under the node budget.
+    Each flagged leaf has up to three candidates: its exact patch (``costs``:
+    its added nodes as placed; behaviour-minimal), its *coarse* patch (the
+    realiser with ``coarse=True``: cut only where no action suits a whole part
+    or the rules' choice depends on a guard, so states of the leaf outside the
+    violating region may change action) and, where one action is allowed by
+    every spec that may hold anywhere on the leaf's box, the whole leaf
+    relabelled with it (cost 0). z3's Optimize minimises the number of leaves
+    not given their exact patch, then the number relabelled whole, under the
+    node budget; every such leaf's change record says so (``decided_over_box``).
     """
-    budget = limit - tree.node_count
-    costs = [patch_size(p) - 1 for p in patches]
-    if sum(costs) <= budget:
-        return patches
     schema = tree.schema
+    coarse, small = candidates.get(order, realizer.flagged, boxes)
     whole = []
     for k, leaf in enumerate(order):
         lo, hi = boxes.lo[k][None], boxes.hi[k][None]
@@ -544,23 +586,48 @@ def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
     import z3
 
     opt = z3.Optimize()
-    pick = [z3.Bool(f"whole{k}") for k in range(len(order))]
-    for k, w in enumerate(whole):
-        if w is None or costs[k] == 0:
-            opt.add(z3.Not(pick[k]))
-    opt.add(z3.Sum([z3.If(pick[k], 0, costs[k]) for k in range(len(order))]) <= budget)
-    opt.minimize(z3.Sum([z3.If(p, 1, 0) for p in pick]))
-    if opt.check() != z3.sat:
-        return patches  # the caller reports "would exceed"
-    model = opt.model()
-    out = list(patches)
+    cost, changed, relabelled = [], [], []
     for k in range(len(order)):
-        if z3.is_true(model.eval(pick[k], model_completion=True)):
-            out[k] = whole[k]
+        c_k, w_k = z3.Bool(f"coarse{k}"), z3.Bool(f"whole{k}")
+        exact = math.ceil(costs[k] * 1000)  # integral milli-nodes
+        small_cost = None if small[k] is None else (patch_size(small[k]) - 1) * 1000
+        if small_cost is None or small_cost >= exact:
+            opt.add(z3.Not(c_k))
+            small_cost = exact
+        if whole[k] is None or exact == 0:
+            opt.add(z3.Not(w_k))
+        opt.add(z3.Not(z3.And(c_k, w_k)))
+        cost.append(z3.If(w_k, 0, z3.If(c_k, small_cost, exact)))
+        changed.append(z3.If(z3.Or(c_k, w_k), 1, 0))
+        relabelled.append(z3.If(w_k, 1, 0))
+    budget *= 1000
+    opt.add(z3.Sum(cost) <= budget)
+    opt.minimize(z3.Sum(changed))
+    opt.minimize(z3.Sum(relabelled))
+    if opt.check() != z3.sat:
+        return patches, {}  # the caller reports "would exceed"
+    model = opt.model()
+    out, picks = list(patches), {}
+    for k in range(len(order)):
+        if z3.is_true(model.eval(z3.Bool(f"whole{k}"), model_completion=True)):
+            out[k], picks[k] = whole[k], "whole"
+        elif z3.is_true(model.eval(z3.Bool(f"coarse{k}"), model_completion=True)):
+            out[k], picks[k] = small[k], "coarse"
+    return out, picks
+
+
+def _note_growth(realizer, coarse, picks) -> None:
+    """The change records of the leaves :func:`_fit_growth` did not give their exact patch."""
+    for k, how in picks.items():
+        if how == "whole":
             realizer.notes[k].add(
                 "max_growth: the whole leaf relabelled with an action every spec allows on it"
             )
-    return out
+        else:
+            realizer.used[k] = coarse.used[k]
+            realizer.notes[k] = coarse.notes[k] | {
+                "max_growth: cut only where the specs or rules need it (coarse patch)"
+            }
 
 
 def _summary(before: TreePolicy, after: TreePolicy, changes: list) -> dict:

@@ -95,10 +95,7 @@ class Rules:
         action there is free, and a test on ``goal_dist > 0.3`` would only
         grow the tree.
         """
-        c = self.bound.condition
-        if self.spec._assume is not None and isinstance(c, lang.And) and len(c.values) == 2:
-            return c.values[0], c.values[1]
-        return lang.TRUE, c
+        return self.bound.assume, self.bound.core
 
     @property
     def forbidden(self) -> frozenset:
@@ -285,10 +282,17 @@ class Realizer:
     find : callable
         ``find(ir, lo, hi) -> (status, state)``: an exact search for a state of
         the box satisfying ``ir`` (intervals, then z3).
+    coarse : bool, default=False
+        Cut only where no action suits a whole part (step 2) or the rules' choice
+        depends on a guard (step 3), never for behaviour (step 1): a flagging
+        spec's open condition is taken to hold on the whole part. Fewer tests;
+        states of the leaf outside the violating region may change action
+        (``max_growth``'s smaller candidate, recorded per part).
     """
 
-    def __init__(self, tree, specs: list[Rules], *, split_moving: bool, find) -> None:
+    def __init__(self, tree, specs: list[Rules], *, split_moving: bool, find, coarse=False) -> None:
         self.tree, self.specs, self.split_moving, self.find = tree, specs, split_moving, find
+        self.coarse = coarse
         sc = self.schema = tree.schema
         self.n_actions = sc.n_actions
         acts = sc.actions
@@ -399,25 +403,32 @@ class Realizer:
                 self.node_action[ids[i]] = KEEP
             done |= keep
             need = ~done & ~yesF.any(1)
-            cut_c = self._cut_conditions(LO, HI, openF & need[:, None])
-            has_cut = cut_c[0] >= 0  # (n, S)
-            undecidable = openF & need[:, None] & (~has_cut | ~can_cut[:, None])
-            split_b = need & ~undecidable.any(1)
-            if split_b.any():
-                rows = np.flatnonzero(split_b)
-                first = np.argmax(openF[rows], axis=1)
-                self._take_cut(cutting, rows, cut_c[0][rows, first], cut_c[1][rows, first])
+            if self.coarse:
+                # Not cut for behaviour: the condition is taken to hold on the part, and
+                # asked again (not inherited) in the parts a later cut makes.
+                undecidable = openF & need[:, None]
+            else:
+                cut_c = self._cut_conditions(LO, HI, openF & need[:, None])
+                has_cut = cut_c[0] >= 0  # (n, S)
+                undecidable = openF & need[:, None] & (~has_cut | ~can_cut[:, None])
+                split_b = need & ~undecidable.any(1)
+                if split_b.any():
+                    rows = np.flatnonzero(split_b)
+                    first = np.argmax(openF[rows], axis=1)
+                    self._take_cut(cutting, rows, cut_c[0][rows, first], cut_c[1][rows, first])
             take = need & undecidable.any(1)
             Y = yesF.copy()
             if take.any():
                 Y[take] = undecidable[take]
-                cond[take] = np.where(undecidable[take], YES, cond[take])
+                if not self.coarse:
+                    cond[take] = np.where(undecidable[take], YES, cond[take])
                 take_rows = np.flatnonzero(take)
-                for i, sp in zip(*np.nonzero(undecidable[take]), strict=True):
-                    k = int(owner[take_rows[i]])
-                    what = " ".join(self.specs[sp].spec._condition[1].text.split())
+                i, sp = np.nonzero(undecidable[take])
+                pairs, _ = _unique_rows(np.column_stack([owner[take_rows[i]], sp]))
+                for k, sp_ in pairs.tolist():
+                    what = " ".join(self.specs[sp_].spec.text["condition"].split())
                     self.notes[k].add(
-                        f"{self.specs[sp].name}: condition {what!r} taken to hold on the whole part"
+                        f"{self.specs[sp_].name}: condition {what!r} taken to hold on the whole part"
                     )
             changing = ~done & Y.any(1)
             # 2. Allowed actions: may each spec hold?

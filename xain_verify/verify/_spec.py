@@ -129,24 +129,41 @@ class Spec:
         if clash:
             raise InputError(f"parameter {clash[0]!r} has the name of a feature", path=self.path)
         node, src = self._condition
-        condition = lang.bind(node, src, schema, self.parameters, kind="condition")
+        core = condition = lang.bind(node, src, schema, self.parameters, kind="condition")
+        assume = lang.TRUE
         if self._assume is not None:
             node, src = self._assume
             assume = lang.bind(node, src, schema, self.parameters, kind="condition")
             condition = lang.And((assume, condition))
         node, src = self._forbidden
         forbidden = lang.bind(node, src, schema, self.parameters, kind="actions")
-        return BoundSpec(spec=self, schema=schema, condition=condition, forbidden=forbidden)
+        return BoundSpec(
+            spec=self,
+            schema=schema,
+            condition=condition,
+            forbidden=forbidden,
+            assume=assume,
+            core=core,
+        )
 
 
 @dataclass(frozen=True)
 class BoundSpec:
-    """A spec bound to a schema: the condition as IR and the forbidden action indices."""
+    """A spec bound to a schema: the condition as IR and the forbidden action indices.
+
+    ``condition`` is ``assume and core`` (just ``core`` without an ``assume``):
+    the two parts are kept apart for what needs them (repair cuts a leaf only on
+    ``core``; outside ``assume`` no state occurs)."""
 
     spec: Spec
     schema: object
     condition: object
     forbidden: frozenset
+    #: The ``assume`` (domain constraint) alone, ``lang.TRUE`` when the file has none.
+    assume: object = lang.TRUE
+    #: The condition proper, without ``assume``: ``condition`` is their conjunction.
+    #: A repair cuts only on it (no state outside the domain occurs).
+    core: object = None
 
     @property
     def name(self) -> str:

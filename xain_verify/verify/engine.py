@@ -17,6 +17,9 @@ verify's private modules. Everything it may use is here, and only here:
     The specs (with parameters) ``check`` would check a tree against.
 :class:`Spec`, :func:`bind_repair`
     A loaded spec and its bound, type-checked ``[repair]`` rules.
+    ``Spec.bind(schema)`` gives the bound spec: its ``condition`` and, kept
+    apart, its two parts ``assume`` (the domain constraint, ``lang.TRUE`` if
+    none) and ``core``; ``Spec.text`` the source text of each.
 :func:`domain_bounds`, :func:`find_state`
     The domain every query ranges over; an exact search (intervals, then z3)
     for a state of a box where a condition holds: a repair's witnesses of a
