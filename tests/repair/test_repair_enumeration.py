@@ -41,14 +41,19 @@ from xain_verify.verify.engine import bind_repair
 _SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
-def _check_fixed(tree, drawn, tmp_path, *, split_moving=False):
+def _check_fixed(tree, drawn, tmp_path, *, split_moving=False, max_growth=None):
     spec_objs = [_write(tmp_path, k, *s) for k, s in enumerate(drawn)]
     bound = [s.bind(SCHEMA) for s in spec_objs]
     before = check([tree], spec_objs).trees[0]
     # A vacuous spec (no state satisfies its condition) certifies nothing: fix refuses it.
     assume(all(r.non_vacuous is not False for r in before.results))
     flagged = {leaf for r in before.results for leaf in r.violating_leaves}
-    result = fix(tree, spec_objs, split_moving=split_moving)
+    result = fix(tree, spec_objs, split_moving=split_moving, max_growth=max_growth)
+    if max_growth is not None and result.conflict is not None:
+        if result.conflict.kind == "too large":
+            return result
+    if max_growth is not None and result.exit_code == ExitCode.OK:
+        assert result.tree.node_count <= max_growth * tree.node_count
     if len(drawn) == 1 and result.rounds == 1:
         # A violating state no guard covers is exit 1 with such a state (never a rule used
         # where its guard is false).
@@ -129,6 +134,13 @@ def test_fix_two_specs_against_enumeration(tmp_path, tree, drawn):
 def test_fix_split_moving_against_enumeration(tmp_path, tree, drawn):
     # Stillness split on the known obstacles' frames: the same three guarantees.
     _check_fixed(tree, drawn, tmp_path, split_moving=True)
+
+
+@settings(max_examples=15, **_SETTINGS)
+@given(tree=trees(), drawn=specs(n_max=2))
+def test_fix_max_growth_against_enumeration(tmp_path, tree, drawn):
+    # Coarse and whole-leaf patches: still every spec, unflagged leaves unchanged, rules kept.
+    _check_fixed(tree, drawn, tmp_path, max_growth=1.3)
 
 
 @pytest.mark.slow

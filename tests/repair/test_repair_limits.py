@@ -7,6 +7,7 @@ from support import REPO, run_cli
 
 from xain_verify import TreePolicy
 from xain_verify.repair import _fix, fix
+from xain_verify.verify import check
 
 HANDBUILT = REPO / "trees/examples/handbuilt.json"
 MVIPER = REPO / "trees/crowdnav/mviper.json"
@@ -76,9 +77,9 @@ def test_no_fixed_point_names_the_leaves_and_a_witness():
     assert np.isfinite(c.witness).all()
 
 
-def test_max_growth_relabels_whole_leaves_chosen_by_optimize():
-    # Exact, leaf 18's patch adds 6 nodes; with at most 1.1 x 19 nodes, z3's Optimize
-    # relabels it whole with an action every spec allows on its box: still certified.
+def test_max_growth_relabels_whole_leaves_fewest_first():
+    # Exact, leaf 18's patch adds 6 nodes; with at most 1.1 x 19 nodes it is relabelled
+    # whole with an action every spec allows on its box: still certified.
     tree = TreePolicy.load(HANDBUILT)
     result = fix(tree, max_growth=1.1)
     assert int(result.exit_code) == 0 and result.tree.node_count <= 20
@@ -86,3 +87,26 @@ def test_max_growth_relabels_whole_leaves_chosen_by_optimize():
     assert change["how"] == "whole leaf" and change["nodes_added"] == 0
     assert any("max_growth" in n for n in change["decided_over_box"])
     assert fix(tree).tree.node_count > 20  # the exact repair would not fit
+
+
+def test_max_growth_coarsens_the_fewest_leaves_of_mviper_and_keeps_the_rest():
+    tree = TreePolicy.load(MVIPER)
+    exact = fix(tree)
+    result = fix(tree, max_growth=2.5)
+    assert int(result.exit_code) == 0 and result.tree.node_count <= 2.5 * 999
+    assert check(result.tree).exit_code == 0
+    marked = [c for c in result.changes if any("max_growth" in n for n in c["decided_over_box"])]
+    assert 0 < len(marked) < len(result.changes)
+    # Leaves no spec flagged keep their action, state by state (samples of their boxes).
+    flagged = {c["leaf"] for c in result.changes}
+    rng = np.random.default_rng(0)
+    boxes = tree.leaf_boxes(domain=True)
+    for leaf, lo, hi, empty in zip(boxes.leaves, boxes.low, boxes.high, boxes.empty, strict=True):
+        if leaf in flagged or empty:
+            continue
+        x = rng.uniform(lo, hi, size=(20, lo.size)).astype(np.float32)
+        x = np.where(tree.schema.integral, np.round(x), x).astype(np.float32)
+        x = np.clip(x, lo, hi)
+        keep = tree.apply(x) == leaf
+        assert (result.tree.predict(x[keep]) == tree.action[leaf]).all()
+    assert exact.tree.node_count > result.tree.node_count

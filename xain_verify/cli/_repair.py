@@ -49,9 +49,9 @@ def register(sub) -> None:
         type=float_option(low=1),
         default=None,
         metavar="F",
-        help="at most F times the input's nodes: leaves whose exact patch does not fit are "
-        "relabelled whole where one action suits every spec on them (z3 Optimize, fewest "
-        "such leaves); still too large exits 1",
+        help="at most F times the input's nodes: z3's Optimize gives the fewest leaves a "
+        "coarse patch (cut only where the specs or rules need it) or one action for the "
+        "whole leaf, recorded per leaf; still too large exits 1",
     )
     p.add_argument(
         "--split-moving",
@@ -128,45 +128,22 @@ def _oscillation_scenarios(args) -> list:
             if given:
                 raise InputError(f"{option} needs --oscillation", fix="add --oscillation")
         return []
-    from ..sim import load_scenario
+    from ..repair import observation_worlds
 
-    if not args.scenario:
-        raise InputError("--oscillation needs a --scenario", fix="e.g. --scenario stage5")
-    from ..sim.metrics import DITHER_MIN_REVERSALS, OSCILLATION_WINDOW
-
-    # The shortest history a flagged pattern fits in: five steps, or a dither's turns.
-    shortest = OSCILLATION_WINDOW if args.detector != "dither" else DITHER_MIN_REVERSALS + 1
-    if args.window < shortest:
-        raise InputError(
-            f"--window {args.window} is too short for the {args.detector} detector",
-            fix=f"use --window {shortest} or more",
-        )
-    out = []
-    for name in args.scenario:
-        s = load_scenario(name)
-        if s.heldout:
-            raise InputError(
-                f"--scenario {name}: a held-out world",
-                fix="observe the tree on training worlds (stage1..stage5) so the held-out "
-                "suite stays unseen",
-            )
-        out.append(s)
-    return out
+    return observation_worlds(args.scenario, window=args.window, detector=args.detector)
 
 
 def _fix(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..repair import fix, fix_oscillation
+    from ..repair import compare, fix, fix_document, fix_oscillation
     from ..verify import ParameterError, certificate, write_json
 
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input (the tree, a spec file), never
     # each other.
     inputs = [args.tree, *_spec_files(args)]
-    for option in ("-o", "--certificate", "--report"):
-        path = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}[
-            option
-        ]
+    outputs = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}
+    for option, path in outputs.items():
         if path is not None:
             check_output_path(path, inputs=inputs, option=option)
             inputs.append(path)
@@ -177,48 +154,26 @@ def _fix(args) -> ExitCode:
         from ..sim import load_scenario
 
         scenarios = [load_scenario(s) for s in args.eval]
+    common = dict(
+        specs=args.spec, params=params, timeout=args.timeout, split_moving=args.split_moving
+    )
     try:
         if args.oscillation:
-            result = fix_oscillation(
-                tree,
-                scenarios=observe,
-                episodes=args.episodes,
-                window=args.window,
-                z=args.z,
-                seed=args.seed,
-                detector=args.detector,
-                specs=args.spec,
-                params=params,
-                timeout=args.timeout,
-                split_moving=args.split_moving,
-            )
+            o = dict(episodes=args.episodes, window=args.window, z=args.z, seed=args.seed)
+            result = fix_oscillation(tree, scenarios=observe, detector=args.detector, **o, **common)
         else:
-            result = fix(
-                tree,
-                args.spec,
-                params=params,
-                timeout=args.timeout,
-                split_moving=args.split_moving,
-                max_growth=args.max_growth,
-            )
+            result = fix(tree, max_growth=args.max_growth, **common)
     except ParameterError as exc:
         raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
 
-    doc = _result_dict(result, args)
-    evals = []
+    doc = fix_document(result, tree=str(args.tree), output=str(args.output))
     if result.exit_code == ExitCode.OK:
         result.tree.save(args.output)
         if args.certificate is not None:
-            atomic_write_text(
-                args.certificate, json.dumps(certificate(result.report), indent=1) + "\n"
-            )
-        if scenarios:
-            from ..repair import compare
-
-            evals = compare(
-                result.original, result.tree, scenarios, episodes=args.episodes, seed=args.seed
-            )
-        doc["eval"] = evals
+            cert = json.dumps(certificate(result.report), indent=1)
+            atomic_write_text(args.certificate, cert + "\n")
+        runs = dict(episodes=args.episodes, seed=args.seed)
+        doc["eval"] = compare(result.original, result.tree, scenarios, **runs) if scenarios else []
     if args.report is not None:
         write_json(result.report, args.report)
     if args.format == "json":
@@ -228,48 +183,8 @@ def _fix(args) -> ExitCode:
     return result.exit_code
 
 
-def _result_dict(result, args) -> dict:
-    tr = result.report.trees[0]
-    doc = {
-        "tree": str(args.tree),
-        "output": str(args.output) if result.exit_code == ExitCode.OK else None,
-        "exit_code": int(result.exit_code),
-        "verdict": "certified" if result.exit_code == ExitCode.OK else tr.verdict,
-        "rounds": result.rounds,
-        "time_s": result.time_s,
-        "parent_hash": result.original.content_hash,
-        "content_hash": result.tree.content_hash,
-        "summary": {**result.summary, "line": result.summary_line},
-        "specs": [r.name for r in tr.results],
-        "changes": result.changes,
-        "check": result.report.to_dict(),
-    }
-    if getattr(result, "oscillation", None) is not None:
-        doc["oscillation"] = result.oscillation
-    if result.conflict is not None:
-        c = result.conflict
-        doc["conflict"] = {
-            "kind": c.kind,
-            "reason": c.reason,
-            "leaf": c.leaf,
-            "specs": list(c.specs),
-            "forbidders": c.forbidders,
-            "leaves": list(c.leaves),
-            "witness": None if c.witness is None else c.witness.tolist(),
-            "nonzero": None if c.witness is None else _nonzero(result.tree.schema, c.witness),
-        }
-    return doc
-
-
-def _nonzero(schema, x) -> dict:
-    grid = schema.grid.offset if schema.grid is not None else schema.n_features
-    names = schema.feature_names
-    return {
-        names[i]: float(v) for i, v in enumerate(x.tolist()) if i < grid or (v != 0 and i >= grid)
-    }
-
-
 def _text(result, args, doc) -> str:
+    from ..repair import changes_by_spec, patch_actions
     from ..sim.metrics import format_table
 
     tr = result.report.trees[0]
@@ -293,20 +208,15 @@ def _text(result, args, doc) -> str:
             f"in {o['episodes']} episodes x {', '.join(o['scenarios'])} ({o['steps']} steps); "
             f"{len(o['skipped'])} left alone (why: --format json)"
         )
-    by_spec: dict[str, list] = {}
-    for c in result.changes:
-        for spec in c["specs"]:
-            by_spec.setdefault(spec, []).append(c)
-    for spec, cs in sorted(by_spec.items()):
-        how = {k: sum(c["how"] == k for c in cs) for k in ("split", "shared", "whole leaf")}
-        approx = sum(any(a.startswith(f"{spec}:") for a in c["decided_over_box"]) for c in cs)
+    for spec, n in changes_by_spec(result.changes).items():
         lines.append(
-            f"  {spec}: {len(cs)} leaves rewritten ({how['split']} split, {how['shared']} "
-            f"sharing a patch, {how['whole leaf']} whole leaf; {approx} partly decided over "
-            "the box)"
+            f"  {spec}: {n['leaves']} leaves rewritten ({n['split']} split, {n['shared']} "
+            f"sharing a patch, {n['whole leaf']} whole leaf; {n['decided']} partly decided "
+            "over the box)"
         )
     for c in result.changes[: args.show]:
-        new = c["new"] if isinstance(c["new"], str) else f"subtree ({_actions(c['new'])})"
+        new = c["new"]
+        new = new if isinstance(new, str) else f"subtree ({', '.join(patch_actions(new))})"
         lines.append(f"    leaf {c['leaf']} [{', '.join(c['rules'])}]: {c['old_action']} -> {new}")
         for a in c["decided_over_box"]:
             lines.append(f"      decided over the box: {a}")
@@ -322,12 +232,11 @@ def _text(result, args, doc) -> str:
             shown = ", ".join(f"{k}={v:g}" for k, v in c["nonzero"].items())
             lines.append(f"  witness (non-grid features and occupied cells): {shown}")
     elif result.exit_code != ExitCode.OK:
-        for r in tr.results:
-            if r.violations or r.undecided:
-                lines.append(
-                    f"  {r.name}: {len(r.violations)} violating, {len(r.undecided)} undecided "
-                    "leaves remain"
-                )
+        lines += [
+            f"  {r.name}: {len(r.violations)} violating, {len(r.undecided)} undecided leaves remain"
+            for r in tr.results
+            if r.violations or r.undecided
+        ]
     for e in doc.get("eval", []):
         held = " (held out)" if e["heldout"] else ""
         lines.append(
@@ -338,18 +247,3 @@ def _text(result, args, doc) -> str:
         for w in e["worse"]:
             lines.append(f"WORSE after repair on {e['scenario']}: {w}")
     return "\n".join(lines) + "\n"
-
-
-def _actions(sub) -> str:
-    out: list[str] = []
-
-    def walk(n):
-        if isinstance(n, str):
-            if n not in out:
-                out.append(n)
-        else:
-            walk(n["left"])
-            walk(n["right"])
-
-    walk(sub)
-    return ", ".join(out)

@@ -17,12 +17,14 @@ the set of specs, not their order), re-verifies every spec, iterates to a
 fixed point and records every change in the output tree's provenance. See
 :mod:`xain_verify.repair._fix`, :mod:`._realize` (the choice and its
 tie-break) and :mod:`._build` (small trees). :func:`compare` runs the tree
-before and after on the same seeds. :func:`fix_oscillation` is the paper's
+before and after on the same seeds; :func:`fix_document` is the outcome as
+``fix --format json`` prints it. :func:`fix_oscillation` is the paper's
 oscillation fix (Algorithms 3 and 4), re-verified the same way; see
 :mod:`xain_verify.repair._oscillation`.
 """
 
 from ._compare import compare
+from ._document import changes_by_spec, fix_document, patch_actions
 from ._fix import MAX_ROUNDS, Conflict, FixResult, fix
 from ._oscillation import (
     OscillationFixResult,
@@ -30,6 +32,7 @@ from ._oscillation import (
     alleviate_oscillation,
     best_split,
     fix_oscillation,
+    observation_worlds,
     slow_variant,
 )
 from ._points import MAX_ATOM_CELLS, split_points
@@ -45,9 +48,13 @@ __all__ = [
     "OscillationPlan",
     "alleviate_oscillation",
     "best_split",
+    "changes_by_spec",
     "compare",
     "fix",
+    "fix_document",
     "fix_oscillation",
+    "observation_worlds",
+    "patch_actions",
     "slow_variant",
     "split_points",
 ]

@@ -43,7 +43,6 @@ from __future__ import annotations
 import dataclasses
 import gc
 import json
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -442,7 +441,7 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
         # patch may share less than it did, so the budget tightens by any overshoot.
         budget = limit - tree.node_count
         shares = {leaf: len(under) for _, under in placed.values() for leaf in under}
-        costs = [(patch_size(p) - 1) / shares[leaf] for leaf, p in zip(order, patches)]
+        costs = [(patch_size(p) - 1) / shares[leaf] for leaf, p in zip(order, patches, strict=True)]
         coarse = _Candidates(
             lambda: Realizer(tree, bound, split_moving=split_moving, find=find, coarse=True)
         )
@@ -564,12 +563,15 @@ def _fit_growth(tree, order, patches, costs, boxes, realizer, budget, candidates
     or the rules' choice depends on a guard, so states of the leaf outside the
     violating region may change action) and, where one action is allowed by
     every spec that may hold anywhere on the leaf's box, the whole leaf
-    relabelled with it (cost 0). z3's Optimize minimises the number of leaves
-    not given their exact patch, then the number relabelled whole, under the
-    node budget; every such leaf's change record says so (``decided_over_box``).
+    relabelled with it (cost 0). The choice minimises the number of leaves not
+    given their exact patch (exactly: a budget on a sum with the count as
+    objective is met by the largest savings first; z3's Optimize took minutes
+    on 300 leaves), then prefers coarse to whole; every such leaf's change
+    record says so (``decided_over_box``). Returns the patches and
+    ``{leaf index: "coarse" or "whole"}``.
     """
     schema = tree.schema
-    coarse, small = candidates.get(order, realizer.flagged, boxes)
+    _, small = candidates.get(order, realizer.flagged, boxes)
     whole = []
     for k, leaf in enumerate(order):
         lo, hi = boxes.lo[k][None], boxes.hi[k][None]
@@ -583,36 +585,40 @@ def _fit_growth(tree, order, patches, costs, boxes, realizer, budget, candidates
             if not allowed
             else min(allowed, key=lambda a: (realizer.dist[int(tree.action[leaf])][a], a))
         )
-    import z3
-
-    opt = z3.Optimize()
-    cost, changed, relabelled = [], [], []
+    # Savings per leaf and candidate; the fewest leaves whose savings reach the
+    # overshoot are the largest savings first (any k leaves save at most the k
+    # largest), so this greedy order is exact for the count. Ties: the leaf's
+    # position. Then a whole-leaf pick turns coarse where the budget still holds
+    # (coarse keeps the rules' choice), largest coarse saving first.
+    need = sum(costs) - budget
+    options = []
     for k in range(len(order)):
-        c_k, w_k = z3.Bool(f"coarse{k}"), z3.Bool(f"whole{k}")
-        exact = math.ceil(costs[k] * 1000)  # integral milli-nodes
-        small_cost = None if small[k] is None else (patch_size(small[k]) - 1) * 1000
-        if small_cost is None or small_cost >= exact:
-            opt.add(z3.Not(c_k))
-            small_cost = exact
-        if whole[k] is None or exact == 0:
-            opt.add(z3.Not(w_k))
-        opt.add(z3.Not(z3.And(c_k, w_k)))
-        cost.append(z3.If(w_k, 0, z3.If(c_k, small_cost, exact)))
-        changed.append(z3.If(z3.Or(c_k, w_k), 1, 0))
-        relabelled.append(z3.If(w_k, 1, 0))
-    budget *= 1000
-    opt.add(z3.Sum(cost) <= budget)
-    opt.minimize(z3.Sum(changed))
-    opt.minimize(z3.Sum(relabelled))
-    if opt.check() != z3.sat:
+        coarse_save = 0.0 if small[k] is None else costs[k] - (patch_size(small[k]) - 1)
+        whole_save = costs[k] if whole[k] is not None else 0.0
+        best = max(coarse_save, whole_save)
+        if best > 0:
+            options.append((-best, k, coarse_save, whole_save))
+    options.sort()
+    picks: dict = {}
+    saved = 0.0
+    for neg, k, coarse_save, whole_save in options:
+        if saved >= need:
+            break
+        picks[k] = "coarse" if coarse_save >= whole_save else "whole"
+        saved -= neg
+    if saved < need:
         return patches, {}  # the caller reports "would exceed"
-    model = opt.model()
-    out, picks = list(patches), {}
-    for k in range(len(order)):
-        if z3.is_true(model.eval(z3.Bool(f"whole{k}"), model_completion=True)):
-            out[k], picks[k] = whole[k], "whole"
-        elif z3.is_true(model.eval(z3.Bool(f"coarse{k}"), model_completion=True)):
-            out[k], picks[k] = small[k], "coarse"
+    swaps = sorted(
+        (k for k, how in picks.items() if how == "whole" and small[k] is not None),
+        key=lambda k: (-(costs[k] - (patch_size(small[k]) - 1)), k),
+    )
+    for k in swaps:
+        loss = patch_size(small[k]) - 1  # whole saves costs[k]; coarse saves costs[k] - loss
+        if loss < costs[k] and saved - loss >= need:
+            picks[k], saved = "coarse", saved - loss
+    out = list(patches)
+    for k, how in picks.items():
+        out[k] = small[k] if how == "coarse" else whole[k]
     return out, picks
 
 

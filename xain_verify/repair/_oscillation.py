@@ -59,6 +59,7 @@ __all__ = [
     "alleviate_oscillation",
     "best_split",
     "fix_oscillation",
+    "observation_worlds",
     "slow_variant",
 ]
 
@@ -222,6 +223,37 @@ class OscillationFixResult(FixResult):
     """
 
     oscillation: dict = field(default_factory=dict)
+
+
+def observation_worlds(names, *, window: int, detector: str) -> list:
+    """The worlds :func:`fix_oscillation` may observe a tree in, loaded and checked.
+
+    Raises :class:`~xain_verify.exceptions.InputError` for no world, a held-out
+    world (the held-out suite stays unseen) or a ``window`` shorter than the
+    ``detector``'s shortest flagged pattern (five steps, or a dither's turns).
+    """
+    from ..sim import load_scenario
+    from ..sim.metrics import DITHER_MIN_REVERSALS, OSCILLATION_WINDOW
+
+    if not names:
+        raise InputError("--oscillation needs a --scenario", fix="e.g. --scenario stage5")
+    shortest = OSCILLATION_WINDOW if detector != "dither" else DITHER_MIN_REVERSALS + 1
+    if window < shortest:
+        raise InputError(
+            f"--window {window} is too short for the {detector} detector",
+            fix=f"use --window {shortest} or more",
+        )
+    out = []
+    for name in names:
+        s = load_scenario(name)
+        if s.heldout:
+            raise InputError(
+                f"--scenario {name}: a held-out world",
+                fix="observe the tree on training worlds (stage1..stage5) so the held-out "
+                "suite stays unseen",
+            )
+        out.append(s)
+    return out
 
 
 def fix_oscillation(

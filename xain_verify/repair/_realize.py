@@ -609,13 +609,13 @@ class Realizer:
         feats = np.full((n, G), -1, dtype=np.int64)
         thrs = np.zeros((n, G), dtype=np.float64)
         for g, (s, r) in enumerate(self.gkeys):
-            if (s, r) not in self.guards or not self.guards[(s, r)][2] and not (
-                self.split_moving and self.guards[(s, r)][3].size
-            ):
+            if (s, r) not in self.guards:
                 continue
+            _, _, points, chains = self.guards[(s, r)]
+            if not points and not (self.split_moving and chains.size):
+                continue  # nothing to cut on
             rows = np.flatnonzero((guard[at, g] == OPEN) & ((possible[at, s] >> r) & 1 == 1))
             if rows.size:
-                _, _, points, chains = self.guards[(s, r)]
                 f, t = self._first_cut(points, chains, LO, HI, at[rows])
                 feats[rows, g], thrs[rows, g] = f, t
         return feats, thrs
