@@ -10,13 +10,16 @@ Trees:
   with thousands of violating leaves; targets: at most 5x one ``check``, at
   most 1.5x its nodes;
 * the same driver with 60% of its still states relabelled ``stop`` (38%
-  of the leaves violating); target: at most 5x one ``check``.
+  of the leaves violating); targets: at most 5x one ``check``, at most 1.5x.
 
 Each figure is the best of ``--repeats`` runs in this process; ``check`` is
 timed in the same run (``xain_verify.verify.check`` on the input tree, all
 shipped specs), with the same repeats. The repair's time includes every
-round's re-verification. Every target prints MET or MISSED; the exit code is
-0 only when all are met.
+round's re-verification. The growth target is printed twice: for the default,
+behaviour-minimal repair (no state outside the violating region changes
+action) and for ``max_growth`` set to the target (the fewest leaves coarsened
+or relabelled whole; how many is printed; timed once). Every target prints
+MET or MISSED; the exit code is 0 only when all are met.
 
 Run: ``python benchmarks/repair.py`` (``--quick``: the shipped tree only).
 """
@@ -60,7 +63,7 @@ def bench(name, tree, *, repeats, limit_s=None, limit_ratio=None, limit_growth=N
     for target, value, shown in (
         (limit_s, t_fix, f"fix <= {limit_s} s"),
         (limit_ratio, ratio, f"fix <= {limit_ratio}x check"),
-        (limit_growth, growth, f"nodes <= {limit_growth}x"),
+        (limit_growth, growth, f"nodes <= {limit_growth}x (behaviour-minimal)"),
     ):
         if target is not None:
             met = value <= target
@@ -73,6 +76,21 @@ def bench(name, tree, *, repeats, limit_s=None, limit_ratio=None, limit_growth=N
         f"growth {growth:.2f}x"
     )
     print(f"  {result.summary_line}")
+    if limit_growth is not None:
+        t0 = time.perf_counter()
+        capped = fix(tree, max_growth=limit_growth)
+        t_capped = time.perf_counter() - t0
+        met = capped.exit_code == 0 and capped.tree.node_count <= limit_growth * tree.node_count
+        ok &= met
+        coarse = sum(any("max_growth" in n for n in c["decided_over_box"]) for c in capped.changes)
+        shown = (
+            f"{capped.tree.node_count / tree.node_count:.2f}x, {coarse} of "
+            f"{len(capped.changes)} leaves coarsened or relabelled whole, {t_capped:.2f} s"
+            if capped.exit_code == 0
+            else capped.conflict.reason
+        )
+        print(f"  max_growth={limit_growth}: exit {int(capped.exit_code)}, {shown}")
+        verdict.append(f"nodes <= {limit_growth}x (max_growth): {'MET' if met else 'MISSED'}")
     print(f"  targets: {'; '.join(verdict)}")
     return ok
 
@@ -102,6 +120,7 @@ def main(argv=None) -> int:
             make_tree(10_000, stop_share=0.6),
             repeats=args.repeats,
             limit_ratio=5,
+            limit_growth=1.5,
         )
     return 0 if ok else 1
 

@@ -1,6 +1,6 @@
 """Small repaired trees: patches, patches shared across a subtree, and sibling merges.
 
-The realiser's part tree of a flagged leaf becomes a *patch*: a small tree of
+The realiser's part tree of a flagged leaf becomes a *patch* (:func:`join`): a small tree of
 tests whose leaves are actions or :data:`~._realize.KEEP` ("the leaf's own
 action"). Equal subtrees under one test collapse (the test decides nothing).
 
@@ -32,15 +32,15 @@ from ..model import TreePolicy
 from ._realize import KEEP
 
 
-def patch_of(node):
-    """A :class:`~._realize._Node` tree as a patch: an int label or ``(f, t, left, right)``,
-    with equal children collapsed and runs of tests on one feature rebuilt minimal."""
-    if node.split is None:
-        return int(node.action)
-    left, right = patch_of(node.left), patch_of(node.right)
+def join(f, t, left, right):
+    """The patch of the test ``x[f] <= t`` over two patches: an int label or
+    ``(f, t, left, right)``, equal children collapsed and runs of tests on one
+    feature rebuilt minimal."""
     if left == right:
         return left
-    return _one_feature((node.split[0], node.split[1], left, right))
+    if isinstance(left, int) and isinstance(right, int):
+        return (f, t, left, right)
+    return _one_feature((f, t, left, right))
 
 
 def _one_feature(p):
@@ -155,7 +155,24 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
     for i, (a, b) in enumerate(zip(left, right, strict=True)):
         if a >= 0:
             parent[a] = parent[b] = i
+    # The leaves under a node are one run of the leaves in preorder: span[node].
+    order_leaves, span, stack = [], {}, [(0, False)]
+    while stack:
+        i, done = stack.pop()
+        if done:
+            span[i] = (span[i][0], len(order_leaves))
+        elif left[i] < 0:
+            span[i] = (len(order_leaves), len(order_leaves) + 1)
+            order_leaves.append(i)
+        else:
+            span[i] = (len(order_leaves), -1)
+            stack += [(i, True), (right[i], False), (left[i], False)]
     box_row = {int(leaf): k for k, leaf in enumerate(boxes.leaves.tolist())}
+    rows_in_order = np.array([box_row[leaf] for leaf in order_leaves], dtype=np.int64)
+    is_flagged = np.zeros(len(order_leaves), dtype=bool)
+    position = {leaf: k for k, leaf in enumerate(order_leaves)}
+    for leaf in leaves:
+        is_flagged[position[leaf]] = True
     action = tree.action
     integral = np.asarray(tree.schema.integral, dtype=bool)
     patch_of_leaf = dict(zip(leaves, patches, strict=True))
@@ -171,20 +188,12 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
 
         def subtree_ok(node, p=p, good=good) -> bool:
             if node not in good:
-                under, stack = [], [node]
-                while stack:
-                    i = stack.pop()
-                    if left[i] < 0:
-                        under.append(i)
-                    else:
-                        stack += [left[i], right[i]]
+                a, b = span[node]
                 ok = True
-                plain = []
-                for leaf in under:
-                    q = patch_of_leaf.get(leaf)
-                    if q is None:
-                        plain.append(box_row[leaf])
-                    elif leaf in covered:
+                for k in np.flatnonzero(is_flagged[a:b]).tolist():
+                    leaf = order_leaves[a + k]
+                    q = patch_of_leaf[leaf]
+                    if leaf in covered:
                         ok = False
                     elif q != p:
                         r = box_row[leaf]
@@ -198,12 +207,12 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
                         )
                     if not ok:
                         break
-                if ok and plain:
-                    rows = np.array(plain, dtype=np.int64)
+                plain = rows_in_order[a:b][~is_flagged[a:b]]
+                if ok and plain.size:
                     fit = _compatible(
-                        p, boxes.low[rows], boxes.high[rows], action[boxes.leaves[rows]]
+                        p, boxes.low[plain], boxes.high[plain], action[boxes.leaves[plain]]
                     )
-                    ok = bool((fit | boxes.empty[rows]).all())
+                    ok = bool((fit | boxes.empty[plain]).all())
                 good[node] = ok
             return good[node]
 
@@ -219,14 +228,8 @@ def place(tree: TreePolicy, leaves: list[int], patches: list, boxes) -> dict:
                 top = up
             tops[top] = None
         for top in tops:
-            under, stack = [], [top]
-            while stack:
-                i = stack.pop()
-                if left[i] < 0:
-                    if i in patch_of_leaf:
-                        under.append(i)
-                else:
-                    stack += [right[i], left[i]]
+            a, b = span[top]
+            under = [order_leaves[a + k] for k in np.flatnonzero(is_flagged[a:b]).tolist()]
             if len(under) >= 2:
                 out[top] = (p, sorted(under))
                 covered.update(under)

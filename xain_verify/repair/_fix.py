@@ -62,7 +62,7 @@ from ..verify.engine import (
     find_state,
     specs_for,
 )
-from ._build import build, patch_of, patch_size, place
+from ._build import build, patch_size, place
 from ._points import _status
 from ._realize import KEEP, MAX_SPLITS, Realizer, Rules
 
@@ -419,7 +419,7 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
     order = sorted(flagged)
     boxes = LeafBoxes(tree, order)
     realizer = Realizer(tree, bound, split_moving=split_moving, find=find)
-    roots = realizer.run(order, [tuple(flagged[leaf]) for leaf in order], boxes.lo, boxes.hi)
+    realizer.run(order, [tuple(flagged[leaf]) for leaf in order], boxes.lo, boxes.hi)
     if realizer.failures:
         f = min(realizer.failures, key=lambda f: (f.kind != "conflict", order[f.owner]))
         raise _Stop(
@@ -427,7 +427,7 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
                 f.reason, order[f.owner], f.specs, f.witness, kind=f.kind, forbidders=f.forbidders
             )
         )
-    patches = [patch_of(r) for r in roots]
+    patches = realizer.patches()
     all_boxes = tree.leaf_boxes(domain=True) if len(patches) > 1 else None
 
     def placement(patches):
@@ -529,9 +529,11 @@ class _Candidates:
     def get(self, order, flagged, boxes):
         if self.realizer is None:
             self.realizer = self.make()
-            roots = self.realizer.run(order, flagged, boxes.lo, boxes.hi)
+            self.realizer.run(order, flagged, boxes.lo, boxes.hi)
             failed = {f.owner for f in self.realizer.failures}
-            self.patches = [None if k in failed else patch_of(r) for k, r in enumerate(roots)]
+            self.patches = [
+                None if k in failed else p for k, p in enumerate(self.realizer.patches())
+            ]
         return self.realizer, self.patches
 
 

@@ -216,17 +216,6 @@ class _LinearCmp:
         return np.where(holds_none, NO, np.where(holds_all, YES, OPEN))
 
 
-@dataclass(slots=True, eq=False)
-class _Node:
-    """A decided part of a flagged leaf: a test (``split``, ``(feature, threshold)``,
-    with ``left``/``right``) or a label (``action``: an action index or :data:`KEEP`)."""
-
-    split: tuple | None = None
-    left: _Node | None = None
-    right: _Node | None = None
-    action: int | None = None
-
-
 @dataclass(frozen=True)
 class _Part:
     """A part's owner (flagged leaf index) and box, for the exact searches."""
@@ -270,7 +259,7 @@ def _and(*values):
 
 
 class Realizer:
-    """Turns the flagged leaves of one round into labelled part trees (:class:`_Node`).
+    """Turns the flagged leaves of one round into patches, one action per part (see above).
 
     Parameters
     ----------
@@ -346,9 +335,9 @@ class Realizer:
 
     # ------------------------------------------------------------------ driver
 
-    def run(self, leaves, flagged, lo, hi) -> list[_Node]:
-        """One root :class:`_Node` per flagged leaf ``leaves[k]`` (box ``lo[k]..hi[k]``,
-        flagged by the spec indices ``flagged[k]``), every node decided.
+    def run(self, leaves, flagged, lo, hi) -> list:
+        """One patch (:meth:`patches`) per flagged leaf ``leaves[k]`` (box ``lo[k]..hi[k]``,
+        flagged by the spec indices ``flagged[k]``), every part decided.
 
         The open parts of all leaves are one batch: per pass, the steps of the
         module docstring run as array operations over the batch (statuses per
@@ -515,7 +504,25 @@ class Realizer:
             c = np.where(cond[rows] == MAY, UNK, cond[rows]).astype(np.int8)
             cond = np.concatenate([c, c])
             guard = np.concatenate([guard[rows], guard[rows]])
-        return [self._node(k) for k in range(L)]
+        return self.patches()
+
+    def patches(self) -> list:
+        """The patch of every flagged leaf of the last :meth:`run`: an int label or
+        ``(f, t, left, right)`` (:func:`._build.join`), made bottom-up from the part
+        arrays (children are numbered after their parent)."""
+        from ._build import join
+
+        n = len(self.node_action)
+        out: list = [None] * n
+        split, kids, act = self.node_split, self.node_kids, self.node_action
+        for i in range(n - 1, -1, -1):
+            if split[i] is None:
+                out[i] = int(act[i])
+            else:
+                a, b = kids[i]
+                out[i] = join(split[i][0], split[i][1], out[a], out[b])
+                out[a] = out[b] = None
+        return out[: len(self.leaves)]
 
     def _take_cut(self, cutting, rows, feats, thrs) -> None:
         """Rows (open, not yet decided this pass) that get a test; the budget is counted."""
@@ -523,21 +530,6 @@ class Realizer:
         split_f[rows], split_t[rows] = feats, thrs
         done[rows] = True
         np.add.at(self.splits, owner[rows], 1)
-
-    def _node(self, i: int) -> _Node:
-        """The part tree below node ``i`` as :class:`_Node` objects (boxes dropped)."""
-        root = _Node()
-        stack = [(i, root)]
-        while stack:
-            j, node = stack.pop()
-            if self.node_split[j] is None:
-                node.action = self.node_action[j]
-                continue
-            node.split = self.node_split[j]
-            a, b = self.node_kids[j]
-            node.left, node.right = _Node(), _Node()
-            stack += [(a, node.left), (b, node.right)]
-        return root
 
     # ------------------------------------------------------------------ statuses
 
@@ -779,7 +771,7 @@ class Realizer:
 
     # ------------------------------------------------------------------ failures
 
-    def _uncovered(self, n: _Node, checks) -> None:
+    def _uncovered(self, n: _Part, checks) -> None:
         """A state of ``n`` where spec ``s`` holds and none of its possible rules' guards do."""
         for s, rules in checks:
             spec = self.specs[s]
@@ -797,7 +789,7 @@ class Realizer:
                 )
                 return
 
-    def _prove_conflict(self, n: _Node, active) -> None:
+    def _prove_conflict(self, n: _Part, active) -> None:
         """Search ``n`` for a state where specs covering every action all hold."""
         specs = self.specs
         every = set(range(self.n_actions))
