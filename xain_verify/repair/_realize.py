@@ -438,7 +438,8 @@ class Realizer:
                     self.node_action[ids[i]] = KEEP
                     done[i] = True
                     active = [sp for sp in range(S) if cond[i, sp] != NO]
-                    self._prove_conflict(_Part(int(owner[i]), LO[i], HI[i]), active)
+                    spent = bool((cut_e[0][i] >= 0).any())  # a test exists, the budget is gone
+                    self._prove_conflict(_Part(int(owner[i]), LO[i], HI[i]), active, spent)
             # 3. Rules.
             ruled = changing & ~done
             possible, covered = self._ask_guards(guard, LO, HI, Y & ruled[:, None])
@@ -789,8 +790,9 @@ class Realizer:
                 )
                 return
 
-    def _prove_conflict(self, n: _Part, active) -> None:
-        """Search ``n`` for a state where specs covering every action all hold."""
+    def _prove_conflict(self, n: _Part, active, spent: bool = False) -> None:
+        """Search ``n`` for a state where specs covering every action all hold (``spent``:
+        a test would still cut the part, but the leaf's :data:`MAX_SPLITS` are used)."""
         specs = self.specs
         every = set(range(self.n_actions))
         covers = []
@@ -825,11 +827,17 @@ class Realizer:
                 )
             )
             return
+        why = (
+            f"the leaf's budget of {MAX_SPLITS} tests (MAX_SPLITS) is spent before its tests "
+            "separate "
+            if spent
+            else "no axis-aligned test separates "
+        )
         self.failures.append(
             Failure(
                 "unrealisable",
                 "no action is allowed by every spec that may hold on a part of this leaf, and "
-                "no axis-aligned test separates "
+                + why
                 + ", ".join(specs[s].name for s in active)
                 + " there (no state has them all in force: not a conflict)",
                 n.owner,
