@@ -1,6 +1,6 @@
 """Small repaired trees: patches, patches shared across a subtree, and sibling merges.
 
-The realiser's part tree of a flagged leaf becomes a *patch* (:func:`join`): a small tree of
+The realiser's part tree of a flagged leaf becomes a *patch* (:func:`._realize.join`): a small tree of
 tests whose leaves are actions or :data:`~._realize.KEEP` ("the leaf's own
 action"). Equal subtrees under one test collapse (the test decides nothing).
 
@@ -30,54 +30,6 @@ import numpy as np
 
 from ..model import TreePolicy
 from ._realize import KEEP
-
-
-def join(f, t, left, right):
-    """The patch of the test ``x[f] <= t`` over two patches: an int label or
-    ``(f, t, left, right)``, equal children collapsed and runs of tests on one
-    feature rebuilt minimal."""
-    if left == right:
-        return left
-    if isinstance(left, int) and isinstance(right, int):
-        return (f, t, left, right)
-    return _one_feature((f, t, left, right))
-
-
-def _one_feature(p):
-    """A subtree whose tests all read one feature is a step function of it: rebuilt with
-    one test per change of label (the realiser cuts guard by guard, e.g. on each value
-    of ``prev_action`` a set-membership guard names, where the label changes less often)."""
-    f = p[0]
-    cuts: list = []  # (threshold, label of the interval ending there), in order
-
-    def walk(q) -> bool:
-        if isinstance(q, int):
-            cuts.append(q)
-            return True
-        if q[0] != f:
-            return False
-        if not walk(q[2]):
-            return False
-        cuts.append(q[1])
-        return walk(q[3])
-
-    if not walk(p):
-        return p
-    # cuts alternates label, threshold, label, ...: merge runs of one label.
-    labels, thresholds = [cuts[0]], []
-    for k in range(1, len(cuts), 2):
-        if cuts[k + 1] != labels[-1]:
-            thresholds.append(cuts[k])
-            labels.append(cuts[k + 1])
-
-    def rebuild(lo: int, hi: int):
-        # Labels lo..hi (inclusive) with the thresholds between them: balanced.
-        if lo == hi:
-            return labels[lo]
-        mid = (lo + hi) // 2
-        return (f, thresholds[mid], rebuild(lo, mid), rebuild(mid + 1, hi))
-
-    return rebuild(0, len(labels) - 1)
 
 
 def patch_size(p) -> int:
