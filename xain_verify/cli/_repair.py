@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -105,14 +106,12 @@ def _oscillation_options(p) -> None:
         metavar="S",
         help="a training world to observe the tree in (repeatable; held-out worlds refused)",
     )
-    g.add_argument(
-        "--window",
-        type=int_option(low=1, high=1000),
-        default=5,
-        metavar="L",
-        help="history length (5)",
-    )
-    g.add_argument("--z", action="store_true", help="slow every flagged leaf whole, never split")
+    window = int_option(low=1, high=1000)
+    g.add_argument("--window", type=window, default=5, metavar="L", help="history length (5)")
+    whole = "slow every flagged leaf whole, never split (the paper's z)"
+    g.add_argument("--whole-leaves", action="store_true", help=whole)
+    # The option's first name; kept, hidden, so that scripts using it still run.
+    g.add_argument("--z", dest="whole_leaves", action="store_true", help=argparse.SUPPRESS)
     g.add_argument(
         "--detector",
         choices=["window5", "dither", "both"],
@@ -124,7 +123,7 @@ def _oscillation_options(p) -> None:
 def _oscillation_scenarios(args) -> list:
     """The --oscillation arguments checked before any work; the scenarios loaded."""
     if not args.oscillation:
-        for option, given in (("--scenario", args.scenario), ("--z", args.z)):
+        for option, given in (("--scenario", args.scenario), ("--whole-leaves", args.whole_leaves)):
             if given:
                 raise InputError(f"{option} needs --oscillation", fix="add --oscillation")
         return []
@@ -149,18 +148,18 @@ def _fix(args) -> ExitCode:
             inputs.append(path)
     observe = _oscillation_scenarios(args)
     tree = TreePolicy.load(args.tree, schema=args.schema)
-    scenarios = []
-    if args.eval:
+    if args.eval:  # the sim only when asked for
         from ..sim import load_scenario
-
-        scenarios = [load_scenario(s) for s in args.eval]
+    scenarios = [load_scenario(s) for s in args.eval]
     common = dict(
         specs=args.spec, params=params, timeout=args.timeout, split_moving=args.split_moving
     )
     try:
         if args.oscillation:
-            o = dict(episodes=args.episodes, window=args.window, z=args.z, seed=args.seed)
-            result = fix_oscillation(tree, scenarios=observe, detector=args.detector, **o, **common)
+            o = dict(episodes=args.episodes, window=args.window, seed=args.seed)
+            result = fix_oscillation(
+                tree, scenarios=observe, detector=args.detector, z=args.whole_leaves, **o, **common
+            )
         else:
             result = fix(tree, max_growth=args.max_growth, **common)
     except ParameterError as exc:
