@@ -95,10 +95,7 @@ class Rules:
         action there is free, and a test on ``goal_dist > 0.3`` would only
         grow the tree.
         """
-        c = self.bound.condition
-        if self.spec._assume is not None and isinstance(c, lang.And) and len(c.values) == 2:
-            return c.values[0], c.values[1]
-        return lang.TRUE, c
+        return self.bound.assume, self.bound.core
 
     @property
     def forbidden(self) -> frozenset:
@@ -144,9 +141,11 @@ class _Table:
         X[:, f] = np.arange(low, high + 1, dtype=np.float32)
         return cls(f, low, lang.evaluate_batch(ir, X).astype(np.int64))
 
-    def status(self, LO, HI) -> np.ndarray:
-        a = LO[:, self.feature].astype(np.int64) - self.low
-        b = HI[:, self.feature].astype(np.int64) - self.low + 1
+    def status(self, LO, HI, rows=None) -> np.ndarray:
+        """Per box (rows of ``LO``/``HI``, or those of ``rows``)."""
+        at = slice(None) if rows is None else rows
+        a = LO[at, self.feature].astype(np.int64) - self.low
+        b = HI[at, self.feature].astype(np.int64) - self.low + 1
         n_true = self.true[b] - self.true[a]
         return np.where(n_true == 0, NO, np.where(n_true == b - a, YES, OPEN))
 
@@ -200,8 +199,12 @@ class _LinearCmp:
             ir.op,
         )
 
-    def status(self, LO, HI) -> np.ndarray:
-        lo, hi = LO[:, self.features], HI[:, self.features]
+    def status(self, LO, HI, rows=None) -> np.ndarray:
+        """Per box (rows of ``LO``/``HI``, or those of ``rows``)."""
+        if rows is None:
+            lo, hi = LO[:, self.features], HI[:, self.features]
+        else:
+            lo, hi = LO[np.ix_(rows, self.features)], HI[np.ix_(rows, self.features)]
         low = lo @ self.pos + hi @ self.neg + self.const  # min of sum(coef * x) + const
         high = hi @ self.pos + lo @ self.neg + self.const
         holds_all, holds_none = {
@@ -211,17 +214,6 @@ class _LinearCmp:
             "<=": (high <= 0, low > 0),
         }[self.op]
         return np.where(holds_none, NO, np.where(holds_all, YES, OPEN))
-
-
-@dataclass(slots=True, eq=False)
-class _Node:
-    """A decided part of a flagged leaf: a test (``split``, ``(feature, threshold)``,
-    with ``left``/``right``) or a label (``action``: an action index or :data:`KEEP`)."""
-
-    split: tuple | None = None
-    left: _Node | None = None
-    right: _Node | None = None
-    action: int | None = None
 
 
 @dataclass(frozen=True)
@@ -266,8 +258,56 @@ def _and(*values):
     return lang.And(tuple(v for v in values if v != lang.TRUE)) if len(values) > 1 else values[0]
 
 
+def join(f, t, left, right):
+    """The patch of the test ``x[f] <= t`` over two patches: an int label or
+    ``(f, t, left, right)``, equal children collapsed and runs of tests on one
+    feature rebuilt minimal."""
+    if left == right:
+        return left
+    if isinstance(left, int) and isinstance(right, int):
+        return (f, t, left, right)
+    return _one_feature((f, t, left, right))
+
+
+def _one_feature(p):
+    """A subtree whose tests all read one feature is a step function of it: rebuilt with
+    one test per change of label (the realiser cuts guard by guard, e.g. on each value
+    of ``prev_action`` a set-membership guard names, where the label changes less often)."""
+    f = p[0]
+    cuts: list = []  # (threshold, label of the interval ending there), in order
+
+    def walk(q) -> bool:
+        if isinstance(q, int):
+            cuts.append(q)
+            return True
+        if q[0] != f:
+            return False
+        if not walk(q[2]):
+            return False
+        cuts.append(q[1])
+        return walk(q[3])
+
+    if not walk(p):
+        return p
+    # cuts alternates label, threshold, label, ...: merge runs of one label.
+    labels, thresholds = [cuts[0]], []
+    for k in range(1, len(cuts), 2):
+        if cuts[k + 1] != labels[-1]:
+            thresholds.append(cuts[k])
+            labels.append(cuts[k + 1])
+
+    def rebuild(lo: int, hi: int):
+        # Labels lo..hi (inclusive) with the thresholds between them: balanced.
+        if lo == hi:
+            return labels[lo]
+        mid = (lo + hi) // 2
+        return (f, thresholds[mid], rebuild(lo, mid), rebuild(mid + 1, hi))
+
+    return rebuild(0, len(labels) - 1)
+
+
 class Realizer:
-    """Turns the flagged leaves of one round into labelled part trees (:class:`_Node`).
+    """Turns the flagged leaves of one round into patches, one action per part (see above).
 
     Parameters
     ----------
@@ -279,10 +319,17 @@ class Realizer:
     find : callable
         ``find(ir, lo, hi) -> (status, state)``: an exact search for a state of
         the box satisfying ``ir`` (intervals, then z3).
+    coarse : bool, default=False
+        Cut only where no action suits a whole part (step 2) or the rules' choice
+        depends on a guard (step 3), never for behaviour (step 1): a flagging
+        spec's open condition is taken to hold on the whole part. Fewer tests;
+        states of the leaf outside the violating region may change action
+        (``max_growth``'s smaller candidate, recorded per part).
     """
 
-    def __init__(self, tree, specs: list[Rules], *, split_moving: bool, find) -> None:
+    def __init__(self, tree, specs: list[Rules], *, split_moving: bool, find, coarse=False) -> None:
         self.tree, self.specs, self.split_moving, self.find = tree, specs, split_moving, find
+        self.coarse = coarse
         sc = self.schema = tree.schema
         self.n_actions = sc.n_actions
         acts = sc.actions
@@ -336,9 +383,9 @@ class Realizer:
 
     # ------------------------------------------------------------------ driver
 
-    def run(self, leaves, flagged, lo, hi) -> list[_Node]:
-        """One root :class:`_Node` per flagged leaf ``leaves[k]`` (box ``lo[k]..hi[k]``,
-        flagged by the spec indices ``flagged[k]``), every node decided.
+    def run(self, leaves, flagged, lo, hi) -> list:
+        """One patch (:meth:`patches`) per flagged leaf ``leaves[k]`` (box ``lo[k]..hi[k]``,
+        flagged by the spec indices ``flagged[k]``), every part decided.
 
         The open parts of all leaves are one batch: per pass, the steps of the
         module docstring run as array operations over the batch (statuses per
@@ -393,25 +440,32 @@ class Realizer:
                 self.node_action[ids[i]] = KEEP
             done |= keep
             need = ~done & ~yesF.any(1)
-            cut_c = self._cut_conditions(LO, HI, openF & need[:, None])
-            has_cut = cut_c[0] >= 0  # (n, S)
-            undecidable = openF & need[:, None] & (~has_cut | ~can_cut[:, None])
-            split_b = need & ~undecidable.any(1)
-            if split_b.any():
-                rows = np.flatnonzero(split_b)
-                first = np.argmax(openF[rows], axis=1)
-                self._take_cut(cutting, rows, cut_c[0][rows, first], cut_c[1][rows, first])
+            if self.coarse:
+                # Not cut for behaviour: the condition is taken to hold on the part, and
+                # asked again (not inherited) in the parts a later cut makes.
+                undecidable = openF & need[:, None]
+            else:
+                cut_c = self._cut_conditions(LO, HI, openF & need[:, None])
+                has_cut = cut_c[0] >= 0  # (n, S)
+                undecidable = openF & need[:, None] & (~has_cut | ~can_cut[:, None])
+                split_b = need & ~undecidable.any(1)
+                if split_b.any():
+                    rows = np.flatnonzero(split_b)
+                    first = np.argmax(openF[rows], axis=1)
+                    self._take_cut(cutting, rows, cut_c[0][rows, first], cut_c[1][rows, first])
             take = need & undecidable.any(1)
             Y = yesF.copy()
             if take.any():
                 Y[take] = undecidable[take]
-                cond[take] = np.where(undecidable[take], YES, cond[take])
+                if not self.coarse:
+                    cond[take] = np.where(undecidable[take], YES, cond[take])
                 take_rows = np.flatnonzero(take)
-                for i, sp in zip(*np.nonzero(undecidable[take]), strict=True):
-                    k = int(owner[take_rows[i]])
-                    what = " ".join(self.specs[sp].spec._condition[1].text.split())
+                i, sp = np.nonzero(undecidable[take])
+                pairs, _ = _unique_rows(np.column_stack([owner[take_rows[i]], sp]))
+                for k, sp_ in pairs.tolist():
+                    what = " ".join(self.specs[sp_].spec.text["condition"].split())
                     self.notes[k].add(
-                        f"{self.specs[sp].name}: condition {what!r} taken to hold on the whole part"
+                        f"{self.specs[sp_].name}: condition {what!r} taken to hold on the whole part"
                     )
             changing = ~done & Y.any(1)
             # 2. Allowed actions: may each spec hold?
@@ -432,7 +486,8 @@ class Realizer:
                     self.node_action[ids[i]] = KEEP
                     done[i] = True
                     active = [sp for sp in range(S) if cond[i, sp] != NO]
-                    self._prove_conflict(_Part(int(owner[i]), LO[i], HI[i]), active)
+                    spent = bool((cut_e[0][i] >= 0).any())  # a test exists, the budget is gone
+                    self._prove_conflict(_Part(int(owner[i]), LO[i], HI[i]), active, spent)
             # 3. Rules.
             ruled = changing & ~done
             possible, covered = self._ask_guards(guard, LO, HI, Y & ruled[:, None])
@@ -453,7 +508,7 @@ class Realizer:
                     self._check_covered(lab, owner, LO, HI, Y, possible, covered)
                 multi = rows[~single]
                 if multi.size:
-                    cut_g = self._cut_guards(LO[multi], HI[multi], guard[multi], possible[multi])
+                    cut_g = self._cut_guards(LO, HI, guard, possible, multi)
                     ok = (cut_g[0] >= 0) & can_cut[multi, None]
                     by_guard = ok.any(1)
                     if by_guard.any():
@@ -498,7 +553,23 @@ class Realizer:
             c = np.where(cond[rows] == MAY, UNK, cond[rows]).astype(np.int8)
             cond = np.concatenate([c, c])
             guard = np.concatenate([guard[rows], guard[rows]])
-        return [self._node(k) for k in range(L)]
+        return self.patches()
+
+    def patches(self) -> list:
+        """The patch of every flagged leaf of the last :meth:`run`: an int label or
+        ``(f, t, left, right)`` (:func:`join`), made bottom-up from the part
+        arrays (children are numbered after their parent)."""
+        n = len(self.node_action)
+        out: list = [None] * n
+        split, kids, act = self.node_split, self.node_kids, self.node_action
+        for i in range(n - 1, -1, -1):
+            if split[i] is None:
+                out[i] = int(act[i])
+            else:
+                a, b = kids[i]
+                out[i] = join(split[i][0], split[i][1], out[a], out[b])
+                out[a] = out[b] = None
+        return out[: len(self.leaves)]
 
     def _take_cut(self, cutting, rows, feats, thrs) -> None:
         """Rows (open, not yet decided this pass) that get a test; the budget is counted."""
@@ -506,21 +577,6 @@ class Realizer:
         split_f[rows], split_t[rows] = feats, thrs
         done[rows] = True
         np.add.at(self.splits, owner[rows], 1)
-
-    def _node(self, i: int) -> _Node:
-        """The part tree below node ``i`` as :class:`_Node` objects (boxes dropped)."""
-        root = _Node()
-        stack = [(i, root)]
-        while stack:
-            j, node = stack.pop()
-            if self.node_split[j] is None:
-                node.action = self.node_action[j]
-                continue
-            node.split = self.node_split[j]
-            a, b = self.node_kids[j]
-            node.left, node.right = _Node(), _Node()
-            stack += [(a, node.left), (b, node.right)]
-        return root
 
     # ------------------------------------------------------------------ statuses
 
@@ -532,12 +588,12 @@ class Realizer:
             todo = want[:, s] & ((c == UNK) | (c == OPEN) | ((c == MAY) if exact else False))
             rows = np.flatnonzero(todo & (c != MAY))
             if rows.size:
-                st = _status(yes, LO[rows], HI[rows])[0]
+                st = _status(yes, LO, HI, rows=rows)[0]
                 cond[rows, s] = np.where(st == UNSAT, NO, MAY)
             if exact:
                 rows = np.flatnonzero(todo & (cond[:, s] == MAY))
                 if rows.size:
-                    st = _status(no, LO[rows], HI[rows])[0]
+                    st = _status(no, LO, HI, rows=rows)[0]
                     cond[rows, s] = np.where(st == UNSAT, YES, OPEN)
 
     def _ask_guards(self, guard, LO, HI, want):
@@ -554,14 +610,14 @@ class Realizer:
             if rows.size:
                 table = self.tables.get((s, r))
                 if table is not None:
-                    guard[rows, g] = table.status(LO[rows], HI[rows])
+                    guard[rows, g] = table.status(LO, HI, rows)
                 else:
                     yes, no, _, _ = self.guards[(s, r)]
-                    st = _status(yes, LO[rows], HI[rows])[0]
+                    st = _status(yes, LO, HI, rows=rows)[0]
                     v = np.where(st == UNSAT, NO, OPEN).astype(np.int8)
                     live_rows = rows[v == OPEN]
                     if live_rows.size:
-                        st2 = _status(no, LO[live_rows], HI[live_rows])[0]
+                        st2 = _status(no, LO, HI, rows=live_rows)[0]
                         v[v == OPEN] = np.where(st2 == UNSAT, YES, OPEN)
                     guard[rows, g] = v
             on = live & (guard[:, g] != NO)
@@ -580,37 +636,41 @@ class Realizer:
         for s in range(S):
             rows = np.flatnonzero(want[:, s])
             if rows.size:
-                f, t = self._first_cut(self.cond_points[s], self.cond_chains[s], LO[rows], HI[rows])
+                f, t = self._first_cut(self.cond_points[s], self.cond_chains[s], LO, HI, rows)
                 feats[rows, s], thrs[rows, s] = f, t
         return feats, thrs
 
-    def _cut_guards(self, LO, HI, guard, possible):
-        """Per row and guard key (in order): the first cutting test of an open, possible guard."""
-        n = LO.shape[0]
+    def _cut_guards(self, LO, HI, guard, possible, at):
+        """Per row of ``at`` and guard key (in order): the first cutting test of an open,
+        possible guard."""
+        n = at.size
         G = len(self.gkeys)
         feats = np.full((n, G), -1, dtype=np.int64)
         thrs = np.zeros((n, G), dtype=np.float64)
         for g, (s, r) in enumerate(self.gkeys):
             if (s, r) not in self.guards:
                 continue
-            rows = np.flatnonzero((guard[:, g] == OPEN) & ((possible[:, s] >> r) & 1 == 1))
+            _, _, points, chains = self.guards[(s, r)]
+            if not points and not (self.split_moving and chains.size):
+                continue  # nothing to cut on
+            rows = np.flatnonzero((guard[at, g] == OPEN) & ((possible[at, s] >> r) & 1 == 1))
             if rows.size:
-                _, _, points, chains = self.guards[(s, r)]
-                f, t = self._first_cut(points, chains, LO[rows], HI[rows])
+                f, t = self._first_cut(points, chains, LO, HI, at[rows])
                 feats[rows, g], thrs[rows, g] = f, t
         return feats, thrs
 
-    def _first_cut(self, points, chains, lo, hi):
-        first = _first_splits(points, lo, hi, self.schema)
-        f = np.full(lo.shape[0], -1, dtype=np.int64)
-        t = np.zeros(lo.shape[0], dtype=np.float64)
+    def _first_cut(self, points, chains, lo, hi, rows):
+        """The first cutting test of ``points`` (then ``chains``) per box ``rows``."""
+        first = _first_splits(points, lo, hi, self.schema, rows)
+        f = np.full(rows.size, -1, dtype=np.int64)
+        t = np.zeros(rows.size, dtype=np.float64)
         if points:
             pf = np.array([p[0] for p in points], dtype=np.int64)
             pt = np.array([p[1] for p in points], dtype=np.float64)
             hit = first >= 0
             f[hit], t[hit] = pf[first[hit]], pt[first[hit]]
         if self.split_moving:
-            chain = _chain_splits(chains, lo, hi)
+            chain = _chain_splits(chains, lo, hi, rows)
             use = (f < 0) & (chain >= 0)
             f[use], t[use] = chain[use], 0.5
         return f, t
@@ -700,6 +760,7 @@ class Realizer:
         exact batch evaluation per guard): a matrix of rule indices (-1: spec not held)."""
         S = possible.shape[1]
         X32 = _representative(self.schema, LO[rows], HI[rows]).astype(np.float32)
+        X64 = X32.astype(np.float64)
         pick = np.full((rows.size, S), -1, dtype=np.int64)
         last = np.full((rows.size, S), -1, dtype=np.int64)
         for g, (s, r) in enumerate(self.gkeys):
@@ -712,12 +773,11 @@ class Realizer:
             if test.size:
                 # A point box is decided exactly by the interval program; evaluation
                 # (exact rationals, slower) only where it answers UNKNOWN.
-                X = X32[test].astype(np.float64)
                 table = self.tables.get((s, r))
                 if table is not None:
-                    st = np.where(table.status(X, X) == YES, SAT, UNSAT)
+                    st = np.where(table.status(X64, X64, test) == YES, SAT, UNSAT)
                 else:
-                    st = self.guards[(s, r)][0].decide(X, X)
+                    st = self.guards[(s, r)][0].decide(X64, X64, rows=test)
                 value = st == SAT
                 unknown = np.flatnonzero(st == UNKNOWN)
                 if unknown.size:
@@ -726,15 +786,17 @@ class Realizer:
                 holds[test] = value
             pick[on & holds, s] = r
         pick = np.where((pick < 0) & (last >= 0), last, pick)
-        multi = np.array(
-            [[bin(int(m)).count("1") > 1 for m in row] for row in possible[rows].tolist()]
-        ).reshape(rows.size, S)
-        for i, sp in zip(*np.nonzero(multi), strict=True):
-            rule = self.specs[sp].rules[pick[i, sp]]
-            self.notes[int(owner[rows[i]])].add(
-                f"{self.specs[sp].name}: guards decided at the part's known obstacles: "
-                f"rule {rule.index} ({rule.when or 'always'})"
-            )
+        masks = possible[rows]
+        multi = (masks & (masks - 1)) != 0  # more than one rule possible
+        i, sp = np.nonzero(multi)
+        if i.size:
+            seen, _ = _unique_rows(np.column_stack([owner[rows[i]], sp, pick[i, sp]]))
+            for k, sp_, q in seen.tolist():
+                rule = self.specs[sp_].rules[q]
+                self.notes[k].add(
+                    f"{self.specs[sp_].name}: guards decided at the part's known obstacles: "
+                    f"rule {rule.index} ({rule.when or 'always'})"
+                )
         out = np.full((LO.shape[0], S), -1, dtype=np.int64)
         out[rows] = pick
         return out
@@ -756,7 +818,7 @@ class Realizer:
 
     # ------------------------------------------------------------------ failures
 
-    def _uncovered(self, n: _Node, checks) -> None:
+    def _uncovered(self, n: _Part, checks) -> None:
         """A state of ``n`` where spec ``s`` holds and none of its possible rules' guards do."""
         for s, rules in checks:
             spec = self.specs[s]
@@ -774,8 +836,9 @@ class Realizer:
                 )
                 return
 
-    def _prove_conflict(self, n: _Node, active) -> None:
-        """Search ``n`` for a state where specs covering every action all hold."""
+    def _prove_conflict(self, n: _Part, active, spent: bool = False) -> None:
+        """Search ``n`` for a state where specs covering every action all hold (``spent``:
+        a test would still cut the part, but the leaf's :data:`MAX_SPLITS` are used)."""
         specs = self.specs
         every = set(range(self.n_actions))
         covers = []
@@ -810,11 +873,17 @@ class Realizer:
                 )
             )
             return
+        why = (
+            f"the leaf's budget of {MAX_SPLITS} tests (MAX_SPLITS) is spent before its tests "
+            "separate "
+            if spent
+            else "no axis-aligned test separates "
+        )
         self.failures.append(
             Failure(
                 "unrealisable",
                 "no action is allowed by every spec that may hold on a part of this leaf, and "
-                "no axis-aligned test separates "
+                + why
                 + ", ".join(specs[s].name for s in active)
                 + " there (no state has them all in force: not a conflict)",
                 n.owner,
