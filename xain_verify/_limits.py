@@ -65,3 +65,7 @@ MAX_ACTIONS = 1_000
 #: Decompressed size of one member of an expert zip, and members per zip.
 MAX_ZIP_MEMBER_BYTES = 512 * 2**20
 MAX_ZIP_MEMBERS = 16
+
+#: Steps of a K-step spec's unrolling (`check --horizon K`): the z3 query grows
+#: linearly in K (a copy of the tree and one grid frame per step). Shipped: 4.
+MAX_HORIZON = 16

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
+from .._limits import MAX_HORIZON
 from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
 
@@ -65,6 +66,13 @@ def register(sub) -> None:
         help="z3 timeout per leaf query in seconds (default 10); a timeout exits 3",
     )
     p.add_argument("--first", action="store_true", help="stop each spec at its first violation")
+    p.add_argument(
+        "--horizon",
+        type=int_option(low=1, high=MAX_HORIZON),
+        metavar="K",
+        help=f"check K-step specs (specs/horizon/) over K steps of a still world "
+        f"(1 <= K <= {MAX_HORIZON}); see `xain-verify check --horizon` in specs/README.md",
+    )
     p.add_argument(
         "--grid",
         action="store_true",
@@ -185,6 +193,10 @@ def _check(args) -> ExitCode:
     from ..model import TreePolicy
     from ..verify import ParameterError, certificate, check, to_text, write_json
 
+    if args.horizon is not None:
+        from ._horizon import check_horizon_command
+
+        return check_horizon_command(args)
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input, a folder that exists.
     inputs = [*args.trees, *_spec_files(args)]

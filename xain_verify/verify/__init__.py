@@ -37,6 +37,15 @@ from ._certificate import CertificateCheck, certificate, load_certificate, verif
 from ._check import _choose, _key, _route_params, check, default_specs  # noqa: F401
 from ._crosscheck import CrossCheck, Disagreement, cross_check, require_solver
 from ._engine import domain_bounds
+from ._horizon import (
+    HorizonReport,
+    HorizonResult,
+    HorizonSpec,
+    Trace,
+    check_horizon,
+    horizon_specs_dir,
+    load_horizon_spec,
+)
 from ._report import (
     Report,
     SpecResult,
@@ -52,6 +61,13 @@ from ._smtlib import leaf_query, prepare_smt2_folder, write_smt2
 from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
+    "HorizonReport",
+    "HorizonResult",
+    "HorizonSpec",
+    "Trace",
+    "check_horizon",
+    "horizon_specs_dir",
+    "load_horizon_spec",
     "BoundSpec",
     "CertificateCheck",
     "CrossCheck",

@@ -152,7 +152,15 @@ def _choose(trees, specs) -> dict:
     if specs is not None:
         if isinstance(specs, (str, Spec, BoundSpec)) or hasattr(specs, "__fspath__"):
             specs = [specs]
-        return {None: [s if isinstance(s, (Spec, BoundSpec)) else load_spec(s) for s in specs]}
+        loaded = [s if isinstance(s, (Spec, BoundSpec)) else load_spec(s) for s in specs]
+        for s in loaded:
+            if _spec_of(s).horizon is not None:  # a K-step spec: one step would misread it
+                raise InputError(
+                    f"spec {_spec_of(s).name!r} is a K-step spec (it has a [horizon] table)",
+                    path=_spec_of(s).path,
+                    fix="check it with `check --horizon K` (xain_verify.verify.check_horizon)",
+                )
+        return {None: loaded}
     shipped = None
     out = {}
     for t in trees:

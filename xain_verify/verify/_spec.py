@@ -50,6 +50,7 @@ _KEYS = {
     "parameters",
     "repair",
     "assume",
+    "horizon",
 }
 _PARAM_KEYS = {"default", "description"}
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -99,6 +100,9 @@ class Spec:
     #: ``assume``: a domain constraint (states that can occur while the policy acts),
     #: conjoined with the condition at bind time; None when the file has none.
     _assume: tuple | None = field(repr=False, default=None)
+    #: ``[horizon]``: the table of a K-step spec (``check --horizon K``, :mod:`._horizon`),
+    #: as read; None for a one-step spec.
+    horizon: dict | None = field(repr=False, default=None)
 
     @property
     def text(self) -> dict[str, str]:
@@ -307,7 +311,17 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         _assume=parsed["assume"],
         _schemas_where=_key_where(text, "schemas"),
         repair=_parse_repair(data.get("repair"), text, path),
+        horizon=_horizon_table(data.get("horizon"), text, path),
     )
+
+
+def _horizon_table(table, text: str, path: Path) -> dict | None:
+    """The ``[horizon]`` table as read (checked by :mod:`._horizon`), or None."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise InputError("'horizon' must be a table", path=path, where=_key_where(text, "horizon"))
+    return dict(table)
 
 
 #: Longest list parameter (lists are grid indices).
