@@ -94,11 +94,13 @@ __all__ = [
 #: The angle within which a beam of ``t`` saw whatever a beam of ``t+1`` hits (the
 #: model's resolution assumption; the lidar's beams are 0.47 degrees apart).
 RESOLUTION_DEG = 1.0
-#: Tolerance of the bearing after a turn on the spot (float32 rounding of two
-#: observations and of the heading's wrap-around: a few 1e-7 rad).
-EPS_RAD = 1e-5
+#: Tolerance of the bearing after a turn on the spot: the env computes it in float64 and
+#: rounds each observation to float32, half an ulp (at most 1.2e-7 rad below pi) each.
+EPS_RAD = 5e-7
 #: The witness preference's cap on occupied cells at the first step (fewer pillars to place).
 FEW_CELLS = 6
+#: Radius of the smallest obstacle a witness preference allows for (``replay``'s pillars).
+PILLAR_M = 0.02
 _HORIZON_KEYS = {"during", "net_turn_max_deg"}
 #: The features the motion model knows by name (any other is unknown after step 0).
 _GOAL_DIST, _GOAL_BEARING, _PREV = "goal_dist", "goal_bearing", "prev_action"
@@ -601,9 +603,15 @@ class _Query:
             still = [z3.Or([prev == a for a in stops])]
             for j in range(1, self.F):
                 still += [a == c for a, c in zip(self.frames[-j], self.frames[0], strict=True)]
-            few = z3.AtMost(*self.frames[0], FEW_CELLS) if n_cells else z3.BoolVal(True)
+            few = [z3.BoolVal(True)]
+            if n_cells:  # few obstacles, none in the first ring (mostly inside the footprint)
+                few = [z3.AtMost(*self.frames[0], FEW_CELLS)]
+                few += [z3.Not(self.frames[0][c]) for c in range(g.cols)]
+            tight = [self._tight_step(i) for i in range(steps - 1)] if n_cells else []
+            tight += self._plausible(0) if n_cells else []
             self.preferences = [
-                (f"stood still before, at most {FEW_CELLS} cells occupied", [*still, few]),
+                ("stood still before, turns seen as exact rotations", [*still, *tight]),
+                (f"stood still before, at most {FEW_CELLS} cells occupied", [*still, *few]),
                 ("stood still before", still),
             ]
         self.blocked = []
@@ -626,6 +634,53 @@ class _Query:
                     ors[sup] = _or(z3, [old[s] for s in sup])
                 cells.append(z3.Implies(new[c], ors[sup]))
             parts.append(z3.Implies(act == a, _and(z3, cells)))
+        return _and(z3, parts)
+
+    def _plausible(self, k):
+        """A witness preference on frame ``k``: at most one lit cell per sector (no cell
+        hidden behind a nearer one) and none in a first-ring cell the footprint fills."""
+        z3, g, robot = self.z3, self.schema.grid, self.schema.robot
+        cells = self.frames[k]
+        out = [z3.AtMost(*[cells[r * g.cols + c] for r in range(g.rows)], 1) for c in range(g.cols)]
+        half_l, half_w = robot.length_m / 2, robot.width_m / 2
+        outer = g.row_edges_m[1]
+        for c in range(g.cols):
+            phi = np.deg2rad(np.linspace(g.col_edges_deg[c], g.col_edges_deg[c + 1], 50))
+            with np.errstate(divide="ignore"):
+                edge = np.minimum(half_l / np.abs(np.cos(phi)), half_w / np.abs(np.sin(phi)))
+            if edge.max() > outer - 2 * PILLAR_M:  # no small obstacle fits between body and edge
+                out.append(z3.Not(cells[c]))
+        return out
+
+    def _tight_step(self, i):
+        """A witness preference: after a turn on the spot, an obstacle keeps its ring and
+        moves by the turn (cells may only light where the turned sector meets a lit one,
+        and a lit cell still in view lights a cell of its turned sector)."""
+        z3, g = self.z3, self.schema.grid
+        sectors = np.deg2rad(np.asarray(g.col_edges_deg, float))
+        old, new = self.frames[i], self.frames[i + 1]
+        parts = []
+        for a in self.b.forbidden:
+            m = self.b.motions[a]
+            if m.chord != 0 or m.dtheta == 0:
+                continue
+            cells = []
+            for r in range(g.rows):
+                for c in range(g.cols):
+                    lo, hi = sectors[c] + m.dtheta, sectors[c + 1] + m.dtheta
+                    src = [k for k in range(g.cols) if sectors[k] < hi and sectors[k + 1] > lo]
+                    cells.append(
+                        z3.Implies(new[r * g.cols + c], _or(z3, [old[r * g.cols + k] for k in src]))
+                    )
+                    lo, hi = sectors[c] - m.dtheta, sectors[c + 1] - m.dtheta
+                    if lo >= sectors[0] and hi <= sectors[-1]:
+                        dst = [k for k in range(g.cols) if sectors[k] < hi and sectors[k + 1] > lo]
+                        cells.append(
+                            z3.Implies(
+                                old[r * g.cols + c], _or(z3, [new[r * g.cols + k] for k in dst])
+                            )
+                        )
+            parts.append(z3.Implies(self.acts[i] == a, _and(z3, cells)))
         return _and(z3, parts)
 
     def _step(self, xs, nxt, act, frames, i):
