@@ -35,6 +35,14 @@ freeze-prone labels: 30% of the still states relabelled stop):
 (``git worktree add --detach /tmp/xv-before 69c40a4``) in the same run, and
 prints before/after side by side.
 
+The horizon section (``--horizon`` runs it alone) times ``check --horizon K``
+(:func:`xain_verify.verify.check_horizon`, the shipped ``spin-back`` spec) for K
+= 1..6 on the shipped 999-node ``trees/crowdnav/mviper.json`` (target: K = 4
+within 10 s to the verdict), the 3,803-node ``xain.json`` and the seeded
+1559-node synthetic tree: the time to the verdict (building the unrolled query
+and its first answer), to the first witness trace (with the witness
+preferences), and to five traces, with each K's ratio to K = 1 in the same run.
+
 Run: ``python benchmarks/verify.py`` (``--quick`` for the 1559-node tree only).
 """
 
@@ -498,6 +506,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="only the 1559-node tree")
     p.add_argument("--scale", action="store_true", help="only the scale section")
+    p.add_argument("--horizon", action="store_true", help="only the horizon section")
     p.add_argument(
         "--before",
         type=Path,
@@ -505,11 +514,57 @@ def main(argv=None) -> int:
         help="also run the scale section's commands in this checkout (an earlier commit)",
     )
     args = p.parse_args(argv)
+    if args.horizon:
+        return run_horizon()
     if args.scale:
         return run_scale(args.before)
     code = run(SIZES[:1] if args.quick else SIZES)
     if not args.quick:
         code |= run_scale(args.before)
+    return code
+
+
+def run_horizon(ks=range(1, 7)) -> int:
+    """``check --horizon K`` per K: to the verdict, to one witness, to five."""
+    from xain_verify import TreePolicy
+    from xain_verify.verify import _horizon as H
+    from xain_verify.verify import check_horizon
+
+    root = Path(__file__).resolve().parents[1]
+    trees = [
+        ("crowdnav/mviper.json", TreePolicy.load(root / "trees/crowdnav/mviper.json")),
+        ("crowdnav/xain.json", TreePolicy.load(root / "trees/crowdnav/xain.json")),
+        ("synthetic 1559", make_tree(780)),
+    ]
+    spec = H.load_horizon_spec("spin-back")
+    print("\n## check --horizon K (spin-back), seconds; ratio to K = 1 in brackets")
+    print("| tree | nodes | K | verdict | to verdict | to 1 witness | to 5 witnesses |")
+    print("|---|---|---|---|---|---|---|")
+    code = 0
+    for name, tree in trees:
+        base = None
+        for k in ks:
+            t0 = time.perf_counter()
+            q = H._Query(tree, H._Bound(spec, tree.schema), k, 600)
+            status, _ = q._ask([])
+            verdict_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            r1 = check_horizon(tree, spec, steps=k, max_traces=1, timeout=600)
+            one_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            r5 = check_horizon(tree, spec, steps=k, max_traces=5, timeout=600)
+            five_s = time.perf_counter() - t0
+            verdict = r5.verdict
+            if (status == "unsat") != (verdict == "certified") or r1.verdict != verdict:
+                print(f"MISMATCH on {name}, K = {k}: {status}, {r1.verdict}, {verdict}")
+                code = 1
+            base = base or (verdict_s, one_s, five_s)
+            cells = [
+                f"{x:.2f} ({x / b:.1f}x)" for x, b in zip((verdict_s, one_s, five_s), base, strict=True)
+            ]
+            print(f"| {name} | {tree.node_count} | {k} | {verdict} | " + " | ".join(cells) + " |")
+            if name == "crowdnav/mviper.json" and k == 4 and verdict_s > 10:
+                print(f"TARGET MISSED: K = 4 on mviper.json took {verdict_s:.1f} s to the verdict")
     return code
 
 
