@@ -64,3 +64,19 @@ def test_schema_without_geometry_exits_2(tmp_path):
     assert code == 2 and "no robot geometry" in err and "nogeo.toml" in err
     assert len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_output_file_takes_exactly_one_spec(tmp_path):
+    """`-o FILE.toml` writes the one spec of the run (choose it with --action); a run
+    that gives several is refused (exit 2) and writes nothing."""
+    out = tmp_path / "fp.toml"
+    code, _, err = run_cli("spec", "footprint", "-s", "crowdnav", "-o", out)
+    assert code == 2 and "--action" in err and not out.exists()
+    code, stdout, err = run_cli(
+        "spec", "footprint", "-s", "crowdnav", "--action", "forward", "-o", out
+    )
+    assert code == 0, err
+    spec = load_spec(out)
+    assert spec.name == "footprint-forward"
+    code, _, err = run_cli("spec", "footprint", "-s", "crowdnav", "--action", "fly", "-o", out)
+    assert code == 2 and "no action 'fly'" in err

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_dir
+from .._io import atomic_write_text, check_output_dir, check_output_path
 from ..exceptions import ExitCode, InputError
 from . import float_option
 
@@ -45,6 +45,13 @@ def register(sub) -> None:
         "action); the others stay allowed everywhere, so repairs may use them unguarded",
     )
     f.add_argument(
+        "--action",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="only the spec of the swept set this action belongs to (repeatable)",
+    )
+    f.add_argument(
         "--horizon",
         type=float_option(low=0.0, low_open=True),
         metavar="S",
@@ -62,8 +69,9 @@ def register(sub) -> None:
         "--output",
         required=True,
         type=Path,
-        metavar="DIR",
-        help="folder to write the spec files into (created if missing; existing "
+        metavar="FILE.toml|DIR",
+        help="FILE.toml: the one spec file (the run must give exactly one: see --action); "
+        "otherwise a folder to write the spec files into (created if missing; existing "
         "footprint-*.toml files there are replaced)",
     )
     f.set_defaults(func=_footprint)
@@ -73,16 +81,35 @@ def _footprint(args) -> ExitCode:
     from ..model import load_schema
     from ..specgen import footprint_specs
 
-    out = check_output_dir(args.output, option="-o")
+    single = args.output.suffix == ".toml"  # a file; anything else is a folder
+    if single:
+        out = check_output_path(args.output, option="-o")
+    else:
+        out = check_output_dir(args.output, option="-o")
     schemas = [load_schema(s) for s in args.schema]
     files, swept = footprint_specs(
-        schemas, horizon=args.horizon, margin=args.margin, tags=tuple(args.tag)
+        schemas,
+        horizon=args.horizon,
+        margin=args.margin,
+        tags=tuple(args.tag),
+        actions=tuple(args.action),
     )
     if not files:
         raise InputError(f"no action of schema {schemas[0].name!r} moves: nothing to forbid")
-    check_output_dir(out, option="-o", create=True)  # only once everything is computed
-    for name, text in files.items():
-        atomic_write_text(out / name, text)
+    if single:
+        if len(files) != 1:
+            raise InputError(
+                f"this run gives {len(files)} spec files ({', '.join(files)}; a spec has one "
+                "forbidden set, so one per swept set), not one",
+                where="-o",
+                fix="pass a folder, or choose one with --action NAME",
+            )
+        [text] = files.values()
+        atomic_write_text(out, text)
+    else:
+        check_output_dir(out, option="-o", create=True)  # only once everything is computed
+        for name, text in files.items():
+            atomic_write_text(out / name, text)
     for s in swept:
         over = len(s.over_approximated)
         unseen = "; also sweeps behind the field of view (unseen)" if s.unobserved else ""

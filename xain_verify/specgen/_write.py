@@ -45,7 +45,7 @@ def _toml_string(text: str) -> str:
 
 
 def footprint_specs(
-    schema, *, horizon: float | None = None, margin: float = 0.0, tags=()
+    schema, *, horizon: float | None = None, margin: float = 0.0, tags=(), actions=()
 ) -> tuple[dict, list]:
     """The footprint spec files for one schema, or for several whose specs agree.
 
@@ -55,12 +55,16 @@ def footprint_specs(
     :func:`_footprint_specs` for the rest.
     """
     if not isinstance(schema, list | tuple):
-        return _footprint_specs(schema, horizon=horizon, margin=margin, tags=tags)
-    first, swept = _footprint_specs(schema[0], horizon=horizon, margin=margin, tags=tags)
+        return _footprint_specs(schema, horizon=horizon, margin=margin, tags=tags, actions=actions)
+    first, swept = _footprint_specs(
+        schema[0], horizon=horizon, margin=margin, tags=tags, actions=actions
+    )
     line = f"schemas = [{_toml_string(schema[0].name)}]"
     names = ", ".join(_toml_string(x.name) for x in schema)
     for other in schema[1:]:
-        files, _ = _footprint_specs(other, horizon=horizon, margin=margin, tags=tags)
+        files, _ = _footprint_specs(
+            other, horizon=horizon, margin=margin, tags=tags, actions=actions
+        )
         mine = {
             k: v.replace(f"schemas = [{_toml_string(other.name)}]", line) for k, v in files.items()
         }
@@ -74,7 +78,7 @@ def footprint_specs(
 
 
 def _footprint_specs(
-    schema, *, horizon: float | None = None, margin: float = 0.0, tags=()
+    schema, *, horizon: float | None = None, margin: float = 0.0, tags=(), actions=()
 ) -> tuple[dict, list]:
     """The footprint spec files for ``schema``: ``({file name: TOML text}, swept)``.
 
@@ -82,7 +86,8 @@ def _footprint_specs(
     is its result. One file per group of actions with the same non-empty swept
     set, in schema order; with ``tags``, only for actions carrying one of them
     (``("forward",)``: the other actions are forbidden nowhere, so the repairs
-    may turn on the spot without a guard).
+    may turn on the spot without a guard); with ``actions`` (names), only for the
+    groups holding one of them (``("forward",)``: the one file of ``forward``'s group).
     """
     swept = footprint_cells(schema, horizon=horizon, margin=margin)
     unknown = [t for t in tags if not schema.actions_with_tag(t)]
@@ -90,6 +95,12 @@ def _footprint_specs(
         raise InputError(
             f"no action of schema {schema.name!r} has the tag {unknown[0]!r}",
             fix=f"use one of {', '.join(sorted({t for a in schema.actions for t in a.tags}))}",
+        )
+    missing = [a for a in actions if a not in schema.action_names]
+    if missing:
+        raise InputError(
+            f"schema {schema.name!r} has no action {missing[0]!r}",
+            fix=f"use one of {', '.join(schema.action_names)}",
         )
     robot = schema.robot
     period = robot.control_period_s
@@ -99,7 +110,12 @@ def _footprint_specs(
         if s.cells:
             groups.setdefault(s.cells, []).append(a)
     # The groups that get a spec; an action outside them is forbidden by none.
-    specced = {c for c, m in groups.items() if not tags or any(t in m[0].tags for t in tags)}
+    specced = {
+        c
+        for c, m in groups.items()
+        if (not tags or any(t in m[0].tags for t in tags))
+        and (not actions or any(a.name in actions for a in m))
+    }
     stops = [a.name for a in schema.actions if "stop" in a.tags]
     cols = schema.grid.cols
     files = {}
