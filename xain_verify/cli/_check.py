@@ -196,7 +196,7 @@ def _check(args) -> ExitCode:
     if args.horizon is not None:
         from ._horizon import check_horizon_command
 
-        return check_horizon_command(args)
+        return check_horizon_command(args, *_parse_params(args.param))
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input, a folder that exists.
     inputs = [*args.trees, *_spec_files(args)]

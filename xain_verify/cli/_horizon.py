@@ -20,10 +20,10 @@ _ONE_STEP_ONLY = {
 }
 
 
-def check_horizon_command(args) -> ExitCode:
+def check_horizon_command(args, params: dict, written: dict) -> ExitCode:
+    """``check`` with ``--horizon K`` (``params``/``written``: the parsed ``--param`` items)."""
     from ..model import TreePolicy
     from ..verify import ParameterError, check_horizon, horizon_specs_dir
-    from ._check import _parse_params
 
     for attr, flag in _ONE_STEP_ONLY.items():
         if getattr(args, attr, None):
@@ -38,7 +38,6 @@ def check_horizon_command(args) -> ExitCode:
             where="--format",
             fix="use --format text or json",
         )
-    params, written = _parse_params(args.param)
     specs = None
     inputs = list(args.trees)
     if args.spec:
