@@ -560,7 +560,8 @@ def run_horizon(ks=range(1, 7)) -> int:
                 code = 1
             base = base or (verdict_s, one_s, five_s)
             cells = [
-                f"{x:.2f} ({x / b:.1f}x)" for x, b in zip((verdict_s, one_s, five_s), base, strict=True)
+                f"{x:.2f} ({x / b:.1f}x)"
+                for x, b in zip((verdict_s, one_s, five_s), base, strict=True)
             ]
             print(f"| {name} | {tree.node_count} | {k} | {verdict} | " + " | ".join(cells) + " |")
             if name == "crowdnav/mviper.json" and k == 4 and verdict_s > 10:

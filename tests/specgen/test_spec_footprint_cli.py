@@ -72,9 +72,7 @@ def test_output_file_takes_exactly_one_spec(tmp_path):
     out = tmp_path / "fp.toml"
     code, _, err = run_cli("spec", "footprint", "-s", "crowdnav", "-o", out)
     assert code == 2 and "--action" in err and not out.exists()
-    code, stdout, err = run_cli(
-        "spec", "footprint", "-s", "crowdnav", "--action", "forward", "-o", out
-    )
+    code, _, err = run_cli("spec", "footprint", "-s", "crowdnav", "--action", "forward", "-o", out)
     assert code == 0, err
     spec = load_spec(out)
     assert spec.name == "footprint-forward"

@@ -8,8 +8,8 @@ import re
 
 import numpy as np
 import pytest
-
 from support import REPO, cli
+
 from xain_verify import TreePolicy
 from xain_verify.exceptions import InputError
 from xain_verify.verify import _horizon as H
@@ -214,7 +214,7 @@ def test_cli_json_report(capsys, tmp_path):
 def test_bad_horizon_table(tmp_path):
     spec = tmp_path / "x.toml"
     spec.write_text(SPIN.read_text().replace("net_turn_max_deg = 5", "net_turn_max_deg = 400"))
-    with pytest.raises(InputError, match="0..180"):
+    with pytest.raises(InputError, match=r"0\.\.180"):
         load_horizon_spec(spec)
     spec.write_text(SPIN.read_text().replace("net_turn_max_deg = 5", "steps = 4"))
     with pytest.raises(InputError, match="unknown key 'steps'"):
