@@ -103,7 +103,7 @@ def test_handbuilt_violates_and_every_trace_replays():
     assert len({t.actions for t in result.traces}) == len(result.traces)  # distinct sequences
 
 
-def test_k_step_witness_replays_in_the_simulator():
+def test_k_step_witness_replays_in_the_simulator(tmp_path):
     """The must-show: a K-step witness realised as a scene, and the tree in the simulator
     takes the witness's K actions, turning back to its start heading."""
     from xain_verify.simtest import replay
@@ -118,7 +118,13 @@ def test_k_step_witness_replays_in_the_simulator():
         threshold=[0.0, 0.0, 0.0],
         action=[-1, 5, 1],  # goal_bearing <= 0: rotate-right, else rotate-left
     )
-    report = check_horizon(tree, "spin-back", steps=4, max_traces=1)
+    # The goal well beyond the env's 0.3 m tolerance: a witness at goal_dist 0.3000001
+    # would end the episode at the first step (the env's distance is float64).
+    spec = tmp_path / "spin-back.toml"
+    spec.write_text(
+        SPIN.read_text().replace('assume = "goal_dist > 0.3"', 'assume = "goal_dist > 1"')
+    )
+    report = check_horizon(tree, str(spec), steps=4, max_traces=1)
     trace = report.trees[0][2][0].traces[0]
     assert trace.preference.startswith("stood still before")
     out = replay(tree, trace.states[0], trace.actions[0], steps=4, backend="fast")

@@ -99,6 +99,8 @@ RESOLUTION_DEG = 1.0
 EPS_RAD = 5e-7
 #: The witness preference's cap on occupied cells at the first step (fewer pillars to place).
 FEW_CELLS = 6
+#: How far the preferred witness keeps real features from thresholds (rad or m).
+ROBUST_MARGIN = 1e-4
 #: Radius of the smallest obstacle a witness preference allows for (``replay``'s pillars).
 PILLAR_M = 0.02
 _HORIZON_KEYS = {"during", "net_turn_max_deg"}
@@ -609,6 +611,15 @@ class _Query:
                 few += [z3.Not(self.frames[0][c]) for c in range(g.cols)]
             tight = [self._tight_step(i) for i in range(steps - 1)] if n_cells else []
             tight += self._plausible(0) if n_cells else []
+            # Real features ROBUST_MARGIN away from every threshold, so the env's own
+            # rounding (within EPS_RAD of the model) takes the same branches.
+            tight += [
+                z3.Or(x <= _q(t - ROBUST_MARGIN), x >= _q(t + ROBUST_MARGIN))
+                for xs in self.xs
+                for f, thresholds in gaps.items()
+                for x in [xs.consts[f]]
+                for t in thresholds
+            ]
             self.preferences = [
                 ("stood still before, turns seen as exact rotations", [*still, *tight]),
                 (f"stood still before, at most {FEW_CELLS} cells occupied", [*still, *few]),
