@@ -621,6 +621,11 @@ class _Query:
                 for t in thresholds
             ]
             self.preferences = [
+                (
+                    f"stood still before, turns seen as exact rotations, at most {FEW_CELLS} "
+                    "cells occupied",
+                    [*still, *tight, *few],  # few: nothing in the first ring a turn sweeps
+                ),
                 ("stood still before, turns seen as exact rotations", [*still, *tight]),
                 (f"stood still before, at most {FEW_CELLS} cells occupied", [*still, *few]),
                 ("stood still before", still),
