@@ -35,6 +35,7 @@ from ._certificate import certificate, load_certificate, verify_certificate
 from ._check import check, default_specs
 from ._crosscheck import cross_check, require_solver
 from ._engine import domain_bounds
+from ._horizon import HorizonSpec, check_horizon, horizon_specs_dir, load_horizon_spec
 from ._report import Report, TreeReport, load_report, to_json, write_json
 from ._report_formats import to_junit, to_sarif, to_text
 from ._smtlib import prepare_smt2_folder, write_smt2
@@ -42,6 +43,7 @@ from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
 
 __all__ = [
     "BoundSpec",
+    "HorizonSpec",
     "InternalCheckError",
     "ParameterError",
     "ParseError",
@@ -51,10 +53,13 @@ __all__ = [
     "available_specs",
     "certificate",
     "check",
+    "check_horizon",
     "cross_check",
     "default_specs",
     "domain_bounds",
+    "horizon_specs_dir",
     "load_certificate",
+    "load_horizon_spec",
     "load_report",
     "load_spec",
     "prepare_smt2_folder",
