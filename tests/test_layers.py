@@ -45,8 +45,11 @@ DEPENDS: dict[str, tuple[str, ...]] = {
     "report": ("verify", "sim"),
     # Spec generation from the schema's robot geometry (footprint specs).
     "specgen": ("model",),
+    # The project configuration (xain-verify.toml): paths and values, checked; what they
+    # mean (specs, parameters, trees) is decided by verify and the commands.
+    "config": FOUNDATIONS,
     "xain_verify": ("model",),
-    "cli": ("tables", "deploy", "report", "extract", "repair", "simtest", "specgen"),
+    "cli": ("tables", "deploy", "report", "extract", "repair", "simtest", "specgen", "config"),
     "__main__": ("cli",),
 }
 

@@ -65,3 +65,6 @@ MAX_ACTIONS = 1_000
 #: Decompressed size of one member of an expert zip, and members per zip.
 MAX_ZIP_MEMBER_BYTES = 512 * 2**20
 MAX_ZIP_MEMBERS = 16
+
+# Project configuration (xain-verify.toml): spec paths, parameters, tree globs.
+MAX_CONFIG_ENTRIES = 1_000

@@ -43,6 +43,7 @@ _COMMAND_MODULES = [
     "_model",
     "_train",
     "_check",
+    "_certificate",
     "_repair",
     "_sim",
     "_simtest",

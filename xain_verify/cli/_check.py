@@ -7,33 +7,15 @@ import sys
 from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path
-from ..exceptions import ExitCode, InputError
+from ..exceptions import ExitCode
 from . import float_option, int_option
-
-
-def add_spec_options(p) -> None:
-    """``--spec``, ``--param`` and ``-s/--schema``: how ``check`` and ``fix`` choose specs."""
-    p.add_argument(
-        "--spec",
-        action="append",
-        default=None,
-        metavar="NAME|FILE",
-        help="a shipped spec name or a spec file (repeatable; default: all shipped specs "
-        "for the schema)",
-    )
-    p.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="SPEC.NAME=VALUE",
-        help="override a spec parameter, e.g. freezing.m_A=2 or collision.C_F=[3,4,5]",
-    )
-    p.add_argument(
-        "-s",
-        "--schema",
-        metavar="NAME|FILE",
-        help="schema for trees made over a schema file that is not shipped",
-    )
+from ._gate import (
+    Specs,
+    add_spec_options,
+    project_config,
+    tree_files,
+    tree_schema,
+)
 
 
 def register(sub) -> None:
@@ -44,11 +26,25 @@ def register(sub) -> None:
         "schema's domain that reaches the leaf, satisfies the spec's condition, and gets a "
         "forbidden action? Intervals decide what they decide exactly; z3 decides the rest. "
         "Every violation comes with a witness state that was replayed through the tree. "
-        "Default specs: every shipped spec for the tree's schema.",
+        "Specs: every shipped spec for the tree's schema, the project configuration's, and "
+        "each --spec; --only-spec replaces them (and the report says so).",
         epilog="Exit codes: 0 every spec certified, 1 a spec is violated, 2 bad input, "
         "3 undecided (a solver timeout or unknown; nothing was certified).",
     )
-    p.add_argument("trees", nargs="+", type=Path, metavar="TREE", help="tree files (.json)")
+    p.add_argument(
+        "trees",
+        nargs="*",
+        type=Path,
+        metavar="TREE",
+        help="tree files (.json); default: the configured [[trees]] globs",
+    )
+    p.add_argument(
+        "--select",
+        action="store_true",
+        help='check only the given files that are trees ("format": "xain-tree", or a '
+        "configured glob), naming the others; no tree among them: say so, exit 0 (the "
+        "pre-commit hook)",
+    )
     add_spec_options(p)
     p.add_argument("--format", choices=["text", "json", "junit", "sarif"], default="text")
     p.add_argument("-o", "--output", help="write the report here (default: stdout)")
@@ -95,44 +91,6 @@ def register(sub) -> None:
     )
     p.set_defaults(func=_check)
 
-    v = sub.add_parser(
-        "verify-certificate",
-        help="re-verify a certificate: same tree, spec files and parameters, still certified",
-        description="Recompute what a certificate written by `check --certificate` claims: the "
-        "tree's content hash, every spec file's hash and the effective parameters, then run "
-        "the check again. Different xain-verify or z3 versions are a warning (--strict: a "
-        "failure).",
-        epilog="Exit codes: 0 everything matches and still holds, 1 something changed (named) "
-        "or the check no longer certifies, 2 bad input (a truncated certificate, an unknown "
-        "format version, a tree that is not the certified one), 3 the re-check is undecided.",
-    )
-    v.add_argument("cert", type=Path, metavar="CERT", help="the certificate (.json)")
-    v.add_argument(
-        "tree",
-        type=Path,
-        nargs="?",
-        metavar="TREE",
-        help="the certified tree (default: the path the certificate records)",
-    )
-    v.add_argument(
-        "--specs", type=Path, metavar="DIR", help="folder of the spec files (by file name)"
-    )
-    v.add_argument(
-        "-s", "--schema", metavar="NAME|FILE", help="schema for trees over an unshipped schema"
-    )
-    v.add_argument(
-        "--strict", action="store_true", help="a different xain-verify or z3 version fails"
-    )
-    v.add_argument(
-        "--timeout",
-        type=float_option(low=0, low_open=True),
-        default=10.0,
-        metavar="S",
-        help="z3 timeout per leaf query in seconds (default 10)",
-    )
-    add_cross_check_option(v)
-    v.set_defaults(func=_verify_certificate)
-
 
 def add_cross_check_option(p) -> None:
     p.add_argument(
@@ -148,33 +106,6 @@ def _shown(text: str) -> int | None:
     return None if text == "all" else int_option(low=0)(text)
 
 
-def _parse_params(items: list[str]) -> tuple[dict[str, str], dict[str, str]]:
-    """``--param`` items as ``{"SPEC.NAME": "VALUE"}``, and each key's item as written."""
-    params, written = {}, {}
-    for item in items:
-        key, eq, value = item.partition("=")
-        spec, dot, name = key.strip().partition(".")
-        if not eq or not dot or not spec or not name or not value.strip():
-            raise InputError(
-                "expected SPEC.NAME=VALUE",
-                where=f"--param {item}",
-                fix="e.g. --param freezing.m_A=2",
-            )
-        key = f"{spec.strip()}.{name.strip()}"
-        params[key], written[key] = value.strip(), item
-    return params, written
-
-
-def _spec_files(args) -> list[Path]:
-    """The spec files this run reads: outputs must not overwrite them."""
-    from .._io import resolve_data_file
-    from ..verify import specs_dir
-
-    if not args.spec:
-        return sorted(specs_dir().glob("*.toml"))
-    return [resolve_data_file(s, folder=specs_dir(), kind="spec") for s in args.spec]
-
-
 def _formats() -> dict:
     from ..verify import to_json, to_junit, to_sarif
 
@@ -183,22 +114,30 @@ def _formats() -> dict:
 
 def _check(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..verify import ParameterError, certificate, check, to_text, write_json
+    from ..verify import ParameterError, certificate, check, to_text
 
-    params, written = _parse_params(args.param)
+    cfg = project_config(args)
+    paths = tree_files(args, cfg)
+    if not paths:  # --select, and no tree among the files: say so, never pass quietly
+        print(f"xain-verify check: no tree files among the {len(args.trees)} file(s) given; "
+              "nothing checked", file=sys.stderr)  # fmt: skip
+        return ExitCode.OK
+    trees = [TreePolicy.load(p, schema=tree_schema(args, cfg, p)) for p in paths]
+    specs = Specs(args, cfg, [t.schema.name for t in trees])
     # Outputs are checked before any work: never an input, a folder that exists.
-    inputs = [*args.trees, *_spec_files(args)]
+    inputs = [*paths, *specs.files()]
     if args.schema is not None and Path(args.schema).suffix:
         inputs.append(Path(args.schema))
+    outputs = {} if args.select else dict(cfg.reports)
     if args.output is not None:
-        args.output = check_output_path(args.output, inputs=inputs, option="-o")
-    if args.certificate is not None:
-        others = inputs if args.output is None else [*inputs, args.output]
-        args.certificate = check_output_path(
-            args.certificate, inputs=others, option="--certificate"
-        )
+        outputs[args.format] = Path(args.output)
     if args.html is not None:
-        args.html = check_output_path(args.html, inputs=inputs, option="--html")
+        outputs["html"] = Path(args.html)
+    if args.certificate is not None:
+        outputs["certificate"] = Path(args.certificate)
+    for fmt, out in outputs.items():
+        others = [*inputs, *(o for f, o in outputs.items() if f != fmt)]
+        outputs[fmt] = check_output_path(out, inputs=others, option=_OPTION.get(fmt, "-o"))
     if args.cross_check is not None:
         from ..verify import require_solver
 
@@ -207,20 +146,19 @@ def _check(args) -> ExitCode:
         from ..verify import prepare_smt2_folder
 
         args.emit_smt2 = prepare_smt2_folder(args.emit_smt2)
-    trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
     try:
         report = check(
             trees,
-            args.spec,
-            params=params,
+            specs.selection,
+            params=specs.params,
             timeout=args.timeout,
             solver_only=args.solver_only,
             first=args.first,
-            paths=[str(p) for p in args.trees],
+            paths=[str(p) for p in paths],
             vacuous="error",  # exit 2 before any work: see specs/README.md
         )
     except ParameterError as exc:
-        raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
+        raise specs.error(exc) from None
 
     crossed = None
     if args.cross_check is not None:
@@ -237,62 +175,40 @@ def _check(args) -> ExitCode:
     summary = to_text(report, max_shown=args.show, grids=args.grid)
     if crossed is not None:
         summary += crossed.summary() + "\n"
+    cert = outputs.pop("certificate", None)
     if args.output is None:
         sys.stdout.write(summary if args.format == "text" else _formats()[args.format](report))
-    else:
-        if args.format == "json":
-            write_json(report, args.output)  # streamed: a large report is never one string
-        else:
-            text = summary if args.format == "text" else _formats()[args.format](report)
-            atomic_write_text(args.output, text)
-        if args.format != "text":
-            print(summary, end="", file=sys.stderr)
-    if args.html is not None:
-        from ..report import render_report
-        from ._report import write_html
-
-        write_html(args.html, render_report(report), file=sys.stderr)
+    elif args.format != "text":
+        print(summary, end="", file=sys.stderr)
+    _write_reports(report, summary, outputs)
     if crossed is not None and not crossed.agreed and args.format != "text":
         print(crossed.summary(), file=sys.stderr)
     agreed = crossed is None or crossed.agreed
-    if args.certificate is not None:
+    if cert is not None:
         if report.verdict == "certified" and agreed:
-            doc = certificate(report, cross_check=crossed)
-            atomic_write_text(args.certificate, json.dumps(doc, indent=1) + "\n")
+            doc = certificate(report, cross_check=crossed, root=cfg.root)
+            atomic_write_text(cert, json.dumps(doc, indent=1) + "\n")
         else:
             why = report.verdict if agreed else "the cross-check failed"
             print(f"xain-verify check: no certificate written ({why})", file=sys.stderr)
     return report.exit_code if agreed else ExitCode.UNDECIDED
 
 
-def _verify_certificate(args) -> ExitCode:
-    from .._io import printable
-    from ..verify import to_text, verify_certificate
+#: The option that names each output, for messages.
+_OPTION = {"html": "--html", "certificate": "--certificate"}
 
-    result = verify_certificate(
-        args.cert,
-        args.tree,
-        specs_dir=args.specs,
-        strict=args.strict,
-        timeout=args.timeout,
-        schema=args.schema,
-        cross_check=args.cross_check,
-    )
-    for w in result.warnings:
-        print(printable(f"xain-verify verify-certificate: warning: {w}"), file=sys.stderr)
-    for c in result.changes:
-        print(printable(f"changed: {c}"))
-    if result.report is not None:
-        sys.stdout.write(to_text(result.report, max_shown=5))
-    if result.cross_check is not None:
-        print(result.cross_check.summary())
-    if result.verified:
-        what = "verified: the tree, spec files and parameters match and every spec still holds"
-    elif result.changes:
-        what = f"NOT verified: {len(result.changes)} change(s) since certification"
-    elif result.cross_check is not None and not result.cross_check.agreed:
-        what = f"NOT verified: the {result.cross_check.solver} cross-check failed"
-    else:
-        what = f"NOT verified: the check is now {result.report.verdict}"
-    print(printable(f"certificate {args.cert}: {what} (exit {int(result.exit_code)})"))
-    return result.exit_code
+
+def _write_reports(report, summary: str, outputs: dict) -> None:
+    """Each report format to its file (``-o``, ``--html``, the configured ``[reports]``)."""
+    from ..verify import write_json
+
+    for fmt, path in outputs.items():
+        if fmt == "json":
+            write_json(report, path)  # streamed: a large report is never one string
+        elif fmt == "html":
+            from ..report import render_report
+            from ._report import write_html
+
+            write_html(path, render_report(report), file=sys.stderr)
+        else:
+            atomic_write_text(path, summary if fmt == "text" else _formats()[fmt](report))

@@ -10,7 +10,7 @@ from .._io import atomic_write_text, check_output_path
 from .._limits import MAX_EPISODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
-from ._check import _parse_params, _spec_files, add_spec_options
+from ._gate import Specs, add_spec_options, project_config
 
 
 def register(sub) -> None:
@@ -159,10 +159,13 @@ def _fix(args) -> ExitCode:
     from ..repair import fix, fix_oscillation
     from ..verify import ParameterError, certificate, write_json
 
-    params, written = _parse_params(args.param)
+    tree = TreePolicy.load(args.tree, schema=args.schema)
+    cfg = project_config(args)
+    specs = Specs(args, cfg, [tree.schema.name])  # shipped + configured + --spec
+    params = specs.params
     # Outputs are checked before any work: never an input (the tree, a spec file), never
     # each other.
-    inputs = [args.tree, *_spec_files(args)]
+    inputs = [args.tree, *specs.files()]
     for option in ("-o", "--certificate", "--report"):
         path = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}[
             option
@@ -171,7 +174,6 @@ def _fix(args) -> ExitCode:
             check_output_path(path, inputs=inputs, option=option)
             inputs.append(path)
     observe = _oscillation_scenarios(args)
-    tree = TreePolicy.load(args.tree, schema=args.schema)
     scenarios = []
     if args.eval:
         from ..sim import load_scenario
@@ -187,7 +189,7 @@ def _fix(args) -> ExitCode:
                 z=args.z,
                 seed=args.seed,
                 detector=args.detector,
-                specs=args.spec,
+                specs=specs.selection,
                 params=params,
                 timeout=args.timeout,
                 split_moving=args.split_moving,
@@ -195,23 +197,22 @@ def _fix(args) -> ExitCode:
         else:
             result = fix(
                 tree,
-                args.spec,
+                specs.selection,
                 params=params,
                 timeout=args.timeout,
                 split_moving=args.split_moving,
                 max_growth=args.max_growth,
             )
     except ParameterError as exc:
-        raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
+        raise specs.error(exc) from None
 
     doc = _result_dict(result, args)
     evals = []
     if result.exit_code == ExitCode.OK:
         result.tree.save(args.output)
         if args.certificate is not None:
-            atomic_write_text(
-                args.certificate, json.dumps(certificate(result.report), indent=1) + "\n"
-            )
+            cert = certificate(result.report, paths=[str(args.output)], root=cfg.root)
+            atomic_write_text(args.certificate, json.dumps(cert, indent=1) + "\n")
         if scenarios:
             from ..repair import compare
 
@@ -225,6 +226,9 @@ def _fix(args) -> ExitCode:
         sys.stdout.write(json.dumps(doc, indent=1) + "\n")
     else:
         sys.stdout.write(_text(result, args, doc))
+    if specs.selection.only:
+        skipped = specs.selection.not_checked(tree.schema.name)
+        print(f"shipped specs NOT checked: {', '.join(skipped) or 'none'} (--only-spec)")
     return result.exit_code
 
 

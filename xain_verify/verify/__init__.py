@@ -31,7 +31,13 @@ tree and the spec files alone:
 from __future__ import annotations
 
 from ..exceptions import InternalCheckError, ParameterError, ParseError
-from ._certificate import CertificateCheck, certificate, load_certificate, verify_certificate
+from ._certificate import (
+    CertificateCheck,
+    certificate,
+    env_coverage,
+    load_certificate,
+    verify_certificate,
+)
 
 # _choose, _key, _route_params: the old private names repair used (now engine.specs_for).
 from ._check import _choose, _key, _route_params, check, default_specs  # noqa: F401
@@ -48,8 +54,9 @@ from ._report import (
     write_json,
 )
 from ._report_formats import to_junit, to_sarif, to_text
+from ._select import SpecSelection, select_specs, shipped_specs
 from ._smtlib import leaf_query, prepare_smt2_folder, write_smt2
-from ._spec import BoundSpec, Spec, available_specs, load_spec, specs_dir
+from ._spec import BoundSpec, Spec, available_specs, domain_assumptions, load_spec, specs_dir
 
 __all__ = [
     "BoundSpec",
@@ -62,6 +69,7 @@ __all__ = [
     "Report",
     "Spec",
     "SpecResult",
+    "SpecSelection",
     "TreeReport",
     "Undecided",
     "Violation",
@@ -70,13 +78,17 @@ __all__ = [
     "check",
     "cross_check",
     "default_specs",
+    "domain_assumptions",
     "domain_bounds",
+    "env_coverage",
     "leaf_query",
     "load_certificate",
     "load_report",
     "load_spec",
     "prepare_smt2_folder",
     "require_solver",
+    "select_specs",
+    "shipped_specs",
     "specs_dir",
     "to_json",
     "to_junit",

@@ -6,11 +6,13 @@ choice of specs for one tree (repair uses it, through :mod:`.engine`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from ..exceptions import InputError, ParameterError
 from ._engine import bind, check_tree, non_vacuous
 from ._report import Report
+from ._select import SpecSelection
 from ._spec import BoundSpec, Spec, available_specs, load_spec
 
 __all__ = ["check", "default_specs", "specs_for"]
@@ -46,9 +48,12 @@ def check(
     Parameters
     ----------
     trees : TreePolicy or list of TreePolicy
-    specs : Spec, BoundSpec, str or a list of them, optional
-        Specs, shipped spec names or spec file paths. Default: every shipped
-        spec that lists the tree's schema, chosen per tree.
+    specs : Spec, BoundSpec, str, a list of them, or SpecSelection, optional
+        Specs, shipped spec names or spec file paths: exactly these. Default:
+        every shipped spec that lists the tree's schema, chosen per tree. A
+        :class:`~xain_verify.verify.SpecSelection` (:func:`select_specs`, what
+        the command line uses) chooses per tree's schema, and each tree's
+        report names the shipped specs it leaves out (``not_checked``).
     params : dict, optional
         Parameter overrides keyed ``"SPEC.NAME"`` (e.g. ``{"freezing.m_A": 2}``).
         A string value is read as a TOML value (``"[3, 4]"``, ``"0.5"``), as on
@@ -140,15 +145,21 @@ def check(
                 proven=None if proven is None else proven[i],
             )
         )
+        if isinstance(specs, SpecSelection):
+            out[-1] = dataclasses.replace(
+                out[-1], not_checked=tuple(specs.not_checked(tree.schema.name))
+            )
     return Report(trees=out, time_s=time.perf_counter() - t0)
 
 
 def _key(tree, specs):
     """Which spec list a tree is checked against: the given one, or its schema's defaults."""
-    return None if specs is not None else tree.schema.name
+    return None if specs is not None and not isinstance(specs, SpecSelection) else tree.schema.name
 
 
 def _choose(trees, specs) -> dict:
+    if isinstance(specs, SpecSelection):
+        return {t.schema.name: specs.for_schema(t.schema.name) for t in trees}
     if specs is not None:
         if isinstance(specs, (str, Spec, BoundSpec)) or hasattr(specs, "__fspath__"):
             specs = [specs]

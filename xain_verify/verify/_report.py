@@ -175,6 +175,9 @@ class TreeReport:
     grid: tuple | None = None
     feature_names: tuple = ()
     tree: object = field(default=None, repr=False, compare=False)
+    #: Shipped specs for the schema that this check left out (``--only-spec``): said in
+    #: every report and certificate, so a replaced set is never silent.
+    not_checked: tuple = ()
 
     @property
     def verdict(self) -> str:
@@ -339,6 +342,7 @@ def _json_chunks(report: Report):
         head = {
             **_tree_identity(t),
             "verdict": t.verdict,
+            "shipped_not_checked": list(t.not_checked),
             "prepare_time_s": t.prepare_time_s,
             "feature_names": list(t.feature_names),
             "grid": None

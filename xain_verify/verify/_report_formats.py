@@ -58,6 +58,8 @@ def to_text(
             f"{t.path or '<tree>'}: {t.nodes} nodes, {t.leaves} leaves, schema {t.schema}, "
             f"{t.content_hash[:19]}"
         )
+        if t.not_checked:
+            lines.append(f"  shipped specs NOT checked: {', '.join(t.not_checked)} (--only-spec)")
         for r in t.results:
             mode = ", solver only" if r.solver_only else ""
             lines.append(

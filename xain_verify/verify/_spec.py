@@ -36,6 +36,7 @@ __all__ = [
     "Spec",
     "available_specs",
     "bind_repair",
+    "domain_assumptions",
     "load_spec",
     "specs_dir",
 ]
@@ -51,7 +52,10 @@ _KEYS = {
     "repair",
     "assume",
 }
-_PARAM_KEYS = {"default", "description"}
+_PARAM_KEYS = {"default", "description", "env", "covers"}
+#: A domain parameter (``env = KEY``) covers an env whose KEY is at least / at most / equal
+#: to the assumed value (``covers``); see :func:`domain_assumptions`.
+_COVERS = ("larger", "smaller", "equal")
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -99,6 +103,8 @@ class Spec:
     #: ``assume``: a domain constraint (states that can occur while the policy acts),
     #: conjoined with the condition at bind time; None when the file has none.
     _assume: tuple | None = field(repr=False, default=None)
+    #: Domain parameters: ``{param: (env key, covers)}``; see :func:`domain_assumptions`.
+    domain: dict = field(repr=False, default_factory=dict)
 
     @property
     def text(self) -> dict[str, str]:
@@ -241,7 +247,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
     if not isinstance(source, str):
         raise err("source", "'source' must be a string")
 
-    defaults = {}
+    defaults, domain = {}, {}
     ptable = data.get("parameters", {})
     if not isinstance(ptable, dict):
         raise err("parameters", "'parameters' must be a table")
@@ -261,6 +267,19 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         value = entry["default"]
         _check_param_value(value, path=path, where=where)
         defaults[pname] = value
+        if "env" in entry or "covers" in entry:
+            env, covers = entry.get("env"), entry.get("covers", "equal")
+            if not isinstance(env, str) or not _IDENT.match(env):
+                raise InputError(
+                    "'env' names the env configuration key this parameter stands for",
+                    path=path, where=f"{where}.env", fix='e.g. env = "goal_tolerance"',
+                )  # fmt: skip
+            if covers not in _COVERS or isinstance(value, (bool, list)):
+                raise InputError(
+                    f"'covers' is one of {', '.join(_COVERS)}, for a number parameter",
+                    path=path, where=f"{where}.covers",
+                )  # fmt: skip
+            domain[pname] = (env, covers)
 
     effective = dict(defaults)
     for pname, value in (params or {}).items():
@@ -307,7 +326,23 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         _assume=parsed["assume"],
         _schemas_where=_key_where(text, "schemas"),
         repair=_parse_repair(data.get("repair"), text, path),
+        domain=domain,
     )
+
+
+def domain_assumptions(spec: Spec) -> dict:
+    """The spec's domain parameters: ``{param: {"env": KEY, "value": V, "covers": HOW}}``.
+
+    A parameter with ``env = "goal_tolerance"`` stands for that key of the env's
+    configuration (``CrowdNavEnv(goal_tolerance=...)``); its effective value is what
+    the spec assumed. ``covers`` says which deployments the assumption still holds
+    in: ``"larger"`` (an env value >= V: with ``assume = "goal_dist > goal_tolerance"``
+    a larger tolerance ends episodes sooner), ``"smaller"`` or ``"equal"``.
+    """
+    return {
+        p: {"env": env, "value": spec.parameters[p], "covers": covers}
+        for p, (env, covers) in sorted(spec.domain.items())
+    }
 
 
 #: Longest list parameter (lists are grid indices).
