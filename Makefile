@@ -29,7 +29,7 @@ demo: $(STAMP)
 		--certificate runs/demo/xain.cert.json --report runs/demo/xain.report.json --show 3
 	cmp runs/demo/xain.json trees/crowdnav/xain.json
 	$(XV) verify-certificate runs/demo/xain.cert.json runs/demo/xain.json
-	$(XV) check trees/examples/handbuilt.json --spec freezing || [ $$? -eq 1 ]
+	$(XV) check trees/examples/handbuilt.json --only-spec freezing || [ $$? -eq 1 ]
 	$(XV) eval trees/crowdnav/expert.zip trees/crowdnav/mviper.json trees/crowdnav/xain.json \
 		baseline --suite heldout --episodes 6 --seed 10000 \
 		--json runs/demo/heldout.json --plot runs/demo

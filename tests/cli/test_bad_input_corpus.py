@@ -203,7 +203,7 @@ def export(tmp, p):
 
 
 def check(tmp, p):
-    return ["check", p, "--spec", "freezing"]
+    return ["check", p, "--only-spec", "freezing"]
 
 
 # Trees: exact types, no unknown keys, canonical slots, caps, regular files.
@@ -658,14 +658,14 @@ for name, old, new, expect, *marks in [
     case(
         f"spec-{name}",
         _text(SPEC, old, new, "s.toml"),
-        lambda tmp, p: ["check", TREE, "--spec", p],
+        lambda tmp, p: ["check", TREE, "--only-spec", p],
         expect,
         *marks,
     )
 case(
     "spec-not-regular",
     lambda tmp: Path("/dev/zero"),
-    lambda tmp, p: ["check", TREE, "--spec", p],
+    lambda tmp, p: ["check", TREE, "--only-spec", p],
     "not a regular file",
 )
 
@@ -681,7 +681,7 @@ for opt, value, expect, *marks in [
     case(
         f"check{opt}={value}",
         None,
-        lambda tmp, p, o=opt, v=value: ["check", TREE, "--spec", "goal-ahead-idle", o, v],
+        lambda tmp, p, o=opt, v=value: ["check", TREE, "--only-spec", "goal-ahead-idle", o, v],
         expect,
         *marks,
     )

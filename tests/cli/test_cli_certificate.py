@@ -17,7 +17,7 @@ def certified(tmp_path):
     text = (REPO / "specs/freezing.toml").read_text()
     (tmp_path / "mine.toml").write_text(text.replace('name = "freezing"', 'name = "mine"'))
     code, _, err = run_cli(
-        "check", tmp_path / "t.json", "--spec", tmp_path / "mine.toml", "--spec", "collision",
+        "check", tmp_path / "t.json", "--only-spec", tmp_path / "mine.toml", "--only-spec", "collision",
         "--param", "mine.m_A=2", "--certificate", tmp_path / "c.json",
     )  # fmt: skip
     assert code == 0, err
@@ -30,7 +30,7 @@ def verify(folder, *args):
 
 def test_certificate_records_format_and_non_vacuity(certified):
     doc = json.loads((certified / "c.json").read_text())
-    assert doc["format"] == "xain-certificate" and doc["format_version"] == 2
+    assert doc["format"] == "xain-certificate" and doc["format_version"] == 3
     specs = {s["name"]: s for s in doc["trees"][0]["specs"]}
     assert specs["mine"]["parameters"] == {"m_A": 2}
     assert all(s["non_vacuous"] is True for s in specs.values())

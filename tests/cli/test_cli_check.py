@@ -71,12 +71,12 @@ def test_junit_and_output_file(tmp_path):
 
 
 def test_spec_selection_params_and_solver_only():
-    code, out, _ = run_cli("check", BROKEN, "--spec", "collision", "--solver-only")
+    code, out, _ = run_cli("check", BROKEN, "--only-spec", "collision", "--solver-only")
     assert code == 0 and "collision" in out and "freezing" not in out and "solver only" in out
     # With m_A = 2 the freezing leaf stays (it is perfectly still).
-    code, out, _ = run_cli("check", BROKEN, "--spec", "freezing", "--param", "freezing.m_A=2")
+    code, out, _ = run_cli("check", BROKEN, "--only-spec", "freezing", "--param", "freezing.m_A=2")
     assert code == 1 and "m_A=2" in out and "leaf 18" in out
-    code, out, _ = run_cli("check", BROKEN, "--spec", REPO / "specs/freezing.toml", "--first")
+    code, out, _ = run_cli("check", BROKEN, "--only-spec", REPO / "specs/freezing.toml", "--first")
     assert code == 1 and "leaf 18" in out
 
 
@@ -100,7 +100,7 @@ def test_param_errors_point_at_the_command_line():
         (["--param", "nospec.m_A=1"], "--param nospec.m_A=1: names spec 'nospec'"),
         (["--param", "m_A=1"], "--param m_A=1: expected SPEC.NAME=VALUE"),
         (["--param", "freezing.m_A="], "expected SPEC.NAME=VALUE"),
-        (["--spec", "nosuch"], "unknown spec"),
+        (["--only-spec", "nosuch"], "unknown spec"),
         (["--timeout", "0"], "--timeout: must be more than 0"),
         (["--timeout", "-1"], "--timeout: must be more than 0"),
         (["--timeout", "inf"], "--timeout: expected a finite number"),
@@ -116,7 +116,7 @@ def test_param_errors_point_at_the_command_line():
         (["-o", str(BROKEN)], "would overwrite the input"),
         (["-o", str(REPO / "specs/freezing.toml")], "would overwrite the input"),
         (["--certificate", str(BROKEN)], "--certificate would overwrite the input"),
-        (["--spec", "freezing", "--certificate", str(REPO / "specs/freezing.toml")], "overwrite"),
+        (["--only-spec", "freezing", "--certificate", str(REPO / "specs/freezing.toml")], "overwrite"),
         (["-o", "/tmp/xain-same.json", "--certificate", "/tmp/xain-same.json"], "overwrite"),
     ],
 )
@@ -149,7 +149,7 @@ def test_vacuous_forbidden_set_is_refused(tmp_path):
         'name = "none"\ndescription = "d"\nschemas = ["crowdnav"]\n'
         'forbidden = "{stop} - {stop}"\ncondition = "true"\n'
     )
-    code, _, err = run_cli("check", FIXED, "--spec", p)
+    code, _, err = run_cli("check", FIXED, "--only-spec", p)
     assert code == 2 and "its forbidden set is empty" in err
 
 
@@ -159,16 +159,16 @@ def test_bad_spec_file_exit_2_with_line_and_column(tmp_path):
         'name = "bad"\ndescription = "d"\nschemas = ["crowdnav"]\n'
         'forbidden = "tagged(stop)"\ncondition = "moving_cells < 1 and __import__(1)"\n'
     )
-    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    code, _, err = run_cli("check", BROKEN, "--only-spec", p)
     assert code == 2 and f"{p}:5:35:" in err
     p.write_text(p.read_text().replace("__import__(1)", "goal_dist.real > 0"))
-    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    code, _, err = run_cli("check", BROKEN, "--only-spec", p)
     assert code == 2 and f"{p}:5:44:" in err and "attribute access" in err
     p.write_text(p.read_text().replace("goal_dist.real > 0", "tagged(stop) > 1"))
-    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    code, _, err = run_cli("check", BROKEN, "--only-spec", p)
     assert code == 2 and f"{p}:5:35:" in err and "cannot compare an action set" in err
     p.write_text(p.read_text().replace('["crowdnav"]', '["warehouse"]'))
-    code, _, err = run_cli("check", BROKEN, "--spec", p)
+    code, _, err = run_cli("check", BROKEN, "--only-spec", p)
     assert code == 2 and f"{p}:3:1:" in err and "not 'crowdnav'" in err
 
 
@@ -188,7 +188,7 @@ def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
     cert = tmp_path / "cert.json"
     code = main(
-        ["check", str(FIXED), "--spec", str(p), "--timeout", "0.001", "--certificate", str(cert)]
+        ["check", str(FIXED), "--only-spec", str(p), "--timeout", "0.001", "--certificate", str(cert)]
     )
     assert code == 3 and not cert.exists()
     out = capsys.readouterr().out
@@ -203,10 +203,10 @@ def test_show_limits_the_text_report(tmp_path):
         'name = "any"\ndescription = "d"\nschemas = ["crowdnav"]\n'
         'forbidden = "tagged(forward)"\ncondition = "true"\n'
     )
-    code, out, _ = run_cli("check", FIXED, "--spec", p, "--show", "2")
+    code, out, _ = run_cli("check", FIXED, "--only-spec", p, "--show", "2")
     assert code == 1
     assert out.count("    leaf ") == 2 and "3 more violating leaves" in out
-    code, out, _ = run_cli("check", FIXED, "--spec", p, "--show", "all")
+    code, out, _ = run_cli("check", FIXED, "--only-spec", p, "--show", "all")
     assert out.count("    leaf ") == 5 and "more violating" not in out
     code, _, err = run_cli("check", FIXED, "--show", "many")
     assert code == 2 and "--show" in err
@@ -228,7 +228,7 @@ def test_default_specs_follow_each_trees_schema(tmp_path):
     code, _, err = run_cli("check", tiny_path, "--schema", schema)
     assert code == 2 and "no shipped spec applies to schema 'verify-tiny'" in err
     # An explicit spec for crowdnav on the tiny tree: exit 2 naming the schemas line.
-    code, _, err = run_cli("check", tiny_path, "--schema", schema, "--spec", "freezing")
+    code, _, err = run_cli("check", tiny_path, "--schema", schema, "--only-spec", "freezing")
     lines = (REPO / "specs/freezing.toml").read_text().splitlines()
     line = next(n for n, text in enumerate(lines, 1) if text.startswith("schemas ="))
     assert code == 2 and f"freezing.toml:{line}:1:" in err and "not 'verify-tiny'" in err
@@ -238,12 +238,12 @@ def test_default_specs_follow_each_trees_schema(tmp_path):
         'name = "tiny-stop"\ndescription = "d"\nschemas = ["verify-tiny"]\n'
         'forbidden = "{stop}"\ncondition = "moving_cells == 0"\n'
     )
-    code, out, _ = run_cli("check", tiny_path, "--schema", schema, "--spec", spec)
+    code, out, _ = run_cli("check", tiny_path, "--schema", schema, "--only-spec", spec)
     assert code == 1 and "leaf 0: stop" in out
 
 
 def test_grid_drawing_of_the_witness():
-    code, out, _ = run_cli("check", BROKEN, "--spec", "freezing", "--grid")
+    code, out, _ = run_cli("check", BROKEN, "--only-spec", "freezing", "--grid")
     assert code == 1
     rows = [line.split() for line in out.splitlines() if line.strip().startswith("r")]
     rows = [r for r in rows if len(r) == 4 and r[0][1:].isdigit()]
@@ -271,7 +271,7 @@ def test_ctrl_c_stops_a_z3_query_exits_130_and_writes_nothing(tmp_path):
         f'forbidden = "actions"\ncondition = "{HARD}"\n'
     )
     out, cert = tmp_path / "r.json", tmp_path / "c.json"
-    args = ["check", FIXED, "--spec", spec, "--timeout", "600", "-o", out, "--format", "json"]
+    args = ["check", FIXED, "--only-spec", spec, "--timeout", "600", "-o", out, "--format", "json"]
     proc = subprocess.Popen(
         [sys.executable, "-m", "xain_verify", *map(str, [*args, "--certificate", cert])],
         stdout=subprocess.PIPE,
@@ -305,7 +305,7 @@ def test_a_canceled_z3_answer_is_an_interrupt_not_unknown(tmp_path, monkeypatch,
     )
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", reason))
     out = tmp_path / "r.json"
-    code = main(["check", str(FIXED), "--spec", str(p), "--timeout", "60", "-o", str(out)])
+    code = main(["check", str(FIXED), "--only-spec", str(p), "--timeout", "60", "-o", str(out)])
     assert code == 130 and not out.exists()
     assert "interrupted" in capsys.readouterr().err
 
@@ -324,7 +324,7 @@ def test_canceled_after_the_timeout_is_a_timeout(tmp_path, monkeypatch):
         'forbidden = "actions"\ncondition = "goal_dist * goal_bearing >= 1"\n'
     )
     monkeypatch.setattr(_smt.Session, "query", slow)
-    assert main(["check", str(FIXED), "--spec", str(p), "--timeout", "0.01"]) == 3
+    assert main(["check", str(FIXED), "--only-spec", str(p), "--timeout", "0.01"]) == 3
 
 
 def test_check_imports_only_what_it_needs():
@@ -358,11 +358,11 @@ def test_text_report_escapes_control_characters_from_files(tmp_path):
     )
     tree = tmp_path / "t\x1b[31m.json"
     tree.write_bytes(BROKEN.read_bytes())
-    code, out, _ = run_cli("check", tree, "--spec", p, "--format", "text")
+    code, out, _ = run_cli("check", tree, "--only-spec", p, "--format", "text")
     assert code == 1
     assert "\x1b" not in out and "\r" not in out
     assert "fake\\x1b[2K\\rCERTIFIED" in out and "t\\x1b[31m.json" in out
-    code, out, _ = run_cli("check", tree, "--spec", p, "--format", "junit")
+    code, out, _ = run_cli("check", tree, "--only-spec", p, "--format", "junit")
     assert "\x1b" not in out and "\\x1b[2K" in out
 
 

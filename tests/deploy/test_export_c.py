@@ -237,7 +237,7 @@ def test_export_bad_input(tmp_path, capsys):
     assert tree.read_bytes() == before and cert.read_bytes() == cert_bytes
     # A certificate of another tree: exit 2, nothing written.
     other = tmp_path / "other.json"
-    assert cli(capsys, "check", "trees/examples/handbuilt_repaired.json", "--spec", "freezing",
+    assert cli(capsys, "check", "trees/examples/handbuilt_repaired.json", "--only-spec", "freezing",
                    "--certificate", other)[0] == 0  # fmt: skip
     out_h = tmp_path / "x.h"
     code, _, err = cli(capsys, "export", "trees/crowdnav/mviper.json", "--to", "c", "-o", out_h,

@@ -120,7 +120,7 @@ def test_output_equal_to_input_is_refused(tmp_path):
 
 def test_spec_without_repair_table_is_refused(tmp_path):
     spec = _spec(tmp_path, 'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n')
-    line = _bad(tmp_path, HANDBUILT, "--spec", spec)
+    line = _bad(tmp_path, HANDBUILT, "--only-spec", spec)
     assert "has no [repair] table" in line and str(spec) in line
 
 
@@ -130,7 +130,7 @@ def test_repair_action_the_schema_lacks_is_located(tmp_path):
         'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n\n[repair]\n\n'
         '[[repair.rules]]\naction = "jump"\n',
     )
-    line = _bad(tmp_path, HANDBUILT, "--spec", spec)
+    line = _bad(tmp_path, HANDBUILT, "--only-spec", spec)
     assert f"{spec}:10:11" in line and "no action 'jump'" in line
 
 
@@ -140,7 +140,7 @@ def test_guard_that_does_not_type_check_is_located(tmp_path):
         'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n\n[repair]\n\n'
         '[[repair.rules]]\nwhen = "goal_dist + 1"\naction = "rotate-left"\n',
     )
-    line = _bad(tmp_path, HANDBUILT, "--spec", spec)
+    line = _bad(tmp_path, HANDBUILT, "--only-spec", spec)
     assert f"{spec}:10:19" in line and "must be true or false" in line
 
 
@@ -150,7 +150,7 @@ def test_repair_action_forbidden_by_its_own_spec_is_refused(tmp_path):
         'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n\n[repair]\n\n'
         '[[repair.rules]]\naction = "stop"\n',
     )
-    line = _bad(tmp_path, HANDBUILT, "--spec", spec)
+    line = _bad(tmp_path, HANDBUILT, "--only-spec", spec)
     assert "forbidden by the spec itself" in line
 
 
@@ -164,7 +164,7 @@ def test_schema_lacking_a_tag_a_rule_needs(tmp_path):
         'condition = "moving_cells < 1"\nforbidden = "tagged(stop)"\n\n[repair]\n\n'
         '[[repair.rules]]\naction = "tagged(slow)"\n'
     )
-    line = _bad(tmp_path, path, "-s", TINY, "--spec", spec)
+    line = _bad(tmp_path, path, "-s", TINY, "--only-spec", spec)
     assert "has tag 'slow'" in line and f"{spec}:10:18" in line
 
 
@@ -183,7 +183,7 @@ def test_contradictory_specs_exit_1_with_a_witness_and_write_nothing(tmp_path):
         '[[repair.rules]]\naction = "stop"\n'
     )
     out = tmp_path / "out.json"
-    code, stdout, err = run_cli("fix", HANDBUILT, "--spec", a, "--spec", b, "-o", out)
+    code, stdout, err = run_cli("fix", HANDBUILT, "--only-spec", a, "--only-spec", b, "-o", out)
     assert code == 1, (stdout, err)
     assert "conflict at leaf" in stdout and "witness" in stdout
     # Which spec forbids which action at the witness.

@@ -28,7 +28,7 @@ def test_a_rule_applies_only_where_its_guard_holds(tmp_path):
     x = c.witness
     assert x[0] <= 5  # goal_dist
     assert result.tree.apply(x[None])[0] == c.leaf
-    code, out, _ = run_cli("fix", HANDBUILT, "--spec", spec, "-o", tmp_path / "o.json")
+    code, out, _ = run_cli("fix", HANDBUILT, "--only-spec", spec, "-o", tmp_path / "o.json")
     assert code == 1 and "uncovered at leaf" in out and "witness" in out
     assert not (tmp_path / "o.json").exists()
 

@@ -43,10 +43,10 @@ def planted(monkeypatch):
 def test_planted_bug_is_caught_by_the_cross_check(planted, tmp_path, capsys):
     cert = tmp_path / "cert.json"
     # Without the cross-check the bug certifies the violating tree.
-    assert main(["check", str(BROKEN), "--spec", "freezing"]) == 0
+    assert main(["check", str(BROKEN), "--only-spec", "freezing"]) == 0
     capsys.readouterr()
     code = main(
-        ["check", str(BROKEN), "--spec", "freezing", "--cross-check", "cvc5",
+        ["check", str(BROKEN), "--only-spec", "freezing", "--cross-check", "cvc5",
          "--certificate", str(cert)]
     )  # fmt: skip
     out, err = capsys.readouterr()
@@ -69,7 +69,7 @@ def test_planted_bug_fails_verify_certificate(monkeypatch, tmp_path, capsys):
         return np.where(status == _engine.SAT, _engine.UNSAT, status), W[:0], n
 
     monkeypatch.setattr(_engine.Program, "decide_split", buggy)
-    assert main(["check", str(BROKEN), "--spec", "freezing", "--certificate", str(cert)]) == 0
+    assert main(["check", str(BROKEN), "--only-spec", "freezing", "--certificate", str(cert)]) == 0
     assert main(["verify-certificate", str(cert)]) == 0  # the same bug re-certifies it
     capsys.readouterr()
     assert main(["verify-certificate", str(cert), "--cross-check", "cvc5"]) == 3
@@ -80,7 +80,7 @@ def test_planted_bug_fails_verify_certificate(monkeypatch, tmp_path, capsys):
 def test_planted_z3_bug_is_caught(monkeypatch, capsys):
     """z3's side: every leaf to z3 (--solver-only), which is made to answer unsat."""
     monkeypatch.setattr(_engine, "_solve", lambda *a, **k: ("unsat", None))
-    code = main(["check", str(BROKEN), "--spec", "freezing", "--solver-only",
+    code = main(["check", str(BROKEN), "--only-spec", "freezing", "--solver-only",
                  "--cross-check", "cvc5"])  # fmt: skip
     assert code == 3
     assert "leaf 18: xain-verify says unsat" in capsys.readouterr().out

@@ -83,7 +83,7 @@ def test_stop_with_the_goal_behind_is_flagged(tmp_path):
     tree = bearing_tree()
     path = tmp_path / "behind.json"
     tree.save(path)
-    code, out, err = run_cli("check", path, "--spec", "freezing", "--format", "json")
+    code, out, err = run_cli("check", path, "--only-spec", "freezing", "--format", "json")
     assert code == 1, (out, err)
     (spec,) = Report.from_dict(json.loads(out)).trees[0].results
     (v,) = spec.violations

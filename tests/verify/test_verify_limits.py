@@ -62,7 +62,7 @@ def exits_2_fast(capsys, *args, where=True):
     ],
 )
 def test_bad_condition_exits_2_fast(tmp_path, capsys, condition, words, col):
-    err = exits_2_fast(capsys, "--spec", spec(tmp_path, condition))
+    err = exits_2_fast(capsys, "--only-spec", spec(tmp_path, condition))
     assert words in err
     if col is not None:
         assert f"s.toml:4:{col + 13}: " in err, err  # `condition = '` is 13 characters
@@ -74,7 +74,7 @@ def test_long_flat_sums_and_conjunctions_are_fine(tmp_path, capsys):
     cond2 = " and ".join(["goal_dist >= 0"] * 500)
     for c in (cond, cond2):
         t0 = time.process_time()
-        code = main(["check", str(TREE), "--spec", str(spec(tmp_path, c)), "--show", "0"])
+        code = main(["check", str(TREE), "--only-spec", str(spec(tmp_path, c)), "--show", "0"])
         assert code == 1, capsys.readouterr().err
         assert time.process_time() - t0 < 10  # CPU seconds
 
@@ -94,7 +94,7 @@ def test_long_flat_sums_and_conjunctions_are_fine(tmp_path, capsys):
 )
 def test_bad_parameter_default_exits_2(tmp_path, capsys, default, words):
     p = spec(tmp_path, "goal_dist > d", f"\n[parameters.d]\ndefault = {default}\n")
-    err = exits_2_fast(capsys, "--spec", p, where=False)
+    err = exits_2_fast(capsys, "--only-spec", p, where=False)
     assert words in err and "parameters.d" in err
 
 
@@ -110,11 +110,11 @@ def test_bad_parameter_default_exits_2(tmp_path, capsys, default, words):
 )
 def test_bad_parameter_override_exits_2(tmp_path, capsys, value, words):
     p = spec(tmp_path, "goal_dist > d", "\n[parameters.d]\ndefault = 0.5\n")
-    err = exits_2_fast(capsys, "--spec", p, "--param", f"s.d={value}", where=False)
+    err = exits_2_fast(capsys, "--only-spec", p, "--param", f"s.d={value}", where=False)
     assert words in err
 
 
 def test_huge_literal_through_the_console_script(tmp_path):
     # The real process: exit 2, one line, no hang (the issue's 20-character condition).
-    code, _, err = run_cli("check", TREE, "--spec", spec(tmp_path, "1e999999999 > goal_dist"))
+    code, _, err = run_cli("check", TREE, "--only-spec", spec(tmp_path, "1e999999999 > goal_dist"))
     assert code == 2 and "out of range" in err and len(err.strip().splitlines()) == 1
