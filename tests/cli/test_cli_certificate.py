@@ -90,7 +90,7 @@ def test_specs_dir_finds_the_spec_files_by_name(certified, tmp_path_factory):
         (lambda d: (d / "c.json").write_text((d / "c.json").read_text()[:200]), "not valid JSON"),
         (
             lambda d: (d / "c.json").write_text(
-                (d / "c.json").read_text().replace('"format_version": 2', '"format_version": 9')
+                (d / "c.json").read_text().replace('"format_version": 3', '"format_version": 9')
             ),
             "format_version: unknown certificate format version 9",
         ),

@@ -116,7 +116,10 @@ def test_param_errors_point_at_the_command_line():
         (["-o", str(BROKEN)], "would overwrite the input"),
         (["-o", str(REPO / "specs/freezing.toml")], "would overwrite the input"),
         (["--certificate", str(BROKEN)], "--certificate would overwrite the input"),
-        (["--only-spec", "freezing", "--certificate", str(REPO / "specs/freezing.toml")], "overwrite"),
+        (
+            ["--only-spec", "freezing", "--certificate", str(REPO / "specs/freezing.toml")],
+            "overwrite",
+        ),
         (["-o", "/tmp/xain-same.json", "--certificate", "/tmp/xain-same.json"], "overwrite"),
     ],
 )
@@ -188,7 +191,16 @@ def test_timeout_exits_3_in_process(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(_smt.Session, "query", lambda self, *a, **k: ("unknown", "timeout"))
     cert = tmp_path / "cert.json"
     code = main(
-        ["check", str(FIXED), "--only-spec", str(p), "--timeout", "0.001", "--certificate", str(cert)]
+        [
+            "check",
+            str(FIXED),
+            "--only-spec",
+            str(p),
+            "--timeout",
+            "0.001",
+            "--certificate",
+            str(cert),
+        ]
     )
     assert code == 3 and not cert.exists()
     out = capsys.readouterr().out

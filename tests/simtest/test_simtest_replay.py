@@ -69,7 +69,9 @@ def test_searched_states_lie_in_the_leaf_and_violate_the_spec(tmp_path):
     mviper = REPO / "trees/crowdnav/mviper.json"
     tree = TreePolicy.load(mviper)
     path = tmp_path / "m.json"
-    code, _, err = run_cli("check", mviper, "--only-spec", "collision", "--format", "json", "-o", path)
+    code, _, err = run_cli(
+        "check", mviper, "--only-spec", "collision", "--format", "json", "-o", path
+    )
     assert code == 1, err
     result = load_report(path).trees[0].results[0]
     condition = load_spec("collision").bind(tree.schema).condition
@@ -98,7 +100,9 @@ def test_no_search_when_the_spec_file_changed(tmp_path):
     spec = tmp_path / "freezing.toml"
     spec.write_text((REPO / "specs/freezing.toml").read_text())
     report = tmp_path / "r.json"
-    assert run_cli("check", HANDBUILT, "--only-spec", spec, "--format", "json", "-o", report)[0] == 1
+    assert (
+        run_cli("check", HANDBUILT, "--only-spec", spec, "--format", "json", "-o", report)[0] == 1
+    )
     spec.write_text(spec.read_text() + "\n# edited\n")
     code, out, _ = run_cli("replay", HANDBUILT, "--report", report, "--backend", "fast")
     assert code == 1

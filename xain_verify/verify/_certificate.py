@@ -538,14 +538,16 @@ def _restated(i: int, stated: list, results: list) -> list[str]:
         q, now = s.get("queries"), _queries(r)
         if q is None:
             continue
-        # A fix's last round inherits proofs: they count as interval or z3 answers now.
-        exact = ("leaves", "unsat", "unreachable", "allowed_action")
-        bad = [k for k in exact if k in q and q[k] != now[k]]
-        if {"by_intervals", "z3", "inherited"} <= set(q):
-            if q.get("inherited", 0) == 0:
-                bad += [k for k in ("by_intervals", "z3") if q[k] != now[k]]
-            elif q["by_intervals"] + q["z3"] + q["inherited"] != now["by_intervals"] + now["z3"]:
-                bad.append("by_intervals + z3 + inherited")
+        # A fix's last round inherits proofs (``inherited``), taken from the other parts:
+        # then each part is at most the re-check's, and the parts add up to the leaves.
+        parts = ("unreachable", "allowed_action", "by_intervals", "z3")
+        bad = [k for k in ("leaves", "unsat") if q.get(k, now[k]) != now[k]]
+        if q.get("inherited", 0) == 0:
+            bad += [k for k in parts if q.get(k, now[k]) != now[k]]
+        else:
+            bad += [k for k in parts if q.get(k, 0) > now[k]]
+            if sum(q.get(k, 0) for k in (*parts, "inherited")) != now["leaves"]:
+                bad.append("inherited")
         for k in bad:
             out.append(
                 f"{ws}: queries.{k} says {q.get(k, '?')}, the re-check counts {now.get(k, '?')}"
