@@ -142,6 +142,17 @@ def tree_files(args, cfg) -> list[Path]:
         return list(args.trees)
     kept = [p for p in args.trees if cfg.tree_glob(p) is not None or is_tree_file(p)]
     skipped = [p for p in args.trees if p not in kept]
+    gating = {Path(f).resolve() for f in (*cfg.specs, cfg.path) if f is not None}
+    changed = [p for p in skipped if Path(p).resolve() in gating]
+    if changed:  # the configuration or a configured spec changed: every configured tree
+        print(
+            printable(
+                f"xain-verify check: {changed[0]} changed: checking every configured tree"
+            ),
+            file=sys.stderr,
+        )
+        skipped = [p for p in skipped if p not in changed]
+        kept += [p for p in cfg.tree_files() if p.resolve() not in {k.resolve() for k in kept}]
     if skipped:
         names = ", ".join(str(p) for p in skipped[:5]) + (" ..." if len(skipped) > 5 else "")
         print(

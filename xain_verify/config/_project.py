@@ -87,7 +87,7 @@ class ProjectConfig:
         for g in self.trees:
             for p in sorted(self.root.glob(g.glob)):
                 if p.is_file():
-                    found.setdefault(p, None)
+                    found.setdefault(_shown(p), None)
         return list(found)
 
     def tree_glob(self, path: str | os.PathLike[str]) -> TreeGlob | None:
@@ -116,6 +116,14 @@ class ProjectConfig:
             return p.relative_to(self.root.resolve()).as_posix()
         except ValueError:
             return str(p)
+
+
+def _shown(p: Path) -> Path:
+    """``p`` relative to the current folder when it lies under it (how reports name it)."""
+    try:
+        return p.relative_to(Path.cwd())
+    except ValueError:
+        return p
 
 
 def find_config(start: str | os.PathLike[str] | None = None) -> Path | None:
