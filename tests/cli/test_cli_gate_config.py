@@ -252,3 +252,70 @@ def test_unknown_versions_and_non_finite_numbers_are_refused(cert_a, capsys, edi
     Path(forged).write_text(text)
     code, _, err = _run(capsys, "verify-certificate", forged)
     assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
+
+
+# --- domain assumptions tied to the env's configuration (issue 21, item 6) ------------------
+
+DOMAIN = """name = "freezing-tol"
+description = "freezing, with the goal tolerance as a domain parameter"
+schemas = ["crowdnav"]
+condition = "moving_cells < 1"
+forbidden = "tagged(stop)"
+assume = "goal_dist > goal_tolerance"
+
+[parameters.goal_tolerance]
+default = 0.3
+description = "the env's goal tolerance: no policy acts within it of the goal"
+env = "goal_tolerance"
+covers = "larger"
+"""
+
+
+@pytest.fixture
+def domain_cert(tmp_path):
+    (tmp_path / "tol.toml").write_text(DOMAIN)
+    cert = tmp_path / "c.json"
+    code, _, err = run_cli("check", FIXED, "--spec", tmp_path / "tol.toml", "--certificate", cert)
+    assert code == 0, err
+    return cert
+
+
+def test_the_certificate_records_the_assumed_env_value(domain_cert, tmp_path):
+    doc = json.loads(domain_cert.read_text())
+    spec = next(s for s in doc["trees"][0]["specs"] if s["name"] == "freezing-tol")
+    assert spec["domain"] == {
+        "goal_tolerance": {"env": "goal_tolerance", "value": 0.3, "covers": "larger"}
+    }
+    deploy = tmp_path / "deploy.toml"
+    deploy.write_text("goal_tolerance = 0.5\n")
+    assert run_cli("verify-certificate", domain_cert, "--env-config", deploy)[0] == 0
+    deploy.write_text("goal_tolerance = 0.1\n")
+    code, out, _ = run_cli("verify-certificate", domain_cert, "--env-config", deploy)
+    assert code == 1 and "env goal_tolerance = 0.1 is outside the assumption goal_tolerance = 0.3 " \
+        "of spec 'freezing-tol'" in out, out  # fmt: skip
+
+
+def test_eval_warns_and_strict_refuses_an_env_outside_the_certificate(domain_cert, tmp_path):
+    pytest.importorskip("pybullet")
+    deploy = tmp_path / "deploy.toml"
+    deploy.write_text("goal_tolerance = 0.1\n")
+    args = ["eval", FIXED, "--scenario", "stage1", "--episodes", "1", "--certificate", domain_cert,
+            "--env-config", deploy]  # fmt: skip
+    code, out, err = run_cli(*args)
+    assert code == 0 and "warning: certificate" in err and "goal_tolerance = 0.1" in err, err
+    code, _, err = run_cli(*args, "--strict")
+    assert code == 2 and "the certificate does not cover this env" in err, err
+    assert len(err.strip().splitlines()) == 1
+    deploy.write_text("goal_tolerance = 0.5\n")
+    code, _, err = run_cli(*args, "--strict")
+    assert code == 0 and "warning" not in err, err
+    deploy.write_text("action_set = 6\n")
+    code, _, err = run_cli(*args)
+    assert code == 2 and "'action_set' is not a configuration of CrowdNavEnv" in err, err
+
+
+def test_a_domain_parameter_is_declared_properly(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(DOMAIN.replace('covers = "larger"', 'covers = "bigger"'))
+    code, _, err = run_cli("check", FIXED, "--only-spec", bad)
+    assert code == 2 and "goal_tolerance.covers: 'covers' is one of larger, smaller" in err, err

@@ -146,9 +146,7 @@ def tree_files(args, cfg) -> list[Path]:
     changed = [p for p in skipped if Path(p).resolve() in gating]
     if changed:  # the configuration or a configured spec changed: every configured tree
         print(
-            printable(
-                f"xain-verify check: {changed[0]} changed: checking every configured tree"
-            ),
+            printable(f"xain-verify check: {changed[0]} changed: checking every configured tree"),
             file=sys.stderr,
         )
         skipped = [p for p in skipped if p not in changed]
@@ -168,3 +166,79 @@ def tree_files(args, cfg) -> list[Path]:
 def tree_schema(args, cfg, path):
     """``-s`` if given, else the schema of the configured glob ``path`` matches."""
     return args.schema if args.schema is not None else cfg.schema_for(path)
+
+
+def add_deployment_options(p, *, env_config: bool = True) -> None:
+    """``--certificate CERT`` [``--env-config FILE``] ``--strict``: is the env a run uses
+    inside the domain assumptions a tree was certified under?"""
+    p.add_argument(
+        "--certificate",
+        type=Path,
+        metavar="CERT",
+        help="the certificate of the tree(s): warn when the env's configuration lies "
+        "outside a domain assumption it records (--strict: refuse, exit 2)",
+    )
+    if env_config:
+        p.add_argument(
+            "--env-config",
+            type=Path,
+            metavar="FILE",
+            help="a TOML table of env keyword arguments (goal_tolerance = 0.1) to run with",
+        )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="with --certificate: refuse an env the certificate does not cover",
+    )
+
+
+#: Env arguments a run sets itself (its own options), never from ``--env-config``.
+_NOT_CONFIG = ("self", "backend", "action_set", "collision", "render_mode")
+
+
+def env_config(args, env_cls) -> tuple[dict, dict]:
+    """The env's configuration for this run (its defaults, then ``--env-config``'s keys,
+    each a keyword argument of the env), and the keys ``--env-config`` gave."""
+    import inspect
+
+    from .._io import read_toml
+
+    params = inspect.signature(env_cls).parameters
+    config = {
+        k: p.default
+        for k, p in params.items()
+        if p.default is not inspect.Parameter.empty and isinstance(p.default, (int, float))
+    }
+    path = getattr(args, "env_config", None)
+    if path is None:
+        return config, {}
+    data, _ = read_toml(path, kind="env configuration")
+    for key, value in data.items():
+        if key not in params or key in _NOT_CONFIG or key == env_cls.world_key:
+            raise InputError(
+                f"{key!r} is not a configuration of {env_cls.__name__}",
+                path=path,
+                where=key,
+                fix=f"use one of {', '.join(sorted(config))}",
+            )
+        if isinstance(value, (dict, list)):
+            raise InputError("expected a number, string or boolean", path=path, where=key)
+        config[key] = value
+    return config, {k: config[k] for k in data}
+
+
+def check_deployment(args, config: dict) -> None:
+    """Warn (``--strict``: refuse) when ``--certificate`` does not cover ``config``."""
+    if getattr(args, "certificate", None) is None:
+        return
+    from ..verify import env_coverage, load_certificate
+
+    outside = env_coverage(load_certificate(args.certificate), config)
+    for line in outside:
+        if args.strict:
+            raise InputError(
+                f"the certificate does not cover this env: {line}",
+                path=args.certificate,
+                fix="run in an env the certificate covers, or certify for this one",
+            )
+        print(printable(f"warning: certificate {args.certificate}: {line}"), file=sys.stderr)

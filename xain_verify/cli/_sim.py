@@ -21,6 +21,7 @@ from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode, InputError
 from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
+from ._gate import add_deployment_options, check_deployment, env_config
 
 #: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
 SUITE_NAMES = ("heldout", "heldout2")
@@ -115,6 +116,7 @@ def register(sub) -> None:
         help="print every metric (about 300 columns; default: a table that fits 100)",
     )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
+    add_deployment_options(p)
     p.set_defaults(func=_eval)
 
     t = sub.add_parser(
@@ -183,6 +185,8 @@ def _eval(args) -> ExitCode:
     from ..train import load_policy
 
     env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
+    config, given = env_config(args, env)
+    check_deployment(args, config)  # a certified tree outside its assumptions: said
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
     _check_outputs(inputs=inputs, files=[args.json], option="--json")
@@ -217,6 +221,7 @@ def _eval(args) -> ExitCode:
         seed=args.seed,
         backend=args.backend,
         collision=args.collision,
+        env_kwargs=given,
     )
     if args.suite:
         rows = {(w, label): r.summary for w, by in results.items() for label, r in by.items()}

@@ -10,6 +10,7 @@ from .._io import atomic_write_text, check_output_dir, file_sha256
 from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import int_option
+from ._gate import add_deployment_options, check_deployment, env_config
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
@@ -73,6 +74,7 @@ def _register_simtest(sub) -> None:
     )
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_deployment_options(p, env_config=False)
     p.set_defaults(func=_simtest)
 
 
@@ -87,6 +89,7 @@ def _simtest(args) -> ExitCode:
     from ..sim import CrowdNavEnv
 
     policy = load_policy(args.policy, env=CrowdNavEnv)
+    check_deployment(args, env_config(args, CrowdNavEnv)[0])  # the env's own defaults
     try:
         strategy = worlds() if args.scenario is None else scenario_worlds(args.scenario)
     except InvalidArgument as exc:

@@ -27,12 +27,20 @@ def worlds_of(names) -> tuple:
 
 
 def evaluate_worlds(
-    policies: dict, worlds, *, episodes: int, seed: int, backend: str, collision: str
+    policies: dict,
+    worlds,
+    *,
+    episodes: int,
+    seed: int,
+    backend: str,
+    collision: str,
+    env_kwargs: dict | None = None,
 ) -> dict:
     """world name -> policy label -> :class:`~xain_verify.sim.evaluate.EvalResult`.
 
     Episode ``k`` of every run uses seed ``seed + k``: every policy meets the
     same episodes. A progress bar goes to stderr when it is a terminal.
+    ``env_kwargs`` configure the env (``goal_tolerance=0.1``).
     """
     from tqdm import tqdm
 
@@ -51,6 +59,7 @@ def evaluate_worlds(
                     seed=seed,
                     backend=backend,
                     collision=collision,
+                    **(env_kwargs or {}),
                 )
                 bar.update()
     return out

@@ -558,15 +558,30 @@ def _restated(i: int, stated: list, results: list) -> list[str]:
 def env_coverage(specs, env_config: dict) -> list[str]:
     """What a deployment's env configuration breaks of the specs' domain assumptions.
 
-    ``specs`` are loaded specs (with their parameters); ``env_config`` maps env
-    configuration keys to values. A domain parameter whose key the configuration
-    sets is covered when the value is on its ``covers`` side of the assumed one;
-    a key the configuration does not set is assumed at the env's default, which
-    the spec's default is. One line per assumption not covered.
+    ``specs`` are loaded specs (with their parameters), or a certificate document
+    (its recorded ``domain`` per spec); ``env_config`` maps env configuration keys
+    to values. A domain parameter whose key the configuration sets is covered when
+    the value is on its ``covers`` side of the assumed one; a key it does not set
+    is not judged. One line per assumption not covered.
+
+    Examples
+    --------
+    >>> from xain_verify.verify import env_coverage
+    >>> cert = {"trees": [{"specs": [{"name": "s", "domain": {"tol": {
+    ...     "env": "goal_tolerance", "value": 0.3, "covers": "larger"}}}]}]}
+    >>> env_coverage(cert, {"goal_tolerance": 0.5})
+    []
+    >>> env_coverage(cert, {"goal_tolerance": 0.1})  # doctest: +NORMALIZE_WHITESPACE
+    ["env goal_tolerance = 0.1 is outside the assumption tol = 0.3 of spec 's' (it covers
+    larger values)"]
     """
+    if isinstance(specs, dict):
+        domains = [(s["name"], s.get("domain") or {}) for t in specs["trees"] for s in t["specs"]]
+    else:
+        domains = [(s.name, domain_assumptions(s)) for s in specs]
     out = []
-    for spec in specs:
-        for p, d in domain_assumptions(spec).items():
+    for name, domain in domains:
+        for p, d in domain.items():
             if d["env"] not in env_config:
                 continue
             v, assumed = env_config[d["env"]], d["value"]
@@ -574,11 +589,13 @@ def env_coverage(specs, env_config: dict) -> list[str]:
                 out.append(f"env configuration {d['env']} = {v!r} is not a finite number")
                 continue
             ok = {"larger": v >= assumed, "smaller": v <= assumed, "equal": v == assumed}
-            if not ok[d["covers"]]:
-                out.append(
-                    f"env {d['env']} = {v} is outside spec {spec.name!r}'s assumption "
-                    f"{p} = {assumed} (covers {d['covers']} values)"
+            if not ok.get(d["covers"], False):
+                line = (
+                    f"env {d['env']} = {v} is outside the assumption {p} = {assumed} of "
+                    f"spec {name!r} (it covers {d['covers']} values)"
                 )
+                if line not in out:
+                    out.append(line)
     return out
 
 

@@ -504,7 +504,14 @@ class _Reader:
             results=results,
             grid=grid,
             feature_names=names,
+            not_checked=self._names(d, "shipped_not_checked", where),
         )
+
+    def _names(self, d, key: str, where: str) -> tuple:
+        names = self.get(d, key, list, where, optional=True, default=[]) or []
+        if not all(isinstance(n, str) for n in names):
+            raise self.error(f"{where}.{key}", "expected a list of spec names")
+        return tuple(names)
 
     def spec(self, d, where: str) -> SpecResult:
         if not isinstance(d, dict):
