@@ -24,6 +24,7 @@ MODULES = [
     "xain_verify.verify",
     "xain_verify.verify.lang",
     "xain_verify.verify.engine",
+    "xain_verify.config",
     "xain_verify.repair",
     "xain_verify.sim",
     "xain_verify.sim.scene",
