@@ -106,7 +106,8 @@ def test_the_recipe_commands_gate_a_fresh_clone(tmp_path):
     clone = tmp_path / "clone"
     _git(tmp_path, "clone", "-q", str(scratch), str(clone))
     env_dir = tmp_path / "venv"  # the job's Python: the core's dependencies come from here
-    venv.create(env_dir, system_site_packages=True, with_pip=True)
+    # A current pip, as setup-python and python:3.11 have (the bundled 23.2 rejects file: URLs).
+    venv.create(env_dir, system_site_packages=True, with_pip=True, upgrade_deps=True)
     env = {
         **os.environ,
         "PATH": f"{env_dir / 'bin'}:{os.environ['PATH']}",
