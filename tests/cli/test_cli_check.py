@@ -72,7 +72,7 @@ def test_junit_and_output_file(tmp_path):
 
 def test_spec_selection_params_and_solver_only():
     code, out, _ = run_cli("check", BROKEN, "--only-spec", "collision", "--solver-only")
-    assert code == 0 and "collision" in out and "freezing" not in out and "solver only" in out
+    assert code == 0 and "collision" in out and "freezing (" not in out and "solver only" in out
     # With m_A = 2 the freezing leaf stays (it is perfectly still).
     code, out, _ = run_cli("check", BROKEN, "--only-spec", "freezing", "--param", "freezing.m_A=2")
     assert code == 1 and "m_A=2" in out and "leaf 18" in out
@@ -238,7 +238,7 @@ def test_default_specs_follow_each_trees_schema(tmp_path):
     # No shipped spec is written for verify-tiny: bad input, not a silent pass.
     schema = REPO / "tests/data/verify_tiny.toml"
     code, _, err = run_cli("check", tiny_path, "--schema", schema)
-    assert code == 2 and "no shipped spec applies to schema 'verify-tiny'" in err
+    assert code == 2 and "no shipped or configured spec applies to schema 'verify-tiny'" in err
     # An explicit spec for crowdnav on the tiny tree: exit 2 naming the schemas line.
     code, _, err = run_cli("check", tiny_path, "--schema", schema, "--only-spec", "freezing")
     lines = (REPO / "specs/freezing.toml").read_text().splitlines()

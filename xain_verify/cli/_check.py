@@ -130,11 +130,11 @@ def _check(args) -> ExitCode:
         inputs.append(Path(args.schema))
     outputs = {} if args.select else dict(cfg.reports)
     if args.output is not None:
-        outputs[args.format] = Path(args.output)
+        outputs[args.format] = args.output
     if args.html is not None:
-        outputs["html"] = Path(args.html)
+        outputs["html"] = args.html
     if args.certificate is not None:
-        outputs["certificate"] = Path(args.certificate)
+        outputs["certificate"] = args.certificate
     for fmt, out in outputs.items():
         others = [*inputs, *(o for f, o in outputs.items() if f != fmt)]
         outputs[fmt] = check_output_path(out, inputs=others, option=_OPTION.get(fmt, "-o"))
