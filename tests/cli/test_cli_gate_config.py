@@ -301,7 +301,7 @@ def test_eval_warns_and_strict_refuses_an_env_outside_the_certificate(domain_cer
     deploy.write_text("goal_tolerance = 0.1\n")
     args = ["eval", FIXED, "--scenario", "stage1", "--episodes", "1", "--certificate", domain_cert,
             "--env-config", deploy]  # fmt: skip
-    code, out, err = run_cli(*args)
+    code, _, err = run_cli(*args)
     assert code == 0 and "warning: certificate" in err and "goal_tolerance = 0.1" in err, err
     code, _, err = run_cli(*args, "--strict")
     assert code == 2 and "the certificate does not cover this env" in err, err
