@@ -353,7 +353,7 @@ def warehouse_table(
             f"blocking is the mean over episodes of the share of steps the person waited. "
             f"Path length: the mean over all episodes of the distance driven in the "
             f"episode's 30 s. Rates: percent of episodes with a 95% Wilson interval. Leaves "
-            f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0 "
+            f"flagged: `xain-verify check --only-spec blocking` with `--param blocking.n_r=0 "
             f"--param blocking.bearing_max=4` (Algorithm 5 as written: stationary leaves "
             f"without a forward action) and with the shipped parameters; leaves changed: "
             f"the repair's recorded changes. "
