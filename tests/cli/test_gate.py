@@ -44,3 +44,11 @@ def test_pre_commit_hook_manifest_runs_the_console_script():
     assert hook["entry"].split()[:2] == ["xain-verify", "check"]
     # The console script the hook names is the one pyproject.toml installs.
     assert 'xain-verify = "xain_verify.cli:main"' in (REPO / "pyproject.toml").read_text()
+
+
+def test_the_hook_picks_trees_itself_and_is_never_silent():
+    (hook,) = yaml.safe_load((REPO / ".pre-commit-hooks.yaml").read_text())
+    # No `files:` pattern to get wrong: every changed file goes to `check --select`, which
+    # keeps the trees (by content or configured glob) and names the others.
+    assert "files" not in hook and hook["types"] == ["file"]
+    assert "--select" in hook["entry"].split() and hook["verbose"] is True
