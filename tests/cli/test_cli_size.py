@@ -9,7 +9,6 @@ from support import REPO
 MAX_LINES = 250
 #: CLI modules allowed past MAX_LINES, with the issue that shrinks them. Keep it empty.
 EXEMPT: dict[str, str] = {
-    "_check.py": "#20: the gate helper's (certificates, config) to bring under 250",
     "_repair.py": "#20: the repair helper's (fix --eval comparison) to bring under 250",
 }
 
