@@ -69,3 +69,5 @@ MAX_ZIP_MEMBERS = 16
 #: Steps of a K-step spec's unrolling (`check --horizon K`): the z3 query grows
 #: linearly in K (a copy of the tree and one grid frame per step). Shipped: 4.
 MAX_HORIZON = 16
+# Project configuration (xain-verify.toml): spec paths, parameters, tree globs.
+MAX_CONFIG_ENTRIES = 1_000

@@ -8,9 +8,7 @@ from support import REPO
 
 MAX_LINES = 250
 #: CLI modules allowed past MAX_LINES, with the issue that shrinks them. Keep it empty.
-EXEMPT: dict[str, str] = {
-    "_check.py": "#20: the gate helper's (certificates, config) to bring under 250",
-}
+EXEMPT: dict[str, str] = {}
 
 
 def test_every_cli_module_is_at_most_250_lines():

@@ -38,13 +38,18 @@ def check_horizon_command(args, params: dict, written: dict) -> ExitCode:
             where="--format",
             fix="use --format text or json",
         )
+    # As for one-step specs: --only-spec is exactly the set, --spec adds to the shipped
+    # K-step specs (specs/horizon/), none of them (specs=None) the shipped ones that apply.
     specs = None
     inputs = list(args.trees)
-    if args.spec:
+    named = args.only_spec or args.spec
+    if named:
         specs = [
-            resolve_data_file(s, folder=horizon_specs_dir(), kind="K-step spec") for s in args.spec
+            resolve_data_file(s, folder=horizon_specs_dir(), kind="K-step spec") for s in named
         ]
         inputs += specs
+        if args.spec:
+            specs = [*sorted(horizon_specs_dir().glob("*.toml")), *specs]
     if args.output is not None:
         args.output = check_output_path(args.output, inputs=inputs, option="-o")
     trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]

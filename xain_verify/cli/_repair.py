@@ -11,7 +11,7 @@ from .._io import atomic_write_text, check_output_path
 from .._limits import MAX_EPISODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
-from ._check import _parse_params, _spec_files, add_spec_options
+from ._gate import Specs, add_spec_options, project_config
 
 
 def register(sub) -> None:
@@ -34,9 +34,7 @@ def register(sub) -> None:
     p.add_argument(
         "--certificate", type=Path, metavar="FILE", help="write a JSON certificate (exit 0 only)"
     )
-    p.add_argument(
-        "--report", type=Path, metavar="FILE", help="write the final check's JSON report"
-    )
+    p.add_argument("--report", type=Path, metavar="FILE", help="the final check's JSON report")
     p.add_argument("--format", choices=["text", "json"], default="text")
     p.add_argument(
         "--timeout",
@@ -50,9 +48,9 @@ def register(sub) -> None:
         type=float_option(low=1),
         default=None,
         metavar="F",
-        help="at most F times the input's nodes: z3's Optimize gives the fewest leaves a "
-        "coarse patch (cut only where the specs or rules need it) or one action for the "
-        "whole leaf, recorded per leaf; still too large exits 1",
+        help="at most F times the input's nodes: the fewest leaves get a coarse patch (cut "
+        "only where the specs or rules need it) or one action for the whole leaf, recorded "
+        "per leaf; still too large exits 1",
     )
     p.add_argument(
         "--split-moving",
@@ -137,23 +135,23 @@ def _fix(args) -> ExitCode:
     from ..repair import compare, fix, fix_document, fix_oscillation
     from ..verify import ParameterError, certificate, write_json
 
-    params, written = _parse_params(args.param)
+    tree = TreePolicy.load(args.tree, schema=args.schema)
+    cfg = project_config(args)
+    specs = Specs(args, cfg, [tree.schema.name])  # shipped + configured + --spec
     # Outputs are checked before any work: never an input (the tree, a spec file), never
     # each other.
-    inputs = [args.tree, *_spec_files(args)]
+    inputs = [args.tree, *specs.files()]
     outputs = {"-o": args.output, "--certificate": args.certificate, "--report": args.report}
     for option, path in outputs.items():
         if path is not None:
             check_output_path(path, inputs=inputs, option=option)
             inputs.append(path)
     observe = _oscillation_scenarios(args)
-    tree = TreePolicy.load(args.tree, schema=args.schema)
     if args.eval:  # the sim only when asked for
         from ..sim import load_scenario
     scenarios = [load_scenario(s) for s in args.eval]
-    common = dict(
-        specs=args.spec, params=params, timeout=args.timeout, split_moving=args.split_moving
-    )
+    common = dict(specs=specs.selection, params=specs.params, timeout=args.timeout)
+    common.update(split_moving=args.split_moving)
     try:
         if args.oscillation:
             o = dict(episodes=args.episodes, window=args.window, seed=args.seed)
@@ -163,14 +161,14 @@ def _fix(args) -> ExitCode:
         else:
             result = fix(tree, max_growth=args.max_growth, **common)
     except ParameterError as exc:
-        raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
+        raise specs.error(exc) from None
 
     doc = fix_document(result, tree=str(args.tree), output=str(args.output))
     if result.exit_code == ExitCode.OK:
         result.tree.save(args.output)
         if args.certificate is not None:
-            cert = json.dumps(certificate(result.report), indent=1)
-            atomic_write_text(args.certificate, cert + "\n")
+            cert = certificate(result.report, paths=[str(args.output)], root=cfg.root)
+            atomic_write_text(args.certificate, json.dumps(cert, indent=1) + "\n")
         runs = dict(episodes=args.episodes, seed=args.seed)
         doc["eval"] = compare(result.original, result.tree, scenarios, **runs) if scenarios else []
     if args.report is not None:
@@ -179,6 +177,9 @@ def _fix(args) -> ExitCode:
         sys.stdout.write(json.dumps(doc, indent=1) + "\n")
     else:
         sys.stdout.write(_text(result, args, doc))
+    if specs.selection.only:
+        skipped = specs.selection.not_checked(tree.schema.name)
+        print(f"shipped specs NOT checked: {', '.join(skipped) or 'none'} (--only-spec)")
     return result.exit_code
 
 

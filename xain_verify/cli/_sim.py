@@ -21,6 +21,7 @@ from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode
 from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
+from ._gate import add_deployment_options, check_deployment, env_config
 
 #: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
 SUITE_NAMES = ("heldout", "heldout2")
@@ -115,6 +116,7 @@ def register(sub) -> None:
         help="print every metric (about 300 columns; default: a table that fits 100)",
     )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
+    add_deployment_options(p)
     p.set_defaults(func=_eval)
 
     t = sub.add_parser(
@@ -180,6 +182,8 @@ def _eval(args) -> ExitCode:
     )
 
     env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
+    config, given = env_config(args, env)
+    check_deployment(args, config)  # a certified tree outside its assumptions: said
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
     _check_outputs(inputs=inputs, files=[args.json], option="--json")
@@ -188,7 +192,7 @@ def _eval(args) -> ExitCode:
     run = dict(seed=args.seed, backend=args.backend, collision=args.collision)
     print(evaluation_header(scenarios, suite=args.suite, episodes=args.episodes, **run))
     columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
-    results = evaluate_worlds(policies, scenarios, episodes=args.episodes, **run)
+    results = evaluate_worlds(policies, scenarios, episodes=args.episodes, env_kwargs=given, **run)
     rows = summary_rows(results, env, pool=bool(args.suite))
     print(format_table(rows, columns=columns, first="world / policy" if args.suite else "policy"))
     if not args.wide:

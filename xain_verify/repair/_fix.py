@@ -196,8 +196,8 @@ def fix(
         Stop (exit 1) before a round whose output would have more than
         ``max_growth`` times the input's nodes. With it, leaves whose exact
         patch would not fit are relabelled whole with one action every spec
-        allows on the whole leaf, chosen by z3's Optimize to change as few
-        leaves as possible (:func:`_fit_growth`).
+        allows on the whole leaf (or a coarse patch), the fewest such leaves,
+        largest savings first (:func:`_fit_growth`).
 
     Returns
     -------

@@ -175,6 +175,9 @@ class TreeReport:
     grid: tuple | None = None
     feature_names: tuple = ()
     tree: object = field(default=None, repr=False, compare=False)
+    #: Shipped specs for the schema that this check left out (``--only-spec``): said in
+    #: every report and certificate, so a replaced set is never silent.
+    not_checked: tuple = ()
 
     @property
     def verdict(self) -> str:
@@ -339,6 +342,7 @@ def _json_chunks(report: Report):
         head = {
             **_tree_identity(t),
             "verdict": t.verdict,
+            "shipped_not_checked": list(t.not_checked),
             "prepare_time_s": t.prepare_time_s,
             "feature_names": list(t.feature_names),
             "grid": None
@@ -500,7 +504,14 @@ class _Reader:
             results=results,
             grid=grid,
             feature_names=names,
+            not_checked=self._names(d, "shipped_not_checked", where),
         )
+
+    def _names(self, d, key: str, where: str) -> tuple:
+        names = self.get(d, key, list, where, optional=True, default=[]) or []
+        if not all(isinstance(n, str) for n in names):
+            raise self.error(f"{where}.{key}", "expected a list of spec names")
+        return tuple(names)
 
     def spec(self, d, where: str) -> SpecResult:
         if not isinstance(d, dict):
