@@ -606,9 +606,14 @@ class _Query:
             for j in range(1, self.F):
                 still += [a == c for a, c in zip(self.frames[-j], self.frames[0], strict=True)]
             few = [z3.BoolVal(True)]
-            if n_cells:  # few obstacles, none in the first ring (mostly inside the footprint)
+            if n_cells:  # few obstacles, none in a ring the body sweeps turning on the spot
+                robot = schema.robot
+                radius = float(np.hypot(robot.length_m / 2, robot.width_m / 2))
+                swept = [r for r in range(g.rows) if g.row_edges_m[r] < radius]
                 few = [z3.AtMost(*self.frames[0], FEW_CELLS)]
-                few += [z3.Not(self.frames[0][c]) for c in range(g.cols)]
+                few += [
+                    z3.Not(self.frames[0][r * g.cols + c]) for r in swept for c in range(g.cols)
+                ]
             tight = [self._tight_step(i) for i in range(steps - 1)] if n_cells else []
             tight += self._plausible(0) if n_cells else []
             # Real features ROBUST_MARGIN away from every threshold, so the env's own
