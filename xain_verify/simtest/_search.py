@@ -19,6 +19,29 @@ The target of shrinking is the first property (in ``PROPERTIES`` order) broken
 by the first failing world; a world counts as failing while it breaks that
 property. Every step but (2) is sequential and (2) returns results in order,
 so the outcome does not depend on ``jobs``.
+
+**What the draws depend on.** The worlds drawn for a seed are a function of
+the seed, the strategy's own definition and the hypothesis version only.
+Hypothesis by default also draws "local constants", literals harvested from
+the source of every imported module outside site-packages (so from
+xain-verify itself in an editable install, and from whatever the caller
+happened to import first); both hypothesis passes therefore run inside
+:func:`~._constants.no_local_constants`, which empties that pool for the
+search. We chose this scoped override over the alternatives:
+
+- a registered provider without local constants (``settings(backend=...)``):
+  hypothesis treats any non-default backend as foreign, so it would generate
+  without its DataTree (no novel prefixes, duplicates, no mutation) and
+  re-run failures on the default backend, a worse and different search;
+- world parameters from a numpy generator seeded by one drawn integer:
+  shrinking that integer jumps between unrelated worlds, so failures would no
+  longer shrink to fewer obstacles or slower pedestrians.
+
+The override touches hypothesis internals: ``pyproject.toml`` pins the
+hypothesis range it was checked on, :func:`~._constants.check_internals`
+raises before a search if they changed, and
+``tests/simtest/test_simtest_determinism.py`` checks that it still works.
+Tests of your own with ``@given(worlds())`` keep hypothesis's default.
 """
 
 from __future__ import annotations
@@ -31,6 +54,7 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings
 from hypothesis import seed as hypothesis_seed
 from hypothesis.database import DirectoryBasedExampleDatabase, ReadOnlyDatabase
 
+from ._constants import no_local_constants
 from ._properties import PropertyFailure, failures, resolve_properties, run_world
 from ._world import World
 
@@ -147,7 +171,7 @@ def search(
 
     simtest_body._hypothesis_internal_add_digest = b"xain-simtest:" + key
 
-    def wrapped(database_, phases):
+    def run_pass(database_, phases):
         s = settings(
             max_examples=examples,
             database=database_,
@@ -158,13 +182,15 @@ def search(
             report_multiple_bugs=False,
             verbosity=Verbosity.quiet,
         )
-        return s(hypothesis_seed(seed)(given(strategy)(simtest_body)))
+        test = s(hypothesis_seed(seed)(given(strategy)(simtest_body)))
+        with no_local_constants():
+            test()
 
     bar = None
     t0 = time.perf_counter()
-    wrapped(
+    run_pass(
         None if db is None else ReadOnlyDatabase(db), [Phase.explicit, Phase.reuse, Phase.generate]
-    )()
+    )
     worlds = list(dict.fromkeys(state["seen"]))  # a replayed world may come twice
     t1 = time.perf_counter()
     results = _run_all(policy, worlds, names, backend, jobs, progress)
@@ -185,7 +211,7 @@ def search(
 
         bar = tqdm(desc=f"shrinking ({state['target']})", unit=" episodes")
     try:
-        wrapped(db, [Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])()
+        run_pass(db, [Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
     except PropertyFailure:
         pass
     finally:
