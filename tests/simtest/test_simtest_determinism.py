@@ -138,6 +138,6 @@ def test_the_override_still_keeps_local_constants_out(tmp_path, monkeypatch):
 def test_changed_internals_raise_the_named_error(monkeypatch):
     check_internals()
     monkeypatch.delattr(providers, "_get_local_constants")
-    with pytest.raises(HypothesisInternalsChanged, match="pyproject.toml"):
+    with pytest.raises(HypothesisInternalsChanged, match=r"pyproject\.toml"):
         with no_local_constants():
             pass
