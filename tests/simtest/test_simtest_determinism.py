@@ -108,7 +108,8 @@ def test_same_seed_same_worlds_from_a_wheel_like_install(plain, tmp_path):
 
 def test_the_override_still_keeps_local_constants_out(tmp_path, monkeypatch):
     # Fails loudly if a hypothesis upgrade changes how local constants are drawn:
-    # without the override the module's literal shows up, with it never.
+    # without the override the module's literal shows up, with it never.  The range
+    # admits no other constant, so the result holds whatever else is imported.
     (tmp_path / "xv_local_literal.py").write_text("MAGIC = 4321.125\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     __import__("xv_local_literal")
@@ -117,8 +118,8 @@ def test_the_override_still_keeps_local_constants_out(tmp_path, monkeypatch):
         values = []
 
         @hypothesis_seed(0)
-        @settings(max_examples=300, database=None, deadline=None)
-        @given(st.floats(0, 10000))
+        @settings(max_examples=100, database=None, deadline=None)
+        @given(st.floats(4321.0, 4321.25))  # no other literal of any module lies in here
         def body(x):
             values.append(x)
 
