@@ -197,8 +197,7 @@ def test_strings_from_files_never_run(browser, tmp_path, mviper_check):
     from xain_verify import TreePolicy
 
     tree = TreePolicy.load(MVIPER)
-    tree.provenance["note"] = XSS
-    tree.provenance[XSS] = "key too"
+    tree = tree.replace(provenance={**tree.provenance, "note": XSS, XSS: "key too"})
     bad_tree = tmp_path / "tree.json"
     tree.save(bad_tree)
     _, doc = mviper_check

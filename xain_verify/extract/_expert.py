@@ -181,6 +181,6 @@ def extract_expert(
                 ),
                 "visited_states": int(S.shape[0]),
             }
-        policy.provenance["heldout_report"] = report
+        policy = policy.replace(provenance={**policy.provenance, "heldout_report": report})
         log(f"held-out {report_on}: {json.dumps(report)}")
     return policy

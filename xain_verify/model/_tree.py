@@ -22,6 +22,7 @@ from .._io import atomic_write_text, canonical_json, check_input_file, parse_jso
 from .._limits import MAX_DEPTH, MAX_NODES, MAX_TREE_BYTES
 from ..exceptions import InputError
 from ._edit import Change, Split, edit
+from ._frozen import freeze
 from ._schema import Schema, load_schema, registered_schema
 
 __all__ = [
@@ -134,7 +135,7 @@ class TreePolicy:
         self.feature = np.array(feature, dtype=np.int64)
         self.threshold = np.array(threshold, dtype=np.float64)
         self.action = np.array(action, dtype=np.int64)
-        self.provenance = dict(provenance or {})
+        self.provenance = freeze(dict(provenance or {}))  # read-only: the content hash covers it
         self._validate()
         leaf = self.is_leaf
         # Canonical filler at unused slots, so equal trees hash equally.
@@ -475,8 +476,22 @@ class TreePolicy:
 
     @property
     def content_hash(self) -> str:
-        """``sha256:`` hash of the artifact's content (everything but the hash field)."""
-        return self.to_dict()["content_hash"]
+        """``sha256:`` hash of the artifact's content (everything but the hash field).
+
+        Computed once: the node arrays and the provenance are read-only. The
+        cache is keyed on the very objects hashed, so an attribute rebound to a
+        new value (never done by the package) is hashed afresh.
+        """
+        key = tuple(getattr(self, f) for f in _FIELDS)
+        cached = self.__dict__.get("_content_hash")
+        if (
+            cached is None
+            or len(cached[0]) != len(key)
+            or any(a is not b for a, b in zip(cached[0], key, strict=True))
+        ):
+            cached = (key, self.to_dict()["content_hash"])
+            self.__dict__["_content_hash"] = cached
+        return cached[1]
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the tree artifact atomically (a temporary file, then a rename)."""

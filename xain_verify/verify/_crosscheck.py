@@ -24,6 +24,7 @@ Any disagreement, or a cvc5 ``unknown`` (timeout), makes the cross-check fail:
 
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass, field
 
@@ -191,6 +192,55 @@ class _Script:
             raise RuntimeError(f"cvc5 answered {answer!r}")
         return answer
 
+    def terms(self, texts: list[str]) -> list:
+        """Each SMT-LIB2 term text parsed (by cvc5's parser, in one input) over the
+        symbols declared so far."""
+        parser = self._cvc5.InputParser(self.solver, self.symbols)
+        parser.setStringInput(self._cvc5.InputLanguage.SMT_LIB_2_6, "\n".join(texts), "terms")
+        out = [parser.nextTerm() for _ in texts]
+        if any(t.isNull() for t in out) or not parser.nextTerm().isNull():
+            raise RuntimeError("cvc5 parsed a different number of terms than given")
+        return out
+
+    def evaluate(self, queries, features, kinds: dict, states) -> list:
+        """cvc5's own evaluation of each query (the conjunction of its term texts) on
+        its state: the state's values substituted for the constants ``x<i>`` it
+        reads (``features[r]`` for query ``r``), the ground term rewritten by cvc5
+        (what its model evaluation does). Per query True, False, or None when cvc5
+        does not rewrite it to a Boolean value (a constant left over: not true)."""
+        tm, kind = self._tm, self._cvc5.Kind
+        texts = list(dict.fromkeys(t for q in queries for t in q))
+        parsed = dict(zip(texts, self.terms(texts), strict=True))
+        used = sorted({i for f in features for i in f})
+        xs = dict(zip(used, self.terms([f"x{i}" for i in used]), strict=True))
+        literals: dict = {}
+
+        def literal(i: int, v: float):
+            key = (kinds[i], v)
+            if key not in literals:
+                if kinds[i] == "binary":
+                    literals[key] = tm.mkBoolean(bool(v))
+                elif kinds[i] != "real":
+                    literals[key] = tm.mkInteger(int(v))
+                else:
+                    (bits,) = struct.unpack(">I", struct.pack(">f", v))
+                    literals[key] = tm.mkFloatingPoint(8, 24, tm.mkBitVector(32, bits))
+            return literals[key]
+
+        ground = []
+        for q, f, x in zip(queries, features, states, strict=True):
+            term = tm.mkTerm(kind.AND, tm.mkTrue(), *(parsed[t] for t in q))
+            values = [literal(i, float(x[i])) for i in f]
+            ground.append(term.substitute([xs[i] for i in f], values))
+        every = self.solver.simplify(tm.mkTerm(kind.AND, tm.mkTrue(), *ground))
+        if every.isBooleanValue() and every.getBooleanValue():
+            return [True] * len(ground)
+        out = []
+        for g in ground:  # which ones fail
+            v = self.solver.simplify(g)
+            out.append(v.getBooleanValue() if v.isBooleanValue() else None)
+        return out
+
     def values(self, names: list[str]) -> dict:
         """``get-value`` of constants/definitions, as parsed s-expressions."""
         if not names:
@@ -266,6 +316,15 @@ class _TreeScripts:
         self.tree, self.features, self.timeout = tree, sorted(used), timeout
         self._scripts: dict = {}
 
+    def evaluator(self, enc) -> _Script:
+        """A script declaring the constants only, with ``enc``'s sorts (exact: float32)."""
+        key = ("evaluate", enc.relaxed)
+        if key not in self._scripts:
+            s = _Script(self.timeout)
+            s.run("\n".join(enc.declarations(self.features)))
+            self._scripts[key] = s
+        return self._scripts[key]
+
     def get(self, enc) -> _Script:
         if enc.relaxed not in self._scripts:
             s = _Script(self.timeout)
@@ -310,37 +369,35 @@ class _Spec:
         self.unsat_claims(claimed)
 
     def sat_claims(self, violations) -> None:
-        """Violating leaves: cvc5 evaluates each engine witness on the leaf's exact
-        (float32) query, all at once (a model is a proof of SAT); the rational
-        evaluator does the same on each leaf's SMT-LIB2 text."""
+        """Violating leaves: each engine witness is evaluated on its leaf's exact
+        (float32) query, the SMT-LIB2 text of :meth:`TreeEncoding.leaf_assertions`
+        (a model is a proof of SAT), twice and independently: by cvc5 (the state
+        substituted into the parsed query, rewritten to a Boolean value) and by
+        the rational evaluator of :mod:`._smtlib` (each distinct term once over
+        the witnesses that assert it)."""
         if not violations:
             return
         self.out.leaves += len(violations)
         self.out.witnesses += len(violations)
-        ground = []
-        # The rational evaluator: the condition on every witness at once, the rest
-        # of each leaf's query (domain, path, action) per witness.
-        cond = self.exact.condition()
+        queries = [[t for _, t in self.exact.leaf_assertions(v.leaf)] for v in violations]
         W = np.array([v.witness for v in violations], dtype=np.float64)
-        ok = _smtlib.holds_batch(cond, W)
-        for v, good in zip(violations, ok.tolist(), strict=True):
-            assertions = self.exact.leaf_assertions(v.leaf)
-            ground.append(self.exact.ground(v.leaf, v.witness, assertions))
-            rest = [t for _, t in assertions if t != cond]
-            if not (good and _smtlib.holds(rest, v.witness)):
+        for v, good in zip(violations, _smtlib.holds_rows(queries, W).tolist(), strict=True):
+            if not good:
                 self.disagree(
                     v.leaf,
                     f"sat (witness found by {v.found_by})",
                     "the witness does not satisfy the leaf's query (rational evaluation)",
                 )
-        s = _Script(self.timeout)
-        if s.ask("(and " + " ".join(ground) + ")") == "sat":
-            return
-        for v, g in zip(violations, ground, strict=True):  # which witnesses fail
-            answer = s.ask(g)
-            if answer == "unknown":
+        feats = [self.exact.leaf_features(v.leaf) for v in violations]
+        answers = self.scripts.evaluator(self.exact).evaluate(queries, feats, self.exact.kind, W)
+        for v, answer in zip(violations, answers, strict=True):
+            if answer is None:  # not rewritten to a value: ask cvc5 to decide the ground query
+                answer = {"sat": True, "unsat": False}.get(
+                    _Script(self.timeout).ask(self.exact.ground(v.leaf, v.witness))
+                )
+            if answer is None:
                 self.out.unknown.append(f"{self.where}, leaf {v.leaf} (witness evaluation)")
-            elif answer == "unsat":
+            elif not answer:
                 self.disagree(
                     v.leaf,
                     f"sat (witness found by {v.found_by})",

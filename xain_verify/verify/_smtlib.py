@@ -52,6 +52,7 @@ __all__ = [
     "evaluate",
     "holds",
     "holds_batch",
+    "holds_rows",
     "leaf_query",
     "parse",
     "prepare_smt2_folder",
@@ -116,6 +117,8 @@ class TreeEncoding:
         self.features = sorted(used | set(features or ()))
         self.kind = {i: schema.features[i].kind for i in self.features}
         self._condition = None
+        self._cond_vars = None
+        self._tests: dict = {}
         self._hash = None
         self._domains: dict[int, str] = {}
 
@@ -158,6 +161,12 @@ class TreeEncoding:
 
     def test(self, node: int, left: bool) -> str:
         """The literal of one path step: the state goes ``left`` (or right) at ``node``."""
+        key = (node, left)
+        if key not in self._tests:
+            self._tests[key] = self._test(node, left)
+        return self._tests[key]
+
+    def _test(self, node: int, left: bool) -> str:
         f = int(self.tree.feature[node])
         t = float(self.tree.threshold[node])
         x = _name(f)
@@ -204,7 +213,9 @@ class TreeEncoding:
     def leaf_features(self, leaf: int) -> list[int]:
         """The features one leaf's query reads: its path's and the condition's."""
         path = {int(self.tree.feature[n]) for n, _ in self.tree.path(leaf)}
-        return sorted(path | set(E.variables(self.bound.condition)))
+        if self._cond_vars is None:
+            self._cond_vars = frozenset(E.variables(self.bound.condition))
+        return sorted(path | self._cond_vars)
 
     def leaf_assertions(self, leaf: int) -> list[tuple[str, str]]:
         """``(comment, term)`` for each assertion of one leaf's query."""
@@ -409,22 +420,39 @@ def holds_batch(term: str, states: np.ndarray) -> np.ndarray:
     The same rational semantics, on columns of exact values (numpy object arrays
     of ints and Fractions), so a long condition is walked once, not per state.
     """
+    return holds_rows([[term]] * len(states), states)
+
+
+def holds_rows(terms: list[list[str]], states: np.ndarray) -> np.ndarray:
+    """Per row ``r`` of ``states``: whether every term of ``terms[r]`` holds on it.
+
+    :func:`holds` row by row, computed term by term: each distinct term text is
+    evaluated once, on the exact columns of the rows that assert it (a leaf's
+    path steps are shared by the witnesses below them; a condition by all).
+    """
     states = np.asarray(states)
     n = states.shape[0]
     columns: dict = {}
 
     def column(i: int):
         if i not in columns:
-            columns[i] = np.array([_exact(float(v)) for v in states[:, i].tolist()], dtype=object)
+            columns[i] = _exact_column(states[:, i])
         return columns[i]
 
-    out = _batched(term)(column)
-    if isinstance(out, np.ndarray):
-        return out.astype(bool)
-    return np.full(n, bool(out))
+    rows_of: dict[str, list[int]] = {}
+    for r, row in enumerate(terms):
+        for t in dict.fromkeys(row):
+            rows_of.setdefault(t, []).append(r)
+    ok = np.ones(n, dtype=bool)
+    for t, rows in rows_of.items():
+        idx = np.array(rows, dtype=np.int64)
+        everyone = idx.size == n
+        out = _batched(t)(column if everyone else (lambda i, idx=idx: column(i)[idx]))
+        ok[idx] &= out.astype(bool) if isinstance(out, np.ndarray) else bool(out)
+    return ok
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=8192)
 def _batched(term: str):
     (e,) = parse(term)
     return _compile_batch(e)
@@ -432,21 +460,35 @@ def _batched(term: str):
 
 def _compile_batch(e):
     if isinstance(e, str):
-        if re.fullmatch(r"x\d+", e):
+        if _VAR.fullmatch(e):
             i = int(e[1:])
             return lambda column: column(i)
         v = constant(e)
         return lambda _: v
-    f = _compile(e, None)
-    if isinstance(f, _Constant):  # literals and rounded constants
-        v = f.value
-        return lambda _: v
+    if not _has_var(e):
+        f = _compile(e, None)
+        if isinstance(f, _Constant):  # literals and rounded constants
+            v = f.value
+            return lambda _: v
     head = e[0]
+    if isinstance(head, list) and head[:2] == ["_", "to_fp"] and len(e) == 3 and e[1] == "RNE":
+        inner = _compile_batch(e[2])  # a variable widened or rounded: per value
+        eb, sb = int(head[2]), int(head[3])
+        to_fp = np.frompyfunc(lambda v: _to_fp(v, eb, sb), 1, 1)
+        return lambda column: to_fp(inner(column))
     if isinstance(head, list) or head not in _BATCH:
         raise ValueError(f"unsupported term {e!r}")
     args = [_compile_batch(a) for a in e[1:]]
     op = _BATCH[head]
     return lambda column: op([g(column) for g in args])
+
+
+_VAR = re.compile(r"x\d+")
+
+
+def _has_var(e) -> bool:
+    """Does the s-expression mention a constant ``x<i>``?"""
+    return bool(_VAR.fullmatch(e)) if isinstance(e, str) else any(map(_has_var, e))
 
 
 def _bools(a):
@@ -503,6 +545,17 @@ class _Values(dict):
 
 def _exact(v: float):
     return int(v) if v.is_integer() else Fraction(v)
+
+
+def _exact_column(values: np.ndarray) -> np.ndarray:
+    """:func:`_exact` of every value, as an object array (integers in one step)."""
+    values = np.asarray(values, dtype=np.float64)
+    out = np.empty(values.size, dtype=object)
+    small = np.isfinite(values) & (values == np.floor(values)) & (np.abs(values) < 2.0**53)
+    out[small] = values[small].astype(np.int64).tolist()
+    for k in np.flatnonzero(~small).tolist():
+        out[k] = _exact(float(values[k]))
+    return out
 
 
 @functools.lru_cache(maxsize=4096)
