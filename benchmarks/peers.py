@@ -65,6 +65,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 bench = __import__("verify")  # benchmarks/verify.py: its trees and its naive z3 loop
 
 REPO = Path(__file__).resolve().parents[1]
+#: The clock every figure is read on: wall time, or with ``--cpu-time`` the
+#: process's CPU time (cvc5 and Veritas run in this process, on its threads),
+#: steadier on a shared, loaded machine.
+CLOCK = time.perf_counter
 SHIPPED = [
     "trees/crowdnav/mviper.json",
     "trees/crowdnav/freezing.json",
@@ -150,7 +154,7 @@ def veritas_run(at, boxes, *, every: bool):
     unless ``every``."""
     import veritas
 
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     found = []
     for lo, hi in boxes:
         cfg = veritas.Config(veritas.HeuristicType.MAX_OUTPUT)
@@ -169,7 +173,7 @@ def veritas_run(at, boxes, *, every: bool):
                 found.append((sol.box(), lo, hi))
         if found and not every:
             break
-    return found, time.perf_counter() - t0
+    return found, CLOCK() - t0
 
 
 def veritas_state(box: dict, lo, hi, schema) -> np.ndarray:
@@ -186,15 +190,15 @@ def veritas_state(box: dict, lo, hi, schema) -> np.ndarray:
 def best(fn, repeats: int):
     times, out = [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         out = fn()
-        times.append(time.perf_counter() - t0)
+        times.append(CLOCK() - t0)
     return out, min(times)
 
 
 def naive(tree, spec, *, first: bool):
     """The naive z3 loop: one query per leaf; its violating leaves and its time."""
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     n = bench.Naive(tree, spec)
     out = []
     for leaf in tree.leaves.tolist():
@@ -202,7 +206,7 @@ def naive(tree, spec, *, first: bool):
             out.append(leaf)
             if first:
                 break
-    return out, time.perf_counter() - t0
+    return out, CLOCK() - t0
 
 
 def compare(name, tree, spec_name, *, repeats: int, with_naive: bool, rows: list) -> None:
@@ -322,7 +326,10 @@ def main(argv=None) -> int:
     p.add_argument("--no-naive", action="store_true")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--cross-cost", action="store_true", help="only the cross-check cost")
+    p.add_argument("--cpu-time", action="store_true", help="CPU time, not wall time")
     args = p.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.cpu_time else time.perf_counter
     if args.cross_cost:
         scale = bench.make_tree(bench.SCALE_LEAVES, stop_share=bench.SCALE_STOP_SHARE)
         mviper = TreePolicy.load(REPO / SHIPPED[0])

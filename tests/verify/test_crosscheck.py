@@ -186,8 +186,13 @@ def test_rational_evaluator_on_a_leaf_query():
     moved = v.witness.copy()
     moved[3 + 4] = 1 - moved[3 + 4]  # occ[t][r0][c4] changes: a moving cell
     assert not _smtlib.evaluate(text, moved)
+    # The witness sits inside the region, not on the assume's edge (goal_dist > 0.3)...
+    assert v.witness[0] > np.float32(0.3)
+    edge = v.witness.copy()
+    edge[0] = np.float32(0.3)  # 0.30000001192...: the smallest float32 goal_dist > 0.3
+    assert _smtlib.evaluate(text, edge)
     below = v.witness.copy()
-    below[0] = np.nextafter(np.float32(v.witness[0]), np.float32(0))  # goal_dist <= 0.3
+    below[0] = np.nextafter(np.float32(0.3), np.float32(0))  # goal_dist <= 0.3: assume fails
     assert not _smtlib.evaluate(text, below)
     with pytest.raises(ValueError, match="unsupported"):
         _smtlib.evaluate("(declare-const x0 Int)(assert (bvadd x0 x0))", v.witness)

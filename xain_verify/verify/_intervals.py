@@ -292,8 +292,8 @@ class Program:
             out[sl] = status
             if witnesses:
                 sat = np.flatnonzero(status == SAT)
-                # The box's lower corner elsewhere (fancy indexing copies already).
-                W = LO[block[sat]].astype(np.float64, copy=False)
+                # The box's centre elsewhere (features no conjunct reads).
+                W = self.centre(LO[block[sat]], HI[block[sat]])
                 at = np.full(status.size, -1)
                 at[sat] = np.arange(sat.size)
                 for new, support, values in parts:
@@ -518,14 +518,40 @@ class Program:
         return decide_split(self, LO, HI, max_boxes=max_boxes, rows=rows)
 
     # -- witnesses
+    def centre(self, lo: np.ndarray, hi: np.ndarray, cols=None) -> np.ndarray:
+        """The centre of each box ``lo..hi`` (rows; ``cols``: the features of the
+        columns, all by default) as a state of the box: float32 nearest the
+        midpoint on real features, the integer below it on integral ones.
+
+        Witnesses sit there, not at a corner, where the region allows: a state
+        well inside the leaf's box and the condition's bounds, away from the
+        domain's edges and the thresholds (a corner is the edge of some test,
+        e.g. ``goal_dist`` just above the ``assume``'s 0.3). Box ends are
+        float32 values or integers, so the rounded centre stays in the box; a
+        box with an infinite end keeps its finite end (or 0 if both are).
+        """
+        lo = np.asarray(lo, dtype=np.float64)
+        hi = np.asarray(hi, dtype=np.float64)
+        integral = np.asarray(self.schema.integral, dtype=bool)
+        integral = integral if cols is None else integral[np.asarray(cols)]
+        with np.errstate(invalid="ignore", over="ignore"):
+            mid = lo / 2 + hi / 2  # no overflow at FLT_MAX-sized ends
+        mid = np.where(np.isfinite(lo) & ~np.isfinite(hi), lo, mid)
+        mid = np.where(np.isfinite(hi) & ~np.isfinite(lo), hi, mid)
+        mid = np.where(~np.isfinite(lo) & ~np.isfinite(hi), 0.0, mid)
+        out = np.where(integral, np.floor(mid), mid.astype(np.float32).astype(np.float64))
+        # Rounding to nearest stays inside [lo, hi] (float32 ends); clip keeps that explicit.
+        return np.minimum(np.maximum(out, lo), hi)
+
     def _build(self, c: _Conjunct, lo, hi, active, ranges) -> np.ndarray:
         """Witness values on the conjunct's support for rows it decided SAT (vectorised).
 
         Each active atom gets values on its own variables (they are disjoint
-        where free, see the module docstring); everything else stays at the
-        tightened box's lower corner.
+        where free, see the module docstring); everything else sits at the
+        tightened box's centre (:meth:`centre`): every value of that box
+        satisfies the atoms that are not active.
         """
-        v = lo.copy()
+        v = self.centre(lo, hi, c.support).astype(lo.dtype)
         k = 0
         for cols, coef, a, b in c.linear:
             m = ranges[k][0]
