@@ -247,6 +247,11 @@ class Schema:
         low, high : ndarray of shape (n_features,), float32
             Fresh arrays, bounds included.
         """
+        low, high = self._observation_bounds
+        return low.copy(), high.copy()
+
+    @cached_property
+    def _observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         low = np.empty(self.n_features, np.float32)
         high = np.empty(self.n_features, np.float32)
         for i, f in enumerate(self.features):

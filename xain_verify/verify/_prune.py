@@ -17,6 +17,8 @@ other leaf is decided as before.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from .. import _float32
@@ -92,7 +94,23 @@ def reached(tree, LO: np.ndarray, HI: np.ndarray, *, paths=None) -> np.ndarray:
 
 def path_intervals(tree):
     """Per node: the split points ``(t_left, t_right)`` of its test and the interval
-    ``[L, H]`` its ancestors allow for its tested feature (arrays over node ids)."""
+    ``[L, H]`` its ancestors allow for its tested feature (arrays over node ids).
+
+    Computed once per tree (its node arrays are read-only), read-only arrays.
+    """
+    if tree not in _PATHS:
+        out = _path_intervals(tree)
+        for a in out:
+            a.flags.writeable = False
+        _PATHS[tree] = out
+    return _PATHS[tree]
+
+
+#: :func:`path_intervals` per live tree.
+_PATHS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _path_intervals(tree):
     integral = np.asarray(tree.schema.integral, dtype=bool)
     t32 = tree._threshold32.astype(np.float64)
     above = _float32.next_up(tree._threshold32).astype(np.float64)

@@ -119,6 +119,7 @@ class TreeEncoding:
         self._condition = None
         self._cond_vars = None
         self._tests: dict = {}
+        self._forbidden: dict = {}
         self._hash = None
         self._domains: dict[int, str] = {}
 
@@ -187,10 +188,12 @@ class TreeEncoding:
         return self._condition
 
     def forbidden(self, action: int) -> str:
-        allowed = sorted(int(a) for a in self.bound.forbidden)
-        if not allowed:
-            return "false"
-        return "(or " + " ".join(f"(= {action} {a})" for a in allowed) + ")"
+        if action not in self._forbidden:
+            allowed = sorted(int(a) for a in self.bound.forbidden)
+            self._forbidden[action] = (
+                "(or " + " ".join(f"(= {action} {a})" for a in allowed) + ")" if allowed else "false"
+            )
+        return self._forbidden[action]
 
     def _content_hash(self) -> str:
         if self._hash is None:
@@ -624,7 +627,7 @@ def _representable(v, sb: int) -> bool:
         f = float(v)
     except OverflowError:
         return False
-    if f != v:  # float == Fraction compares exactly
+    if f.as_integer_ratio() != (v.numerator, v.denominator):  # exact, both in lowest terms
         return False
     return sb == 53 or float(np.float32(f)) == f
 
