@@ -1,5 +1,7 @@
 """Witness replay: realising check witnesses as scenes, their consequence, and the CLI."""
 
+import re
+
 import numpy as np
 import pytest
 from support import REPO, run_cli
@@ -39,9 +41,11 @@ def test_the_freezing_witness_at_rest_replays_and_stays_frozen(reports, tmp_path
 def test_the_default_freezing_witness_is_not_realisable_with_the_reason(reports):
     code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--exact")
     assert code == 1
-    # The shipped specs assume goal_dist > 0.3, so the goal is not the reason; the motion is:
-    # prev_action = forward-left moved the robot 0.1 m, yet occ[r0][c4] stayed lit.
-    assert "goal_dist': 0.30000001" in out
+    # The shipped specs assume goal_dist > 0.3, so the goal is not the reason (the witness
+    # sits inside the leaf's box, 10.15 m, not on the assume's edge); the motion is: no
+    # action from t-2 to t-1 explains occ[r0][c4] lit at t and occ[r1][c4] free at t-1.
+    (dist,) = re.findall(r"'goal_dist': ([0-9.e+-]+)", out)
+    assert float(dist) > 1.0
     assert "not realisable: frames inconsistent with the motion" in out
     code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--all", "--exact")
     assert code == 1

@@ -218,7 +218,9 @@ class _Script:
         def literal(i: int, v: float):
             key = (kinds[i], v)
             if key not in literals:
-                if kinds[i] == "binary":
+                if kinds[i] != "real" and not (v == int(v) and (kinds[i] != "binary" or v in (0, 1))):
+                    literals[key] = None  # not a value of the sort: not a state of the query
+                elif kinds[i] == "binary":
                     literals[key] = tm.mkBoolean(bool(v))
                 elif kinds[i] != "real":
                     literals[key] = tm.mkInteger(int(v))
@@ -231,7 +233,9 @@ class _Script:
         for q, f, x in zip(queries, features, states, strict=True):
             term = tm.mkTerm(kind.AND, tm.mkTrue(), *(parsed[t] for t in q))
             values = [literal(i, float(x[i])) for i in f]
-            ground.append(term.substitute([xs[i] for i in f], values))
+            if any(v is None for v in values):
+                term, values = tm.mkFalse(), []
+            ground.append(term.substitute([xs[i] for i in f if values], values))
         every = self.solver.simplify(tm.mkTerm(kind.AND, tm.mkTrue(), *ground))
         if every.isBooleanValue() and every.getBooleanValue():
             return [True] * len(ground)
@@ -381,7 +385,8 @@ class _Spec:
         self.out.witnesses += len(violations)
         queries = [[t for _, t in self.exact.leaf_assertions(v.leaf)] for v in violations]
         W = np.array([v.witness for v in violations], dtype=np.float64)
-        for v, good in zip(violations, _smtlib.holds_rows(queries, W).tolist(), strict=True):
+        ok = _smtlib.holds_rows(queries, W, kinds=self.exact.kind)
+        for v, good in zip(violations, ok.tolist(), strict=True):
             if not good:
                 self.disagree(
                     v.leaf,

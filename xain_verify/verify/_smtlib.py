@@ -426,15 +426,25 @@ def holds_batch(term: str, states: np.ndarray) -> np.ndarray:
     return holds_rows([[term]] * len(states), states)
 
 
-def holds_rows(terms: list[list[str]], states: np.ndarray) -> np.ndarray:
+def holds_rows(terms: list[list[str]], states: np.ndarray, *, kinds=None) -> np.ndarray:
     """Per row ``r`` of ``states``: whether every term of ``terms[r]`` holds on it.
 
     :func:`holds` row by row, computed term by term: each distinct term text is
     evaluated once, on the exact columns of the rows that assert it (a leaf's
     path steps are shared by the witnesses below them; a condition by all).
+    ``kinds`` (feature index -> schema kind): a row is also false where it is
+    not a value of the sorts, an ``Int`` feature not an integer or a ``Bool``
+    one not 0 or 1 (the terms alone read such a value as a number).
     """
     states = np.asarray(states)
     n = states.shape[0]
+    ok = np.ones(n, dtype=bool)
+    for i, kind in (kinds or {}).items():
+        col = states[:, i].astype(np.float64)
+        if kind == "binary":
+            ok &= (col == 0) | (col == 1)
+        elif kind != "real":
+            ok &= np.isfinite(col) & (col == np.floor(col))
     columns: dict = {}
 
     def column(i: int):
@@ -446,7 +456,6 @@ def holds_rows(terms: list[list[str]], states: np.ndarray) -> np.ndarray:
     for r, row in enumerate(terms):
         for t in dict.fromkeys(row):
             rows_of.setdefault(t, []).append(r)
-    ok = np.ones(n, dtype=bool)
     for t, rows in rows_of.items():
         idx = np.array(rows, dtype=np.int64)
         everyone = idx.size == n
