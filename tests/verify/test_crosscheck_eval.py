@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from xain_verify import TreePolicy
-from xain_verify.verify import check, default_specs
-from xain_verify.verify import _smtlib
+from xain_verify.verify import _smtlib, check, default_specs
 
 MVIPER = "trees/crowdnav/mviper.json"
 
@@ -59,7 +58,9 @@ def test_holds_rows_equals_holds(cases):
         assert got.tolist() == want
         seen |= set(want)
         typed = _smtlib.holds_rows(queries, states, kinds=enc.kind)
-        assert typed.tolist() == [w and x[2] == int(x[2]) for w, x in zip(want, states)]
+        assert typed.tolist() == [
+            w and x[2] == int(x[2]) for w, x in zip(want, states, strict=True)
+        ]
     assert seen == {True, False}
 
 

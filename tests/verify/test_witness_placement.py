@@ -25,7 +25,7 @@ def report():
 
 
 def test_no_witness_sits_on_the_assumes_edge(report):
-    tree, rep = report
+    _, rep = report
     edge = np.float32(0.3)  # goal_dist > 0.3: the smallest float32 above is float32(0.3)
     n = 0
     for r in rep.trees[0].results:
@@ -71,8 +71,16 @@ def test_witness_satisfies_the_condition_exactly_and_reaches_its_leaf(report):
     ("lo", "hi", "want"),
     [
         ([0.0, 0.0, 0.0], [1.0, 1.0, 10.0], [0.5, 0.5, 5.0]),
-        ([0.30000001192092896, -1.0, 3.0], [0.30000001192092896, 1.0, 3.0], [0.30000001192092896, 0.0, 3.0]),
-        ([-3.4028234663852886e38, -np.inf, 0.0], [3.4028234663852886e38, np.inf, 9.0], [0.0, 0.0, 4.0]),
+        (
+            [0.30000001192092896, -1.0, 3.0],
+            [0.30000001192092896, 1.0, 3.0],
+            [0.30000001192092896, 0.0, 3.0],
+        ),
+        (
+            [-3.4028234663852886e38, -np.inf, 0.0],
+            [3.4028234663852886e38, np.inf, 9.0],
+            [0.0, 0.0, 4.0],
+        ),
         ([1.0, -np.inf, 2.0], [np.inf, -2.0, 3.0], [1.0, -2.0, 2.0]),
     ],
 )

@@ -218,7 +218,9 @@ class _Script:
         def literal(i: int, v: float):
             key = (kinds[i], v)
             if key not in literals:
-                if kinds[i] != "real" and not (v == int(v) and (kinds[i] != "binary" or v in (0, 1))):
+                if kinds[i] != "real" and not (
+                    v.is_integer() and (kinds[i] != "binary" or v in (0, 1))
+                ):
                     literals[key] = None  # not a value of the sort: not a state of the query
                 elif kinds[i] == "binary":
                     literals[key] = tm.mkBoolean(bool(v))

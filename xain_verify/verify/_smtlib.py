@@ -191,7 +191,9 @@ class TreeEncoding:
         if action not in self._forbidden:
             allowed = sorted(int(a) for a in self.bound.forbidden)
             self._forbidden[action] = (
-                "(or " + " ".join(f"(= {action} {a})" for a in allowed) + ")" if allowed else "false"
+                "(or " + " ".join(f"(= {action} {a})" for a in allowed) + ")"
+                if allowed
+                else "false"
             )
         return self._forbidden[action]
 
