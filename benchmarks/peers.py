@@ -44,7 +44,9 @@ to a plain check (library calls, every shipped spec) on the shipped 999-node
 tree and the scale tree, and the command's wall time on the 999-node tree.
 
 Run: ``python benchmarks/peers.py`` (``--quick``: the shipped 999-node tree
-and one random tree; ``--no-naive`` skips the z3 loop).
+and one random tree; ``--no-naive`` skips the z3 loop; ``--cpu-time``: the
+process's CPU time instead of wall time, steadier on a loaded machine; the
+command's wall time of ``--cross-cost`` stays wall time).
 """
 
 from __future__ import annotations
