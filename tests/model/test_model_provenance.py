@@ -10,6 +10,7 @@ import pytest
 
 from xain_verify import TreePolicy
 from xain_verify._io import canonical_json, sha256_hex
+from xain_verify.model._frozen import thaw
 
 MVIPER = "trees/crowdnav/mviper.json"
 
@@ -57,11 +58,15 @@ def test_provenance_reads_as_plain_json_and_copies_are_mutable():
         "changes": [{"leaf": 1}],
         "n": {"a": [1, 2]},
     }
-    deep = copy.deepcopy(p)
-    deep["changes"].append({"leaf": 2})  # a plain copy: no error
+    plain = thaw(p)
+    plain["changes"].append({"leaf": 2})  # a plain deep copy: no error
     shallow = copy.copy(p)
     shallow["x"] = 1
     assert "x" not in p and len(p["changes"]) == 1
+    deep = copy.deepcopy(tree)  # a deep-copied tree stays immutable and hashes the same
+    with pytest.raises(TypeError):
+        deep.provenance["changes"].append({"leaf": 2})
+    assert deep.content_hash == tree.content_hash == _fresh_hash(deep)
 
 
 def test_replace_makes_a_new_hash_and_pickle_keeps_it():

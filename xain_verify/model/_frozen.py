@@ -6,9 +6,10 @@ that hash, so it is read-only too: :func:`freeze` copies a JSON value into
 ``dict``/``list`` subclasses whose mutators raise :class:`TypeError` (naming
 the fix, ``tree.replace(provenance=...)``), so an in-place edit cannot leave a
 stale cached hash behind. Reading them is reading a ``dict``/``list``:
-``isinstance``, ``json.dumps``, ``{**p}``, ``[*p]`` all work; copies
-(``copy.copy``, ``copy.deepcopy``, ``dict(p)``) are plain, mutable values, and
-pickling keeps them frozen.
+``isinstance``, ``json.dumps``, ``{**p}``, ``[*p]`` all work; a shallow copy
+(``copy.copy``, ``dict(p)``) is a plain top level over frozen values and
+:func:`thaw` a plain deep copy, while ``copy.deepcopy`` and pickling keep
+them frozen (a deep-copied tree stays immutable).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class FrozenDict(dict):
         return dict(self)
 
     def __deepcopy__(self, memo):
-        return thaw(self)
+        return freeze(thaw(self))
 
     def __reduce__(self):
         return (freeze, (thaw(self),))
@@ -50,7 +51,7 @@ class FrozenList(list):
         return list(self)
 
     def __deepcopy__(self, memo):
-        return thaw(self)
+        return freeze(thaw(self))
 
     def __reduce__(self):
         return (freeze, (thaw(self),))
