@@ -85,3 +85,17 @@ def test_a_box_condition_boxes_only_the_leaves_it_reaches(monkeypatch):
     assert boxed and max(boxed) < tree.n_leaves / 4  # not every leaf's box
     assert r.by_intervals + r.allowed + r.unreachable + r.z3_queries == tree.n_leaves
     assert len(r.violations) == 28
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_path_intervals_are_computed_once_per_tree_and_equal_a_fresh_walk(seed):
+    rng = np.random.default_rng(27_300 + seed)
+    tree = _tree(rng, TINY, int(rng.integers(2, 120)))
+    first = _prune.path_intervals(tree)
+    assert _prune.path_intervals(tree) is first  # cached on the (immutable) tree
+    for cached, fresh in zip(first, _prune._path_intervals(tree), strict=True):
+        assert not cached.flags.writeable
+        np.testing.assert_array_equal(cached, fresh)
+    other = _tree(rng, TINY, 30)  # another tree never reads this one's intervals
+    for got, fresh in zip(_prune.path_intervals(other), _prune._path_intervals(other), strict=True):
+        np.testing.assert_array_equal(got, fresh)
