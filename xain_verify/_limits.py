@@ -10,6 +10,8 @@ worst accepted input runs in bounded memory on a laptop.
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 #: Nodes of a tree policy (shipped trees: a few thousand).
 MAX_NODES = 500_000
 #: Depth of a tree policy: the verifier's and the exports' work grows with depth times
@@ -65,3 +67,55 @@ MAX_ACTIONS = 1_000
 #: Decompressed size of one member of an expert zip, and members per zip.
 MAX_ZIP_MEMBER_BYTES = 512 * 2**20
 MAX_ZIP_MEMBERS = 16
+
+#: Files a command reads, refused before they are read when larger (each is read whole,
+#: with this cap, by :func:`xain_verify._io.read_input`). Shipped sizes in brackets.
+#: TOML files: specs, scenarios, schemas, configs (< 20 kB).
+MAX_TOML_BYTES = 4 * 2**20
+#: Check reports (a 100k-node tree's report is a few MB).
+MAX_REPORT_BYTES = 512 * 2**20
+#: Certificates (a few kB).
+MAX_CERTIFICATE_BYTES = 16 * 2**20
+#: Expert zips (crowdnav: about 1 MB).
+MAX_EXPERT_BYTES = 256 * 2**20
+#: scikit-learn model files `import` reads (.skops, or a pickle with --trust-pickle).
+MAX_MODEL_BYTES = 256 * 2**20
+#: Exported C headers and ONNX models read back by `verify-export` (a few MB).
+MAX_EXPORT_BYTES = 256 * 2**20
+#: Replay and evaluation record files read by `report` (a few MB), and files per folder.
+MAX_RECORD_BYTES = 256 * 2**20
+MAX_RECORD_FILES = 10_000
+
+#: A schema file (crowdnav: 213 features, 10 actions, names under 20 characters).
+MAX_SCHEMA_FEATURES = 100_000
+MAX_SCHEMA_NAME_LENGTH = 200
+
+#: Spec expressions: parsing, binding and evaluation are linear in the text, and every
+#: exact number stays small (no 10**999999999 is ever built).
+#: Longest expression, in characters.
+MAX_EXPRESSION_LENGTH = 10_000
+#: Deepest nesting: parentheses, ``not``, unary ``-``, calls, subscripts, and each
+#: ``*`` or ``/`` of a product (sums and ``and``/``or`` chains are flat).
+MAX_EXPRESSION_DEPTH = 40
+#: Most digits in a number literal (any float32 value can be written exactly in 112).
+MAX_NUMBER_DIGITS = 120
+#: Constants are 0 or have a magnitude in ``[MIN_CONSTANT_MAGNITUDE, MAX_CONSTANT_MAGNITUDE]``:
+#: beyond the float32 range (3.4e38 down to 1.4e-45) on both sides, so every comparison
+#: with a feature can still be written.
+MAX_CONSTANT_MAGNITUDE = Fraction(10) ** 40
+MIN_CONSTANT_MAGNITUDE = Fraction(1, 10**50)
+#: Most bits (numerator plus denominator) of any exact constant the binder derives,
+#: including the coefficients that products and quotients of constants produce.
+MAX_CONSTANT_BITS = 4096
+#: Elements of one list parameter of a spec (shipped: 2).
+MAX_LIST = 1024
+
+#: Digits of one number in an exported C header read back (node ids stay far below 10**12).
+MAX_EXPORT_DIGITS = 12
+#: Envs one rollout steps side by side (each holds a world).
+MAX_PARALLEL = 256
+#: Wall-clock budget of one training run, in minutes (a year).
+MAX_WALL_MINUTES = 525_600
+#: `spec footprint`: the horizon in control steps and the safety margin (shipped: 10 and 0.05 m).
+MAX_HORIZON_STEPS = 100
+MAX_MARGIN_M = 1.0

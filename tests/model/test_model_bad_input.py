@@ -153,8 +153,8 @@ def test_oversized_file_is_refused_before_reading(tmp_path, monkeypatch):
 
     path = tmp_path / "big.json"
     path.write_bytes(b" " * 2048)
-    monkeypatch.setattr(_tree, "MAX_FILE_BYTES", 1024)
+    monkeypatch.setattr(_tree, "MAX_TREE_BYTES", 1024)
     from xain_verify import InputError, TreePolicy
 
-    with pytest.raises(InputError, match=r"big\.json: file is .* over the"):
+    with pytest.raises(InputError, match=r"big\.json: the tree file is .* over the"):
         TreePolicy.load(path)

@@ -168,7 +168,7 @@ def test_bad_report_files(tmp_path):
     p.write_text("[" * 100000)
     with pytest.raises(InputError, match="not valid JSON"):
         load_report(p)
-    with pytest.raises(InputError, match="cannot read report file"):
+    with pytest.raises(InputError, match="cannot read the report file"):
         load_report(tmp_path / "missing.json")
 
 

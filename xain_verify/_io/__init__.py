@@ -17,11 +17,11 @@ from ._paths import (
     resolve_data_file,
     safe_filename,
 )
+from ._read import open_regular, read_input, read_json
 from ._text import printable
-from ._toml import MAX_TOML_BYTES, TableReader, read_toml, toml_position
+from ._toml import TableReader, read_toml, toml_position
 
 __all__ = [
-    "MAX_TOML_BYTES",
     "TableReader",
     "atomic_open",
     "atomic_write_bytes",
@@ -32,8 +32,11 @@ __all__ = [
     "check_output_path",
     "file_sha256",
     "nan_to_null",
+    "open_regular",
     "parse_json",
     "printable",
+    "read_input",
+    "read_json",
     "read_toml",
     "repo_data_dir",
     "resolve_data_file",

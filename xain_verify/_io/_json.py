@@ -23,10 +23,12 @@ def sha256_hex(data: bytes) -> str:
     return "sha256:" + hashlib.sha256(data).hexdigest()
 
 
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    """``"sha256:"`` hash of a file's bytes, read in blocks."""
+def file_sha256(path: str | os.PathLike[str], *, kind: str = "input") -> str:
+    """``"sha256:"`` hash of a regular file's bytes, read in blocks (a FIFO is refused)."""
+    from ._read import open_regular
+
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with open_regular(path, kind=kind) as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return "sha256:" + h.hexdigest()
@@ -39,6 +41,13 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not allowed")
 
 
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e400 reads as inf
+        raise ValueError(f"number {text[:40]} is out of range")
+    return value
+
+
 def _unique_keys(pairs):
     out = dict(pairs)
     if len(out) != len(pairs):
@@ -49,7 +58,8 @@ def _unique_keys(pairs):
 
 
 def parse_json(data: bytes | str, *, max_depth: int | None = None):
-    """Parse untrusted JSON: ``NaN``/``Infinity``, duplicate keys and deep nesting are refused.
+    """Parse untrusted JSON: ``NaN``/``Infinity``, numbers out of float range (``1e400``),
+    duplicate keys and deep nesting are refused.
 
     The nesting depth is measured on the bytes before parsing (brackets outside
     strings), so a file nested 200,000 deep costs one vectorised pass, not a
@@ -73,7 +83,12 @@ def parse_json(data: bytes | str, *, max_depth: int | None = None):
     if bare.size and int(np.cumsum(step).max()) > limit:
         raise InputError(f"JSON nested more than {limit} deep", fix="this is not a file we wrote")
     try:
-        return json.loads(raw, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
+        return json.loads(
+            raw,
+            parse_constant=_reject_constant,
+            parse_float=_finite_float,
+            object_pairs_hook=_unique_keys,
+        )
     except json.JSONDecodeError as exc:
         raise InputError(
             f"not valid JSON ({exc.msg})",
@@ -82,7 +97,7 @@ def parse_json(data: bytes | str, *, max_depth: int | None = None):
         ) from None
     except UnicodeDecodeError:
         raise InputError("not UTF-8 JSON") from None
-    except ValueError as exc:  # NaN / Infinity literals, duplicate keys
+    except ValueError as exc:  # NaN / Infinity literals, 1e400, duplicate keys, 5000 digits
         raise InputError(f"{exc} in JSON", fix="write plain JSON with finite numbers") from None
     except RecursionError:
         raise InputError(f"JSON nested more than {limit} deep") from None

@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib.resources
 import os
 import re
-import stat
 import tempfile
 from pathlib import Path
 
@@ -110,19 +109,10 @@ def check_input_file(
     Devices, FIFOs and folders are refused before they are opened: reading
     ``/dev/zero`` or a pipe would never end.
     """
-    path = Path(path)
-    try:
-        st = path.stat()
-    except OSError as exc:
-        raise InputError(f"cannot read {kind} file ({exc.strerror})", path=path) from None
-    if not stat.S_ISREG(st.st_mode):
-        raise InputError(f"the {kind} is not a regular file", path=path, fix="give a file")
-    if max_bytes is not None and st.st_size > max_bytes:
-        raise InputError(
-            f"file is {st.st_size / 2**20:.0f} MiB, over the {max_bytes // 2**20} MiB limit of a {kind} file",
-            path=path,
-        )
-    return st.st_size
+    from ._read import open_regular
+
+    with open_regular(path, kind=kind, max_bytes=max_bytes) as fh:
+        return os.fstat(fh.fileno()).st_size
 
 
 def repo_data_dir(*parts: str) -> Path:

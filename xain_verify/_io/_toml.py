@@ -8,14 +8,11 @@ import re
 import tomllib
 from pathlib import Path
 
+from .._limits import MAX_TOML_BYTES
 from ..exceptions import InputError
-from ._paths import check_input_file
+from ._read import read_input
 
-__all__ = ["MAX_TOML_BYTES", "TableReader", "read_toml", "toml_position"]
-
-
-#: TOML data files larger than this are refused before they are read (shipped: < 20 kB).
-MAX_TOML_BYTES = 4 * 2**20
+__all__ = ["TableReader", "read_toml", "toml_position"]
 
 
 def read_toml(path: str | os.PathLike[str], *, kind: str) -> tuple[dict, str]:
@@ -27,11 +24,9 @@ def read_toml(path: str | os.PathLike[str], *, kind: str) -> tuple[dict, str]:
         If the file cannot be read, is not UTF-8 or is not valid TOML (with
         the line and column tomllib reports).
     """
-    check_input_file(path, kind=kind, max_bytes=MAX_TOML_BYTES)
+    data = read_input(path, kind=kind, max_bytes=MAX_TOML_BYTES)
     try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read {kind} file ({exc.strerror})", path=path) from None
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{kind} file is not UTF-8", path=path) from None
     try:

@@ -24,8 +24,6 @@ from . import int_option
 
 #: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
 SUITE_NAMES = ("heldout", "heldout2")
-MAX_EPISODES = MAX_EVAL_EPISODES  # per world and policy
-MAX_SEED = MAX_EVAL_SEED
 
 _DEFINITIONS = (
     "Definitions (xain_verify.sim.metrics): freeze = at least 20 consecutive steps (2 s) "
@@ -43,13 +41,13 @@ _DEFINITIONS = (
 def _common(p, *, episodes: int, seed: int) -> None:
     p.add_argument(
         "--episodes",
-        type=int_option(low=1, high=MAX_EPISODES),
+        type=int_option(low=1, high=MAX_EVAL_EPISODES),
         default=episodes,
-        help=f"episodes per world and policy (default {episodes}, at most {MAX_EPISODES})",
+        help=f"episodes per world and policy (default {episodes}, at most {MAX_EVAL_EPISODES})",
     )
     p.add_argument(
         "--seed",
-        type=int_option(low=0, high=MAX_SEED),
+        type=int_option(low=0, high=MAX_EVAL_SEED),
         default=seed,
         help="episode k uses seed SEED + k (default "
         + (str(seed) if seed is not None else f"{EVAL_SEED}; warehouse {WAREHOUSE_EVAL_SEED}")

@@ -41,7 +41,7 @@ import re
 
 import numpy as np
 
-from .._limits import MAX_NODES
+from .._limits import MAX_EXPORT_DIGITS, MAX_NODES
 from ..exceptions import InputError
 from ._identity import Identity
 from ._routing import Routing, checked, hex32
@@ -224,7 +224,6 @@ _ARRAY = re.compile(r"static const [a-z ]+ (\w+)\[(\d+)\] = \{\n(.*?)\n    \};",
 _IF = re.compile(r" *if \(obs\[(\d+)\] <= ([^)]+)\) \{ /\* node (\d+):")
 _RETURN = re.compile(r" *return (\d+); /\* node (\d+):")
 _LITERAL = re.compile(r"-?0x[0-9a-f](?:\.[0-9a-f]+)?p[+-]\d+f|-?INFINITY")
-_MAX_DIGITS = 12  # node ids, features and actions stay far below 10**12
 
 
 def is_c_export(data: bytes) -> bool:
@@ -253,7 +252,7 @@ def read_c(text: str, *, n_features: int, n_actions: int) -> tuple[Routing, Iden
 
     def integer(key: str) -> int:
         value = defines.get(f"XAIN_POLICY_{key}", "")
-        if not value.isdigit() or len(value) > _MAX_DIGITS:
+        if not value.isdigit() or len(value) > MAX_EXPORT_DIGITS:
             raise InputError(f"XAIN_POLICY_{key} is missing or malformed", where="#define")
         return int(value)
 
@@ -295,7 +294,7 @@ def _numbers(body: str) -> list[str]:
 
 
 def _ints(items: list[str], where: str) -> np.ndarray:
-    if not all(v.isdigit() and len(v) <= _MAX_DIGITS for v in items):
+    if not all(v.isdigit() and len(v) <= MAX_EXPORT_DIGITS for v in items):
         raise InputError("expected non-negative integers", where=where)
     return np.array([int(v) for v in items], dtype=np.int64)
 
@@ -366,15 +365,15 @@ def _read_nested(text: str, n: int):
         if s == "}":
             break
         if m := _IF.match(s):
-            node = int(m.group(3)[:_MAX_DIGITS])
+            node = int(m.group(3)[:MAX_EXPORT_DIGITS])
             place(node, i + 1)
-            feature[node] = int(m.group(1)[:_MAX_DIGITS])
+            feature[node] = int(m.group(1)[:MAX_EXPORT_DIGITS])
             threshold[node] = _float(m.group(2), f"line {i + 1}")
             stack.append([node, 0])
         elif m := _RETURN.match(s):
-            node = int(m.group(2)[:_MAX_DIGITS])
+            node = int(m.group(2)[:MAX_EXPORT_DIGITS])
             place(node, i + 1)
-            action[node] = int(m.group(1)[:_MAX_DIGITS])
+            action[node] = int(m.group(1)[:MAX_EXPORT_DIGITS])
         elif s.strip() == "} else {" and stack and stack[-1][1] == 0:
             stack[-1][1] = 1
         elif s.strip() == "}" and stack and stack[-1][1] == 1:

@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import check_input_file
+from .._io import read_input
+from .._limits import MAX_EXPORT_BYTES
 from ..exceptions import ExitCode, InputError
 from . import _c, _onnx
 from ._identity import NO_CERTIFICATE, Identity, certificate_hash_for
@@ -35,7 +36,6 @@ from ._routing import differences, routing
 from ._states import equivalence_states
 
 #: Largest artifact read (a 500,000-node header is about 40 MB).
-MAX_ARTIFACT_BYTES = 256 * 2**20
 
 
 @dataclass
@@ -142,8 +142,7 @@ def verify_export(
 
 
 def _verify(path: Path, tree, certificate, n_random: int, seed: int) -> ExportCheck:
-    check_input_file(path, kind="export", max_bytes=MAX_ARTIFACT_BYTES)
-    data = path.read_bytes()
+    data = read_input(path, kind="export", max_bytes=MAX_EXPORT_BYTES)
     schema = tree.schema
     dims = dict(n_features=schema.n_features, n_actions=schema.n_actions)
     if _c.is_c_export(data):

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import _float32
 from .._io import TableReader, canonical_json, read_toml, resolve_data_file, sha256_hex
-from .._limits import MAX_ACTIONS
+from .._limits import MAX_ACTIONS, MAX_SCHEMA_FEATURES, MAX_SCHEMA_NAME_LENGTH
 from ..exceptions import InputError
 
 __all__ = [
@@ -61,10 +61,6 @@ KNOWN_TAGS = {
 _FEATURE_KINDS = ("real", "int", "binary")
 #: Integral bounds stay exact in float32 up to this magnitude.
 _INT_LIMIT = 2**24
-
-#: Caps of a schema file (crowdnav: 213 features, 10 actions, names under 20 characters).
-MAX_FEATURES = 100_000
-MAX_NAME_LENGTH = 200
 
 
 @dataclass(frozen=True)
@@ -392,8 +388,8 @@ class _SchemaParser(TableReader):
         version = self.get(d, "version", int, "", default=1)
         description = self.get(d, "description", str, "", default="")
         listed = self.get(d, "features", list, "")
-        if len(listed) > MAX_FEATURES:
-            raise self.error("features", f"more than {MAX_FEATURES:,} features")
+        if len(listed) > MAX_SCHEMA_FEATURES:
+            raise self.error("features", f"more than {MAX_SCHEMA_FEATURES:,} features")
         features = [self.feature(i, t) for i, t in enumerate(listed)]
         grid = None
         if "grid" in d:
@@ -494,9 +490,9 @@ class _SchemaParser(TableReader):
         )
         rows = self.get(t, "rows", int, "grid")
         cols = self.get(t, "cols", int, "grid")
-        if rows < 1 or cols < 1 or rows * cols > MAX_FEATURES:
+        if rows < 1 or cols < 1 or rows * cols > MAX_SCHEMA_FEATURES:
             raise self.error(
-                "grid", f"expected rows, cols >= 1 and at most {MAX_FEATURES:,} cells in all"
+                "grid", f"expected rows, cols >= 1 and at most {MAX_SCHEMA_FEATURES:,} cells in all"
             )
         row_edges = [float(x) for x in self.get(t, "row_edges_m", list, "grid")]
         col_edges = [float(x) for x in self.get(t, "col_edges_deg", list, "grid")]
@@ -507,8 +503,8 @@ class _SchemaParser(TableReader):
         frames = self.get(t, "frames", list, "grid")
         if not frames or not all(isinstance(f, str) for f in frames):
             raise self.error("grid.frames", "expected a list of frame names, newest first")
-        if len(frames) * rows * cols > MAX_FEATURES:
-            raise self.error("grid", f"more than {MAX_FEATURES:,} cells in all")
+        if len(frames) * rows * cols > MAX_SCHEMA_FEATURES:
+            raise self.error("grid", f"more than {MAX_SCHEMA_FEATURES:,} cells in all")
         fmt = self._name_format(self.get(t, "name_format", str, "grid"))
         return Grid(
             offset=self.get(t, "offset", int, "grid"),
@@ -547,8 +543,8 @@ class _SchemaParser(TableReader):
             fmt.format(frame="t", row=0, col=0)
         except (KeyError, IndexError, ValueError) as exc:
             raise self.error("grid.name_format", f"bad format string ({exc})") from None
-        if len(fmt) > MAX_NAME_LENGTH:
-            raise self.error("grid.name_format", f"longer than {MAX_NAME_LENGTH} characters")
+        if len(fmt) > MAX_SCHEMA_NAME_LENGTH:
+            raise self.error("grid.name_format", f"longer than {MAX_SCHEMA_NAME_LENGTH} characters")
         return fmt
 
     def action(self, i: int, t) -> Action:
@@ -568,6 +564,6 @@ class _SchemaParser(TableReader):
 
     def _name(self, t: dict, where: str) -> str:
         name = self.get(t, "name", str, where)
-        if not 0 < len(name) <= MAX_NAME_LENGTH:
-            raise self.error(f"{where}.name", f"expected 1 to {MAX_NAME_LENGTH} characters")
+        if not 0 < len(name) <= MAX_SCHEMA_NAME_LENGTH:
+            raise self.error(f"{where}.name", f"expected 1 to {MAX_SCHEMA_NAME_LENGTH} characters")
         return name

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import read_input
+from .._limits import MAX_MODEL_BYTES
 from .._version import __version__
 from ..exceptions import InputError
 from ._schema import Schema, load_schema
@@ -49,11 +51,9 @@ def load_sklearn_model(path: str | os.PathLike[str], *, trust_pickle: bool = Fal
     from sklearn.tree import DecisionTreeClassifier
 
     path = Path(path)
-    if not path.is_file():
-        raise InputError("no such model file", path=path)
     suffix = path.suffix.lower()
     if suffix == ".skops":
-        model = _load_skops(path)
+        model = _load_skops(path, read_input(path, kind="model", max_bytes=MAX_MODEL_BYTES))
     elif suffix in _PICKLE_SUFFIXES:
         if not trust_pickle:
             raise InputError(
@@ -61,10 +61,13 @@ def load_sklearn_model(path: str | os.PathLike[str], *, trust_pickle: bool = Fal
                 path=path,
                 fix="save the model with skops.io.dump, or pass --trust-pickle if you made this file",
             )
+        import io
+
         import joblib  # scikit-learn depends on it
 
+        data = read_input(path, kind="model", max_bytes=MAX_MODEL_BYTES)
         try:
-            model = joblib.load(path)
+            model = joblib.load(io.BytesIO(data))
         except Exception as exc:
             raise InputError(f"cannot unpickle ({type(exc).__name__}: {exc})", path=path) from None
     else:
@@ -83,11 +86,11 @@ def load_sklearn_model(path: str | os.PathLike[str], *, trust_pickle: bool = Fal
     return model
 
 
-def _load_skops(path: Path):
+def _load_skops(path: Path, data: bytes):
     import skops.io as sio
 
     try:
-        untrusted = sio.get_untrusted_types(file=path)
+        untrusted = sio.get_untrusted_types(data=data)
     except Exception as exc:
         raise InputError(
             f"not a readable skops file ({type(exc).__name__}: {exc})", path=path
@@ -100,7 +103,7 @@ def _load_skops(path: Path):
             fix="export only the DecisionTreeClassifier",
         )
     try:
-        return sio.load(path, trusted=[t for t in untrusted if t == _TREE_TYPE])
+        return sio.loads(data, trusted=[t for t in untrusted if t == _TREE_TYPE])
     except Exception as exc:
         raise InputError(
             f"cannot load skops file ({type(exc).__name__}: {exc})", path=path

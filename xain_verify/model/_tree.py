@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _float32
-from .._io import atomic_write_text, canonical_json, check_input_file, parse_json, sha256_hex
+from .._io import atomic_write_text, canonical_json, parse_json, read_input, sha256_hex
 from .._limits import MAX_DEPTH, MAX_NODES, MAX_TREE_BYTES
 from ..exceptions import InputError
 from ._edit import Change, Split, edit
@@ -28,7 +28,6 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "MAX_DEPTH",
-    "MAX_FILE_BYTES",
     "MAX_NODES",
     "LeafBoxes",
     "TreePolicy",
@@ -37,7 +36,6 @@ __all__ = [
 FORMAT = "xain-tree"
 FORMAT_VERSION = 1
 #: The caps on a tree (xain_verify._limits), under the names this module has always had.
-MAX_FILE_BYTES = MAX_TREE_BYTES
 
 _LEAF = -1
 
@@ -570,11 +568,7 @@ def _node_array(values, key: str) -> np.ndarray:
 
 
 def _load(cls, path: Path, schema) -> TreePolicy:
-    check_input_file(path, kind="tree", max_bytes=MAX_FILE_BYTES)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read tree file ({exc.strerror})") from None
+    data = read_input(path, kind="tree", max_bytes=MAX_TREE_BYTES)
     doc = _exact_keys(parse_json(data), _TOP_KEYS, "")
     if doc["format"] != FORMAT:
         raise InputError(

@@ -25,7 +25,6 @@ Replay file (``xain-verify replay --save DIR``, format ``xain-replay`` version 1
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -33,13 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import read_json
+from .._limits import MAX_RECORD_BYTES, MAX_RECORD_FILES
 from ..exceptions import InputError
 from ..sim.scene import EVAL_FORMAT, EVAL_VERSION, scene_record
 
 REPLAY_FORMAT, REPLAY_VERSION = "xain-replay", 1
 #: Largest eval or replay file read, and most replay files in a folder.
-MAX_FILE_BYTES = 256 * 2**20
-MAX_REPLAYS = 10_000
 #: Caps on a scene record (an episode is at most a few thousand steps).
 MAX_STEPS, MAX_SHAPES, MAX_PEDESTRIANS = 100_000, 10_000, 1_000
 
@@ -151,27 +150,7 @@ def _kind(kinds) -> str:
 
 
 def _read_json(path) -> object:
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise InputError(f"cannot read the file ({exc.strerror})", path=path) from None
-    if not path.is_file():
-        raise InputError("not a regular file", path=path, fix="give a JSON file")
-    if st.st_size > MAX_FILE_BYTES:
-        raise InputError(
-            f"the file is {st.st_size:,} bytes, more than {MAX_FILE_BYTES:,}", path=path
-        )
-    with open(path, "rb") as fh:
-        data = fh.read(MAX_FILE_BYTES + 1)
-    try:
-        return json.loads(data, parse_constant=_no_constant)
-    except (ValueError, RecursionError) as exc:
-        raise InputError(f"not valid JSON ({str(exc)[:120]})", path=path) from None
-
-
-def _no_constant(name):
-    raise ValueError(f"{name} is not a number JSON allows")
+    return read_json(path, kind="record", max_bytes=MAX_RECORD_BYTES)
 
 
 def _check_format(rd: _Reader, doc, fmt: str, version: int, fix: str) -> None:
@@ -441,15 +420,15 @@ def load_replays(folder) -> list[Replay]:
     ------
     InputError
         ``folder`` is not a folder, holds no replay file, or more than
-        :data:`MAX_REPLAYS`; or a ``.json`` file in it is a broken replay file
+        :data:`MAX_RECORD_FILES`; or a ``.json`` file in it is a broken replay file
         (JSON files of other formats are skipped).
     """
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError("not a folder", path=folder, fix="give the folder of `replay --save`")
     files = sorted(p for p in folder.glob("*.json") if p.is_file())
-    if len(files) > MAX_REPLAYS:
-        raise InputError(f"more than {MAX_REPLAYS:,} .json files", path=folder)
+    if len(files) > MAX_RECORD_FILES:
+        raise InputError(f"more than {MAX_RECORD_FILES:,} .json files", path=folder)
     out = []
     for p in files:
         doc = _read_json(p)

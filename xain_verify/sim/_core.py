@@ -33,10 +33,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .._limits import MAX_EPISODE_STEPS
 from ..exceptions import InputError
 from ..model import load_schema
 from ._lidar import MAX_RANGE, GridFolder, make_world
-from ._scenario import MAX_MAX_STEPS
 from .metrics import OSCILLATION_WINDOW, turn_signs, window_oscillates
 
 __all__ = ["COLLISION_RULES", "LIDAR_COLLISION_RANGE", "NavEnv"]
@@ -142,15 +142,15 @@ class NavEnv(gym.Env):
 
     @staticmethod
     def _check_numbers(*, max_steps=None, positive=(), finite=()) -> None:
-        """Refuse a step limit outside ``1..MAX_MAX_STEPS`` and constants that are not
+        """Refuse a step limit outside ``1..MAX_EPISODE_STEPS`` and constants that are not
         (positive) finite numbers, naming the argument."""
         if max_steps is not None and (
             isinstance(max_steps, bool)
             or not isinstance(max_steps, int)
-            or not 1 <= max_steps <= MAX_MAX_STEPS
+            or not 1 <= max_steps <= MAX_EPISODE_STEPS
         ):
             raise InputError(
-                f"max_steps must be an integer in 1..{MAX_MAX_STEPS}, got {max_steps!r}"
+                f"max_steps must be an integer in 1..{MAX_EPISODE_STEPS}, got {max_steps!r}"
             )
         for names, must_be_positive in ((positive, True), (finite, False)):
             for name, value in dict(names).items():

@@ -95,7 +95,6 @@ _PLACE_CLEARANCE = 0.6  # random obstacles and pedestrians keep this far from st
 #: (m): more than a pedestrian at the top speed (1 m/s) closes in one 0.1 s step.
 _WALKER_CLEARANCE = 0.3
 #: A scenario's max_steps is at most this (xain_verify._limits).
-MAX_MAX_STEPS = MAX_EPISODE_STEPS
 _TRIES = 200  # attempts at a free start or goal
 #: A goal is drawn farther than this from the start: the env's default goal tolerance.
 #: Closer, the episode would be over before the policy acts; the shipped specs'
@@ -614,11 +613,11 @@ class _Parser(TableReader):
         max_steps = d.get("max_steps", 500)
         if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
             raise self.error("max_steps", "expected a positive integer")
-        if max_steps > MAX_MAX_STEPS:
+        if max_steps > MAX_EPISODE_STEPS:
             raise self.error(
                 "max_steps",
                 f"{max_steps} steps is over the limit",
-                fix=f"use at most {MAX_MAX_STEPS}",
+                fix=f"use at most {MAX_EPISODE_STEPS}",
             )
         return {
             "name": name,

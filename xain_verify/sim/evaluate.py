@@ -22,7 +22,6 @@ from .metrics import Trajectory, summarize
 from .rollout import run_episodes
 
 __all__ = [
-    "MAX_EPISODES",
     "EvalResult",
     "Policy",
     "check_policy",
@@ -31,7 +30,6 @@ __all__ = [
 ]
 
 #: The most episodes one evaluation runs (per scenario and policy).
-MAX_EPISODES = MAX_EVAL_EPISODES
 
 
 @runtime_checkable
@@ -122,9 +120,9 @@ def evaluate(
     if (
         isinstance(episodes, bool)
         or not isinstance(episodes, int)
-        or not 1 <= episodes <= MAX_EPISODES
+        or not 1 <= episodes <= MAX_EVAL_EPISODES
     ):
-        raise InputError(f"episodes must be an integer in 1..{MAX_EPISODES}, got {episodes!r}")
+        raise InputError(f"episodes must be an integer in 1..{MAX_EVAL_EPISODES}, got {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     env, world = load_world(scenario)

@@ -16,13 +16,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._limits import MAX_PARALLEL
 from ..exceptions import InputError
 from .metrics import Trajectory
 
 __all__ = ["MAX_PARALLEL", "Trajectory", "episode_success", "run_episodes"]
 
 #: The most envs :func:`run_episodes` steps side by side (each holds a world).
-MAX_PARALLEL = 256
 
 
 def episode_success(info: dict, terminated: bool, truncated: bool) -> tuple[str, bool]:

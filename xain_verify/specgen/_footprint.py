@@ -61,6 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from .._limits import MAX_HORIZON_STEPS, MAX_MARGIN_M
 from ..exceptions import InputError
 
 __all__ = ["TOLERANCE_M", "SweptCells", "beam_angles", "footprint_cells", "swept_ranges"]
@@ -69,9 +70,7 @@ __all__ = ["TOLERANCE_M", "SweptCells", "beam_angles", "footprint_cells", "swept
 #: an intrusion of a tenth of a millimetre is below any lidar's resolution.
 TOLERANCE_M = 1e-4
 #: Largest horizon, in control periods (the steps cost grows with it).
-MAX_HORIZON_STEPS = 100
 #: Largest margin (m).
-MAX_MARGIN_M = 1.0
 _N_BEAMS = 512
 _FOV_DEG = 120.0
 

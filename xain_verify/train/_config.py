@@ -23,6 +23,7 @@ from .._limits import (
     MAX_SAMPLES,
     MAX_SEED,
     MAX_TIMESTEPS,
+    MAX_WALL_MINUTES,
 )
 from ..exceptions import InputError
 from ._registry import TEACHERS, env_module
@@ -78,7 +79,6 @@ _PRETRAIN_CAPS = {
     "value_coef": 1e6,
 }
 #: A wall budget of a year at most (a guard against typos such as 6e9).
-_MAX_MINUTES = 525_600
 
 
 @dataclass(frozen=True)
@@ -382,7 +382,7 @@ class _Builder(TableReader):
             name=self.value("name", str, path.stem),
             seed=self.number("seed", int, 0, low=0, high=MAX_SEED),
             total_timesteps=self.positive("total_timesteps", int, high=MAX_TIMESTEPS),
-            max_wall_minutes=self.positive("max_wall_minutes", float, 60.0, high=_MAX_MINUTES),
+            max_wall_minutes=self.positive("max_wall_minutes", float, 60.0, high=MAX_WALL_MINUTES),
             env_id=env_id,
             env_import=env_import,
             env_kwargs=self.value("env.kwargs", dict, {}),

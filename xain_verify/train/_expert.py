@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_bytes, check_input_file, parse_json, sha256_hex
+from .._io import atomic_write_bytes, parse_json, read_input, sha256_hex
 from .._limits import (
     MAX_ACTIONS,
+    MAX_EXPERT_BYTES,
     MAX_LAYER_UNITS,
     MAX_LAYERS,
     MAX_NETWORK_PARAMETERS,
@@ -36,7 +37,6 @@ __all__ = ["EXPERT_FORMAT", "EXPERT_FORMAT_VERSION", "Expert", "load_expert", "s
 EXPERT_FORMAT = "xain-expert"
 EXPERT_FORMAT_VERSION = 1
 #: Larger files are refused before they are opened.
-MAX_EXPERT_BYTES = 256 * 2**20
 #: Observation bounds beyond this magnitude count as unbounded (gymnasium uses float32 max).
 _UNBOUNDED = 1e6
 
@@ -344,11 +344,7 @@ def _architecture(meta: dict) -> tuple[tuple, np.ndarray, np.ndarray, int, dict]
 
 
 def _load(path: Path, with_optimizer: bool) -> Expert:
-    check_input_file(path, kind="expert", max_bytes=MAX_EXPERT_BYTES)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read expert file ({exc.strerror})") from None
+    data = read_input(path, kind="expert", max_bytes=MAX_EXPERT_BYTES)
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         names = set(zf.namelist())

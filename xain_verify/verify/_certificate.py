@@ -9,12 +9,13 @@ check itself. Tool and solver versions that differ are reported as warnings
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._io import read_json
+from .._limits import MAX_CERTIFICATE_BYTES
 from ..exceptions import ExitCode, InputError
 from ._report import Report, _tree_identity, versions
 
@@ -31,7 +32,6 @@ CERTIFICATE_FORMAT = "xain-certificate"
 #: Version 2 adds ``non_vacuous`` per spec; version 1 is still read.
 CERTIFICATE_VERSION = 2
 #: Largest certificate file read (one is a few kB per tree).
-MAX_CERTIFICATE_BYTES = 16 * 2**20
 
 
 def certificate(report: Report, *, cross_check=None) -> dict:
@@ -102,19 +102,7 @@ def load_certificate(path: str | os.PathLike[str]) -> dict:
         A file that cannot be read, is too large, is not JSON (a truncated file),
         or is not a certificate of a known version.
     """
-    try:
-        size = os.stat(path).st_size
-        if size > MAX_CERTIFICATE_BYTES:
-            raise InputError(f"certificate file is {size} bytes, too large", path=path)
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read certificate file ({exc.strerror})", path=path) from None
-    try:
-        doc = json.loads(data)
-    except (ValueError, RecursionError) as exc:
-        raise InputError(
-            f"not valid JSON ({exc})", path=path, fix="a truncated file? write it again with check"
-        ) from None
+    doc = read_json(path, kind="certificate", max_bytes=MAX_CERTIFICATE_BYTES)
 
     def bad(where: str, problem: str) -> InputError:
         return InputError(problem, path=path, where=where or None)

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .._io import atomic_open
+from .._io import atomic_open, read_json
+from .._limits import MAX_REPORT_BYTES
 from ..exceptions import ExitCode, InputError
 
 __all__ = [
@@ -37,8 +38,6 @@ __all__ = [
 REPORT_FORMAT = "xain-check-report"
 #: Version 2: compact witnesses, feature names and grid layout per tree, no paths.
 REPORT_VERSION = 2
-#: Largest report file :func:`load_report` reads (a 100k-node tree's report is a few MB).
-MAX_REPORT_BYTES = 512 * 2**20
 
 
 def _tree_identity(t) -> dict:
@@ -397,25 +396,8 @@ def load_report(path: str | os.PathLike[str]) -> Report:
         A file that cannot be read, is larger than :data:`MAX_REPORT_BYTES`,
         is not JSON or not a report.
     """
-    try:
-        size = os.stat(path).st_size
-        if size > MAX_REPORT_BYTES:
-            raise InputError(
-                f"report file is {size} bytes, more than the limit {MAX_REPORT_BYTES}", path=path
-            )
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_REPORT_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"cannot read report file ({exc.strerror})", path=path) from None
-    try:
-        doc = json.loads(data, parse_constant=_no_constant)
-    except (ValueError, RecursionError) as exc:
-        raise InputError(f"not valid JSON ({exc})", path=path) from None
+    doc = read_json(path, kind="report", max_bytes=MAX_REPORT_BYTES)
     return Report.from_dict(doc, path=path)
-
-
-def _no_constant(name):
-    raise ValueError(f"{name} is not a number JSON allows")
 
 
 class _Reader:

@@ -27,6 +27,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
+from .._limits import MAX_CONSTANT_MAGNITUDE, MAX_EXPRESSION_LENGTH, MAX_LIST
 from ..exceptions import InputError, ParameterError
 from . import lang
 
@@ -310,10 +311,6 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
     )
 
 
-#: Longest list parameter (lists are grid indices).
-MAX_LIST = 1024
-
-
 def _check_param_value(value, *, path, where) -> None:
     """Types and the spec language's limits on constants (see :mod:`.lang`)."""
     ok = isinstance(value, (bool, int, float)) or (
@@ -339,7 +336,7 @@ def _check_param_value(value, *, path, where) -> None:
             raise InputError(f"parameter value {v} is not a finite number", path=path, where=where)
         # Integers first by size (cheap), so that no huge exact value is compared.
         problem = (
-            lang.magnitude_problem(lang.MAX_MAGNITUDE * 2)
+            lang.magnitude_problem(MAX_CONSTANT_MAGNITUDE * 2)
             if isinstance(v, int) and v.bit_length() > 140
             else lang.magnitude_problem(Fraction(v))
         )
@@ -359,7 +356,7 @@ def _table_where(text: str, table: str) -> str:
 def _coerce_override(value, default, pname: str, path, where: str):
     if isinstance(value, str):
         try:
-            if len(value) > lang.MAX_LENGTH:
+            if len(value) > MAX_EXPRESSION_LENGTH:
                 raise ValueError("too long")
             value = tomllib.loads(f"v = {value}")["v"]
         except (tomllib.TOMLDecodeError, ValueError, KeyError):

@@ -57,12 +57,6 @@ from ._ir import (
 )
 from ._lexer import (
     KEYWORDS,
-    MAX_BITS,
-    MAX_DEPTH,
-    MAX_DIGITS,
-    MAX_LENGTH,
-    MAX_MAGNITUDE,
-    MIN_MAGNITUDE,
     ParseError,
     Source,
     magnitude_problem,
@@ -73,12 +67,6 @@ from ._parser import parse
 __all__ = [
     "FALSE",
     "KEYWORDS",
-    "MAX_BITS",
-    "MAX_DEPTH",
-    "MAX_DIGITS",
-    "MAX_LENGTH",
-    "MAX_MAGNITUDE",
-    "MIN_MAGNITUDE",
     "MIRROR",
     "TRUE",
     "Abs",

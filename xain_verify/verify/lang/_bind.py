@@ -2,7 +2,7 @@
 
 It turns the syntax tree (:mod:`._ast`) into the typed IR (:mod:`._ir`):
 features become :class:`~._ir.Var`, constants are folded exactly (and kept
-within :data:`._lexer.MAX_BITS`), sums are flattened, ``in`` and the cell
+within :data:`xain_verify._limits.MAX_CONSTANT_BITS`), sums are flattened, ``in`` and the cell
 functions are expanded into comparisons.
 """
 
@@ -13,6 +13,7 @@ import re
 from dataclasses import dataclass
 from fractions import Fraction
 
+from ..._limits import MAX_CONSTANT_BITS
 from . import _ast as A
 from ._ir import (
     FALSE,
@@ -31,7 +32,7 @@ from ._ir import (
     Or,
     Var,
 )
-from ._lexer import MAX_BITS, ParseError, Source, constant_bits
+from ._lexer import ParseError, Source, constant_bits
 
 __all__ = ["bind"]
 
@@ -49,7 +50,7 @@ class _Val:
     integral: bool = False
     const: Fraction | None = None  # value when it is a constant number
     # Upper bound on the bits of any exact coefficient or constant derived from this value
-    # (products and sums of its constants); kept below MAX_BITS.
+    # (products and sums of its constants); kept below MAX_CONSTANT_BITS.
     bits: int = 0
 
 
@@ -126,20 +127,20 @@ class _Binder:
     def const(self, node: A.Node, c: Fraction, integral: bool | None = None) -> _Val:
         """A constant number, refused when folding made it too large."""
         bits = constant_bits(c)
-        if bits > MAX_BITS:
+        if bits > MAX_CONSTANT_BITS:
             raise self.err(
                 node,
-                f"constant too large: its exact value needs more than {MAX_BITS} bits",
+                f"constant too large: its exact value needs more than {MAX_CONSTANT_BITS} bits",
                 fix="simplify the arithmetic on constants",
             )
         return _Val(_NUM, Const(c), c.denominator == 1 if integral is None else integral, c, bits)
 
     def number(self, node: A.Node, ir, integral: bool, bits: int) -> _Val:
         """A non-constant number whose constants together have at most ``bits`` bits."""
-        if bits > MAX_BITS:
+        if bits > MAX_CONSTANT_BITS:
             raise self.err(
                 node,
-                f"constants too large: exact arithmetic here would exceed {MAX_BITS} bits",
+                f"constants too large: exact arithmetic here would exceed {MAX_CONSTANT_BITS} bits",
                 fix="simplify the arithmetic on constants",
             )
         return _Val(_NUM, ir, integral, None, bits)

@@ -13,16 +13,16 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Literal
 
+from ..._limits import (
+    MAX_CONSTANT_MAGNITUDE,
+    MAX_EXPRESSION_LENGTH,
+    MAX_NUMBER_DIGITS,
+    MIN_CONSTANT_MAGNITUDE,
+)
 from ...exceptions import ParseError
 
 __all__ = [
     "KEYWORDS",
-    "MAX_BITS",
-    "MAX_DEPTH",
-    "MAX_DIGITS",
-    "MAX_LENGTH",
-    "MAX_MAGNITUDE",
-    "MIN_MAGNITUDE",
     "ParseError",
     "Source",
     "Token",
@@ -69,30 +69,14 @@ _BAD_CHARS = {
 }
 
 
-# Limits that keep every input cheap: parsing, binding and evaluation are linear in the
-# text, and every exact number stays small (no 10**999999999 is ever built).
-#: Longest expression, in characters.
-MAX_LENGTH = 10_000
-#: Deepest nesting: parentheses, ``not``, unary ``-``, calls, subscripts, and each
-#: ``*`` or ``/`` of a product (sums and ``and``/``or`` chains are flat).
-MAX_DEPTH = 40
-#: Most digits in a number literal (any float32 value can be written exactly in 112).
-MAX_DIGITS = 120
-#: Constants are 0 or have a magnitude in ``[MIN_MAGNITUDE, MAX_MAGNITUDE]``: beyond the
-#: float32 range (3.4e38 down to 1.4e-45) on both sides, so every comparison with a
-#: feature can still be written.
-MAX_MAGNITUDE = Fraction(10) ** 40
-MIN_MAGNITUDE = Fraction(1, 10**50)
-#: Most bits (numerator plus denominator) of any exact constant the binder derives,
-#: including the coefficients that products and quotients of constants produce.
-MAX_BITS = 4096
+# The limits that keep every input cheap are in xain_verify._limits.
 
 _NUMBER_RE = re.compile(r"([0-9]+)(?:\.([0-9]+))?(?:[eE]([+-]?)([0-9]+))?", re.ASCII)
 
 
 def magnitude_problem(value: Fraction) -> str | None:
     """Why ``value`` is not a usable constant (out of range), or None."""
-    if value != 0 and not MIN_MAGNITUDE <= abs(value) <= MAX_MAGNITUDE:
+    if value != 0 and not MIN_CONSTANT_MAGNITUDE <= abs(value) <= MAX_CONSTANT_MAGNITUDE:
         return "is out of range: a constant is 0 or between 1e-50 and 1e40 in magnitude"
     return None
 
@@ -107,8 +91,8 @@ def read_number(text: str) -> tuple[Fraction | None, str | None]:
     if m is None:  # pragma: no cover - the tokenizer only produces matching text
         return None, "is not a number"
     whole, frac, sign, exp = m.group(1), m.group(2) or "", m.group(3), m.group(4)
-    if len(whole) + len(frac) > MAX_DIGITS:
-        return None, f"has more than {MAX_DIGITS} digits"
+    if len(whole) + len(frac) > MAX_NUMBER_DIGITS:
+        return None, f"has more than {MAX_NUMBER_DIGITS} digits"
     exp = (exp or "0").lstrip("0") or "0"
     if len(exp) > 4:
         return None, "is out of range: a constant is 0 or between 1e-50 and 1e40 in magnitude"
@@ -155,10 +139,10 @@ class Source:
 
 def tokenize(src: Source) -> list[Token]:
     text, pos, out = src.text, 0, []
-    if len(text) > MAX_LENGTH:
+    if len(text) > MAX_EXPRESSION_LENGTH:
         raise src.error(
-            MAX_LENGTH,
-            f"expression longer than {MAX_LENGTH} characters",
+            MAX_EXPRESSION_LENGTH,
+            f"expression longer than {MAX_EXPRESSION_LENGTH} characters",
             fix="split the condition, or use count()/any() over cell ranges",
         )
     if "__" in text:

@@ -1,12 +1,13 @@
 """Recursive-descent parser of the spec language (grammar in :mod:`..lang`).
 
-Nesting is bounded (:data:`._lexer.MAX_DEPTH`) so that no input reaches
+Nesting is bounded (:data:`xain_verify._limits.MAX_EXPRESSION_DEPTH`) so that no input reaches
 Python's recursion limit; chains of ``+``/``-`` and ``and``/``or`` are
 parsed in loops.
 """
 
 from __future__ import annotations
 
+from ..._limits import MAX_EXPRESSION_DEPTH
 from ._ast import (
     Binary,
     BoolLit,
@@ -22,7 +23,7 @@ from ._ast import (
     Slice,
     Unary,
 )
-from ._lexer import MAX_DEPTH, ParseError, Source, Token, read_number, tokenize
+from ._lexer import ParseError, Source, Token, read_number, tokenize
 
 __all__ = ["parse"]
 
@@ -35,12 +36,12 @@ class _Parser:
         self.depth = 0
 
     def nest(self, pos: int, levels: int = 1) -> None:
-        """Enter ``levels`` nesting levels (left with :meth:`unnest`); refuse beyond MAX_DEPTH."""
+        """Enter ``levels`` nesting levels (left with :meth:`unnest`); refuse beyond MAX_EXPRESSION_DEPTH."""
         self.depth += levels
-        if self.depth > MAX_DEPTH:
+        if self.depth > MAX_EXPRESSION_DEPTH:
             raise self.src.error(
                 pos,
-                f"expression nested more than {MAX_DEPTH} levels deep",
+                f"expression nested more than {MAX_EXPRESSION_DEPTH} levels deep",
                 fix="simplify the expression",
             )
 
