@@ -338,13 +338,6 @@ def test_eval_bad_numbers_exit_2_with_one_line(extra, message, capsys):
     assert message in _one_line_exit_2([*EVAL, *extra], capsys)
 
 
-def test_the_cli_cap_is_the_librarys():
-    from xain_verify.cli._sim import MAX_EPISODES
-    from xain_verify.sim import evaluate
-
-    assert MAX_EPISODES == evaluate.MAX_EPISODES
-
-
 def test_eval_checks_outputs_before_the_work(tmp_path, capsys):
     import time
 

@@ -75,7 +75,7 @@ CORPUS = {
     "infinite_threshold": (
         # Tree validation runs before the hash check, so the hash can stay stale.
         lambda s: json.dumps(_valid_doc(s)).replace("0.25", "1e999"),
-        r"nodes\.threshold\[2\]: threshold inf is not finite",
+        r"number 1e999 is out of range",
     ),
     "unknown_action": (
         lambda s: _mutate(s, _set(["nodes", "action", 3], 12)),

@@ -163,10 +163,10 @@ def test_bad_reports_are_located_input_errors(trees, tmp_path, edit, words):
 def test_bad_report_files(tmp_path):
     p = tmp_path / "r.json"
     p.write_text('{"format": "xain-check-report", "format_version": 2, "time_s": NaN}')
-    with pytest.raises(InputError, match="not valid JSON"):
+    with pytest.raises(InputError, match="NaN is not allowed"):
         load_report(p)
     p.write_text("[" * 100000)
-    with pytest.raises(InputError, match="not valid JSON"):
+    with pytest.raises(InputError, match="nested more than"):
         load_report(p)
     with pytest.raises(InputError, match="cannot read the report file"):
         load_report(tmp_path / "missing.json")

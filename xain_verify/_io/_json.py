@@ -41,11 +41,27 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not allowed")
 
 
+class _OutOfRange(ValueError):
+    def __init__(self, text: str) -> None:
+        super().__init__(f"number {text[:40]} is out of range")
+        self.text = text
+
+
 def _finite_float(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):  # 1e400 reads as inf
-        raise ValueError(f"number {text[:40]} is out of range")
+        raise _OutOfRange(text)
     return value
+
+
+def _position(raw: bytes, literal: str) -> str | None:
+    """``line:column`` of the number ``literal`` in ``raw`` (first occurrence), for messages."""
+    m = re.search(rb"(?<![\w.+-])" + re.escape(literal.encode()) + rb"(?![\w.])", raw)
+    if m is None:
+        return None
+    line = raw.count(b"\n", 0, m.start()) + 1
+    column = m.start() - raw.rfind(b"\n", 0, m.start())
+    return f"{line}:{column}"
 
 
 def _unique_keys(pairs):
@@ -97,7 +113,11 @@ def parse_json(data: bytes | str, *, max_depth: int | None = None):
         ) from None
     except UnicodeDecodeError:
         raise InputError("not UTF-8 JSON") from None
-    except ValueError as exc:  # NaN / Infinity literals, 1e400, duplicate keys, 5000 digits
+    except _OutOfRange as exc:
+        raise InputError(
+            f"{exc} (beyond float64)", where=_position(raw, exc.text), fix="write finite numbers"
+        ) from None
+    except ValueError as exc:  # NaN / Infinity literals, duplicate keys, 5000 digits
         raise InputError(f"{exc} in JSON", fix="write plain JSON with finite numbers") from None
     except RecursionError:
         raise InputError(f"JSON nested more than {limit} deep") from None
