@@ -25,18 +25,22 @@ def report_witnesses(report_path, tree, *, spec: str | None = None, tree_path=No
     Raises
     ------
     InputError
-        A report that is not one, holds no results for this tree, or no witness.
+        A report that is not one, holds no results for this tree, or no witness;
+        or results that do not fit the tree (see ``TreeReport.validate_for``).
     """
     from ..verify import load_report
 
     report = load_report(report_path)
-    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
+    mine = [(i, t) for i, t in enumerate(report.trees) if t.content_hash == tree.content_hash]
     if not mine:
         raise InputError(
             "the report holds no results for this tree (no matching content hash)",
             path=report_path,
             fix=f"run `xain-verify check {tree_path or 'TREE'} --format json -o REPORT.json`",
         )
+    for i, t in mine:
+        t.validate_for(tree, path=report_path, where=f"trees[{i}]")
+    mine = [t for _, t in mine]
     found = [
         (r.name, k, v)
         for t in mine

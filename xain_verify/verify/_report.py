@@ -193,6 +193,69 @@ class TreeReport:
             return self.tree.describe_path(v.leaf)
         return v.path
 
+    def validate_for(self, tree, *, path=None, where: str = "") -> None:
+        """Refuse these results for ``tree`` unless they fit it: the layout, every leaf id
+        and every witness's route (each witness is replayed through ``tree``).
+
+        A report read from a file is untrusted: its content hash says which tree
+        it claims to be about, this checks that what it says holds for that tree
+        before any of it is used (a leaf 17 whose witness routes to leaf 18 is
+        refused, as are leaf ids that are internal nodes, negative or huge).
+
+        Raises
+        ------
+        InputError
+            Naming ``path`` and the dotted place (``trees[0].specs[1].violations[3].leaf``).
+        """
+
+        def bad(place: str, problem: str) -> InputError:
+            at = f"{where}.{place}" if where and place else where or place or None
+            return InputError(
+                problem, path=path, where=at, fix="regenerate the report with check on this tree"
+            )
+
+        schema = tree.schema
+        if (self.schema, self.schema_hash) != (schema.name, schema.hash):
+            raise bad("schema", f"made for schema {self.schema!r}, the tree's is {schema.name!r}")
+        names = tuple(schema.feature_names)
+        if self.feature_names and tuple(self.feature_names) != names:
+            raise bad(
+                "feature_names",
+                f"{len(self.feature_names)} features that are not the tree's {len(names)}",
+            )
+        if (self.nodes, self.leaves) != (tree.node_count, tree.n_leaves):
+            raise bad(
+                "nodes",
+                f"{self.nodes} nodes and {self.leaves} leaves, the tree has "
+                f"{tree.node_count} and {tree.n_leaves}",
+            )
+        is_leaf = tree.is_leaf
+        action_names = schema.action_names
+
+        def leaf_of(leaf, place: str) -> int:
+            if not 0 <= leaf < tree.node_count or not is_leaf[leaf]:
+                kind = "an internal node" if 0 <= leaf < tree.node_count else "not a node"
+                raise bad(place, f"leaf id {str(leaf)[:40]} is {kind} of the tree")
+            return leaf
+
+        for j, r in enumerate(self.results):
+            for k, v in enumerate(r.violations):
+                at = f"specs[{j}].violations[{k}]"
+                leaf = leaf_of(v.leaf, f"{at}.leaf")
+                w = np.asarray(v.witness)
+                if w.shape != (len(names),) or not np.isfinite(w).all():
+                    raise bad(f"{at}.witness", f"not a finite state of {len(names)} features")
+                reached = int(tree.apply(w[None])[0])
+                if reached != leaf:
+                    raise bad(f"{at}.witness", f"routes to leaf {reached}, not to leaf {leaf}")
+                if v.action != action_names[tree.action[leaf]]:
+                    raise bad(
+                        f"{at}.action",
+                        f"{v.action!r}, but leaf {leaf} picks {action_names[tree.action[leaf]]!r}",
+                    )
+            for k, u in enumerate(r.undecided):
+                leaf_of(u.leaf, f"specs[{j}].undecided[{k}].leaf")
+
     def nonzero(self, witness) -> dict:
         """The compact view of a witness: the non-grid features and the grid cells that are 1."""
         names = self.feature_names or tuple(f"x[{i}]" for i in range(len(witness)))
@@ -449,8 +512,8 @@ class _Reader:
         names, grid = (), None
         if self.version >= 2:
             names = tuple(g(d, "feature_names", list, where))
-            if not all(isinstance(n, str) for n in names):
-                raise self.error(f"{where}.feature_names", "expected a list of strings")
+            if not names or not all(isinstance(n, str) for n in names):
+                raise self.error(f"{where}.feature_names", "expected a list of feature names")
             gd = g(d, "grid", dict, where, optional=True)
             if gd is not None:
                 gw = f"{where}.grid"
@@ -570,8 +633,12 @@ class _Reader:
             raise self.error(where, "expected a list of numbers")
         if self.n_features is not None and self.version == 1 and len(values) != self.n_features:
             raise self.error(where, f"expected {self.n_features} numbers, got {len(values)}")
-        x = np.asarray(values, dtype=np.float64)
-        x32 = x.astype(np.float32)
+        try:
+            x = np.asarray(values, dtype=np.float64)
+        except OverflowError:  # an integer beyond float64
+            raise self.error(where, "a witness value is not a float32 value") from None
+        with np.errstate(over="ignore"):
+            x32 = x.astype(np.float32)
         if not np.array_equal(x32.astype(np.float64), x):
             raise self.error(where, "a witness value is not a float32 value")
         return x32
