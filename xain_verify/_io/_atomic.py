@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 from ..exceptions import InputError
+from ._outputs import record_output
 
 __all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text"]
 
@@ -40,6 +41,8 @@ def atomic_open(path: str | os.PathLike[str]):
     Like :func:`atomic_write_bytes` (temporary file in the same folder, fsync,
     rename, the mode ``open()`` gives), for outputs too large to build in memory.
     An exception inside the block (Ctrl-C included) removes the temporary file.
+    Inside an :func:`~._outputs.output_transaction` the file is recorded, so a
+    command that fails later removes it (or restores what it replaced).
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
@@ -57,6 +60,7 @@ def atomic_open(path: str | os.PathLike[str]):
             fh.flush()
             os.fchmod(fh.fileno(), mode)
             os.fsync(fh.fileno())
+        record_output(path)  # the command's transaction keeps what path holds now
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -9,11 +9,14 @@ import tempfile
 from pathlib import Path
 
 from ..exceptions import InputError
+from ._outputs import current_transaction
 
 __all__ = [
     "check_input_file",
     "check_output_dir",
     "check_output_path",
+    "document_roots",
+    "named_file",
     "repo_data_dir",
     "resolve_data_file",
     "safe_filename",
@@ -83,7 +86,9 @@ def check_output_dir(
 ) -> Path:
     """Refuse an output folder that exists as something else; with ``create``, make it.
 
-    Called before any work, like :func:`check_output_path` for files.
+    Called before any work, like :func:`check_output_path` for files. A folder
+    it creates belongs to the command's output transaction (removed if the
+    command fails, see :mod:`._outputs`).
 
     Raises
     ------
@@ -94,10 +99,18 @@ def check_output_dir(
     if out.exists() and not out.is_dir():
         raise InputError(f"{option} exists and is not a folder", path=out, fix=fix)
     if create:
+        missing = []
+        p = Path(os.path.abspath(out))
+        while not p.exists() and p != p.parent:
+            missing.append(p)
+            p = p.parent
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"cannot create the folder ({exc.strerror})", path=out) from None
+        tx = current_transaction()
+        if tx is not None:  # removed again if the command fails
+            tx.made_folders(reversed(missing))
     return out
 
 
@@ -128,6 +141,62 @@ def repo_data_dir(*parts: str) -> Path:
     packaged = package / "_data"
     root = packaged if packaged.is_dir() else package.parent
     return root.joinpath(*parts)
+
+
+def _shipped_roots() -> tuple[Path, ...]:
+    """The installed package and its shipped data folders (in a checkout: ``specs/`` etc.)."""
+    package = Path(str(importlib.resources.files("xain_verify")))
+    return (package, repo_data_dir("specs"), repo_data_dir("sim", "scenarios"))
+
+
+def document_roots(document: str | os.PathLike[str], root=None) -> tuple[Path, ...]:
+    """Where the files a report or certificate names may be opened.
+
+    ``root`` (the ``--root`` option; a path or a sequence of paths) when given,
+    else the document's own folder; the installed package and its shipped data
+    are always allowed.
+    """
+    if root is None:
+        chosen = [Path(document).resolve().parent]
+    elif isinstance(root, (str, os.PathLike)):
+        chosen = [Path(root).resolve()]
+    else:
+        chosen = [Path(r).resolve() for r in root]
+    return (*chosen, *(r.resolve() for r in _shipped_roots()))
+
+
+def named_file(
+    name: str | os.PathLike[str],
+    *,
+    roots,
+    kind: str,
+    document: str | os.PathLike[str] | None = None,
+    where: str | None = None,
+) -> Path:
+    """The file ``name`` that a report or certificate names, refused unless it lies under
+    one of ``roots`` (see :func:`document_roots`).
+
+    A document is untrusted, and the files it names are opened on its word: a
+    certificate naming ``/etc/shadow`` or ``../../secret.toml`` must not make a
+    command read it. The check is on the real path (symlinks followed), so a
+    link inside a root that points outside is refused too. A relative name is
+    taken from the current folder, as the commands that wrote it did.
+
+    Raises
+    ------
+    InputError
+        Naming the document and the place, with the fix (``--root``).
+    """
+    real = Path(name).resolve()
+    for r in roots:
+        if real == r or real.is_relative_to(r):
+            return Path(name)
+    raise InputError(
+        f"the {kind} {os.fspath(name)!r} it names is outside the folders it may name",
+        path=document,
+        where=where,
+        fix="pass --root FOLDER (the folder that holds it) if you trust this file",
+    )
 
 
 def resolve_data_file(name_or_path: str | os.PathLike[str], *, folder: Path, kind: str) -> Path:

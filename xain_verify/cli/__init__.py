@@ -11,7 +11,9 @@ that adds its parsers and sets ``func`` to a callable ``func(args) -> ExitCode``
   ``FILE: PLACE: PROBLEM; FIX`` on stderr and exit with their code (2), never
   with a traceback;
 * Ctrl-C exits 130; outputs are written by temp file and rename, so none is
-  left half-written;
+  left half-written, and each command runs in an output transaction
+  (:func:`~xain_verify._io.output_transaction`): after exit 2, 3 or 130 no
+  file or folder it created is left, and a file it replaced is restored;
 * anything else is a bug: exit 3, "nothing certified", so that a crash can never
   read as "certified" (0) or "violated" (1); ``--debug`` shows the traceback.
 
@@ -32,7 +34,7 @@ import os
 import sys
 import traceback
 
-from .._io import printable
+from .._io import output_transaction, printable
 from .._version import __version__
 from ..exceptions import ExitCode, XainError
 
@@ -162,12 +164,16 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     command = args.command
     try:
-        code = args.func(args)
+        with output_transaction() as outputs:  # nothing is left after exit 2, 3 or 130
+            code = args.func(args)
+            code = int(ExitCode.OK if code is None else code)
+            if code in (ExitCode.OK, ExitCode.VIOLATED):
+                outputs.commit()
     except XainError as exc:
         _say(command, str(exc))
         return int(exc.exit_code)
     except KeyboardInterrupt:
-        print(f"xain-verify {command}: interrupted; no output written", file=sys.stderr)
+        print(f"xain-verify {command}: interrupted; no output left", file=sys.stderr)
         if argv is None:
             _exit_now(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
@@ -196,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(ExitCode.BAD_INPUT)
     except Exception as exc:
         return _internal(command, exc, args)
-    return int(ExitCode.OK if code is None else code)
+    return code
 
 
 def _exit_now(code: int) -> None:

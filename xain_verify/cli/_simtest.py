@@ -94,7 +94,7 @@ def _simtest(args) -> ExitCode:
     where = "random arenas" if args.scenario is None else f"scenario {args.scenario}"
     ident = args.policy if args.policy == "baseline" else file_sha256(args.policy)
     key = f"{ident}|{where}|{','.join(names)}".encode()
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_output_dir(args.out, option="--out", create=True)
     print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
     result = search(
         policy,

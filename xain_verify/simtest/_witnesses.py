@@ -54,13 +54,26 @@ def report_witnesses(report_path, tree, *, spec: str | None = None, tree_path=No
     return mine[0], found
 
 
-def bound_specs(treport, schema) -> dict:
+def bound_specs(treport, schema, *, roots=None, report_path=None) -> dict:
     """Per spec of the report: the spec bound to the schema, re-read from the spec file the
-    report names (with the report's parameters), or None when that file is gone or changed."""
+    report names (with the report's parameters), or None when that file is gone or changed.
+
+    With ``roots`` (``_io.document_roots``), a spec file outside them is refused: the
+    report is untrusted and names the file.
+
+    Raises
+    ------
+    InputError
+        A spec file outside ``roots``.
+    """
+    from .._io import named_file
     from ..verify import load_spec
 
     out = {}
-    for r in treport.results:
+    for j, r in enumerate(treport.results):
+        if roots is not None:
+            named_file(r.path, roots=roots, kind="spec", document=report_path,
+                       where=f"specs[{j}].path")  # fmt: skip
         try:
             spec = load_spec(r.path, params=r.parameters)
         except InputError:

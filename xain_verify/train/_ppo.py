@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, outside_transaction
 from .._version import __version__
 from ..exceptions import InputError
 from ..sim.metrics import summarize
@@ -390,8 +390,12 @@ def train(
     stop_reason = "timesteps"
     predict = _predict_fn(model.policy)
 
-    def save(path: Path) -> str:
+    def save(path: Path) -> str:  # a checkpoint: kept after Ctrl-C, for --resume
         wall = time.monotonic() - started
+        with outside_transaction():
+            return _save_checkpoint(path, wall)
+
+    def _save_checkpoint(path: Path, wall: float) -> str:
         return save_expert(
             path,
             policy=model.policy,
@@ -427,7 +431,8 @@ def train(
             }
             state.history.append(record)
             # The whole log rewritten atomically: an interrupt never leaves half a line.
-            atomic_write_text(ckdir / LOG, "".join(json.dumps(r) + "\n" for r in state.history))
+            with outside_transaction():
+                atomic_write_text(ckdir / LOG, "".join(json.dumps(r) + "\n" for r in state.history))
             bar.set_postfix(stage=name, success=f"{ev['success_rate']:.2f}")
             log(
                 f"[{record['wall_seconds']:7.0f}s] step {model.num_timesteps:>9,} stage {name}: "

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._io import read_json
+from .._io import document_roots, named_file, read_json
 from .._limits import MAX_CERTIFICATE_BYTES
 from ..exceptions import ExitCode, InputError
 from ._report import Report, _tree_identity, versions
@@ -198,6 +198,7 @@ def verify_certificate(
     timeout: float | None = 10.0,
     schema=None,
     cross_check: str | None = None,
+    root=None,
 ) -> CertificateCheck:
     """Re-verify a certificate: same tree, same spec files and parameters, still certified.
 
@@ -225,6 +226,10 @@ def verify_certificate(
         (:attr:`CertificateCheck.cross_check`); a disagreement fails (exit 3).
         A different version than the certificate records is a warning (a
         change with ``strict``).
+    root : path or sequence of paths, optional
+        Where the files the certificate names (its tree and spec paths) may be
+        opened; default: the certificate's folder. The installed package is
+        always allowed; anything else is refused (``_io.named_file``).
 
     Raises
     ------
@@ -243,6 +248,7 @@ def verify_certificate(
 
         require_solver(cross_check)  # not installed: InputError before any work
     doc = load_certificate(cert)
+    roots = document_roots(cert, root)
     out = CertificateCheck()
     entries = doc["trees"]
     if tree is not None:
@@ -264,6 +270,7 @@ def verify_certificate(
                     "the certificate records no tree path", path=cert, where=f"trees[{i}]",
                     fix="give the tree: verify-certificate CERT TREE",
                 )  # fmt: skip
+            named_file(t["path"], roots=roots, kind="tree", document=cert, where=f"trees[{i}].path")
             current = TreePolicy.load(t["path"], schema=schema)
             if current.content_hash != t["content_hash"]:
                 out.changes.append(
@@ -300,6 +307,14 @@ def verify_certificate(
                     path=cert,
                     where=f"trees[{i}].specs[{j}].path",
                     fix="pass --specs DIR, the folder that holds it",
+                )
+            if specs_dir is None:  # a file the certificate names, not one the user gave
+                named_file(
+                    path,
+                    roots=roots,
+                    kind="spec",
+                    document=cert,
+                    where=f"trees[{i}].specs[{j}].path",
                 )
             spec = load_spec(path)
             if spec.file_hash != s["file_hash"]:

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import check_output_dir, record_output
 from ..exceptions import InputError
 from . import lang as E
 
@@ -656,8 +657,8 @@ def prepare_smt2_folder(folder) -> Path:
     if folder.exists() and not folder.is_dir():
         raise InputError("exists and is not a folder", path=folder, where=where,
                          fix="give a new or empty folder")  # fmt: skip
+    check_output_dir(folder, option="--emit-smt2", create=True)  # a new one is the command's
     try:
-        folder.mkdir(parents=True, exist_ok=True)
         if any(folder.iterdir()):
             raise InputError("the folder is not empty", path=folder, where=where,
                              fix="give a new or empty folder (nothing is overwritten)")  # fmt: skip
@@ -712,15 +713,17 @@ def write_smt2(report, folder) -> list[Path]:
             open_ = {u.leaf for u in r.undecided}
             forbidden = np.isin(tree.action[tree.leaves], sorted(bound.forbidden))
             sub = folder / stem / re.sub(r"[^A-Za-z0-9_.-]", "_", r.name)
-            sub.mkdir(parents=True, exist_ok=True)
+            check_output_dir(sub, option="--emit-smt2", create=True)
             for leaf in tree.leaves[forbidden & reachable].tolist():
                 status = "sat" if leaf in sat else "unknown" if leaf in open_ else "unsat"
                 if r.stopped_at_first and leaf not in sat:
                     status = "unknown"
                 path = sub / f"leaf-{leaf}.smt2"
+                record_output(path)  # many small files: no fsync each, still removed on failure
                 path.write_text(enc.leaf(leaf, status=status))
                 written.append(path)
                 rel = path.relative_to(folder).as_posix()
                 index.append(f"{rel}\t{_safe(t.path or 'tree')}\t{_safe(r.name)}\t{leaf}\t{status}")
+    record_output(folder / "index.tsv")
     (folder / "index.tsv").write_text("\n".join(index) + "\n")
     return written
