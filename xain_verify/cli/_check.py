@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_path
+from .._io import atomic_write_text, check_output_path, current_transaction, printable
 from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
 
@@ -182,8 +182,7 @@ def _formats() -> dict:
 
 
 def _check(args) -> ExitCode:
-    from ..model import TreePolicy
-    from ..verify import ParameterError, certificate, check, to_text, write_json
+    from ..verify import ParameterError, certificate, check, load_trees, to_text, write_json
 
     params, written = _parse_params(args.param)
     # Outputs are checked before any work: never an input, a folder that exists.
@@ -207,7 +206,9 @@ def _check(args) -> ExitCode:
         from ..verify import prepare_smt2_folder
 
         args.emit_smt2 = prepare_smt2_folder(args.emit_smt2)
-    trees = [TreePolicy.load(p, schema=args.schema) for p in args.trees]
+    trees, tree_paths, bad_trees = load_trees(args.trees, schema=args.schema)
+    if not trees:  # nothing to report on: the first tree's error, as any bad input
+        raise InputError(bad_trees[0].message)
     try:
         report = check(
             trees,
@@ -216,9 +217,9 @@ def _check(args) -> ExitCode:
             timeout=args.timeout,
             solver_only=args.solver_only,
             first=args.first,
-            paths=[str(p) for p in args.trees],
+            paths=tree_paths,
             vacuous="error",  # exit 2 before any work: see specs/README.md
-        )
+        ).with_errors(bad_trees)
     except ParameterError as exc:
         raise InputError(exc.problem, where=f"--param {written[exc.key]}", fix=exc.fix) from None
 
@@ -262,6 +263,10 @@ def _check(args) -> ExitCode:
         else:
             why = report.verdict if agreed else "the cross-check failed"
             print(f"xain-verify check: no certificate written ({why})", file=sys.stderr)
+    for e in bad_trees:
+        print(f"xain-verify check: error: {printable(e.message)}", file=sys.stderr)
+    if bad_trees and (outputs := current_transaction()) is not None:
+        outputs.commit()  # the reports are complete (an error entry per bad tree): kept, exit 2
     return report.exit_code if agreed else ExitCode.UNDECIDED
 
 

@@ -40,10 +40,12 @@ from ._engine import domain_bounds
 from ._report import (
     Report,
     SpecResult,
+    TreeError,
     TreeReport,
     Undecided,
     Violation,
     load_report,
+    load_trees,
     to_json,
     write_json,
 )
@@ -62,6 +64,7 @@ __all__ = [
     "Report",
     "Spec",
     "SpecResult",
+    "TreeError",
     "TreeReport",
     "Undecided",
     "Violation",
@@ -75,6 +78,7 @@ __all__ = [
     "load_certificate",
     "load_report",
     "load_spec",
+    "load_trees",
     "prepare_smt2_folder",
     "require_solver",
     "specs_dir",

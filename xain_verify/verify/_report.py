@@ -27,10 +27,12 @@ __all__ = [
     "REPORT_VERSION",
     "Report",
     "SpecResult",
+    "TreeError",
     "TreeReport",
     "Undecided",
     "Violation",
     "load_report",
+    "load_trees",
     "to_json",
     "write_json",
 ]
@@ -266,26 +268,69 @@ class TreeReport:
 
 
 @dataclass(frozen=True)
+class TreeError:
+    """A tree that could not be checked: bad input (it does not load), with the one-line error.
+
+    A report of several trees keeps every other tree's results beside it
+    (JUnit ``<error>``, a SARIF tool notification), and its exit code is 2.
+    """
+
+    path: str
+    message: str
+
+
+def load_trees(paths, *, schema=None) -> tuple[list, list, list]:
+    """Load the trees of one check, keeping going past the ones that are bad input.
+
+    Returns
+    -------
+    trees : list of TreePolicy
+    paths : list of str
+        The paths of ``trees``.
+    errors : list of TreeError
+        One per file that does not load, with its one-line message.
+    """
+    from ..model import TreePolicy
+
+    trees, good, errors = [], [], []
+    for p in paths:
+        try:
+            trees.append(TreePolicy.load(p, schema=schema))
+            good.append(os.fspath(p))
+        except InputError as exc:
+            errors.append(TreeError(os.fspath(p), str(exc.located(path=p))))
+    return trees, good, errors
+
+
+@dataclass(frozen=True)
 class Report:
-    """The outcome of ``check``: one :class:`TreeReport` per tree."""
+    """The outcome of ``check``: one :class:`TreeReport` per tree, and a
+    :class:`TreeError` per tree that could not be checked."""
 
     trees: list
     time_s: float = 0.0
+    errors: list = field(default_factory=list)
 
     @property
     def verdict(self) -> str:
-        return combined_verdict(t.verdict for t in self.trees)
+        """``error`` if a tree could not be checked, else the trees' combined verdict."""
+        return "error" if self.errors else combined_verdict(t.verdict for t in self.trees)
 
     @property
     def exit_code(self) -> ExitCode:
-        """1 if anything is violated, else 3 if anything is undecided, else 2 if a spec
-        is vacuous, else 0."""
+        """2 if a tree could not be checked, else 1 if anything is violated, else 3 if
+        anything is undecided, else 2 if a spec is vacuous, else 0."""
         return {
+            "error": ExitCode.BAD_INPUT,
             "violated": ExitCode.VIOLATED,
             "undecided": ExitCode.UNDECIDED,
             "vacuous": ExitCode.BAD_INPUT,
             "certified": ExitCode.OK,
         }[self.verdict]
+
+    def with_errors(self, errors) -> Report:
+        """This report with ``errors`` (:class:`TreeError`) added."""
+        return Report(trees=self.trees, time_s=self.time_s, errors=[*self.errors, *errors])
 
     def to_dict(self) -> dict:
         """The JSON document (format version :data:`REPORT_VERSION`) as Python objects."""
@@ -432,7 +477,8 @@ def _json_chunks(report: Report):
                 yield f"   {_dumps(d)}{sep}\n"
             yield f"  ]}}{',' if si + 1 < len(t.results) else ''}\n"
         yield f" ]}}{',' if ti + 1 < len(report.trees) else ''}\n"
-    yield "]}\n"
+    errors = [{"path": e.path, "error": e.message} for e in report.errors]
+    yield f'], "errors": {_dumps(errors)}}}\n' if errors else "]}\n"
 
 
 def to_json(report: Report) -> str:
@@ -502,7 +548,13 @@ class _Reader:
         self.version = version
         trees = self.get(doc, "trees", list, "")
         out = [self.tree(t, f"trees[{i}]") for i, t in enumerate(trees)]
-        return Report(trees=out, time_s=float(self.get(doc, "time_s", float, "")))
+        errors = []
+        for i, e in enumerate(self.get(doc, "errors", list, "", optional=True, default=[])):
+            if not isinstance(e, dict):
+                raise self.error(f"errors[{i}]", "expected an object")
+            w = f"errors[{i}]"
+            errors.append(TreeError(self.get(e, "path", str, w), self.get(e, "error", str, w)))
+        return Report(trees=out, time_s=float(self.get(doc, "time_s", float, "")), errors=errors)
 
     def tree(self, d, where: str) -> TreeReport:
         if not isinstance(d, dict):

@@ -102,6 +102,8 @@ def to_text(
                 lines.append(f"      path: {_path_text(t, u)}")
             if len(shown_u) < len(r.undecided):
                 lines.append(f"    ... {len(r.undecided) - len(shown_u)} more undecided leaves")
+    for e in report.errors:
+        lines.append(f"{e.path}: ERROR, not checked: {e.message}")
     lines.append(
         f"verdict: {report.verdict} (exit {int(report.exit_code)}) in {report.time_s:.3f} s"
     )
@@ -120,11 +122,13 @@ def _xml(text: str) -> str:
 
 
 def to_junit(report: Report) -> str:
-    """JUnit XML: a test suite per tree, a test case per spec."""
+    """JUnit XML: a test suite per tree, a test case per spec; a tree that could not be
+    checked is a suite with one test case ``load`` holding an ``<error>``."""
     out = ['<?xml version="1.0" encoding="UTF-8"?>']
-    n = sum(len(t.results) for t in report.trees)
+    n = sum(len(t.results) for t in report.trees) + len(report.errors)
     fails = sum(r.verdict == "violated" for t in report.trees for r in t.results)
     errors = sum(r.outcome in ("undecided", "vacuous") for t in report.trees for r in t.results)
+    errors += len(report.errors)
     out.append(
         f'<testsuites name="xain-verify check" tests="{n}" failures="{fails}" '
         f'errors="{errors}" time="{report.time_s:.6f}">'
@@ -165,6 +169,15 @@ def to_junit(report: Report) -> str:
                 )
             out.append("    </testcase>")
         out.append("  </testsuite>")
+    for e in report.errors:
+        name = _xml(e.path)
+        out.append(f'  <testsuite name="{name}" tests="1" failures="0" errors="1" time="0">')
+        out.append(f'    <testcase classname="{name}" name="load" time="0">')
+        out.append(
+            f'      <error message="{_xml(e.message)}" type="bad-input">{_xml(e.message)}</error>'
+        )
+        out.append("    </testcase>")
+        out.append("  </testsuite>")
     out.append("</testsuites>")
     return "\n".join(out) + "\n"
 
@@ -176,7 +189,9 @@ def to_sarif(report: Report) -> str:
     tree file has no line per node) and on the leaf (``logicalLocations``,
     ``nodes[LEAF]``), so code scanning shows it as an annotation on the tree.
     Violations are ``error``; undecided leaves and vacuous specs ``warning``.
-    The witness is in the result's ``properties``.
+    The witness is in the result's ``properties``. A tree that could not be
+    checked is a ``toolExecutionNotification`` (level ``error``) on the tree
+    file, and the invocation is then not ``executionSuccessful``.
     """
     from urllib.parse import quote
 
@@ -254,8 +269,24 @@ def to_sarif(report: Report) -> str:
                 },
                 "invocations": [
                     {
-                        "executionSuccessful": True,
+                        "executionSuccessful": not report.errors,
                         "exitCode": int(report.exit_code),
+                        "toolExecutionNotifications": [
+                            {
+                                "level": "error",
+                                "message": {"text": printable(e.message)},
+                                "locations": [
+                                    {
+                                        "physicalLocation": {
+                                            "artifactLocation": {
+                                                "uri": quote(e.path.replace("\\", "/"))
+                                            }
+                                        }
+                                    }
+                                ],
+                            }
+                            for e in report.errors
+                        ],
                         "properties": {"verdict": report.verdict},
                     }
                 ],
