@@ -33,12 +33,20 @@ import math
 import os
 import sys
 import traceback
+from pathlib import Path
 
 from .._io import output_transaction, printable
 from .._version import __version__
 from ..exceptions import ExitCode, XainError
 
-__all__ = ["EXIT_INTERRUPTED", "build_parser", "float_option", "int_option", "main"]
+__all__ = [
+    "EXIT_INTERRUPTED",
+    "add_root_option",
+    "build_parser",
+    "float_option",
+    "int_option",
+    "main",
+]
 
 #: Modules that add subcommands, in the order they are listed in ``--help``.
 _COMMAND_MODULES = [
@@ -77,6 +85,18 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(ExitCode.BAD_INPUT, f"{self.prog}: error: {printable(message)}\n")
+
+
+def add_root_option(p, document: str) -> None:
+    """``--root DIR``: where the files a report or certificate names may be opened."""
+    p.add_argument(
+        "--root",
+        type=Path,
+        action="append",
+        metavar="DIR",
+        help=f"open the files the {document} names only under DIR (repeatable; default: the "
+        f"{document}'s folder; the installed package is always allowed)",
+    )
 
 
 def int_option(*, low: int | None = None, high: int | None = None):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path, current_transaction, printable
 from ..exceptions import ExitCode, InputError
-from . import float_option, int_option
+from . import add_root_option, float_option, int_option
 
 
 def add_spec_options(p) -> None:
@@ -131,6 +131,7 @@ def register(sub) -> None:
         help="z3 timeout per leaf query in seconds (default 10)",
     )
     add_cross_check_option(v)
+    add_root_option(v, "certificate")
     v.set_defaults(func=_verify_certificate)
 
 
@@ -282,6 +283,7 @@ def _verify_certificate(args) -> ExitCode:
         timeout=args.timeout,
         schema=args.schema,
         cross_check=args.cross_check,
+        root=args.root,
     )
     for w in result.warnings:
         print(printable(f"xain-verify verify-certificate: warning: {w}"), file=sys.stderr)

@@ -6,10 +6,10 @@ import json
 import os
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_dir, file_sha256
+from .._io import atomic_write_text, check_output_dir, document_roots, file_sha256
 from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
-from . import int_option
+from . import add_root_option, int_option
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
@@ -183,6 +183,7 @@ def _register_replay(sub) -> None:
     p.add_argument("tree", type=Path, help="the tree .json the report was made for")
     p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
     p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
+    add_root_option(p, "report")
     p.add_argument(
         "--index",
         type=int_option(low=0, high=MAX_NODES),
@@ -227,7 +228,8 @@ def _replay(args) -> ExitCode:
     if args.save is not None:
         check_output_dir(args.save, option="--save", create=True, fix="choose another folder")
     treport, found = report_witnesses(args.report, tree, spec=args.spec, tree_path=args.tree)
-    bound = bound_specs(treport, tree.schema)
+    roots = document_roots(args.report, args.root)
+    bound = bound_specs(treport, tree.schema, roots=roots, report_path=args.report)
     conditions = {} if args.exact else {k: b and b.condition for k, b in bound.items()}
 
     def run(name, v, k=None):
@@ -239,6 +241,7 @@ def _replay(args) -> ExitCode:
             backend=args.backend,
             leaf=v.leaf,
             condition=conditions.get(name),
+            spec=bound.get(name),
         )
         if args.save is not None:
             _save_replay(args.save, out, tree=tree, name=name, k=k, v=v, bound=bound.get(name))
@@ -306,6 +309,8 @@ def _replay(args) -> ExitCode:
     same = out["action"] == v.action
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
+    if not reproduced(out):
+        print(replay_failure(out))
     if args.plot is not None:
         from ..report import replay_record
 

@@ -414,8 +414,16 @@ def replay(
     backend: str = "pybullet",
     leaf: int | None = None,
     condition=None,
+    spec=None,
 ):
     """Realise a witness, check it in the simulator, and run the tree on from it.
+
+    With ``spec`` (the report's spec bound to the schema), the run is judged
+    against it: ``situation`` says whether the spec's condition (its
+    ``assume`` included) holds on the simulator's own observation at step 0,
+    ``forbidden_taken`` whether the tree's action there is one the spec
+    forbids, and ``forbidden_steps`` lists every step at which both hold.
+    :func:`~xain_verify.simtest.reproduced` needs both at step 0.
 
     With ``leaf`` and ``condition`` (the violation's leaf and the bound spec's
     condition), a witness that is not realisable is not the end: the leaf's
@@ -432,8 +440,9 @@ def replay(
         and the previous action equal, goal distance and bearing within
         float32 rounding), ``mismatch`` (feature names that differ),
         ``action`` (the tree's choice in the scene), ``reported`` (the
-        witness's action), ``consequence`` (a sentence), ``trajectory`` and
-        ``realisation``.
+        witness's action), ``consequence`` (a sentence), ``trajectory``,
+        ``realisation``, and ``situation``, ``forbidden_taken``,
+        ``forbidden_steps`` (None without ``spec``).
     """
     from ..sim import CrowdNavEnv
     from ..sim.metrics import Trajectory, freeze_events, step_lengths
@@ -504,6 +513,15 @@ def replay(
         states=np.asarray(states, np.float32).reshape(len(states), -1),
     )
     out["trajectory"] = traj
+    out.update(situation=None, forbidden_taken=None, forbidden_steps=None)
+    if spec is not None and traj.length:
+        holds = np.asarray(lang.evaluate_batch(spec.condition, traj.states), bool)
+        taken = np.isin(np.asarray(actions), sorted(spec.forbidden))
+        out.update(
+            situation=bool(holds[0]),
+            forbidden_taken=bool(taken[0]),
+            forbidden_steps=np.flatnonzero(holds & taken).tolist(),
+        )
     moved = float(step_lengths(traj.poses).sum())
     turned = float(np.abs(np.diff(np.unwrap(traj.poses[:, 2]))).sum())
     n = traj.length

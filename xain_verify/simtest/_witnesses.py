@@ -89,17 +89,45 @@ def witness_conditions(treport, schema) -> dict:
 
 
 def reproduced(out) -> bool:
-    """Did a :func:`replay` reproduce its witness: realised, same observation, same action?"""
-    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
+    """Did a :func:`replay` reproduce its violation in the simulator?
+
+    Only when the scene is realised with the same observation, the tree picks
+    the reported action there, the spec's situation occurs in the simulator
+    (its condition, ``assume`` included, holds on the simulated observation),
+    the action taken is one the spec forbids, and the run does not end at the
+    goal. A run that reaches the goal is a success, whatever the tree did on
+    the way (a witness on the edge of ``goal_dist > 0.3`` reaches it in one
+    step forward), so it never counts. Without the spec (``spec=None`` in
+    :func:`replay`: its file is gone or changed) nothing is reproduced.
+    """
+    return (
+        out["realisable"]
+        and out["observation_equal"]
+        and out["action"] == out["reported"]
+        and bool(out.get("situation"))
+        and bool(out.get("forbidden_taken"))
+        and out["trajectory"].event != "goal"
+    )
 
 
 def replay_failure(out) -> str:
-    """Why a :func:`replay` did not reproduce its witness, in one line."""
+    """Why a :func:`replay` did not reproduce its violation, in one line."""
     if not out["realisable"]:
         return f"not realisable: {out['reason']}"
     if not out["observation_equal"]:
         return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
-    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+    if out["action"] != out["reported"]:
+        return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+    if out.get("situation") is None:
+        return (
+            "not reproduced: the spec file the report names is gone or changed, so the "
+            "spec's situation cannot be checked in the simulator"
+        )
+    if not out["situation"]:
+        return "not reproduced: the spec's condition does not hold on the simulated observation"
+    if not out["forbidden_taken"]:
+        return f"not reproduced: {out['action']} is not an action the spec forbids"
+    return f"not reproduced: the robot {out['consequence']} (the episode ends as a success)"
 
 
 def plot_replay(path, tree, out, *, title, highlight=()) -> None:
