@@ -56,7 +56,7 @@ HOSTILE = {
     "witness-1e400": (lambda d: _witness_value(d, "1e400"), "out of range"),
     "witness-huge-int": (lambda d: _witness_value(d, "1" + "0" * 400), "not a float32"),
     "witness-float32-overflow": (lambda d: _witness_value(d, "1e39"), "not a float32"),
-    "leaf-10**30": (_set("leaf", 10**30), "leaf id 1000000000000000000000000 is not a node"),
+    "leaf-10**30": (_set("leaf", 10**30), f"leaf id {10**30} is not a node"),
     "leaf-minus-1": (_set("leaf", -1), "leaf id -1 is not a node"),
     "leaf-internal": (_set("leaf", 0), "leaf id 0 is an internal node"),
     # Leaf 17 is a leaf of the tree, but the witness routes to leaf 18.

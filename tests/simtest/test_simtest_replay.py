@@ -27,8 +27,9 @@ def reports(tmp_path_factory):
 def test_the_freezing_witness_at_rest_replays_and_stays_frozen(reports, tmp_path):
     plot = tmp_path / "replay.png"
     code, out, err = run_cli(
-        "replay", HANDBUILT, "--report", reports["rest"], "--steps", "50", "--plot", plot
-    )
+        "replay", HANDBUILT, "--report", reports["rest"], "--steps", "50", "--plot", plot,
+        "--root", AT_REST.parent,  # the report names this spec file: allowed explicitly
+    )  # fmt: skip
     assert code == 0, out + err
     assert "observation equals the witness cell for cell" in out
     assert "the tree picks stop, as reported" in out
@@ -175,8 +176,15 @@ def test_both_backends_agree_on_a_replayed_scene(reports):
     ],
 )
 def test_bad_input_exits_2(reports, extra, message):
-    code, _, err = run_cli("replay", HANDBUILT, "--report", reports["rest"], *extra)
+    root = ["--root", AT_REST.parent]
+    code, _, err = run_cli("replay", HANDBUILT, "--report", reports["rest"], *root, *extra)
     assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_a_spec_file_outside_the_roots_is_refused(reports):
+    code, _, err = run_cli("replay", HANDBUILT, "--report", reports["rest"])
+    assert code == 2 and "freezing-at-rest.toml" in err and "--root" in err
+    assert err.count("\n") == 1
 
 
 def test_a_report_of_another_tree_exits_2(reports):
@@ -185,3 +193,36 @@ def test_a_report_of_another_tree_exits_2(reports):
     assert code == 2 and "no results for this tree" in err
     code, _, err = run_cli("replay", HANDBUILT, "--report", REPO / "README.md")
     assert code == 2 and "Traceback" not in err
+
+
+NEAR_GOAL = """
+name = "near-goal-forward"
+description = "Driving forward close to the goal, straight at it."
+source = "a test of replay"
+schemas = ["crowdnav"]
+condition = "goal_dist < 1 and goal_bearing < 0.1 and goal_bearing > -0.1"
+forbidden = "tagged(forward)"
+assume = "goal_dist > 0.3"
+"""
+
+
+def test_reaching_the_goal_is_not_reproduction(tmp_path):
+    # Issue 23.8: the witness is realised exactly and the tree drives forward as reported,
+    # but the step reaches the goal: the episode ends as a success, nothing is reproduced.
+    (tmp_path / "near.toml").write_text(NEAR_GOAL)
+    tree = TreePolicy(schema="crowdnav", left=[1, -1, -1], right=[2, -1, -1],
+                      feature=[0, -1, -1], threshold=[1.5, 0, 0], action=[-1, 2, 2])  # fmt: skip
+    tree.save(tmp_path / "fwd.json")
+    report = tmp_path / "r.json"
+    code, _, err = run_cli(
+        "check", tmp_path / "fwd.json", "--spec", tmp_path / "near.toml", "--format", "json",
+        "-o", report,
+    )  # fmt: skip
+    assert code == 1, err
+    args = ["replay", tmp_path / "fwd.json", "--report", report, "--spec", "near-goal-forward"]
+    code, out, err = run_cli(*args, "--backend", "fast")
+    assert "the tree picks forward, as reported" in out, out + err
+    # Within 1 m, heading at the goal: any witness of the leaf drives onto the goal.
+    assert code == 1 and "not reproduced: the robot reaches the goal" in out
+    code, out, _ = run_cli(*args, "--backend", "fast", "--all")
+    assert code == 1 and "realisable and reproduced: 0 of 1 witnesses" in out
