@@ -40,8 +40,8 @@ def test_eval_baseline_on_heldout_plus(tmp_path, capsys):
     for column in (
         "reward/step",
         "crash",
-        "freeze",
-        "freezing (public)",
+        "still 2 s",
+        "timeouts (paper's freezing)",
         "stuck",
         "reversals/min",
         "oscillation",
@@ -268,13 +268,13 @@ def test_table_writes_markdown_json_and_figures(tmp_path, capsys):
     for column in (
         "reward/step",
         "% crash",
-        "% freeze",
+        "% timeouts (the paper's freezing count)",
         "oscillation %",
         "avg osc. length (m)",
         "path length (m)",
         "% stuck",
         "% success",
-        "% freezing (public env)",
+        "% standing still 2 s",
     ):
         assert column in md
     assert "| Expert (PPO) | 5 |" in md and "| M-VIPER + oscillation fix | 5 |" in md

@@ -62,28 +62,78 @@ def _setup(tmp_path):
 CASES = {
     # fix writes the tree, then evaluates it: interrupted in the evaluation.
     "fix": (
-        lambda t: ["fix", HANDBUILT, "-o", t / "o/f.json", "--certificate", t / "o/c.json",
-                   "--report", t / "o/r.json", "--eval", "stage3", "--episodes", "200"],  # fmt: skip
+        lambda t: [
+            "fix",
+            HANDBUILT,
+            "-o",
+            t / "o/f.json",
+            "--certificate",
+            t / "o/c.json",
+            "--report",
+            t / "o/r.json",
+            "--eval",
+            "stage3",
+            "--episodes",
+            "200",
+        ],  # fmt: skip
         lambda t: (t / "o/f.json").exists(),
     ),
     "eval": (
-        lambda t: ["eval", HANDBUILT, "--scenario", "stage3", "--episodes", "500", "--backend",
-                   "fast", "--plot", t / "plots/run", "--json", t / "o/e.json"],  # fmt: skip
+        lambda t: [
+            "eval",
+            HANDBUILT,
+            "--scenario",
+            "stage3",
+            "--episodes",
+            "500",
+            "--backend",
+            "fast",
+            "--plot",
+            t / "plots/run",
+            "--json",
+            t / "o/e.json",
+        ],  # fmt: skip
         lambda t: (t / "plots/run").exists(),
     ),
     "table": (
-        lambda t: ["table", "--xain", HANDBUILT, "--episodes", "50", "--backend", "fast",
-                   "-o", t / "tables/t1"],  # fmt: skip
+        lambda t: [
+            "table",
+            "--xain",
+            HANDBUILT,
+            "--episodes",
+            "50",
+            "--backend",
+            "fast",
+            "-o",
+            t / "tables/t1",
+        ],  # fmt: skip
         lambda t: (t / "tables/t1").exists(),
     ),
     "simtest": (
-        lambda t: ["simtest", HANDBUILT, "--examples", "2000", "--backend", "fast",
-                   "--out", t / "found/s", "--no-progress"],  # fmt: skip
+        lambda t: [
+            "simtest",
+            HANDBUILT,
+            "--examples",
+            "2000",
+            "--backend",
+            "fast",
+            "--out",
+            t / "found/s",
+            "--no-progress",
+        ],  # fmt: skip
         lambda t: (t / "found/s").exists(),
     ),
     "extract": (
-        lambda t: ["extract", EXPERT, "--quick", "--no-progress", "--log", t / "o/x.log",
-                   "-o", t / "o/x.json"],  # fmt: skip
+        lambda t: [
+            "extract",
+            EXPERT,
+            "--quick",
+            "--no-progress",
+            "--log",
+            t / "o/x.log",
+            "-o",
+            t / "o/x.json",
+        ],  # fmt: skip
         lambda t: (t / "o/x.log").exists(),
     ),
 }

@@ -313,7 +313,9 @@ def test_cli_eval_and_table_iii(tmp_path):
         "--json", tmp_path / "e.json", "--plot", out, "--wide",
     )  # fmt: skip
     assert code == 0, err
-    assert "% time blocking" in stdout and "follow dist. (m)" in stdout  # --wide: every column
+    assert (
+        "% time <= 1.08 m in front" in stdout and "follow dist. (m)" in stdout
+    )  # --wide: every column
     doc = json.loads((tmp_path / "e.json").read_text())
     episode = doc["results"][0]["episodes"][0]
     assert {"blocking_pct", "follow_distance_m", "in_band_pct"} <= set(episode)

@@ -26,10 +26,10 @@ from . import int_option
 SUITE_NAMES = ("heldout", "heldout2")
 
 _DEFINITIONS = (
-    "Definitions (xain_verify.sim.metrics): freeze = at least 20 consecutive steps (2 s) "
-    "without moving 1 mm or turning 1 mrad, away from the goal; freezing (public) = "
-    "neither goal nor collision within the step limit (what the paper's public env calls "
-    "freezing); stuck = no goal, and in the last 10 s the robot stays within 0.5 m "
+    "Definitions (xain_verify.sim.metrics): still 2 s = at least 20 consecutive steps "
+    "(2 s) without moving 1 mm or turning 1 mrad, away from the goal; timeouts = neither "
+    "goal nor collision within the step limit (what the paper counts as freezing; not the "
+    "freezing spec, see docs/metrics.md); stuck = no goal, and in the last 10 s the robot stays within 0.5 m "
     "(rotation allowed); oscillation = share of episodes with a flagged window-5 action "
     "pattern, its extent in metres, seconds and radians reversed averaged over the "
     "episodes that oscillate; reversals/min = turns opposite to the previous turn; "
@@ -73,8 +73,8 @@ def register(sub) -> None:
         "eval",
         help="evaluate policies in a simulated scenario or suite (Table-I metrics)",
         description="Run each POLICY for N episodes in a scenario, or in every world of a "
-        "suite, and print average reward per step, % crash, % freeze, % freezing (public "
-        "env), % stuck, oscillation % and its extent, reversals per minute, % dither, path "
+        "suite, and print average reward per step, % crash, % standing still 2 s, % timeouts "
+        "(the paper's freezing count), % stuck, oscillation % and its extent, reversals per minute, % dither, path "
         "length and time to goal over successful runs, and success rate: one row per world "
         "and policy, plus a pooled row per policy for a suite (all on the same episode "
         "seeds). POLICY is a tree .json, an expert .zip (needs the train extra) or "

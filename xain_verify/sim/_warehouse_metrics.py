@@ -54,6 +54,7 @@ __all__ = [
     "FOLLOW_MAX",
     "FOLLOW_MIN",
     "FOLLOW_SUCCESS_SHARE",
+    "IN_FRONT_M",
     "PERSON_RADIUS",
     "blocking_steps",
     "following_distances",
@@ -66,6 +67,9 @@ __all__ = [
 PERSON_RADIUS = 0.25
 #: Free walking space (m) the person needs ahead of its body.
 BLOCK_LOOKAHEAD = 0.5
+#: How far in front of the person a robot blocks it (m, from the person's centre to the
+#: robot's): the blocking strip's length, and the distance the metric's title names.
+IN_FRONT_M = PERSON_RADIUS + BLOCK_LOOKAHEAD + ROBOT_RADIUS
 #: The following band (m, centre to centre).
 FOLLOW_MIN, FOLLOW_MAX = 0.8, 2.0
 #: Share of stage-3 steps in the band that makes a follow episode a success.
@@ -186,8 +190,8 @@ def warehouse_summary(trajectories: Sequence[Trajectory], **kwargs) -> dict:
 
 #: The warehouse's columns for :func:`~xain_verify.sim.metrics.format_table`.
 COLUMNS = [
-    ("blocking_pct", "% time blocking", "{:.2f}"),
-    ("blocking_episodes_pct", "blocking episodes", "rate"),
+    ("blocking_pct", f"% time <= {IN_FRONT_M:.2f} m in front", "{:.2f}"),
+    ("blocking_episodes_pct", "episodes in front", "rate"),
     ("follow_distance_m", "follow dist. (m)", "{:.2f}"),
     ("in_band_pct", "% in band", "{:.0f}"),
     ("path_all_m", "path, all (m)", "{:.2f}"),

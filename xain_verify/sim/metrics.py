@@ -462,8 +462,8 @@ def summarize(trajectories: Sequence[Trajectory], schema=None) -> dict:
 COLUMNS = [
     ("reward_per_step", "reward/step", "{:.3f}"),
     ("crash_pct", "crash", "rate"),
-    ("freeze_pct", "freeze", "rate"),
-    ("freezing_public_pct", "freezing (public)", "rate"),
+    ("freeze_pct", "still 2 s", "rate"),
+    ("freezing_public_pct", "timeouts (paper's freezing)", "rate"),
     ("stuck_pct", "stuck", "rate"),
     ("oscillation_pct", "oscillation", "rate"),
     ("oscillation_length_m", "osc. length (m)", "{:.2f}"),
@@ -487,13 +487,15 @@ def format_cell(summary: dict, key: str, fmt: str) -> str:
     return fmt.format(v)
 
 
-#: Table I: the paper's columns, then stuck and success. Its "% freeze" is the
-#: public env's count (every episode ending at neither goal nor collision), as in
-#: the paper's evaluation; Table II adds the stricter measures next to it.
+#: Table I: the paper's columns, then stuck and success. The paper's "% freeze" is the
+#: public env's count of timeouts (every episode ending at neither goal nor collision),
+#: named for what it counts; Table II adds the stricter measures next to it. No title
+#: says "freezing" or "blocking" alone: those are spec names, and a certified tree can
+#: still time out (docs/metrics.md).
 TABLE_I = [
     ("reward_per_step", "reward/step", "{:.3f}"),
     ("crash_pct", "% crash", "rate"),
-    ("freezing_public_pct", "% freeze (public env)", "rate"),
+    ("freezing_public_pct", "% timeouts (the paper's freezing count)", "rate"),
     ("oscillation_pct", "oscillation %", "rate"),
     ("oscillation_length_m", "avg osc. length (m)", "{:.2f}"),
     ("path_length_m", "path length (m)", "{:.2f}"),
@@ -506,12 +508,13 @@ TABLE_I = [
 COLUMNS_NARROW = [
     ("reward_per_step", "reward/step", "{:.3f}"),
     ("crash_pct", "crash", "rate"),
-    ("freezing_public_pct", "freezing*", "rate"),
+    ("freezing_public_pct", "timeouts*", "rate"),
     ("stuck_pct", "stuck", "rate"),
     ("success_pct", "success", "rate"),
 ]
 NARROW_FOOTNOTE = (
-    "* freezing (public env): neither goal nor collision within the step limit.\n"
+    "* timeouts: neither goal nor collision within the step limit (the paper's freezing "
+    "count; not the `freezing` spec, see docs/metrics.md).\n"
     "--wide: every metric; --json FILE: per episode."
 )
 

@@ -15,6 +15,7 @@ from ._warehouse_metrics import (
     FOLLOW_MAX,
     FOLLOW_MIN,
     FOLLOW_SUCCESS_SHARE,
+    IN_FRONT_M,
     blocking_steps,
     warehouse_episode_metrics,
     warehouse_summary,
@@ -28,7 +29,7 @@ from ._warehouse_world import (
     warehouse_map,
 )
 
-__all__ = ["STAGES", "WarehouseEnv", "WarehouseStage", "warehouse_stage"]
+__all__ = ["IN_FRONT_M", "STAGES", "WarehouseEnv", "WarehouseStage", "warehouse_stage"]
 
 #: Stage number -> (name, default step limit).
 STAGES = {1: ("leave", 300), 2: ("find", 500), 3: ("follow", 300)}

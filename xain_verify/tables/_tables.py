@@ -46,16 +46,18 @@ EVAL_SEED = 10_000
 WAREHOUSE_EVAL_SEED = 9_500_000
 
 TABLE_II = [
-    ("freezing_public_pct", "% freezing (public env)", "rate"),
-    ("freeze_pct", "% freeze (still for 2 s)", "rate"),
+    ("freezing_public_pct", "% timeouts (the paper's freezing count)", "rate"),
+    ("freeze_pct", "% standing still 2 s", "rate"),
     ("stuck_pct", "% stuck", "rate"),
     ("dither_pct", "% dither", "rate"),
     ("reversals_per_min", "reversals/min", "{:.0f}"),
 ]
-#: Table III: the paper's "Avg % blocking", then the trade-off it states, then ours.
+#: Table III: the paper's "Avg % blocking", then the trade-off it states, then ours. The
+#: 1.08 m is ``sim.warehouse.IN_FRONT_M`` (a test keeps them equal; written out so that
+#: importing tables needs no simulator).
 TABLE_III = [
-    ("blocking_pct", "avg % time blocking", "{:.2f}"),
-    ("blocking_episodes_pct", "% episodes with blocking", "rate"),
+    ("blocking_pct", "avg % time within 1.08 m in front of the person", "{:.2f}"),
+    ("blocking_episodes_pct", "% episodes ever in front of the person", "rate"),
     ("path_all_m", "path length (m)", "{:.2f}"),
     ("success_pct", "% success", "rate"),
     ("crash_pct", "% crash", "rate"),
@@ -72,7 +74,7 @@ _STAGE_COLUMNS = [
     ("success_pct", "% success", "rate"),
     ("crash_pct", "% crash", "rate"),
     ("path_all_m", "path length (m)", "{:.2f}"),
-    ("blocking_pct", "avg % time blocking", "{:.2f}"),
+    ("blocking_pct", "avg % time within 1.08 m in front of the person", "{:.2f}"),
 ]
 _API = "(made through the Python API: xain_verify.tables)"
 
@@ -213,7 +215,7 @@ def crowdnav_tables(
             f"Regenerate with:\n\n```\n{command}\n```",
             "## Table I (pooled over the suite)",
             markdown_table(pool, TABLE_I, "policy"),
-            "## Table II: freezing",
+            "## Table II: timeouts and standing still",
             markdown_table(pool, TABLE_II, "policy"),
             "## Table I per world",
             markdown_table(per_world, TABLE_I, "world: policy"),
@@ -348,9 +350,11 @@ def warehouse_table(
                 else "(below the reserved 9500000: may overlap seeds used in tuning), "
             )
             + f"backend `{backend}`, "
-            f"collision rule `{collision}`. Blocking: the person waits because the robot "
-            f"stands in their path (xain_verify/sim/_warehouse_metrics.py); avg % time "
-            f"blocking is the mean over episodes of the share of steps the person waited. "
+            f"collision rule `{collision}`. Time in front of the person (the paper's "
+            f"blocking): the person waits because the robot's centre is within 1.08 m in "
+            f"front of theirs, in their path (xain_verify/sim/_warehouse_metrics.py); the "
+            f"column is the mean over episodes of the share of steps the person waited. It "
+            f"is a world metric, not the `blocking` spec (docs/metrics.md). "
             f"Path length: the mean over all episodes of the distance driven in the "
             f"episode's 30 s. Rates: percent of episodes with a 95% Wilson interval. Leaves "
             f"flagged: `xain-verify check --spec blocking` with `--param blocking.n_r=0 "
