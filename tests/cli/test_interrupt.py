@@ -59,93 +59,36 @@ def _setup(tmp_path):
     return _files(tmp_path)
 
 
-CASES = {
-    # fix writes the tree, then evaluates it: interrupted in the evaluation.
-    "fix": (
-        lambda t: [
-            "fix",
-            HANDBUILT,
-            "-o",
-            t / "o/f.json",
-            "--certificate",
-            t / "o/c.json",
-            "--report",
-            t / "o/r.json",
-            "--eval",
-            "stage3",
-            "--episodes",
-            "200",
-        ],  # fmt: skip
-        lambda t: (t / "o/f.json").exists(),
-    ),
-    "eval": (
-        lambda t: [
-            "eval",
-            HANDBUILT,
-            "--scenario",
-            "stage3",
-            "--episodes",
-            "500",
-            "--backend",
-            "fast",
-            "--plot",
-            t / "plots/run",
-            "--json",
-            t / "o/e.json",
-        ],  # fmt: skip
-        lambda t: (t / "plots/run").exists(),
-    ),
-    "table": (
-        lambda t: [
-            "table",
-            "--xain",
-            HANDBUILT,
-            "--episodes",
-            "50",
-            "--backend",
-            "fast",
-            "-o",
-            t / "tables/t1",
-        ],  # fmt: skip
-        lambda t: (t / "tables/t1").exists(),
-    ),
-    "simtest": (
-        lambda t: [
-            "simtest",
-            HANDBUILT,
-            "--examples",
-            "2000",
-            "--backend",
-            "fast",
-            "--out",
-            t / "found/s",
-            "--no-progress",
-        ],  # fmt: skip
-        lambda t: (t / "found/s").exists(),
-    ),
-    "extract": (
-        lambda t: [
-            "extract",
-            EXPERT,
-            "--quick",
-            "--no-progress",
-            "--log",
-            t / "o/x.log",
-            "-o",
-            t / "o/x.json",
-        ],  # fmt: skip
-        lambda t: (t / "o/x.log").exists(),
-    ),
-}
+def _case(command: str, t):
+    """The command line of ``command`` writing into ``t``, and the file that shows it is working."""
+    if command == "fix":  # fix writes the tree, then evaluates it: interrupted in the evaluation
+        args = ["fix", HANDBUILT, "-o", t / "o/f.json", "--certificate", t / "o/c.json"]
+        args += ["--report", t / "o/r.json", "--eval", "stage3", "--episodes", "200"]
+        return args, t / "o/f.json"
+    if command == "eval":
+        args = ["eval", HANDBUILT, "--scenario", "stage3", "--episodes", "500"]
+        args += ["--backend", "fast", "--plot", t / "plots/run", "--json", t / "o/e.json"]
+        return args, t / "plots/run"
+    if command == "table":
+        args = ["table", "--xain", HANDBUILT, "--episodes", "50", "--backend", "fast"]
+        return [*args, "-o", t / "tables/t1"], t / "tables/t1"
+    if command == "simtest":
+        args = ["simtest", HANDBUILT, "--examples", "2000", "--backend", "fast"]
+        return [*args, "--out", t / "found/s", "--no-progress"], t / "found/s"
+    args = ["extract", EXPERT, "--quick", "--no-progress", "--log", t / "o/x.log"]
+    return [*args, "-o", t / "o/x.json"], t / "o/x.log"
 
 
-@pytest.mark.parametrize("command", sorted(CASES))
+COMMANDS = ["eval", "extract", "fix", "simtest", "table"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
 def test_sigint_exits_130_and_leaves_nothing(command, tmp_path):
     if command == "extract":
         pytest.importorskip("torch")
     before = _setup(tmp_path)
-    make_args, started = CASES[command]
-    code, out, err = _interrupt(make_args(tmp_path), tmp_path, lambda: started(tmp_path))
+    args, marker = _case(command, tmp_path)
+    code, out, err = _interrupt(args, tmp_path, marker.exists)
     assert code == 130, out + err
     assert "interrupted" in err and "Traceback" not in err
     assert _files(tmp_path) == before
