@@ -86,3 +86,53 @@ def test_output_folder_that_is_a_file_is_refused_and_a_new_one_is_made(tmp_path)
     assert (tmp_path / "f").read_text() == "x"
     assert check_output_dir(tmp_path / "new/deep", option="--plot", create=True).is_dir()
     assert not check_output_dir(tmp_path / "later", option="--out").exists()
+
+
+# ----------------------------------------------------------------------------- bounded reads
+
+
+def test_read_input_refuses_what_is_not_a_regular_file_at_once(tmp_path):
+    import os
+
+    from xain_verify._io import read_input
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)  # no writer: a blocking open would hang here
+    for path, words in [(fifo, "not a regular file"), ("/dev/zero", "not a regular file"),
+                        (tmp_path, "is a folder"), (tmp_path / "nope", "cannot read")]:  # fmt: skip
+        with pytest.raises(InputError, match=words):
+            read_input(path, kind="report", max_bytes=1024)
+
+
+def test_read_input_caps_the_size_before_reading(tmp_path):
+    from xain_verify._io import read_input
+
+    big = tmp_path / "big.json"
+    big.write_bytes(b" " * 2049)
+    with pytest.raises(InputError, match="big.json: the report file is 2,049 bytes, over the limit"):
+        read_input(big, kind="report", max_bytes=2048)
+    assert read_input(big, kind="report", max_bytes=4096) == b" " * 2049
+
+
+def test_json_numbers_beyond_float64_are_refused_with_their_place():
+    from xain_verify._io import parse_json
+
+    with pytest.raises(InputError, match=r"2:3: number 1e400 is out of range"):
+        parse_json('{"a":\n  1e400}')
+    assert parse_json("[1e308, -1e-400]") == [1e308, -0.0]
+
+
+def test_named_files_stay_under_their_roots(tmp_path):
+    from xain_verify._io import document_roots, named_file
+
+    doc = tmp_path / "certs" / "c.json"
+    doc.parent.mkdir()
+    inside = doc.parent / "t.json"
+    inside.write_text("{}")
+    roots = document_roots(doc)
+    assert named_file(inside, roots=roots, kind="tree", document=doc) == inside
+    with pytest.raises(InputError, match="outside the folders it may name"):
+        named_file(tmp_path / "t.json", roots=roots, kind="tree", document=doc)
+    with pytest.raises(InputError, match="outside"):
+        named_file(doc.parent / ".." / "t.json", roots=roots, kind="tree", document=doc)
+    assert named_file(tmp_path / "t.json", roots=document_roots(doc, [tmp_path]), kind="tree")

@@ -1,14 +1,17 @@
-"""Small file helpers: atomic writes, path checks, terminal-safe text, JSON and TOML.
+"""Small file helpers: reading inputs, writing outputs, path checks, text, JSON and TOML.
 
-One concept per module: :mod:`._atomic` (atomic writes), :mod:`._paths`
-(output and input checks, shipped data folders), :mod:`._text`
-(:func:`printable`), :mod:`._json` (canonical JSON, hashes, the untrusted-JSON
-reader) and :mod:`._toml` (the TOML reader and :class:`TableReader`). Import
-from ``xain_verify._io``; the submodules are private.
+One concept per module: :mod:`._read` (the one bounded reader of input files:
+regular files only, size-capped), :mod:`._atomic` (atomic writes),
+:mod:`._outputs` (the output transaction: a failed command leaves nothing),
+:mod:`._paths` (output and input checks, the files a document may name,
+shipped data folders), :mod:`._text` (:func:`printable`), :mod:`._json`
+(canonical JSON, hashes, the untrusted-JSON reader) and :mod:`._toml` (the
+TOML reader and :class:`TableReader`). Import from ``xain_verify._io``; the
+submodules are private.
 """
 
 from ._atomic import atomic_open, atomic_write_bytes, atomic_write_text
-from ._json import canonical_json, file_sha256, nan_to_null, parse_json, sha256_hex
+from ._json import canonical_json, file_sha256, nan_to_null, parse_json, read_json, sha256_hex
 from ._outputs import (
     OutputTransaction,
     current_transaction,
@@ -26,7 +29,7 @@ from ._paths import (
     resolve_data_file,
     safe_filename,
 )
-from ._read import open_regular, read_input, read_json
+from ._read import open_regular, read_input
 from ._text import printable
 from ._toml import TableReader, read_toml, toml_position
 

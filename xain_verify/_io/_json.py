@@ -9,8 +9,16 @@ import os
 import re
 
 from ..exceptions import InputError
+from ._read import open_regular, read_input
 
-__all__ = ["canonical_json", "file_sha256", "nan_to_null", "parse_json", "sha256_hex"]
+__all__ = [
+    "canonical_json",
+    "file_sha256",
+    "nan_to_null",
+    "parse_json",
+    "read_json",
+    "sha256_hex",
+]
 
 
 def canonical_json(obj) -> bytes:
@@ -25,8 +33,6 @@ def sha256_hex(data: bytes) -> str:
 
 def file_sha256(path: str | os.PathLike[str], *, kind: str = "input") -> str:
     """``"sha256:"`` hash of a regular file's bytes, read in blocks (a FIFO is refused)."""
-    from ._read import open_regular
-
     h = hashlib.sha256()
     with open_regular(path, kind=kind) as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -132,3 +138,15 @@ def nan_to_null(obj):
     if isinstance(obj, list):
         return [nan_to_null(v) for v in obj]
     return obj
+
+
+def read_json(
+    path: str | os.PathLike[str], *, kind: str, max_bytes: int, max_depth: int | None = None
+):
+    """A JSON file read by :func:`~._read.read_input` (a regular file, under ``max_bytes``)
+    and parsed by :func:`parse_json`; errors name ``path``."""
+    data = read_input(path, kind=kind, max_bytes=max_bytes)
+    try:
+        return parse_json(data, max_depth=max_depth)
+    except InputError as exc:
+        raise exc.located(path=path) from None

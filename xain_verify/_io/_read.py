@@ -16,7 +16,7 @@ import stat
 
 from ..exceptions import InputError
 
-__all__ = ["open_regular", "read_input", "read_json"]
+__all__ = ["open_regular", "read_input"]
 
 _FLAGS = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
 _FLAGS |= getattr(os, "O_CLOEXEC", 0)
@@ -93,19 +93,3 @@ def read_input(path: str | os.PathLike[str], *, kind: str, max_bytes: int) -> by
     if len(data) > max_bytes:
         raise InputError(f"the {kind} file is over the limit of {_size_text(max_bytes)}", path=path)
     return data
-
-
-def read_json(
-    path: str | os.PathLike[str], *, kind: str, max_bytes: int, max_depth: int | None = None
-):
-    """A JSON file read by :func:`read_input` and parsed by :func:`~._json.parse_json`.
-
-    Errors name ``path``.
-    """
-    from ._json import parse_json
-
-    data = read_input(path, kind=kind, max_bytes=max_bytes)
-    try:
-        return parse_json(data, max_depth=max_depth)
-    except InputError as exc:
-        raise exc.located(path=path) from None
