@@ -136,3 +136,28 @@ def test_named_files_stay_under_their_roots(tmp_path):
     with pytest.raises(InputError, match="outside"):
         named_file(doc.parent / ".." / "t.json", roots=roots, kind="tree", document=doc)
     assert named_file(tmp_path / "t.json", roots=document_roots(doc, [tmp_path]), kind="tree")
+
+
+def test_every_file_is_read_through_io():
+    # One reader path (issue 23.11): outside xain_verify/_io, no module opens or reads a
+    # file itself; parsing bytes already read (json.loads, tomllib.loads, ZipFile of a
+    # BytesIO) is fine.
+    import re
+    from pathlib import Path
+
+    import xain_verify
+
+    package = Path(xain_verify.__file__).parent
+    pattern = re.compile(
+        r"(?<![\w.])open\(|\.read_text\(|\.read_bytes\(|json\.load\(|tomllib\.load\("
+        r"|ZipFile\((?!io\.BytesIO|buf)|np\.load\(|joblib\.load\((?!io\.BytesIO)"
+    )
+    found = []
+    for path in package.rglob("*.py"):
+        if path.parent.name == "_io":
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            code = line.split("#")[0]
+            if pattern.search(code) and ">>>" not in code and "``" not in code:
+                found.append(f"{path.relative_to(package)}:{n}: {line.strip()}")
+    assert not found, "\n".join(found)
