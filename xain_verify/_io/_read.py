@@ -46,7 +46,9 @@ def open_regular(path: str | os.PathLike[str], *, kind: str, max_bytes: int | No
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            what = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+            what = (
+                "a folder, not a regular file" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+            )
             raise InputError(
                 f"the {kind} file is {what}", path=path, fix=f"give the {kind} file itself"
             )
