@@ -513,8 +513,8 @@ COLUMNS_NARROW = [
     ("success_pct", "success", "rate"),
 ]
 NARROW_FOOTNOTE = (
-    "* timeouts: neither goal nor collision within the step limit (the paper's freezing "
-    "count; not the `freezing` spec, see docs/metrics.md).\n"
+    "* timeouts: neither goal nor collision within the step limit (the paper's freezing\n"
+    "  count; not the `freezing` spec: docs/metrics.md).\n"
     "--wide: every metric; --json FILE: per episode."
 )
 
