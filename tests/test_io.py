@@ -109,7 +109,9 @@ def test_read_input_caps_the_size_before_reading(tmp_path):
 
     big = tmp_path / "big.json"
     big.write_bytes(b" " * 2049)
-    with pytest.raises(InputError, match="big.json: the report file is 2,049 bytes, over the limit"):
+    with pytest.raises(
+        InputError, match=r"big\.json: the report file is 2,049 bytes, over the limit"
+    ):
         read_input(big, kind="report", max_bytes=2048)
     assert read_input(big, kind="report", max_bytes=4096) == b" " * 2049
 

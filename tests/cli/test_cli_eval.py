@@ -263,7 +263,10 @@ def test_table_writes_markdown_json_and_figures(tmp_path, capsys):
     assert main([*argv, "--oscillation-fix", str(tree), "--episodes", "1", "-o", str(out)]) == 0
     capsys.readouterr()
     md = (out / "table.md").read_text()
-    for heading in ("## Table I (pooled over the suite)", "## Table II: timeouts and standing still"):
+    for heading in (
+        "## Table I (pooled over the suite)",
+        "## Table II: timeouts and standing still",
+    ):
         assert heading in md
     for column in (
         "reward/step",

@@ -35,11 +35,13 @@ def page_files(tmp_path_factory, mviper_check, collision_replay, heldout_eval):
     out = tmp_path_factory.mktemp("html")
     report, _ = mviper_check
     plain, full = out / "plain.html", out / "full.html"
-    code, _, err = run_cli("report", report, "-o", plain)
+    root = ["--root", MVIPER.parent]  # the report names the shipped tree's path
+    code, _, err = run_cli("report", report, *root, "-o", plain)
     assert code == 0, err
     code, _, err = run_cli(
-        "report", report, "--replay", collision_replay[0], "--eval", heldout_eval[0], "-o", full
-    )
+        "report", report, *root, "--replay", collision_replay[0], "--eval", heldout_eval[0],
+        "-o", full,
+    )  # fmt: skip
     assert code == 0, err
     return plain, full
 

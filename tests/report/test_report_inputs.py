@@ -60,11 +60,13 @@ def test_eval_of_another_tree(tmp_path, check_json):
     assert code == 0, err
     out = tmp_path / "r.html"
     _one_line_error(
-        *run_cli("report", check_json, "--eval", ev, "-o", out), needle="of no tree of the report"
+        *run_cli("report", check_json, "--tree", MVIPER, "--eval", ev, "-o", out),
+        needle="of no tree of the report",
     )
     # An eval file of another format: the report's own JSON.
     _one_line_error(
-        *run_cli("report", check_json, "--eval", check_json, "-o", out), needle="xain-eval"
+        *run_cli("report", check_json, "--tree", MVIPER, "--eval", check_json, "-o", out),
+        needle="xain-eval",
     )
     assert not out.exists()
 
@@ -75,15 +77,19 @@ def test_replay_folder_without_replays(tmp_path, check_json):
     (folder / "notes.json").write_text('{"format": "something-else"}')
     out = tmp_path / "r.html"
     _one_line_error(
-        *run_cli("report", check_json, "--replay", folder, "-o", out), needle="no replay file"
+        *run_cli("report", check_json, "--tree", MVIPER, "--replay", folder, "-o", out),
+        needle="no replay file",
     )
     _one_line_error(
-        *run_cli("report", check_json, "--replay", tmp_path / "missing", "-o", out),
+        *run_cli(
+            "report", check_json, "--tree", MVIPER, "--replay", tmp_path / "missing", "-o", out
+        ),
         needle="not a folder",
     )
     (folder / "bad.json").write_text('{"format": "xain-replay", "format_version": 1}')
     _one_line_error(
-        *run_cli("report", check_json, "--replay", folder, "-o", out), needle="bad.json"
+        *run_cli("report", check_json, "--tree", MVIPER, "--replay", folder, "-o", out),
+        needle="bad.json",
     )
     assert not out.exists()
 
@@ -101,7 +107,25 @@ def test_tree_missing_or_changed(tmp_path, check_json):
     assert code == 0, err and out.exists()
 
 
+def test_a_recorded_tree_outside_the_reports_folder_needs_root(tmp_path, check_json):
+    out = tmp_path / "r.html"
+    code, _, err = run_cli("report", check_json, "-o", out)
+    assert code == 2 and "outside the folders it may name" in err and not out.exists()
+    code, _, err = run_cli("report", check_json, "--root", MVIPER.parent, "-o", out)
+    assert code == 0, err
+
+
+def test_a_report_that_does_not_fit_its_tree_is_refused(tmp_path, check_json):
+    doc = json.loads(check_json.read_text())
+    spec = next(s for s in doc["trees"][0]["specs"] if s["violations"])
+    spec["violations"][0]["leaf"] = 0  # the root: an internal node
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    out = tmp_path / "r.html"
+    _one_line_error(*run_cli("report", bad, "--tree", MVIPER, "-o", out), needle="internal node")
+
+
 def test_output_must_not_be_an_input(check_json):
-    code, _, err = run_cli("report", check_json, "-o", check_json)
+    code, _, err = run_cli("report", check_json, "--tree", MVIPER, "-o", check_json)
     assert code == 2 and "-o" in err
     assert json.loads(check_json.read_text())["format"] == "xain-check-report"

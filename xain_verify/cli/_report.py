@@ -6,6 +6,7 @@ from pathlib import Path
 
 from .._io import atomic_write_text, check_output_path, printable
 from ..exceptions import ExitCode
+from . import add_root_option
 
 
 def register(sub) -> None:
@@ -44,6 +45,7 @@ def register(sub) -> None:
         "-s", "--schema", metavar="NAME|FILE", help="schema for trees over an unshipped schema"
     )
     p.add_argument("--title", help="the page's title")
+    add_root_option(p, "report")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="the .html file to write")
     p.set_defaults(func=_report)
 
@@ -68,6 +70,7 @@ def _report(args) -> ExitCode:
         replays=args.replay,
         schema=args.schema,
         title=args.title,
+        root=args.root,
     )
     write_html(output, html)
     return ExitCode.OK

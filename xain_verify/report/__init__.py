@@ -58,6 +58,7 @@ def render_report(
     replays=None,
     schema=None,
     title: str | None = None,
+    root=None,
 ) -> str:
     """The HTML page for a check report.
 
@@ -87,24 +88,29 @@ def render_report(
         of the report, a replay folder without replays, a replay of another
         tree or of a leaf the report does not list as violating.
     """
+    from .._io import document_roots
     from ..model import TreePolicy
     from ..verify import Report, load_report
 
-    source = None
+    source = roots = None
     if not isinstance(report, Report):
         source = Path(report)
         report = load_report(source)
+        roots = document_roots(source, root)  # where the files it names may be
     given = {}
     for t in trees:
         tree = t if isinstance(t, TreePolicy) else TreePolicy.load(t, schema=schema)
         given[tree.content_hash] = tree
     resolved = {}
-    for t in report.trees:
-        resolved[t.content_hash] = _find_tree(t, given, source, schema)
+    for ti, t in enumerate(report.trees):
+        resolved[t.content_hash] = _find_tree(t, given, source, schema, roots)
+        if t.tree is None:  # read from a file: untrusted until it fits the tree
+            t.validate_for(resolved[t.content_hash], path=source, where=f"trees[{ti}]")
     specs = {}
     for ti, t in enumerate(report.trees):
         for si, r in enumerate(t.results):
-            specs[(ti, si)] = _bound_spec(r, resolved[t.content_hash].schema)
+            where = f"trees[{ti}].specs[{si}].path"
+            specs[(ti, si)] = _bound_spec(r, resolved[t.content_hash].schema, roots, source, where)
     evals = [e if isinstance(e, EvalFile) else load_eval(e) for e in evals]
     for e in evals:
         if not e.trees & set(resolved):
@@ -125,8 +131,10 @@ def render_report(
     return render(report, trees=resolved, specs=specs, evals=evals, replays=replays, title=title)
 
 
-def _find_tree(t, given: dict, source, schema):
-    """The checked tree of a tree report: held, given, or at its recorded path (same hash)."""
+def _find_tree(t, given: dict, source, schema, roots=None):
+    """The checked tree of a tree report: held, given, or at its recorded path (same hash,
+    under ``roots`` when the report came from a file)."""
+    from .._io import named_file
     from ..model import TreePolicy
 
     if t.tree is not None:
@@ -141,6 +149,8 @@ def _find_tree(t, given: dict, source, schema):
             candidates.append(source.parent / recorded)
         for p in candidates:
             if p.is_file():
+                if roots is not None:
+                    named_file(p, roots=roots, kind="tree", document=source, where="path")
                 tree = TreePolicy.load(p, schema=schema)
                 if tree.content_hash == t.content_hash:
                     return tree
@@ -157,7 +167,7 @@ def _find_tree(t, given: dict, source, schema):
     )
 
 
-def _bound_spec(r, schema):
+def _bound_spec(r, schema, roots=None, source=None, where=None):
     """The spec of a result bound to the schema, when its file (by path, else the shipped
     spec of that name) still has the hash the report records; else None."""
     from ..verify import load_spec
@@ -165,11 +175,15 @@ def _bound_spec(r, schema):
     # The name is tried only as a shipped name: a report is untrusted, and a "name"
     # with a folder in it would be read as a path.
     shipped = r.name if r.name.replace("-", "_").isidentifier() else None
-    for where in (r.path, shipped):
-        if not where:
+    from .._io import named_file
+
+    if r.path and roots is not None and Path(r.path).exists():
+        named_file(r.path, roots=roots, kind="spec", document=source, where=where)
+    for name in (r.path, shipped):
+        if not name:
             continue
         try:
-            spec = load_spec(where, params=r.parameters)
+            spec = load_spec(name, params=r.parameters)
         except (InputError, OSError, ValueError):
             continue
         if spec.file_hash == r.file_hash:
