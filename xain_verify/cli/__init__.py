@@ -39,14 +39,7 @@ from .._io import output_transaction, printable
 from .._version import __version__
 from ..exceptions import ExitCode, XainError
 
-__all__ = [
-    "EXIT_INTERRUPTED",
-    "add_root_option",
-    "build_parser",
-    "float_option",
-    "int_option",
-    "main",
-]
+__all__ = ["EXIT_INTERRUPTED", "build_parser", "float_option", "int_option", "main"]
 
 #: Modules that add subcommands, in the order they are listed in ``--help``.
 _COMMAND_MODULES = [

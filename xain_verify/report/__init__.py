@@ -26,26 +26,22 @@ from ._records import (
     EVAL_FORMAT,
     EVAL_VERSION,
     EvalFile,
-    Replay,
     Scene,
     load_eval,
-    load_replay,
     load_replays,
     replay_record,
+    save_replay,
     scene_record,
 )
 
 __all__ = [
     "EVAL_FORMAT",
     "EVAL_VERSION",
-    "EvalFile",
-    "Replay",
     "Scene",
     "load_eval",
-    "load_replay",
-    "load_replays",
     "render_report",
     "replay_record",
+    "save_replay",
     "scene_record",
 ]
 

@@ -25,6 +25,7 @@ Replay file (``xain-verify replay --save DIR``, format ``xain-replay`` version 1
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import read_json
+from .._io import atomic_write_text, read_json
 from .._limits import MAX_RECORD_BYTES, MAX_RECORD_FILES
 from ..exceptions import InputError
 from ..sim.scene import EVAL_FORMAT, EVAL_VERSION, scene_record
@@ -89,6 +90,30 @@ def replay_record(
     elif len(actions) and doc["tree_action"] == action:
         doc["forbidden_steps"] = [0]
     return doc
+
+
+def save_replay(
+    folder, out: dict, *, tree, spec: str, index: int, leaf: int, action: str, bound=None
+):
+    """Write ``folder/SPEC-INDEX.json``: :func:`replay_record` of one witness's replay, the
+    footprint the simulator's, the spec's name made safe for a file name; returns its path."""
+    import re
+
+    from ..sim.scene import ROBOT_LENGTH, ROBOT_WIDTH
+
+    doc = replay_record(
+        out,
+        tree=tree,
+        spec=spec,
+        index=index,
+        leaf=leaf,
+        action=action,
+        bound=bound,
+        footprint=(ROBOT_LENGTH, ROBOT_WIDTH),
+    )
+    path = Path(folder) / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', spec)}-{index}.json"
+    atomic_write_text(path, json.dumps(doc) + "\n")
+    return path
 
 
 # ----------------------------------------------------------------------------- reading
