@@ -12,8 +12,6 @@ from . import add_root_option, int_option
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
-#: Episode processes, as many as a training run's envs at most.
-MAX_JOBS = MAX_ENVS
 
 
 def register(sub) -> None:
@@ -65,9 +63,9 @@ def _register_simtest(sub) -> None:
     )
     p.add_argument(
         "--jobs",
-        type=int_option(low=1, high=MAX_JOBS),
+        type=int_option(low=1, high=MAX_ENVS),
         default=1,
-        help=f"episode processes (default 1, at most {MAX_JOBS})",
+        help=f"episode processes (default 1, at most {MAX_ENVS})",
     )
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
