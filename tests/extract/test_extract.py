@@ -266,6 +266,5 @@ def test_ctrl_c_stops_extract_quickly_and_leaves_no_output(tmp_path):
     assert code == 130, rest
     assert "interrupted" in rest and "Traceback" not in rest
     assert not out.exists()
-    # The log holds the complete lines written before the interrupt, and nothing else is left.
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.log"]
-    assert log.read_text().endswith("\n")
+    # Issue 23.6: an interrupted command leaves nothing, its log included.
+    assert list(tmp_path.iterdir()) == []
