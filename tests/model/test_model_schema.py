@@ -165,7 +165,8 @@ class Opened:
 
     def wrap(self, real):
         def spy(first, *args, **kwargs):
-            self.paths.append(str(first))
+            if not isinstance(first, int):  # a descriptor: its path was recorded when opened
+                self.paths.append(str(first))
             return real(first, *args, **kwargs)
 
         return spy
