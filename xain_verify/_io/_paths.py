@@ -107,7 +107,9 @@ def check_output_dir(
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise InputError(f"cannot create the folder ({exc.strerror})", path=out) from None
+            raise InputError(
+                f"{option}: cannot create the folder ({exc.strerror})", path=out
+            ) from None
         tx = current_transaction()
         if tx is not None:  # removed again if the command fails
             tx.made_folders(reversed(missing))
