@@ -40,8 +40,8 @@ def test_eval_baseline_on_heldout_plus(tmp_path, capsys):
     for column in (
         "reward/step",
         "crash",
-        "freeze",
-        "freezing (public)",
+        "still 2 s",
+        "timeouts (paper's freezing)",
         "stuck",
         "reversals/min",
         "oscillation",
@@ -263,18 +263,21 @@ def test_table_writes_markdown_json_and_figures(tmp_path, capsys):
     assert main([*argv, "--oscillation-fix", str(tree), "--episodes", "1", "-o", str(out)]) == 0
     capsys.readouterr()
     md = (out / "table.md").read_text()
-    for heading in ("## Table I (pooled over the suite)", "## Table II: freezing"):
+    for heading in (
+        "## Table I (pooled over the suite)",
+        "## Table II: timeouts and standing still",
+    ):
         assert heading in md
     for column in (
         "reward/step",
         "% crash",
-        "% freeze",
+        "% timeouts (the paper's freezing count)",
         "oscillation %",
         "avg osc. length (m)",
         "path length (m)",
         "% stuck",
         "% success",
-        "% freezing (public env)",
+        "% standing still 2 s",
     ):
         assert column in md
     assert "| Expert (PPO) | 5 |" in md and "| M-VIPER + oscillation fix | 5 |" in md
@@ -336,13 +339,6 @@ EVAL = ["eval", "baseline", "--scenario", "stage1"]
 )
 def test_eval_bad_numbers_exit_2_with_one_line(extra, message, capsys):
     assert message in _one_line_exit_2([*EVAL, *extra], capsys)
-
-
-def test_the_cli_cap_is_the_librarys():
-    from xain_verify.cli._sim import MAX_EPISODES
-    from xain_verify.sim import evaluate
-
-    assert MAX_EPISODES == evaluate.MAX_EPISODES
 
 
 def test_eval_checks_outputs_before_the_work(tmp_path, capsys):

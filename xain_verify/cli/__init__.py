@@ -11,7 +11,9 @@ that adds its parsers and sets ``func`` to a callable ``func(args) -> ExitCode``
   ``FILE: PLACE: PROBLEM; FIX`` on stderr and exit with their code (2), never
   with a traceback;
 * Ctrl-C exits 130; outputs are written by temp file and rename, so none is
-  left half-written;
+  left half-written, and each command runs in an output transaction
+  (:func:`~xain_verify._io.output_transaction`): after exit 2, 3 or 130 no
+  file or folder it created is left, and a file it replaced is restored;
 * anything else is a bug: exit 3, "nothing certified", so that a crash can never
   read as "certified" (0) or "violated" (1); ``--debug`` shows the traceback.
 
@@ -31,8 +33,9 @@ import math
 import os
 import sys
 import traceback
+from pathlib import Path
 
-from .._io import printable
+from .._io import output_transaction, printable
 from .._version import __version__
 from ..exceptions import ExitCode, XainError
 
@@ -76,6 +79,18 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(ExitCode.BAD_INPUT, f"{self.prog}: error: {printable(message)}\n")
+
+
+def add_root_option(p, document: str) -> None:
+    """``--root DIR``: where the files a report or certificate names may be opened."""
+    p.add_argument(
+        "--root",
+        type=Path,
+        action="append",
+        metavar="DIR",
+        help=f"open the files the {document} names only under DIR (repeatable; default: the "
+        f"{document}'s folder; the installed package is always allowed)",
+    )
 
 
 def int_option(*, low: int | None = None, high: int | None = None):
@@ -163,12 +178,16 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     command = args.command
     try:
-        code = args.func(args)
+        with output_transaction() as outputs:  # nothing is left after exit 2, 3 or 130
+            code = args.func(args)
+            code = int(ExitCode.OK if code is None else code)
+            if code in (ExitCode.OK, ExitCode.VIOLATED):
+                outputs.commit()
     except XainError as exc:
         _say(command, str(exc))
         return int(exc.exit_code)
     except KeyboardInterrupt:
-        print(f"xain-verify {command}: interrupted; no output written", file=sys.stderr)
+        print(f"xain-verify {command}: interrupted; no output left", file=sys.stderr)
         if argv is None:
             _exit_now(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
@@ -197,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(ExitCode.BAD_INPUT)
     except Exception as exc:
         return _internal(command, exc, args)
-    return int(ExitCode.OK if code is None else code)
+    return code
 
 
 def _exit_now(code: int) -> None:

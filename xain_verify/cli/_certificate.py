@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..exceptions import ExitCode
-from . import float_option
+from . import add_root_option, float_option
 from ._check import add_cross_check_option
 from ._gate import add_config_options, project_config
 
@@ -68,6 +68,7 @@ def register(sub) -> None:
         help="z3 timeout per leaf query in seconds (default 10)",
     )
     add_cross_check_option(v)
+    add_root_option(v, "certificate")
     v.set_defaults(func=_verify_certificate)
 
 
@@ -88,6 +89,7 @@ def _verify_certificate(args) -> ExitCode:
         timeout=args.timeout,
         schema=args.schema,
         cross_check=args.cross_check,
+        allowed_roots=args.root,
     )
     for w in result.warnings:
         print(printable(f"xain-verify verify-certificate: warning: {w}"), file=sys.stderr)

@@ -6,9 +6,9 @@ import json
 import sys
 from pathlib import Path
 
-from .._io import atomic_write_text, check_output_path
+from .._io import atomic_write_text, check_output_path, current_transaction, printable
 from .._limits import MAX_HORIZON
-from ..exceptions import ExitCode
+from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
 from ._gate import Specs, add_spec_options, parse_params, project_config, tree_files, tree_schema
 
@@ -115,8 +115,7 @@ def _formats() -> dict:
 
 
 def _check(args) -> ExitCode:
-    from ..model import TreePolicy
-    from ..verify import ParameterError, certificate, check, to_text
+    from ..verify import ParameterError, certificate, check, load_trees, to_text
 
     if args.horizon is not None:
         from ._horizon import check_horizon_command
@@ -128,7 +127,10 @@ def _check(args) -> ExitCode:
         print(f"xain-verify check: no tree files among the {len(args.trees)} file(s) given; "
               "nothing checked", file=sys.stderr)  # fmt: skip
         return ExitCode.OK
-    trees = [TreePolicy.load(p, schema=tree_schema(args, cfg, p)) for p in paths]
+    # A bad tree among several is an error entry of the reports; the others are checked.
+    trees, tree_paths, bad_trees = load_trees(paths, schema=lambda p: tree_schema(args, cfg, p))
+    if not trees:  # nothing to report on: the first tree's error, as any bad input
+        raise InputError(bad_trees[0].message)
     specs = Specs(args, cfg, [t.schema.name for t in trees])
     # Outputs are checked before any work: never an input, a folder that exists.
     inputs = [*paths, *specs.files()]
@@ -160,9 +162,9 @@ def _check(args) -> ExitCode:
             timeout=args.timeout,
             solver_only=args.solver_only,
             first=args.first,
-            paths=[str(p) for p in paths],
+            paths=tree_paths,
             vacuous="error",  # exit 2 before any work: see specs/README.md
-        )
+        ).with_errors(bad_trees)
     except ParameterError as exc:
         raise specs.error(exc) from None
 
@@ -197,6 +199,10 @@ def _check(args) -> ExitCode:
         else:
             why = report.verdict if agreed else "the cross-check failed"
             print(f"xain-verify check: no certificate written ({why})", file=sys.stderr)
+    for e in bad_trees:
+        print(f"xain-verify check: error: {printable(e.message)}", file=sys.stderr)
+    if bad_trees and (transaction := current_transaction()) is not None:
+        transaction.commit()  # the reports are complete (an error entry per bad tree): kept, exit 2
     return report.exit_code if agreed else ExitCode.UNDECIDED
 
 

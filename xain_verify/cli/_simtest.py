@@ -4,17 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._io import check_output_dir
+from .._io import check_output_dir, document_roots
 from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
-from . import int_option
+from . import add_root_option, int_option
 from ._gate import add_deployment_options, check_deployment, env_config
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
 _PROPERTY_NAMES = ("no-collision", "no-freeze", "not-stuck", "no-oscillation", "reaches-goal")
-#: Episode processes, as many as a training run's envs at most.
-MAX_JOBS = MAX_ENVS
 
 
 def register(sub) -> None:
@@ -66,9 +64,9 @@ def _register_simtest(sub) -> None:
     )
     p.add_argument(
         "--jobs",
-        type=int_option(low=1, high=MAX_JOBS),
+        type=int_option(low=1, high=MAX_ENVS),
         default=1,
-        help=f"episode processes (default 1, at most {MAX_JOBS})",
+        help=f"episode processes (default 1, at most {MAX_ENVS})",
     )
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -92,7 +90,7 @@ def _simtest(args) -> ExitCode:
         raise InputError(str(exc)) from None
     names = args.property or []
     where = "random arenas" if args.scenario is None else f"scenario {args.scenario}"
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_output_dir(args.out, option="--out", create=True)
     print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
     result = search(
         policy,
@@ -145,6 +143,7 @@ def _register_replay(sub) -> None:
     p.add_argument("tree", type=Path, help="the tree .json the report was made for")
     p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
     p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
+    add_root_option(p, "report")
     p.add_argument(
         "--index",
         type=int_option(low=0, high=MAX_NODES),
@@ -185,12 +184,14 @@ def _replay(args) -> ExitCode:
     treport, found = simtest.report_witnesses(
         args.report, tree, spec=args.spec, tree_path=args.tree
     )
-    spec_of = simtest.bound_specs(treport, tree.schema)  # None: its file is gone or changed
+    roots = document_roots(args.report, args.root)  # where the spec files it names may be
+    spec_of = simtest.bound_specs(treport, tree.schema, roots=roots, report_path=args.report)
     conditions = {} if args.exact else {k: b and b.condition for k, b in spec_of.items()}
     how = dict(steps=args.steps, backend=args.backend)
 
     def run(name, k, v):
         condition = conditions.get(name)
+        how["spec"] = spec_of.get(name)
         out = simtest.replay(tree, v.witness, v.action, leaf=v.leaf, condition=condition, **how)
         which = dict(tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action)
         if args.save is not None:
@@ -237,6 +238,8 @@ def _replay(args) -> ExitCode:
     same = out["action"] == v.action
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
+    if not simtest.reproduced(out):
+        print(simtest.replay_outcome(out))
     if args.plot is not None:
         from ..report import replay_record
 

@@ -28,18 +28,22 @@ def report_witnesses(report_path, tree, *, spec: str | None = None, tree_path=No
     Raises
     ------
     InputError
-        A report that is not one, holds no results for this tree, or no witness.
+        A report that is not one, holds no results for this tree, or no witness;
+        or results that do not fit the tree (see ``TreeReport.validate_for``).
     """
     from ..verify import load_report
 
     report = load_report(report_path)
-    mine = [t for t in report.trees if t.content_hash == tree.content_hash]
+    mine = [(i, t) for i, t in enumerate(report.trees) if t.content_hash == tree.content_hash]
     if not mine:
         raise InputError(
             "the report holds no results for this tree (no matching content hash)",
             path=report_path,
             fix=f"run `xain-verify check {tree_path or 'TREE'} --format json -o REPORT.json`",
         )
+    for i, t in mine:
+        t.validate_for(tree, path=report_path, where=f"trees[{i}]")
+    mine = [t for _, t in mine]
     found = [
         (r.name, k, v)
         for t in mine
@@ -53,13 +57,26 @@ def report_witnesses(report_path, tree, *, spec: str | None = None, tree_path=No
     return mine[0], found
 
 
-def bound_specs(treport, schema) -> dict:
+def bound_specs(treport, schema, *, roots=None, report_path=None) -> dict:
     """Per spec of the report: the spec bound to the schema, re-read from the spec file the
-    report names (with the report's parameters), or None when that file is gone or changed."""
+    report names (with the report's parameters), or None when that file is gone or changed.
+
+    With ``roots`` (``_io.document_roots``), a spec file outside them is refused: the
+    report is untrusted and names the file.
+
+    Raises
+    ------
+    InputError
+        A spec file outside ``roots``.
+    """
+    from .._io import named_file
     from ..verify import load_spec
 
     out = {}
-    for r in treport.results:
+    for j, r in enumerate(treport.results):
+        if roots is not None:
+            named_file(r.path, roots=roots, kind="spec", document=report_path,
+                       where=f"specs[{j}].path")  # fmt: skip
         try:
             spec = load_spec(r.path, params=r.parameters)
         except InputError:
@@ -70,17 +87,45 @@ def bound_specs(treport, schema) -> dict:
 
 
 def reproduced(out) -> bool:
-    """Did a :func:`replay` reproduce its witness: realised, same observation, same action?"""
-    return out["realisable"] and out["observation_equal"] and out["action"] == out["reported"]
+    """Did a :func:`replay` reproduce its violation in the simulator?
+
+    Only when the scene is realised with the same observation, the tree picks
+    the reported action there, the spec's situation occurs in the simulator
+    (its condition, ``assume`` included, holds on the simulated observation),
+    the action taken is one the spec forbids, and the run does not end at the
+    goal. A run that reaches the goal is a success, whatever the tree did on
+    the way (a witness on the edge of ``goal_dist > 0.3`` reaches it in one
+    step forward), so it never counts. Without the spec (``spec=None`` in
+    :func:`replay`: its file is gone or changed) nothing is reproduced.
+    """
+    return (
+        out["realisable"]
+        and out["observation_equal"]
+        and out["action"] == out["reported"]
+        and bool(out.get("situation"))
+        and bool(out.get("forbidden_taken"))
+        and out["trajectory"].event != "goal"
+    )
 
 
 def replay_failure(out) -> str:
-    """Why a :func:`replay` did not reproduce its witness, in one line."""
+    """Why a :func:`replay` did not reproduce its violation, in one line."""
     if not out["realisable"]:
         return f"not realisable: {out['reason']}"
     if not out["observation_equal"]:
         return f"not reproduced: observation differs in {', '.join(out['mismatch'])}"
-    return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+    if out["action"] != out["reported"]:
+        return f"not reproduced: the tree picks {out['action']}, not {out['reported']}"
+    if out.get("situation") is None:
+        return (
+            "not reproduced: the spec file the report names is gone or changed, so the "
+            "spec's situation cannot be checked in the simulator"
+        )
+    if not out["situation"]:
+        return "not reproduced: the spec's condition does not hold on the simulated observation"
+    if not out["forbidden_taken"]:
+        return f"not reproduced: {out['action']} is not an action the spec forbids"
+    return f"not reproduced: the robot {out['consequence']} (the episode ends as a success)"
 
 
 def replay_outcome(out) -> str:

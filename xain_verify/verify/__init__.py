@@ -36,7 +36,7 @@ from ._check import check, default_specs
 from ._crosscheck import cross_check, require_solver
 from ._engine import domain_bounds
 from ._horizon import HorizonSpec, check_horizon, horizon_specs_dir, load_horizon_spec
-from ._report import Report, TreeReport, load_report, to_json, write_json
+from ._report import Report, TreeReport, load_report, load_trees, to_json, write_json
 from ._report_formats import to_junit, to_sarif, to_text
 from ._select import select_specs, shipped_specs
 from ._smtlib import prepare_smt2_folder, write_smt2
@@ -64,6 +64,7 @@ __all__ = [
     "load_horizon_spec",
     "load_report",
     "load_spec",
+    "load_trees",
     "prepare_smt2_folder",
     "require_solver",
     "select_specs",

@@ -15,7 +15,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._io import check_input_file, parse_json
+from .._io import document_roots, named_file, read_json
+from .._limits import MAX_CERTIFICATE_BYTES
 from ..exceptions import ExitCode, InputError
 from ._report import Report, _tree_identity, versions
 from ._select import is_shipped, shipped_specs
@@ -38,7 +39,6 @@ CERTIFICATE_FORMAT = "xain-certificate"
 CERTIFICATE_VERSION = 3
 VERSIONS_READ = (1, 2, 3)
 #: Largest certificate file read (one is a few kB per tree).
-MAX_CERTIFICATE_BYTES = 16 * 2**20
 _QUERIES = ("leaves", "unreachable", "allowed_action", "inherited", "by_intervals", "z3", "unsat")
 
 
@@ -172,20 +172,7 @@ def load_certificate(path: str | os.PathLike[str]) -> dict:
         repeated key, or is not a certificate of a known version (an integer:
         ``2.0`` is not a version).
     """
-    check_input_file(path, kind="certificate", max_bytes=MAX_CERTIFICATE_BYTES)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read certificate file ({exc.strerror})", path=path) from None
-    try:
-        doc = parse_json(data)
-    except InputError as exc:
-        raise InputError(
-            exc.problem,
-            path=path,
-            where=exc.where,
-            fix="a truncated file? write it again with check",
-        ) from None
+    doc = read_json(path, kind="certificate", max_bytes=MAX_CERTIFICATE_BYTES)
 
     def bad(where: str, problem: str) -> InputError:
         return InputError(problem, path=path, where=where or None)
@@ -305,6 +292,7 @@ def verify_certificate(
     timeout: float | None = 10.0,
     schema=None,
     cross_check: str | None = None,
+    allowed_roots=None,
 ) -> CertificateCheck:
     """Re-verify a certificate: nothing it states is trusted, everything is recomputed.
 
@@ -352,6 +340,11 @@ def verify_certificate(
         (:attr:`CertificateCheck.cross_check`); a disagreement fails (exit 3).
         A different version than the certificate records is a warning (a
         change with ``strict``).
+    allowed_roots : path or sequence of paths, optional
+        Where the files the certificate names (its tree and spec paths) may be
+        opened (``--root``); default: the certificate's folder and ``root``. The
+        installed package is always allowed; anything else is refused
+        (``_io.named_file``).
 
     Raises
     ------
@@ -370,6 +363,9 @@ def verify_certificate(
     doc = load_certificate(cert)
     root = Path(root if root is not None else Path.cwd())
     required = [s if isinstance(s, Spec) else load_spec(s) for s in required]
+    # Files the certificate names are opened only under these (robust: --root), by
+    # default its own folder and the root its paths are relative to.
+    roots = document_roots(cert, allowed_roots) if allowed_roots else (*document_roots(cert), root)
     out = CertificateCheck()
     entries = doc["trees"]
     if tree is not None:
@@ -392,6 +388,7 @@ def verify_certificate(
                     fix="give the tree: verify-certificate CERT TREE",
                 )  # fmt: skip
             where = root / t["path"]
+            named_file(where, roots=roots, kind="tree", document=cert, where=f"trees[{i}].path")
             current = TreePolicy.load(where, schema=schema)
             if current.content_hash != t["content_hash"]:
                 out.changes.append(
@@ -414,7 +411,7 @@ def verify_certificate(
             (out.changes if strict else out.warnings).append(note)
     checks = []
     for i, entry, loaded, tree_path in pairs:
-        specs = _entry_specs(cert, i, entry, loaded, specs_dir, root, out)
+        specs = _entry_specs(cert, i, entry, loaded, specs_dir, root, out, roots=roots)
         _required(i, entry, loaded, specs, required, require_shipped, out)
         if env_config is not None:
             out.changes += env_coverage([sp for sp, _, _ in specs], env_config)
@@ -439,7 +436,7 @@ def verify_certificate(
     return out
 
 
-def _entry_specs(cert, i, entry, loaded, specs_dir, root, out) -> list:
+def _entry_specs(cert, i, entry, loaded, specs_dir, root, out, *, roots) -> list:
     """Each spec entry's file found, hash- and name-checked, loaded with its parameters:
     ``(spec, solver_only, entry)``; every mismatch is a change. The tree's own stated
     fields (schema, nodes, leaves) are compared here too."""
@@ -467,6 +464,8 @@ def _entry_specs(cert, i, entry, loaded, specs_dir, root, out) -> list:
                 where=f"{ws}.path",
                 fix="pass --specs DIR, the folder that holds it",
             )
+        if specs_dir is None:  # a file the certificate names, not one the user gave
+            named_file(path, roots=roots, kind="spec", document=cert, where=f"{ws}.path")
         spec = load_spec(path)
         if spec.file_hash != s["file_hash"]:
             out.changes.append(

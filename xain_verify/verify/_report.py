@@ -18,7 +18,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .._io import atomic_open
+from .._io import atomic_open, read_json
+from .._limits import MAX_REPORT_BYTES
 from ..exceptions import ExitCode, InputError
 
 __all__ = [
@@ -26,10 +27,12 @@ __all__ = [
     "REPORT_VERSION",
     "Report",
     "SpecResult",
+    "TreeError",
     "TreeReport",
     "Undecided",
     "Violation",
     "load_report",
+    "load_trees",
     "to_json",
     "write_json",
 ]
@@ -37,8 +40,6 @@ __all__ = [
 REPORT_FORMAT = "xain-check-report"
 #: Version 2: compact witnesses, feature names and grid layout per tree, no paths.
 REPORT_VERSION = 2
-#: Largest report file :func:`load_report` reads (a 100k-node tree's report is a few MB).
-MAX_REPORT_BYTES = 512 * 2**20
 
 
 def _tree_identity(t) -> dict:
@@ -197,6 +198,69 @@ class TreeReport:
             return self.tree.describe_path(v.leaf)
         return v.path
 
+    def validate_for(self, tree, *, path=None, where: str = "") -> None:
+        """Refuse these results for ``tree`` unless they fit it: the layout, every leaf id
+        and every witness's route (each witness is replayed through ``tree``).
+
+        A report read from a file is untrusted: its content hash says which tree
+        it claims to be about, this checks that what it says holds for that tree
+        before any of it is used (a leaf 17 whose witness routes to leaf 18 is
+        refused, as are leaf ids that are internal nodes, negative or huge).
+
+        Raises
+        ------
+        InputError
+            Naming ``path`` and the dotted place (``trees[0].specs[1].violations[3].leaf``).
+        """
+
+        def bad(place: str, problem: str) -> InputError:
+            at = f"{where}.{place}" if where and place else where or place or None
+            return InputError(
+                problem, path=path, where=at, fix="regenerate the report with check on this tree"
+            )
+
+        schema = tree.schema
+        if (self.schema, self.schema_hash) != (schema.name, schema.hash):
+            raise bad("schema", f"made for schema {self.schema!r}, the tree's is {schema.name!r}")
+        names = tuple(schema.feature_names)
+        if self.feature_names and tuple(self.feature_names) != names:
+            raise bad(
+                "feature_names",
+                f"{len(self.feature_names)} features that are not the tree's {len(names)}",
+            )
+        if (self.nodes, self.leaves) != (tree.node_count, tree.n_leaves):
+            raise bad(
+                "nodes",
+                f"{self.nodes} nodes and {self.leaves} leaves, the tree has "
+                f"{tree.node_count} and {tree.n_leaves}",
+            )
+        is_leaf = tree.is_leaf
+        action_names = schema.action_names
+
+        def leaf_of(leaf, place: str) -> int:
+            if not 0 <= leaf < tree.node_count or not is_leaf[leaf]:
+                kind = "an internal node" if 0 <= leaf < tree.node_count else "not a node"
+                raise bad(place, f"leaf id {str(leaf)[:40]} is {kind} of the tree")
+            return leaf
+
+        for j, r in enumerate(self.results):
+            for k, v in enumerate(r.violations):
+                at = f"specs[{j}].violations[{k}]"
+                leaf = leaf_of(v.leaf, f"{at}.leaf")
+                w = np.asarray(v.witness)
+                if w.shape != (len(names),) or not np.isfinite(w).all():
+                    raise bad(f"{at}.witness", f"not a finite state of {len(names)} features")
+                reached = int(tree.apply(w[None])[0])
+                if reached != leaf:
+                    raise bad(f"{at}.witness", f"routes to leaf {reached}, not to leaf {leaf}")
+                if v.action != action_names[tree.action[leaf]]:
+                    raise bad(
+                        f"{at}.action",
+                        f"{v.action!r}, but leaf {leaf} picks {action_names[tree.action[leaf]]!r}",
+                    )
+            for k, u in enumerate(r.undecided):
+                leaf_of(u.leaf, f"specs[{j}].undecided[{k}].leaf")
+
     def nonzero(self, witness) -> dict:
         """The compact view of a witness: the non-grid features and the grid cells that are 1."""
         names = self.feature_names or tuple(f"x[{i}]" for i in range(len(witness)))
@@ -207,26 +271,72 @@ class TreeReport:
 
 
 @dataclass(frozen=True)
+class TreeError:
+    """A tree that could not be checked: bad input (it does not load), with the one-line error.
+
+    A report of several trees keeps every other tree's results beside it
+    (JUnit ``<error>``, a SARIF tool notification), and its exit code is 2.
+    """
+
+    path: str
+    message: str
+
+
+def load_trees(paths, *, schema=None) -> tuple[list, list, list]:
+    """Load the trees of one check, keeping going past the ones that are bad input.
+
+    ``schema``: a schema (name, path or object) for every tree, or a function of a
+    tree's path giving its schema (a project's configured globs).
+
+    Returns
+    -------
+    trees : list of TreePolicy
+    paths : list of str
+        The paths of ``trees``.
+    errors : list of TreeError
+        One per file that does not load, with its one-line message.
+    """
+    from ..model import TreePolicy
+
+    trees, good, errors = [], [], []
+    for p in paths:
+        try:
+            trees.append(TreePolicy.load(p, schema=schema(p) if callable(schema) else schema))
+            good.append(os.fspath(p))
+        except InputError as exc:
+            errors.append(TreeError(os.fspath(p), str(exc.located(path=p))))
+    return trees, good, errors
+
+
+@dataclass(frozen=True)
 class Report:
-    """The outcome of ``check``: one :class:`TreeReport` per tree."""
+    """The outcome of ``check``: one :class:`TreeReport` per tree, and a
+    :class:`TreeError` per tree that could not be checked."""
 
     trees: list
     time_s: float = 0.0
+    errors: list = field(default_factory=list)
 
     @property
     def verdict(self) -> str:
-        return combined_verdict(t.verdict for t in self.trees)
+        """``error`` if a tree could not be checked, else the trees' combined verdict."""
+        return "error" if self.errors else combined_verdict(t.verdict for t in self.trees)
 
     @property
     def exit_code(self) -> ExitCode:
-        """1 if anything is violated, else 3 if anything is undecided, else 2 if a spec
-        is vacuous, else 0."""
+        """2 if a tree could not be checked, else 1 if anything is violated, else 3 if
+        anything is undecided, else 2 if a spec is vacuous, else 0."""
         return {
+            "error": ExitCode.BAD_INPUT,
             "violated": ExitCode.VIOLATED,
             "undecided": ExitCode.UNDECIDED,
             "vacuous": ExitCode.BAD_INPUT,
             "certified": ExitCode.OK,
         }[self.verdict]
+
+    def with_errors(self, errors) -> Report:
+        """This report with ``errors`` (:class:`TreeError`) added."""
+        return Report(trees=self.trees, time_s=self.time_s, errors=[*self.errors, *errors])
 
     def to_dict(self) -> dict:
         """The JSON document (format version :data:`REPORT_VERSION`) as Python objects."""
@@ -374,7 +484,8 @@ def _json_chunks(report: Report):
                 yield f"   {_dumps(d)}{sep}\n"
             yield f"  ]}}{',' if si + 1 < len(t.results) else ''}\n"
         yield f" ]}}{',' if ti + 1 < len(report.trees) else ''}\n"
-    yield "]}\n"
+    errors = [{"path": e.path, "error": e.message} for e in report.errors]
+    yield f'], "errors": {_dumps(errors)}}}\n' if errors else "]}\n"
 
 
 def to_json(report: Report) -> str:
@@ -401,25 +512,8 @@ def load_report(path: str | os.PathLike[str]) -> Report:
         A file that cannot be read, is larger than :data:`MAX_REPORT_BYTES`,
         is not JSON or not a report.
     """
-    try:
-        size = os.stat(path).st_size
-        if size > MAX_REPORT_BYTES:
-            raise InputError(
-                f"report file is {size} bytes, more than the limit {MAX_REPORT_BYTES}", path=path
-            )
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_REPORT_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"cannot read report file ({exc.strerror})", path=path) from None
-    try:
-        doc = json.loads(data, parse_constant=_no_constant)
-    except (ValueError, RecursionError) as exc:
-        raise InputError(f"not valid JSON ({exc})", path=path) from None
+    doc = read_json(path, kind="report", max_bytes=MAX_REPORT_BYTES)
     return Report.from_dict(doc, path=path)
-
-
-def _no_constant(name):
-    raise ValueError(f"{name} is not a number JSON allows")
 
 
 class _Reader:
@@ -461,7 +555,13 @@ class _Reader:
         self.version = version
         trees = self.get(doc, "trees", list, "")
         out = [self.tree(t, f"trees[{i}]") for i, t in enumerate(trees)]
-        return Report(trees=out, time_s=float(self.get(doc, "time_s", float, "")))
+        errors = []
+        for i, e in enumerate(self.get(doc, "errors", list, "", optional=True, default=[])):
+            if not isinstance(e, dict):
+                raise self.error(f"errors[{i}]", "expected an object")
+            w = f"errors[{i}]"
+            errors.append(TreeError(self.get(e, "path", str, w), self.get(e, "error", str, w)))
+        return Report(trees=out, time_s=float(self.get(doc, "time_s", float, "")), errors=errors)
 
     def tree(self, d, where: str) -> TreeReport:
         if not isinstance(d, dict):
@@ -471,8 +571,8 @@ class _Reader:
         names, grid = (), None
         if self.version >= 2:
             names = tuple(g(d, "feature_names", list, where))
-            if not all(isinstance(n, str) for n in names):
-                raise self.error(f"{where}.feature_names", "expected a list of strings")
+            if not names or not all(isinstance(n, str) for n in names):
+                raise self.error(f"{where}.feature_names", "expected a list of feature names")
             gd = g(d, "grid", dict, where, optional=True)
             if gd is not None:
                 gw = f"{where}.grid"
@@ -599,8 +699,12 @@ class _Reader:
             raise self.error(where, "expected a list of numbers")
         if self.n_features is not None and self.version == 1 and len(values) != self.n_features:
             raise self.error(where, f"expected {self.n_features} numbers, got {len(values)}")
-        x = np.asarray(values, dtype=np.float64)
-        x32 = x.astype(np.float32)
+        try:
+            x = np.asarray(values, dtype=np.float64)
+        except OverflowError:  # an integer beyond float64
+            raise self.error(where, "a witness value is not a float32 value") from None
+        with np.errstate(over="ignore"):
+            x32 = x.astype(np.float32)
         if not np.array_equal(x32.astype(np.float64), x):
             raise self.error(where, "a witness value is not a float32 value")
         return x32
