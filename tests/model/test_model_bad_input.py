@@ -75,7 +75,7 @@ CORPUS = {
     "infinite_threshold": (
         # Tree validation runs before the hash check, so the hash can stay stale.
         lambda s: json.dumps(_valid_doc(s)).replace("0.25", "1e999"),
-        r"nodes\.threshold\[2\]: threshold inf is not finite",
+        r"number 1e999 is out of range",
     ),
     "unknown_action": (
         lambda s: _mutate(s, _set(["nodes", "action", 3], 12)),
@@ -153,8 +153,8 @@ def test_oversized_file_is_refused_before_reading(tmp_path, monkeypatch):
 
     path = tmp_path / "big.json"
     path.write_bytes(b" " * 2048)
-    monkeypatch.setattr(_tree, "MAX_FILE_BYTES", 1024)
+    monkeypatch.setattr(_tree, "MAX_TREE_BYTES", 1024)
     from xain_verify import InputError, TreePolicy
 
-    with pytest.raises(InputError, match=r"big\.json: file is .* over the"):
+    with pytest.raises(InputError, match=r"big\.json: the tree file is .* over the"):
         TreePolicy.load(path)

@@ -1,5 +1,7 @@
 """Witness replay: realising check witnesses as scenes, their consequence, and the CLI."""
 
+import re
+
 import numpy as np
 import pytest
 from support import REPO, run_cli
@@ -16,7 +18,7 @@ AT_REST = REPO / "tests/data/freezing-at-rest.toml"
 def reports(tmp_path_factory):
     d = tmp_path_factory.mktemp("reports")
     out = {}
-    for name, extra in [("default", []), ("rest", ["--spec", AT_REST])]:
+    for name, extra in [("default", []), ("rest", ["--only-spec", AT_REST])]:
         path = d / f"{name}.json"
         code, _, err = run_cli("check", HANDBUILT, *extra, "--format", "json", "-o", path)
         assert code == 1, err
@@ -27,8 +29,9 @@ def reports(tmp_path_factory):
 def test_the_freezing_witness_at_rest_replays_and_stays_frozen(reports, tmp_path):
     plot = tmp_path / "replay.png"
     code, out, err = run_cli(
-        "replay", HANDBUILT, "--report", reports["rest"], "--steps", "50", "--plot", plot
-    )
+        "replay", HANDBUILT, "--report", reports["rest"], "--steps", "50", "--plot", plot,
+        "--root", AT_REST.parent,  # the report names this spec file: allowed explicitly
+    )  # fmt: skip
     assert code == 0, out + err
     assert "observation equals the witness cell for cell" in out
     assert "the tree picks stop, as reported" in out
@@ -39,9 +42,11 @@ def test_the_freezing_witness_at_rest_replays_and_stays_frozen(reports, tmp_path
 def test_the_default_freezing_witness_is_not_realisable_with_the_reason(reports):
     code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--exact")
     assert code == 1
-    # The shipped specs assume goal_dist > 0.3, so the goal is not the reason; the motion is:
-    # prev_action = forward-left moved the robot 0.1 m, yet occ[r0][c4] stayed lit.
-    assert "goal_dist': 0.30000001" in out
+    # The shipped specs assume goal_dist > 0.3, so the goal is not the reason (the witness
+    # sits inside the leaf's box, 10.15 m, not on the assume's edge); the motion is: no
+    # action from t-2 to t-1 explains occ[r0][c4] lit at t and occ[r1][c4] free at t-1.
+    (dist,) = re.findall(r"'goal_dist': ([0-9.e+-]+)", out)
+    assert float(dist) > 1.0
     assert "not realisable: frames inconsistent with the motion" in out
     code, out, _ = run_cli("replay", HANDBUILT, "--report", reports["default"], "--all", "--exact")
     assert code == 1
@@ -69,7 +74,9 @@ def test_searched_states_lie_in_the_leaf_and_violate_the_spec(tmp_path):
     mviper = REPO / "trees/crowdnav/mviper.json"
     tree = TreePolicy.load(mviper)
     path = tmp_path / "m.json"
-    code, _, err = run_cli("check", mviper, "--spec", "collision", "--format", "json", "-o", path)
+    code, _, err = run_cli(
+        "check", mviper, "--only-spec", "collision", "--format", "json", "-o", path
+    )
     assert code == 1, err
     result = load_report(path).trees[0].results[0]
     condition = load_spec("collision").bind(tree.schema).condition
@@ -98,7 +105,9 @@ def test_no_search_when_the_spec_file_changed(tmp_path):
     spec = tmp_path / "freezing.toml"
     spec.write_text((REPO / "specs/freezing.toml").read_text())
     report = tmp_path / "r.json"
-    assert run_cli("check", HANDBUILT, "--spec", spec, "--format", "json", "-o", report)[0] == 1
+    assert (
+        run_cli("check", HANDBUILT, "--only-spec", spec, "--format", "json", "-o", report)[0] == 1
+    )
     spec.write_text(spec.read_text() + "\n# edited\n")
     code, out, _ = run_cli("replay", HANDBUILT, "--report", report, "--backend", "fast")
     assert code == 1
@@ -175,8 +184,15 @@ def test_both_backends_agree_on_a_replayed_scene(reports):
     ],
 )
 def test_bad_input_exits_2(reports, extra, message):
-    code, _, err = run_cli("replay", HANDBUILT, "--report", reports["rest"], *extra)
+    root = ["--root", AT_REST.parent]
+    code, _, err = run_cli("replay", HANDBUILT, "--report", reports["rest"], *root, *extra)
     assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_a_spec_file_outside_the_roots_is_refused(reports):
+    code, _, err = run_cli("replay", HANDBUILT, "--report", reports["rest"])
+    assert code == 2 and "freezing-at-rest.toml" in err and "--root" in err
+    assert err.count("\n") == 1
 
 
 def test_a_report_of_another_tree_exits_2(reports):
@@ -185,3 +201,36 @@ def test_a_report_of_another_tree_exits_2(reports):
     assert code == 2 and "no results for this tree" in err
     code, _, err = run_cli("replay", HANDBUILT, "--report", REPO / "README.md")
     assert code == 2 and "Traceback" not in err
+
+
+NEAR_GOAL = """
+name = "near-goal-forward"
+description = "Driving forward close to the goal, straight at it."
+source = "a test of replay"
+schemas = ["crowdnav"]
+condition = "goal_dist < 1 and goal_bearing < 0.1 and goal_bearing > -0.1"
+forbidden = "tagged(forward)"
+assume = "goal_dist > 0.3"
+"""
+
+
+def test_reaching_the_goal_is_not_reproduction(tmp_path):
+    # Issue 23.8: the witness is realised exactly and the tree drives forward as reported,
+    # but the step reaches the goal: the episode ends as a success, nothing is reproduced.
+    (tmp_path / "near.toml").write_text(NEAR_GOAL)
+    tree = TreePolicy(schema="crowdnav", left=[1, -1, -1], right=[2, -1, -1],
+                      feature=[0, -1, -1], threshold=[1.5, 0, 0], action=[-1, 2, 2])  # fmt: skip
+    tree.save(tmp_path / "fwd.json")
+    report = tmp_path / "r.json"
+    code, _, err = run_cli(
+        "check", tmp_path / "fwd.json", "--spec", tmp_path / "near.toml", "--format", "json",
+        "-o", report,
+    )  # fmt: skip
+    assert code == 1, err
+    args = ["replay", tmp_path / "fwd.json", "--report", report, "--spec", "near-goal-forward"]
+    code, out, err = run_cli(*args, "--backend", "fast")
+    assert "the tree picks forward, as reported" in out, out + err
+    # Within 1 m, heading at the goal: any witness of the leaf drives onto the goal.
+    assert code == 1 and "not reproduced: the robot reaches the goal" in out
+    code, out, _ = run_cli(*args, "--backend", "fast", "--all")
+    assert code == 1 and "realisable and reproduced: 0 of 1 witnesses" in out

@@ -9,8 +9,16 @@ import os
 import re
 
 from ..exceptions import InputError
+from ._read import open_regular, read_input
 
-__all__ = ["canonical_json", "file_sha256", "nan_to_null", "parse_json", "sha256_hex"]
+__all__ = [
+    "canonical_json",
+    "file_sha256",
+    "nan_to_null",
+    "parse_json",
+    "read_json",
+    "sha256_hex",
+]
 
 
 def canonical_json(obj) -> bytes:
@@ -23,10 +31,10 @@ def sha256_hex(data: bytes) -> str:
     return "sha256:" + hashlib.sha256(data).hexdigest()
 
 
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    """``"sha256:"`` hash of a file's bytes, read in blocks."""
+def file_sha256(path: str | os.PathLike[str], *, kind: str = "input") -> str:
+    """``"sha256:"`` hash of a regular file's bytes, read in blocks (a FIFO is refused)."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with open_regular(path, kind=kind) as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return "sha256:" + h.hexdigest()
@@ -39,6 +47,29 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not allowed")
 
 
+class _OutOfRange(ValueError):
+    def __init__(self, text: str) -> None:
+        super().__init__(f"number {text[:40]} is out of range")
+        self.text = text
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e400 reads as inf
+        raise _OutOfRange(text)
+    return value
+
+
+def _position(raw: bytes, literal: str) -> str | None:
+    """``line:column`` of the number ``literal`` in ``raw`` (first occurrence), for messages."""
+    m = re.search(rb"(?<![\w.+-])" + re.escape(literal.encode()) + rb"(?![\w.])", raw)
+    if m is None:
+        return None
+    line = raw.count(b"\n", 0, m.start()) + 1
+    column = m.start() - raw.rfind(b"\n", 0, m.start())
+    return f"{line}:{column}"
+
+
 def _unique_keys(pairs):
     out = dict(pairs)
     if len(out) != len(pairs):
@@ -49,7 +80,8 @@ def _unique_keys(pairs):
 
 
 def parse_json(data: bytes | str, *, max_depth: int | None = None):
-    """Parse untrusted JSON: ``NaN``/``Infinity``, duplicate keys and deep nesting are refused.
+    """Parse untrusted JSON: ``NaN``/``Infinity``, numbers out of float range (``1e400``),
+    duplicate keys and deep nesting are refused.
 
     The nesting depth is measured on the bytes before parsing (brackets outside
     strings), so a file nested 200,000 deep costs one vectorised pass, not a
@@ -73,7 +105,12 @@ def parse_json(data: bytes | str, *, max_depth: int | None = None):
     if bare.size and int(np.cumsum(step).max()) > limit:
         raise InputError(f"JSON nested more than {limit} deep", fix="this is not a file we wrote")
     try:
-        return json.loads(raw, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
+        return json.loads(
+            raw,
+            parse_constant=_reject_constant,
+            parse_float=_finite_float,
+            object_pairs_hook=_unique_keys,
+        )
     except json.JSONDecodeError as exc:
         raise InputError(
             f"not valid JSON ({exc.msg})",
@@ -82,7 +119,11 @@ def parse_json(data: bytes | str, *, max_depth: int | None = None):
         ) from None
     except UnicodeDecodeError:
         raise InputError("not UTF-8 JSON") from None
-    except ValueError as exc:  # NaN / Infinity literals, duplicate keys
+    except _OutOfRange as exc:
+        raise InputError(
+            f"{exc} (beyond float64)", where=_position(raw, exc.text), fix="write finite numbers"
+        ) from None
+    except ValueError as exc:  # NaN / Infinity literals, duplicate keys, 5000 digits
         raise InputError(f"{exc} in JSON", fix="write plain JSON with finite numbers") from None
     except RecursionError:
         raise InputError(f"JSON nested more than {limit} deep") from None
@@ -97,3 +138,15 @@ def nan_to_null(obj):
     if isinstance(obj, list):
         return [nan_to_null(v) for v in obj]
     return obj
+
+
+def read_json(
+    path: str | os.PathLike[str], *, kind: str, max_bytes: int, max_depth: int | None = None
+):
+    """A JSON file read by :func:`~._read.read_input` (a regular file, under ``max_bytes``)
+    and parsed by :func:`parse_json`; errors name ``path``."""
+    data = read_input(path, kind=kind, max_bytes=max_bytes)
+    try:
+        return parse_json(data, max_depth=max_depth)
+    except InputError as exc:
+        raise exc.located(path=path) from None

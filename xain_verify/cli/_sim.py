@@ -17,17 +17,16 @@ from ..exceptions import ExitCode
 from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
 from ._execute import execution, executor_from, executor_options
+from ._gate import add_deployment_options, check_deployment, env_config
 
 #: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
 SUITE_NAMES = ("heldout", "heldout2")
-MAX_EPISODES = MAX_EVAL_EPISODES  # per world and policy
-MAX_SEED = MAX_EVAL_SEED
 
 _DEFINITIONS = (
-    "Definitions (xain_verify.sim.metrics): freeze = at least 20 consecutive steps (2 s) "
-    "without moving 1 mm or turning 1 mrad, away from the goal; freezing (public) = "
-    "neither goal nor collision within the step limit (what the paper's public env calls "
-    "freezing); stuck = no goal, and in the last 10 s the robot stays within 0.5 m "
+    "Definitions (xain_verify.sim.metrics): still 2 s = at least 20 consecutive steps "
+    "(2 s) without moving 1 mm or turning 1 mrad, away from the goal; timeouts = neither "
+    "goal nor collision within the step limit (what the paper counts as freezing; not the "
+    "freezing spec, see docs/metrics.md); stuck = no goal, and in the last 10 s the robot stays within 0.5 m "
     "(rotation allowed); oscillation = share of episodes with a flagged window-5 action "
     "pattern, its extent in metres, seconds and radians reversed averaged over the "
     "episodes that oscillate; reversals/min = turns opposite to the previous turn; "
@@ -39,13 +38,13 @@ _DEFINITIONS = (
 def _common(p, *, episodes: int, seed: int) -> None:
     p.add_argument(
         "--episodes",
-        type=int_option(low=1, high=MAX_EPISODES),
+        type=int_option(low=1, high=MAX_EVAL_EPISODES),
         default=episodes,
-        help=f"episodes per world and policy (default {episodes}, at most {MAX_EPISODES})",
+        help=f"episodes per world and policy (default {episodes}, at most {MAX_EVAL_EPISODES})",
     )
     p.add_argument(
         "--seed",
-        type=int_option(low=0, high=MAX_SEED),
+        type=int_option(low=0, high=MAX_EVAL_SEED),
         default=seed,
         help="episode k uses seed SEED + k (default "
         + (str(seed) if seed is not None else f"{EVAL_SEED}; warehouse {WAREHOUSE_EVAL_SEED}")
@@ -71,8 +70,8 @@ def register(sub) -> None:
         "eval",
         help="evaluate policies in a simulated scenario or suite (Table-I metrics)",
         description="Run each POLICY for N episodes in a scenario, or in every world of a "
-        "suite, and print average reward per step, % crash, % freeze, % freezing (public "
-        "env), % stuck, oscillation % and its extent, reversals per minute, % dither, path "
+        "suite, and print average reward per step, % crash, % standing still 2 s, % timeouts "
+        "(the paper's freezing count), % stuck, oscillation % and its extent, reversals per minute, % dither, path "
         "length and time to goal over successful runs, and success rate: one row per world "
         "and policy, plus a pooled row per policy for a suite (all on the same episode "
         "seeds). POLICY is a tree .json, an expert .zip (needs the train extra) or "
@@ -112,6 +111,7 @@ def register(sub) -> None:
     )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
     executor_options(p)
+    add_deployment_options(p)
     p.set_defaults(func=_eval)
 
     t = sub.add_parser(
@@ -178,6 +178,8 @@ def _eval(args) -> ExitCode:
     )
 
     env, scenarios = worlds_of(suite(args.suite) if args.suite else [args.scenario])
+    config, given = env_config(args, env)
+    check_deployment(args, config)  # a certified tree outside its assumptions: said
     inputs = [*args.policy, *(s.path for s in scenarios)]
     _check_outputs(inputs=inputs, dirs=[args.plot], option="--plot")
     _check_outputs(inputs=inputs, files=[args.json], option="--json")
@@ -188,7 +190,9 @@ def _eval(args) -> ExitCode:
     columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
     with executor_from(args) as executor:
         how = execution(args, executor, args.json, option="--json")
-        results = evaluate_worlds(policies, scenarios, episodes=args.episodes, **run, **how)
+        results = evaluate_worlds(
+            policies, scenarios, episodes=args.episodes, env_kwargs=given, **run, **how
+        )
     rows = summary_rows(results, env, pool=bool(args.suite))
     print(format_table(rows, columns=columns, first="world / policy" if args.suite else "policy"))
     if not args.wide:

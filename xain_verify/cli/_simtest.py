@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._io import check_output_dir
+from .._io import check_output_dir, document_roots
 from .._limits import MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
-from . import int_option
+from . import add_root_option, int_option
 from ._execute import executor_from, executor_options
+from ._gate import add_deployment_options, check_deployment, env_config
 
 # Listed here, not imported: registering a command must not import the sim extra.
 # tests/simtest/test_simtest_cli.py checks the list against xain_verify.simtest.PROPERTIES.
@@ -65,6 +66,7 @@ def _register_simtest(sub) -> None:
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
     executor_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_deployment_options(p, env_config=False)
     p.set_defaults(func=_simtest)
 
 
@@ -77,13 +79,14 @@ def _simtest(args) -> ExitCode:
     from ..sim import CrowdNavEnv
 
     policy = load_policy(args.policy, env=CrowdNavEnv)
+    check_deployment(args, env_config(args, CrowdNavEnv)[0])  # the env's own defaults
     try:
         strategy = worlds() if args.scenario is None else scenario_worlds(args.scenario)
     except InvalidArgument as exc:
         raise InputError(str(exc)) from None
     names = args.property or []
     where = "random arenas" if args.scenario is None else f"scenario {args.scenario}"
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_output_dir(args.out, option="--out", create=True)
     print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
     with executor_from(args, progress=False if args.no_progress else None) as executor:
         result = search(
@@ -139,12 +142,9 @@ def _register_replay(sub) -> None:
     p.add_argument("tree", type=Path, help="the tree .json the report was made for")
     p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
     p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
-    p.add_argument(
-        "--index",
-        type=int_option(low=0, high=MAX_NODES),
-        default=0,
-        help="which witness (default 0, the first)",
-    )
+    add_root_option(p, "report")
+    index = int_option(low=0, high=MAX_NODES)
+    p.add_argument("--index", type=index, default=0, help="which witness (default 0, the first)")
     p.add_argument(
         "--steps",
         type=int_option(low=1, high=MAX_EPISODE_STEPS),
@@ -153,18 +153,11 @@ def _register_replay(sub) -> None:
     )
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
-    p.add_argument(
-        "--save",
-        type=Path,
-        metavar="DIR",
-        help="write each replay as DIR/SPEC-INDEX.json, for `xain-verify report --replay DIR`",
-    )
+    save = "write each replay as DIR/SPEC-INDEX.json, for `xain-verify report --replay DIR`"
+    p.add_argument("--save", type=Path, metavar="DIR", help=save)
     p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
-    p.add_argument(
-        "--exact",
-        action="store_true",
-        help="replay the witness itself only: no search of its leaf when it is not realisable",
-    )
+    exact = "replay the witness itself only: no search of its leaf when it is not realisable"
+    p.add_argument("--exact", action="store_true", help=exact)
     executor_options(p, resume=False)  # --all's witnesses (with --save: in this process)
     p.set_defaults(func=_replay)
 
@@ -180,12 +173,14 @@ def _replay(args) -> ExitCode:
     treport, found = simtest.report_witnesses(
         args.report, tree, spec=args.spec, tree_path=args.tree
     )
-    spec_of = simtest.bound_specs(treport, tree.schema)  # None: its file is gone or changed
+    roots = document_roots(args.report, args.root)  # where the spec files it names may be
+    spec_of = simtest.bound_specs(treport, tree.schema, roots=roots, report_path=args.report)
     conditions = {} if args.exact else {k: b and b.condition for k, b in spec_of.items()}
     how = dict(steps=args.steps, backend=args.backend)
 
     def run(name, k, v):
         condition = conditions.get(name)
+        how["spec"] = spec_of.get(name)
         out = simtest.replay(tree, v.witness, v.action, leaf=v.leaf, condition=condition, **how)
         which = dict(tree=tree, spec=name, index=k, leaf=v.leaf, action=v.action)
         if args.save is not None:
@@ -238,6 +233,8 @@ def _replay(args) -> ExitCode:
     same = out["action"] == v.action
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
+    if not simtest.reproduced(out):
+        print(simtest.replay_outcome(out))
     if args.plot is not None:
         from ..report import replay_record
 

@@ -18,17 +18,17 @@ from pathlib import Path
 import numpy as np
 
 from .. import _float32
-from .._io import atomic_write_text, canonical_json, check_input_file, parse_json, sha256_hex
+from .._io import atomic_write_text, canonical_json, parse_json, read_input, sha256_hex
 from .._limits import MAX_DEPTH, MAX_NODES, MAX_TREE_BYTES
 from ..exceptions import InputError
 from ._edit import Change, Split, edit
+from ._frozen import freeze
 from ._schema import Schema, load_schema, registered_schema
 
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "MAX_DEPTH",
-    "MAX_FILE_BYTES",
     "MAX_NODES",
     "LeafBoxes",
     "TreePolicy",
@@ -37,7 +37,6 @@ __all__ = [
 FORMAT = "xain-tree"
 FORMAT_VERSION = 1
 #: The caps on a tree (xain_verify._limits), under the names this module has always had.
-MAX_FILE_BYTES = MAX_TREE_BYTES
 
 _LEAF = -1
 
@@ -134,7 +133,7 @@ class TreePolicy:
         self.feature = np.array(feature, dtype=np.int64)
         self.threshold = np.array(threshold, dtype=np.float64)
         self.action = np.array(action, dtype=np.int64)
-        self.provenance = dict(provenance or {})
+        self.provenance = freeze(dict(provenance or {}))  # read-only: the content hash covers it
         self._validate()
         leaf = self.is_leaf
         # Canonical filler at unused slots, so equal trees hash equally.
@@ -475,8 +474,22 @@ class TreePolicy:
 
     @property
     def content_hash(self) -> str:
-        """``sha256:`` hash of the artifact's content (everything but the hash field)."""
-        return self.to_dict()["content_hash"]
+        """``sha256:`` hash of the artifact's content (everything but the hash field).
+
+        Computed once: the node arrays and the provenance are read-only. The
+        cache is keyed on the very objects hashed, so an attribute rebound to a
+        new value (never done by the package) is hashed afresh.
+        """
+        key = tuple(getattr(self, f) for f in _FIELDS)
+        cached = self.__dict__.get("_content_hash")
+        if (
+            cached is None
+            or len(cached[0]) != len(key)
+            or any(a is not b for a, b in zip(cached[0], key, strict=True))
+        ):
+            cached = (key, self.to_dict()["content_hash"])
+            self.__dict__["_content_hash"] = cached
+        return cached[1]
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the tree artifact atomically (a temporary file, then a rename)."""
@@ -570,11 +583,7 @@ def _node_array(values, key: str) -> np.ndarray:
 
 
 def _load(cls, path: Path, schema) -> TreePolicy:
-    check_input_file(path, kind="tree", max_bytes=MAX_FILE_BYTES)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read tree file ({exc.strerror})") from None
+    data = read_input(path, kind="tree", max_bytes=MAX_TREE_BYTES)
     doc = _exact_keys(parse_json(data), _TOP_KEYS, "")
     if doc["format"] != FORMAT:
         raise InputError(

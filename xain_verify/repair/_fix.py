@@ -62,7 +62,7 @@ from ..verify.engine import (
     find_state,
     specs_for,
 )
-from ._build import build, patch_of, patch_size, place
+from ._build import build, patch_size, place
 from ._points import _status
 from ._realize import KEEP, MAX_SPLITS, Realizer, Rules
 
@@ -196,8 +196,8 @@ def fix(
         Stop (exit 1) before a round whose output would have more than
         ``max_growth`` times the input's nodes. With it, leaves whose exact
         patch would not fit are relabelled whole with one action every spec
-        allows on the whole leaf, chosen by z3's Optimize to change as few
-        leaves as possible (:func:`_fit_growth`).
+        allows on the whole leaf (or a coarse patch), the fewest such leaves,
+        largest savings first (:func:`_fit_growth`).
 
     Returns
     -------
@@ -419,7 +419,7 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
     order = sorted(flagged)
     boxes = LeafBoxes(tree, order)
     realizer = Realizer(tree, bound, split_moving=split_moving, find=find)
-    roots = realizer.run(order, [tuple(flagged[leaf]) for leaf in order], boxes.lo, boxes.hi)
+    realizer.run(order, [tuple(flagged[leaf]) for leaf in order], boxes.lo, boxes.hi)
     if realizer.failures:
         f = min(realizer.failures, key=lambda f: (f.kind != "conflict", order[f.owner]))
         raise _Stop(
@@ -427,17 +427,37 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
                 f.reason, order[f.owner], f.specs, f.witness, kind=f.kind, forbidders=f.forbidders
             )
         )
-    patches = [patch_of(r) for r in roots]
-    if max_growth is not None:
-        patches = _fit_growth(tree, order, patches, roots, boxes, realizer, limit)
-    needs_boxes = len(set(patches)) < len(patches)
-    all_boxes = tree.leaf_boxes(domain=True) if needs_boxes else None
-    placed = (
-        place(tree, order, patches, all_boxes)
-        if needs_boxes
-        else {leaf: (p, [leaf]) for leaf, p in zip(order, patches, strict=True)}
-    )
-    predicted = tree.node_count + sum(patch_size(p) - 1 for p, _ in placed.values())
+    patches = realizer.patches()
+    all_boxes = tree.leaf_boxes(domain=True) if len(patches) > 1 else None
+
+    def placement(patches):
+        if all_boxes is None:
+            return {leaf: (p, [leaf]) for leaf, p in zip(order, patches, strict=True)}
+        return place(tree, order, patches, all_boxes)
+
+    placed = placement(patches)
+    if max_growth is not None and _predicted(tree, placed) > limit:
+        # Per-leaf costs as placed (a shared patch's nodes over its leaves); a coarse
+        # patch may share less than it did, so the budget tightens by any overshoot.
+        budget = limit - tree.node_count
+        shares = {leaf: len(under) for _, under in placed.values() for leaf in under}
+        costs = [(patch_size(p) - 1) / shares[leaf] for leaf, p in zip(order, patches, strict=True)]
+        coarse = _Candidates(
+            lambda: Realizer(tree, bound, split_moving=split_moving, find=find, coarse=True)
+        )
+        for _ in range(3):
+            chosen, picks = _fit_growth(
+                tree, order, patches, costs, boxes, realizer, budget, coarse
+            )
+            placed = placement(chosen)
+            over = _predicted(tree, placed) - limit
+            if over <= 0 or not picks:  # fits, or no choice fits the budget
+                break
+            budget -= over
+        if picks:
+            _note_growth(realizer, coarse.realizer, picks)
+        patches = chosen
+    predicted = _predicted(tree, placed)
     if predicted > limit:
         what = f"{MAX_NODES} nodes" if limit == MAX_NODES else f"{limit} nodes (max_growth)"
         raise _Stop(
@@ -495,6 +515,28 @@ def _round(tree, bound, flagged, round_no, *, split_moving, find, limit, max_gro
     return new, origin, records
 
 
+def _predicted(tree, placed) -> int:
+    """The node count of the tree with ``placed`` (before merges: an upper bound)."""
+    return tree.node_count + sum(patch_size(p) - 1 for p, _ in placed.values())
+
+
+class _Candidates:
+    """The coarse realisation of a round's flagged leaves, made once when first asked."""
+
+    def __init__(self, make) -> None:
+        self.make, self.realizer, self.patches = make, None, None
+
+    def get(self, order, flagged, boxes):
+        if self.realizer is None:
+            self.realizer = self.make()
+            self.realizer.run(order, flagged, boxes.lo, boxes.hi)
+            failed = {f.owner for f in self.realizer.failures}
+            self.patches = [
+                None if k in failed else p for k, p in enumerate(self.realizer.patches())
+            ]
+        return self.realizer, self.patches
+
+
 def _as_json(p, old: int, schema):
     """A patch as the change log's JSON (``KEEP`` shown as the leaf's own action), in the
     form :func:`~xain_verify.model.subtree_to_json` writes (patch thresholds are float32)."""
@@ -514,20 +556,24 @@ def _as_json(p, old: int, schema):
     return walk(p)
 
 
-def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
-    """With ``max_growth``: relabel whole the fewest leaves so the round fits ``limit``.
+def _fit_growth(tree, order, patches, costs, boxes, realizer, budget, candidates):
+    """With ``max_growth``: coarsen the fewest leaves so the round's patches fit ``budget``.
 
-    Each flagged leaf may keep its exact patch (cost: its added nodes) or,
-    where one action is allowed by every spec that may hold anywhere on the
-    leaf's box, be relabelled with it (cost 0; behaviour outside the violating
-    region changes, so it is recorded as decided over the box). z3's Optimize
-    minimises the number of relabelled leaves under the node budget.
+    Each flagged leaf has up to three candidates: its exact patch (``costs``:
+    its added nodes as placed; behaviour-minimal), its *coarse* patch (the
+    realiser with ``coarse=True``: cut only where no action suits a whole part
+    or the rules' choice depends on a guard, so states of the leaf outside the
+    violating region may change action) and, where one action is allowed by
+    every spec that may hold anywhere on the leaf's box, the whole leaf
+    relabelled with it (cost 0). The choice minimises the number of leaves not
+    given their exact patch (exactly: a budget on a sum with the count as
+    objective is met by the largest savings first; z3's Optimize took minutes
+    on 300 leaves), then prefers coarse to whole; every such leaf's change
+    record says so (``decided_over_box``). Returns the patches and
+    ``{leaf index: "coarse" or "whole"}``.
     """
-    budget = limit - tree.node_count
-    costs = [patch_size(p) - 1 for p in patches]
-    if sum(costs) <= budget:
-        return patches
     schema = tree.schema
+    _, small = candidates.get(order, realizer.flagged, boxes)
     whole = []
     for k, leaf in enumerate(order):
         lo, hi = boxes.lo[k][None], boxes.hi[k][None]
@@ -541,26 +587,55 @@ def _fit_growth(tree, order, patches, roots, boxes, realizer, limit):
             if not allowed
             else min(allowed, key=lambda a: (realizer.dist[int(tree.action[leaf])][a], a))
         )
-    import z3
-
-    opt = z3.Optimize()
-    pick = [z3.Bool(f"whole{k}") for k in range(len(order))]
-    for k, w in enumerate(whole):
-        if w is None or costs[k] == 0:
-            opt.add(z3.Not(pick[k]))
-    opt.add(z3.Sum([z3.If(pick[k], 0, costs[k]) for k in range(len(order))]) <= budget)
-    opt.minimize(z3.Sum([z3.If(p, 1, 0) for p in pick]))
-    if opt.check() != z3.sat:
-        return patches  # the caller reports "would exceed"
-    model = opt.model()
-    out = list(patches)
+    # Savings per leaf and candidate; the fewest leaves whose savings reach the
+    # overshoot are the largest savings first (any k leaves save at most the k
+    # largest), so this greedy order is exact for the count. Ties: the leaf's
+    # position. Then a whole-leaf pick turns coarse where the budget still holds
+    # (coarse keeps the rules' choice), largest coarse saving first.
+    need = sum(costs) - budget
+    options = []
     for k in range(len(order)):
-        if z3.is_true(model.eval(pick[k], model_completion=True)):
-            out[k] = whole[k]
+        coarse_save = 0.0 if small[k] is None else costs[k] - (patch_size(small[k]) - 1)
+        whole_save = costs[k] if whole[k] is not None else 0.0
+        best = max(coarse_save, whole_save)
+        if best > 0:
+            options.append((-best, k, coarse_save, whole_save))
+    options.sort()
+    picks: dict = {}
+    saved = 0.0
+    for neg, k, coarse_save, whole_save in options:
+        if saved >= need:
+            break
+        picks[k] = "coarse" if coarse_save >= whole_save else "whole"
+        saved -= neg
+    if saved < need:
+        return patches, {}  # the caller reports "would exceed"
+    swaps = sorted(
+        (k for k, how in picks.items() if how == "whole" and small[k] is not None),
+        key=lambda k: (-(costs[k] - (patch_size(small[k]) - 1)), k),
+    )
+    for k in swaps:
+        loss = patch_size(small[k]) - 1  # whole saves costs[k]; coarse saves costs[k] - loss
+        if loss < costs[k] and saved - loss >= need:
+            picks[k], saved = "coarse", saved - loss
+    out = list(patches)
+    for k, how in picks.items():
+        out[k] = small[k] if how == "coarse" else whole[k]
+    return out, picks
+
+
+def _note_growth(realizer, coarse, picks) -> None:
+    """The change records of the leaves :func:`_fit_growth` did not give their exact patch."""
+    for k, how in picks.items():
+        if how == "whole":
             realizer.notes[k].add(
                 "max_growth: the whole leaf relabelled with an action every spec allows on it"
             )
-    return out
+        else:
+            realizer.used[k] = coarse.used[k]
+            realizer.notes[k] = coarse.notes[k] | {
+                "max_growth: cut only where the specs or rules need it (coarse patch)"
+            }
 
 
 def _summary(before: TreePolicy, after: TreePolicy, changes: list) -> dict:

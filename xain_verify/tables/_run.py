@@ -44,6 +44,7 @@ def evaluate_worlds(
     executor=None,
     journal=None,
     resume: bool = False,
+    env_kwargs: dict | None = None,
 ) -> dict:
     """world name -> policy label -> :class:`~xain_verify.sim.evaluate.EvalResult`.
 
@@ -52,7 +53,8 @@ def evaluate_worlds(
     :func:`~xain_verify.train.policy_data`): episode ``k`` of every run uses
     seed ``seed + k``, every policy meets the same episodes, and the results do
     not depend on ``executor`` (default: this process). A progress bar over
-    episodes goes to stderr when it is a terminal.
+    episodes goes to stderr when it is a terminal. ``env_kwargs`` configure the
+    env (``goal_tolerance=0.1``).
     """
     from ..sim.tasks import evaluate_all
     from ..train import policy_data
@@ -67,6 +69,7 @@ def evaluate_worlds(
         executor=executor,
         journal=journal,
         resume=resume,
+        **(env_kwargs or {}),
     )
 
 

@@ -27,6 +27,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from .._io import read_toml, repo_data_dir, resolve_data_file, sha256_hex
+from .._limits import MAX_CONSTANT_MAGNITUDE, MAX_EXPRESSION_LENGTH, MAX_LIST
 from ..exceptions import InputError, ParameterError
 from . import lang
 
@@ -36,6 +37,7 @@ __all__ = [
     "Spec",
     "available_specs",
     "bind_repair",
+    "domain_assumptions",
     "load_spec",
     "specs_dir",
 ]
@@ -50,8 +52,12 @@ _KEYS = {
     "parameters",
     "repair",
     "assume",
+    "horizon",
 }
-_PARAM_KEYS = {"default", "description"}
+_PARAM_KEYS = {"default", "description", "env", "covers"}
+#: A domain parameter (``env = KEY``) covers an env whose KEY is at least / at most / equal
+#: to the assumed value (``covers``); see :func:`domain_assumptions`.
+_COVERS = ("larger", "smaller", "equal")
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -99,6 +105,11 @@ class Spec:
     #: ``assume``: a domain constraint (states that can occur while the policy acts),
     #: conjoined with the condition at bind time; None when the file has none.
     _assume: tuple | None = field(repr=False, default=None)
+    #: ``[horizon]``: the table of a K-step spec (``check --horizon K``, :mod:`._horizon`),
+    #: as read; None for a one-step spec.
+    horizon: dict | None = field(repr=False, default=None)
+    #: Domain parameters: ``{param: (env key, covers)}``; see :func:`domain_assumptions`.
+    domain: dict = field(repr=False, default_factory=dict)
 
     @property
     def text(self) -> dict[str, str]:
@@ -129,24 +140,41 @@ class Spec:
         if clash:
             raise InputError(f"parameter {clash[0]!r} has the name of a feature", path=self.path)
         node, src = self._condition
-        condition = lang.bind(node, src, schema, self.parameters, kind="condition")
+        core = condition = lang.bind(node, src, schema, self.parameters, kind="condition")
+        assume = lang.TRUE
         if self._assume is not None:
             node, src = self._assume
             assume = lang.bind(node, src, schema, self.parameters, kind="condition")
             condition = lang.And((assume, condition))
         node, src = self._forbidden
         forbidden = lang.bind(node, src, schema, self.parameters, kind="actions")
-        return BoundSpec(spec=self, schema=schema, condition=condition, forbidden=forbidden)
+        return BoundSpec(
+            spec=self,
+            schema=schema,
+            condition=condition,
+            forbidden=forbidden,
+            assume=assume,
+            core=core,
+        )
 
 
 @dataclass(frozen=True)
 class BoundSpec:
-    """A spec bound to a schema: the condition as IR and the forbidden action indices."""
+    """A spec bound to a schema: the condition as IR and the forbidden action indices.
+
+    ``condition`` is ``assume and core`` (just ``core`` without an ``assume``):
+    the two parts are kept apart for what needs them (repair cuts a leaf only on
+    ``core``; outside ``assume`` no state occurs)."""
 
     spec: Spec
     schema: object
     condition: object
     forbidden: frozenset
+    #: The ``assume`` (domain constraint) alone, ``lang.TRUE`` when the file has none.
+    assume: object = lang.TRUE
+    #: The condition proper, without ``assume``: ``condition`` is their conjunction.
+    #: A repair cuts only on it (no state outside the domain occurs).
+    core: object = None
 
     @property
     def name(self) -> str:
@@ -241,7 +269,7 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
     if not isinstance(source, str):
         raise err("source", "'source' must be a string")
 
-    defaults = {}
+    defaults, domain = {}, {}
     ptable = data.get("parameters", {})
     if not isinstance(ptable, dict):
         raise err("parameters", "'parameters' must be a table")
@@ -261,6 +289,19 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         value = entry["default"]
         _check_param_value(value, path=path, where=where)
         defaults[pname] = value
+        if "env" in entry or "covers" in entry:
+            env, covers = entry.get("env"), entry.get("covers", "equal")
+            if not isinstance(env, str) or not _IDENT.match(env):
+                raise InputError(
+                    "'env' names the env configuration key this parameter stands for",
+                    path=path, where=f"{where}.env", fix='e.g. env = "goal_tolerance"',
+                )  # fmt: skip
+            if covers not in _COVERS or isinstance(value, (bool, list)):
+                raise InputError(
+                    f"'covers' is one of {', '.join(_COVERS)}, for a number parameter",
+                    path=path, where=f"{where}.covers",
+                )  # fmt: skip
+            domain[pname] = (env, covers)
 
     effective = dict(defaults)
     for pname, value in (params or {}).items():
@@ -307,11 +348,33 @@ def load_spec(name_or_path: str | os.PathLike[str], *, params: dict | None = Non
         _assume=parsed["assume"],
         _schemas_where=_key_where(text, "schemas"),
         repair=_parse_repair(data.get("repair"), text, path),
+        horizon=_horizon_table(data.get("horizon"), text, path),
+        domain=domain,
     )
 
 
-#: Longest list parameter (lists are grid indices).
-MAX_LIST = 1024
+def _horizon_table(table, text: str, path: Path) -> dict | None:
+    """The ``[horizon]`` table as read (checked by :mod:`._horizon`), or None."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise InputError("'horizon' must be a table", path=path, where=_key_where(text, "horizon"))
+    return dict(table)
+
+
+def domain_assumptions(spec: Spec) -> dict:
+    """The spec's domain parameters: ``{param: {"env": KEY, "value": V, "covers": HOW}}``.
+
+    A parameter with ``env = "goal_tolerance"`` stands for that key of the env's
+    configuration (``CrowdNavEnv(goal_tolerance=...)``); its effective value is what
+    the spec assumed. ``covers`` says which deployments the assumption still holds
+    in: ``"larger"`` (an env value >= V: with ``assume = "goal_dist > goal_tolerance"``
+    a larger tolerance ends episodes sooner), ``"smaller"`` or ``"equal"``.
+    """
+    return {
+        p: {"env": env, "value": spec.parameters[p], "covers": covers}
+        for p, (env, covers) in sorted(spec.domain.items())
+    }
 
 
 def _check_param_value(value, *, path, where) -> None:
@@ -339,7 +402,7 @@ def _check_param_value(value, *, path, where) -> None:
             raise InputError(f"parameter value {v} is not a finite number", path=path, where=where)
         # Integers first by size (cheap), so that no huge exact value is compared.
         problem = (
-            lang.magnitude_problem(lang.MAX_MAGNITUDE * 2)
+            lang.magnitude_problem(MAX_CONSTANT_MAGNITUDE * 2)
             if isinstance(v, int) and v.bit_length() > 140
             else lang.magnitude_problem(Fraction(v))
         )
@@ -359,7 +422,7 @@ def _table_where(text: str, table: str) -> str:
 def _coerce_override(value, default, pname: str, path, where: str):
     if isinstance(value, str):
         try:
-            if len(value) > lang.MAX_LENGTH:
+            if len(value) > MAX_EXPRESSION_LENGTH:
                 raise ValueError("too long")
             value = tomllib.loads(f"v = {value}")["v"]
         except (tomllib.TOMLDecodeError, ValueError, KeyError):
