@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import MAX_TOML_BYTES
+from .._limits import MAX_TOML_BYTES
 from ..exceptions import InputError
 from ..execute import Batch, Executor, Load, file_data, loader, materialize, relocated, task
 from ._scenario import Layout

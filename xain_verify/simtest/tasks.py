@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import tomllib
 
-from .._io import MAX_TOML_BYTES
+from .._limits import MAX_TOML_BYTES
 from ..exceptions import InputError
 from ..execute import task
 from ._properties import failures, resolve_properties, run_world
