@@ -240,7 +240,7 @@ def test_each_forgery_exits_1_naming_it(cert_a, capsys, edit, words):
 @pytest.mark.parametrize(
     ("edit", "words"),
     [
-        (_set(None, "nodes", 1e400), "a non-finite number"),
+        (_set(None, "nodes", 1e400), "out of range"),
         (lambda doc: doc.update(format_version=3.0), "unknown certificate format version 3.0"),
         (lambda doc: doc.update(format_version=4), "unknown certificate format version 4"),
         (lambda doc: doc.update(time_s=math.nan), "NaN is not allowed"),

@@ -35,7 +35,8 @@ def test_a_spec_path_edited_to_point_elsewhere_is_refused(tmp_path, capsys):
     secret = tmp_path / "secret.toml"
     secret.write_text('name = "x"\n')
     doc = json.loads(cert.read_text())
-    doc["trees"][0]["specs"][0]["path"] = str(secret)
+    # As a project spec (a shipped one is found by name, its recorded path never opened).
+    doc["trees"][0]["specs"][0].update(path=str(secret), shipped=False)
     cert.write_text(json.dumps(doc))
     code, _, err = cli(capsys, "verify-certificate", cert, tree)
     assert code == 2 and "secret.toml" in err and "outside the folders" in err

@@ -7,6 +7,7 @@ report is refused at once.
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -29,8 +30,8 @@ def _freezing(doc):
 
 
 def _witness_value(doc, text):
-    raw = json.dumps(doc)
-    return raw.replace('"features": [0.30000001192092896', f'"features": [{text}', 1)
+    raw = json.dumps(doc)  # the first witness's first feature, whatever its value
+    return re.sub(r'"features": \[[^,\]]+', f'"features": [{text}', raw, count=1)
 
 
 def _set(key, value):

@@ -214,15 +214,14 @@ def is_tree_file(path: str | os.PathLike[str]) -> bool:
     """True for a file whose content says it is a tree: a ``.json`` file with
     ``"format": "xain-tree"`` (or one that names the format but does not parse: a broken
     tree is a tree, so that checking it fails loudly instead of skipping it)."""
-    from .._io import parse_json
+    from .._io import parse_json, read_input
     from .._limits import MAX_TREE_BYTES
 
     p = Path(path)
     if p.suffix.lower() != ".json":
         return False
     try:
-        check_input_file(p, kind="tree", max_bytes=MAX_TREE_BYTES)
-        data = p.read_bytes()
+        data = read_input(p, kind="tree", max_bytes=MAX_TREE_BYTES)
     except (InputError, OSError):
         return p.exists()  # unreadable, a FIFO, too large: let the tree loader say why
     if b'"xain-tree"' not in data:
