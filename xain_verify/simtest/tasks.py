@@ -62,13 +62,12 @@ REPLAYS_PER_BATCH = 4
 def spec_files(treport) -> dict:
     """Per spec of a check report: the spec file it names, as data (None when it is gone),
     with the report's parameters and file hash, for :func:`replays` to re-bind it."""
-    from .._io import check_input_file
+    from .._io import read_input
 
     out = {}
     for r in treport.results:
         try:
-            check_input_file(r.path, kind="spec", max_bytes=MAX_TOML_BYTES)
-            data = open(r.path, "rb").read()
+            data = read_input(r.path, kind="spec", max_bytes=MAX_TOML_BYTES)
         except (InputError, OSError, TypeError):
             out[r.name] = None
             continue
@@ -84,8 +83,8 @@ def spec_files(treport) -> dict:
 _CONDITIONS: dict = {}
 
 
-def _conditions(specs: dict, schema) -> dict:
-    """Per spec: its bound condition (re-read as :func:`~xain_verify.simtest.bound_specs`
+def _bound_specs(specs: dict, schema) -> dict:
+    """Per spec: the spec bound to the schema (re-read as :func:`~xain_verify.simtest.bound_specs`
     does: None when the file changed since the report), once per worker and run."""
     from ..execute import materialize, relocated
     from ..verify import load_spec
@@ -101,7 +100,7 @@ def _conditions(specs: dict, schema) -> dict:
                 spec = load_spec(materialize(d), params=d["params"])
             except InputError as exc:
                 raise relocated(exc, d) from None
-            out[name] = spec.bind(schema).condition if spec.file_hash == d["file_hash"] else None
+            out[name] = spec.bind(schema) if spec.file_hash == d["file_hash"] else None
         _CONDITIONS.update(key=key, value=out)
     return _CONDITIONS["value"]
 
@@ -115,7 +114,7 @@ def replays(shared, *, witnesses, steps, backend, exact) -> list[dict]:
     from ._witnesses import replay_summary
 
     tree = shared["tree"]
-    conditions = {} if exact else _conditions(shared["specs"], tree.schema)
+    bound = _bound_specs(shared["specs"], tree.schema)  # judges every run, --exact too
     out = []
     for name, leaf, action, values in witnesses:
         witness = np.asarray(values, dtype=np.float32)
@@ -128,7 +127,8 @@ def replays(shared, *, witnesses, steps, backend, exact) -> list[dict]:
             steps=steps,
             backend=backend,
             leaf=leaf,
-            condition=conditions.get(name),
+            condition=None if exact or bound.get(name) is None else bound[name].condition,
+            spec=bound.get(name),
         )
         out.append(replay_summary(result))
     return out
@@ -164,7 +164,7 @@ def replay_witnesses(
         done = executor.map(
             "simtest.replays",
             batches,
-            shared={"tree": policy_data(tree), "specs": {} if exact else spec_files(treport)},
+            shared={"tree": policy_data(tree), "specs": spec_files(treport)},
             desc="witnesses",
         )
     finally:
