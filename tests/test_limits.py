@@ -13,6 +13,7 @@ PACKAGE = Path(xain_verify.__file__).parent
 #: Module-level MAX_/MIN_ constants that are not caps on an input: an algorithm's own work
 #: bounds, output sizes, physics. They stay beside the code they belong to.
 WORK_BOUNDS = {
+    "execute/_ray.py": {"MAX_RETRIES"},  # Ray's retries of a lost task (not an input)
     "report/_page.py": {"MAX_THUMBNAILS"},  # thumbnails shown on one page
     "sim/_lidar.py": {"MAX_RANGE"},  # the sensor's range (physics, not a cap)
     "sim/_generate.py": {"MAX_ATTEMPTS", "_MAX_STEPS"},  # redraws; generated worlds' length

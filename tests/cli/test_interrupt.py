@@ -91,7 +91,9 @@ def test_sigint_exits_130_and_leaves_nothing(command, tmp_path):
     code, out, err = _interrupt(args, tmp_path, marker.exists)
     assert code == 130, out + err
     assert "interrupted" in err and "Traceback" not in err
-    assert _files(tmp_path) == before
+    # A run's batch journal is kept, as training checkpoints are: `--resume` reads it.
+    after = [(p, c) for p, c in _files(tmp_path) if not str(p).endswith("batches.jsonl")]
+    assert after == before
 
 
 def test_table_with_bad_input_leaves_no_folder(tmp_path):

@@ -36,7 +36,7 @@ from xain_verify.simtest.strategies import scenario_worlds, worlds
 
 def draws(strategy, seed):
     seen = []
-    def collect_only(policy, ws, *args):
+    def collect_only(policy, data, ws, *args):
         seen.extend(w.to_toml() for w in ws)
         return [{} for _ in ws]
     S._run_all = collect_only

@@ -234,7 +234,7 @@ def _replay(args) -> ExitCode:
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
     if not simtest.reproduced(out):
-        print(simtest.replay_outcome(out))
+        print(simtest.replay_outcome(simtest.replay_summary(out)))
     if args.plot is not None:
         from ..report import replay_record
 

@@ -18,7 +18,8 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._io import check_input_file, safe_filename
+from .._io import read_input, safe_filename
+from .._limits import MAX_TOML_BYTES
 from .._version import __version__
 from ..exceptions import InputError
 
@@ -52,8 +53,8 @@ class Load:
 
 def file_data(path, *, kind: str, max_bytes: int, name: str | None = None) -> dict:
     """A file as plain data, ``{"file": name, "bytes": ...}``, read within ``max_bytes``."""
-    check_input_file(path, kind=kind, max_bytes=max_bytes)
-    return {"file": os.fspath(path) if name is None else name, "bytes": Path(path).read_bytes()}
+    data = read_input(path, kind=kind, max_bytes=max_bytes)
+    return {"file": os.fspath(path) if name is None else name, "bytes": data}
 
 
 def check_plain(value, where: str = "value", depth: int = 0) -> None:
@@ -113,7 +114,9 @@ def fingerprint(value) -> str:
 def _versions() -> tuple:
     h = hashlib.sha256()
     for path in sorted(_SCHEMAS.glob("*.toml")):
-        h.update(path.name.encode() + b"\0" + path.read_bytes())
+        h.update(
+            path.name.encode() + b"\0" + read_input(path, kind="schema", max_bytes=MAX_TOML_BYTES)
+        )
     return (("xain-verify", __version__), ("protocol", PROTOCOL), ("schemas", h.hexdigest()[:16]))
 
 

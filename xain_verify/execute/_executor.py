@@ -194,7 +194,7 @@ class Executor:
         )
         t0 = time.perf_counter()
         if book is not None:
-            book.open(keep=resume)
+            book.start(keep=resume)
         stream = self.backend.run(envelope, specs, loaded, items)
         try:
             for i, outcome in stream:

@@ -15,7 +15,7 @@ import json
 import os
 from pathlib import Path
 
-from .._io import check_input_file, parse_json
+from .._io import parse_json, read_input
 from .._limits import MAX_JOURNAL_BYTES
 from ..exceptions import InputError
 
@@ -37,8 +37,7 @@ class Journal:
         """``{key: result}`` of the batches the journal holds (none if it does not exist)."""
         if not self.path.exists():
             return {}
-        check_input_file(self.path, kind="journal", max_bytes=MAX_JOURNAL_BYTES)
-        raw = self.path.read_bytes()
+        raw = read_input(self.path, kind="journal", max_bytes=MAX_JOURNAL_BYTES)
         lines = raw.split(b"\n")
         if lines and lines[-1] == b"":
             lines.pop()
@@ -76,10 +75,10 @@ class Journal:
         except InputError as exc:
             raise InputError(exc.problem, path=self.path, where=f"line {n}", fix=exc.fix) from None
 
-    def open(self, *, keep: bool) -> None:
+    def start(self, *, keep: bool) -> None:
         """Start appending: after the batches already there (``keep``), or afresh."""
         if keep and self.path.exists():
-            raw = self.path.read_bytes()
+            raw = read_input(self.path, kind="journal", max_bytes=MAX_JOURNAL_BYTES)
             if raw and not raw.endswith(b"\n"):  # drop the cut-short last line
                 self.path.write_bytes(raw[: raw.rfind(b"\n") + 1])
         if not (keep and self.path.exists() and self.path.stat().st_size):
