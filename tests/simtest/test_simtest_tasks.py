@@ -43,6 +43,7 @@ def test_batched_replays_are_the_in_process_ones(report, exact):
                 backend="fast",
                 leaf=v.leaf,
                 condition=None if exact else bound[name] and bound[name].condition,
+                spec=bound[name],  # every run judged against its spec, as `replay` does
             )
         )
         for name, _, v in found
