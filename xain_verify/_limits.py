@@ -68,6 +68,12 @@ MAX_ACTIONS = 1_000
 MAX_ZIP_MEMBER_BYTES = 512 * 2**20
 MAX_ZIP_MEMBERS = 16
 
+#: A batch journal (`--resume`): one line per finished batch of a run.
+MAX_JOURNAL_BYTES = 4 * 2**30
+#: Episodes of one batch, the unit of work of `xain_verify.execute`.
+MAX_BATCH_EPISODES = 10_000
+#: Worker processes of the local executor (`--jobs`).
+MAX_JOBS = 64
 #: Steps of a K-step spec's unrolling (`check --horizon K`): the z3 query grows
 #: linearly in K (a copy of the tree and one grid frame per step). Shipped: 4.
 MAX_HORIZON = 16

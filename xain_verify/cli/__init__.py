@@ -71,6 +71,7 @@ _EXTRAS = {
     "cvc5": "cvc5",
     "onnx": "deploy",
     "onnxruntime": "deploy",
+    "ray": "ray",
 }
 
 

@@ -11,6 +11,7 @@ from .._io import atomic_write_text, check_output_path
 from .._limits import MAX_EPISODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import float_option, int_option
+from ._execute import executor_from, executor_options
 from ._gate import Specs, add_spec_options, project_config
 
 
@@ -80,6 +81,7 @@ def register(sub) -> None:
         help="--eval, --oscillation: episode k uses seed SEED + k",
     )
     _oscillation_options(p)
+    executor_options(p, resume=False)  # where --eval's and --oscillation's episodes run
     p.add_argument(
         "--show",
         type=int_option(low=0, high=1_000_000),
@@ -132,7 +134,7 @@ def _oscillation_scenarios(args) -> list:
 
 def _fix(args) -> ExitCode:
     from ..model import TreePolicy
-    from ..repair import compare, fix, fix_document, fix_oscillation
+    from ..repair import compare, fix, fix_document, fix_oscillation, fix_text
     from ..verify import ParameterError, certificate, write_json
 
     tree = TreePolicy.load(args.tree, schema=args.schema)
@@ -152,11 +154,19 @@ def _fix(args) -> ExitCode:
     scenarios = [load_scenario(s) for s in args.eval]
     common = dict(specs=specs.selection, params=specs.params, timeout=args.timeout)
     common.update(split_moving=args.split_moving)
+    # Made before any work, so that a bad --ray-address fails first.
+    executor = executor_from(args) if scenarios or args.oscillation else None
     try:
         if args.oscillation:
             o = dict(episodes=args.episodes, window=args.window, seed=args.seed)
             result = fix_oscillation(
-                tree, scenarios=observe, detector=args.detector, z=args.whole_leaves, **o, **common
+                tree,
+                scenarios=observe,
+                detector=args.detector,
+                z=args.whole_leaves,
+                **o,
+                **common,
+                executor=executor,
             )
         else:
             result = fix(tree, max_growth=args.max_growth, **common)
@@ -169,81 +179,15 @@ def _fix(args) -> ExitCode:
         if args.certificate is not None:
             cert = certificate(result.report, paths=[str(args.output)], root=cfg.root)
             atomic_write_text(args.certificate, json.dumps(cert, indent=1) + "\n")
-        runs = dict(episodes=args.episodes, seed=args.seed)
+        runs = dict(episodes=args.episodes, seed=args.seed, executor=executor)
         doc["eval"] = compare(result.original, result.tree, scenarios, **runs) if scenarios else []
     if args.report is not None:
         write_json(result.report, args.report)
     if args.format == "json":
         sys.stdout.write(json.dumps(doc, indent=1) + "\n")
     else:
-        sys.stdout.write(_text(result, args, doc))
+        sys.stdout.write(fix_text(result, doc, tree=args.tree, output=args.output, show=args.show))
     if specs.selection.only:
         skipped = specs.selection.not_checked(tree.schema.name)
         print(f"shipped specs NOT checked: {', '.join(skipped) or 'none'} (--only-spec)")
     return result.exit_code
-
-
-def _text(result, args, doc) -> str:
-    from ..repair import changes_by_spec, patch_actions
-    from ..sim.metrics import format_table
-
-    tr = result.report.trees[0]
-    names = ", ".join(r.name for r in tr.results)
-    lines = []
-    if result.exit_code == ExitCode.OK:
-        lines.append(
-            f"{args.tree} -> {args.output}: certified against {names} "
-            f"({result.rounds} rounds, {result.time_s:.2f} s)"
-        )
-    else:
-        verdict = doc["verdict"]
-        lines.append(
-            f"{args.tree}: not repaired ({verdict}, exit {int(result.exit_code)}); no tree written"
-        )
-    lines.append(result.summary_line)
-    if "oscillation" in doc:
-        o = doc["oscillation"]
-        lines.append(
-            f"oscillation: {len(o['flagged'])} leaves flagged by {o['detector']} (L={o['window']}) "
-            f"in {o['episodes']} episodes x {', '.join(o['scenarios'])} ({o['steps']} steps); "
-            f"{len(o['skipped'])} left alone (why: --format json)"
-        )
-    for spec, n in changes_by_spec(result.changes).items():
-        lines.append(
-            f"  {spec}: {n['leaves']} leaves rewritten ({n['split']} split, {n['shared']} "
-            f"sharing a patch, {n['whole leaf']} whole leaf; {n['decided']} partly decided "
-            "over the box)"
-        )
-    for c in result.changes[: args.show]:
-        new = c["new"]
-        new = new if isinstance(new, str) else f"subtree ({', '.join(patch_actions(new))})"
-        lines.append(f"    leaf {c['leaf']} [{', '.join(c['rules'])}]: {c['old_action']} -> {new}")
-        for a in c["decided_over_box"]:
-            lines.append(f"      decided over the box: {a}")
-    if len(result.changes) > args.show:
-        lines.append(f"    ... {len(result.changes) - args.show} more (--format json lists all)")
-    if result.conflict is not None:
-        c = doc["conflict"]
-        label = "conflict" if c["kind"] == "conflict" else c["kind"]
-        lines.append(f"{label} at leaf {c['leaf']}: {c['reason']}")
-        if c["leaves"]:
-            lines.append(f"  leaves still violating: {', '.join(map(str, c['leaves'][:20]))}")
-        if c["nonzero"] is not None:
-            shown = ", ".join(f"{k}={v:g}" for k, v in c["nonzero"].items())
-            lines.append(f"  witness (non-grid features and occupied cells): {shown}")
-    elif result.exit_code != ExitCode.OK:
-        lines += [
-            f"  {r.name}: {len(r.violations)} violating, {len(r.undecided)} undecided leaves remain"
-            for r in tr.results
-            if r.violations or r.undecided
-        ]
-    for e in doc.get("eval", []):
-        held = " (held out)" if e["heldout"] else ""
-        lines.append(
-            f"eval {e['scenario']}{held}, {e['episodes']} episodes, seeds "
-            f"{e['seed']}..{e['seed'] + e['episodes'] - 1}, same seeds for both trees:"
-        )
-        lines.append(format_table({"original": e["original"], "fixed": e["fixed"]}))
-        for w in e["worse"]:
-            lines.append(f"WORSE after repair on {e['scenario']}: {w}")
-    return "\n".join(lines) + "\n"

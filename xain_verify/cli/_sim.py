@@ -11,16 +11,12 @@ import json
 import os
 from pathlib import Path
 
-from .._io import (
-    atomic_write_text,
-    check_output_dir,
-    check_output_path,
-    nan_to_null,
-)
+from .._io import atomic_write_text, check_output_dir, check_output_path, nan_to_null
 from .._limits import MAX_EVAL_EPISODES, MAX_EVAL_SEED
 from ..exceptions import ExitCode
 from ..tables import EVAL_SEED, WAREHOUSE_EVAL_SEED
 from . import int_option
+from ._execute import execution, executor_from, executor_options
 from ._gate import add_deployment_options, check_deployment, env_config
 
 #: The shipped suites (xain_verify.sim._scenario.SUITES; spelt out so the parser needs no sim extra).
@@ -114,6 +110,7 @@ def register(sub) -> None:
         help="print every metric (about 300 columns; default: a table that fits 100)",
     )
     p.add_argument("--plot", type=Path, metavar="DIR", help="save trajectory plot PNGs here")
+    executor_options(p)
     add_deployment_options(p)
     p.set_defaults(func=_eval)
 
@@ -152,6 +149,7 @@ def register(sub) -> None:
     t.add_argument("--suite", choices=SUITE_NAMES, default="heldout")
     _common(t, episodes=50, seed=None)
     t.add_argument("-o", "--out", type=Path, required=True, metavar="DIR", help="output folder")
+    executor_options(t)
     t.set_defaults(func=_table)
 
 
@@ -190,7 +188,11 @@ def _eval(args) -> ExitCode:
     run = dict(seed=args.seed, backend=args.backend, collision=args.collision)
     print(evaluation_header(scenarios, suite=args.suite, episodes=args.episodes, **run))
     columns = COLUMNS + env.task_columns if args.wide else COLUMNS_NARROW + env.task_columns[:1]
-    results = evaluate_worlds(policies, scenarios, episodes=args.episodes, env_kwargs=given, **run)
+    with executor_from(args) as executor:
+        how = execution(args, executor, args.json, option="--json")
+        results = evaluate_worlds(
+            policies, scenarios, episodes=args.episodes, env_kwargs=given, **run, **how
+        )
     rows = summary_rows(results, env, pool=bool(args.suite))
     print(format_table(rows, columns=columns, first="world / policy" if args.suite else "policy"))
     if not args.wide:
@@ -234,10 +236,12 @@ def _table(args) -> ExitCode:
         episodes=args.episodes, seed=args.seed, backend=args.backend, collision=args.collision
     )
     command = tables.table_command(args.task, files, suite=args.suite, out=args.out, **run)
-    if crowdnav:
-        table = tables.crowdnav_tables(files, suite=args.suite, command=command, log=print, **run)
-    else:
-        table = tables.warehouse_table(files, command=command, log=print, **run)
+    with executor_from(args) as executor:
+        run.update(execution(args, executor, args.out, option="-o"), command=command, log=print)
+        if crowdnav:
+            table = tables.crowdnav_tables(files, suite=args.suite, **run)
+        else:
+            table = tables.warehouse_table(files, **run)
     table.save(args.out)
     print(table.to_markdown())
     return ExitCode.OK

@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._io import check_output_dir, document_roots
-from .._limits import MAX_ENVS, MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
+from .._limits import MAX_EPISODE_STEPS, MAX_EXAMPLES, MAX_NODES, MAX_SEED
 from ..exceptions import ExitCode, InputError
 from . import add_root_option, int_option
+from ._execute import executor_from, executor_options
 from ._gate import add_deployment_options, check_deployment, env_config
 
 # Listed here, not imported: registering a command must not import the sim extra.
@@ -62,13 +63,8 @@ def _register_simtest(sub) -> None:
     p.add_argument(
         "--out", type=Path, default=Path("simtest-out"), help="output folder (default simtest-out)"
     )
-    p.add_argument(
-        "--jobs",
-        type=int_option(low=1, high=MAX_ENVS),
-        default=1,
-        help=f"episode processes (default 1, at most {MAX_ENVS})",
-    )
     p.add_argument("--backend", choices=["fast", "pybullet"], default="fast")
+    executor_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     add_deployment_options(p, env_config=False)
     p.set_defaults(func=_simtest)
@@ -77,7 +73,7 @@ def _register_simtest(sub) -> None:
 def _simtest(args) -> ExitCode:
     from ..simtest import save_search, search, search_key
     from ..simtest.strategies import InvalidArgument, scenario_worlds, worlds
-    from ..train import load_policy
+    from ..train import load_policy, policy_data
 
     check_output_dir(args.out, option="--out")
     from ..sim import CrowdNavEnv
@@ -92,18 +88,21 @@ def _simtest(args) -> ExitCode:
     where = "random arenas" if args.scenario is None else f"scenario {args.scenario}"
     check_output_dir(args.out, option="--out", create=True)
     print(f"simtest {args.policy}: {args.examples} worlds ({where}), seed {args.seed}")
-    result = search(
-        policy,
-        strategy,
-        properties=names,
-        examples=args.examples,
-        seed=args.seed,
-        database=args.out / "hypothesis",
-        jobs=args.jobs,
-        backend=args.backend,
-        key=search_key(args.policy, where, names),
-        progress=not args.no_progress,
-    )
+    with executor_from(args, progress=False if args.no_progress else None) as executor:
+        result = search(
+            policy_data(policy),
+            strategy,
+            properties=names,
+            examples=args.examples,
+            seed=args.seed,
+            database=args.out / "hypothesis",
+            executor=executor,
+            backend=args.backend,
+            key=search_key(args.policy, where, names),
+            progress=not args.no_progress,
+            journal=args.out / "batches.jsonl",
+            resume=args.resume,
+        )
     for name, n in result.failing.items():
         print(f"  {name:15s} {n} of {result.examples} worlds fail")
     doc = save_search(result, args.out, policy=args.policy, worlds=where, seed=args.seed)
@@ -144,12 +143,8 @@ def _register_replay(sub) -> None:
     p.add_argument("--report", type=Path, required=True, help="JSON report of `check`")
     p.add_argument("--spec", help="only witnesses of this spec (its name in the report)")
     add_root_option(p, "report")
-    p.add_argument(
-        "--index",
-        type=int_option(low=0, high=MAX_NODES),
-        default=0,
-        help="which witness (default 0, the first)",
-    )
+    index = int_option(low=0, high=MAX_NODES)
+    p.add_argument("--index", type=index, default=0, help="which witness (default 0, the first)")
     p.add_argument(
         "--steps",
         type=int_option(low=1, high=MAX_EPISODE_STEPS),
@@ -158,18 +153,12 @@ def _register_replay(sub) -> None:
     )
     p.add_argument("--plot", type=Path, metavar="FILE", help="save a PNG of the scene and run")
     p.add_argument("--all", action="store_true", help="replay every witness; count realisable")
-    p.add_argument(
-        "--save",
-        type=Path,
-        metavar="DIR",
-        help="write each replay as DIR/SPEC-INDEX.json, for `xain-verify report --replay DIR`",
-    )
+    save = "write each replay as DIR/SPEC-INDEX.json, for `xain-verify report --replay DIR`"
+    p.add_argument("--save", type=Path, metavar="DIR", help=save)
     p.add_argument("--backend", choices=["pybullet", "fast"], default="pybullet")
-    p.add_argument(
-        "--exact",
-        action="store_true",
-        help="replay the witness itself only: no search of its leaf when it is not realisable",
-    )
+    exact = "replay the witness itself only: no search of its leaf when it is not realisable"
+    p.add_argument("--exact", action="store_true", help=exact)
+    executor_options(p, resume=False)  # --all's witnesses (with --save: in this process)
     p.set_defaults(func=_replay)
 
 
@@ -201,11 +190,17 @@ def _replay(args) -> ExitCode:
     if args.all:
         if args.plot is not None:
             raise InputError("--plot needs a single witness", fix="drop --all or --plot")
+        if args.save is None:
+            with executor_from(args) as executor:
+                summaries = simtest.replay_witnesses(
+                    tree, treport, found, **how, exact=args.exact, executor=executor
+                )
+        else:  # the records need the whole replay: in this process
+            summaries = [simtest.replay_summary(run(name, k, v)[0]) for name, k, v in found]
         count = simtest.ReplayCount()
-        for name, k, v in found:
-            out, _ = run(name, k, v)
-            count.add(out)
-            print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {simtest.replay_outcome(out)}")
+        for (name, k, v), summary in zip(found, summaries, strict=True):
+            count.add(summary)
+            print(f"{name} #{k} (leaf {v.leaf}, {v.action}): {simtest.replay_outcome(summary)}")
         print(count.summary())
         return ExitCode.OK if count.reproduced == count.total else ExitCode.VIOLATED
     if not 0 <= args.index < len(found):
@@ -239,7 +234,7 @@ def _replay(args) -> ExitCode:
     print(f"the tree picks {out['action']}" + (", as reported" if same else f", not {v.action}"))
     print(f"then: the robot {out['consequence']}")
     if not simtest.reproduced(out):
-        print(simtest.replay_outcome(out))
+        print(simtest.replay_outcome(simtest.replay_summary(out)))
     if args.plot is not None:
         from ..report import replay_record
 

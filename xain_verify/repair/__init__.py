@@ -24,7 +24,7 @@ oscillation fix (Algorithms 3 and 4), re-verified the same way; see
 """
 
 from ._compare import compare
-from ._document import changes_by_spec, fix_document, patch_actions
+from ._document import changes_by_spec, fix_document, fix_text, patch_actions
 from ._fix import MAX_ROUNDS, Conflict, FixResult, fix
 from ._oscillation import (
     OscillationFixResult,
@@ -53,6 +53,7 @@ __all__ = [
     "fix",
     "fix_document",
     "fix_oscillation",
+    "fix_text",
     "observation_worlds",
     "patch_actions",
     "slow_variant",

@@ -82,3 +82,71 @@ def patch_actions(sub) -> list[str]:
         else:
             stack += [n["right"], n["left"]]
     return out
+
+
+def fix_text(result, doc: dict, *, tree, output, show: int = 10) -> str:
+    """``fix``'s text report of a :class:`FixResult` and its :func:`fix_document`: the
+    verdict, rewritten leaves per spec, the first ``show`` changes, a conflict's witness and
+    the ``--eval`` comparison (``tree``, ``output``: the paths, as the user gave them)."""
+    from ..sim.metrics import format_table
+
+    tr = result.report.trees[0]
+    names = ", ".join(r.name for r in tr.results)
+    lines = []
+    if result.exit_code == ExitCode.OK:
+        lines.append(
+            f"{tree} -> {output}: certified against {names} "
+            f"({result.rounds} rounds, {result.time_s:.2f} s)"
+        )
+    else:
+        verdict = doc["verdict"]
+        lines.append(
+            f"{tree}: not repaired ({verdict}, exit {int(result.exit_code)}); no tree written"
+        )
+    lines.append(result.summary_line)
+    if "oscillation" in doc:
+        o = doc["oscillation"]
+        lines.append(
+            f"oscillation: {len(o['flagged'])} leaves flagged by {o['detector']} (L={o['window']}) "
+            f"in {o['episodes']} episodes x {', '.join(o['scenarios'])} ({o['steps']} steps); "
+            f"{len(o['skipped'])} left alone (why: --format json)"
+        )
+    for spec, n in changes_by_spec(result.changes).items():
+        lines.append(
+            f"  {spec}: {n['leaves']} leaves rewritten ({n['split']} split, {n['shared']} "
+            f"sharing a patch, {n['whole leaf']} whole leaf; {n['decided']} partly decided "
+            "over the box)"
+        )
+    for c in result.changes[:show]:
+        new = c["new"]
+        new = new if isinstance(new, str) else f"subtree ({', '.join(patch_actions(new))})"
+        lines.append(f"    leaf {c['leaf']} [{', '.join(c['rules'])}]: {c['old_action']} -> {new}")
+        for a in c["decided_over_box"]:
+            lines.append(f"      decided over the box: {a}")
+    if len(result.changes) > show:
+        lines.append(f"    ... {len(result.changes) - show} more (--format json lists all)")
+    if result.conflict is not None:
+        c = doc["conflict"]
+        label = "conflict" if c["kind"] == "conflict" else c["kind"]
+        lines.append(f"{label} at leaf {c['leaf']}: {c['reason']}")
+        if c["leaves"]:
+            lines.append(f"  leaves still violating: {', '.join(map(str, c['leaves'][:20]))}")
+        if c["nonzero"] is not None:
+            shown = ", ".join(f"{k}={v:g}" for k, v in c["nonzero"].items())
+            lines.append(f"  witness (non-grid features and occupied cells): {shown}")
+    elif result.exit_code != ExitCode.OK:
+        lines += [
+            f"  {r.name}: {len(r.violations)} violating, {len(r.undecided)} undecided leaves remain"
+            for r in tr.results
+            if r.violations or r.undecided
+        ]
+    for e in doc.get("eval", []):
+        held = " (held out)" if e["heldout"] else ""
+        lines.append(
+            f"eval {e['scenario']}{held}, {e['episodes']} episodes, seeds "
+            f"{e['seed']}..{e['seed'] + e['episodes'] - 1}, same seeds for both trees:"
+        )
+        lines.append(format_table({"original": e["original"], "fixed": e["fixed"]}))
+        for w in e["worse"]:
+            lines.append(f"WORSE after repair on {e['scenario']}: {w}")
+    return "\n".join(lines) + "\n"

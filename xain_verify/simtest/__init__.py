@@ -25,13 +25,16 @@ from ._witnesses import (
     bound_specs,
     plot_replay,
     replay_outcome,
+    replay_summary,
     report_witnesses,
     reproduced,
 )
 from ._world import World
+from .tasks import WORLDS_PER_BATCH, replay_witnesses
 
 __all__ = [
     "PROPERTIES",
+    "WORLDS_PER_BATCH",
     "PropertyFailure",
     "ReplayCount",
     "World",
@@ -40,6 +43,8 @@ __all__ = [
     "plot_replay",
     "replay",
     "replay_outcome",
+    "replay_summary",
+    "replay_witnesses",
     "report_witnesses",
     "reproduced",
     "save_search",

@@ -16,6 +16,7 @@ __all__ = [
     "plot_replay",
     "replay_failure",
     "replay_outcome",
+    "replay_summary",
     "report_witnesses",
     "reproduced",
 ]
@@ -128,23 +129,39 @@ def replay_failure(out) -> str:
     return f"not reproduced: the robot {out['consequence']} (the episode ends as a success)"
 
 
-def replay_outcome(out) -> str:
-    """One line on a :func:`replay`: what the robot did (saying so when a state of the
-    witness's leaf was replayed instead), or why the witness was not reproduced."""
-    if not reproduced(out):
-        return replay_failure(out)
-    if out["searched"]:
-        kind = out["witness_reason"].split(":")[0]
+def replay_summary(out) -> dict:
+    """What ``replay --all`` counts and prints of a :func:`~xain_verify.simtest.replay`, as
+    plain data: the same whether the replay ran here or on a worker (``execute``)."""
+    ok = bool(reproduced(out))
+    return {
+        "reproduced": ok,
+        "realisable": bool(out["realisable"]),
+        "searched": bool(out["searched"]),
+        "reason": out["reason"],
+        "witness_reason": out.get("witness_reason", ""),
+        "consequence": out.get("consequence", ""),
+        "failure": "" if ok else replay_failure(out),
+    }
+
+
+def replay_outcome(summary) -> str:
+    """One line on a :func:`replay_summary`: what the robot did (saying so when a state of
+    the witness's leaf was replayed instead), or why the witness was not reproduced."""
+    if not summary["reproduced"]:
+        return summary["failure"]
+    if summary["searched"]:
+        kind = summary["witness_reason"].split(":")[0]
         return (
-            f"[witness not realisable ({kind}); a state of its leaf replayed] {out['consequence']}"
+            f"[witness not realisable ({kind}); a state of its leaf replayed] "
+            + summary["consequence"]
         )
-    return out["consequence"]
+    return summary["consequence"]
 
 
-def _failure_kind(out) -> str:
-    """What kind of failure a :func:`replay` that did not reproduce its witness is: the
-    reason's first clause when not realisable, else :func:`replay_failure`."""
-    return out["reason"].split(":")[0] if not out["realisable"] else replay_failure(out)
+def _failure_kind(summary) -> str:
+    """What kind of failure a replay that did not reproduce its witness is: the reason's
+    first clause when not realisable, else its failure line."""
+    return summary["reason"].split(":")[0] if not summary["realisable"] else summary["failure"]
 
 
 @dataclass
@@ -166,13 +183,14 @@ class ReplayCount:
     searched: int = 0
     failures: dict = field(default_factory=dict)
 
-    def add(self, out) -> None:
+    def add(self, summary) -> None:
+        """Count one :func:`replay_summary`."""
         self.total += 1
-        if reproduced(out):
+        if summary["reproduced"]:
             self.reproduced += 1
-            self.searched += bool(out["searched"])
+            self.searched += summary["searched"]
         else:
-            kind = _failure_kind(out)
+            kind = _failure_kind(summary)
             self.failures[kind] = self.failures.get(kind, 0) + 1
 
     def summary(self) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 __all__ = [
@@ -42,35 +41,36 @@ def evaluate_worlds(
     seed: int,
     backend: str,
     collision: str,
+    executor=None,
+    journal=None,
+    resume: bool = False,
     env_kwargs: dict | None = None,
 ) -> dict:
     """world name -> policy label -> :class:`~xain_verify.sim.evaluate.EvalResult`.
 
-    Episode ``k`` of every run uses seed ``seed + k``: every policy meets the
-    same episodes. A progress bar goes to stderr when it is a terminal.
-    ``env_kwargs`` configure the env (``goal_tolerance=0.1``).
+    :func:`~xain_verify.sim.tasks.evaluate_all` of the policies (an
+    expert among them travels to workers as its file's bytes,
+    :func:`~xain_verify.train.policy_data`): episode ``k`` of every run uses
+    seed ``seed + k``, every policy meets the same episodes, and the results do
+    not depend on ``executor`` (default: this process). A progress bar over
+    episodes goes to stderr when it is a terminal. ``env_kwargs`` configure the
+    env (``goal_tolerance=0.1``).
     """
-    from tqdm import tqdm
+    from ..sim.tasks import evaluate_all
+    from ..train import policy_data
 
-    from ..sim.evaluate import evaluate
-
-    out: dict = {}
-    with tqdm(total=len(worlds) * len(policies), unit="run", file=sys.stderr, disable=None) as bar:
-        for s in worlds:
-            out[s.name] = {}
-            for label, policy in policies.items():
-                bar.set_description(f"{s.name}: {label}")
-                out[s.name][label] = evaluate(
-                    policy,
-                    scenario=s,
-                    episodes=episodes,
-                    seed=seed,
-                    backend=backend,
-                    collision=collision,
-                    **(env_kwargs or {}),
-                )
-                bar.update()
-    return out
+    return evaluate_all(
+        {label: policy_data(p) for label, p in policies.items()},
+        worlds,
+        episodes=episodes,
+        seed=seed,
+        backend=backend,
+        collision=collision,
+        executor=executor,
+        journal=journal,
+        resume=resume,
+        **(env_kwargs or {}),
+    )
 
 
 def evaluation_header(

@@ -11,9 +11,11 @@ import os
 from pathlib import Path
 
 from ..exceptions import InputError
+from ..execute import Load, file_data, loader, materialize, relocated
 from ..sim.evaluate import Policy, check_policy
+from ._expert import MAX_EXPERT_BYTES
 
-__all__ = ["load_policy"]
+__all__ = ["load_policy", "policy_data"]
 
 
 def load_policy(spec: str | os.PathLike[str], *, env=None) -> Policy:
@@ -76,3 +78,37 @@ def load_policy(spec: str | os.PathLike[str], *, env=None) -> Policy:
         except InputError as exc:
             raise exc.located(path=path) from None
     return policy
+
+
+def policy_data(policy) -> Load:
+    """A loaded policy as data for the executor: what a worker rebuilds it from.
+
+    An expert travels as its file's bytes, read on the worker by
+    :func:`load_policy` (its caps included); a tree or a world's baseline as
+    :func:`xain_verify.sim.tasks.policy_data` sends them.
+
+    Raises
+    ------
+    InputError
+        An expert whose file changed since it was loaded.
+    TypeError
+        A policy of another kind (it cannot travel as data).
+    """
+    from .._io import sha256_hex
+    from ..sim.tasks import policy_data as sim_policy_data
+
+    path = getattr(policy, "path", None)
+    if path is None or not hasattr(policy, "sha256"):
+        return sim_policy_data(policy)
+    data = file_data(path, kind="expert", max_bytes=MAX_EXPERT_BYTES)
+    if sha256_hex(data["bytes"]) != policy.sha256:
+        raise InputError("the expert file changed since it was loaded", path=path)
+    return Load("train.expert", data, local=policy)
+
+
+@loader("train.expert")
+def _expert_from_data(data) -> Policy:
+    try:
+        return load_policy(materialize(data))
+    except InputError as exc:
+        raise relocated(exc, data) from None
