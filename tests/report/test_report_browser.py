@@ -184,7 +184,9 @@ def test_screenshots_are_not_blank(browser, page_files):
     _non_blank(card.screenshot(), min_ink=0.05)
     scene = page.locator(".replay svg.scene").first
     scene.scroll_into_view_if_needed()
-    _non_blank(scene.screenshot(), min_ink=0.004)
+    # Witnesses sit inside their box now (goal up to 10 m away): the scene spans more
+    # metres and its ink share falls; the colour count still tells it from a blank one.
+    _non_blank(scene.screenshot(), min_ink=0.002)
     thumbs = page.locator("#eval0 .thumbs").first
     thumbs.scroll_into_view_if_needed()
     _non_blank(thumbs.screenshot())
